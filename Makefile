@@ -1,0 +1,31 @@
+# Two commands do all the set-up on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: install test demo bench fuzz clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/ruff check src planners tests benchmarks examples
+	$(BIN)/python -m pytest
+
+demo: $(STAMP)
+	$(BIN)/hertzfix analyze examples/grasps/triangle_flat.json
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/paper_table1.py
+	$(BIN)/python benchmarks/bench_stiffness.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info src/*.egg-info

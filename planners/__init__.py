@@ -1,0 +1,1 @@
+"""hertzfix.planners: where to put the contacts on a part, and how hard to preload them."""

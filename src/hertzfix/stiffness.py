@@ -1,0 +1,201 @@
+"""Stiffness of a part held by frictionless contacts: ∇δ, Ψ = D²δ and K (FORMULAS §2, §4, §5, §8).
+
+Array convention: twists and wrenches are translation first; a batch of m contacts is stored in
+rows — gradients (..., m, 6), Hessians (..., m, 6, 6); leading axes (...) index many fixtures at
+once and every function broadcasts over them. SI units: m, N, rad. Planar problems use 3-vectors
+(vx, vy, ω).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .surface import skew
+
+__all__ = [
+    "overlap_gradient",
+    "overlap_hessian",
+    "overlap_hessian_split",
+    "planar_overlap_gradient",
+    "planar_overlap_hessian",
+    "stiffness_matrix",
+    "equilibrium_residual",
+    "scaling_matrix",
+    "scaled_stiffness",
+    "scaled_hessian",
+    "min_eigenvalue",
+    "is_positive_definite",
+]
+
+
+def overlap_gradient(rho, n):
+    """∇δ = −(n; ρ × n) (FORMULAS §2, Eq. 9).
+
+    rho : (..., 3) float, m   lever arm ρ = x − d0 from the part's reference origin
+    n   : (..., 3) unit       contact normal into the part
+    returns (..., 6): units (1, m) — δ changes by ∇δ·(v, ω) for a twist (m, rad)
+    """
+    rho = np.asarray(rho, dtype=float)
+    n = np.asarray(n, dtype=float)
+    return -np.concatenate([n, np.cross(rho, n)], axis=-1)
+
+
+def overlap_hessian(L_finger_tilde, L_part, L_rel_inv, n, rho):
+    """Ψ = D²δ(q0) in hybrid coordinates (FORMULAS §4, Prop. 4.1).
+
+    Ψ_vv = −L_Ã L⁻¹ L_B,  Ψ_vω = L_Ã L⁻¹ (L_B P + N),
+    Ψ_ωω = Nᵀ L⁻¹ N − Pᵀ L_Ã L⁻¹ L_B P + sym(N L⁻¹ (L_Ã − L_B) P),  N = n^, P = ρ^.
+
+    L_finger_tilde : (..., 3, 3) float, 1/m   Weingarten map of the imaginary finger Ã
+    L_part         : (..., 3, 3) float, 1/m   Weingarten map of the part at the contact
+    L_rel_inv      : (..., 3, 3) float, m     (L_Ã + L_B)⁻¹ on T (``surface.tangent_inverse``)
+    n              : (..., 3) unit into the part;  rho : (..., 3) m
+    returns        : (..., 6, 6) symmetric; blocks in 1/m, 1 and m
+    """
+    La, Lb, Li = (np.asarray(x, dtype=float) for x in (L_finger_tilde, L_part, L_rel_inv))
+    N, P = skew(n), skew(rho)
+    NT, PT = np.swapaxes(N, -1, -2), np.swapaxes(P, -1, -2)
+    LaLi = La @ Li
+    vv = -LaLi @ Lb
+    vw = LaLi @ (Lb @ P + N)
+    cross = N @ Li @ (La - Lb) @ P
+    ww = NT @ Li @ N - PT @ LaLi @ Lb @ P + 0.5 * (cross + np.swapaxes(cross, -1, -2))
+    top = np.concatenate([vv, vw], axis=-1)
+    bottom = np.concatenate([np.swapaxes(vw, -1, -2), ww], axis=-1)
+    psi = np.concatenate([top, bottom], axis=-2)
+    return 0.5 * (psi + np.swapaxes(psi, -1, -2))
+
+
+def overlap_hessian_split(L_finger_tilde, L_part, L_rel_inv, n, rho):
+    """The split Ψ = Ψ_a + Ψ_b of FORMULAS §4 / Sec. 5 (Ψ_a PSD, Ψ_b holds what can destabilize).
+
+    𝓛_B = L_B P + N;  Ψ_a = [[L_Ã L⁻¹ L_Ã, L_Ã L⁻¹ 𝓛_B], [𝓛_Bᵀ L⁻¹ L_Ã, 𝓛_Bᵀ L⁻¹ 𝓛_B]];
+    Ψ_b = diag(−L_Ã, −Pᵀ L_B P + sym(N P)).
+
+    Same arguments and shapes as :func:`overlap_hessian`; returns (Ψ_a, Ψ_b), each (..., 6, 6).
+    """
+    La, Lb, Li = (np.asarray(x, dtype=float) for x in (L_finger_tilde, L_part, L_rel_inv))
+    N, P = skew(n), skew(rho)
+    calL = Lb @ P + N
+    calLT = np.swapaxes(calL, -1, -2)
+    a_vv = La @ Li @ La
+    a_vw = La @ Li @ calL
+    a_ww = calLT @ Li @ calL
+    psi_a = np.concatenate([np.concatenate([a_vv, a_vw], axis=-1),
+                            np.concatenate([np.swapaxes(a_vw, -1, -2), a_ww], axis=-1)], axis=-2)
+    NP = N @ P
+    b_ww = -np.swapaxes(P, -1, -2) @ Lb @ P + 0.5 * (NP + np.swapaxes(NP, -1, -2))
+    zero = np.zeros_like(La)
+    psi_b = np.concatenate([np.concatenate([-La, zero], axis=-1),
+                            np.concatenate([zero, b_ww], axis=-1)], axis=-2)
+    sym = lambda x: 0.5 * (x + np.swapaxes(x, -1, -2))  # noqa: E731
+    return sym(psi_a), sym(psi_b)
+
+
+def planar_overlap_gradient(rho, n):
+    """Planar ∇δ = −(n; ρ × n) on (vx, vy, ω) (FORMULAS §5 with Eq. 9).
+
+    rho : (..., 2) m;  n : (..., 2) unit into the part  ->  (..., 3)
+    """
+    rho = np.asarray(rho, dtype=float)
+    n = np.asarray(n, dtype=float)
+    cross = rho[..., 0] * n[..., 1] - rho[..., 1] * n[..., 0]
+    return -np.concatenate([n, cross[..., None]], axis=-1)
+
+
+def planar_overlap_hessian(r_finger_tilde, r_part, n, rho):
+    """Planar D²δ on (vx, vy, ω) (FORMULAS §5, Cor. 4.2; the scan's factor 2 is spurious).
+
+    D²δ = 1/(r_Ã + r_B) [[−n̄ n̄ᵀ, (r_B − ρ) n̄], [(r_B − ρ) n̄ᵀ, (r_B − ρ)(r_Ã + ρ)]],
+    ρ = −(ρ_vec · n), n̄ = R(−π/2) n. Written with κ_B = 1/r_B so that a flat face (r_B = ±inf)
+    gives the limit [[0, n̄], [n̄ᵀ, r_Ã + ρ]] exactly.
+
+    r_finger_tilde : (...) float, m   signed radius of the imaginary finger, r_A − δ0 (+ convex)
+    r_part         : (...) float, m   signed radius of the part's curve (+ convex, − concave, inf flat)
+    n              : (..., 2) unit into the part;  rho : (..., 2) m lever arm
+    returns        : (..., 3, 3)
+    """
+    ra = np.asarray(r_finger_tilde, dtype=float)
+    kb = 1.0 / np.asarray(r_part, dtype=float)
+    n = np.asarray(n, dtype=float)
+    rho_s = -np.sum(np.asarray(rho, dtype=float) * n, axis=-1)
+    nbar = np.stack([n[..., 1], -n[..., 0]], axis=-1)
+    denom = kb * ra + 1.0                       # (r_Ã + r_B) κ_B
+    c_vv = -kb / denom                          # 1/(r_Ã + r_B)
+    c_vw = (1.0 - rho_s * kb) / denom           # (r_B − ρ)/(r_Ã + r_B)
+    c_ww = c_vw * (ra + rho_s)
+    out = np.zeros(np.broadcast_shapes(ra.shape, kb.shape, rho_s.shape) + (3, 3))
+    out[..., :2, :2] = c_vv[..., None, None] * nbar[..., :, None] * nbar[..., None, :]
+    out[..., :2, 2] = c_vw[..., None] * nbar
+    out[..., 2, :2] = out[..., :2, 2]
+    out[..., 2, 2] = c_ww
+    return out
+
+
+def stiffness_matrix(stiffness, force, gradients, hessians):
+    """K = Σ_i [ f'_i ∇δ_i ∇δ_iᵀ + f_i Ψ_i ] and its two parts (FORMULAS §2, Eq. 10).
+
+    stiffness : (..., m) float, N/m    f'_i(δ_i0)
+    force     : (..., m) float, N      f_i(δ_i0)
+    gradients : (..., m, d) float      ∇δ_i (d = 6, or 3 in the plane)
+    hessians  : (..., m, d, d) float   Ψ_i
+    returns   : (K, K_first_order, K_second_order), each (..., d, d)
+    """
+    G = np.asarray(gradients, dtype=float)
+    kp = np.asarray(stiffness, dtype=float)
+    f = np.asarray(force, dtype=float)
+    k1 = np.swapaxes(G * kp[..., None], -1, -2) @ G
+    psi = np.asarray(hessians, dtype=float)
+    k2 = np.einsum("...i,...ijk->...jk", f, psi)
+    return k1 + k2, k1, k2
+
+
+def equilibrium_residual(force, gradients):
+    """Σ_i f_i ∇δ_i (FORMULAS §2): zero at an equilibrium grasp.
+
+    force : (..., m) N;  gradients : (..., m, d)  ->  (..., d), units (N, N·m)
+    """
+    return np.einsum("...i,...ij->...j", np.asarray(force, dtype=float),
+                     np.asarray(gradients, dtype=float))
+
+
+def scaling_matrix(length, dim=6):
+    """S = diag(I, ℓ I) (FORMULAS §8); dim 6 (3-D) or 3 (planar).  length : float, m."""
+    half = 3 if dim == 6 else 2
+    diag = np.concatenate([np.ones(half), np.full(dim - half, float(length))])
+    return np.diag(diag)
+
+
+def scaled_stiffness(K, length, k0):
+    """K̄ = S⁻¹ K S⁻¹ / k0, dimensionless (FORMULAS §8).
+
+    K : (..., d, d) with d = 6 or 3;  length : m;  k0 : N/m
+    """
+    K = np.asarray(K, dtype=float)
+    s_inv = 1.0 / np.diag(scaling_matrix(length, K.shape[-1]))
+    return K * s_inv[:, None] * s_inv[None, :] / k0
+
+
+def scaled_hessian(hessian, length, delta_bar):
+    """Ψ̄ = δ̄0 S⁻¹ Ψ S⁻¹ (FORMULAS §8), dimensionless.
+
+    hessian : (..., d, d);  length : m;  delta_bar : (...) dimensionless δ̄0 = f_T / k0
+    """
+    psi = np.asarray(hessian, dtype=float)
+    s_inv = 1.0 / np.diag(scaling_matrix(length, psi.shape[-1]))
+    return np.asarray(delta_bar, dtype=float)[..., None, None] * psi * s_inv[:, None] * s_inv
+
+
+def min_eigenvalue(K):
+    """λ_min of symmetric matrices, batched.  K : (..., d, d)  ->  (...)."""
+    return np.linalg.eigvalsh(K)[..., 0]
+
+
+def is_positive_definite(K, rel=None):
+    """λ_min(K) > rel · ‖K‖₂ (default tol.stable_rel). K should be scaled (K̄) so that the
+    translation and rotation blocks are commensurate.  K : (..., d, d)  ->  (...) bool."""
+    from .tol import tol
+
+    rel = tol.stable_rel if rel is None else rel
+    w = np.linalg.eigvalsh(K)
+    return w[..., 0] > rel * np.abs(w).max(axis=-1)

@@ -1,0 +1,150 @@
+"""Surface geometry at a contact: tangent planes, Weingarten maps, the imaginary finger.
+
+Array convention (trimesh's habit, stated once): a batch of m contacts is stored in rows —
+normals (m, 3), principal curvatures (m, 2), principal directions (m, 2, 3), 3x3 tangent-plane
+maps (m, 3, 3). Every function broadcasts over leading axes. Units: lengths in m, curvatures in
+1/m. Normals point INTO the part; a curvature is positive where that body is convex (FORMULAS §1,
+§3). Weingarten maps are 3x3 symmetric matrices acting on T = n⊥ and zero along n.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ConformingContact, InvalidInput
+from .tol import tol
+
+__all__ = [
+    "skew",
+    "tangent_basis",
+    "weingarten",
+    "sphere_weingarten",
+    "shrunk_weingarten",
+    "tangent_inverse",
+    "tangent_eigen",
+    "relative_curvature",
+]
+
+
+def skew(x):
+    """The skew matrix x^ with x^ y = x × y (FORMULAS §1).
+
+    x : (..., 3) float  ->  (..., 3, 3) float
+    """
+    x = np.asarray(x, dtype=float)
+    out = np.zeros(x.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -x[..., 2], x[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = x[..., 2], -x[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -x[..., 1], x[..., 0]
+    return out
+
+
+def tangent_basis(n):
+    """An orthonormal basis (t1, t2) of the tangent plane n⊥, right-handed with n.
+
+    n : (..., 3) unit  ->  (..., 2, 3): rows t1, t2 with t1 × t2 = n.
+    """
+    n = np.asarray(n, dtype=float)
+    # Cross with the coordinate axis least aligned with n: |n × e| >= sqrt(2/3), never degenerate.
+    axis = np.argmin(np.abs(n), axis=-1)
+    e = np.zeros_like(n)
+    np.put_along_axis(e, axis[..., None], 1.0, axis=-1)
+    t1 = np.cross(n, e)
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return np.stack([t1, t2], axis=-2)
+
+
+def weingarten(curvatures, directions):
+    """Weingarten map L = Σ_k κ_k d_k d_kᵀ (FORMULAS §3).
+
+    curvatures : (..., 2) float, 1/m   principal curvatures, + where the body is convex
+    directions : (..., 2, 3) float     unit principal directions, ⟂ n and to each other
+    returns    : (..., 3, 3) float, 1/m
+    """
+    k = np.asarray(curvatures, dtype=float)
+    d = np.asarray(directions, dtype=float)
+    return np.einsum("...k,...ki,...kj->...ij", k, d, d)
+
+
+def sphere_weingarten(radius, n):
+    """Weingarten map of a sphere of radius r at a point with normal n: (1/r)(I − n nᵀ).
+
+    radius : (...) float, m (> 0; ``inf`` gives a flat tip)
+    n      : (..., 3) unit
+    returns: (..., 3, 3) float, 1/m
+    """
+    n = np.asarray(n, dtype=float)
+    kappa = 1.0 / np.asarray(radius, dtype=float)
+    proj = np.eye(3) - n[..., :, None] * n[..., None, :]
+    return kappa[..., None, None] * proj
+
+
+def shrunk_weingarten(L, delta0):
+    """Weingarten map of the imaginary finger Ã: the finger shrunk uniformly by δ0 (FORMULAS §3).
+
+    Each principal curvature κ becomes κ / (1 − δ0 κ), i.e. L_Ã = L (I − δ0 L)⁻¹ (L and
+    (I − δ0 L)⁻¹ commute; along n, L is zero and the factor is 1).
+
+    L      : (..., 3, 3) float, 1/m   the finger's map
+    delta0 : (...) float, m           preload overlap, with δ0 κ < 1 for every curvature
+    returns: (..., 3, 3) float, 1/m
+    """
+    L = np.asarray(L, dtype=float)
+    d = np.asarray(delta0, dtype=float)[..., None, None]
+    return L @ np.linalg.inv(np.eye(3) - d * L)
+
+
+def tangent_inverse(L, n):
+    """Inverse on T of a tangent-plane map: the 2x2 inverse embedded in 3x3, zero along n (§3).
+
+    Since L n = 0 and L is symmetric, (L + n nᵀ)⁻¹ = L_T⁻¹ + n nᵀ.
+
+    L : (..., 3, 3) float;  n : (..., 3) unit  ->  (..., 3, 3)
+    """
+    n = np.asarray(n, dtype=float)
+    nn = n[..., :, None] * n[..., None, :]
+    return np.linalg.inv(np.asarray(L, dtype=float) + nn) - nn
+
+
+def tangent_eigen(L, n):
+    """Eigen-decomposition of a tangent-plane map on T.
+
+    L : (..., 3, 3) symmetric, zero along n;  n : (..., 3) unit
+    returns (values (..., 2) ascending, directions (..., 2, 3) rows, unit, in T)
+    """
+    basis = tangent_basis(n)                                # (..., 2, 3)
+    L2 = basis @ np.asarray(L, dtype=float) @ np.swapaxes(basis, -1, -2)
+    values, vecs = np.linalg.eigh(L2)                       # columns of vecs
+    directions = np.swapaxes(vecs, -1, -2) @ basis
+    return values, directions
+
+
+def relative_curvature(L_finger, L_part, n, labels=None):
+    """Relative curvature L_rel = L_finger + L_part on T, checked positive definite (FORMULAS §3).
+
+    L_finger, L_part : (m, 3, 3) float, 1/m
+    n                : (m, 3) unit normals into the part
+    labels           : optional list of m names used in the error message ("contact 3")
+    returns          : (L_rel (m, 3, 3), L_rel⁻¹ on T (m, 3, 3), curvatures (m, 2) ascending,
+                        directions (m, 2, 3))
+
+    Raises ConformingContact naming the contact if an eigenvalue of L_rel on T is not positive
+    beyond tol.pd_rel times the largest curvature involved (conforming or interpenetrating).
+    """
+    L_rel = np.asarray(L_finger, dtype=float) + np.asarray(L_part, dtype=float)
+    values, directions = tangent_eigen(L_rel, n)
+    scale = np.maximum(np.abs(np.asarray(L_finger)).max(axis=(-1, -2)),
+                       np.abs(np.asarray(L_part)).max(axis=(-1, -2)))
+    bad = values[..., 0] <= tol.pd_rel * scale
+    if np.any(bad):
+        i = int(np.flatnonzero(np.atleast_1d(bad))[0])
+        name = labels[i] if labels is not None else f"contact {i}"
+        kv = np.atleast_2d(values)[i]
+        raise ConformingContact(
+            f"{name}: relative curvature is not positive definite (principal relative curvatures "
+            f"{kv[0]:.6g}, {kv[1]:.6g} 1/m): the contact is conforming or interpenetrating and Hertz "
+            "theory does not apply; use a finger more curved than the part's face")
+    if not np.all(np.isfinite(values)):
+        raise InvalidInput("relative curvature is not finite")
+    return L_rel, tangent_inverse(L_rel, n), values, directions
