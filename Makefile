@@ -21,7 +21,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)
-	$(BIN)/hertzfix analyze examples/grasps/triangle_flat.json
+	$(BIN)/hertzfix analyze examples/grasps/block_321.json
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/paper_table1.py

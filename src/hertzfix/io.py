@@ -1,0 +1,304 @@
+"""The JSON interchange formats (DESIGN.md) and atomic file writes.
+
+- ``hertzfix.grasp/1``: a grasp or fixture (input of ``hertzfix analyze``), SI units.
+- ``hertzfix.analysis/1``: its analysis (output of ``hertzfix analyze --json``).
+
+Input is validated once here, at the boundary; every problem raises :class:`InvalidGrasp` with a
+message that names the contact and field, e.g. ``contact 3: normal must be a unit 3-vector, got
+[0, 0, 0]``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InvalidGrasp, InvalidMaterial
+from .grasp import Analysis, Finger, Grasp, MassProperties
+from .materials import Material, parse_material
+from .surface import tangent_basis
+from .tol import tol
+
+__all__ = [
+    "GRASP_FORMAT",
+    "ANALYSIS_FORMAT",
+    "grasp_from_dict",
+    "grasp_to_dict",
+    "load_grasp",
+    "analysis_to_dict",
+    "write_json_atomic",
+    "write_bytes_atomic",
+]
+
+GRASP_FORMAT = "hertzfix.grasp/1"
+ANALYSIS_FORMAT = "hertzfix.analysis/1"
+
+
+def _fmt(value):
+    try:
+        return json.dumps(value)
+    except (TypeError, ValueError):
+        return repr(value)
+
+
+def _number(value, where):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InvalidGrasp(f"{where} must be a number, got {_fmt(value)}")
+    if not math.isfinite(value):
+        raise InvalidGrasp(f"{where} must be finite, got {value}")
+    return float(value)
+
+
+def _vector(value, n, where):
+    if not isinstance(value, list) or len(value) != n:
+        raise InvalidGrasp(f"{where} must be a list of {n} numbers, got {_fmt(value)}")
+    return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)])
+
+
+def _require(obj, key, where):
+    if not isinstance(obj, dict):
+        raise InvalidGrasp(f"{where} must be a JSON object, got {_fmt(obj)}")
+    if key not in obj:
+        raise InvalidGrasp(f"{where}: missing field '{key}'")
+    return obj[key]
+
+
+def _unit(value, where):
+    v = _vector(value, 3, where)
+    norm = np.linalg.norm(v)
+    if abs(norm - 1.0) > tol.unit_norm:
+        raise InvalidGrasp(f"{where} must be a unit 3-vector, got {_fmt(value)} (norm {norm:.6g})")
+    return v / norm
+
+
+def _material(value, where):
+    try:
+        if isinstance(value, (str, dict)):
+            return parse_material(value)
+    except InvalidMaterial as exc:
+        raise InvalidGrasp(f"{where}: {exc}") from None
+    raise InvalidGrasp(f"{where} must be a material name or an object with E and nu, "
+                       f"got {_fmt(value)}")
+
+
+def _curvature(obj, normal, where):
+    """principal (2,) and directions (2, 3) orthonormal in n⊥; directions may be omitted when the
+    two curvatures are equal (umbilic point: every direction is principal)."""
+    k = _vector(_require(obj, "principal", where), 2, f"{where}.principal")
+    if "directions" not in obj:
+        if k[0] != k[1]:
+            raise InvalidGrasp(f"{where}: missing field 'directions' (needed when the two "
+                               "principal curvatures differ)")
+        return k, tangent_basis(normal)
+    dirs = obj["directions"]
+    if not isinstance(dirs, list) or len(dirs) != 2:
+        raise InvalidGrasp(f"{where}.directions must be a list of two 3-vectors, got {_fmt(dirs)}")
+    d = np.stack([_unit(dirs[j], f"{where}.directions[{j}]") for j in range(2)])
+    if abs(d[0] @ normal) > tol.orthogonal or abs(d[1] @ normal) > tol.orthogonal:
+        raise InvalidGrasp(f"{where}.directions must be perpendicular to the normal")
+    if abs(d[0] @ d[1]) > tol.orthogonal:
+        raise InvalidGrasp(f"{where}.directions must be perpendicular to each other")
+    # Make them exactly orthonormal in n⊥ (inputs are good to tol.orthogonal only).
+    d0 = d[0] - (d[0] @ normal) * normal
+    d0 /= np.linalg.norm(d0)
+    d1 = np.cross(normal, d0)
+    d1 *= np.sign(d1 @ d[1]) or 1.0
+    return k, np.stack([d0, d1])
+
+
+def _finger(obj, normal, where):
+    shape = _require(obj, "shape", where)
+    material = _material(_require(obj, "material", where), f"{where}.material")
+    if shape == "sphere":
+        r = _number(_require(obj, "radius", where), f"{where}.radius")
+        if r <= 0:
+            raise InvalidGrasp(f"{where}.radius must be > 0 m for a sphere, got {r}")
+        return Finger("sphere", material, radius=r)
+    if shape == "general":
+        k, d = _curvature(obj, normal, where)
+        return Finger("general", material, curvatures=(float(k[0]), float(k[1])),
+                      directions=tuple(map(tuple, d)))
+    raise InvalidGrasp(f"{where}.shape must be 'sphere' or 'general', got {_fmt(shape)}")
+
+
+def _mass_properties(obj, where="mass_properties"):
+    mass = _number(_require(obj, "mass", where), f"{where}.mass")
+    if mass <= 0:
+        raise InvalidGrasp(f"{where}.mass must be > 0 kg, got {mass}")
+    com = _vector(_require(obj, "center_of_mass", where), 3, f"{where}.center_of_mass")
+    rows = _require(obj, "inertia", where)
+    if not isinstance(rows, list) or len(rows) != 3:
+        raise InvalidGrasp(f"{where}.inertia must be a 3x3 list, got {_fmt(rows)}")
+    inertia = np.stack([_vector(r, 3, f"{where}.inertia[{i}]") for i, r in enumerate(rows)])
+    if not np.allclose(inertia, inertia.T, rtol=1e-9, atol=1e-12 * np.abs(inertia).max()):
+        raise InvalidGrasp(f"{where}.inertia must be symmetric")
+    if np.linalg.eigvalsh(inertia)[0] <= 0:
+        raise InvalidGrasp(f"{where}.inertia must be positive definite")
+    return MassProperties(mass, com, inertia)
+
+
+def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
+    """Validate a ``hertzfix.grasp/1`` object and build a :class:`Grasp`.
+
+    require_preload : every contact must carry exactly one of ``overlap`` (m) / ``force`` (N);
+    when False (a preload program will choose the forces) they may be omitted.
+    """
+    if not isinstance(data, dict):
+        raise InvalidGrasp(f"the grasp must be a JSON object, got {type(data).__name__}")
+    fmt = data.get("format")
+    if fmt != GRASP_FORMAT:
+        raise InvalidGrasp(f"format must be {GRASP_FORMAT!r}, got {_fmt(fmt)}")
+    origin = _vector(data.get("origin", [0.0, 0.0, 0.0]), 3, "origin")
+    part = _require(data, "part", "grasp")
+    part_material = _material(part, "part")
+    mp = _mass_properties(data["mass_properties"]) if data.get("mass_properties") is not None \
+        else None
+    contacts = _require(data, "contacts", "grasp")
+    if not isinstance(contacts, list) or not contacts:
+        raise InvalidGrasp("contacts must be a non-empty list")
+    pts, nrm, ks, ds, fingers, ovl, frc = [], [], [], [], [], [], []
+    for i, c in enumerate(contacts):
+        where = f"contact {i}"
+        if not isinstance(c, dict):
+            raise InvalidGrasp(f"{where} must be a JSON object, got {_fmt(c)}")
+        p = _vector(_require(c, "point", where), 3, f"{where}: point")
+        n = _unit(_require(c, "normal", where), f"{where}: normal")
+        pc = _require(c, "part_curvature", where)
+        if not isinstance(pc, dict):
+            raise InvalidGrasp(f"{where}: part_curvature must be an object, got {_fmt(pc)}")
+        k, d = _curvature(pc, n, f"{where}: part_curvature")
+        fingers.append(_finger(_require(c, "finger", where), n, f"{where}: finger"))
+        has_o, has_f = c.get("overlap") is not None, c.get("force") is not None
+        if has_o and has_f:
+            raise InvalidGrasp(f"{where}: give 'overlap' or 'force', not both")
+        if require_preload and not (has_o or has_f):
+            raise InvalidGrasp(f"{where}: missing field 'overlap' or 'force'")
+        o = _number(c["overlap"], f"{where}: overlap") if has_o else math.nan
+        f = _number(c["force"], f"{where}: force") if has_f else math.nan
+        if has_o and o <= 0:
+            raise InvalidGrasp(f"{where}: overlap must be > 0 m, got {o}")
+        if has_f and f <= 0:
+            raise InvalidGrasp(f"{where}: force must be > 0 N, got {f}")
+        pts.append(p), nrm.append(n), ks.append(k), ds.append(d), ovl.append(o), frc.append(f)
+    return Grasp(np.array(pts), np.array(nrm), np.array(ks), np.array(ds), tuple(fingers),
+                 part_material, np.array(ovl), np.array(frc), origin, mp)
+
+
+def load_grasp(path, require_preload: bool = True) -> Grasp:
+    """Read and validate a grasp file; errors are prefixed with the file name."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InvalidGrasp(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidGrasp(f"{path}: cannot read: {exc}") from None
+    try:
+        data = json.loads(text, parse_constant=lambda c: math.nan if c == "NaN" else
+                          (math.inf if c == "Infinity" else -math.inf))
+    except json.JSONDecodeError as exc:
+        raise InvalidGrasp(f"{path}: not valid JSON: {exc}") from None
+    try:
+        return grasp_from_dict(data, require_preload)
+    except InvalidGrasp as exc:
+        raise InvalidGrasp(f"{path}: {exc}") from None
+
+
+def _material_dict(m: Material):
+    if m.name != "custom":
+        return {"material": m.name}
+    out = {"E": m.E, "nu": m.nu}
+    if math.isfinite(m.density):
+        out["density"] = m.density
+    if math.isfinite(m.allowable_stress):
+        out["allowable_stress"] = m.allowable_stress
+    return out
+
+
+def grasp_to_dict(grasp: Grasp) -> dict:
+    """The ``hertzfix.grasp/1`` object of a grasp (round-trips through grasp_from_dict)."""
+    contacts = []
+    for i in range(grasp.m):
+        f = grasp.fingers[i]
+        fd = {"shape": f.shape, "material": _material_dict(f.material)}
+        if f.shape == "sphere":
+            fd["radius"] = f.radius
+        else:
+            fd["principal"] = list(f.curvatures)
+            fd["directions"] = [list(d) for d in f.directions]
+        c = {"point": grasp.points[i].tolist(), "normal": grasp.normals[i].tolist(),
+             "part_curvature": {"principal": grasp.part_curvatures[i].tolist(),
+                                "directions": grasp.part_directions[i].tolist()},
+             "finger": fd}
+        if np.isfinite(grasp.forces[i]):
+            c["force"] = float(grasp.forces[i])
+        elif np.isfinite(grasp.overlaps[i]):
+            c["overlap"] = float(grasp.overlaps[i])
+        contacts.append(c)
+    out = {"format": GRASP_FORMAT, "origin": grasp.origin.tolist(),
+           "part": _material_dict(grasp.part_material)}
+    if grasp.mass_properties is not None:
+        mp = grasp.mass_properties
+        out["mass_properties"] = {"mass": mp.mass, "center_of_mass": mp.center_of_mass.tolist(),
+                                  "inertia": mp.inertia.tolist()}
+    out["contacts"] = contacts
+    return out
+
+
+def analysis_to_dict(a: Analysis) -> dict:
+    """The ``hertzfix.analysis/1`` object (every field DESIGN.md lists)."""
+    quality = {"scaled_lambda_min": a.scaled_lambda_min, "length": a.length, "k0": a.k0}
+    if a.natural_frequencies is not None:
+        quality["natural_frequencies_hz"] = a.natural_frequencies.tolist()
+        quality["lowest_frequency_hz"] = float(a.natural_frequencies[0])
+    return {
+        "format": ANALYSIS_FORMAT,
+        "K": a.K.tolist(), "K_first_order": a.K_first_order.tolist(),
+        "K_second_order": a.K_second_order.tolist(), "K_scaled": a.K_scaled.tolist(),
+        "eigenvalues": a.eigenvalues.tolist(),
+        "stable_first_order": a.stable_first_order, "stable": a.stable,
+        "equilibrium_residual": a.equilibrium_residual.tolist(),
+        "equilibrium_relative": a.equilibrium_relative,
+        "quality": quality,
+        "second_order_indicators": {"psi_bar_norm": a.psi_bar_norm,
+                                    "destabilizing_lambda": a.destabilizing_lambda},
+        "contacts": [{
+            "overlap": c.overlap, "force": c.force, "stiffness": c.stiffness,
+            "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
+            "r_rel": list(c.r_rel), "eccentricity": c.eccentricity,
+            "semi_axes": list(c.semi_axes), "p_max": c.p_max, "stress_ratio": c.stress_ratio,
+            "a_over_r_rel2": c.a_over_r_rel2, "hertz_valid": c.hertz_valid,
+            "contact_type": c.contact_type,
+            "delta_L_finger": c.delta_L_finger, "delta_L_part": c.delta_L_part,
+        } for c in a.contacts],
+    }
+
+
+def write_bytes_atomic(path, data: bytes) -> None:
+    """Write a file atomically: a temporary file in the same folder, fsync, then rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def write_json_atomic(path, obj) -> None:
+    """Write JSON atomically (NaN/inf are refused: a result with NaN in it is a bug)."""
+    text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
+    write_bytes_atomic(path, text.encode("utf-8"))

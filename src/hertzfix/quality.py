@@ -1,0 +1,90 @@
+"""Frame-invariant quality of a held part (FORMULAS §10).
+
+λ_min(K) mixes N/m with N·m/rad and depends on the origin; the generalized eigenvalues of
+K x = λ M x, with M the 6x6 spatial inertia about the same origin, do not: λ_i = ω_i², the
+squared natural angular frequencies of the part on its compliant contacts. Batched over leading
+axes. SI units.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .surface import skew
+
+__all__ = [
+    "spatial_inertia",
+    "generalized_eigenvalues",
+    "natural_frequencies",
+    "radius_of_gyration",
+    "characteristic_length",
+    "adjoint",
+]
+
+
+def spatial_inertia(mass, center_of_mass, inertia_com):
+    """M = [[m I, −m c^], [m c^, I_o]], I_o = I_c + m(|c|² I − c cᵀ) (FORMULAS §10).
+
+    mass : float, kg;  center_of_mass : (3,) m, relative to the reference origin;
+    inertia_com : (3, 3) kg·m² about the centre of mass  ->  (6, 6), translation first.
+    """
+    c = np.asarray(center_of_mass, dtype=float)
+    m = float(mass)
+    C = skew(c)
+    I_o = np.asarray(inertia_com, dtype=float) + m * (c @ c * np.eye(3) - np.outer(c, c))
+    return np.block([[m * np.eye(3), -m * C], [m * C, I_o]])
+
+
+def generalized_eigenvalues(K, M):
+    """Eigenvalues λ of K x = λ M x, ascending, via the Cholesky factor of M (FORMULAS §10).
+
+    K : (..., d, d) symmetric, N/m etc.;  M : (d, d) or (..., d, d) SPD  ->  (..., d), 1/s².
+    """
+    L = np.linalg.cholesky(np.asarray(M, dtype=float))
+    Li = np.linalg.inv(L)
+    A = Li @ np.asarray(K, dtype=float) @ np.swapaxes(Li, -1, -2)
+    return np.linalg.eigvalsh(0.5 * (A + np.swapaxes(A, -1, -2)))
+
+
+def natural_frequencies(K, M):
+    """Natural frequencies f_i = sqrt(λ_i)/2π in Hz, ascending (FORMULAS §10).
+
+    An unstable mode (λ < 0) is reported as −sqrt(−λ)/2π so that the sign survives.
+    K, M as in :func:`generalized_eigenvalues`  ->  (..., d), Hz.
+    """
+    lam = generalized_eigenvalues(K, M)
+    return np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
+
+
+def radius_of_gyration(mass, inertia_com):
+    """sqrt(tr(I_c) / (2 m)), m: the RMS distance of the mass from its centre."""
+    return float(np.sqrt(np.trace(np.asarray(inertia_com, dtype=float)) / (2.0 * mass)))
+
+
+def characteristic_length(points, mass_properties=None):
+    """ℓ for the scaled K̄ (FORMULAS §8): the radius of gyration when mass properties are known,
+    else the RMS distance of the contact points (m, 3) from their centroid. Returns m."""
+    if mass_properties is not None:
+        return radius_of_gyration(mass_properties.mass, mass_properties.inertia)
+    p = np.asarray(points, dtype=float)
+    ell = float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
+    if ell <= 0:
+        ell = float(np.max(np.linalg.norm(p, axis=1))) or 1.0
+    return ell
+
+
+def adjoint(R, t):
+    """Twist transformation for a change of reference frame, so that K' = Adᵀ K Ad.
+
+    The new frame has its origin at o' = o + t (t in the old axes) and axes rotated so that new
+    components = R · old components. A twist (v', ω') about o' in the new axes is, about o in the
+    old axes, v = Rᵀ v' + t × (Rᵀ ω'), ω = Rᵀ ω', i.e. ξ_old = Ad ξ_new with
+    Ad = [[Rᵀ, t^ Rᵀ], [0, Rᵀ]]. Stiffness (a quadratic form on twists) and spatial inertia both
+    transform as X' = Adᵀ X Ad, which leaves the eigenvalues of K x = λ M x unchanged.
+
+    R : (3, 3) rotation;  t : (3,) m  ->  (6, 6)
+    """
+    R = np.asarray(R, dtype=float)
+    Rt = R.T
+    T = skew(np.asarray(t, dtype=float))
+    return np.block([[Rt, T @ Rt], [np.zeros((3, 3)), Rt]])
