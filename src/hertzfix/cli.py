@@ -61,11 +61,15 @@ def cmd_analyze(args) -> int:
     grasp = load_grasp(args.grasp, require_preload=args.preload is None)
     preload_note = None
     extra = {}
-    if args.preload is not None:
-        from .preload_cli import choose_preload
+    try:
+        if args.preload is not None:
+            from .preload_cli import choose_preload
 
-        grasp, preload_note, extra = choose_preload(grasp, args)
-    analysis = analyze(grasp, length=args.length)
+            grasp, preload_note, extra = choose_preload(grasp, args)
+        analysis = analyze(grasp, length=args.length)
+    except HertzfixError as exc:   # name the file in errors found past loading
+        exc.args = (f"{args.grasp}: {exc}",) + exc.args[1:]
+        raise
     out = analysis_to_dict(analysis)
     out.update(extra)
     if args.json == "-":

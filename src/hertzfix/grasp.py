@@ -229,7 +229,8 @@ def analyze(grasp: Grasp, length: float | None = None) -> Analysis:
     if np.any(need & np.isnan(forces)):
         i = int(np.flatnonzero(need & np.isnan(forces))[0])
         raise InvalidGrasp(f"contact {i}: needs an 'overlap' or a 'force' (or choose a preload)")
-    delta[need] = law.overlap(forces)[need]
+    if np.any(need):
+        delta[need] = hertz.point_overlap(forces[need], law.c[need])
     if np.any(delta <= 0):
         i = int(np.flatnonzero(delta <= 0)[0])
         raise InvalidGrasp(f"contact {i}: overlap must be > 0 for a loaded contact, got "

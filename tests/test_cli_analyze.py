@@ -1,0 +1,121 @@
+"""`hertzfix analyze`: the summary, the analysis JSON, and one clear line for every bad input."""
+
+import copy
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hertzfix.cli import main
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "grasps"
+BLOCK = json.loads((EXAMPLES / "block_321.json").read_text())
+
+ANALYSIS_FIELDS = {"K", "K_first_order", "K_second_order", "eigenvalues", "stable_first_order",
+                   "stable", "equilibrium_residual", "quality", "contacts"}
+CONTACT_FIELDS = {"overlap", "force", "stiffness", "gradient", "hessian", "r_rel", "eccentricity",
+                  "semi_axes", "p_max", "stress_ratio", "hertz_valid", "a_over_r_rel2"}
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.json")), ids=lambda p: p.name)
+def test_every_example_analyzes(path, tmp_path, capsys):
+    out = tmp_path / "a.json"
+    assert main(["analyze", str(path), "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "natural frequencies" in text and "p_max MPa" in text
+    data = json.loads(out.read_text())
+    assert data["format"] == "hertzfix.analysis/1"
+    assert ANALYSIS_FIELDS <= data.keys()
+    assert all(CONTACT_FIELDS <= c.keys() for c in data["contacts"])
+    assert np.array(data["K"]).shape == (6, 6)
+    assert len(data["quality"]["natural_frequencies_hz"]) == 6
+
+
+def test_json_to_stdout(capsys):
+    assert main(["analyze", str(EXAMPLES / "block_321.json"), "--json", "-"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["stable"] is True and data["stable_first_order"] is True
+
+
+def test_console_script_runs_without_traceback(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    r = subprocess.run([sys.executable, "-m", "hertzfix.cli", "analyze", str(bad)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr
+    assert r.stderr.count("\n") == 1 and "not valid JSON" in r.stderr
+
+
+def mutate(fn):
+    d = copy.deepcopy(BLOCK)
+    fn(d)
+    return d
+
+
+def set_in(path, value):
+    def fn(d):
+        obj = d
+        for k in path[:-1]:
+            obj = obj[k]
+        obj[path[-1]] = value
+    return fn
+
+
+def delete(path):
+    def fn(d):
+        obj = d
+        for k in path[:-1]:
+            obj = obj[k]
+        del obj[path[-1]]
+    return fn
+
+
+def conforming(d):
+    # a concave face of radius 20 mm under a tip of radius 20 mm: L_rel = 0 in every direction
+    c = d["contacts"][4]
+    c["part_curvature"]["principal"] = [-50.0, -50.0]
+
+
+BAD = [
+    ("wrong format", set_in(["format"], "hertzfix.grasp/9"), "format must be"),
+    ("missing contacts", delete(["contacts"]), "missing field 'contacts'"),
+    ("missing point", delete(["contacts", 3, "point"]), "contact 3: missing field 'point'"),
+    ("non-numeric", set_in(["contacts", 2, "point"], [0, "a", 0]), "contact 2: point[1] must be"),
+    ("zero normal", set_in(["contacts", 3, "normal"], [0, 0, 0]),
+     "contact 3: normal must be a unit 3-vector, got [0, 0, 0]"),
+    ("non-unit normal", set_in(["contacts", 1, "normal"], [0, 0, 2]), "contact 1: normal must be"),
+    ("NaN force", set_in(["contacts", 5, "force"], float("nan")),
+     "contact 5: force must be finite"),
+    ("negative radius", set_in(["contacts", 0, "finger", "radius"], -0.002),
+     "contact 0: finger.radius must be > 0"),
+    ("conforming", conforming, "contact 4: relative curvature is not positive definite"),
+    ("unknown material", set_in(["part", "material"], "unobtanium"), "unknown material"),
+    ("both preloads", set_in(["contacts", 6, "overlap"], 1e-6), "contact 6: give 'overlap' or"),
+    ("no preload", delete(["contacts", 7, "force"]), "contact 7: missing field 'overlap' or"),
+    ("bad inertia", set_in(["mass_properties", "inertia"], [[1, 0, 0], [0, -1, 0], [0, 0, 1]]),
+     "inertia must be positive definite"),
+    ("contacts not a list", set_in(["contacts"], {}), "contacts must be a non-empty list"),
+]
+
+
+@pytest.mark.parametrize("name,fn,message", BAD, ids=[b[0] for b in BAD])
+def test_bad_input_one_clear_line(name, fn, message, tmp_path, capsys):
+    src = tmp_path / "g.json"
+    text = json.dumps(mutate(fn))
+    src.write_text(text)
+    out = tmp_path / "out.json"
+    assert main(["analyze", str(src), "--json", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hertzfix: error: ") and err.count("\n") == 1
+    assert message in err and str(src) in err
+    assert not out.exists()                 # no output file
+    assert src.read_text() == text          # the input is untouched
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["analyze", str(tmp_path / "nope.json")]) == 2
+    assert "no such file" in capsys.readouterr().err
