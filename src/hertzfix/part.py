@@ -1,0 +1,427 @@
+"""A part from a CAD mesh: loading and validation, mass properties, contact candidates and filters.
+
+Units: the mesh is scaled to metres at load (``units`` names the file's unit); everything after
+that is SI. Arrays are rows: points (n, 3) m, normals (n, 3). Normals of candidates point INTO
+the part and curvatures are positive where the part is convex (FORMULAS §1, §3); the mesh itself
+keeps trimesh's outward winding.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import math
+import os
+import struct
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from . import curvature as _curv
+from .errors import InvalidInput, InvalidPart
+
+__all__ = [
+    "UNITS",
+    "Part",
+    "Candidates",
+    "load_part",
+    "sample_candidates",
+    "near_edge",
+    "reachable",
+    "keep_out_normal",
+    "keep_out_box",
+]
+
+#: Length of one file unit in metres.
+UNITS: dict[str, float] = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
+_FORMATS = ("stl", "obj", "ply")
+#: A face whose area is below this fraction of (mesh extent)² is degenerate: 1e-14 is ~100 ulp of
+#: the squared extent, far below any real facet (a 1 µm² facet on a 1 m part is 1e-12).
+_DEGENERATE_AREA_REL = 1e-14
+#: A part whose volume is below this fraction of its bounding-box volume is "no volume" (a sheet
+#: closed on itself); real parts, even thin-walled, are above 1e-4.
+_MIN_VOLUME_REL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Part:
+    """A validated, watertight, outward-wound part mesh in metres.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh    in m, outward winding, watertight.
+    path : str                the file it came from.
+    units : str               the file's length unit (mm, cm, m, in).
+    sha256 : str              hash of the file's bytes (hex).
+    repairs : tuple of str    what was repaired at load, in order (empty if nothing).
+    """
+
+    mesh: trimesh.Trimesh
+    path: str
+    units: str
+    sha256: str
+    repairs: tuple[str, ...] = ()
+
+    def mass_properties(self, material) -> tuple[float, np.ndarray, np.ndarray]:
+        """Mass, centre of mass and inertia about the centre of mass, for a uniform density.
+
+        Parameters
+        ----------
+        material : Material or float   a material with ``.density`` (kg/m^3), or the density.
+
+        Returns
+        -------
+        mass : float, kg
+        center_of_mass : (3,) float, m
+        inertia : (3, 3) float, kg m^2   about the centre of mass, in the part's axes.
+        """
+        density = float(getattr(material, "density", material))
+        if not math.isfinite(density) or density <= 0:
+            raise InvalidInput(f"{self.path}: mass properties need a positive finite density, "
+                               f"got {density!r}")
+        props = trimesh.triangles.mass_properties(self.mesh.triangles, density=density)
+        return (float(props["mass"]), np.asarray(props["center_mass"], dtype=float),
+                np.asarray(props["inertia"], dtype=float))
+
+    def radius_of_gyration(self, material=1.0) -> float:
+        """Characteristic length ℓ = sqrt(tr(I_c) / (2 m)), m: the RMS distance of the mass from
+        the centre of mass (independent of the density; FORMULAS §8 needs some ℓ)."""
+        mass, _, inertia = self.mass_properties(material)
+        return float(np.sqrt(np.trace(inertia) / (2.0 * mass)))
+
+
+@dataclass(frozen=True, eq=False)
+class Candidates:
+    """Candidate contact points on a part, as row arrays of equal length n.
+
+    Attributes
+    ----------
+    points : (n, 3) float, m         on the surface.
+    normals : (n, 3) float, 1        unit, pointing INTO the part.
+    k1, k2 : (n,) float, 1/m         principal curvatures of the part, k1 >= k2, + where convex.
+    d1, d2 : (n, 3) float, 1         unit principal directions, ⟂ normal and to each other.
+    face : (n,) int                  mesh face of each point.
+    edge_distance : (n,) float, m    distance to the nearest sharp edge (inf if none).
+    region : (n,) int                smooth region (surfaces split at sharp edges).
+    flat : (n,) bool                 on a flat facet (k1 = k2 = 0 exactly).
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    d1: np.ndarray
+    d2: np.ndarray
+    face: np.ndarray
+    edge_distance: np.ndarray
+    region: np.ndarray
+    flat: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def select(self, mask) -> Candidates:
+        """The candidates where ``mask`` (n,) bool is True (or at integer indices ``mask``)."""
+        return Candidates(**{f.name: getattr(self, f.name)[mask] for f in fields(self)})
+
+
+# ---------------------------------------------------------------------------------------- loading
+
+def _header_face_count(path: Path, data_head: bytes, size: int, fmt: str) -> int | None:
+    """Face count from the file header where cheap, else None. Raises on a corrupt binary STL."""
+    if fmt == "stl":
+        if size < 84:
+            if data_head.lstrip().lower().startswith(b"solid"):
+                return None  # a (tiny) ASCII STL
+            raise InvalidPart(f"{path}: binary STL shorter than its 84-byte header ({size} bytes)")
+        (count,) = struct.unpack("<I", data_head[80:84])
+        if size == 84 + 50 * count:
+            return count
+        if data_head.lstrip().lower().startswith(b"solid"):
+            return None  # ASCII STL; its size says nothing exact
+        raise InvalidPart(f"{path}: truncated or corrupt binary STL: the header says {count} "
+                          f"faces ({84 + 50 * count} bytes), the file has {size} bytes")
+    if fmt == "ply":
+        head = data_head.split(b"end_header")[0]
+        for line in head.splitlines():
+            words = line.split()
+            if len(words) == 3 and words[0] == b"element" and words[1] == b"face":
+                try:
+                    return int(words[2])
+                except ValueError:
+                    raise InvalidPart(f"{path}: PLY header has a bad face count {line!r}") from None
+    return None
+
+
+def load_part(path, units: str = "mm", max_faces: int = 5_000_000) -> Part:
+    """Load, validate and repair a part mesh (STL, OBJ or PLY), scaled to metres.
+
+    Parameters
+    ----------
+    path : str or Path          the mesh file.
+    units : {'mm', 'cm', 'm', 'in'}   the file's length unit.
+    max_faces : int             refuse larger meshes (checked from the header where cheap).
+
+    Returns
+    -------
+    Part
+
+    Raises
+    ------
+    InvalidPart
+        The file is missing, unreadable, of an unknown type, empty, not a mesh, has non-finite
+        vertices, too many faces, or is not a closed volume even after repair. The message names
+        the file. Repairs made (degenerate or duplicate faces removed, winding fixed, holes filled,
+        inside-out mesh inverted) are listed in ``Part.repairs``.
+    """
+    if units not in UNITS:
+        raise InvalidInput(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+    path = Path(path)
+    fmt = path.suffix.lower().lstrip(".")
+    if fmt not in _FORMATS:
+        raise InvalidPart(f"{path}: unsupported mesh format {path.suffix!r}; expected "
+                          f"{', '.join('.' + f for f in _FORMATS)}")
+    try:
+        size = os.stat(path).st_size
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError as exc:
+        raise InvalidPart(f"{path}: cannot read the file ({exc.strerror or exc})") from None
+    if size == 0:
+        raise InvalidPart(f"{path}: the file is empty")
+    count = _header_face_count(path, head, size, fmt)
+    if count is not None and count > max_faces:
+        raise InvalidPart(f"{path}: {count} faces is more than max_faces={max_faces}")
+    if count == 0:
+        raise InvalidPart(f"{path}: the mesh has no faces")
+    with open(path, "rb") as fh:
+        data = fh.read()
+    digest = hashlib.sha256(data).hexdigest()
+    try:
+        mesh = trimesh.load(io.BytesIO(data), file_type=fmt, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types on bad input
+        raise InvalidPart(f"{path}: cannot parse as {fmt.upper()}: {exc}") from None
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise InvalidPart(f"{path}: does not contain a triangle mesh")
+    if len(mesh.faces) == 0 or len(mesh.vertices) == 0:
+        raise InvalidPart(f"{path}: the mesh is empty (no faces)")
+    if len(mesh.faces) > max_faces:
+        raise InvalidPart(f"{path}: {len(mesh.faces)} faces is more than max_faces={max_faces}")
+    if not np.all(np.isfinite(mesh.vertices)):
+        bad = int((~np.isfinite(mesh.vertices)).any(axis=1).sum())
+        raise InvalidPart(f"{path}: {bad} vertices have NaN or infinite coordinates")
+    mesh, repairs = _repair(mesh, path, fmt)
+    mesh.apply_scale(UNITS[units])
+    return Part(mesh=mesh, path=str(path), units=units, sha256=digest, repairs=tuple(repairs))
+
+
+def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str) -> tuple[trimesh.Trimesh, list[str]]:
+    """Merge, clean, orient and close a mesh; refuse what cannot be held -> (mesh, repairs)."""
+    repairs: list[str] = []
+    n_vert = len(mesh.vertices)
+    mesh.merge_vertices()
+    if fmt != "stl" and len(mesh.vertices) < n_vert:  # STL never shares vertices: no repair
+        repairs.append(f"merged {n_vert - len(mesh.vertices)} duplicate vertices")
+    extent = float(np.ptp(mesh.vertices, axis=0).max())
+    if extent == 0.0:
+        raise InvalidPart(f"{path}: all vertices coincide; the part has no volume")
+    f = mesh.faces
+    area = mesh.area_faces
+    ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    ok &= area > _DEGENERATE_AREA_REL * extent**2
+    if not ok.all():
+        repairs.append(f"removed {int((~ok).sum())} degenerate faces")
+        mesh.update_faces(ok)
+    unique = mesh.unique_faces()
+    if len(unique) < len(mesh.faces):
+        repairs.append(f"removed {len(mesh.faces) - len(unique)} duplicate faces")
+        mask = np.zeros(len(mesh.faces), dtype=bool)
+        mask[unique] = True
+        mesh.update_faces(mask)
+    mesh.remove_unreferenced_vertices()
+    if len(mesh.faces) == 0:
+        raise InvalidPart(f"{path}: no faces left after removing degenerate ones")
+    if not mesh.is_watertight:
+        trimesh.repair.fill_holes(mesh)
+        if mesh.is_watertight:
+            repairs.append("filled holes")
+        else:
+            edges = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
+            raise InvalidPart(f"{path}: the mesh is not watertight ({len(edges)} open edges "
+                              "after repair); a part needs a closed surface to have a mass")
+    if not mesh.is_winding_consistent:
+        trimesh.repair.fix_winding(mesh)
+        if not mesh.is_winding_consistent:
+            raise InvalidPart(f"{path}: face winding is inconsistent and could not be fixed "
+                              "(non-orientable or non-manifold surface)")
+        repairs.append("fixed inconsistent winding")
+    if mesh.volume < 0:
+        mesh.invert()
+        repairs.append("inverted inside-out winding")
+    bbox = float(np.prod(np.maximum(np.ptp(mesh.vertices, axis=0), 1e-300)))
+    if not mesh.volume > _MIN_VOLUME_REL * bbox:
+        raise InvalidPart(f"{path}: the closed surface encloses no volume "
+                          f"({mesh.volume:.3g} file units^3)")
+    return mesh, repairs
+
+
+# ------------------------------------------------------------------------------------- candidates
+
+def sample_candidates(part: Part, n: int = 2000, seed: int = 0, radius: float | None = None,
+                      sharp_angle: float = _curv.SHARP_ANGLE) -> Candidates:
+    """Evenly spaced candidate contact points with normals, curvatures and edge distances.
+
+    Points come from ``trimesh.sample.sample_surface_even`` (rejection to a minimum spacing), so
+    fewer than ``n`` may come back; the result is deterministic for a seed. Curvatures come from
+    :func:`hertzfix.curvature.principal_curvatures` (exact 0 on flat facets, exact on coarse
+    cylinders and spheres; see that module).
+
+    Parameters
+    ----------
+    part : Part
+    n : int                   number of points asked for.
+    seed : int                random seed.
+    radius : float, m, optional    minimum spacing (default: trimesh's, from the area and n).
+    sharp_angle : float, rad  dihedral angle at and above which an edge is sharp.
+
+    Returns
+    -------
+    Candidates
+    """
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise InvalidInput(f"n must be a positive integer, got {n!r}")
+    mesh = part.mesh
+    points, face = trimesh.sample.sample_surface_even(mesh, int(n), radius=radius, seed=seed)
+    face = np.asarray(face, dtype=np.int64)
+    seg = _curv.segment_surface(mesh, sharp_angle)
+    n_out, k1, k2, d1, d2, flat = _curv.principal_curvatures(mesh, points, face, seg)
+    # contact normals point into the part (FORMULAS §1); the fit used outward ones
+    return Candidates(points=np.asarray(points, dtype=float), normals=-n_out, k1=k1, k2=k2,
+                      d1=d1, d2=d2, face=face, edge_distance=_curv.edge_distance(seg, points),
+                      region=seg.face_region[face], flat=flat)
+
+
+# ---------------------------------------------------------------------------------------- filters
+# Each filter returns an (n,) bool mask that is True where its name is true; combine them, e.g.
+# ``keep = ~near_edge(c, a) & reachable(part, c, r, L) & ~keep_out_box(c, lo, hi)``, then
+# ``c.select(keep)``.
+
+def near_edge(cands: Candidates, min_distance: float) -> np.ndarray:
+    """True where a point is closer than ``min_distance`` (m) to a sharp edge.
+
+    Use the contact radius (the semi-axis a of the Hertz ellipse, plus a margin) as
+    ``min_distance``: there the contact ellipse would cross the edge.
+
+    Returns
+    -------
+    (n,) bool
+    """
+    return np.asarray(cands.edge_distance) < float(min_distance)
+
+
+def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length: float,
+              stations: int | None = None) -> np.ndarray:
+    """True where a spherical tip can come in along the inward normal and touch only there.
+
+    Two checks, both vectorized:
+
+    1. A ray from each point outward (along −normal) hits nothing within ``approach_length``.
+    2. The tip sphere, centred at ``p − tip_radius · normal`` (touching at p) and at stations up
+       to ``approach_length`` further out along the approach, keeps a distance of at least
+       ``tip_radius · (1 − 1e-3)`` from the part's surface: it touches the part at p only and the
+       swept tip collides with nothing on the way in. (The 1e-3 tolerates the point lying on a
+       facet while the sphere centre sees the neighbouring facets at slightly under r on curved
+       tessellated surfaces; it is ~0.1 % of the tip radius.)
+
+    Parameters
+    ----------
+    part : Part
+    cands : Candidates
+    tip_radius : float, m
+    approach_length : float, m   free travel needed along the approach.
+    stations : int, optional     sphere positions along the approach (default: spacing ≤ r/2,
+                                 at most 64).
+
+    Returns
+    -------
+    (n,) bool
+    """
+    r, length = float(tip_radius), float(approach_length)
+    if not (r > 0 and math.isfinite(r)) or not (length >= 0 and math.isfinite(length)):
+        raise InvalidInput(f"tip_radius must be > 0 and approach_length >= 0 (m), got {r!r}, "
+                           f"{length!r}")
+    mesh = part.mesh
+    p = np.asarray(cands.points, dtype=float)
+    out = -np.asarray(cands.normals, dtype=float)
+    n = len(p)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    ok = np.ones(n, dtype=bool)
+    scale = float(mesh.scale)
+    if length > 0:
+        eps = 1e-9 * scale  # step off the surface so the ray does not hit its own facet
+        loc, ray_idx, _ = mesh.ray.intersects_location(p + eps * out, out, multiple_hits=True)
+        if len(ray_idx):
+            dist = np.einsum("ij,ij->i", loc - p[ray_idx], out[ray_idx])
+            blocked = dist < length
+            ok[np.unique(ray_idx[blocked])] = False
+    if stations is None:
+        stations = int(min(64, max(1, math.ceil(length / (0.5 * r))) + 1)) if length > 0 else 1
+    s = np.linspace(0.0, length, stations) if stations > 1 else np.zeros(1)
+    centres = (p[:, None, :] + (r + s)[None, :, None] * out[:, None, :]).reshape(-1, 3)
+    dist = _surface_distance(mesh, centres).reshape(n, len(s))
+    ok &= (dist >= r * (1.0 - 1e-3)).all(axis=1)
+    return ok
+
+
+def _surface_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Unsigned distance (m) from points (n, 3) to the mesh surface (libigl AABB tree)."""
+    try:
+        import igl
+
+        sd, _, _, _ = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
+                                          np.ascontiguousarray(mesh.vertices, dtype=float),
+                                          np.ascontiguousarray(mesh.faces, dtype=np.int64))
+        return np.abs(np.asarray(sd))
+    except ImportError:  # pragma: no cover - libigl is a hard dependency; trimesh is slower
+        return trimesh.proximity.closest_point(mesh, points)[1]
+
+
+def keep_out_normal(cands: Candidates, direction, angle_deg: float) -> np.ndarray:
+    """True where the OUTWARD normal (−normals) is within ``angle_deg`` of ``direction``.
+
+    E.g. ``direction = (0, 0, -1)``, 30°: the faces the part rests on.
+
+    Parameters
+    ----------
+    cands : Candidates
+    direction : (3,) float       any length > 0.
+    angle_deg : float, degrees
+
+    Returns
+    -------
+    (n,) bool
+    """
+    d = np.asarray(direction, dtype=float).reshape(-1)
+    norm = np.linalg.norm(d) if d.shape == (3,) else 0.0
+    if not (norm > 0 and np.isfinite(norm)):
+        raise InvalidInput(f"direction must be a nonzero finite 3-vector, got {direction!r}")
+    cos = -np.asarray(cands.normals) @ (d / norm)
+    return cos >= np.cos(np.radians(float(angle_deg)))
+
+
+def keep_out_box(cands: Candidates, lo, hi) -> np.ndarray:
+    """True where a point lies in the axis-aligned box lo <= p <= hi (m, (3,) each).
+
+    Returns
+    -------
+    (n,) bool
+    """
+    lo = np.asarray(lo, dtype=float).reshape(-1)
+    hi = np.asarray(hi, dtype=float).reshape(-1)
+    if lo.shape != (3,) or hi.shape != (3,) or np.any(lo > hi):
+        raise InvalidInput(f"keep-out box needs lo <= hi, two 3-vectors in m; got {lo}, {hi}")
+    p = np.asarray(cands.points)
+    return np.all((p >= lo) & (p <= hi), axis=1)
