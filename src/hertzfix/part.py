@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import breadth_first_order
 
 from . import curvature as _curv
 from .errors import InvalidInput, InvalidPart
@@ -244,7 +246,7 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str) -> tuple[trimesh.Trimes
     if len(mesh.faces) == 0:
         raise InvalidPart(f"{path}: no faces left after removing degenerate ones")
     if not mesh.is_watertight:
-        trimesh.repair.fill_holes(mesh)
+        _fill_small_holes(mesh)
         if mesh.is_watertight:
             repairs.append("filled holes")
         else:
@@ -252,7 +254,7 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str) -> tuple[trimesh.Trimes
             raise InvalidPart(f"{path}: the mesh is not watertight ({len(edges)} open edges "
                               "after repair); a part needs a closed surface to have a mass")
     if not mesh.is_winding_consistent:
-        trimesh.repair.fix_winding(mesh)
+        _fix_winding(mesh)
         if not mesh.is_winding_consistent:
             raise InvalidPart(f"{path}: face winding is inconsistent and could not be fixed "
                               "(non-orientable or non-manifold surface)")
@@ -265,6 +267,65 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str) -> tuple[trimesh.Trimes
         raise InvalidPart(f"{path}: the closed surface encloses no volume "
                           f"({mesh.volume:.3g} file units^3)")
     return mesh, repairs
+
+
+def _fix_winding(mesh: trimesh.Trimesh) -> None:
+    """Make face winding consistent over each connected piece (what ``trimesh.repair.fix_winding``
+    does, without its networkx dependency): breadth-first over face adjacency, flipping a face
+    when it shares an edge in the same direction as its already-oriented neighbour."""
+    adj = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+    edge = np.asarray(mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2)
+    faces = mesh.faces
+    # does face f traverse edge (u, v) as u -> v?
+    def forward(f, u, v):
+        rolled = np.roll(faces[f], -1, axis=1)
+        return np.any((faces[f] == u[:, None]) & (rolled == v[:, None]), axis=1)
+
+    same = forward(adj[:, 0], edge[:, 0], edge[:, 1]) == forward(adj[:, 1], edge[:, 0], edge[:, 1])
+    n = len(faces)
+    graph = coo_matrix((same.astype(float) + 1.0, (adj[:, 0], adj[:, 1])), shape=(n, n)).tocsr()
+    graph = graph + graph.T
+    flip = np.zeros(n, dtype=bool)
+    done = np.zeros(n, dtype=bool)
+    for root in range(n):
+        if done[root]:
+            continue
+        order, pred = breadth_first_order(graph, root, directed=False)
+        done[order] = True
+        for f in order[1:]:  # parents come before children in BFS order
+            flip[f] = flip[pred[f]] ^ (graph[f, pred[f]] == 2.0)
+    if flip.any():
+        new = faces.copy()
+        new[flip] = new[flip][:, ::-1]
+        mesh.faces = new
+
+
+def _fill_small_holes(mesh: trimesh.Trimesh, max_edges: int = 4) -> None:
+    """Close boundary loops of at most ``max_edges`` edges with a fan, wound to match.
+
+    Does what ``trimesh.repair.fill_holes`` does (it too fills only triangles and quads) without
+    its networkx dependency. Larger holes are left open: guessing a surface there would invent
+    geometry, and the part is refused instead.
+    """
+    directed = mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    once = trimesh.grouping.group_rows(np.sort(directed, axis=1), require_count=1)
+    boundary = directed[once]
+    # reversed boundary edges: vertex -> previous vertex along the hole
+    nxt = dict(zip(boundary[:, 1].tolist(), boundary[:, 0].tolist(), strict=True))
+    if len(nxt) != len(boundary):
+        return  # a vertex with two boundary loops through it: not a simple hole
+    new, seen = [], set()
+    for start in nxt:
+        if start in seen:
+            continue
+        loop = [start]
+        while len(loop) <= max_edges and nxt.get(loop[-1], start) != start:
+            loop.append(nxt[loop[-1]])
+        seen.update(loop)
+        if len(loop) <= max_edges and nxt.get(loop[-1]) == start:
+            new.extend([loop[0], loop[i], loop[i + 1]] for i in range(1, len(loop) - 1))
+    if new:
+        mesh.faces = np.vstack([mesh.faces, np.asarray(new, dtype=mesh.faces.dtype)])
 
 
 # ------------------------------------------------------------------------------------- candidates
