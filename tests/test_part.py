@@ -300,3 +300,16 @@ def test_example_parts_are_clean_closed_cad_meshes():
         assert 300 <= len(part.mesh.faces) <= 5000
         seg = segment_surface(part.mesh)
         assert seg.face_flat.any() and (~seg.face_flat).any()
+
+
+def test_reachable_on_a_tessellated_curved_part():
+    """A facet's own hit and its sagitta must not make a curved part look unreachable."""
+    from hertzfix.part import Part
+
+    mesh = trimesh.creation.torus(3.0, 1.0, major_sections=100, minor_sections=32)
+    part = Part(mesh, "torus", "m", "", ())
+    c = sample_candidates(part, 300, seed=0)
+    rho = np.hypot(c.points[:, 0], c.points[:, 1])
+    assert reachable(part, c, 0.1, 1.0).all()
+    ok = reachable(part, c, 0.1, 5.0)          # the hole is 4 wide: inner points are blocked
+    assert ok[rho > 3.5].all() and not ok[rho < 2.05].any()

@@ -426,14 +426,20 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
         loc, ray_idx, _ = mesh.ray.intersects_location(p + eps * out, out, multiple_hits=True)
         if len(ray_idx):
             dist = np.einsum("ij,ij->i", loc - p[ray_idx], out[ray_idx])
-            blocked = dist < length
+            # hits within 1e-7 of the part's scale are the point's own facet (seen at ~1e-16)
+            blocked = (dist > 1e-7 * scale) & (dist < length)
             ok[np.unique(ray_idx[blocked])] = False
     if stations is None:
         stations = int(min(64, max(1, math.ceil(length / (0.5 * r))) + 1)) if length > 0 else 1
     s = np.linspace(0.0, length, stations) if stations > 1 else np.zeros(1)
     centres = (p[:, None, :] + (r + s)[None, :, None] * out[:, None, :]).reshape(-1, 3)
     dist = _surface_distance(mesh, centres).reshape(n, len(s))
-    ok &= (dist >= r * (1.0 - 1e-3)).all(axis=1)
+    # the tip touches the smooth surface the facets approximate, so allow the facets' sagitta
+    # ℓ² |k| / 8 (ℓ the facet's longest edge), doubled, on top of 0.1 % of the tip radius
+    edge = np.asarray(mesh.edges_unique_length)[mesh.faces_unique_edges[cands.face]].max(axis=1)
+    kmax = np.maximum(np.abs(cands.k1), np.abs(cands.k2))
+    slack = 1e-3 * r + 0.25 * edge**2 * kmax
+    ok &= (dist >= r - slack[:, None]).all(axis=1)
     return ok
 
 
