@@ -26,7 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import ellipkm1, elliprd, expit, lambertw, logit
+from scipy.special import ellipe, ellipkm1, elliprd, expit, lambertw, logit
 
 from .errors import InvalidInput
 from .tol import tol
@@ -66,6 +66,9 @@ _RATIO_MAX = 1e295
 # Below this ratio − 1 the inverse series of Eq. 2 (error ~ (ratio − 1)^4 relative) replaces the
 # bisection, whose m is only good to ~1e-16 absolute because Eq. 2 depends on m through m1 = 1 − m.
 _RATIO_SERIES = 1e-5
+# Safeguarded Newton on Eq. 2 converges in ~5 steps from the 2/3 rule; bisection fallbacks
+# (each halves the bracket of width ~700) need at most ~60 more.
+_NEWTON_MAX = 100
 
 
 def _array(x, name: str) -> np.ndarray:
@@ -117,11 +120,13 @@ def eq2_ratio(m1):
 def elliptic_parameters(ratio):
     """Solve Eq. 2 exactly for the parameter m = e² and its complement m1 = 1 − e² = (b/a)².
 
-    Vectorized bisection on s = logit(m) over the bracket [logit(1e-6), logit(1 − 1e-300)],
-    in which variable an absolute step resolves both m (small) and m1 (small) to full relative
-    precision; the residual ln R_D(0,1,m1) − ln R_D(0,m1,1) − ln(ratio) increases monotonically
-    in s. For ratio − 1 < 1e-5 the inverse series m = (4/3)u − (14/9)u² + (31/18)u³,
-    u = ratio − 1 (from ratio = 1 + 3m/4 + 21m²/32 + 309m³/512) is used instead.
+    Vectorized safeguarded Newton iteration on s = logit(m) = ln(m/m1), started from the 2/3
+    rule and kept inside the bracket [logit(1e-6), logit(1 − 1e-300)] (bisection when a step
+    leaves it). In s an absolute step resolves both m (small) and m1 (small) to full relative
+    precision; the residual g(s) = ln R_D(0,1,m1) − ln R_D(0,m1,1) − ln(ratio) increases
+    monotonically in s and is evaluated without cancellation, so the root is exact to rounding.
+    For ratio − 1 < 1e-5 the inverse series m = (4/3)u − (14/9)u² + (31/18)u³, u = ratio − 1
+    (from ratio = 1 + 3m/4 + 21m²/32 + 309m³/512) is used instead.
 
     Parameters
     ----------
@@ -142,20 +147,33 @@ def elliptic_parameters(ratio):
     log_ratio = np.log(ratio)
     lo = np.full(ratio.shape, logit(1e-6))          # eq2_ratio there: 1 + 7.5e-7 < 1 + 1e-5
     hi = np.full(ratio.shape, -np.log(1e-300))      # m1 = 1e-300: ratio ≈ 3e297 > _RATIO_MAX
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if np.all((mid == lo) | (mid == hi)):       # bracket down to adjacent doubles
+    # start from the 2/3 rule, m1 ≈ ratio^(-4/3): s = ln(m/m1)
+    x = 4.0 / 3.0 * np.clip(log_ratio, 1e-300, 30.0)
+    s = np.clip(np.where(log_ratio > 30.0, 4.0 / 3.0 * log_ratio, np.log(np.expm1(x))), lo, hi)
+    for _ in range(_NEWTON_MAX):
+        m, m1 = expit(s), expit(-s)
+        rd_b = elliprd(0.0, 1.0, m1)
+        rd_a = elliprd(0.0, m1, 1.0)
+        g = np.log(rd_b) - np.log(rd_a) - log_ratio
+        lo = np.where(g < 0, s, lo)
+        hi = np.where(g > 0, s, hi)
+        # dg/ds from dK/dm = (E − m1 K)/(2 m m1), dE/dm = (E − K)/(2 m), dm/ds = m m1
+        E = ellipe(m)
+        dg = 3.0 * (E / m1 - 0.5 * ellipkm1(m1)) / rd_b - 1.5 * E / rd_a
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s_new = s - g / dg
+        outside = ~((s_new > lo) & (s_new < hi))    # also catches NaN: bisect instead
+        s_new = np.where(outside, 0.5 * (lo + hi), s_new)
+        s_new = np.where(g == 0, s, s_new)
+        converged = np.abs(s_new - s) <= 4e-16 * np.maximum(1.0, np.abs(s))
+        s = s_new
+        if np.all(converged | (u < _RATIO_SERIES)):
             break
-        m1 = expit(-mid)
-        g = np.log(elliprd(0.0, 1.0, m1)) - np.log(elliprd(0.0, m1, 1.0)) - log_ratio
-        below = g < 0
-        lo = np.where(below, mid, lo)
-        hi = np.where(below, hi, mid)
-    s = 0.5 * (lo + hi)
     m = expit(s)
     m1 = expit(-s)
     small = u < _RATIO_SERIES
-    m_series = u * (4.0 / 3.0 + u * (-14.0 / 9.0 + u * (31.0 / 18.0)))
+    us = np.minimum(u, _RATIO_SERIES)
+    m_series = us * (4.0 / 3.0 + us * (-14.0 / 9.0 + us * (31.0 / 18.0)))
     m = np.where(small, m_series, m)
     m1 = np.where(small, 1.0 - m_series, m1)
     return m, m1
