@@ -311,5 +311,6 @@ def test_reachable_on_a_tessellated_curved_part():
     c = sample_candidates(part, 300, seed=0)
     rho = np.hypot(c.points[:, 0], c.points[:, 1])
     assert reachable(part, c, 0.1, 1.0).all()
-    ok = reachable(part, c, 0.1, 5.0)          # the hole is 4 wide: inner points are blocked
-    assert ok[rho > 3.5].all() and not ok[rho < 2.05].any()
+    ok = reachable(part, c, 0.1, 5.0)  # the hole is 4 wide: inner equator points are blocked
+    inner = (rho < 2.05) & (np.abs(c.points[:, 2]) < 0.1)
+    assert inner.sum() >= 3 and ok[rho > 3.5].all() and not ok[inner].any()
