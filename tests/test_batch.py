@@ -1,0 +1,73 @@
+"""The batched spherical-tip path (batch.py, hertz_table.py) against the generic path."""
+
+import numpy as np
+import pytest
+
+from hertzfix import hertz
+from hertzfix.batch import contact_terms, fixture_stiffness
+from hertzfix.hertz_table import tabulated_coefficients
+from hertzfix.stiffness import overlap_gradient, overlap_hessian, stiffness_matrix
+from hertzfix.surface import relative_curvature, shrunk_weingarten, sphere_weingarten, weingarten
+
+
+def random_fixtures(B, m, seed):
+    rng = np.random.default_rng(seed)
+    n = rng.normal(size=(B, m, 3))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    t = np.cross(n, rng.normal(size=(B, m, 3)))
+    t /= np.linalg.norm(t, axis=-1, keepdims=True)
+    # left-handed second direction on purpose: the batch path must not depend on the sign
+    d = np.stack([t, -np.cross(n, t)], axis=-2)
+    k = rng.uniform(-40, 60, size=(B, m, 2))        # convex, concave and saddle faces
+    p = rng.normal(scale=0.05, size=(B, m, 3))
+    r = rng.uniform(0.004, 0.012, size=(B, m))      # tips more curved than any face (1/r > 40)
+    E = rng.uniform(5e10, 2e11, size=(B, m))
+    delta = rng.uniform(1e-7, 5e-6, size=(B, m))
+    return p, n, k, d, r, E, delta
+
+
+def generic(p, n, k, d, r, E, delta, origin):
+    L_B = weingarten(k, d)
+    L_A = sphere_weingarten(r, n)
+    _, _, kr, _ = relative_curvature(L_A, L_B, n)
+    law = hertz.point_contact(1 / kr[:, 0], 1 / kr[:, 1], E)
+    L_At = shrunk_weingarten(L_A, delta)
+    _, Li, _, _ = relative_curvature(L_At, L_B, n)
+    rho = p - origin
+    psi = overlap_hessian(L_At, L_B, Li, n, rho)
+    g = overlap_gradient(rho, n)
+    return stiffness_matrix(law.stiffness(delta), law.force(delta), g, psi), psi, law
+
+
+def test_fixture_stiffness_equals_generic_path():
+    p, n, k, d, r, E, delta = random_fixtures(6, 7, 0)
+    origin = np.array([0.01, -0.02, 0.03])
+    K, K1, K2, F = fixture_stiffness(p, n, k, d, r, E, delta, origin, chunk=4)
+    for b in range(6):
+        (Kg, K1g, K2g), psi, law = generic(p[b], n[b], k[b], d[b], r[b], E[b], delta[b], origin)
+        # 1e-9 relative: the batch path uses tabulated β1 (error < 1e-10) and other round-off.
+        for x, y in [(K[b], Kg), (K1[b], K1g), (K2[b], K2g)]:
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-9 * np.abs(y).max())
+        np.testing.assert_allclose(F[b], law.force(delta[b]), rtol=1e-9)
+        terms = contact_terms(p[b], n[b], k[b], d[b], r[b], E[b], delta[b], origin)
+        np.testing.assert_allclose(terms.hessians, psi, rtol=0, atol=1e-9 * np.abs(psi).max())
+        np.testing.assert_allclose(terms.eccentricity, law.e, atol=1e-9)
+
+
+@pytest.mark.parametrize("lo,hi", [(1.0, 1.0 + 1e-6), (1.0, 10.0), (10.0, 1e4), (1e4, 1e6)])
+def test_table_matches_exact_solution(lo, hi):
+    rng = np.random.default_rng(1)
+    ratio = np.exp(rng.uniform(np.log(lo), np.log(hi), 500))
+    e, b1, b2, b3 = tabulated_coefficients(ratio)
+    m, m1 = hertz.elliptic_parameters(ratio)
+    x1, x2, x3 = hertz.beta_coefficients(np.sqrt(m), m1)
+    # 1e-9: linear interpolation on 2^17 nodes of a cubic spline on 4096 exact nodes.
+    for got, want in [(b1, x1), (b2, x2), (b3, x3)]:
+        np.testing.assert_allclose(got, want, rtol=1e-9)
+    np.testing.assert_allclose(e, np.sqrt(m), atol=1e-8)
+
+
+def test_table_beyond_range_is_exact():
+    e, b1, _, _ = tabulated_coefficients(np.array([3e7]))
+    m, m1 = hertz.elliptic_parameters(np.array([3e7]))
+    assert b1[0] == hertz.beta_coefficients(np.sqrt(m), m1)[0][0]
