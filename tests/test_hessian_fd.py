@@ -1,5 +1,6 @@
 """The check that trusts no formula (FORMULAS §4): the finite-difference Hessian of the exact
-overlap of a spherical finger on analytic surfaces against Prop. 4.1, and Cor. 4.2 against the 3-D Ψ.
+overlap of a spherical finger on analytic surfaces against Prop. 4.1, and Cor. 4.2 against the
+3-D Ψ.
 
 For a spherical finger of radius r_A whose centre c is fixed in the world and a smooth body B, the
 overlap is exactly δ(q) = r_A − dist(y, ∂B), y = R(θ)ᵀ(c − d) the finger centre in B's frame
@@ -90,7 +91,8 @@ CASES = [(name, r, frac, seed)
          for name in SURFACES
          for r, frac in [(0.3, 0.01), (0.25, 0.25)]
          for seed in (1, 2)
-         if not (name == "sphere-concave" and r > 1.5) and not (name == "cylinder-concave" and r > 1.2)]
+         if not (name == "sphere-concave" and r > 1.5)
+         and not (name == "cylinder-concave" and r > 1.2)]
 
 
 @pytest.mark.parametrize("name,r_finger,frac,seed", CASES)

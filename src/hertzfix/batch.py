@@ -174,8 +174,11 @@ def fixture_stiffness(points, normals, curvatures, directions, tip_radius, E_sta
     pts = np.asarray(points, dtype=float)
     lead = pts.shape[:-2]
     m = pts.shape[-2]
-    flat = lambda x, tail: np.broadcast_to(np.asarray(x, dtype=float), lead + (m,) + tail).reshape(
-        (-1, m) + tail)  # noqa: E731
+
+    def flat(x, tail):
+        return np.broadcast_to(np.asarray(x, dtype=float), lead + (m,) + tail).reshape(
+            (-1, m) + tail)
+
     P, N = flat(pts, (3,)), flat(normals, (3,))
     Kc, D = flat(curvatures, (2,)), flat(directions, (2, 3))
     Rt, Es, Dl = flat(tip_radius, ()), flat(E_star, ()), flat(overlap, ())

@@ -1,7 +1,7 @@
 """Tabulated Hertz point-contact coefficients for batch evaluation (FORMULAS §6).
 
-Solving Eq. 2 exactly (``hertz.elliptic_parameters``) costs a vectorized bisection: ~50 µs per
-contact, far too slow for the 10⁵–10⁶ contacts a planner or a benchmark evaluates in one call.
+Solving Eq. 2 exactly (``hertz.elliptic_parameters``) costs a vectorized Newton solve: ~5 µs per
+contact, too slow for the 10⁵–10⁶ contacts a planner or a benchmark evaluates in one call.
 The coefficients are smooth functions of s = ln(r_rel1/r_rel2), so they are tabulated once from
 the exact solution on a uniform grid in s and interpolated with a cubic spline; outside the table
 the exact solver is used. Accuracy (tests/test_batch.py): relative error below 1e-9.

@@ -45,7 +45,8 @@ class Material:
         if self.E <= 0:
             raise InvalidMaterial(f"material {self.name!r}: E must be > 0 Pa, got {self.E!r}")
         if not -1.0 < self.nu < 0.5:
-            raise InvalidMaterial(f"material {self.name!r}: nu must be in (-1, 0.5), got {self.nu!r}")
+            raise InvalidMaterial(f"material {self.name!r}: nu must be in (-1, 0.5), "
+                                  f"got {self.nu!r}")
         for field in ("density", "allowable_stress"):
             value = getattr(self, field)
             if not isinstance(value, (int, float)) or math.isinf(value) or (

@@ -111,7 +111,8 @@ def planar_overlap_hessian(r_finger_tilde, r_part, n, rho):
     gives the limit [[0, n̄], [n̄ᵀ, r_Ã + ρ]] exactly.
 
     r_finger_tilde : (...) float, m   signed radius of the imaginary finger, r_A − δ0 (+ convex)
-    r_part         : (...) float, m   signed radius of the part's curve (+ convex, − concave, inf flat)
+    r_part         : (...) float, m   signed radius of the part's curve (+ convex, − concave,
+                                      inf flat)
     n              : (..., 2) unit into the part;  rho : (..., 2) m lever arm
     returns        : (..., 3, 3)
     """

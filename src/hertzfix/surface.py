@@ -143,8 +143,8 @@ def relative_curvature(L_finger, L_part, n, labels=None):
         kv = np.atleast_2d(values)[i]
         raise ConformingContact(
             f"{name}: relative curvature is not positive definite (principal relative curvatures "
-            f"{kv[0]:.6g}, {kv[1]:.6g} 1/m): the contact is conforming or interpenetrating and Hertz "
-            "theory does not apply; use a finger more curved than the part's face")
+            f"{kv[0]:.6g}, {kv[1]:.6g} 1/m): the contact is conforming or interpenetrating and "
+            "Hertz theory does not apply; use a finger more curved than the part's face")
     if not np.all(np.isfinite(values)):
         raise InvalidInput("relative curvature is not finite")
     return L_rel, tangent_inverse(L_rel, n), values, directions
