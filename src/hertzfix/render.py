@@ -1,0 +1,518 @@
+"""Pictures of a plan: the part with its contacts and preloads, and planner convergence (PNG).
+
+Headless and free of global state: figures are built with the object-oriented API
+(:class:`matplotlib.figure.Figure` on an Agg canvas, never ``pyplot``), matplotlib is imported
+inside the functions, and every file is written atomically (rendered to memory first, then
+:func:`hertzfix.io.write_bytes_atomic`), so a failed render never leaves a partial PNG behind.
+
+Array convention as everywhere in hertzfix: rows, SI units. ``points`` and ``normals`` are (n, 3)
+in metres and unit vectors; normals point INTO the part, so a preload arrow (the force the fixture
+tip applies to the part) points along the normal and ends at the contact point.
+"""
+
+from __future__ import annotations
+
+import io as _io
+import math
+
+import numpy as np
+
+from .errors import InvalidInput
+from .io import write_bytes_atomic
+
+__all__ = ["DISPLAY_UNITS", "render_plan", "render_convergence"]
+
+#: Display unit name -> factor from metres.
+DISPLAY_UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0, "um": 1e6, "µm": 1e6, "in": 1 / 0.0254}
+
+# Display constants (pictures only; no numerical tolerance lives here).
+_ARROW_FRACTION = 0.2  # largest preload arrow as a fraction of the part's bounding-box diagonal
+_NORMAL_FRACTION = 0.06  # inward normal line, same reference length
+_SHARP_EDGE_DEG = 35.0  # dihedral angle above which an edge is drawn as a feature line
+_PART_RGB = np.array([0.72, 0.76, 0.82])  # light steel blue-grey
+_PART_ALPHA = 0.32
+_AMBIENT = 0.45  # Lambert shading: intensity = ambient + (1 - ambient) |n . light|
+_LIGHT = np.array([0.35, -0.55, 0.76])  # world direction towards the light (from front-right-top)
+_PLAIN_ARROW = "#1f4e9c"  # arrow colour when no stress ratio is given
+_DPI = 110
+
+
+# --------------------------------------------------------------------------- input checks
+
+
+def _as_rows(value, n, name):
+    a = np.asarray(value, dtype=float)
+    if n is None:
+        ok = a.ndim == 2 and a.shape[1] == 3
+    else:
+        ok = a.shape == (n, 3)
+    if not ok:
+        want = "(n, 3)" if n is None else f"({n}, 3)"
+        raise InvalidInput(f"render: {name} must have shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InvalidInput(f"render: {name} must be finite")
+    return a
+
+
+def _as_vector(value, n, name):
+    a = np.asarray(value, dtype=float)
+    if a.shape != (n,):
+        raise InvalidInput(f"render: {name} must have shape ({n},), got {a.shape}")
+    if not np.all(np.isfinite(a)) or np.any(a < 0):
+        raise InvalidInput(f"render: {name} must be finite and non-negative, got {a.tolist()}")
+    return a
+
+
+def _unit_scale(units):
+    if units not in DISPLAY_UNITS:
+        raise InvalidInput(f"render: units must be one of {sorted(DISPLAY_UNITS)}, got {units!r}")
+    return DISPLAY_UNITS[units]
+
+
+# --------------------------------------------------------------------------- display mesh
+
+
+def _cluster(vertices, faces, cell):
+    """Vertex-clustering decimation: merge vertices in cubic cells of size ``cell``."""
+    keys = np.floor((vertices - vertices.min(axis=0)) / cell).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    merged = np.zeros((len(counts), 3))
+    np.add.at(merged, inverse, vertices)
+    merged /= counts[:, None]
+    f = inverse[faces]
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    f = f[keep]
+    _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    return merged, f[np.sort(first)]
+
+
+def _display_mesh(mesh, max_faces):
+    """Vertices (v, 3) m and faces (f, 3) int of a mesh with at most ``max_faces`` faces.
+
+    For display only: quadric decimation when trimesh's backend (fast_simplification) is
+    installed, otherwise vertex clustering on a grid sized for the target count, and as a last
+    resort a random subset of faces.
+    """
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    if len(faces) <= max_faces:
+        return vertices, faces
+    try:
+        simple = mesh.simplify_quadric_decimation(face_count=max_faces)
+        if 0 < len(simple.faces) <= max_faces:
+            return np.asarray(simple.vertices, float), np.asarray(simple.faces, np.int64)
+    except Exception:  # noqa: BLE001 - optional backend missing or failing: fall back below
+        pass
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    # A surface of area A meshed with cells of size h has about A / h^2 vertices, 2 A / h^2 faces.
+    cell = math.sqrt(2.0 * area.sum() / max_faces) if area.sum() > 0 else 1.0
+    for _ in range(8):
+        v, f = _cluster(vertices, faces, cell)
+        if 0 < len(f) <= max_faces:
+            return v, f
+        cell *= 1.25
+    rng = np.random.default_rng(0)
+    return vertices, faces[np.sort(rng.choice(len(faces), max_faces, replace=False))]
+
+
+def _shade(tri):
+    """Per-face RGB (f, 3) with two-sided Lambert shading from the face normals of (f, 3, 3)."""
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+    light = _LIGHT / np.linalg.norm(_LIGHT)
+    intensity = _AMBIENT + (1.0 - _AMBIENT) * np.abs(n @ light)
+    return np.clip(_PART_RGB[None, :] * intensity[:, None], 0.0, 1.0)
+
+
+def _feature_edges(mesh):
+    """Segments (e, 2, 3), m, along the sharp edges and open boundaries of the (original) mesh.
+
+    Taken from the full mesh rather than the display mesh, whose decimation creates spurious
+    folds.
+    """
+    import trimesh
+
+    try:
+        if not isinstance(mesh, trimesh.Trimesh):
+            mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False, validate=False)
+        sharp = mesh.face_adjacency_edges[
+            mesh.face_adjacency_angles > math.radians(_SHARP_EDGE_DEG)]
+        edges = mesh.edges_sorted
+        boundary = edges[trimesh.grouping.group_rows(edges, require_count=1)]
+        edges = np.vstack([sharp.reshape(-1, 2), boundary.reshape(-1, 2)])
+    except Exception:  # noqa: BLE001 - degenerate mesh: draw no feature lines
+        return np.zeros((0, 2, 3))
+    return np.asarray(mesh.vertices, dtype=float)[edges]
+
+
+# --------------------------------------------------------------------------- plan picture
+
+# Orthographic views: (title, horizontal axis, vertical axis, viewing direction into the screen).
+_VIEWS = (
+    ("top (looking down −z)", 0, 1, np.array([0.0, 0.0, -1.0])),
+    ("front (looking along +y)", 0, 2, np.array([0.0, 1.0, 0.0])),
+    ("side (looking along −x)", 1, 2, np.array([-1.0, 0.0, 0.0])),
+)
+_AXIS = "xyz"
+
+
+def _outline(lw):
+    """A dark halo under a coloured line, so light colours stay visible on white."""
+    from matplotlib import patheffects
+
+    return [patheffects.Stroke(linewidth=lw + 1.0, foreground="0.2"), patheffects.Normal()]
+
+
+def _badge_style(color, faint=False):
+    style = dict(boxstyle="circle,pad=0.25", fc="white", ec=color, lw=1.4,
+                 alpha=0.55 if faint else 1.0)
+    return dict(ha="center", va="center", fontsize=8, fontweight="bold", bbox=style, zorder=20,
+                color="0.45" if faint else "black")
+
+
+def _draw_iso(ax, tri, rgb, edges, p, tails, normals_end, colors, lo, hi, units):
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    rgba = np.column_stack([rgb, np.full(len(rgb), _PART_ALPHA)])
+    ax.add_collection3d(Poly3DCollection(tri, facecolors=rgba, edgecolors="none", zorder=1))
+    if len(edges):
+        ax.add_collection3d(Line3DCollection(edges, colors="0.3", linewidths=0.7, alpha=0.8,
+                                             zorder=2))
+    for i in range(len(p)):
+        ax.plot(*np.stack([p[i], normals_end[i]]).T, color="0.15", lw=1.0, ls=(0, (2, 1.5)),
+                zorder=3)
+        d = p[i] - tails[i]
+        if np.linalg.norm(d) > 0:
+            ax.quiver(*tails[i], *d, color=colors[i], lw=2.4, arrow_length_ratio=0.3, zorder=4)
+        ax.text(*tails[i], str(i + 1), **_badge_style(colors[i]))
+    if len(p):
+        ax.scatter(*p.T, s=22, c=colors, edgecolors="black", linewidths=0.6, depthshade=False,
+                   zorder=5)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(hi - lo)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_pane_color((0.97, 0.97, 0.97, 1.0))
+    ax.view_init(elev=28, azim=-55)
+    for k, setter in enumerate((ax.set_xlabel, ax.set_ylabel, ax.set_zlabel)):
+        setter(f"{_AXIS[k]} ({units})", labelpad=-3 if k == 2 else 2, fontsize=9)
+    ax.tick_params(labelsize=7, pad=0)
+    ax.set_title("isometric", fontsize=10)
+
+
+def _ortho_scale(fig, axes, views, lo, hi):
+    """Common drawing scale (inch per display unit) that fits every orthographic view."""
+    w, h = fig.get_size_inches()
+    scales = []
+    for ax, (_, i, j, _) in zip(axes, views, strict=True):
+        box = ax.get_position()
+        scales.append(min(box.width * w / (hi[i] - lo[i]), box.height * h / (hi[j] - lo[j])))
+    return min(scales)
+
+
+def _fit_limits(ax, lo, hi, scale):
+    """Limits centred on [lo, hi] (2,) that fill the axes box at ``scale`` inch per unit."""
+    w, h = ax.figure.get_size_inches()
+    box = ax.get_position()
+    mid = 0.5 * (lo + hi)
+    half = 0.5 * np.array([box.width * w, box.height * h]) / scale
+    ax.set_xlim(mid[0] - half[0], mid[0] + half[0])
+    ax.set_ylim(mid[1] - half[1], mid[1] + half[1])
+    ax.set_aspect("equal", adjustable="box")
+
+
+def _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, colors, lo, hi,
+                units, scale):
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    name, h, v, d = view
+    depth = tri.mean(axis=1) @ d
+    order = np.argsort(-depth)  # painter's algorithm: far faces first
+    rgba = np.column_stack([rgb[order], np.full(len(order), _PART_ALPHA)])
+    ax.add_collection(PolyCollection(tri[order][:, :, [h, v]], facecolors=rgba, edgecolors="none"))
+    if len(edges):
+        ax.add_collection(LineCollection(edges[:, :, [h, v]], colors="0.3", linewidths=0.6))
+    for i in range(len(p)):
+        # A contact faces the viewer when its outward normal (-n) points back along -d; contacts
+        # on the far side are drawn faint (exact for convex parts, a hint otherwise).
+        hidden = float(normals[i] @ d) < -0.05
+        alpha = 0.35 if hidden else 1.0
+        ax.plot(*np.stack([p[i], normals_end[i]])[:, [h, v]].T, color="0.15", lw=0.9,
+                ls=(0, (2, 1.5)), alpha=alpha)
+        a, b = tails[i][[h, v]], p[i][[h, v]]
+        full = np.linalg.norm(p[i] - tails[i])
+        seen = np.linalg.norm(b - a)
+        if full > 0 and seen > 0.05 * full:
+            ann = ax.annotate("", xy=b, xytext=a, zorder=15 - hidden,
+                              arrowprops=dict(arrowstyle="-|>,head_length=0.6,head_width=0.3",
+                                              color=colors[i], lw=2.0, shrinkA=0, shrinkB=0,
+                                              alpha=alpha))
+            if not hidden:
+                ann.arrow_patch.set_path_effects(_outline(2.0))
+        ax.scatter(*b, s=18, color=colors[i], edgecolors="black", linewidths=0.6,
+                   zorder=16 - hidden, alpha=alpha)
+        if full > 0 and seen > 0.5 * full:
+            ax.text(*a, str(i + 1), **_badge_style(colors[i], hidden))
+        else:
+            # The arrow points (nearly) at the viewer: put the number beside the point.
+            ax.annotate(str(i + 1), xy=b, xytext=(9, 9), textcoords="offset points",
+                        **_badge_style(colors[i], hidden))
+    _fit_limits(ax, lo[[h, v]], hi[[h, v]], scale)
+    ax.set_xlabel(f"{_AXIS[h]} ({units})", fontsize=8, labelpad=1)
+    ax.set_ylabel(f"{_AXIS[v]} ({units})", fontsize=8, labelpad=1)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.set_title(name, fontsize=10)
+
+
+def _draw_table(ax, forces, stress_ratio, colors):
+    from matplotlib.colors import to_rgb
+
+    ax.axis("off")
+    n = len(forces)
+    if n == 0:
+        ax.text(0.5, 0.9, "no contacts", ha="center", transform=ax.transAxes)
+        return
+    header = ["#", "force (N)"] + ([] if stress_ratio is None else ["τ/σ_allow"])
+    rows = []
+    for i in range(n):
+        row = [str(i + 1), f"{forces[i]:.4g}"]
+        if stress_ratio is not None:
+            flag = "  ▲" if stress_ratio[i] > 1 else ""
+            row.append(f"{stress_ratio[i]:.2f}{flag}")
+        rows.append(row)
+    rows.append(["Σ", f"{forces.sum():.4g}"] + ([] if stress_ratio is None else [""]))
+    row_h = min(0.05, 0.92 / (n + 2))
+    table = ax.table(cellText=rows, colLabels=header, loc="upper center", cellLoc="center",
+                     bbox=[0.0, 1.0 - row_h * (n + 2), 1.0, row_h * (n + 2)])
+    table.auto_set_font_size(False)
+    table.set_fontsize(8 if n <= 20 else 6)
+    for (r, c), cell in table.get_celld().items():
+        cell.set_linewidth(0.4)
+        if r == 0:
+            cell.set_text_props(fontweight="bold")
+            cell.set_facecolor("0.9")
+        elif r <= n and c == 0:
+            rgb = np.asarray(to_rgb(colors[r - 1]))
+            light = float(rgb @ [0.299, 0.587, 0.114]) > 0.55  # perceived luminance
+            cell.set_facecolor(rgb)
+            cell.set_text_props(color="black" if light else "white", fontweight="bold")
+        if stress_ratio is not None and 1 <= r <= n and c > 0 and stress_ratio[r - 1] > 1:
+            cell.set_facecolor("#fde0dc")
+    ax.set_title("contacts", fontsize=10)
+
+
+def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
+                units="mm", max_faces=20000):
+    """Write a PNG of the part with its contacts, inward normals and preload arrows.
+
+    One figure with an isometric 3-D view and the three orthographic views (top, front, side),
+    a table listing each contact's number, force and stress ratio, and, when ``stress_ratio`` is
+    given, a colour bar for it. The part is a light, translucent, Lambert-shaded surface (feature
+    edges drawn as thin lines). Each contact is a dot at the contact point, a dashed line along
+    its inward normal, and a preload arrow ending at the point and pointing into the part, whose
+    length is proportional to the force (the largest is 20 % of the part's bounding-box diagonal)
+    and whose colour is the stress ratio (0..1 on the colour bar, red above 1). The contact's
+    number sits in a circle at the arrow's tail.
+
+    Parameters
+    ----------
+    path : str or path-like
+        PNG file to write (atomically: an existing file is replaced only by a complete picture).
+    mesh : trimesh.Trimesh
+        The part, vertices in m.
+    points : (n, 3) float, m
+        Contact points on the part's surface.
+    normals : (n, 3) float, unit
+        Contact normals, pointing into the part.
+    forces : (n,) float, N
+        Preload of each contact (non-negative).
+    title, subtitle : str
+        Figure title and a smaller line under it (e.g. ``"lowest natural frequency 1234 Hz"``).
+    stress_ratio : (n,) float, dimensionless, optional
+        Peak contact stress over the allowable stress, τ/σ_allow, per contact.
+    units : str
+        Display length unit of the axes, a key of :data:`DISPLAY_UNITS` (default ``"mm"``).
+    max_faces : int
+        Meshes with more faces are decimated for display (the part itself is not changed).
+
+    Raises
+    ------
+    InvalidInput
+        If an array has the wrong shape or non-finite entries, or ``units`` is unknown.
+    OSError
+        If the file cannot be written; no partial file is left behind.
+    """
+    from matplotlib import colormaps
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import ListedColormap, Normalize
+    from matplotlib.figure import Figure
+
+    scale = _unit_scale(units)
+    points = _as_rows(points, None, "points")
+    n = len(points)
+    normals = _as_rows(normals, n, "normals")
+    nn = np.linalg.norm(normals, axis=1)
+    if np.any(nn == 0):
+        rows = np.flatnonzero(nn == 0).tolist()
+        raise InvalidInput(f"render: normals must be non-zero, got zero rows {rows}")
+    normals = normals / nn[:, None]
+    forces = _as_vector(forces, n, "forces")
+    if stress_ratio is not None:
+        stress_ratio = _as_vector(stress_ratio, n, "stress_ratio")
+    if int(max_faces) < 4:
+        raise InvalidInput(f"render: max_faces must be at least 4, got {max_faces}")
+    if len(getattr(mesh, "faces", ())) == 0:
+        raise InvalidInput("render: mesh has no faces")
+
+    vertices, faces = _display_mesh(mesh, int(max_faces))
+    tri = vertices[faces] * scale
+    rgb = _shade(tri)
+    edges = _feature_edges(mesh) * scale
+    p = points * scale
+
+    part_lo, part_hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
+    size = float(np.linalg.norm(part_hi - part_lo)) or 1.0
+    fmax = forces.max() if n and forces.max() > 0 else 1.0
+    lengths = _ARROW_FRACTION * size * forces / fmax
+    tails = p - lengths[:, None] * normals
+    normals_end = p + _NORMAL_FRACTION * size * normals
+
+    if stress_ratio is not None:
+        # viridis without its palest yellow (unreadable on white); red is reserved for > 1.
+        cmap = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.9, 256)))
+        cmap = cmap.with_extremes(over="#e31a1c")
+        norm = Normalize(0.0, 1.0)
+        colors = [cmap(norm(s)) for s in stress_ratio]
+    else:
+        cmap = norm = None
+        colors = [_PLAIN_ARROW] * n
+
+    allpts = np.vstack([part_lo, part_hi, tails, p]) if n else np.vstack([part_lo, part_hi])
+    lo, hi = allpts.min(axis=0), allpts.max(axis=0)
+    span = np.maximum(hi - lo, 0.02 * size)  # a flat part still gets a visible thickness
+    mid = 0.5 * (lo + hi)
+    lo, hi = mid - 0.54 * span, mid + 0.54 * span  # 4 % margin each side for badges
+
+    fig = Figure(figsize=(16, 9.6), dpi=_DPI)
+    FigureCanvasAgg(fig)
+    # Left: the isometric view. Right, in third-angle projection: top over front, side to the
+    # right of front; the contact table in the free corner.
+    grid = fig.add_gridspec(2, 3, width_ratios=[1.55, 1.0, 1.0], left=0.02, right=0.98,
+                            bottom=0.1, top=0.87, wspace=0.22, hspace=0.25)
+    # Fixed draw order: the translucent part first, contacts always on top of it.
+    ax3 = fig.add_subplot(grid[:, 0], projection="3d", computed_zorder=False)
+    _draw_iso(ax3, tri, rgb, edges, p, tails, normals_end, colors, lo, hi, units)
+    # One scale for the three orthographic views, so that they line up like a drawing.
+    axes = [fig.add_subplot(slot) for slot in (grid[0, 1], grid[1, 1], grid[1, 2])]
+    ortho = _ortho_scale(fig, axes, _VIEWS, lo, hi)
+    for ax, view in zip(axes, _VIEWS, strict=True):
+        _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, colors, lo, hi,
+                    units, ortho)
+    _draw_table(fig.add_subplot(grid[0, 2]), forces, stress_ratio, colors)
+
+    if cmap is not None:
+        from matplotlib.cm import ScalarMappable
+
+        mappable = ScalarMappable(norm=norm, cmap=cmap)
+        cax = fig.add_axes([0.06, 0.05, 0.3, 0.016])
+        bar = fig.colorbar(mappable, cax=cax, orientation="horizontal",
+                           extend="max" if np.any(stress_ratio > 1) else "neither")
+        bar.set_label("contact stress ratio τ/σ_allow (red: above the allowable)", fontsize=8)
+        bar.ax.tick_params(labelsize=7)
+    caption = (f"arrows: preload on the part, length ∝ force (longest = {forces.max():.4g} N)"
+               if n else "no contacts")
+    caption += "   ·   dashed: inward normal   ·   numbers at the arrow tails"
+    fig.text(0.98, 0.02, caption, ha="right", va="bottom", fontsize=8, color="0.3")
+    if title:
+        fig.suptitle(title, fontsize=15, fontweight="bold", y=0.975)
+    if subtitle:
+        fig.text(0.5, 0.925, subtitle, ha="center", va="center", fontsize=11, color="0.25")
+
+    buf = _io.BytesIO()
+    fig.savefig(buf, format="png", dpi=_DPI)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+# --------------------------------------------------------------------------- convergence
+
+
+def render_convergence(path, traces, *, title="", ylabel="lowest natural frequency (Hz)"):
+    """Write a PNG step plot of the best quality so far against wall time, one line per trace.
+
+    Parameters
+    ----------
+    path : str or path-like
+        PNG file to write (atomically).
+    traces : dict of str -> ((k,) float, (k,) float)
+        Planner or restart name -> (wall times in s since its start, best quality so far, in the
+        unit named by ``ylabel``). ``k`` may differ between traces; times must be non-decreasing.
+    title : str
+        Figure title.
+    ylabel : str
+        Label of the quality axis.
+
+    Notes
+    -----
+    The time axis is logarithmic when the positive times span more than two decades. Each trace
+    ends with a marker at its final best value.
+
+    Raises
+    ------
+    InvalidInput
+        If a trace's arrays have different lengths, are not 1-D or hold non-finite values.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    if not isinstance(traces, dict):
+        raise InvalidInput("render: traces must be a dict name -> (times, values), got "
+                           f"{type(traces).__name__}")
+    clean = {}
+    for name, trace in traces.items():
+        try:
+            t, q = trace
+        except (TypeError, ValueError):
+            raise InvalidInput(f"render: trace {name!r} must be a pair (times, values)") from None
+        t = np.asarray(t, dtype=float)
+        q = np.asarray(q, dtype=float)
+        if t.ndim != 1 or t.shape != q.shape:
+            raise InvalidInput(f"render: trace {name!r}: times and values must be 1-D of equal "
+                               f"length, got {t.shape} and {q.shape}")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+            raise InvalidInput(f"render: trace {name!r} holds non-finite values")
+        clean[str(name)] = (t, q)
+
+    fig = Figure(figsize=(9, 5.5), dpi=_DPI)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    positive = np.concatenate([t[t > 0] for t, _ in clean.values()] or [np.zeros(0)])
+    log_x = positive.size > 0 and positive.max() / positive.min() > 100.0
+    for i, (name, (t, q)) in enumerate(clean.items()):
+        if t.size == 0:
+            continue
+        if log_x:
+            keep = t > 0
+            t, q = t[keep], q[keep]
+            if t.size == 0:
+                continue
+        color = f"C{i % 10}"
+        ax.step(t, q, where="post", color=color, lw=1.8, label=f"{name}  (best {q[-1]:.4g})")
+        ax.plot(t[-1], q[-1], "o", color=color, ms=5)
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_xlabel("wall time (s)" + (", log scale" if log_x else ""))
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", lw=0.4, alpha=0.5)
+    if clean:
+        ax.legend(fontsize=9, loc="lower right", frameon=True)
+    ax.set_title(title or "best so far", fontsize=12)
+    fig.tight_layout()
+
+    buf = _io.BytesIO()
+    fig.savefig(buf, format="png", dpi=_DPI)
+    write_bytes_atomic(path, buf.getvalue())

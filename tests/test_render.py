@@ -1,0 +1,139 @@
+"""Smoke tests of the PNG renderers: a valid, non-blank picture, large meshes, atomic writes."""
+
+from __future__ import annotations
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+import trimesh
+
+from hertzfix.errors import InvalidInput
+from hertzfix.render import render_convergence, render_plan
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _box_contacts():
+    points = np.array([[0.04, 0.0, 0.005], [-0.04, 0.01, 0.0], [0.0, 0.025, -0.005],
+                       [0.01, -0.025, 0.0], [0.0, 0.0, 0.015], [-0.02, 0.01, -0.015]])
+    normals = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1.0]])
+    forces = np.array([120.0, 80.0, 60.0, 100.0, 40.0, 150.0])
+    return points, normals, forces
+
+
+def _sphere_contacts(radius):
+    d = np.array([[1.0, 0, 0.3], [-1, 0, 0.3], [0, 1, 0.3], [0, -1, 0.3]])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return radius * d, -d, np.array([10.0, 20.0, 30.0, 40.0])
+
+
+def _check_png(path):
+    data = path.read_bytes()
+    assert data[:8] == PNG_MAGIC
+    img = mpimg.imread(path)
+    assert img.ndim == 3 and img.shape[2] in (3, 4)
+    assert img.shape[0] > 400 and img.shape[1] > 400
+    rgb = img[..., :3].reshape(-1, 3)
+    assert np.ptp(rgb, axis=0).max() > 0.5  # something dark was drawn on the white page
+    # A part, arrows, text: far more than a handful of distinct colours.
+    codes = np.round(rgb * 255).astype(np.int64) @ np.array([65536, 256, 1])
+    assert len(np.unique(codes)) > 50
+    return img
+
+
+def _no_leftovers(folder, keep=()):
+    return sorted(p.name for p in folder.iterdir() if p.name not in keep)
+
+
+def test_box_plan_with_stress_ratio(tmp_path):
+    box = trimesh.creation.box(extents=[0.08, 0.05, 0.03])
+    points, normals, forces = _box_contacts()
+    out = tmp_path / "plan.png"
+    render_plan(out, box, points, normals, forces, title="box", subtitle="lowest natural "
+                "frequency 1234 Hz", stress_ratio=[0.3, 0.55, 0.9, 1.2, 0.1, 0.75])
+    _check_png(out)
+    assert _no_leftovers(tmp_path) == ["plan.png"]  # no temporary file left behind
+
+
+def test_icosphere_plan_in_metres_without_stress_ratio(tmp_path):
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.02)
+    points, normals, forces = _sphere_contacts(0.02)
+    out = tmp_path / "sub" / "sphere.png"  # missing folders are created
+    render_plan(out, sphere, points, normals, forces, units="m")
+    _check_png(out)
+
+
+def test_no_contacts_draws_the_part(tmp_path):
+    out = tmp_path / "part.png"
+    render_plan(out, trimesh.creation.box(extents=[0.1, 0.02, 0.02]), np.zeros((0, 3)),
+                np.zeros((0, 3)), np.zeros(0))
+    _check_png(out)
+
+
+def test_mesh_above_max_faces_is_decimated_for_display(tmp_path):
+    sphere = trimesh.creation.icosphere(subdivisions=7, radius=0.02)  # 327,680 faces
+    assert len(sphere.faces) > 200_000
+    points, normals, forces = _sphere_contacts(0.02)
+    out = tmp_path / "big.png"
+    render_plan(out, sphere, points, normals, forces, stress_ratio=[0.2, 0.5, 0.8, 1.1],
+                max_faces=5000)
+    _check_png(out)
+    assert len(sphere.faces) == 327_680  # the part itself is untouched
+
+
+def test_failed_render_leaves_no_partial_file(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    points, normals, forces = _box_contacts()
+    box = trimesh.creation.box(extents=[0.08, 0.05, 0.03])
+    with pytest.raises(OSError):
+        render_plan(blocker / "plan.png", box, points, normals, forces)
+    assert blocker.read_text() == "not a folder"
+    assert _no_leftovers(tmp_path) == ["file"]
+
+
+def test_failure_while_drawing_keeps_the_old_picture(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    out = tmp_path / "plan.png"
+    out.write_bytes(b"old picture")
+
+    def broken(self, *args, **kwargs):
+        raise RuntimeError("disk full while encoding")
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    points, normals, forces = _box_contacts()
+    with pytest.raises(RuntimeError, match="disk full"):
+        render_plan(out, trimesh.creation.box(extents=[0.08, 0.05, 0.03]), points, normals,
+                    forces)
+    assert out.read_bytes() == b"old picture"
+    assert _no_leftovers(tmp_path) == ["plan.png"]
+
+
+def test_bad_inputs_raise_before_writing(tmp_path):
+    box = trimesh.creation.box(extents=[0.08, 0.05, 0.03])
+    points, normals, forces = _box_contacts()
+    out = tmp_path / "plan.png"
+    with pytest.raises(InvalidInput, match=r"normals must have shape \(6, 3\)"):
+        render_plan(out, box, points, normals[:5], forces)
+    with pytest.raises(InvalidInput, match="units must be one of"):
+        render_plan(out, box, points, normals, forces, units="furlong")
+    with pytest.raises(InvalidInput, match="forces must be finite and non-negative"):
+        render_plan(out, box, points, normals, -forces)
+    assert not out.exists()
+
+
+def test_convergence_two_traces(tmp_path):
+    out = tmp_path / "conv.png"
+    traces = {
+        "greedy + swap": (np.array([0.01, 0.1, 1.0, 10.0]), np.array([800, 1100, 1200, 1234.0])),
+        "random restart": (np.array([0.05, 2.0, 30.0]), np.array([600.0, 900.0, 1180.0])),
+    }
+    render_convergence(out, traces, title="planner convergence")
+    _check_png(out)
+    linear = tmp_path / "linear.png"  # times within two decades: linear axis
+    render_convergence(linear, {"a": ([1.0, 2.0, 3.0], [1.0, 2.0, 2.5]),
+                                "b": ([1.5, 2.5], [0.5, 3.0])})
+    _check_png(linear)
+    with pytest.raises(InvalidInput, match="equal length"):
+        render_convergence(tmp_path / "bad.png", {"a": ([1.0, 2.0], [1.0])})
