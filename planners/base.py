@@ -1,0 +1,127 @@
+"""The Planner interface, the Plan it returns, and the shared search bookkeeping.
+
+A planner takes a :class:`~hertzfix.planners.problem.Problem` (part, tip, number of contacts,
+objective, constraints, seed, time budget) and returns a :class:`Plan`. Planners register by
+name in :data:`PLANNERS`; ``hertzfix plan --planner NAME`` picks one.
+"""
+
+from __future__ import annotations
+
+import abc
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .evaluate import INFEASIBLE, screen
+
+__all__ = ["Plan", "Trace", "Planner", "PLANNERS", "register", "get_planner", "Evaluator"]
+
+
+class Trace:
+    """Best quality found so far against wall time, per search label (for convergence.png)."""
+
+    def __init__(self):
+        self.t0 = time.perf_counter()
+        self.events: list[tuple[float, str, float]] = []
+        self.evaluations = 0
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def record(self, label: str, quality: float):
+        """Note a best-so-far value (scores of infeasible sets are not recorded)."""
+        if quality > INFEASIBLE:
+            self.events.append((self.elapsed(), label, float(quality)))
+
+    def curves(self) -> dict:
+        """label -> (times (k,), best-so-far (k,)); plus "overall" across labels."""
+        out, best = {}, {}
+        overall_t, overall_q, top = [], [], -np.inf
+        for t, label, q in self.events:
+            b = max(best.get(label, -np.inf), q)
+            best[label] = b
+            ts, qs = out.setdefault(label, ([], []))
+            ts.append(t)
+            qs.append(b)
+            if q > top:
+                top = q
+                overall_t.append(t)
+                overall_q.append(q)
+        curves = {k: (np.array(v[0]), np.array(v[1])) for k, v in out.items()}
+        if len(curves) > 1:
+            curves["overall"] = (np.array(overall_t), np.array(overall_q))
+        return curves
+
+    def to_list(self):
+        return [{"t": t, "label": label, "quality": q if np.isfinite(q) else None}
+                for t, label, q in self.events]
+
+
+class Evaluator:
+    """Screens contact sets of a problem, counts evaluations and keeps the trace."""
+
+    def __init__(self, problem, trace: Trace | None = None, deadline: float | None = None):
+        self.problem = problem
+        self.trace = trace or Trace()
+        self.deadline = deadline           # seconds since trace.t0
+
+    def __call__(self, idx, chunk=4096):
+        """Search scores of sets idx (B, m): the quality where an equilibrium preload exists,
+        INFEASIBLE + margin elsewhere (see planners.evaluate)."""
+        idx = np.atleast_2d(np.asarray(idx))
+        s = self.problem.settings
+        q = np.empty(len(idx))
+        for a in range(0, len(idx), chunk):
+            r = screen(self.problem.terms, idx[a:a + chunk], s.min_force_fraction, s.total_force,
+                       self.problem.quality)
+            q[a:a + chunk] = r.score
+        self.trace.evaluations += len(idx)
+        return q
+
+    def out_of_time(self) -> bool:
+        return self.deadline is not None and self.trace.elapsed() >= self.deadline
+
+
+@dataclass
+class Plan:
+    """The outcome of a search over candidate indices (before the final preload program).
+
+    indices (m,) into problem.candidates; quality (screening model); restarts: the best quality
+    of every restart (for the spread); trace; planner name; evaluations; seconds.
+    """
+
+    indices: np.ndarray
+    quality: float
+    planner: str
+    trace: Trace
+    restarts: list = field(default_factory=list)
+    evaluations: int = 0
+    seconds: float = 0.0
+    refined: object = None        # ContactSet of refined (moved) contacts, if refinement ran
+
+
+class Planner(abc.ABC):
+    """Interface: ``plan(problem, evaluator, rng) -> Plan``."""
+
+    name = "planner"
+
+    @abc.abstractmethod
+    def plan(self, problem, evaluator: Evaluator, rng: np.random.Generator) -> Plan:
+        """Search the problem's candidates within the evaluator's deadline."""
+
+
+PLANNERS: dict[str, type[Planner]] = {}
+
+
+def register(cls):
+    PLANNERS[cls.name] = cls
+    return cls
+
+
+def get_planner(name: str) -> Planner:
+    from hertzfix.errors import PlanningError
+
+    if name not in PLANNERS:
+        raise PlanningError(f"unknown planner {name!r}; known: {', '.join(sorted(PLANNERS))}")
+    return PLANNERS[name]()

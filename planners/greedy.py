@@ -1,0 +1,58 @@
+"""Greedy start: add contacts one at a time maximizing log det of the first-order stiffness.
+
+With every candidate at its stress-limited force, contact j adds k_j g̃_j g̃_jᵀ to the whitened
+first-order stiffness (k_j = f'_j at f_max,j). By the matrix determinant lemma the gain in
+log det(A + k g̃ g̃ᵀ) is log(1 + k_j g̃_jᵀ A⁻¹ g̃_j): one batched evaluation over all candidates
+per step. log det rewards spreading stiffness over all six directions, a good start for the
+λ_min search. ``randomized`` picks among the top few by gain (for multistart).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Evaluator, Plan, Planner, register
+
+__all__ = ["greedy_logdet", "GreedyPlanner"]
+
+
+def greedy_logdet(terms, m, rng=None, top=1, start=()):
+    """Indices (m,) chosen greedily (see the module docstring).
+
+    terms : ContactSet; m : contacts; rng, top : pick uniformly among the ``top`` best gains
+    (top = 1: deterministic); start : indices already chosen.
+    """
+    k = 1.5 * np.cbrt(terms.c**2 * terms.f_max)
+    g = terms.Gw
+    scale = np.trace(np.einsum("i,ij,ik->jk", k, g, g)) / (6 * len(k))
+    A = 1e-6 * scale * np.eye(6)            # regularizer: log det of a rank-deficient sum
+    chosen = list(start)
+    for i in chosen:
+        A += k[i] * np.outer(g[i], g[i])
+    while len(chosen) < m:
+        Ai = np.linalg.inv(A)
+        gain = np.log1p(k * np.einsum("ij,jk,ik->i", g, Ai, g))
+        gain[chosen] = -np.inf
+        if top > 1 and rng is not None:
+            best = np.argsort(gain)[::-1][:top]
+            best = best[np.isfinite(gain[best])]
+            j = int(rng.choice(best))
+        else:
+            j = int(np.argmax(gain))
+        chosen.append(j)
+        A += k[j] * np.outer(g[j], g[j])
+    return np.array(chosen)
+
+
+@register
+class GreedyPlanner(Planner):
+    """The greedy log-det start alone (a baseline and the first stage of the others)."""
+
+    name = "greedy"
+
+    def plan(self, problem, evaluator: Evaluator, rng) -> Plan:
+        idx = greedy_logdet(problem.terms, problem.settings.contacts)
+        q = float(evaluator(idx[None])[0])
+        evaluator.trace.record(self.name, q)
+        return Plan(np.sort(idx), q, self.name, evaluator.trace, [q], evaluator.trace.evaluations,
+                    evaluator.trace.elapsed())

@@ -1,0 +1,256 @@
+"""The planning problem: candidate contacts on a part with everything the search needs.
+
+For each candidate contact i (a spherical tip touching the part at a sampled surface point) this
+precomputes, once, in the frame of the part's centre of mass:
+
+- g_i = ∇δ_i (6,) (Eq. 9) and Ψ_i (6, 6) (Prop. 4.1, at the stress-limited overlap),
+- the Hertz law F = c_i δ^{3/2} (Eq. 3) and the stress-limited force f_max,i (FORMULAS §6),
+- the same terms "whitened" by the weight W of the objective (W = M, the spatial inertia, for
+  natural frequencies; W = k0 S² for the scaled K̄): with W = L Lᵀ, g̃ = L⁻¹ g, Ψ̃ = L⁻¹ Ψ L⁻ᵀ,
+  so that λ_min(K, W) is the plain λ_min of Σ f'(f) g̃ g̃ᵀ + f Ψ̃ (FORMULAS §10).
+
+Units: SI inside. Arrays are rows over candidates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hertzfix import hertz
+from hertzfix.batch import contact_terms
+from hertzfix.errors import PlanningError
+from hertzfix.materials import Material, effective_modulus
+from hertzfix.part import (
+    Candidates,
+    Part,
+    keep_out_box,
+    keep_out_normal,
+    reachable,
+    sample_candidates,
+)
+from hertzfix.quality import spatial_inertia
+from hertzfix.stiffness import scaling_matrix
+
+__all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms"]
+
+#: A candidate is refused if its contact ellipse (semi-axis a at the stress-limited force, times
+#: this margin) would reach a sharp edge: Hertz assumes a smooth surface all around the contact.
+EDGE_MARGIN = 1.5
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """Everything a plan depends on besides the part file (recorded in plan.json).
+
+    contacts m; tip_radius m; tip and part materials; objective "frequency" (lowest natural
+    frequency, Hz) or "scaled" (λ_min of K̄ with ``length`` m, default the radius of gyration);
+    stress_fraction γ (τ_max <= γ σ_a at every contact); total_force N (optional budget);
+    min_force_fraction: every contact carries at least this fraction of the smallest stress
+    limit among the chosen contacts' limits; candidates asked for; keep-out zones; planner name;
+    seed; restarts; time_limit s.
+    """
+
+    contacts: int
+    tip_radius: float
+    tip_material: Material
+    part_material: Material
+    objective: str = "frequency"
+    length: float | None = None
+    stress_fraction: float = 0.6
+    total_force: float | None = None
+    min_force_fraction: float = 0.05
+    candidates: int = 1500
+    keep_out_normals: tuple = ()          # ((x, y, z), angle_deg) pairs
+    keep_out_boxes: tuple = ()            # ((xmin, ymin, zmin), (xmax, ymax, zmax)) pairs
+    planner: str = "swap"
+    seed: int = 0
+    restarts: int = 4
+    time_limit: float = 30.0
+    approach_length: float | None = None  # default: a quarter of the part's bounding diagonal
+
+    def to_dict(self) -> dict:
+        def mat(m: Material):
+            return m.name if m.name != "custom" else {
+                "E": m.E, "nu": m.nu, "density": m.density, "allowable_stress": m.allowable_stress}
+        return {"contacts": self.contacts, "tip_radius": self.tip_radius,
+                "tip_material": mat(self.tip_material), "part_material": mat(self.part_material),
+                "objective": self.objective, "length": self.length,
+                "stress_fraction": self.stress_fraction, "total_force": self.total_force,
+                "min_force_fraction": self.min_force_fraction, "candidates": self.candidates,
+                "keep_out_normals": [[list(d), a] for d, a in self.keep_out_normals],
+                "keep_out_boxes": [[list(lo), list(hi)] for lo, hi in self.keep_out_boxes],
+                "planner": self.planner, "seed": self.seed, "restarts": self.restarts,
+                "time_limit": self.time_limit, "approach_length": self.approach_length}
+
+
+@dataclass(frozen=True)
+class ContactSet:
+    """Per-contact terms, rows over contacts (candidates or chosen contacts).
+
+    points, normals (n, 3); k (n, 2) part curvatures; directions (n, 2, 3); G (n, 6) gradients
+    about the centre of mass; Psi (n, 6, 6) at the stress-limited overlap; c (n,) Hertz
+    coefficient N/m^1.5; f_max (n,) N; a_max (n,) m semi-axis at f_max; Gw (n, 6) and Psiw
+    (n, 6, 6) whitened by the objective's weight.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    k: np.ndarray
+    directions: np.ndarray
+    G: np.ndarray
+    Psi: np.ndarray
+    c: np.ndarray
+    f_max: np.ndarray
+    a_max: np.ndarray
+    Gw: np.ndarray
+    Psiw: np.ndarray
+
+    def __len__(self):
+        return len(self.points)
+
+    def take(self, idx) -> ContactSet:
+        return ContactSet(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A planning problem ready for search: the part, settings, candidates and their terms.
+
+    origin (3,) m: the centre of mass, reference point of all twists; W (6, 6) objective weight
+    and L_inv (6, 6) its inverse Cholesky factor; quality(λ) converts λ_min(K, W) to the
+    reported quality (Hz for "frequency", λ itself for "scaled"); E_star Pa; allowable Pa.
+    """
+
+    part: Part
+    settings: PlanSettings
+    candidates: Candidates
+    terms: ContactSet
+    origin: np.ndarray
+    mass: float
+    inertia: np.ndarray
+    W: np.ndarray
+    L_inv: np.ndarray
+    length: float
+    k0: float
+    E_star: float
+    allowable: float
+    excluded: dict = field(default_factory=dict)
+
+    def quality(self, lam):
+        """λ_min(K, W) → the objective's value: Hz (−Hz if λ < 0) or λ_min of K̄."""
+        lam = np.asarray(lam, dtype=float)
+        if self.settings.objective == "frequency":
+            return np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * math.pi)
+        return lam
+
+    def lambda_of_quality(self, q):
+        q = np.asarray(q, dtype=float)
+        if self.settings.objective == "frequency":
+            return np.sign(q) * (2 * math.pi * q) ** 2
+        return q
+
+
+def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow, origin, L_inv):
+    """Per-contact terms for spherical tips (see the module docstring). Vectorized over rows."""
+    k = np.asarray(k, dtype=float)
+    n = len(points)
+    tip = np.full(n, float(tip_radius))
+    Es = np.full(n, float(E_star))
+    # the Hertz law and the stress limit first (Ψ needs the overlap)
+    probe = contact_terms(points, normals, k, directions, tip, Es, np.full(n, 1e-12), origin,
+                          hessians=False)
+    r_rel = np.sqrt(probe.r_rel1 * probe.r_rel2)
+    d_max = hertz.stress_limited_overlap(p_allow, Es, r_rel, probe.beta2)
+    d_max = np.minimum(d_max, 0.5 * float(tip_radius))
+    t = contact_terms(points, normals, k, directions, tip, Es, d_max, origin)
+    a_max, _ = hertz.semi_axes(d_max, r_rel, probe.eccentricity, probe.beta3)
+    Gw = t.gradients @ L_inv.T
+    Psiw = L_inv @ t.hessians @ L_inv.T
+    return ContactSet(np.asarray(points, float), np.asarray(normals, float), k,
+                      np.asarray(directions, float), t.gradients, t.hessians, t.c, t.force,
+                      a_max, Gw, Psiw)
+
+
+def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
+    """Sample candidates, filter them and precompute their terms (see the module docstring).
+
+    Refuses with PlanningError: fewer than 7 contacts in 3-D (frictionless equilibrium with
+    every contact loaded needs at least d + 1 = 7 contacts to restrain all six motions), a tip
+    larger than the part, fewer reachable candidates than contacts.
+    """
+    s = settings
+    if s.contacts < 7:
+        raise PlanningError(f"--contacts {s.contacts}: a part held by frictionless contacts needs "
+                            "at least 7 to be restrained in all six directions (6 motions + 1 "
+                            "for the preload)")
+    if not (s.tip_radius > 0 and math.isfinite(s.tip_radius)):
+        raise PlanningError(f"tip radius must be a positive length, got {s.tip_radius!r}")
+    if not 0 < s.stress_fraction <= 1:
+        raise PlanningError(f"stress fraction must be in (0, 1], got {s.stress_fraction!r}")
+    if s.objective not in ("frequency", "scaled"):
+        raise PlanningError(f"objective must be 'frequency' or 'scaled', got {s.objective!r}")
+    mesh = part.mesh
+    extent = float(np.linalg.norm(mesh.extents))
+    if s.tip_radius > 0.5 * extent:
+        raise PlanningError(f"the tip (radius {s.tip_radius * 1e3:.4g} mm) is larger than the part "
+                            f"(bounding diagonal {extent * 1e3:.4g} mm)")
+    mass, com, inertia = part.mass_properties(s.part_material)
+    length = s.length if s.length is not None else float(np.sqrt(np.trace(inertia) / (2 * mass)))
+    E_star = effective_modulus(s.part_material, s.tip_material)
+    allowable = float(np.nanmin([s.part_material.allowable_stress,
+                                 s.tip_material.allowable_stress]))
+    if not math.isfinite(allowable):
+        raise PlanningError("the materials give no allowable stress; set 'allowable' in a "
+                            "material spec")
+    p_allow = hertz.allowable_pressure(allowable, s.stress_fraction)
+    k0 = E_star * length
+    if s.objective == "frequency":
+        W = spatial_inertia(mass, np.zeros(3), inertia)
+    else:
+        W = k0 * scaling_matrix(length) ** 2
+    L_inv = np.linalg.inv(np.linalg.cholesky(W))
+
+    if progress:
+        progress("sampling candidates and curvature")
+    cands = sample_candidates(part, n=s.candidates, seed=s.seed)
+    excluded = {"sampled": len(cands)}
+    # Hertz needs a tip more curved than any concave face it touches
+    ok = (1.0 / s.tip_radius + np.minimum(cands.k1, cands.k2)) > 1e-9 / s.tip_radius
+    excluded["conforming"] = int((~ok).sum())
+    for direction, angle in s.keep_out_normals:
+        bad = keep_out_normal(cands, direction, angle)
+        excluded["keep_out_normal"] = excluded.get("keep_out_normal", 0) + int((bad & ok).sum())
+        ok &= ~bad
+    for lo, hi in s.keep_out_boxes:
+        bad = keep_out_box(cands, lo, hi)
+        excluded["keep_out_box"] = excluded.get("keep_out_box", 0) + int((bad & ok).sum())
+        ok &= ~bad
+    cands = cands.select(ok)
+    if len(cands) == 0:
+        raise PlanningError("no candidate contacts left after the keep-out zones and the "
+                            "curvature check")
+    d = np.stack([cands.d1, cands.d2], axis=1)
+    k = np.stack([cands.k1, cands.k2], axis=1)
+    terms = candidate_terms(cands.points, cands.normals, k, d, s.tip_radius, E_star, p_allow,
+                            com, L_inv)
+    near = cands.edge_distance < EDGE_MARGIN * terms.a_max
+    excluded["near_edge"] = int(near.sum())
+    keep = ~near
+    if progress:
+        progress(f"checking reach of {int(keep.sum())} candidates")
+    approach = s.approach_length if s.approach_length is not None else 0.25 * extent
+    idx = np.flatnonzero(keep)
+    reach = reachable(part, cands.select(idx), s.tip_radius, approach)
+    excluded["unreachable"] = int((~reach).sum())
+    idx = idx[reach]
+    if len(idx) < s.contacts:
+        raise PlanningError(f"only {len(idx)} reachable candidate contacts (of "
+                            f"{excluded['sampled']} sampled; excluded: "
+                            + ", ".join(f"{k} {v}" for k, v in excluded.items() if k != "sampled")
+                            + f") for {s.contacts} contacts; try a smaller tip or fewer keep-outs")
+    excluded["kept"] = len(idx)
+    return Problem(part, s, cands.select(idx), terms.take(idx), com, mass, inertia, W, L_inv,
+                   length, k0, E_star, allowable, excluded)
