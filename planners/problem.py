@@ -21,6 +21,7 @@ import numpy as np
 
 from hertzfix import hertz
 from hertzfix.batch import contact_terms
+from hertzfix.curvature import Segmentation, segment_surface
 from hertzfix.errors import PlanningError
 from hertzfix.materials import Material, effective_modulus
 from hertzfix.part import (
@@ -137,6 +138,9 @@ class Problem:
     k0: float
     E_star: float
     allowable: float
+    p_allow: float
+    approach_length: float
+    segmentation: Segmentation
     excluded: dict = field(default_factory=dict)
 
     def quality(self, lam):
@@ -215,7 +219,8 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
 
     if progress:
         progress("sampling candidates and curvature")
-    cands = sample_candidates(part, n=s.candidates, seed=s.seed)
+    seg = segment_surface(mesh)
+    cands = sample_candidates(part, n=s.candidates, seed=s.seed, seg=seg)
     excluded = {"sampled": len(cands)}
     # Hertz needs a tip more curved than any concave face it touches
     ok = (1.0 / s.tip_radius + np.minimum(cands.k1, cands.k2)) > 1e-9 / s.tip_radius
@@ -253,4 +258,4 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
                             + f") for {s.contacts} contacts; try a smaller tip or fewer keep-outs")
     excluded["kept"] = len(idx)
     return Problem(part, s, cands.select(idx), terms.take(idx), com, mass, inertia, W, L_inv,
-                   length, k0, E_star, allowable, excluded)
+                   length, k0, E_star, allowable, p_allow, approach, seg, excluded)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -82,6 +83,119 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+def _floats(text, n_min, n_max, what):
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what}: expected comma-separated numbers, got "
+                                         f"{text!r}") from None
+    if not n_min <= len(vals) <= n_max or not all(np.isfinite(vals)):
+        raise argparse.ArgumentTypeError(f"{what}: expected {n_min}"
+                                         f"{'' if n_min == n_max else '-' + str(n_max)} finite "
+                                         f"numbers, got {text!r}")
+    return vals
+
+
+def _positive(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v > 0 and np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def plan_settings(args):
+    """PlanSettings from the ``plan`` options (lengths converted from --units to metres)."""
+    from .errors import InvalidInput
+    from .materials import parse_material
+    from .part import UNITS
+    from .planners import PlanSettings
+
+    if args.units not in UNITS:
+        raise InvalidInput(f"--units must be one of {', '.join(UNITS)}, got {args.units!r}")
+    u = UNITS[args.units]
+    normals = []
+    for spec in args.keep_out_normal or []:
+        v = _floats(spec, 3, 4, "--keep-out-normal")
+        normals.append((tuple(v[:3]), v[3] if len(v) == 4 else 30.0))
+    boxes = []
+    for spec in args.keep_out_box or []:
+        v = _floats(spec, 6, 6, "--keep-out-box")
+        boxes.append((tuple(x * u for x in v[:3]), tuple(x * u for x in v[3:])))
+    if args.contacts < 1:
+        raise InvalidInput(f"--contacts must be a positive integer, got {args.contacts}")
+    return PlanSettings(
+        contacts=args.contacts, tip_radius=args.tip_radius * u,
+        tip_material=parse_material(args.tip_material),
+        part_material=parse_material(args.part_material), objective=args.objective,
+        length=None if args.length is None else args.length * u,
+        stress_fraction=args.stress_fraction if args.stress_fraction is not None else 0.6,
+        total_force=args.total_force, candidates=args.candidates,
+        keep_out_normals=tuple(normals), keep_out_boxes=tuple(boxes), planner=args.planner,
+        seed=args.seed, restarts=args.restarts, time_limit=args.time_limit)
+
+
+def _check_out_dir(out, part_sha, force):
+    """Refuse to overwrite another part's plan without --force (inputs and results are kept)."""
+    from pathlib import Path
+
+    from .errors import InvalidInput
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidInput(f"--out {out}: exists and is not a folder")
+    existing = out / "plan.json"
+    if existing.exists() and not force:
+        try:
+            old = json.loads(existing.read_text())
+            old_sha = old.get("part", {}).get("sha256")
+        except (OSError, ValueError, AttributeError):
+            old_sha = None
+        if old_sha != part_sha:
+            raise InvalidInput(f"--out {out}: already holds a plan of another part "
+                               f"({old.get('part', {}).get('file', '?') if old_sha else 'unreadable'}"
+                               "); use --force to overwrite it or choose another folder")
+
+
+def cmd_plan(args) -> int:
+    import hashlib
+    from pathlib import Path
+
+    from .errors import InvalidPart
+    from .planners.api import plan_part, write_plan
+    from .progress import Progress
+
+    settings = plan_settings(args)
+    path = Path(args.part)
+    try:
+        sha = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InvalidPart(f"{path}: cannot read: {exc.strerror or exc}") from None
+    _check_out_dir(args.out, sha, args.force)
+    bar = Progress(enabled=False if args.quiet else None)
+    try:
+        result = plan_part(path, settings, units=args.units, progress=bar)
+    finally:
+        bar.close()
+    write_plan(result, args.out)
+    a = result.finished.analysis
+    if not args.quiet:
+        unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"
+        spread = [q for q in result.restarts if np.isfinite(q)]
+        print(f"planned {settings.contacts} contacts on {path.name} in "
+              f"{result.timings['total']:.1f} s ({result.evaluations} sets evaluated)")
+        print(f"  {settings.objective}: {result.quality:.5g} {unit}; stable: "
+              f"{'yes' if a.stable else 'no'}; preload {result.finished.preload.status}, "
+              f"gap {result.finished.preload.gap:.2g}")
+        if len(spread) > 1:
+            print(f"  restarts: best {max(spread):.5g}, worst {min(spread):.5g} "
+                  f"({min(spread) / max(spread) * 100:.1f}% of best)")
+        print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hertzfix", description="Stiffness of parts held by "
                                 "frictionless Hertzian contacts, and fixture planning.")
@@ -100,6 +214,41 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--total-force", type=float, default=None, metavar="F",
                    help="total clamping budget Σ f_i <= F, in N")
     a.set_defaults(func=cmd_analyze)
+
+    q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY)")
+    q.add_argument("part", help="part mesh file (STL, OBJ or PLY)")
+    q.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    q.add_argument("--contacts", type=int, default=7, help="number of contacts (>= 7)")
+    q.add_argument("--tip-radius", type=_positive, default=5.0,
+                   help="radius of the spherical tips, in --units (default 5)")
+    q.add_argument("--units", default="mm", help="length unit of the part file and of "
+                   "lengths given here: mm, cm, m or in (default mm)")
+    q.add_argument("--part-material", default="aluminium-6061",
+                   help="name or E=..,nu=..,density=..,allowable=.. (SI)")
+    q.add_argument("--tip-material", default="steel", help="name or spec, as --part-material")
+    q.add_argument("--planner", default="swap", help="swap (default), greedy, random, exhaustive")
+    q.add_argument("--objective", choices=["frequency", "scaled"], default="frequency",
+                   help="lowest natural frequency (default) or λ_min of the scaled K̄")
+    q.add_argument("--length", type=_positive, default=None,
+                   help="characteristic length for --objective scaled, in --units "
+                   "(default: radius of gyration)")
+    q.add_argument("--stress-fraction", type=_positive, default=None, metavar="G",
+                   help="largest shear stress at most G times the allowable (default 0.6)")
+    q.add_argument("--total-force", type=_positive, default=None, metavar="F",
+                   help="total clamping budget in N")
+    q.add_argument("--keep-out-normal", action="append", metavar="X,Y,Z[,ANGLE]",
+                   help="no contacts on faces whose outward normal is within ANGLE degrees "
+                   "(default 30) of X,Y,Z; repeatable")
+    q.add_argument("--keep-out-box", action="append", metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
+                   help="no contacts inside this box (in --units); repeatable")
+    q.add_argument("--candidates", type=int, default=1500, help="candidate points sampled")
+    q.add_argument("--restarts", type=int, default=4, help="multistart restarts")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--time-limit", type=_positive, default=30.0, metavar="SECONDS")
+    q.add_argument("--force", action="store_true",
+                   help="overwrite a plan of another part in --out")
+    q.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    q.set_defaults(func=cmd_plan)
     return p
 
 
@@ -119,6 +268,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("hertzfix: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:          # e.g. `hertzfix analyze ... | head`
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
 
 
 if __name__ == "__main__":

@@ -190,7 +190,8 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
 
 
 def load_grasp(path, require_preload: bool = True) -> Grasp:
-    """Read and validate a grasp file; errors are prefixed with the file name."""
+    """Read and validate a grasp file (or the grasp inside a ``hertzfix.plan/1`` file); errors
+    are prefixed with the file name."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -203,6 +204,8 @@ def load_grasp(path, require_preload: bool = True) -> Grasp:
                           (math.inf if c == "Infinity" else -math.inf))
     except json.JSONDecodeError as exc:
         raise InvalidGrasp(f"{path}: not valid JSON: {exc}") from None
+    if isinstance(data, dict) and data.get("format") == "hertzfix.plan/1":
+        data = data.get("grasp")      # a plan holds a complete grasp (DESIGN.md)
     try:
         return grasp_from_dict(data, require_preload)
     except InvalidGrasp as exc:

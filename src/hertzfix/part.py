@@ -331,7 +331,8 @@ def _fill_small_holes(mesh: trimesh.Trimesh, max_edges: int = 4) -> None:
 # ------------------------------------------------------------------------------------- candidates
 
 def sample_candidates(part: Part, n: int = 2000, seed: int = 0, radius: float | None = None,
-                      sharp_angle: float = _curv.SHARP_ANGLE) -> Candidates:
+                      sharp_angle: float = _curv.SHARP_ANGLE,
+                      seg: _curv.Segmentation | None = None) -> Candidates:
     """Evenly spaced candidate contact points with normals, curvatures and edge distances.
 
     Points come from ``trimesh.sample.sample_surface_even`` (rejection to a minimum spacing), so
@@ -346,6 +347,8 @@ def sample_candidates(part: Part, n: int = 2000, seed: int = 0, radius: float | 
     seed : int                random seed.
     radius : float, m, optional    minimum spacing (default: trimesh's, from the area and n).
     sharp_angle : float, rad  dihedral angle at and above which an edge is sharp.
+    seg : Segmentation, optional   the part's segmentation, if already computed (its own
+                              sharp angle then applies).
 
     Returns
     -------
@@ -356,7 +359,8 @@ def sample_candidates(part: Part, n: int = 2000, seed: int = 0, radius: float | 
     mesh = part.mesh
     points, face = trimesh.sample.sample_surface_even(mesh, int(n), radius=radius, seed=seed)
     face = np.asarray(face, dtype=np.int64)
-    seg = _curv.segment_surface(mesh, sharp_angle)
+    if seg is None:
+        seg = _curv.segment_surface(mesh, sharp_angle)
     n_out, k1, k2, d1, d2, flat = _curv.principal_curvatures(mesh, points, face, seg)
     # contact normals point into the part (FORMULAS §1); the fit used outward ones
     return Candidates(points=np.asarray(points, dtype=float), normals=-n_out, k1=k1, k2=k2,

@@ -1,0 +1,175 @@
+"""The planning API: ``plan_part(path, settings) -> PlanResult`` and the ``hertzfix.plan/1`` file.
+
+Stages: load and validate the part → sample candidates with curvature, filter, precompute terms
+→ search (the chosen planner, within the time limit) → continuous refinement on the surface →
+stiffest preload and full analysis. Deterministic for a given seed as long as the time limit does
+not cut the search (the plan records whether it did).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hertzfix.io import analysis_to_dict, grasp_to_dict, write_json_atomic
+from hertzfix.part import Part, load_part
+
+from .base import Evaluator, Trace, get_planner
+from .finish import Finished, finish
+from .problem import PlanSettings, Problem, build_problem
+from .refine import refine_contacts
+
+__all__ = ["PlanResult", "plan_part", "write_plan", "PLAN_FORMAT", "settings_hash"]
+
+PLAN_FORMAT = "hertzfix.plan/1"
+#: Share of the time limit kept for refinement and the final preload program.
+FINISH_SHARE = 0.25
+
+
+def settings_hash(settings: PlanSettings) -> str:
+    """sha256 of the canonical JSON of the settings (to tell whether a plan is up to date)."""
+    text = json.dumps(settings.to_dict(), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass
+class PlanResult:
+    """Everything a plan produced: problem, search plan, finished grasp, trace and timings."""
+
+    problem: Problem
+    search_quality: float
+    refined_quality: float
+    finished: Finished
+    trace: Trace
+    restarts: list
+    evaluations: int
+    timings: dict
+    cut_by_time_limit: bool
+
+    @property
+    def quality(self) -> float:
+        return self.finished.quality
+
+    def to_dict(self) -> dict:
+        p = self.problem
+        s = p.settings
+        pre = self.finished.preload
+        finite = [q for q in self.restarts if np.isfinite(q)]
+        spread = {"restarts": [q if np.isfinite(q) else None for q in self.restarts]}
+        if finite:
+            best = max(finite)
+            spread.update(best=best, worst=min(finite), median=float(np.median(finite)),
+                          worst_relative_to_best=min(finite) / best if best > 0 else None)
+        unit = "Hz" if s.objective == "frequency" else "1"
+        return {
+            "format": PLAN_FORMAT,
+            "grasp": grasp_to_dict(self.finished.grasp),
+            "analysis": analysis_to_dict(self.finished.analysis),
+            "quality": {"objective": s.objective, "value": self.quality, "unit": unit,
+                        "search_screened": self.search_quality,
+                        "after_refinement_screened": self.refined_quality},
+            "part": {"file": str(p.part.path), "sha256": p.part.sha256, "units": p.part.units,
+                     "repairs": list(p.part.repairs), "faces": int(len(p.part.mesh.faces)),
+                     "mass": p.mass, "center_of_mass": np.asarray(p.origin).tolist()},
+            "settings": s.to_dict(),
+            "settings_sha256": settings_hash(s),
+            "seed": s.seed,
+            "preload": {"program": "stiffest", "status": pre.status,
+                        "lambda_min": pre.lambda_min, "dual_bound": pre.dual_bound,
+                        "gap": pre.gap, "at_stress_limit": np.asarray(pre.at_max).tolist(),
+                        "at_min_force": np.asarray(pre.at_min).tolist(),
+                        "budget_active": bool(pre.budget_active),
+                        "fixed_point_iterations": pre.iterations},
+            "candidates": p.excluded,
+            "search": {"planner": s.planner, "evaluations": self.evaluations,
+                       "spread": spread, "cut_by_time_limit": self.cut_by_time_limit,
+                       "trace": self.trace.to_list()},
+            "timings": self.timings,
+        }
+
+
+def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
+              max_faces: int = 5_000_000) -> PlanResult:
+    """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
+
+    ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
+    Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed).
+    """
+    def say(stage, frac):
+        if progress:
+            progress(stage, frac)
+
+    t0 = time.perf_counter()
+    timings = {}
+    say("loading part", 0.0)
+    if not isinstance(part, Part):
+        part = load_part(part, units=units, max_faces=max_faces)
+    timings["load"] = time.perf_counter() - t0
+    say("candidates", 0.05)
+    t = time.perf_counter()
+    problem = build_problem(part, settings, progress=lambda msg: say(msg, 0.1))
+    timings["candidates"] = time.perf_counter() - t
+    elapsed = time.perf_counter() - t0
+    budget = max(settings.time_limit - elapsed, 0.5)
+    trace = Trace()
+    evaluator = Evaluator(problem, trace, deadline=budget * (1 - FINISH_SHARE))
+    rng = np.random.default_rng(settings.seed)
+    say(f"searching ({settings.planner})", 0.2)
+    t = time.perf_counter()
+    plan = get_planner(settings.planner).plan(problem, evaluator, rng)
+    timings["search"] = time.perf_counter() - t
+    cut = evaluator.out_of_time()
+    if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
+        from hertzfix.errors import PlanningError
+
+        raise PlanningError(f"no set of {settings.contacts} candidate contacts admits an "
+                            "equilibrium preload on this part; try more contacts or candidates")
+    say("refining on the surface", 0.75)
+    t = time.perf_counter()
+    evaluator.deadline = budget * 0.95
+    refined, q_ref = refine_contacts(problem, plan.indices, evaluator)
+    timings["refine"] = time.perf_counter() - t
+    contacts = refined if refined is not None else problem.terms.take(plan.indices)
+    say("stiffest preload", 0.9)
+    t = time.perf_counter()
+    fin = finish(problem, contacts)
+    timings["preload_and_analysis"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    say("done", 1.0)
+    return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
+                      plan.restarts, trace.evaluations, timings, cut)
+
+
+def write_plan(result: PlanResult, out_dir, render=True) -> dict:
+    """Write DIR/plan.png, DIR/convergence.png and then DIR/plan.json, each atomically (the JSON
+    last: a folder whose plan.json exists holds a complete plan). Returns the plan dict."""
+    from hertzfix.render import render_convergence, render_plan
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = result.to_dict()
+    p = result.problem
+    g = result.finished.grasp
+    a = result.finished.analysis
+    if render:
+        unit = "Hz" if p.settings.objective == "frequency" else ""
+        render_plan(out / "plan.png", p.part.mesh, g.points, g.normals, g.forces,
+                    title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
+                          f"{p.settings.tip_radius * 1e3:.3g} mm",
+                    subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
+                             f"(stable: {'yes' if a.stable else 'no'})",
+                    stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
+                    units="mm")
+        curves = result.trace.curves()
+        if curves:
+            render_convergence(out / "convergence.png", curves,
+                               title=f"{p.settings.planner}: best quality against time",
+                               ylabel="lowest natural frequency (Hz)"
+                               if p.settings.objective == "frequency" else "λ_min of K̄")
+    write_json_atomic(out / "plan.json", data)
+    return data
