@@ -154,9 +154,9 @@ def _check_out_dir(out, part_sha, force):
         except (OSError, ValueError, AttributeError):
             old_sha = None
         if old_sha != part_sha:
-            raise InvalidInput(f"--out {out}: already holds a plan of another part "
-                               f"({old.get('part', {}).get('file', '?') if old_sha else 'unreadable'}"
-                               "); use --force to overwrite it or choose another folder")
+            other = old.get("part", {}).get("file", "?") if old_sha else "unreadable"
+            raise InvalidInput(f"--out {out}: already holds a plan of another part ({other}); "
+                               "use --force to overwrite it or choose another folder")
 
 
 def cmd_plan(args) -> int:

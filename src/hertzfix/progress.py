@@ -25,7 +25,8 @@ class Progress:
         frac = min(max(float(fraction), 0.0), 1.0)
         done = int(round(frac * self.width))
         bar = "#" * done + "-" * (self.width - done)
-        line = f"\r[{bar}] {frac * 100:3.0f}%  {stage:<36.36}  {time.perf_counter() - self.t0:6.1f} s"
+        secs = time.perf_counter() - self.t0
+        line = f"\r[{bar}] {frac * 100:3.0f}%  {stage:<36.36}  {secs:6.1f} s"
         self.stream.write(line)
         self.stream.flush()
         self.shown = True
