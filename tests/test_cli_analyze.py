@@ -119,3 +119,51 @@ def test_bad_input_one_clear_line(name, fn, message, tmp_path, capsys):
 def test_missing_file(tmp_path, capsys):
     assert main(["analyze", str(tmp_path / "nope.json")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_preload_stiffest_respects_limits_and_beats_given_forces(tmp_path, capsys):
+    out = tmp_path / "a.json"
+    src = EXAMPLES / "block_321.json"
+    assert main(["analyze", str(src), "--preload", "stiffest", "--stress-fraction", "0.6",
+                 "--json", str(out)]) == 0
+    assert "stiffest (optimal" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["equilibrium_relative"] < 1e-6          # solver accuracy ~1e-8
+    # stress limit: τ_max <= 0.6 σ_a up to the solver's relative accuracy (1e-6)
+    assert max(c["stress_ratio"] for c in data["contacts"]) <= 0.6 * (1 + 1e-6)
+    pre = data["preload"]
+    assert pre["program"] == "stiffest" and pre["relative_gap"] < 1e-3
+    # the certified bound is not below what the forces achieve
+    assert pre["dual_bound"] >= pre["lambda_min"] * (1 - 1e-6)
+    # the hand-chosen equal forces scaled to the same stress limit are not better
+    base = json.loads(src.read_text())
+    limits = np.array(pre["force_limits"])
+    for c, f in zip(base["contacts"], limits, strict=True):
+        c["force"] = float(limits.min())
+    (tmp_path / "eq.json").write_text(json.dumps(base))
+    assert main(["analyze", str(tmp_path / "eq.json"), "--json", str(tmp_path / "b.json")]) == 0
+    f_equal = json.loads((tmp_path / "b.json").read_text())["quality"]["lowest_frequency_hz"]
+    assert data["quality"]["lowest_frequency_hz"] >= f_equal * (1 - 1e-9)
+
+
+def test_preload_nearest_with_budget(tmp_path):
+    out = tmp_path / "a.json"
+    assert main(["analyze", str(EXAMPLES / "block_321.json"), "--preload", "nearest",
+                 "--total-force", "300", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    forces = np.array(data["preload"]["forces"])
+    assert forces.sum() <= 300 * (1 + 1e-8) and data["preload"]["budget_active"]
+    assert data["equilibrium_relative"] < 1e-6
+
+
+def test_preload_infeasible_names_escape(tmp_path, capsys):
+    """All normals pushing the same way: no equilibrium; the error names an escape direction."""
+    d = copy.deepcopy(BLOCK)
+    d["contacts"] = [c for c in d["contacts"] if c["normal"][2] > 0.5 or c["normal"][0] > 0.5]
+    for c in d["contacts"]:
+        del c["force"]
+    src = tmp_path / "g.json"
+    src.write_text(json.dumps(d))
+    assert main(["analyze", str(src), "--preload", "stiffest", "--stress-fraction", "0.5"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "escape" in err
