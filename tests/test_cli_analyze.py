@@ -138,7 +138,7 @@ def test_preload_stiffest_respects_limits_and_beats_given_forces(tmp_path, capsy
     # the hand-chosen equal forces scaled to the same stress limit are not better
     base = json.loads(src.read_text())
     limits = np.array(pre["force_limits"])
-    for c, f in zip(base["contacts"], limits, strict=True):
+    for c in base["contacts"]:
         c["force"] = float(limits.min())
     (tmp_path / "eq.json").write_text(json.dumps(base))
     assert main(["analyze", str(tmp_path / "eq.json"), "--json", str(tmp_path / "b.json")]) == 0
