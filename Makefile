@@ -21,7 +21,9 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)
-	$(BIN)/hertzfix analyze examples/grasps/block_321.json
+	$(BIN)/hertzfix plan examples/parts/l_bracket.stl --contacts 7 --tip-radius 10 --units mm \
+		--part-material aluminium-6061 --tip-material steel --out plan/
+	$(BIN)/hertzfix analyze plan/plan.json
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/paper_table1.py
