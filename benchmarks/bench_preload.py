@@ -35,7 +35,7 @@ def _gradients(points, normals):
     return -np.hstack([normals, np.cross(points, normals)])
 
 
-def random_placement(m, rng, axes=(0.05, 0.04, 0.03), min_margin=0.05):
+def random_placement(m, rng, axes=(0.05, 0.04, 0.03), min_margin=0.01):
     """Random contacts on an ellipsoid (or a sphere for m = 4) admitting a positive equilibrium.
 
     Returns ``(G, c, f_max, Psi, M)``.
