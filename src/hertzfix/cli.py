@@ -196,28 +196,44 @@ def cmd_plan(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hertzfix", description="Stiffness of parts held by "
-                                "frictionless Hertzian contacts, and fixture planning.")
-    sub = p.add_subparsers(dest="command", required=True)
-    a = sub.add_parser("analyze", help="stiffness matrix and diagnostics of a grasp file")
-    a.add_argument("grasp", help="grasp file (hertzfix.grasp/1 JSON, SI units)")
-    a.add_argument("--json", metavar="OUT", help="write hertzfix.analysis/1 JSON ('-': stdout)")
-    a.add_argument("--length", type=float, default=None,
-                   help="characteristic length ℓ in m for the scaled K̄ (default: radius of "
-                   "gyration, or the contacts' RMS spread)")
-    a.add_argument("--preload", choices=["stiffest", "nearest"], default=None,
-                   help="choose the contact forces: the stiffest preload or the nearest "
-                   "equilibrium to the given forces")
-    a.add_argument("--stress-fraction", type=float, default=None, metavar="G",
-                   help="largest shear stress at most G times the allowable (0 < G <= 1)")
-    a.add_argument("--total-force", type=float, default=None, metavar="F",
-                   help="total clamping budget Σ f_i <= F, in N")
-    a.set_defaults(func=cmd_analyze)
+def cmd_plan_batch(args) -> int:
+    from pathlib import Path
 
-    q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY)")
-    q.add_argument("part", help="part mesh file (STL, OBJ or PLY)")
-    q.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    from .planners.batch import connect, plan_batch, require_distributed
+    from .progress import Progress
+
+    settings = plan_settings(args)
+    if args.scheduler or args.workers != 1:
+        require_distributed()
+    out = Path(args.out)
+    client = connect(args.scheduler) if args.scheduler else None
+    bar = Progress(enabled=False if args.quiet else None)
+    try:
+        recs = plan_batch(args.paths, settings, out, client=client, workers=args.workers,
+                          progress=bar, units=args.units, force=args.force)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"hertzfix: interrupted; finished parts are listed in {out / 'summary.csv'}",
+              file=sys.stderr)
+        return 130
+    finally:
+        bar.close()
+        if client is not None:
+            client.close()
+    n = {s: sum(r.status == s for r in recs) for s in ("ok", "skipped", "failed")}
+    if not args.quiet:
+        print(f"{len(recs)} parts: {n['ok']} planned, {n['skipped']} up to date, "
+              f"{n['failed']} failed; wrote {out / 'summary.csv'} and summary.json")
+    for r in recs:
+        if r.status == "failed":
+            msg = r.message if r.message.startswith(r.file) else f"{r.file}: {r.message}"
+            print(f"  failed: {msg}", file=sys.stderr)
+    return 1 if n["failed"] else 0
+
+
+def _add_plan_options(q, out_help="output folder"):
+    """The options of ``plan`` (shared by ``plan-batch``)."""
+    q.add_argument("--out", required=True, metavar="DIR", help=out_help)
     q.add_argument("--contacts", type=int, default=7, help="number of contacts (>= 7)")
     q.add_argument("--tip-radius", type=_positive, default=5.0,
                    help="radius of the spherical tips, in --units (default 5)")
@@ -248,7 +264,43 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--force", action="store_true",
                    help="overwrite a plan of another part in --out")
     q.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hertzfix", description="Stiffness of parts held by "
+                                "frictionless Hertzian contacts, and fixture planning.")
+    sub = p.add_subparsers(dest="command", required=True)
+    a = sub.add_parser("analyze", help="stiffness matrix and diagnostics of a grasp file")
+    a.add_argument("grasp", help="grasp file (hertzfix.grasp/1 JSON, SI units)")
+    a.add_argument("--json", metavar="OUT", help="write hertzfix.analysis/1 JSON ('-': stdout)")
+    a.add_argument("--length", type=float, default=None,
+                   help="characteristic length ℓ in m for the scaled K̄ (default: radius of "
+                   "gyration, or the contacts' RMS spread)")
+    a.add_argument("--preload", choices=["stiffest", "nearest"], default=None,
+                   help="choose the contact forces: the stiffest preload or the nearest "
+                   "equilibrium to the given forces")
+    a.add_argument("--stress-fraction", type=float, default=None, metavar="G",
+                   help="largest shear stress at most G times the allowable (0 < G <= 1)")
+    a.add_argument("--total-force", type=float, default=None, metavar="F",
+                   help="total clamping budget Σ f_i <= F, in N")
+    a.set_defaults(func=cmd_analyze)
+
+    q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY)")
+    q.add_argument("part", help="part mesh file (STL, OBJ or PLY)")
+    _add_plan_options(q)
     q.set_defaults(func=cmd_plan)
+
+    b = sub.add_parser("plan-batch", help="plan every part of a library, on Dask (exit 1 if "
+                       "some part failed)")
+    b.add_argument("paths", nargs="+", metavar="PATH",
+                   help="part files, or folders searched for STL/OBJ/PLY")
+    _add_plan_options(b, out_help="output folder: OUT/<part>/plan.json, OUT/summary.csv")
+    ex = b.add_mutually_exclusive_group()
+    ex.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="local worker processes (default: the cores; 1: in-process, no Dask)")
+    ex.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    b.set_defaults(func=cmd_plan_batch)
     return p
 
 
