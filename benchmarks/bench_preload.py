@@ -36,11 +36,12 @@ def _gradients(points, normals):
 
 
 def random_placement(m, rng, axes=(0.05, 0.04, 0.03), min_margin=0.01):
-    """Random contacts on an ellipsoid (or a sphere for m = 4) admitting a positive equilibrium.
+    """Random contacts on an ellipsoid (or a sphere for m = 4) with an equilibrium in the bounds.
 
     Returns ``(G, c, f_max, Psi, M)``.
     """
     axes = np.full(3, 0.04) if m <= 4 else np.asarray(axes, dtype=float)
+    f_max = rng.uniform(200.0, 500.0, m)
     while True:
         u = rng.normal(size=(m, 3))
         u /= np.linalg.norm(u, axis=1, keepdims=True)
@@ -48,11 +49,11 @@ def random_placement(m, rng, axes=(0.05, 0.04, 0.03), min_margin=0.01):
         n = -p / axes**2
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         G = _gradients(p, n)
-        if check_feasible(G, 1.0).margin >= min_margin:
+        fe = check_feasible(G, 1.0)
+        if fe.margin >= min_margin and check_feasible(G, 1.0, f_max=f_max).feasible:
             break
     r = float(np.mean(axes))
     c = (4.0 / 3.0) * STEEL_E_STAR * np.sqrt(TIP_RADIUS) * rng.uniform(0.8, 1.2, m)
-    f_max = rng.uniform(200.0, 500.0, m)
     T = np.diag([1, 1, 1, r, r, r])
     B = rng.normal(size=(m, 6, 6)) * 0.1
     B = 0.5 * (B + np.swapaxes(B, 1, 2)) + np.diag([0, 0, 0, 0.5, 0.5, 0.5])
