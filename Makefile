@@ -29,5 +29,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/paper_table1.py
 	$(BIN)/python benchmarks/bench_stiffness.py
 
+fuzz: $(STAMP)
+	HERTZFIX_FUZZ_EXAMPLES=$${HERTZFIX_FUZZ_EXAMPLES:-3000} $(BIN)/python -m pytest tests/test_fuzz.py -p no:warnings
+
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

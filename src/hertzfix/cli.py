@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import sys
+import warnings
 
 import numpy as np
 
@@ -306,6 +307,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 
+#: Warnings not shown to users: numpy's floating-point noise, and cvxpy's generic "inaccurate"
+#: warning, which hertzfix's own (with the duality gap) replaces.
+_QUIET_WARNINGS = ("encountered in", "Solution may be inaccurate", "divide by zero")
+
+
+def _print_warnings(caught):
+    seen = set()
+    for w in caught:
+        msg = " ".join(str(w.message).split())
+        if msg in seen or any(q in msg for q in _QUIET_WARNINGS):
+            continue
+        seen.add(msg)
+        print(f"hertzfix: warning: {msg}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
@@ -313,7 +329,13 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # argparse already printed a one-line usage error
         return int(exc.code or 0)
     try:
-        return args.func(args)
+        # numpy's floating-point warnings are not for users: results are checked for finiteness
+        # where they are made; our own warnings are printed once each, one line, after success
+        with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
+            warnings.simplefilter("always")
+            code = args.func(args)
+        _print_warnings(caught)
+        return code
     except HertzfixError as exc:
         print(f"hertzfix: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -16,11 +16,7 @@ import numpy as np
 from . import hertz
 from .errors import InvalidGrasp
 from .materials import Material
-from .quality import (
-    characteristic_length,
-    natural_frequencies,
-    spatial_inertia,
-)
+from .quality import characteristic_length, natural_frequencies_about_com
 from .stiffness import (
     equilibrium_residual,
     is_positive_definite,
@@ -247,6 +243,11 @@ def analyze(grasp: Grasp, length: float | None = None) -> Analysis:
     _, L_inv, _, _ = relative_curvature(L_At, L_B, grasp.normals, labels)
     psi = overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
     K, K1, K2 = stiffness_matrix(fp, f, grads, psi)
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(f))):
+        raise InvalidGrasp(
+            f"the stiffness is not finite: an input is out of range (largest force "
+            f"{np.max(f):.3g} N, overlap {np.max(delta):.3g} m, lever arm "
+            f"{np.max(np.linalg.norm(rho, axis=1)):.3g} m)")
 
     mp = grasp.mass_properties
     if length is None:
@@ -258,8 +259,8 @@ def analyze(grasp: Grasp, length: float | None = None) -> Analysis:
                     / np.sum(f))
     freqs = None
     if mp is not None:
-        M = spatial_inertia(mp.mass, mp.center_of_mass - grasp.origin, mp.inertia)
-        freqs = natural_frequencies(K, M)
+        freqs = natural_frequencies_about_com(K, mp.mass, mp.center_of_mass - grasp.origin,
+                                              mp.inertia)
     delta_bar = np.sum(f) / k0
     psi_bar = scaled_hessian(psi, length, delta_bar)
     psi_bar_norm = float(np.linalg.norm(psi_bar, ord=2, axis=(-2, -1)).max())

@@ -16,6 +16,7 @@ __all__ = [
     "spatial_inertia",
     "generalized_eigenvalues",
     "natural_frequencies",
+    "natural_frequencies_about_com",
     "radius_of_gyration",
     "characteristic_length",
     "adjoint",
@@ -54,6 +55,23 @@ def natural_frequencies(K, M):
     """
     lam = generalized_eigenvalues(K, M)
     return np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
+
+
+def natural_frequencies_about_com(K, mass, com_offset, inertia_com):
+    """Natural frequencies (Hz) with K x = λ M x solved in the centre-of-mass frame.
+
+    The eigenvalues do not depend on the reference point (K and M transform by the same
+    congruence, FORMULAS §10), but M about a far-away origin is badly conditioned; about the
+    centre of mass it is block diagonal, diag(m I, I_c). K is moved there with
+    K_c = Adᵀ K Ad, Ad = adjoint(I, c − o) (exact at equilibrium, where K is a tensor).
+
+    K : (..., 6, 6) about the origin o; mass kg; com_offset (3,) m = c − o; inertia_com (3, 3)
+    returns (..., 6) Hz, ascending (unstable modes negative, as in :func:`natural_frequencies`).
+    """
+    Ad = adjoint(np.eye(3), np.asarray(com_offset, dtype=float))
+    Kc = Ad.T @ np.asarray(K, dtype=float) @ Ad
+    Mc = spatial_inertia(mass, np.zeros(3), inertia_com)
+    return natural_frequencies(Kc, Mc)
 
 
 def radius_of_gyration(mass, inertia_com):
