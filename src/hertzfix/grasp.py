@@ -123,7 +123,8 @@ class Grasp:
 class ContactReport:
     """Mechanics of one contact (FORMULAS §6): overlap m, force N, stiffness f' N/m, gradient (6,),
     hessian (6, 6) Ψ, r_rel (r1, r2) m, eccentricity, semi_axes (a, b) m, p_max Pa, stress_ratio
-    τ_max/σ_a, validity a/r_rel2 and the flag, contact type, Prop. 5.3 indicators δ0‖L_Ã‖ and
+    τ_max/σ_a, validity a/r_rel2 and a/(smallest radius of either body) and the flag (both
+    below HERTZ_VALID_RATIO), contact type, Prop. 5.3 indicators δ0‖L_Ã‖ and
     δ0‖L_B‖."""
 
     overlap: float
@@ -137,6 +138,7 @@ class ContactReport:
     p_max: float
     stress_ratio: float
     a_over_r_rel2: float
+    a_over_r_body: float
     hertz_valid: bool
     contact_type: str
     delta_L_finger: float
@@ -269,6 +271,8 @@ def analyze(grasp: Grasp, length: float | None = None) -> Analysis:
 
     p_max = law.p_max(delta)
     a, b = law.semi_axes(delta)
+    # the contact must also be small against each body's own radii (FORMULAS §6)
+    kappa_body = np.maximum(kappa_A, np.abs(np.linalg.eigvalsh(L_B)).max(axis=-1))
     reports = []
     for i in range(grasp.m):
         n = grasp.normals[i]
@@ -279,7 +283,9 @@ def analyze(grasp: Grasp, length: float | None = None) -> Analysis:
             eccentricity=float(law.e[i]), semi_axes=(float(a[i]), float(b[i])),
             p_max=float(p_max[i]), stress_ratio=float(0.31 * p_max[i] / allow[i]),
             a_over_r_rel2=float(a[i] / law.r_rel2[i]),
-            hertz_valid=bool(a[i] / law.r_rel2[i] < HERTZ_VALID_RATIO),
+            a_over_r_body=float(a[i] * kappa_body[i]),
+            hertz_valid=bool(a[i] / law.r_rel2[i] < HERTZ_VALID_RATIO
+                             and a[i] * kappa_body[i] < HERTZ_VALID_RATIO),
             contact_type=contact_type(L_A[i], L_B[i], n),
             delta_L_finger=float(delta[i] * np.abs(np.linalg.eigvalsh(L_At[i])).max()),
             delta_L_part=float(delta[i] * np.abs(np.linalg.eigvalsh(L_B[i])).max()),

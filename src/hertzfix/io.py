@@ -181,12 +181,32 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
         o = _number(c["overlap"], f"{where}: overlap") if has_o else math.nan
         f = _number(c["force"], f"{where}: force") if has_f else math.nan
         if has_o and o <= 0:
-            raise InvalidGrasp(f"{where}: overlap must be > 0 m, got {o}")
+            raise InvalidGrasp(f"{where}: overlap must be > 0 m, got {o} (an unloaded Hertz "
+                               "contact has zero stiffness; leave the contact out instead)")
         if has_f and f <= 0:
-            raise InvalidGrasp(f"{where}: force must be > 0 N, got {f}")
+            raise InvalidGrasp(f"{where}: force must be > 0 N, got {f} (an unloaded Hertz "
+                               "contact has zero stiffness; leave the contact out instead)")
         pts.append(p), nrm.append(n), ks.append(k), ds.append(d), ovl.append(o), frc.append(f)
-    return Grasp(np.array(pts), np.array(nrm), np.array(ks), np.array(ds), tuple(fingers),
+    pts, nrm = np.array(pts), np.array(nrm)
+    _check_pinched(pts, nrm)
+    return Grasp(pts, nrm, np.array(ks), np.array(ds), tuple(fingers),
                  part_material, np.array(ovl), np.array(frc), origin, mp)
+
+
+def _check_pinched(points, normals):
+    """Two contacts at the same point with opposite normals describe a part of zero thickness
+    there: no rigid body fits, the overlap model does not apply (FORMULAS §1)."""
+    if len(points) < 2:
+        return
+    scale = max(float(np.ptp(points, axis=0).max()), 1e-3)
+    # same point within 1e-9 of the grasp's extent (JSON keeps ~16 digits; CAD ~1e-6)
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
+    c = normals @ normals.T
+    bad = np.argwhere(np.triu((d < 1e-9 * scale) & (c < -0.5), 1))
+    if len(bad):
+        i, j = bad[0]
+        raise InvalidGrasp(f"contacts {i} and {j} are at the same point with opposite normals: "
+                           "the part would have no thickness there")
 
 
 def load_grasp(path, require_preload: bool = True) -> Grasp:
@@ -275,7 +295,8 @@ def analysis_to_dict(a: Analysis) -> dict:
             "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
             "r_rel": list(c.r_rel), "eccentricity": c.eccentricity,
             "semi_axes": list(c.semi_axes), "p_max": c.p_max, "stress_ratio": c.stress_ratio,
-            "a_over_r_rel2": c.a_over_r_rel2, "hertz_valid": c.hertz_valid,
+            "a_over_r_rel2": c.a_over_r_rel2, "a_over_r_body": c.a_over_r_body,
+            "hertz_valid": c.hertz_valid,
             "contact_type": c.contact_type,
             "delta_L_finger": c.delta_L_finger, "delta_L_part": c.delta_L_part,
         } for c in a.contacts],
