@@ -356,7 +356,10 @@ def _run_on(client, todo, paths, names, done, task):
                                  f"internal error: {type(exc).__name__}: {exc}")
             done(i, rec)
     except BaseException:
-        client.cancel(list(futures))
+        try:
+            client.cancel(list(futures))
+        except Exception:  # noqa: BLE001 — e.g. the scheduler is gone; the original error wins
+            pass
         raise
 
 
