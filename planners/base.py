@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .evaluate import INFEASIBLE, screen
+from .evaluate import INFEASIBLE, screen, screen_swaps
 
 __all__ = ["Plan", "Trace", "Planner", "PLANNERS", "register", "get_planner", "Evaluator"]
 
@@ -78,6 +78,33 @@ class Evaluator:
             q[a:a + chunk] = r.score
         self.trace.evaluations += len(idx)
         return q
+
+    def swaps(self, current, floor=None, full_rank_only=False):
+        """All single swaps of ``current`` (m,) and their scores: (sets (S, m), scores (S,)).
+        For m = 7 by the closed form of planners.evaluate.screen_swaps, else by screening the
+        stacked sets. ``floor`` (a quality): swaps that cannot beat it may be scored by an
+        upper bound below it instead of their exact quality; ``full_rank_only``: swaps that
+        leave a motion unresisted to first order score −inf (m = 7 only)."""
+        current = np.sort(np.asarray(current))
+        s = self.problem.settings
+        terms = self.problem.terms
+        m = len(current)
+        if m == terms.G.shape[1] + 1:
+            lam_floor = None
+            if floor is not None and floor > INFEASIBLE:
+                lam_floor = float(self.problem.lambda_of_quality(floor))
+            sets, q = screen_swaps(terms, current, s.min_force_fraction, s.total_force,
+                                   self.problem.quality, floor=lam_floor,
+                                   full_rank_only=full_rank_only)
+            self.trace.evaluations += len(sets)
+            return sets, q
+        n = len(terms)
+        outside = np.setdiff1d(np.arange(n), current)
+        sets = np.repeat(current[None, :], m * len(outside), axis=0)
+        pos = np.repeat(np.arange(m), len(outside))
+        sets[np.arange(len(sets)), pos] = np.tile(outside, m)
+        sets = np.sort(sets, axis=1)
+        return sets, self(sets)
 
     def out_of_time(self) -> bool:
         return self.deadline is not None and self.trace.elapsed() >= self.deadline

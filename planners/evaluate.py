@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Screen", "screen", "equilibrium_forces", "INFEASIBLE"]
+__all__ = ["Screen", "screen", "screen_swaps", "equilibrium_forces", "INFEASIBLE"]
 
 #: Relative residual ‖Σ f g‖ / (‖f‖ ‖G‖) accepted as equilibrium in screening. Dykstra converges
 #: linearly; 1e-7 is reached in < 300 sweeps on the sets met in practice, and far below what
@@ -51,11 +51,20 @@ class Screen:
 def _null_space(G):
     """Orthonormal basis of null(Gᵀ) for stacked G (B, m, d): (B, m, m − r) with the rank r
     taken as d where G has full column rank (sets of lower rank get a larger null space, which
-    :func:`equilibrium_forces` handles through the general path)."""
-    u, s, _ = np.linalg.svd(G, full_matrices=True)
+    :func:`equilibrium_forces` handles through the general path).
+
+    Full rank means σ_min > 1e-9 σ_max. The basis comes from a complete QR (6x cheaper than the
+    SVD in numpy's batched LAPACK); the rank test from the eigenvalues of GᵀG, which resolve
+    σ_min/σ_max down to ~1e-7 only, so the few sets below 1e-6 there get the exact SVD test."""
+    q, _ = np.linalg.qr(G, mode="complete")
     d = G.shape[-1]
-    rank_ok = s[..., -1] > 1e-9 * s[..., 0]
-    return u[..., d:], rank_ok
+    gram = np.linalg.eigvalsh(np.swapaxes(G, -1, -2) @ G)
+    rank_ok = gram[..., 0] > 1e-12 * gram[..., -1]
+    unsure = ~rank_ok
+    if np.any(unsure):
+        s = np.linalg.svd(G[unsure], compute_uv=False)
+        rank_ok[unsure] = s[..., -1] > 1e-9 * s[..., 0]
+    return q[..., d:], rank_ok
 
 
 def equilibrium_forces(G, f_max, f_min, total=None, iterations=400):
@@ -98,9 +107,10 @@ def equilibrium_forces(G, f_max, f_min, total=None, iterations=400):
         feasible[general] = ok
         margin[general] = np.where(ok, 0.0, -np.minimum(res, 1.0))
     # a set that cannot restrain all six motions: climb its smallest singular value
-    sv = np.linalg.svd(G, compute_uv=False)
     low = ~full_rank & ~feasible
-    margin[low] = -1.0 + sv[low, -1] / np.maximum(sv[low, 0], 1e-300)
+    if np.any(low):
+        sv = np.linalg.svd(G[low], compute_uv=False)
+        margin[low] = -1.0 + sv[:, -1] / np.maximum(sv[:, 0], 1e-300)
     return forces, feasible, margin
 
 
@@ -127,7 +137,10 @@ def _dykstra(G, f_max, f_min, total, iterations):
     p = np.zeros_like(x)
     q = np.zeros_like(x)
     r = np.zeros_like(x)
-    for _ in range(iterations):
+    scale = f_max.max(axis=-1, keepdims=True)
+    for it in range(iterations):
+        if it % 25 == 24:
+            x_prev = x
         y = p_eq(x + p)
         p = x + p - y
         z = p_box(y + q)
@@ -135,6 +148,10 @@ def _dykstra(G, f_max, f_min, total, iterations):
         w = p_budget(z + r)
         r = z + r - w
         x = w
+        # stop once every set's iterate has settled (Dykstra's fixed point: further sweeps
+        # change nothing above round-off relative to the forces' scale)
+        if it % 25 == 24 and np.all(np.abs(x - x_prev) <= 1e-13 * scale):
+            break
     x = p_box(x)
     gnorm = np.linalg.norm(G, axis=(1, 2))
     res = np.linalg.norm(np.einsum("bi,bij->bj", x, G), axis=-1)
@@ -155,11 +172,163 @@ def screen(terms, idx, f_min_fraction=0.05, total=None, quality=None) -> Screen:
     forces, feasible, margin = equilibrium_forces(terms.G[idx], f_max, f_min, total)
     Gw = terms.Gw[idx]
     c = terms.c[idx]
-    f = np.where(feasible[:, None], forces, 0.0)
-    fp = 1.5 * np.cbrt(c * c * f)
-    K = np.swapaxes(Gw * fp[..., None], -1, -2) @ Gw
-    K += np.einsum("bi,bijk->bjk", f, terms.Psiw[idx])
-    lam = np.linalg.eigvalsh(K)[..., 0]
-    lam = np.where(feasible, lam, -np.inf)
+    lam = np.full(len(idx), -np.inf)
+    if np.any(feasible):                   # K and its λ_min only where a preload exists
+        f = forces[feasible]
+        fp = 1.5 * np.cbrt(c[feasible] ** 2 * f)
+        Gf = Gw[feasible]
+        K = np.swapaxes(Gf * fp[..., None], -1, -2) @ Gf
+        K += np.einsum("bi,bijk->bjk", f, terms.Psiw[idx[feasible]])
+        lam[feasible] = np.linalg.eigvalsh(K)[..., 0]
     q = lam if quality is None else np.where(feasible, quality(lam), -np.inf)
     return Screen(q, lam, forces, feasible, margin)
+
+
+#: Swap blocks whose six kept gradients are worse conditioned than this go through the general
+#: :func:`screen` (the closed form below divides by them).
+SWAP_COND = 1e8
+
+
+def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, floor=None,
+                 full_rank_only=False):
+    """Scores of all single swaps of a 7-set ``current`` (m,) = (d + 1,), without forming them.
+
+    Replacing contact p by candidate j keeps the six gradients A_p = G[rest]; the new set's null
+    vector is v = (−A_p⁻ᵀ g_j, 1), so one 6x6 solve per position gives the null vectors of all
+    n − m swaps at that position, and K of every swap is a matrix product of the swap's forces
+    with the kept contacts' terms (no SVD and no per-set stacking). The preload, feasibility,
+    margin and score follow :func:`equilibrium_forces` and :func:`screen` exactly (to round-off);
+    positions whose A_p has cond > SWAP_COND go through :func:`screen`.
+
+    floor : λ (units of λ_min(K, W)), optional. Swaps that provably cannot reach it — a
+    Rayleigh quotient of K at the current set's lowest eigenvectors, an upper bound on λ_min, is
+    below it — skip the eigenvalue solve and are scored by that bound (still below the floor).
+    A search that only needs swaps better than the current set passes the current λ.
+
+    full_rank_only : score swaps that leave a motion unresisted to first order (rank G < 6)
+    −inf without screening them (their preload needs Dykstra, and their quality, from the
+    curvature terms alone, is tiny).
+
+    Returns (sets (m·(n − m), m) int, sorted rows; score (m·(n − m),)).
+    """
+    cur = np.sort(np.asarray(current))
+    m, n = len(cur), len(terms)
+    outside = np.setdiff1d(np.arange(n), cur)
+    no = len(outside)
+    rest = np.stack([np.delete(cur, p) for p in range(m)])             # (m, m − 1)
+    sets = np.empty((m, no, m), dtype=cur.dtype)
+    sets[:, :, :-1] = rest[:, None, :]
+    sets[:, :, -1] = outside[None, :]
+    sets = np.sort(sets.reshape(m * no, m), axis=1)
+    score = np.full(m * no, INFEASIBLE - 1.0)
+    A = terms.G[rest]                                                  # (m, 6, 6)
+    good = np.linalg.cond(A) <= SWAP_COND
+    for p in np.flatnonzero(~good):
+        block = np.arange(p * no, (p + 1) * no)
+        if floor is not None and np.isfinite(floor):
+            bound = _weak_twist_bound(terms, rest[p], outside)
+            low = bound < floor
+            score[block[low]] = bound[low] if quality is None else quality(bound[low])
+            block = block[~low]
+        if len(block) and full_rank_only:
+            full = _null_space(terms.G[sets[block]])[1]
+            score[block[~full]] = -np.inf
+            block = block[full]
+        if len(block):
+            score[block] = screen(terms, sets[block], f_min_fraction, total, quality).score
+    P = np.flatnonzero(good)
+    if len(P) == 0:
+        return sets, score
+    # entries first: V[e, p, j] is entry e of the null vector of swap (position P[p], cand. j)
+    V = np.empty((m, len(P), no))
+    V[:-1] = -np.linalg.solve(np.swapaxes(A[P], 1, 2), terms.G[outside].T[None]).transpose(1, 0, 2)
+    V[-1] = 1.0
+    V = V.reshape(m, -1)
+    V *= np.where(V.sum(axis=0) >= 0, 1.0, -1.0)
+    fmax = np.empty_like(V)
+    fmax[:-1] = np.repeat(terms.f_max[rest[P]].T, no, axis=1)
+    fmax[-1] = np.tile(terms.f_max[outside], len(P))
+    vmax = np.abs(V).max(axis=0)
+    positive = (V > SIGN_TOL * vmax).all(axis=0)
+    vs = np.where(positive, V, 1.0)
+    s_hi = np.min(fmax / vs, axis=0)
+    if total is not None:
+        s_hi = np.minimum(s_hi, total / vs.sum(axis=0))
+    s_lo = np.max(f_min_fraction * fmax.min(axis=0) / vs, axis=0)
+    ok = positive & (s_hi >= s_lo * (1 - 1e-12))
+    gap = np.where(positive, np.minimum(s_hi / np.maximum(s_lo, 1e-300) - 1.0, 0.0), 0.0)
+    margin = np.clip(V.min(axis=0) / np.maximum(vmax, 1e-300) + gap, -1.0, 1.0)
+    sc = INFEASIBLE + np.minimum(margin, 0.0)
+    if np.any(ok):
+        Gw, Psiw = terms.Gw, terms.Psiw.reshape(n, 36)
+        GGw = (Gw[:, :, None] * Gw[:, None, :]).reshape(n, 36)
+        F = s_hi[ok] * V[:, ok]                                          # (m, S_ok)
+        pos = np.repeat(np.arange(len(P)), no)[ok]
+        cand = np.tile(outside, len(P))[ok]
+        c = np.empty_like(F)
+        c[:-1] = terms.c[rest[P]].T[:, pos]
+        c[-1] = terms.c[cand]
+        Fp = 1.5 * np.cbrt(c * c * F)
+        K = Fp[-1, :, None] * GGw[cand] + F[-1, :, None] * Psiw[cand]     # (S_ok, 36)
+        for k in range(len(P)):
+            sel = pos == k
+            r = rest[P[k]]
+            K[sel] += Fp[:-1, sel].T @ GGw[r] + F[:-1, sel].T @ Psiw[r]
+        lam = np.full(len(K), np.nan)
+        todo = np.ones(len(K), dtype=bool)
+        if floor is not None and np.isfinite(floor):
+            probes = _current_eigenvectors(terms, cur, f_min_fraction, total)
+            if probes is not None:
+                bound = (K @ probes.T).min(axis=1)
+                todo = bound >= floor
+                lam[~todo] = bound[~todo]
+        if np.any(todo):
+            lam[todo] = np.linalg.eigvalsh(K[todo].reshape(-1, 6, 6))[:, 0]
+        sc[ok] = lam if quality is None else quality(lam)
+    score.reshape(m, no)[P] = sc.reshape(len(P), no)
+    return sets, score
+
+
+def _current_eigenvectors(terms, cur, f_min_fraction, total, k=3):
+    """Outer products (k, 36) of the k lowest eigenvectors of the current set's K̃ (unit
+    vectors: their Rayleigh quotients bound every swap's λ_min from above), None if the
+    current set has no equilibrium preload."""
+    idx = cur[None]
+    f_max = terms.f_max[idx]
+    forces, feasible, _ = equilibrium_forces(terms.G[idx], f_max,
+                                             f_min_fraction * f_max.min(axis=-1), total)
+    if not feasible[0]:
+        return None
+    f = forces[0]
+    Gw = terms.Gw[cur]
+    fp = 1.5 * np.cbrt(terms.c[cur] ** 2 * f)
+    K = (Gw * fp[:, None]).T @ Gw + np.einsum("i,ijk->jk", f, terms.Psiw[cur])
+    _, U = np.linalg.eigh(K)
+    U = U[:, :k].T
+    return (U[:, :, None] * U[:, None, :]).reshape(k, 36)
+
+
+def _weak_twist_bound(terms, rest, outside):
+    """Upper bounds (no,) on λ_min(K̃) of the sets rest ∪ {j}, j in ``outside``, when the kept
+    gradients A = G[rest] are (nearly) rank-deficient, valid for every admissible preload.
+
+    With t the twist A resists least and x = Lᵀ t / ‖Lᵀ t‖ (whitened, unit), λ_min(K̃) <=
+    xᵀ K̃ x = Σ_i f'_i (g̃_i·x)² + f_i x̃ᵀΨ̃_i x̃, and f' = (3/2) c^{2/3} f^{1/3} grows with f,
+    so f_i <= f_max,i bounds each term. Sets that barely touch t (rank-deficient: the general
+    screen would run Dykstra on them) get a bound near Σ f_max max(ψ, 0), which is usually below
+    any feasible quality: they can be skipped without solving for their preload."""
+    _, _, vt = np.linalg.svd(terms.G[rest])
+    t = vt[-1]                                     # the least-resisted twist (6,)
+    # whitening: g̃ = L⁻¹ g, so g̃·x = g·t / ‖Lᵀ t‖ with x = Lᵀ t / ‖Lᵀ t‖; from Gw, Psiw alone:
+    # pick x as the unit vector with g̃_i·x ∝ g_i·t, i.e. solve Gw x = G t in least squares
+    both = np.concatenate([rest, outside])
+    x, *_ = np.linalg.lstsq(terms.Gw[both], terms.G[both] @ t, rcond=None)
+    x /= max(np.linalg.norm(x), 1e-300)
+
+    def per_contact(idx):
+        gx = terms.Gw[idx] @ x
+        psi = np.einsum("j,ijk,k->i", x, terms.Psiw[idx], x)
+        fm = terms.f_max[idx]
+        return 1.5 * np.cbrt(terms.c[idx] ** 2 * fm) * gx**2 + fm * np.maximum(psi, 0.0)
+
+    return per_contact(rest).sum() + per_contact(outside)

@@ -12,11 +12,10 @@ checked for reach before it is accepted.
 from __future__ import annotations
 
 import numpy as np
-import trimesh
 from scipy.optimize import minimize
 
 from hertzfix.curvature import edge_distance, principal_curvatures
-from hertzfix.part import Candidates, reachable
+from hertzfix.part import Candidates, closest_points, reachable
 
 from .evaluate import INFEASIBLE, screen
 from .problem import EDGE_MARGIN, candidate_terms
@@ -73,7 +72,7 @@ def refine_contacts(problem, indices, evaluator, max_evaluations=400):
         m_evals[0] += 1
         uv = x.reshape(m, 2) * spacing
         target = cand.points + uv[:, :1] * t1 + uv[:, 1:] * t2
-        points, _, faces = trimesh.proximity.closest_point(mesh, target)
+        points, _, faces = closest_points(mesh, target)
         if np.any(problem.segmentation.face_region[faces] != regions):
             return -INFEASIBLE            # left its smooth region: rejected
         terms, cands = _contact_set(problem, points, faces)

@@ -1,8 +1,9 @@
 """Local swap search: replace one contact by another candidate while the quality improves.
 
 Every sweep evaluates all m × (N − m) single swaps of the current set in batches (no Python loop
-per candidate) and takes the best (steepest ascent); it stops at a local optimum — no swap
-improves by more than a relative 1e-9 — or at the deadline.
+per candidate; for m = 7 in closed form, planners.evaluate.screen_swaps) and takes the best
+(steepest ascent); it stops at a local optimum — no swap improves by more than a relative
+1e-9 — or at the deadline. Local optima are escaped by kicks (iterated local search).
 """
 
 from __future__ import annotations
@@ -10,12 +11,14 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Evaluator, Plan, Planner, register
+from .evaluate import _null_space
 from .greedy import greedy_logdet
 
-__all__ = ["swap_search", "SwapPlanner"]
+__all__ = ["swap_search", "iterated_swap_search", "SwapPlanner"]
 
 #: Relative improvement below which a swap does not count (round-off in λ_min is ~1e-15).
 MIN_GAIN = 1e-9
+FULL_RANK_ONLY = False
 
 
 def _neighbours(current, n):
@@ -29,42 +32,119 @@ def _neighbours(current, n):
 
 
 def swap_search(evaluator: Evaluator, start, label="swap", quality=None):
-    """Steepest-ascent swap search from ``start`` (m,). Returns (indices, quality)."""
-    n = len(evaluator.problem.terms)
+    """Steepest-ascent swap search from ``start`` (m,). Returns (indices, quality).
+
+    The neighbourhood comes from ``evaluator.swaps`` (closed form for m = 7) and, for m = 7,
+    leaves out swaps to sets that do not resist all six motions to first order (see
+    planners.evaluate.screen_swaps). The chosen swap's quality is re-screened by the evaluator
+    itself, so the result is exactly what planners.evaluate.screen gives for that set."""
     current = np.sort(np.asarray(start))
     q = float(evaluator(current[None])[0]) if quality is None else quality
     evaluator.trace.record(label, q)
     while not evaluator.out_of_time():
-        sets = _neighbours(current, n)
-        qs = evaluator(sets)
+        sets, qs = evaluator.swaps(current, floor=q, full_rank_only=FULL_RANK_ONLY)
         j = int(np.argmax(qs))
         if qs[j] <= q + MIN_GAIN * max(abs(q), 1e-300):
             break
-        current, q = sets[j], float(qs[j])
+        q_new = float(evaluator(sets[j][None])[0])
+        if q_new <= q + MIN_GAIN * max(abs(q), 1e-300):
+            break                        # the closed form and the screen disagree at round-off
+        current, q = sets[j], q_new
         evaluator.trace.record(label, q)
     return current, q
+
+
+#: Iterated local search after each restart's descent: kick KICK_SIZE contacts to random
+#: candidates (a random one of KICK_BATCH such kicks among those keeping KICK_KEEP of the
+#: quality), descend again, keep the result if it is better; a restart ends after
+#: KICK_PATIENCE kicks in a row that did not improve.
+KICK_SIZE = 2
+KICK_BATCH = 64
+KICK_PATIENCE = 8
+KICK_KEEP = 0.5
+
+
+def _kick(evaluator, current, q_current, rng, tries=4):
+    """A random perturbation of ``current`` (see KICK_SIZE) that keeps at least KICK_KEEP of its
+    quality ``q_current`` (> 0): (sorted set (m,), its score), or None if ``tries`` batches of
+    kicks found none. (Descents from infeasible or rank-deficient sets — feasible, with a tiny
+    quality from the curvature terms alone — climb through sets only Dykstra can screen.)"""
+    n, m = len(evaluator.problem.terms), len(current)
+    outside = np.setdiff1d(np.arange(n), current)
+    for _ in range(tries):
+        sets = np.repeat(current[None], KICK_BATCH, axis=0)
+        for b in range(KICK_BATCH):
+            pos = rng.choice(m, KICK_SIZE, replace=False)
+            sets[b, pos] = rng.choice(outside, KICK_SIZE, replace=False)
+        sets = np.sort(sets, axis=1)
+        sets = sets[_null_space(evaluator.problem.terms.G[sets])[1]]   # full rank only
+        qs = evaluator(sets)
+        good = np.flatnonzero(qs >= KICK_KEEP * q_current)
+        if len(good):
+            j = int(rng.choice(good))
+            return sets[j], float(qs[j])
+    return None
+
+
+def iterated_swap_search(evaluator: Evaluator, start, rng, label="swap",
+                         patience=KICK_PATIENCE):
+    """Swap search from ``start``, then kicks and descents (see KICK_PATIENCE) until
+    ``patience`` kicks in a row bring nothing or time runs out. Returns (indices, quality)."""
+    best, best_q = swap_search(evaluator, start, label=label)
+    fails = 0
+    while fails < patience and best_q > 0 and not evaluator.out_of_time():
+        kick = _kick(evaluator, best, best_q, rng)
+        if kick is None:
+            fails += 1
+            continue
+        idx, q = swap_search(evaluator, kick[0], label=label, quality=kick[1])
+        if q > best_q + MIN_GAIN * max(abs(best_q), 1e-300):
+            best, best_q, fails = idx, q, 0
+        else:
+            fails += 1
+    return best, best_q
 
 
 #: Random sets screened for each restart's start (a few percent of random 7-sets of a part's
 #: candidates admit an equilibrium preload; 2048 gives dozens to choose from).
 START_BATCH = 2048
+#: Randomized greedy log-det sets (each step picks among the START_TOP best gains) added to the
+#: start batch. Random sets on prismatic parts often miss a face direction (about half of the
+#: random 7-sets on l_bracket leave a translation unresisted) and the few feasible ones can be
+#: rank-deficient, with a tiny quality and a neighbourhood that only Dykstra can screen; log det
+#: rewards spanning all six directions, so these starts are full rank.
+START_GREEDY = 32
+START_TOP = 8
 
 
 def _start(problem, evaluator, rng, m, greedy):
-    """The best-scoring of START_BATCH random sets (and the greedy log-det set if asked)."""
+    """The best-scoring of START_BATCH random sets and START_GREEDY randomized greedy sets (and
+    the deterministic greedy log-det set if asked)."""
     n = len(problem.terms)
     sets = np.sort(np.argpartition(rng.random((START_BATCH, n)), m, axis=1)[:, :m], axis=1)
+    top = min(START_TOP, n - m + 1)
+    extra = [np.sort(greedy_logdet(problem.terms, m, rng=rng, top=top))
+             for _ in range(START_GREEDY)]
     if greedy:
-        sets = np.vstack([np.sort(greedy_logdet(problem.terms, m))[None], sets])
+        extra.append(np.sort(greedy_logdet(problem.terms, m)))
+    sets = np.vstack([np.array(extra), sets])
+    full = _null_space(problem.terms.G[sets])[1]
+    if np.any(full):
+        sets = sets[full]
     qs = evaluator(sets)
+    # start from a set that resists all six motions to first order (the search stays among
+    # those): a rank-deficient set can be feasible with a tiny quality (curvature alone holds
+    # it), and one swap cannot leave it (restoring the missing direction in equilibrium takes
+    # two new contacts at once); an infeasible full-rank start climbs its margin instead
     return sets[int(np.argmax(qs))]
 
 
 @register
 class SwapPlanner(Planner):
-    """Multistart swap search: each restart starts from the best of a seeded random batch of sets
-    (restart 0 also considers the greedy log-det set); the best restart wins and the spread of
-    the restarts is reported."""
+    """Multistart iterated swap search: each restart starts from the best of a seeded batch of
+    random and randomized greedy sets (restart 0 also considers the greedy log-det set),
+    descends by swaps, then perturbs and re-descends (iterated local search); the best restart
+    wins and the spread of the restarts is reported."""
 
     name = "swap"
 
@@ -76,7 +156,7 @@ class SwapPlanner(Planner):
             if r > 0 and evaluator.out_of_time():
                 break
             start = _start(problem, evaluator, rng, m, greedy=(r == 0))
-            idx, q = swap_search(evaluator, start, label=f"restart {r}")
+            idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
             results.append(q)
             if q > best_q:
                 best, best_q = idx, q

@@ -13,6 +13,7 @@ import io
 import math
 import os
 import struct
+import weakref
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -32,6 +33,7 @@ __all__ = [
     "sample_candidates",
     "near_edge",
     "reachable",
+    "closest_points",
     "keep_out_normal",
     "keep_out_box",
 ]
@@ -447,17 +449,60 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
     return ok
 
 
-def _surface_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
-    """Unsigned distance (m) from points (n, 3) to the mesh surface (libigl AABB tree)."""
-    try:
-        import igl
+#: libigl AABB trees by id(mesh): (weak reference to the mesh, its trimesh hash, V, F, tree).
+_TREES: dict = {}
 
-        sd, _, _, _ = igl.signed_distance(np.ascontiguousarray(points, dtype=float),
-                                          np.ascontiguousarray(mesh.vertices, dtype=float),
-                                          np.ascontiguousarray(mesh.faces, dtype=np.int64))
-        return np.abs(np.asarray(sd))
-    except ImportError:  # pragma: no cover - libigl is a hard dependency; trimesh is slower
-        return trimesh.proximity.closest_point(mesh, points)[1]
+
+def _aabb(mesh: trimesh.Trimesh):
+    """The mesh's libigl AABB tree, built once per mesh and rebuilt if the mesh changed.
+
+    Building the tree is the expensive part of a distance query on a large mesh (~0.3 s at
+    100,000 faces); reach checks and refinement query the same mesh many times.
+    """
+    import igl
+
+    key = hash(mesh)                  # trimesh's hash of vertices and faces (cached by trimesh)
+    hit = _TREES.get(id(mesh))
+    if hit is not None and hit[0]() is mesh and hit[1] == key:
+        return hit[2], hit[3], hit[4]
+    for k in [k for k, v in _TREES.items() if v[0]() is None]:
+        del _TREES[k]
+    V = np.ascontiguousarray(mesh.vertices, dtype=float)
+    F = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    tree = igl.AABB()
+    tree.init(V, F)
+    _TREES[id(mesh)] = (weakref.ref(mesh), key, V, F, tree)
+    return V, F, tree
+
+
+def closest_points(mesh: trimesh.Trimesh, points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closest points on the mesh surface (what ``trimesh.proximity.closest_point`` returns, via
+    a cached libigl AABB tree: ~100x faster on large meshes when called repeatedly).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    points : (n, 3) float, m
+
+    Returns
+    -------
+    closest : (n, 3) float, m    on the surface.
+    distance : (n,) float, m     unsigned.
+    face : (n,) int              the face each closest point lies on.
+    """
+    P = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+    if len(P) == 0:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=np.int64)
+    V, F, tree = _aabb(mesh)
+    d2, face, closest = tree.squared_distance(V, F, P)
+    return (np.asarray(closest, dtype=float), np.sqrt(np.maximum(np.asarray(d2), 0.0)),
+            np.asarray(face, dtype=np.int64))
+
+
+def _surface_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Unsigned distance (m) from points (n, 3) to the mesh surface (cached libigl AABB tree;
+    no sign: the winding-number sign of ``igl.signed_distance`` cost 4x the distance itself)."""
+    return closest_points(mesh, points)[1]
 
 
 def keep_out_normal(cands: Candidates, direction, angle_deg: float) -> np.ndarray:

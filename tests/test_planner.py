@@ -1,0 +1,284 @@
+"""hertzfix.planners: certificates of every plan (equilibrium, stress limits, contacts on the
+surface, reachable, normals into the part, preload gap and force bounds), the swap planner
+against exhaustive search and random search, determinism, the analyze round trip, keep-outs,
+clear refusals of impossible requests, and a smoke test of benchmarks/bench_planner.py.
+
+Kept fast (well under a minute): few candidates and short time limits.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from hertzfix.cli import main
+from hertzfix.errors import PlanningError
+from hertzfix.materials import parse_material
+from hertzfix.part import Candidates, load_part, reachable
+from hertzfix.planners import PlanSettings, build_problem, get_planner
+from hertzfix.planners.api import plan_part, write_plan
+from hertzfix.planners.base import Evaluator, Trace
+from hertzfix.planners.evaluate import _null_space, screen, screen_swaps
+from hertzfix.planners.problem import candidate_terms
+from hertzfix.planners.swap import _neighbours
+
+ROOT = Path(__file__).resolve().parents[1]
+PARTS = ROOT / "examples" / "parts"
+STEEL = parse_material("steel")
+ALU = parse_material("aluminium-6061")
+
+#: Relative equilibrium residual of a finished plan: Clarabel solves to ~1e-8; tol.equilibrium_rel
+#: (1e-6) is what the core calls "in equilibrium".
+EQ_REL = 1e-6
+#: Force bounds and stress limits hold to the conic solver's feasibility tolerance (~1e-8
+#: relative); 1e-6 leaves margin. Stress goes as F^(1/3), so this is looser still on stress.
+SOLVER_REL = 1e-6
+
+
+def settings(**kw) -> PlanSettings:
+    base = dict(contacts=7, tip_radius=5e-3, tip_material=STEEL, part_material=ALU,
+                candidates=200, restarts=2, time_limit=20.0)
+    base.update(kw)
+    return PlanSettings(**base)
+
+
+@pytest.fixture(scope="module")
+def bracket():
+    return load_part(PARTS / "l_bracket.stl")
+
+
+@pytest.fixture(scope="module")
+def bracket_plan(bracket):
+    return plan_part(bracket, settings())
+
+
+def restricted(problem, idx):
+    """The problem with only the candidates ``idx``."""
+    idx = np.asarray(idx)
+    return replace(problem, terms=problem.terms.take(idx),
+                   candidates=problem.candidates.select(idx))
+
+
+def search(problem, planner, seed=0, deadline=None):
+    ev = Evaluator(problem, Trace(), deadline=deadline)
+    return get_planner(planner).plan(problem, ev, np.random.default_rng(seed))
+
+
+def check_certificates(result, part=None):
+    """Every certificate a finished plan must carry (see the module docstring)."""
+    p = result.problem
+    s = p.settings
+    part = part or p.part
+    g, a, pre = result.finished.grasp, result.finished.analysis, result.finished.preload
+    assert g.m == s.contacts
+    assert a.equilibrium_relative < EQ_REL
+    assert a.stable
+    assert result.quality > 0
+    ratios = np.array([c.stress_ratio for c in a.contacts])
+    assert np.all(ratios <= s.stress_fraction * (1 + SOLVER_REL))
+    # contacts on the surface: refinement projects onto the mesh, so only round-off remains
+    closest, dist, face = trimesh.proximity.closest_point(part.mesh, g.points)
+    assert np.all(dist < 1e-9 * part.mesh.scale)
+    # normals into the part: against the facet normal (curved faces are fitted, coarse
+    # tessellations tilt facets by a few degrees, hence 0.9) and by a step inside
+    assert np.all(np.einsum("ij,ij->i", g.normals, part.mesh.face_normals[face]) < -0.9)
+    assert np.all(part.mesh.contains(g.points + 1e-3 * part.mesh.scale * g.normals))
+    # reachable by the tip along its approach
+    k = np.asarray(g.part_curvatures)
+    cands = Candidates(points=g.points, normals=g.normals, k1=k[:, 0], k2=k[:, 1],
+                       d1=g.part_directions[:, 0], d2=g.part_directions[:, 1], face=face,
+                       edge_distance=np.full(g.m, np.inf), region=np.zeros(g.m, int),
+                       flat=np.zeros(g.m, bool))
+    assert reachable(part, cands, s.tip_radius, p.approach_length).all()
+    # the stiffest-preload certificate: dual bound above the primal value, forces within bounds
+    assert pre.gap >= -SOLVER_REL * abs(pre.lambda_min)
+    terms = candidate_terms(g.points, g.normals, k, g.part_directions, s.tip_radius, p.E_star,
+                            p.p_allow, p.origin, p.L_inv)
+    f_min = s.min_force_fraction * terms.f_max.min()
+    assert np.all(g.forces >= f_min * (1 - SOLVER_REL))
+    assert np.all(g.forces <= terms.f_max * (1 + SOLVER_REL))
+    if s.total_force is not None:
+        assert g.forces.sum() <= s.total_force * (1 + SOLVER_REL)
+
+
+# ------------------------------------------------------------------------------- certificates
+
+def test_bracket_plan_carries_all_certificates(bracket_plan):
+    check_certificates(bracket_plan)
+    assert not bracket_plan.cut_by_time_limit
+    assert bracket_plan.refined_quality >= bracket_plan.search_quality
+    assert set(bracket_plan.timings) >= {"load", "candidates", "search", "refine",
+                                         "preload_and_analysis", "total"}
+
+
+def test_scaled_objective_plan_on_the_shaft():
+    part = load_part(PARTS / "shaft_flat.stl")
+    result = plan_part(part, settings(objective="scaled", time_limit=10.0))
+    check_certificates(result)
+    assert result.quality == pytest.approx(result.finished.analysis.scaled_lambda_min)
+
+
+def test_keep_out_box_and_normal_are_respected(bracket):
+    lo, hi = bracket.mesh.bounds
+    cut = lo[2] + 0.75 * (hi[2] - lo[2])             # the top quarter
+    box = ((float(lo[0] - 1.0), float(lo[1] - 1.0), float(cut)), tuple(hi + 1.0))
+    fillet = ((0.0, 1.0, 1.0), 30.0)     # the fillet between the plates faces (0, 1, 1)
+    result = plan_part(bracket, settings(keep_out_boxes=(box,), keep_out_normals=(fillet,),
+                                         time_limit=10.0, candidates=300))
+    check_certificates(result)
+    g = result.finished.grasp
+    assert np.all(g.points[:, 2] < cut)               # none in the box (z >= cut)
+    axis = np.array([0, 1.0, 1.0]) / math.sqrt(2)
+    assert np.all(-g.normals @ axis < math.cos(math.radians(30)))
+    ex = result.problem.excluded
+    assert ex["keep_out_box"] > 0 and ex["keep_out_normal"] > 0
+
+
+# -------------------------------------------------------------------------- search quality
+
+def small_instances(problem, size, count, seed):
+    """``count`` candidate subsets of ``size`` with an exhaustive optimum worth finding.
+
+    Random subsets of a prismatic part's candidates rarely hold a 7-set that resists all six
+    motions in equilibrium (their optimum is a degenerate set of quality ~0), so each subset
+    plants one random feasible full-rank 7-set among size − 7 random others; the optimum over
+    the subset is then usually another set. Returns [(restricted problem, exhaustive Plan)].
+    """
+    rng = np.random.default_rng(seed)
+    ev = Evaluator(problem)
+    n = len(problem.terms)
+    out = []
+    for _ in range(50 * count):
+        sets = np.sort(np.argpartition(rng.random((2048, n)), 7, axis=1)[:, :7], axis=1)
+        good = np.flatnonzero(_null_space(problem.terms.G[sets])[1] & (ev(sets) > 0))
+        if len(good) == 0:
+            continue
+        planted = sets[rng.choice(good)]
+        others = rng.choice(np.setdiff1d(np.arange(n), planted), size - 7, replace=False)
+        small = restricted(problem, np.sort(np.concatenate([planted, others])))
+        out.append((small, search(small, "exhaustive")))
+        if len(out) == count:
+            break
+    return out
+
+
+@pytest.mark.parametrize("name", ["l_bracket", "shaft_flat", "housing"])
+def test_swap_finds_the_exhaustive_optimum_on_small_sets(name):
+    problem = build_problem(load_part(PARTS / f"{name}.stl"), settings(candidates=150,
+                                                                       restarts=4))
+    instances = small_instances(problem, 15, 3, seed=1)   # C(15, 7) = 6435 sets each
+    assert len(instances) == 3
+    for small, best in instances:
+        assert best.quality > 0
+        plan = search(small, "swap")
+        assert plan.quality == pytest.approx(best.quality, rel=1e-9)
+
+
+def test_swap_neighbourhood_closed_form_matches_screening(bracket):
+    problem = build_problem(bracket, settings(candidates=150))
+    s = problem.settings
+    ev = Evaluator(problem)
+    n = len(problem.terms)
+    rng = np.random.default_rng(3)
+    starts = np.sort(np.argpartition(rng.random((512, n)), 7, axis=1)[:, :7], axis=1)
+    current = starts[int(np.argmax(ev(starts)))]
+    sets, fast = screen_swaps(problem.terms, current, s.min_force_fraction, s.total_force,
+                              problem.quality)
+    ref_sets = _neighbours(current, n)
+    order, ref_order = np.lexsort(sets.T[::-1]), np.lexsort(ref_sets.T[::-1])
+    np.testing.assert_array_equal(sets[order], ref_sets[ref_order])
+    ref = screen(problem.terms, ref_sets, s.min_force_fraction, s.total_force,
+                 problem.quality).score[ref_order]
+    fast = fast[order]
+    # the same null vectors by another route: agreement to round-off (λ_min to ~1e-13)
+    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-12)
+    # with a floor, the swaps above it keep their exact scores and the best swap is unchanged
+    q0 = float(ev(current[None])[0])
+    _, bounded = screen_swaps(problem.terms, current, s.min_force_fraction, s.total_force,
+                              problem.quality, floor=float(problem.lambda_of_quality(q0)))
+    bounded = bounded[order]
+    above = ref >= q0
+    np.testing.assert_allclose(bounded[above], ref[above], rtol=1e-10)
+    assert np.all(bounded[~above] < q0)
+
+
+def test_swap_beats_random_search_in_the_same_time(bracket):
+    problem = build_problem(bracket, settings(candidates=300))
+    swap = search(problem, "swap", deadline=2.0)
+    rand = search(problem, "random", deadline=max(swap.seconds, 0.5))
+    assert swap.quality > rand.quality
+
+
+def test_same_seed_gives_the_same_plan(bracket, bracket_plan):
+    again = plan_part(bracket, settings())
+    assert not again.cut_by_time_limit
+    a, b = bracket_plan.finished.grasp, again.finished.grasp
+    np.testing.assert_array_equal(a.points, b.points)
+    # the same contacts; the forces come from re-solving the conic program, whose cached,
+    # warm-started instance may land differently at round-off (seen: 1e-13 relative)
+    np.testing.assert_allclose(a.forces, b.forces, rtol=1e-9)
+    assert again.restarts == bracket_plan.restarts
+
+
+# -------------------------------------------------------------------------------- round trip
+
+def test_plan_file_round_trips_through_analyze(bracket_plan, tmp_path, capsys):
+    data = write_plan(bracket_plan, tmp_path / "plan", render=False)
+    assert data["format"] == "hertzfix.plan/1"
+    out = tmp_path / "analysis.json"
+    assert main(["analyze", str(tmp_path / "plan" / "plan.json"), "--json", str(out)]) == 0
+    capsys.readouterr()
+    K = np.array(json.loads(out.read_text())["K"])
+    K0 = np.array(data["analysis"]["K"])
+    assert np.abs(K - K0).max() <= 1e-12 * np.abs(K0).max()
+
+
+# ------------------------------------------------------------------------------- refusals
+
+def test_too_few_contacts_is_refused(bracket):
+    with pytest.raises(PlanningError, match="at least 7"):
+        build_problem(bracket, settings(contacts=6))
+
+
+def test_a_tip_larger_than_the_part_is_refused(bracket):
+    with pytest.raises(PlanningError, match="larger than the part"):
+        build_problem(bracket, settings(tip_radius=0.2))
+
+
+def test_no_reachable_candidates_is_refused(bracket):
+    lo, hi = bracket.mesh.bounds
+    box = (tuple(lo - 1.0), tuple(hi + 1.0))
+    with pytest.raises(PlanningError, match="no candidate contacts left"):
+        build_problem(bracket, settings(keep_out_boxes=(box,)))
+
+
+def test_too_few_reachable_candidates_names_the_exclusions(bracket):
+    # two boxes leave only the corner strip x, y > max − 10 mm: a couple of candidates
+    lo, hi = bracket.mesh.bounds
+    boxes = ((tuple(lo - 1), (hi[0] - 0.01, hi[1] + 1, hi[2] + 1)),
+             (tuple(lo - 1), (hi[0] + 1, hi[1] - 0.01, hi[2] + 1)))
+    with pytest.raises(PlanningError,
+                       match=r"only \d+ reachable candidate contacts .*keep_out_box"):
+        build_problem(bracket, settings(keep_out_boxes=boxes))
+
+
+# ------------------------------------------------------------------------------- benchmark
+
+def test_benchmark_quick_runs(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("bench_planner",
+                                                  ROOT / "benchmarks" / "bench_planner.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.main(["--quick", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert {"large_part", "exhaustive", "versus_random"} <= data.keys()
+    assert data["large_part"]["timings"]["total"] > 0
+    assert 0 < data["exhaustive"]["found_fraction"] <= 1
+    assert all(r["ratio"] > 0 for r in data["versus_random"])
