@@ -1,0 +1,121 @@
+"""Benchmark: part preparation against mesh size (load + validation + sampling + curvature).
+
+Meshes of about 10k, 100k and 1M faces are made by subdividing an example part
+(trimesh.remesh.subdivide_to_size) and written as binary STL; each size is then prepared in a
+fresh Python process (so that peak memory is that size's own): hertzfix.part.load_part, then
+sample_candidates (candidates with normals, curvatures and edge distances). Reported per size:
+wall time of each stage, peak resident memory of the process (VmHWM; tracemalloc is not
+used: its per-allocation bookkeeping quadruples the peak on a 1M-face mesh), and the growth
+exponents of time and memory from log-log fits.
+
+    python benchmarks/bench_part_scaling.py [--sizes 1e4,1e5,1e6] [--part PATH] [--json] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_PART = ROOT / "examples" / "parts" / "l_bracket.stl"
+
+CHILD = r"""
+import json, sys, time
+from hertzfix.part import load_part, sample_candidates
+def hwm_mib():
+    # VmHWM: this process's peak RSS. (ru_maxrss is inherited across fork+exec on Linux and
+    # would report the parent's peak.)
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+path, n = sys.argv[1], int(sys.argv[2])
+t0 = time.perf_counter()
+part = load_part(path, units="mm")
+t1 = time.perf_counter()
+cands = sample_candidates(part, n=n, seed=0)
+t2 = time.perf_counter()
+print(json.dumps({"faces": int(len(part.mesh.faces)), "load_s": t1 - t0, "sample_s": t2 - t1,
+                  "total_s": t2 - t0, "candidates": int(len(cands)),
+                  "maxrss_mib": hwm_mib()}))
+"""
+
+
+def make_mesh(source: Path, faces: int, out: Path) -> int:
+    """Subdivide ``source`` to about ``faces`` faces and write binary STL (mm, like the source)."""
+    mesh = trimesh.load(source, force="mesh")
+    edge = math.sqrt(4 * mesh.area / (math.sqrt(3) * faces))
+    for _ in range(4):     # subdivide_to_size splits below max_edge: calibrate the edge length
+        v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=edge)
+        if 0.7 * faces <= len(f) <= 1.4 * faces or len(f) < faces:
+            break
+        edge *= math.sqrt(len(f) / faces)
+    sub = trimesh.Trimesh(v, f, process=True)
+    sub.export(out)
+    return len(sub.faces)
+
+
+def run(sizes, part=DEFAULT_PART, candidates=2000):
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for target in sizes:
+            path = Path(tmp) / f"part_{int(target)}.stl"
+            faces = make_mesh(Path(part), int(target), path)
+            out = subprocess.run([sys.executable, "-c", CHILD, str(path), str(candidates)],
+                                 capture_output=True, text=True)
+            if out.returncode != 0:
+                raise RuntimeError(f"preparing {faces} faces failed: {out.stderr[-2000:]}")
+            row = json.loads(out.stdout.strip().splitlines()[-1])
+            row["target_faces"] = int(target)
+            row["file_mib"] = path.stat().st_size / 2**20
+            rows.append(row)
+            print(f"  {faces:>9,d} faces: {row['total_s']:.2f} s, {row['maxrss_mib']:.0f} MiB",
+                  file=sys.stderr)
+    f = np.array([r["faces"] for r in rows], float)
+    t = np.array([r["total_s"] for r in rows], float)
+    mem = np.array([r["maxrss_mib"] for r in rows], float)
+    fit = len(rows) > 1
+    slope = float(np.polyfit(np.log(f), np.log(t), 1)[0]) if fit else float("nan")
+    mslope = float(np.polyfit(np.log(f), np.log(mem), 1)[0]) if fit else float("nan")
+    return {"part": str(Path(part).name), "candidates": candidates, "rows": rows,
+            "time_exponent": slope, "memory_exponent": mslope}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1e4,1e5,1e6", help="target face counts")
+    ap.add_argument("--part", default=str(DEFAULT_PART))
+    ap.add_argument("--candidates", type=int, default=2000)
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="sizes 3e3 and 1e4, 300 candidates")
+    a = ap.parse_args(argv)
+    sizes = [float(x) for x in a.sizes.split(",")]
+    if a.quick:
+        sizes, a.candidates = [3e3, 1e4], 300
+    res = run(sizes, a.part, a.candidates)
+    if a.json:
+        print(json.dumps(res))
+        return res
+    print(f"part preparation ({res['part']} subdivided; {res['candidates']} candidates)")
+    print(f"{'faces':>10} {'load s':>8} {'sample+curv s':>14} {'total s':>8} "
+          f"{'peak RSS MiB':>13}")
+    for r in res["rows"]:
+        print(f"{r['faces']:>10,d} {r['load_s']:8.2f} {r['sample_s']:14.2f} {r['total_s']:8.2f} "
+              f"{r['maxrss_mib']:13.0f}")
+    print(f"growth exponents (log-log fit): time {res['time_exponent']:.2f}, peak memory "
+          f"{res['memory_exponent']:.2f}")
+    print("aim: 1M faces in <= 60 s and <= 2 GiB peak")
+    return res
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
