@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Screen", "screen", "screen_swaps", "equilibrium_forces", "INFEASIBLE"]
+__all__ = ["Screen", "screen", "screen_swaps", "equilibrium_forces", "well_posed", "INFEASIBLE",
+           "SEARCH_RANK"]
 
 #: Relative residual ‖Σ f g‖ / (‖f‖ ‖G‖) accepted as equilibrium in screening. Dykstra converges
 #: linearly; 1e-7 is reached in < 300 sweeps on the sets met in practice, and far below what
@@ -65,6 +66,20 @@ def _null_space(G):
         s = np.linalg.svd(G[unsure], compute_uv=False)
         rank_ok[unsure] = s[..., -1] > 1e-9 * s[..., 0]
     return q[..., d:], rank_ok
+
+
+#: σ_min/σ_max of G below which the swap search treats a set as not resisting some motion to
+#: first order (full_rank_only): such a set's first-order stiffness in that direction is
+#: ~1e-12 of the others, and sets just above screen()'s 1e-9 rank test form near-degenerate
+#: plateaus whose neighbourhoods only Dykstra can screen.
+SEARCH_RANK = 1e-6
+
+
+def well_posed(G, rel=SEARCH_RANK):
+    """(B,) bool: σ_min > rel σ_max for stacked G (B, m, 6), from the eigenvalues of GᵀG
+    (accurate for rel >= 1e-7)."""
+    gram = np.linalg.eigvalsh(np.swapaxes(G, -1, -2) @ G)
+    return gram[..., 0] > rel**2 * gram[..., -1]
 
 
 def equilibrium_forces(G, f_max, f_min, total=None, iterations=400):
@@ -205,9 +220,9 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
     below it — skip the eigenvalue solve and are scored by that bound (still below the floor).
     A search that only needs swaps better than the current set passes the current λ.
 
-    full_rank_only : score swaps that leave a motion unresisted to first order (rank G < 6)
-    −inf without screening them (their preload needs Dykstra, and their quality, from the
-    curvature terms alone, is tiny).
+    full_rank_only : score swaps that leave a motion (nearly) unresisted to first order
+    (σ_min/σ_max of G below SEARCH_RANK) −inf without screening them (their preload needs
+    Dykstra, and their quality, from the curvature terms alone, is tiny).
 
     Returns (sets (m·(n − m), m) int, sorted rows; score (m·(n − m),)).
     """
@@ -231,7 +246,7 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
             score[block[low]] = bound[low] if quality is None else quality(bound[low])
             block = block[~low]
         if len(block) and full_rank_only:
-            full = _null_space(terms.G[sets[block]])[1]
+            full = well_posed(terms.G[sets[block]])
             score[block[~full]] = -np.inf
             block = block[full]
         if len(block):

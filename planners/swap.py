@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Evaluator, Plan, Planner, register
-from .evaluate import _null_space
+from .evaluate import well_posed
 from .greedy import greedy_logdet
 
 __all__ = ["swap_search", "iterated_swap_search", "SwapPlanner"]
@@ -77,7 +77,7 @@ def _kick(evaluator, current, q_current, rng, tries=4):
             pos = rng.choice(m, KICK_SIZE, replace=False)
             sets[b, pos] = rng.choice(outside, KICK_SIZE, replace=False)
         sets = np.sort(sets, axis=1)
-        sets = sets[_null_space(evaluator.problem.terms.G[sets])[1]]   # full rank only
+        sets = sets[well_posed(evaluator.problem.terms.G[sets])]   # full rank only
         qs = evaluator(sets)
         good = np.flatnonzero(qs >= KICK_KEEP * q_current)
         if len(good):
@@ -128,7 +128,7 @@ def _start(problem, evaluator, rng, m, greedy):
     if greedy:
         extra.append(np.sort(greedy_logdet(problem.terms, m)))
     sets = np.vstack([np.array(extra), sets])
-    full = _null_space(problem.terms.G[sets])[1]
+    full = well_posed(problem.terms.G[sets])
     if np.any(full):
         sets = sets[full]
     qs = evaluator(sets)
