@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import breadth_first_order
+from scipy.sparse.csgraph import connected_components
 
 from . import curvature as _curv
 from .errors import InvalidInput, InvalidPart
@@ -273,29 +273,37 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str) -> tuple[trimesh.Trimes
 
 def _fix_winding(mesh: trimesh.Trimesh) -> None:
     """Make face winding consistent over each connected piece (what ``trimesh.repair.fix_winding``
-    does, without its networkx dependency): breadth-first over face adjacency, flipping a face
-    when it shares an edge in the same direction as its already-oriented neighbour."""
+    does, without its networkx dependency and without a Python loop over faces).
+
+    Two adjacent faces are consistent when they traverse their shared edge in opposite
+    directions. On the doubled graph with nodes f⁺ (face f as is) and f⁻ (face f flipped), a
+    consistent pair links a⁺–b⁺ and a⁻–b⁻, an inconsistent one a⁺–b⁻ and a⁻–b⁺. Face f is
+    flipped when f⁻ lies in the component of r⁺, r the lowest-numbered face of f's piece; a
+    piece where some f⁺ and f⁻ meet is non-orientable and left as it is.
+    """
     adj = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
     edge = np.asarray(mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2)
     faces = mesh.faces
-    # does face f traverse edge (u, v) as u -> v?
-    def forward(f, u, v):
+    n = len(faces)
+
+    def forward(f, u, v):                    # does face f traverse edge (u, v) as u -> v?
         rolled = np.roll(faces[f], -1, axis=1)
         return np.any((faces[f] == u[:, None]) & (rolled == v[:, None]), axis=1)
 
     same = forward(adj[:, 0], edge[:, 0], edge[:, 1]) == forward(adj[:, 1], edge[:, 0], edge[:, 1])
-    n = len(faces)
-    graph = coo_matrix((same.astype(float) + 1.0, (adj[:, 0], adj[:, 1])), shape=(n, n)).tocsr()
-    graph = graph + graph.T
-    flip = np.zeros(n, dtype=bool)
-    done = np.zeros(n, dtype=bool)
-    for root in range(n):
-        if done[root]:
-            continue
-        order, pred = breadth_first_order(graph, root, directed=False)
-        done[order] = True
-        for f in order[1:]:  # parents come before children in BFS order
-            flip[f] = flip[pred[f]] ^ (graph[f, pred[f]] == 2.0)
+    a, b = adj[:, 0], adj[:, 1]
+    rows = np.concatenate([a, a + n])
+    cols = np.concatenate([np.where(same, b + n, b), np.where(same, b, b + n)])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(2 * n, 2 * n))
+    _, label = connected_components(graph, directed=False)
+    if np.any(label[:n] == label[n:]):
+        return                               # non-orientable piece: leave it; caller refuses
+    # the root of each piece: its lowest face index; flip faces whose "flipped" node shares the
+    # root's "as is" component
+    piece = np.minimum(label[:n], label[n:])
+    root = np.full(piece.max() + 1, n, dtype=np.int64)
+    np.minimum.at(root, piece, np.arange(n))
+    flip = label[n:] == label[root[piece]]
     if flip.any():
         new = faces.copy()
         new[flip] = new[flip][:, ::-1]
