@@ -15,6 +15,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from hertzfix.curvature import edge_distance, principal_curvatures
+from hertzfix.errors import ConformingContact
 from hertzfix.part import Candidates, closest_points, reachable
 
 from .evaluate import INFEASIBLE, screen
@@ -28,13 +29,17 @@ class _Deadline(Exception):
 
 
 def _contact_set(problem, points, faces, normals_hint=None):
-    """ContactSet (and Candidates for the reach check) for points (m, 3) on faces (m,)."""
+    """ContactSet (and Candidates for the reach check) for points (m, 3) on faces (m,); None
+    where a point lands on a face more concave than the tip (no Hertz contact there: the same
+    check build_problem applies to the candidates)."""
     mesh = problem.part.mesh
     out, k1, k2, d1, d2, flat = principal_curvatures(mesh, points, faces, problem.segmentation)
+    s = problem.settings
+    if not np.all(1.0 / s.tip_radius + np.minimum(k1, k2) > 1e-9 / s.tip_radius):
+        return None
     normals = -out
     k = np.stack([k1, k2], axis=1)
     d = np.stack([d1, d2], axis=1)
-    s = problem.settings
     terms = candidate_terms(points, normals, k, d, s.tip_radius, problem.E_star,
                             problem.p_allow, problem.origin, problem.L_inv)
     edist = edge_distance(problem.segmentation, points)
@@ -75,7 +80,13 @@ def refine_contacts(problem, indices, evaluator, max_evaluations=400):
         points, _, faces = closest_points(mesh, target)
         if np.any(problem.segmentation.face_region[faces] != regions):
             return -INFEASIBLE            # left its smooth region: rejected
-        terms, cands = _contact_set(problem, points, faces)
+        try:
+            built = _contact_set(problem, points, faces)
+        except ConformingContact:          # within the core's tolerance of conforming
+            built = None
+        if built is None:
+            return -INFEASIBLE            # moved onto a conforming (too concave) face
+        terms, cands = built
         if np.any(cands.edge_distance < EDGE_MARGIN * terms.a_max):
             return -INFEASIBLE
         r = screen(terms, np.arange(m)[None], s.min_force_fraction, s.total_force,

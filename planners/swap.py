@@ -60,7 +60,7 @@ def swap_search(evaluator: Evaluator, start, label="swap", quality=None):
 #: KICK_PATIENCE kicks in a row that did not improve.
 KICK_SIZE = 2
 KICK_BATCH = 64
-KICK_PATIENCE = 8
+KICK_PATIENCE = 30
 KICK_KEEP = 0.5
 
 
