@@ -84,17 +84,7 @@ def test_negative_tip_radius(tmp_path, capsys):
     assert "-5" in line
 
 
-#: cli.plan_settings parses --keep-out-box with _floats, which raises argparse's
-#: ArgumentTypeError after parsing (not a HertzfixError): main() lets it out as a traceback.
-#: The fix belongs in src/hertzfix/cli.py (raise InvalidInput there, or parse with type=).
-_CLI_BUG = pytest.mark.xfail(strict=True, raises=Exception,
-                             reason="--keep-out-box format errors escape as a traceback")
-
-
-@pytest.mark.parametrize("box", [pytest.param("1,2,3", marks=_CLI_BUG),
-                                 pytest.param("a,b,c,d,e,f", marks=_CLI_BUG),
-                                 pytest.param("0,0,0,1,1,nan", marks=_CLI_BUG),
-                                 "5,5,5,0,0,0"])
+@pytest.mark.parametrize("box", ["1,2,3", "a,b,c,d,e,f", "0,0,0,1,1,nan", "5,5,5,0,0,0"])
 def test_bad_keep_out_box(tmp_path, capsys, box):
     line = _bad(tmp_path, capsys, [str(PARTS / "shaft_flat.stl"), "--keep-out-box", box])
     assert "box" in line

@@ -85,15 +85,16 @@ def cmd_analyze(args) -> int:
 
 
 def _floats(text, n_min, n_max, what):
+    """Comma-separated finite numbers (n_min..n_max of them); InvalidInput names the option."""
+    from .errors import InvalidInput
+
     try:
         vals = [float(x) for x in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{what}: expected comma-separated numbers, got "
-                                         f"{text!r}") from None
+        raise InvalidInput(f"{what}: expected comma-separated numbers, got {text!r}") from None
     if not n_min <= len(vals) <= n_max or not all(np.isfinite(vals)):
-        raise argparse.ArgumentTypeError(f"{what}: expected {n_min}"
-                                         f"{'' if n_min == n_max else '-' + str(n_max)} finite "
-                                         f"numbers, got {text!r}")
+        count = str(n_min) if n_min == n_max else f"{n_min}-{n_max}"
+        raise InvalidInput(f"{what}: expected {count} finite numbers, got {text!r}")
     return vals
 
 
