@@ -186,11 +186,10 @@ def screen(terms, idx, f_min_fraction=0.05, total=None, quality=None) -> Screen:
     f_min = f_min_fraction * f_max.min(axis=-1)
     forces, feasible, margin = equilibrium_forces(terms.G[idx], f_max, f_min, total)
     Gw = terms.Gw[idx]
-    c = terms.c[idx]
     lam = np.full(len(idx), -np.inf)
     if np.any(feasible):                   # K and its λ_min only where a preload exists
         f = forces[feasible]
-        fp = 1.5 * np.cbrt(c[feasible] ** 2 * f)
+        fp = terms.fprime(idx[feasible], f)
         Gf = Gw[feasible]
         K = np.swapaxes(Gf * fp[..., None], -1, -2) @ Gf
         K += np.einsum("bi,bijk->bjk", f, terms.Psiw[idx[feasible]])
@@ -280,10 +279,11 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
         F = s_hi[ok] * V[:, ok]                                          # (m, S_ok)
         pos = np.repeat(np.arange(len(P)), no)[ok]
         cand = np.tile(outside, len(P))[ok]
+        coef = terms.c if terms.k_linear is None else terms.k_linear
         c = np.empty_like(F)
-        c[:-1] = terms.c[rest[P]].T[:, pos]
-        c[-1] = terms.c[cand]
-        Fp = 1.5 * np.cbrt(c * c * F)
+        c[:-1] = coef[rest[P]].T[:, pos]
+        c[-1] = coef[cand]
+        Fp = 1.5 * np.cbrt(c * c * F) if terms.k_linear is None else c
         K = Fp[-1, :, None] * GGw[cand] + F[-1, :, None] * Psiw[cand]     # (S_ok, 36)
         for k in range(len(P)):
             sel = pos == k
@@ -316,7 +316,7 @@ def _current_eigenvectors(terms, cur, f_min_fraction, total, k=3):
         return None
     f = forces[0]
     Gw = terms.Gw[cur]
-    fp = 1.5 * np.cbrt(terms.c[cur] ** 2 * f)
+    fp = terms.fprime(cur, f)
     K = (Gw * fp[:, None]).T @ Gw + np.einsum("i,ijk->jk", f, terms.Psiw[cur])
     _, U = np.linalg.eigh(K)
     U = U[:, :k].T
@@ -344,6 +344,6 @@ def _weak_twist_bound(terms, rest, outside):
         gx = terms.Gw[idx] @ x
         psi = np.einsum("j,ijk,k->i", x, terms.Psiw[idx], x)
         fm = terms.f_max[idx]
-        return 1.5 * np.cbrt(terms.c[idx] ** 2 * fm) * gx**2 + fm * np.maximum(psi, 0.0)
+        return terms.fprime(idx, fm) * gx**2 + fm * np.maximum(psi, 0.0)
 
     return per_contact(rest).sum() + per_contact(outside)

@@ -22,7 +22,7 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
     terms : ContactSet; m : contacts; rng, top : pick uniformly among the ``top`` best gains
     (top = 1: deterministic); start : indices already chosen.
     """
-    k = 1.5 * np.cbrt(terms.c**2 * terms.f_max)
+    k = terms.fprime(slice(None), terms.f_max)
     g = terms.Gw
     scale = np.trace(np.einsum("i,ij,ik->jk", k, g, g)) / (6 * len(k))
     A = 1e-6 * scale * np.eye(6)            # regularizer: log det of a rank-deficient sum

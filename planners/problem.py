@@ -15,7 +15,7 @@ Units: SI inside. Arrays are rows over candidates.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -35,7 +35,24 @@ from hertzfix.part import (
 from hertzfix.quality import spatial_inertia
 from hertzfix.stiffness import scaling_matrix
 
-__all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms"]
+__all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms",
+           "apply_model", "MODELS"]
+
+#: Search models. "hertz": Hertz point contacts with the curvature (second-order) term — the
+#: product. "first-order": Hertz without the curvature term. "linear": the classic model, linear
+#: springs with the stiffness matched to Hertz at the nominal (stress-limited) preload, no
+#: curvature term. The model steers the search only; the final preload and the analysis always
+#: use full Hertz with curvature, so that plans made with different models compare fairly.
+MODELS = ("hertz", "first-order", "linear")
+
+
+def apply_model(terms, model):
+    """The per-contact terms as the search model sees them (see MODELS)."""
+    if model == "hertz":
+        return terms
+    zero = np.zeros_like(terms.Psi)
+    k_lin = 1.5 * np.cbrt(terms.c**2 * terms.f_max) if model == "linear" else None
+    return replace(terms, Psi=zero, Psiw=np.zeros_like(terms.Psiw), k_linear=k_lin)
 
 #: A candidate is refused if its contact ellipse (semi-axis a at the stress-limited force, times
 #: this margin) would reach a sharp edge: Hertz assumes a smooth surface all around the contact.
@@ -67,6 +84,7 @@ class PlanSettings:
     keep_out_normals: tuple = ()          # ((x, y, z), angle_deg) pairs
     keep_out_boxes: tuple = ()            # ((xmin, ymin, zmin), (xmax, ymax, zmax)) pairs
     planner: str = "swap"
+    model: str = "hertz"                  # search model: hertz | first-order | linear
     seed: int = 0
     restarts: int = 4
     time_limit: float = 30.0
@@ -83,7 +101,8 @@ class PlanSettings:
                 "min_force_fraction": self.min_force_fraction, "candidates": self.candidates,
                 "keep_out_normals": [[list(d), a] for d, a in self.keep_out_normals],
                 "keep_out_boxes": [[list(lo), list(hi)] for lo, hi in self.keep_out_boxes],
-                "planner": self.planner, "seed": self.seed, "restarts": self.restarts,
+                "planner": self.planner, "model": self.model, "seed": self.seed,
+                "restarts": self.restarts,
                 "time_limit": self.time_limit, "approach_length": self.approach_length}
 
 
@@ -94,7 +113,8 @@ class ContactSet:
     points, normals (n, 3); k (n, 2) part curvatures; directions (n, 2, 3); G (n, 6) gradients
     about the centre of mass; Psi (n, 6, 6) at the stress-limited overlap; c (n,) Hertz
     coefficient N/m^1.5; f_max (n,) N; a_max (n,) m semi-axis at f_max; Gw (n, 6) and Psiw
-    (n, 6, 6) whitened by the objective's weight.
+    (n, 6, 6) whitened by the objective's weight; k_linear (n,) N/m constant spring stiffness
+    for the classic linear-spring model (None: Hertz).
     """
 
     points: np.ndarray
@@ -108,12 +128,21 @@ class ContactSet:
     a_max: np.ndarray
     Gw: np.ndarray
     Psiw: np.ndarray
+    k_linear: np.ndarray | None = None
 
     def __len__(self):
         return len(self.points)
 
     def take(self, idx) -> ContactSet:
-        return ContactSet(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
+        return ContactSet(*(None if getattr(self, f) is None else getattr(self, f)[idx]
+                            for f in self.__dataclass_fields__))
+
+    def fprime(self, idx, f):
+        """Contact stiffness f'_i (N/m) at forces f of the contacts idx: Hertz
+        (3/2) c^{2/3} f^{1/3} (Eq. 3), or the constant springs k_linear of the classic model."""
+        if self.k_linear is None:
+            return 1.5 * np.cbrt(self.c[idx] ** 2 * f)
+        return np.broadcast_to(self.k_linear[idx], np.shape(f))
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,6 +223,8 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         raise PlanningError(f"tip radius must be a positive length, got {s.tip_radius!r}")
     if not 0 < s.stress_fraction <= 1:
         raise PlanningError(f"stress fraction must be in (0, 1], got {s.stress_fraction!r}")
+    if s.model not in MODELS:
+        raise PlanningError(f"model must be one of {', '.join(MODELS)}, got {s.model!r}")
     if s.objective not in ("frequency", "scaled"):
         raise PlanningError(f"objective must be 'frequency' or 'scaled', got {s.objective!r}")
     mesh = part.mesh
@@ -241,6 +272,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     k = np.stack([cands.k1, cands.k2], axis=1)
     terms = candidate_terms(cands.points, cands.normals, k, d, s.tip_radius, E_star, p_allow,
                             com, L_inv)
+    terms = apply_model(terms, s.model)
     near = cands.edge_distance < EDGE_MARGIN * terms.a_max
     excluded["near_edge"] = int(near.sum())
     keep = ~near

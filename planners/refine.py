@@ -19,7 +19,7 @@ from hertzfix.errors import ConformingContact
 from hertzfix.part import Candidates, closest_points, reachable
 
 from .evaluate import INFEASIBLE, screen
-from .problem import EDGE_MARGIN, candidate_terms
+from .problem import EDGE_MARGIN, apply_model, candidate_terms
 
 __all__ = ["refine_contacts"]
 
@@ -40,8 +40,8 @@ def _contact_set(problem, points, faces, normals_hint=None):
     normals = -out
     k = np.stack([k1, k2], axis=1)
     d = np.stack([d1, d2], axis=1)
-    terms = candidate_terms(points, normals, k, d, s.tip_radius, problem.E_star,
-                            problem.p_allow, problem.origin, problem.L_inv)
+    terms = apply_model(candidate_terms(points, normals, k, d, s.tip_radius, problem.E_star,
+                                        problem.p_allow, problem.origin, problem.L_inv), s.model)
     edist = edge_distance(problem.segmentation, points)
     cands = Candidates(points=points, normals=normals, k1=k1, k2=k2, d1=d1, d2=d2, face=faces,
                        edge_distance=edist,

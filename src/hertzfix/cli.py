@@ -136,6 +136,7 @@ def plan_settings(args):
         stress_fraction=args.stress_fraction if args.stress_fraction is not None else 0.6,
         total_force=args.total_force, candidates=args.candidates,
         keep_out_normals=tuple(normals), keep_out_boxes=tuple(boxes), planner=args.planner,
+        model=args.model,
         seed=args.seed, restarts=args.restarts, time_limit=args.time_limit)
 
 
@@ -245,6 +246,10 @@ def _add_plan_options(q, out_help="output folder"):
                    help="name or E=..,nu=..,density=..,allowable=.. (SI)")
     q.add_argument("--tip-material", default="steel", help="name or spec, as --part-material")
     q.add_argument("--planner", default="swap", help="swap (default), greedy, random, exhaustive")
+    q.add_argument("--model", choices=["hertz", "first-order", "linear"], default="hertz",
+                   help="contact model steering the search: Hertz with curvature (default), "
+                   "Hertz first order only, or classic linear springs matched to Hertz at the "
+                   "nominal preload; the final preload and analysis always use full Hertz")
     q.add_argument("--objective", choices=["frequency", "scaled"], default="frequency",
                    help="lowest natural frequency (default) or λ_min of the scaled K̄")
     q.add_argument("--length", type=_positive, default=None,
