@@ -27,8 +27,13 @@ from .refine import refine_contacts
 __all__ = ["PlanResult", "plan_part", "write_plan", "PLAN_FORMAT", "settings_hash"]
 
 PLAN_FORMAT = "hertzfix.plan/1"
-#: Share of the time limit kept for refinement and the final preload program.
+#: Share of the search-and-refine time given to the refinement on the surface.
 FINISH_SHARE = 0.25
+#: Seconds kept from the time limit for the final preload program and the analysis (measured:
+#: 0.3–1 s on the example parts and a 100k-face part); the CLI adds its own for the pictures.
+FINISH_RESERVE = 1.0
+#: Smallest search time, s, even when loading the part used up the time limit.
+MIN_SEARCH = 0.2
 
 
 def settings_hash(settings: PlanSettings) -> str:
@@ -94,17 +99,24 @@ class PlanResult:
 
 
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
-              max_faces: int = 5_000_000) -> PlanResult:
+              max_faces: int = 5_000_000, started: float | None = None,
+              reserve: float = FINISH_RESERVE) -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
-    Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed).
+    The time limit counts from ``started`` (a time.perf_counter() value; default: now) and keeps
+    ``reserve`` seconds for the final preload, the analysis and whatever the caller does after
+    (the CLI adds the time to draw the pictures): search and refinement stop in time, with the
+    best plan found so far.
+    Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
+    plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
     def say(stage, frac):
         if progress:
             progress(stage, frac)
 
     t0 = time.perf_counter()
+    end = (t0 if started is None else started) + settings.time_limit - reserve
     timings = {}
     say("loading part", 0.0)
     if not isinstance(part, Part):
@@ -114,10 +126,9 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     t = time.perf_counter()
     problem = build_problem(part, settings, progress=lambda msg: say(msg, 0.1))
     timings["candidates"] = time.perf_counter() - t
-    elapsed = time.perf_counter() - t0
-    budget = max(settings.time_limit - elapsed, 0.5)
     trace = Trace()
-    evaluator = Evaluator(problem, trace, deadline=budget * (1 - FINISH_SHARE))
+    budget = max(end - trace.t0, MIN_SEARCH)
+    evaluator = Evaluator(problem, trace, deadline=max(budget * (1 - FINISH_SHARE), MIN_SEARCH))
     rng = np.random.default_rng(settings.seed)
     say(f"searching ({settings.planner})", 0.2)
     t = time.perf_counter()
@@ -127,11 +138,10 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
         from hertzfix.errors import PlanningError
 
-        raise PlanningError(f"no set of {settings.contacts} candidate contacts admits an "
-                            "equilibrium preload on this part; try more contacts or candidates")
+        raise PlanningError(_no_equilibrium_message(problem))
     say("refining on the surface", 0.75)
     t = time.perf_counter()
-    evaluator.deadline = budget * 0.95
+    evaluator.deadline = max(budget, evaluator.deadline)
     refined, q_ref = refine_contacts(problem, plan.indices, evaluator)
     timings["refine"] = time.perf_counter() - t
     contacts = refined if refined is not None else problem.terms.take(plan.indices)
@@ -139,10 +149,35 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     t = time.perf_counter()
     fin = finish(problem, contacts)
     timings["preload_and_analysis"] = time.perf_counter() - t
+    if not fin.analysis.stable:
+        from hertzfix.errors import PlanningError
+
+        lowest = fin.analysis.natural_frequencies
+        raise PlanningError(
+            f"the best {settings.contacts} contacts found do not hold the part stably (lowest "
+            f"mode {lowest[0]:.3g} Hz): the reachable surface leaves a motion unrestrained; try "
+            "more contacts, a smaller tip or fewer keep-out zones")
     timings["total"] = time.perf_counter() - t0
     say("done", 1.0)
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
                       plan.restarts, trace.evaluations, timings, cut)
+
+
+def _no_equilibrium_message(problem) -> str:
+    """Why no contact set holds the part, in terms a user can act on."""
+    from hertzfix.equilibrium import check_feasible
+
+    s = problem.settings
+    feas = check_feasible(problem.terms.G, f_min=1.0, scale=problem.length)
+    if not feas.feasible and feas.escape_twist is not None:
+        v, w = feas.escape_twist[:3], feas.escape_twist[3:]
+        return (f"no contacts on the reachable surface can hold this part: it can move away from "
+                f"every candidate along translation {np.round(v, 3).tolist()} with rotation "
+                f"{np.round(w, 3).tolist()} rad/m (keep-out zones: {len(s.keep_out_normals)} "
+                f"normal, {len(s.keep_out_boxes)} box); remove a keep-out zone or use a "
+                "smaller tip")
+    return (f"no set of {s.contacts} of the {len(problem.terms)} candidate contacts admits an "
+            "equilibrium preload; try more contacts or --candidates")
 
 
 def write_plan(result: PlanResult, out_dir, render=True) -> dict:

@@ -221,9 +221,10 @@ def test_same_seed_gives_the_same_plan(bracket, bracket_plan):
     assert not again.cut_by_time_limit
     a, b = bracket_plan.finished.grasp, again.finished.grasp
     np.testing.assert_array_equal(a.points, b.points)
-    # the same contacts; the forces come from re-solving the conic program, whose cached,
-    # warm-started instance may land differently at round-off (seen: 1e-13 relative)
-    np.testing.assert_allclose(a.forces, b.forces, rtol=1e-9)
+    # the same contacts; the forces come from re-solving the conic program, whose cached
+    # instance (and, after an "almost solved" first attempt, its retry) may land differently
+    # within the solver's accuracy (gaps 1e-8..1e-10: seen 3e-9 relative in the forces)
+    np.testing.assert_allclose(a.forces, b.forces, rtol=1e-7)
     assert again.restarts == bracket_plan.restarts
 
 

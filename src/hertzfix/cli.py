@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import sys
+import time
 import warnings
 
 import numpy as np
@@ -19,6 +20,11 @@ from .errors import HertzfixError
 __all__ = ["main", "build_parser"]
 
 EXIT_USAGE = 2
+#: When the command started: ``plan --time-limit`` counts from here.
+_T0 = time.perf_counter()
+#: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png (measured
+#: ~1.5–2 s on the example parts, decimated above 20k faces).
+RENDER_RESERVE = 2.0
 
 
 def _fmt_vec(v, spec="{:+.4g}"):
@@ -167,7 +173,7 @@ def cmd_plan(args) -> int:
     from pathlib import Path
 
     from .errors import InvalidPart
-    from .planners.api import plan_part, write_plan
+    from .planners.api import FINISH_RESERVE, plan_part, write_plan
     from .progress import Progress
 
     settings = plan_settings(args)
@@ -179,7 +185,9 @@ def cmd_plan(args) -> int:
     _check_out_dir(args.out, sha, args.force)
     bar = Progress(enabled=False if args.quiet else None)
     try:
-        result = plan_part(path, settings, units=args.units, progress=bar)
+        result = plan_part(path, settings, units=args.units, progress=bar,
+                           max_faces=args.max_faces, started=_T0,
+                           reserve=FINISH_RESERVE + RENDER_RESERVE)
     finally:
         bar.close()
     write_plan(result, args.out)
@@ -189,9 +197,11 @@ def cmd_plan(args) -> int:
         spread = [q for q in result.restarts if np.isfinite(q)]
         print(f"planned {settings.contacts} contacts on {path.name} in "
               f"{result.timings['total']:.1f} s ({result.evaluations} sets evaluated)")
+        pre = result.finished.preload
+        rel = pre.gap / abs(pre.lambda_min) if pre.lambda_min else float("nan")
         print(f"  {settings.objective}: {result.quality:.5g} {unit}; stable: "
-              f"{'yes' if a.stable else 'no'}; preload {result.finished.preload.status}, "
-              f"gap {result.finished.preload.gap:.2g}")
+              f"{'yes' if a.stable else 'no'}; preload {pre.status}, relative duality gap "
+              f"{rel:.1e}")
         if len(spread) > 1:
             print(f"  restarts: best {max(spread):.5g}, worst {min(spread):.5g} "
                   f"({min(spread) / max(spread) * 100:.1f}% of best)")
@@ -267,7 +277,12 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--candidates", type=int, default=1500, help="candidate points sampled")
     q.add_argument("--restarts", type=int, default=4, help="multistart restarts")
     q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--time-limit", type=_positive, default=30.0, metavar="SECONDS")
+    q.add_argument("--time-limit", type=_positive, default=30.0, metavar="SECONDS",
+                   help="wall-clock limit of the whole command; the search stops in time and "
+                   "returns the best plan so far (default 30)")
+    q.add_argument("--max-faces", type=int, default=5_000_000, metavar="N",
+                   help="refuse meshes with more faces, before loading them whole where the "
+                   "format allows (default 5,000,000)")
     q.add_argument("--force", action="store_true",
                    help="overwrite a plan of another part in --out")
     q.add_argument("--quiet", action="store_true", help="no progress bar or summary")

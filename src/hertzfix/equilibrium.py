@@ -370,16 +370,24 @@ CLARABEL_RETRY = dict(max_iter=1000, tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_fea
 
 
 def _clarabel_solve(prob, what: str):
-    """Solve with Clarabel; retry once with more iterations and other settings on failure."""
+    """Solve with Clarabel; retry once with CLARABEL_RETRY (more iterations, more
+    equilibration, the standard gaps) on a failure or an inaccurate ("almost solved") result.
+    Returns the status; an inaccurate status that survives the retry is left to the caller to
+    report (it keeps the better of the two solutions: the retry's)."""
     import cvxpy as cp
 
     attempts = [CLARABEL_SETTINGS, CLARABEL_RETRY]
     last = None
-    for opts in attempts:
+    for k, opts in enumerate(attempts):
         try:
-            prob.solve(solver=cp.CLARABEL, **opts)
+            with warnings.catch_warnings():   # cvxpy's generic "may be inaccurate" warning:
+                warnings.simplefilter("ignore", UserWarning)   # the callers report it with
+                prob.solve(solver=cp.CLARABEL, **opts)         # the duality gap instead
         except cp.SolverError as exc:
             last = str(exc)
+            continue
+        if prob.status == cp.OPTIMAL_INACCURATE and k + 1 < len(attempts):
+            last = "inaccurate"
             continue
         if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE,
                            cp.INFEASIBLE_INACCURATE):
