@@ -26,8 +26,7 @@ demo: $(STAMP)
 	$(BIN)/hertzfix analyze plan/plan.json
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/paper_table1.py
-	$(BIN)/python benchmarks/bench_stiffness.py
+	$(BIN)/python benchmarks/report.py --update-readme
 
 fuzz: $(STAMP)
 	HERTZFIX_FUZZ_EXAMPLES=$${HERTZFIX_FUZZ_EXAMPLES:-3000} $(BIN)/python -m pytest tests/test_fuzz.py -p no:warnings

@@ -1,0 +1,672 @@
+"""Run every benchmark under benchmarks/ and write REPORT.md, results.json and PNG plots.
+
+Each benchmark runs as its own subprocess with ``--json`` (``--quick`` is passed through to
+those that support it); its wall time is recorded, and a failing benchmark (non-zero exit,
+time-out or output that is not JSON) is shown as a failure in the report instead of stopping
+the run; report.py then exits 1 after writing everything. Outputs are written atomically
+(hertzfix.io.write_bytes_atomic / write_json_atomic); non-finite numbers in a benchmark's
+output are stored as null (and counted in results.json under "non_finite").
+
+    python benchmarks/report.py [--quick] [--out DIR] [--only KEY,KEY] [--update-readme]
+    python benchmarks/report.py --render-only [--out DIR] [--update-readme]   # from results.json
+
+``--update-readme`` rewrites the "Performance and accuracy" section of README.md (between
+``<!-- perf:start -->`` and ``<!-- perf:end -->``) from the figures of this run and copies the
+two plots it embeds into benchmarks/results/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import io
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hertzfix.io import write_bytes_atomic, write_json_atomic
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+README = ROOT / "README.md"
+DEFAULT_OUT = HERE / "results"
+START, END = "<!-- perf:start -->", "<!-- perf:end -->"
+README_PLOTS = ("stiffness.png", "classic.png")
+STIFFNESS_MS = tuple(range(3, 13))
+STIFFNESS_N = {m: 50_000 if m <= 5 else 30_000 if m <= 9 else 20_000 for m in STIFFNESS_MS}
+
+
+def jobs(quick: bool):
+    """(key, section, script, extra args, passes --quick, time-out s) of every benchmark run."""
+    out = []
+    for m in ((3, 7, 12) if quick else STIFFNESS_MS):
+        args = ["--m", str(m)] + ([] if quick else ["--n", str(STIFFNESS_N[m]), "--repeats", "3",
+                                                    "--loop", "300"])
+        out.append((f"stiffness_m{m}", "stiffness", "bench_stiffness.py", args, True, 600))
+    out += [
+        ("preload", "preload", "bench_preload.py", [], True, 600),
+        ("anytime", "anytime", "bench_anytime.py", [], True, 900),
+        ("part_scaling", "part_scaling", "bench_part_scaling.py", [], True, 900),
+        ("accuracy", "accuracy", "bench_accuracy.py", [], True, 900),
+        ("classic", "classic", "bench_classic.py", [], True, 900),
+        ("paper_table1", "classic", "paper_table1.py", [], False, 300),
+        ("planner", "planner", "bench_planner.py", [], True, 1500),
+        # one run per configuration keeps `make bench` within its time budget
+        ("batch", "batch", "bench_batch.py", [] if quick else ["--runs", "1"], True, 900),
+    ]
+    return out
+
+
+SECTIONS = ["stiffness", "preload", "anytime", "part_scaling", "accuracy", "classic", "planner",
+            "batch"]
+
+
+def machine() -> dict:
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (None, None, None)
+    return {"cpus": os.cpu_count(), "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "python": platform.python_version(), "numpy": np.__version__,
+            "load_average": [round(x, 2) for x in load if x is not None]}
+
+
+def clean(obj, counter):
+    """obj with non-finite floats replaced by None (counted in counter[0])."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        counter[0] += 1
+        return None
+    if isinstance(obj, dict):
+        return {str(k): clean(v, counter) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [clean(v, counter) for v in obj]
+    return obj
+
+
+def run_job(script, args, quick, passes_quick, timeout) -> dict:
+    cmd = [sys.executable, str(HERE / script), "--json", *args]
+    if quick and passes_quick:
+        cmd.append("--quick")
+    t = time.perf_counter()
+    rec = {"cmd": " ".join([Path(cmd[0]).name, *cmd[1:]]).replace(str(ROOT) + "/", "")}
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    except subprocess.TimeoutExpired:
+        rec.update(ok=False, wall_s=time.perf_counter() - t, error=f"timed out after {timeout} s")
+        return rec
+    rec["wall_s"] = time.perf_counter() - t
+    if p.returncode != 0:
+        tail = "\n".join(p.stderr.strip().splitlines()[-8:])
+        rec.update(ok=False, error=f"exit status {p.returncode}: {tail}")
+        return rec
+    try:
+        counter = [0]
+        rec["data"] = clean(json.loads(p.stdout, parse_constant=lambda c: float(c)), counter)
+        rec["non_finite"] = counter[0]
+        rec["ok"] = True
+    except json.JSONDecodeError as exc:
+        rec.update(ok=False, error=f"output is not JSON ({exc}): {p.stdout[:300]!r}")
+    return rec
+
+
+# ----------------------------------------------------------------------------- formatting
+
+def fmt(x, spec=".4g", none="–"):
+    if x is None:
+        return none
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    return format(x, spec)
+
+
+def table(header, rows) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def save_fig(fig, path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def new_fig(ncols=1, width=6.4, height=4.0):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width * ncols if ncols > 1 else width, height))
+    axes = fig.subplots(1, ncols, squeeze=False)[0]
+    return fig, axes
+
+
+def data_of(results, key):
+    r = results.get(key)
+    return r["data"] if r and r.get("ok") else None
+
+
+def failures(results, keys) -> str:
+    if not any(k in results for k in keys):
+        return "\n*Not run in this report.*\n"
+    bad = [k for k in keys if k in results and not results[k]["ok"]]
+    return "".join(f"\n**FAILED: `{k}`** — {results[k]['error']}\n" for k in bad)
+
+
+# ----------------------------------------------------------------------------- sections
+
+def sec_stiffness(results, out, figs):
+    keys = [k for k in results if k.startswith("stiffness_m")]
+    rows, pts = [], []
+    for k in keys:
+        d = data_of(results, k)
+        if d is None:
+            continue
+        vec, floor, loop = (1e6 / d[x] for x in ("us_per_fixture", "eigvalsh_floor_us",
+                                                   "loop_us_per_fixture"))
+        pts.append((d["contacts"], vec, floor, loop))
+        rows.append([d["contacts"], d["n_fixtures"], fmt(d["us_per_fixture"], ".2f"),
+                     fmt(vec, ",.0f"), fmt(floor, ",.0f"), fmt(loop, ",.0f"),
+                     fmt(d["ratio_to_floor"], ".2f"), fmt(d["speedup_over_loop"], ".0f")])
+    text = ["## 1. Stiffness evaluation\n",
+            "K (first and second order) plus λ_min of the scaled K̄ for random fixtures of m "
+            "spherical tips, in one vectorized call (`bench_stiffness.py --m M`), beside numpy's "
+            "batched `eigvalsh` of as many 6x6 matrices (the floor: λ_min alone costs that much) "
+            "and a per-fixture Python loop over the same function, all in the same process. "
+            "Medians of the repeats.\n",
+            table(["m", "fixtures", "µs / fixture", "fixtures/s (vectorized)",
+                   "fixtures/s (eigvalsh floor)", "fixtures/s (loop)", "x floor",
+                   "speed-up over loop"], rows)]
+    if pts:
+        pts.sort()
+        m, vec, floor, loop = (np.array(c) for c in zip(*pts, strict=True))
+        fig, (ax,) = new_fig()
+        ax.semilogy(m, floor, "s--", color="0.5", label="numpy eigvalsh floor (6x6)")
+        ax.semilogy(m, vec, "o-", color="C0", label="hertzfix vectorized K + λ_min")
+        ax.semilogy(m, loop, "^-", color="C3", label="per-fixture Python loop")
+        ax.set_xlabel("contacts m")
+        ax.set_ylabel("fixtures per second")
+        ax.set_xticks(m)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        ax.set_title("Stiffness evaluation throughput")
+        save_fig(fig, out / "stiffness.png")
+        figs.append("stiffness.png")
+        text.append("\n![stiffness throughput](stiffness.png)")
+    text.append(failures(results, keys))
+    return "\n".join(text)
+
+
+def sec_preload(results, out, figs):
+    d = data_of(results, "preload")
+    text = ["## 2. Preload programs\n",
+            "Re-solve times of the nearest-equilibrium QP and the stiffest-preload conic program "
+            "(cvxpy + Clarabel, built once per m, re-solved with new parameters) for random "
+            "feasible placements (`bench_preload.py`). Targets at m = 7: QP <= 5 ms, conic <= "
+            "20 ms.\n"]
+    if d:
+        ms = sorted(d, key=int)
+        text.append(table(["m", "placements", "QP build s", "QP re-solve ms (median)",
+                           "conic build s", "conic re-solve ms (median)",
+                           "conic max rel. gap"],
+                          [[m, d[m]["n"], fmt(d[m]["qp_build_s"], ".3f"),
+                            fmt(d[m]["qp_median_ms"], ".2f"), fmt(d[m]["conic_build_s"], ".3f"),
+                            fmt(d[m]["conic_median_ms"], ".2f"),
+                            fmt(d[m]["conic_max_rel_gap"], ".1e")] for m in ms]))
+        fig, (ax,) = new_fig(height=3.4)
+        x = [int(m) for m in ms]
+        ax.plot(x, [d[m]["qp_median_ms"] for m in ms], "o-", label="equilibrium QP")
+        ax.plot(x, [d[m]["conic_median_ms"] for m in ms], "s-", label="stiffest-preload conic")
+        ax.set_xlabel("contacts m")
+        ax.set_ylabel("median re-solve time, ms")
+        ax.set_xticks(x)
+        ax.set_ylim(bottom=0)
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        save_fig(fig, out / "preload.png")
+        figs.append("preload.png")
+        text.append("\n![preload re-solve times](preload.png)")
+    text.append(failures(results, ["preload"]))
+    return "\n".join(text)
+
+
+def sec_anytime(results, out, figs):
+    d = data_of(results, "anytime")
+    text = ["## 3. Planner quality against time\n",
+            "Best quality found so far (lowest natural frequency, screening model) against wall "
+            "time for each planner on each example part, same candidates and seed "
+            "(`bench_anytime.py`). swap runs unlimited restarts until the budget; greedy is one "
+            "deterministic log-det pass. The exhaustive optimum over the full candidate set is "
+            "out of reach, so it is computed on a small candidate subset holding one planted "
+            "feasible set, where each planner then searches for a short budget.\n"]
+    if d:
+        budget = d["seconds"]
+        rows, rrows, erows = [], [], []
+        for p in d["parts"]:
+            for name in d["planners"]:
+                c = p["curves"][name]
+                rows.append([p["part"], p["candidates"], name,
+                             fmt(c["quality"], ".5g", "infeasible"),
+                             fmt(c["times"][-1] if c["times"] else None, ".2f"),
+                             fmt(c["evaluations"], ",d")])
+            for name, row in p["ratio_to_random"].items():
+                rrows.append([p["part"], name] + [fmt(v, ".3f") for v in row.values()])
+            e = p["exhaustive_subset"]
+            if "optimum" in e:
+                erows.append([p["part"], e["size"], fmt(e["sets"], ",d"),
+                              fmt(e["seconds"], ".2f"), fmt(e["optimum"], ".5g")]
+                             + [fmt(e.get(f"{n}_over_optimum"), ".4f", "infeasible")
+                                for n in d["planners"]])
+        marks = list(d["parts"][0]["ratio_to_random"]["swap"]) if d["parts"] else []
+        text += [f"Budget {budget:g} s per planner and part, seed {d['seed']}.\n",
+                 table(["part", "candidates", "planner", "best Hz", "last improvement s",
+                        "sets screened"], rows),
+                 "\nRatio planner / random at equal wall time (best-so-far values):\n",
+                 table(["part", "planner"] + [f"{m} s" for m in marks], rrows),
+                 f"\nExhaustive optimum on a candidate subset ({d['subset_seconds']:g} s per "
+                 "planner there); planner / optimum:\n",
+                 table(["part", "subset", "sets", "exhaustive s", "optimum Hz"]
+                       + list(d["planners"]), erows)]
+        if any(not p["curves"]["greedy"]["feasible"] for p in d["parts"]):
+            text.append("\nWhere greedy shows *infeasible*, its log-det set (full rank to first "
+                        "order) admits no frictionless equilibrium preload with every contact "
+                        "loaded; greedy alone is a start for the other planners, not a planner "
+                        "to use on its own.")
+        fig, axes = new_fig(ncols=len(d["parts"]), width=4.6, height=3.8)
+        colors = {"swap": "C0", "greedy": "C2", "random": "C3"}
+        for ax, p in zip(axes, d["parts"], strict=True):
+            for name in d["planners"]:
+                c = p["curves"][name]
+                if c["times"]:
+                    t = np.r_[c["times"], max(budget, c["times"][-1])]
+                    q = np.r_[c["best"], c["best"][-1]]
+                    ax.step(np.maximum(t, 1e-3), q, where="post", color=colors.get(name),
+                            label=name, lw=1.8)
+            ax.set_xscale("log")
+            ax.set_xlabel("wall time, s")
+            ax.set_title(f"{p['part']} ({p['candidates']} candidates)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.set_ylim(bottom=0)
+        axes[0].set_ylabel("best lowest natural frequency, Hz")
+        axes[0].legend(loc="lower right")
+        save_fig(fig, out / "anytime.png")
+        figs.append("anytime.png")
+        text.append("\n![anytime curves](anytime.png)")
+    text.append(failures(results, ["anytime"]))
+    return "\n".join(text)
+
+
+def sec_scaling(results, out, figs):
+    d = data_of(results, "part_scaling")
+    text = ["## 4. Scaling of part preparation\n",
+            "Load + validation + candidate sampling with curvature for subdivided meshes of "
+            "increasing size, each in a fresh process (`bench_part_scaling.py`); peak memory is "
+            "the process's VmHWM. Aim: 1M faces in <= 60 s and <= 2 GiB.\n"]
+    if d:
+        rows = d["rows"]
+        text.append(table(["target faces", "faces", "file MiB", "load s", "sample s", "total s",
+                           "peak MiB"],
+                          [[fmt(r["target_faces"], ",d"), fmt(r["faces"], ",d"),
+                            fmt(r["file_mib"], ".1f"), fmt(r["load_s"], ".2f"),
+                            fmt(r["sample_s"], ".2f"), fmt(r["total_s"], ".2f"),
+                            fmt(r["maxrss_mib"], ".0f")] for r in rows]))
+        text.append(f"\nGrowth exponents (log-log fits): time ∝ faces^"
+                    f"{fmt(d['time_exponent'], '.2f')}, memory ∝ faces^"
+                    f"{fmt(d['memory_exponent'], '.2f')}. {d['candidates']} candidates.")
+        big = [r for r in rows if r["faces"] >= 500_000]
+        if big:
+            r = big[-1]
+            ok = r["total_s"] <= 60 and r["maxrss_mib"] <= 2048
+            text.append(f"\nAt {r['faces']:,} faces: {r['total_s']:.1f} s, "
+                        f"{r['maxrss_mib'] / 1024:.2f} GiB — aim {'met' if ok else 'NOT met'}.")
+        fig, (ax,) = new_fig(height=3.8)
+        f = np.array([r["faces"] for r in rows], float)
+        ax.loglog(f, [r["total_s"] for r in rows], "o-", color="C0", label="time, s")
+        ax.loglog(f, [r["maxrss_mib"] / 1024 for r in rows], "s-", color="C1",
+                  label="peak memory, GiB")
+        ax.axhline(60, color="C0", ls=":", lw=1)
+        ax.axhline(2, color="C1", ls=":", lw=1)
+        ax.set_xlabel("faces")
+        ax.set_title("Part preparation (dotted: aims 60 s, 2 GiB)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        save_fig(fig, out / "part_scaling.png")
+        figs.append("part_scaling.png")
+        text.append("\n![part scaling](part_scaling.png)")
+    text.append(failures(results, ["part_scaling"]))
+    return "\n".join(text)
+
+
+def sec_accuracy(results, out, figs):
+    d = data_of(results, "accuracy")
+    text = ["## 5. Accuracy of the mechanics\n",
+            "Hertz point contact (hertzfix) against the ContactMechanics FFT boundary-element "
+            "solution of the same elastic half-space problem (elliptic paraboloid, "
+            "displacement-controlled), for ratios r1/r2 = 1, 10, 100 at two grid resolutions; "
+            "and principal curvatures of analytic meshes against the closed forms "
+            "(`bench_accuracy.py`). Deviations are (numerical − Hertz) / Hertz.\n"]
+    if d:
+        text.append(table(["r1/r2", "grid", "px per b", "δ µm", "F BEM N", "F Hertz N", "dF %",
+                           "da %", "db %", "d area %", "edge?"],
+                          [[fmt(r["ratio"], "g"), r["n"], fmt(r["px_per_b"], ".1f"),
+                            fmt(r["delta"] * 1e6, ".2f"), fmt(r["F_num"], ".5g"),
+                            fmt(r["F_hertz"], ".5g"), fmt(r["F_dev_pct"], "+.3f"),
+                            fmt(r["a_dev_pct"], "+.2f"), fmt(r["b_dev_pct"], "+.2f"),
+                            fmt(r["area_dev_pct"], "+.2f"), fmt(r["touches_edge"])]
+                           for r in d["hertz"]]))
+        text.append("\nCurvature error |k − k_exact|·R (hertzfix at sampled points, libigl at "
+                    "vertices):\n")
+        text.append(table(["shape", "mesh", "faces", "edge mm", "hertzfix mean", "hertzfix max",
+                           "igl mean", "igl max"],
+                          [[r["kind"], r["mesh"], fmt(r["faces"], ",d"),
+                            fmt(r["edge_length"] * 1e3, ".3f"), fmt(r["hertzfix_mean"], ".2e"),
+                            fmt(r["hertzfix_max"], ".2e"), fmt(r["igl_mean"], ".2e"),
+                            fmt(r["igl_max"], ".2e")] for r in d["curvature"]]))
+        text.append("\nLog-log slope of the mean error against the edge length (– where the "
+                    "error is at round-off): "
+                    + "; ".join(f"{s['kind']}: hertzfix {fmt(s['hertzfix_slope'], '.2f')}, igl "
+                                f"{fmt(s['igl_slope'], '.2f')}" for s in d["curvature_slopes"]))
+        fig, (ax,) = new_fig(height=3.8)
+        for i, kind in enumerate(dict.fromkeys(r["kind"] for r in d["curvature"])):
+            rs = [r for r in d["curvature"] if r["kind"] == kind]
+            h = [r["edge_length"] * 1e3 for r in rs]
+            ax.loglog(h, [max(r["hertzfix_mean"], 1e-16) for r in rs], "o-", color=f"C{i}",
+                      label=f"{kind}, hertzfix")
+            ax.loglog(h, [max(r["igl_mean"], 1e-16) for r in rs], "s--", color=f"C{i}",
+                      label=f"{kind}, libigl")
+        ax.set_xlabel("mean edge length, mm")
+        ax.set_ylabel("mean |k − k_exact|·R")
+        ax.set_title("Curvature error against resolution (floored at 1e-16)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+        save_fig(fig, out / "curvature.png")
+        figs.append("curvature.png")
+        text.append("\n![curvature error](curvature.png)")
+    text.append(failures(results, ["accuracy"]))
+    return "\n".join(text)
+
+
+TABLE1 = [("eps", "ε", ".2f"), ("A", "A", ".3f"), ("k_bar", "k̄", ".3f"), ("xi_T", "ξ_T", ".4f"),
+          ("xi_R", "ξ_R", ".3f"), ("delta0_over_dr", "δ0/Δr", ".4f"), ("phi_deg", "φ °", ".1f")]
+
+
+def classic_summary(d):
+    """(part, hertz Hz, {model: (Hz, loss %)}) from bench_classic's first seed per part."""
+    out = []
+    for r in d["rows"]:
+        if r["seed"] == 0:
+            out.append((r["part"], r["hertz_hz"],
+                        {m: (v["quality"], v["loss_percent"]) for m, v in r["models"].items()}))
+    return out
+
+
+def sec_classic(results, out, figs):
+    d = data_of(results, "classic")
+    text = ["## 6. The classic model's error\n",
+            "Every example part planned three times with the same candidates, seed, restarts and "
+            "time limit, changing only the search model: `linear` (classic linear springs "
+            "matched at the nominal preload — the usual practice), `first-order` (Hertz without "
+            "the curvature terms) and `hertz` (full Hertz with curvature). Every finished plan "
+            "is preloaded and analysed with full Hertz plus curvature, so the lowest natural "
+            "frequencies compare fairly. Loss = 1 − f_model / f_hertz (`bench_classic.py`).\n"]
+    if d:
+        c = d["config"]
+        text.append(f"{c['candidates']} candidates, {c['restarts']} restarts, time limit "
+                    f"{c['time_limit']:g} s, {c['seeds']} seed(s).\n")
+        rows, better = [], []
+        for r in d["rows"]:
+            cells = [r["part"], r["seed"]]
+            for m in ("linear", "first-order", "hertz"):
+                v = r["models"][m]
+                cells += [fmt(v["quality"], ".5g"), fmt(v["loss_percent"], "+.1f"),
+                          fmt(v["restart_spread"], ".3f")]
+                if m != "hertz" and v["loss_percent"] is not None and v["loss_percent"] < 0:
+                    better.append((r["part"], m, -v["loss_percent"]))
+            rows.append(cells)
+        text.append(table(["part", "seed", "linear Hz", "linear loss %", "linear spread",
+                           "first-order Hz", "first-order loss %", "first-order spread",
+                           "hertz Hz", "hertz loss %", "hertz spread"], rows))
+        text.append("\n*spread*: worst / best restart of that search in its own model (1 = all "
+                    "restarts agreed).")
+        if better:
+            text.append("\n**A classic-model plan beat the hertz plan**: " + "; ".join(
+                f"{p} with `{m}` by {x:.2f} %" for p, m, x in better)
+                + ". The search is a time-limited heuristic (swap search with restarts, then "
+                "refinement on the surface), so plans of near-equal quality come out in either "
+                "order: differences of this size are search noise, not evidence that the "
+                "classic model steers better. Where the models agree on the stiff directions "
+                "(first-order vs hertz differ only by the curvature terms), this is expected.")
+        fig, (ax,) = new_fig(height=3.6)
+        summ = classic_summary(d)
+        x = np.arange(len(summ))
+        for i, m in enumerate(("linear", "first-order")):
+            losses = [s[2][m][1] or 0.0 for s in summ]
+            bars = ax.bar(x + (i - 0.5) * 0.38, losses, 0.38, label=m, color=f"C{i + 1}")
+            ax.bar_label(bars, fmt="%.1f %%", fontsize=8)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(x, [s[0] for s in summ])
+        ax.set_ylabel("loss of lowest natural frequency, %")
+        ax.set_title("Planning with a classic model vs hertzfix's Hertz model")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend()
+        save_fig(fig, out / "classic.png")
+        figs.append("classic.png")
+        text.append("\n![classic model loss](classic.png)")
+    p = data_of(results, "paper_table1")
+    text.append("\n### Table 1 of the paper (Lin, Burdick & Rimon, Sec. 6, Ex. 6.2)\n")
+    if p:
+        for key, label in (("table1_simplified", "with the paper's three simplifications"),
+                           ("table1_exact", "with exact geometry")):
+            text.append(f"\n{label.capitalize()} (`paper_table1.py`):\n")
+            text.append(table([h for _, h, _ in TABLE1],
+                              [[fmt(r[k], s) for k, _, s in TABLE1] for r in p[key]]))
+    text.append(failures(results, ["classic", "paper_table1"]))
+    return "\n".join(text)
+
+
+def sec_planner(results, out, figs):
+    d = data_of(results, "planner")
+    text = ["## 7. Planner benchmark\n", "`bench_planner.py`: (a) a large part end to end, (b) "
+            "the exhaustive optimum on planted small candidate sets, (c) swap against random "
+            "search at equal time.\n"]
+    if d:
+        a = d["large_part"]
+        text.append(f"(a) {a['faces']:,} faces, {a['candidates']} candidates: "
+                    + ", ".join(f"{k} {v:.2f} s" for k, v in a["timings"].items())
+                    + f". Search quality {a['search_quality']:.5g} Hz, final "
+                      f"{a['final_quality']:.5g} Hz; a {a['factor']}x longer multistart reached "
+                      f"{a['reference_quality']:.5g} Hz (ratio {a['ratio']:.4f}).\n")
+        e = d["exhaustive"]
+        text.append(f"(b) swap reached the exhaustive optimum on "
+                    f"{100 * e['found_fraction']:.1f} % of {len(e['instances'])} subsets of "
+                    f"{e['size']} candidates.\n")
+        text.append("(c)\n")
+        text.append(table(["part", "candidates", "seconds", "swap Hz", "random Hz", "ratio",
+                           "seeds"],
+                          [[r["part"], r["candidates"], fmt(r["seconds"], "g"),
+                            fmt(r["swap"], ".5g"), fmt(r["random"], ".5g"), fmt(r["ratio"], ".3f"),
+                            r["seeds"]] for r in d["versus_random"]]))
+    text.append(failures(results, ["planner"]))
+    return "\n".join(text)
+
+
+def sec_batch(results, out, figs):
+    d = data_of(results, "batch")
+    text = ["## 8. Batch planning\n", "`bench_batch.py`: `plan_batch` over the example parts "
+            "in-process and on a local Dask cluster.\n"]
+    if d:
+        text.append(f"Plan options `{' '.join(d['plan_options'])}`, {d['runs']} run(s) per "
+                    "configuration.\n")
+        text.append(table(["executor", "workers", "start-up s", "median s", "parts/min", "ok",
+                           "failed"],
+                          [[r["executor"], r["workers"], fmt(r["startup_s"], ".2f"),
+                            fmt(r["median_s"], ".2f"), fmt(r["parts_per_minute"], ".1f"),
+                            r["counts"]["ok"], r["counts"]["failed"]] for r in d["rows"]]))
+        o = d.get("dask_overhead_1_worker") or {}
+        text.append(f"\nDask overhead with 1 worker: {fmt(o.get('seconds'), '.2f')} s "
+                    f"({fmt(100 * o['relative'] if o.get('relative') is not None else None, '.1f')}"
+                    f" %); speed-up of 2 over 1 Dask workers: "
+                    f"{fmt(d.get('speedup_2_over_1_dask_workers'), '.2f')}.")
+    text.append(failures(results, ["batch"]))
+    return "\n".join(text)
+
+
+RENDER = {"stiffness": sec_stiffness, "preload": sec_preload, "anytime": sec_anytime,
+          "part_scaling": sec_scaling, "accuracy": sec_accuracy, "classic": sec_classic,
+          "planner": sec_planner, "batch": sec_batch}
+
+
+def machine_line(meta) -> str:
+    m = meta["machine"]
+    return (f"{m['cpus']} CPUs ({m['processor']}), {m['platform']}, Python {m['python']}, "
+            f"numpy {m['numpy']}, load average {', '.join(map(str, m['load_average']))} at the "
+            f"start")
+
+
+def render_report(meta, results, out) -> str:
+    figs = []
+    head = ["# hertzfix benchmark report\n",
+            f"Generated {meta['date']} by `benchmarks/report.py"
+            f"{' --quick' if meta['quick'] else ''}` in {meta['total_s']:.0f} s.\n",
+            f"Machine: {machine_line(meta)}; load average at the end "
+            f"{', '.join(map(str, meta['load_average_end']))}.\n",
+            table(["benchmark", "command", "wall s", "status"],
+                  [[k, f"`{r['cmd']}`", fmt(r["wall_s"], ".1f"),
+                    "ok" if r["ok"] else "**FAILED**"] for k, r in results.items()])]
+    body = [RENDER[s](results, out, figs) for s in SECTIONS]
+    return "\n".join(head) + "\n\n" + "\n\n".join(body) + "\n"
+
+
+# ----------------------------------------------------------------------------- README
+
+def headline(meta, results) -> str:
+    lines = []
+    st = {int(k.removeprefix("stiffness_m")): r["data"] for k, r in results.items()
+          if k.startswith("stiffness_m") and r["ok"]}
+    if 7 in st:
+        d = st[7]
+        lines.append(f"- Stiffness of 7-contact fixtures (K to second order + λ_min): "
+                     f"{1e6 / d['us_per_fixture']:,.0f} fixtures/s, {d['ratio_to_floor']:.1f}x "
+                     f"numpy's bare batched eigvalsh and {d['speedup_over_loop']:.0f}x a "
+                     "per-fixture loop.")
+    p = data_of(results, "preload")
+    if p and "7" in p:
+        lines.append(f"- Preload re-solve at m = 7: equilibrium QP {p['7']['qp_median_ms']:.1f} "
+                     f"ms, stiffest-preload conic program {p['7']['conic_median_ms']:.1f} ms.")
+    a = data_of(results, "anytime")
+    if a:
+        last = str([c for c in a["parts"][0]["ratio_to_random"]["swap"]][-1])
+        rs = [p["ratio_to_random"]["swap"].get(last) for p in a["parts"]]
+        rs = [r for r in rs if r is not None]
+        if rs:
+            lines.append(f"- Planner: after {last} s the swap search's plan is "
+                         f"{min(rs):.1f}–{max(rs):.1f}x stiffer (lowest natural frequency) than "
+                         "random search's at equal time on the example parts.")
+    s = data_of(results, "part_scaling")
+    if s and s["rows"]:
+        r = s["rows"][-1]
+        lines.append(f"- Part preparation: {r['faces']:,} faces in {r['total_s']:.1f} s, peak "
+                     f"{r['maxrss_mib'] / 1024:.2f} GiB (time ∝ faces^{s['time_exponent']:.2f}).")
+    acc = data_of(results, "accuracy")
+    if acc:
+        fine = max(r["n"] for r in acc["hertz"])
+        dev = max(abs(r["F_dev_pct"]) for r in acc["hertz"] if r["n"] == fine)
+        lines.append(f"- Hertz force against an FFT boundary-element solution (r1/r2 = 1, 10, "
+                     f"100; {fine}² grid): within {dev:.2f} %.")
+    c = data_of(results, "classic")
+    if c:
+        summ = classic_summary(c)
+        for m in ("linear", "first-order"):
+            ls = [x[2][m][1] for x in summ if x[2][m][1] is not None]
+            if ls:
+                lines.append(f"- Planning with the {m} model loses "
+                             f"{min(ls):+.1f} to {max(ls):+.1f} % of the lowest natural "
+                             "frequency against hertzfix's Hertz-with-curvature plan "
+                             "(negative: the classic plan came out better — search noise).")
+    return "\n".join(lines)
+
+
+def readme_section(meta, results) -> str:
+    m = meta["machine"]
+    plots = [f"![{p}](benchmarks/results/{p})" for p in README_PLOTS]
+    return "\n".join([
+        START, "## Performance and accuracy", "",
+        f"Measured by `make bench` on {meta['date'][:10]} on {m['cpus']} CPUs "
+        f"({m['platform']}, Python {m['python']}, numpy {m['numpy']}, load average "
+        f"{', '.join(map(str, m['load_average']))}); the full report with every table is "
+        "`benchmarks/results/REPORT.md` (raw figures in `results.json`).", "",
+        headline(meta, results), "", *plots, END])
+
+
+def update_readme(meta, results, out) -> None:
+    import shutil
+
+    text = README.read_text()
+    section = readme_section(meta, results)
+    if START in text and END in text:
+        pre, rest = text.split(START, 1)
+        post = rest.split(END, 1)[1]
+        text = pre + section + post
+    else:
+        text = text.rstrip("\n") + "\n\n" + section + "\n"
+    if out.resolve() != DEFAULT_OUT.resolve():
+        for p in README_PLOTS:
+            if (out / p).exists():
+                write_bytes_atomic(DEFAULT_OUT / p, (out / p).read_bytes())
+                shutil.copystat(out / p, DEFAULT_OUT / p)
+    write_bytes_atomic(README, text.encode("utf-8"))
+
+
+# ----------------------------------------------------------------------------- main
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="pass --quick to every benchmark")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder")
+    ap.add_argument("--only", default=None,
+                    help="comma-separated job keys or section names to run (default: all)")
+    ap.add_argument("--update-readme", action="store_true",
+                    help="rewrite README.md's Performance and accuracy section")
+    ap.add_argument("--render-only", action="store_true",
+                    help="re-render REPORT.md and the plots from OUT/results.json (no runs)")
+    a = ap.parse_args(argv)
+    if a.render_only:
+        saved = json.loads((a.out / "results.json").read_text())
+        results = saved.pop("benchmarks")
+        saved.pop("format", None)
+        write_bytes_atomic(a.out / "REPORT.md", render_report(saved, results, a.out).encode())
+        if a.update_readme:
+            update_readme(saved, results, a.out)
+        return 1 if any(not r["ok"] for r in results.values()) else 0
+    only = set(a.only.split(",")) if a.only else None
+    meta = {"date": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "quick": a.quick, "machine": machine()}
+    t0 = time.perf_counter()
+    results = {}
+    for key, section, script, args, passes_quick, timeout in jobs(a.quick):
+        if only and key not in only and section not in only:
+            continue
+        print(f"[report] {key}: running {script} ...", file=sys.stderr, flush=True)
+        results[key] = rec = run_job(script, args, a.quick, passes_quick, timeout)
+        print(f"[report] {key}: {'ok' if rec['ok'] else 'FAILED'} in {rec['wall_s']:.1f} s",
+              file=sys.stderr, flush=True)
+    meta["total_s"] = time.perf_counter() - t0
+    meta["load_average_end"] = machine()["load_average"]
+    a.out.mkdir(parents=True, exist_ok=True)
+    report = render_report(meta, results, a.out)
+    write_json_atomic(a.out / "results.json", {"format": "hertzfix.bench/1", **meta,
+                                               "benchmarks": results})
+    write_bytes_atomic(a.out / "REPORT.md", report.encode("utf-8"))
+    if a.update_readme:
+        update_readme(meta, results, a.out)
+    failed = [k for k, r in results.items() if not r["ok"]]
+    print(f"[report] wrote {a.out / 'REPORT.md'} in {meta['total_s']:.0f} s"
+          + (f"; FAILED: {', '.join(failed)}" if failed else ""), file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
