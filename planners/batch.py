@@ -32,6 +32,7 @@ import json
 import math
 import operator
 import os
+import re
 import time
 import warnings
 from dataclasses import asdict, dataclass, field, replace
@@ -128,10 +129,17 @@ def find_parts(paths) -> list[Path]:
     return found
 
 
+def _safe_name(stem: str) -> str:
+    """A folder name that stays inside OUT: no separators, no leading dots ("..", "."), only
+    letters, digits, '-', '_' and inner dots."""
+    name = re.sub(r"[^A-Za-z0-9._-]", "_", stem).lstrip(".")
+    return name or "part"
+
+
 def output_names(paths) -> list[str]:
     """The folder name under OUT of each part: its stem, or, for stems shared by several parts
     (compared case-insensitively), ``<stem>-<8 hex of sha1 of the resolved path>``."""
-    stems = [Path(p).stem for p in paths]
+    stems = [_safe_name(Path(p).stem) for p in paths]
     counts: dict[str, int] = {}
     for s in stems:
         counts[s.lower()] = counts.get(s.lower(), 0) + 1

@@ -173,3 +173,13 @@ def test_fuzz_mesh_random_flips(seed, n_flips, tmp_path_factory):
     assert p.mesh.is_watertight and p.mesh.volume > 0
 
 
+
+
+def test_batch_output_names_stay_inside_out():
+    from hertzfix.planners.batch import output_names
+
+    names = output_names(["/x/...stl", "/y/..stl", "/z/a b;rm -rf.stl", "/w/.hidden.stl",
+                          "/v/ok.stl"])
+    assert names[2:] == ["a_b_rm_-rf", "hidden", "ok"]
+    assert len(set(names)) == len(names)                # the two "part"s got distinct suffixes
+    assert all(n and not n.startswith(".") and "/" not in n and "\\" not in n for n in names)
