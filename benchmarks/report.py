@@ -93,7 +93,8 @@ def run_job(script, args, quick, passes_quick, timeout) -> dict:
     if quick and passes_quick:
         cmd.append("--quick")
     t = time.perf_counter()
-    rec = {"cmd": " ".join([Path(cmd[0]).name, *cmd[1:]]).replace(str(ROOT) + "/", "")}
+    rec = {"cmd": " ".join([Path(cmd[0]).name, *cmd[1:]]).replace(str(ROOT) + "/", ""),
+           "load_before": machine()["load_average"][:1]}
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT)
     except subprocess.TimeoutExpired:
@@ -285,13 +286,16 @@ def sec_anytime(results, out, figs):
                     q = np.r_[c["best"], c["best"][-1]]
                     ax.step(np.maximum(t, 1e-3), q, where="post", color=colors.get(name),
                             label=name, lw=1.8)
+                else:
+                    ax.plot([], [], color=colors.get(name), label=f"{name}: no feasible set")
             ax.set_xscale("log")
             ax.set_xlabel("wall time, s")
             ax.set_title(f"{p['part']} ({p['candidates']} candidates)")
             ax.grid(True, which="both", alpha=0.3)
             ax.set_ylim(bottom=0)
         axes[0].set_ylabel("best lowest natural frequency, Hz")
-        axes[0].legend(loc="lower right")
+        for ax in axes:
+            ax.legend(loc="lower right", fontsize=8)
         save_fig(fig, out / "anytime.png")
         figs.append("anytime.png")
         text.append("\n![anytime curves](anytime.png)")
@@ -332,7 +336,7 @@ def sec_scaling(results, out, figs):
         ax.set_xlabel("faces")
         ax.set_title("Part preparation (dotted: aims 60 s, 2 GiB)")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
+        ax.legend(loc="upper left")
         save_fig(fig, out / "part_scaling.png")
         figs.append("part_scaling.png")
         text.append("\n![part scaling](part_scaling.png)")
@@ -377,6 +381,10 @@ def sec_accuracy(results, out, figs):
                       label=f"{kind}, hertzfix")
             ax.loglog(h, [max(r["igl_mean"], 1e-16) for r in rs], "s--", color=f"C{i}",
                       label=f"{kind}, libigl")
+        from matplotlib.ticker import ScalarFormatter
+
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(ScalarFormatter())
         ax.set_xlabel("mean edge length, mm")
         ax.set_ylabel("mean |k − k_exact|·R")
         ax.set_title("Curvature error against resolution (floored at 1e-16)")
@@ -532,9 +540,12 @@ def render_report(meta, results, out) -> str:
             f"Generated {meta['date']} by `benchmarks/report.py"
             f"{' --quick' if meta['quick'] else ''}` in {meta['total_s']:.0f} s.\n",
             f"Machine: {machine_line(meta)}; load average at the end "
-            f"{', '.join(map(str, meta['load_average_end']))}.\n",
-            table(["benchmark", "command", "wall s", "status"],
+            f"{', '.join(map(str, meta['load_average_end']))}. The machine may be shared "
+            "with other work (see the load column): compare figures measured side by side in "
+            "one benchmark rather than absolute times across runs.\n",
+            table(["benchmark", "command", "wall s", "1-min load before", "status"],
                   [[k, f"`{r['cmd']}`", fmt(r["wall_s"], ".1f"),
+                    fmt((r.get("load_before") or [None])[0], ".2f"),
                     "ok" if r["ok"] else "**FAILED**"] for k, r in results.items()])]
     body = [RENDER[s](results, out, figs) for s in SECTIONS]
     return "\n".join(head) + "\n\n" + "\n\n".join(body) + "\n"
