@@ -343,26 +343,46 @@ def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None
 
 def _run_on(client, todo, paths, names, done, task):
     """Submit ``task(i)`` (a function and its arguments) for each i; hand records to ``done``
-    as they complete. A task whose workers keep dying ends as a failed record."""
+    as they complete. A task whose workers keep dying ends as a failed record.
+
+    A part whose worker was killed by *another* part's crash (its result was on that worker, or
+    it was queued there) is not to blame: every KilledWorker is retried once more at the end,
+    alone on the cluster, and only a task that kills its worker then too is recorded failed."""
     distributed = require_distributed()
     futures = {}
+    killed = []
+
+    def submit(i):
+        fn, *args = task(i)
+        key = f"hertzfix-plan-{names[i]}-{os.urandom(4).hex()}"
+        return client.submit(fn, *args, pure=False, key=key)
+
+    def outcome(fut, i, last_try):
+        try:
+            return fut.result()
+        except distributed.KilledWorker as exc:
+            if not last_try:
+                killed.append(i)
+                return None
+            return PartRecord(str(paths[i]), names[i], None, "failed",
+                              f"the worker planning this part died, and again on every retry "
+                              f"(KilledWorker: {exc})")
+        except Exception as exc:  # noqa: BLE001 — e.g. a lost connection: record, go on
+            return PartRecord(str(paths[i]), names[i], None, "failed",
+                              f"internal error: {type(exc).__name__}: {exc}")
+
     try:
         for i in todo:
-            fn, *args = task(i)
-            key = f"hertzfix-plan-{names[i]}-{os.urandom(4).hex()}"
-            futures[client.submit(fn, *args, pure=False, key=key)] = i
+            futures[submit(i)] = i
         for fut in distributed.as_completed(list(futures)):
             i = futures[fut]
-            try:
-                rec = fut.result()
-            except distributed.KilledWorker as exc:
-                rec = PartRecord(str(paths[i]), names[i], None, "failed",
-                                 f"the worker planning this part died, and again on every retry "
-                                 f"(KilledWorker: {exc})")
-            except Exception as exc:  # noqa: BLE001 — e.g. a lost connection: record, go on
-                rec = PartRecord(str(paths[i]), names[i], None, "failed",
-                                 f"internal error: {type(exc).__name__}: {exc}")
-            done(i, rec)
+            rec = outcome(fut, i, last_try=False)
+            if rec is not None:
+                done(i, rec)
+        for i in killed:                      # alone, so no other part can take it down
+            fut = submit(i)
+            futures[fut] = i
+            done(i, outcome(fut, i, last_try=True))
     except BaseException:
         try:
             client.cancel(list(futures))

@@ -141,17 +141,20 @@ def test_batch_equals_single_plans(client, tmp_path):
     assert recs[0].status == "ok"
     got = read(tmp_path / "batch" / "housing" / "plan.json")
     assert got["settings_sha256"] == ref["settings_sha256"]
-    # same seed, same machine: the same contacts and forces (1e-9: float round-off of BLAS
-    # run with one thread on the workers against several in this process)
+    # same seed, same machine: the same contacts, and forces equal within the conic solver's
+    # accuracy (1e-7: BLAS with one thread on the workers against several here, and Clarabel's
+    # retry after an "almost solved" first attempt, move the forces by up to ~3e-9)
+    p_ref = [c["point"] for c in ref["grasp"]["contacts"]]
+    np.testing.assert_array_equal([c["point"] for c in got["grasp"]["contacts"]], p_ref)
     f_ref = [c["force"] for c in ref["grasp"]["contacts"]]
     f_got = [c["force"] for c in got["grasp"]["contacts"]]
-    np.testing.assert_allclose(f_got, f_ref, rtol=1e-9)
-    np.testing.assert_allclose(got["analysis"]["K"], ref["analysis"]["K"], rtol=1e-9,
-                               atol=1e-9 * np.abs(ref["analysis"]["K"]).max())
+    np.testing.assert_allclose(f_got, f_ref, rtol=1e-7)
+    np.testing.assert_allclose(got["analysis"]["K"], ref["analysis"]["K"], rtol=1e-7,
+                               atol=1e-7 * np.abs(ref["analysis"]["K"]).max())
 
     # restarts fanned out: one task of both restarts is the single-process plan ...
     one = batch.plan_part_distributed(HOUSING, s, client, restarts_per_task=2)
-    np.testing.assert_allclose(one.finished.grasp.forces, f_ref, rtol=1e-9)
+    np.testing.assert_allclose(one.finished.grasp.forces, f_ref, rtol=1e-7)
     # ... one task per restart: task 0 is the single run's first restart; task 1 another seed
     two = batch.plan_part_distributed(HOUSING, s, client, restarts_per_task=1)
     assert two.restarts[0] == pytest.approx(ref["search"]["spread"]["restarts"][0], rel=1e-12)
