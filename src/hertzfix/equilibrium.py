@@ -369,6 +369,15 @@ CLARABEL_RETRY = dict(max_iter=1000, tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_fea
                       equilibrate_max_iter=50)
 
 
+def raise_infeasible(G, lo, hi, total, ell, what: str):
+    """Raise InfeasiblePreload for a program the solver found infeasible: with the LP check's
+    reason and escape twist, or — if the LP finds a preload after all — saying the bounds are
+    nearly incompatible with equilibrium."""
+    check_feasible(G, lo, hi, total, scale=ell).raise_if_infeasible()
+    raise InfeasiblePreload(f"the {what} is infeasible although the LP check found a preload; "
+                            "the bounds are nearly incompatible with equilibrium", None)
+
+
 def _clarabel_solve(prob, what: str):
     """Solve with Clarabel; retry once with CLARABEL_RETRY (more iterations, more
     equilibration, the standard gaps) on a failure or an inaccurate ("almost solved") result.
@@ -485,10 +494,7 @@ class NearestEquilibriumQP:
             self.total.value = total / fref
         status = _clarabel_solve(self.problem, "nearest-equilibrium QP")
         if status in ("infeasible", "infeasible_inaccurate") or self.f.value is None:
-            check_feasible(G, lo, f_max, total, scale=ell).raise_if_infeasible()
-            raise InfeasiblePreload(
-                "the nearest-equilibrium QP is infeasible although the LP check found a preload; "
-                "the bounds are nearly incompatible with equilibrium", None)
+            raise_infeasible(G, lo, f_max, total, ell, "nearest-equilibrium QP")
         if status == "optimal_inaccurate":
             warnings.warn("Clarabel returned an inaccurate solution of the nearest-equilibrium QP",
                           RuntimeWarning, stacklevel=2)

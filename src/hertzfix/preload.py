@@ -38,12 +38,12 @@ from .equilibrium import (
     _clarabel_solve,
     _n_translation,
     _scale_vector,
-    check_feasible,
     equilibrium_residual,
     length_scale,
     nearest_equilibrium,
+    raise_infeasible,
 )
-from .errors import InfeasiblePreload, InvalidInput
+from .errors import InvalidInput
 
 __all__ = [
     "PreloadResult",
@@ -285,10 +285,7 @@ class StiffestPreloadProgram:
             self.total.value = total / fref
         status = _clarabel_solve(self.problem, "stiffest-preload program")
         if status in ("infeasible", "infeasible_inaccurate") or self.phi.value is None:
-            check_feasible(G, lo, hi, total, scale=ell).raise_if_infeasible()
-            raise InfeasiblePreload(
-                "the stiffest-preload program is infeasible although the LP check found a "
-                "preload; the bounds are nearly incompatible with equilibrium", None)
+            raise_infeasible(G, lo, hi, total, ell, "stiffest-preload program")
         f = np.clip(self.phi.value * fref, lo, hi)
         t = float(self.t.value) * k_ref / w_ref
         Z = sv[:, None] * self.lmi.dual_value * sv[None, :] / w_ref
