@@ -295,7 +295,7 @@ def sec_anytime(results, out, figs):
             ax.set_ylim(bottom=0)
         axes[0].set_ylabel("best lowest natural frequency, Hz")
         for ax in axes:
-            ax.legend(loc="lower right", fontsize=8)
+            ax.legend(loc="center right", fontsize=8)
         save_fig(fig, out / "anytime.png")
         figs.append("anytime.png")
         text.append("\n![anytime curves](anytime.png)")
@@ -439,6 +439,17 @@ def sec_classic(results, out, figs):
                            "hertz Hz", "hertz loss %", "hertz spread"], rows))
         text.append("\n*spread*: worst / best restart of that search in its own model (1 = all "
                     "restarts agreed).")
+        fo = [r["models"]["first-order"]["loss_percent"] for r in d["rows"]]
+        lin = [r["models"]["linear"]["loss_percent"] for r in d["rows"]]
+        if fo and all(x is not None and abs(x) < 0.5 for x in fo):
+            text.append(f"\nThe first-order plans are within {max(abs(x) for x in fo):.2f} % of "
+                        "the hertz plans: on these parts with these tips the curvature "
+                        "(second-order) terms hardly change which contacts are best.")
+        if lin and all(x is not None and x > 1 for x in lin):
+            text.append("\nThe linear model's loss comes from treating each contact's stiffness "
+                        "as a constant matched at its stress-limited preload, while in the "
+                        "finished plan the preloads are set by equilibrium and each contact's "
+                        "Hertz stiffness grows as f^(1/3) with its own preload.")
         if better:
             text.append("\n**A classic-model plan beat the hertz plan**: " + "; ".join(
                 f"{p} with `{m}` by {x:.2f} %" for p, m, x in better)
@@ -594,9 +605,10 @@ def headline(meta, results) -> str:
             ls = [x[2][m][1] for x in summ if x[2][m][1] is not None]
             if ls:
                 lines.append(f"- Planning with the {m} model loses "
-                             f"{min(ls):+.1f} to {max(ls):+.1f} % of the lowest natural "
-                             "frequency against hertzfix's Hertz-with-curvature plan "
-                             "(negative: the classic plan came out better — search noise).")
+                             f"{min(ls):.2f} to {max(ls):.2f} % of the lowest natural "
+                             "frequency against hertzfix's Hertz-with-curvature plan"
+                             + (" (negative: the classic plan came out better — search noise)."
+                                if min(ls) < 0 else "."))
     return "\n".join(lines)
 
 
