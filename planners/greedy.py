@@ -46,13 +46,30 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
 
 @register
 class GreedyPlanner(Planner):
-    """The greedy log-det start alone (a baseline and the first stage of the others)."""
+    """Greedy log-det sets alone (a baseline and the first stage of the others): the
+    deterministic one and, until the deadline or GREEDY_SETS sets, randomized ones (pick among
+    the top 8 gains); the best set with an equilibrium preload wins. log det ignores
+    equilibrium, so the deterministic set alone often admits no preload with every contact
+    loaded."""
 
     name = "greedy"
 
     def plan(self, problem, evaluator: Evaluator, rng) -> Plan:
-        idx = greedy_logdet(problem.terms, problem.settings.contacts)
-        q = float(evaluator(idx[None])[0])
-        evaluator.trace.record(self.name, q)
-        return Plan(np.sort(idx), q, self.name, evaluator.trace, [q], evaluator.trace.evaluations,
-                    evaluator.trace.elapsed())
+        m = problem.settings.contacts
+        best = np.sort(greedy_logdet(problem.terms, m))
+        best_q = float(evaluator(best[None])[0])
+        evaluator.trace.record(self.name, best_q)
+        for _ in range(GREEDY_SETS):
+            if evaluator.out_of_time():
+                break
+            idx = np.sort(greedy_logdet(problem.terms, m, rng=rng, top=8))
+            q = float(evaluator(idx[None])[0])
+            if q > best_q:
+                best, best_q = idx, q
+                evaluator.trace.record(self.name, q)
+        return Plan(best, best_q, self.name, evaluator.trace, [best_q],
+                    evaluator.trace.evaluations, evaluator.trace.elapsed())
+
+
+#: Randomized greedy sets the greedy planner tries after the deterministic one.
+GREEDY_SETS = 256
