@@ -20,6 +20,7 @@ from hertzfix.io import analysis_to_dict, grasp_to_dict, write_json_atomic
 from hertzfix.part import Part, load_part
 
 from .base import Evaluator, Trace, get_planner
+from .evaluate import INFEASIBLE
 from .finish import Finished, finish
 from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
@@ -64,8 +65,12 @@ class PlanResult:
         p = self.problem
         s = p.settings
         pre = self.finished.preload
-        finite = [q for q in self.restarts if np.isfinite(q)]
-        spread = {"restarts": [q if np.isfinite(q) else None for q in self.restarts]}
+        # restarts that found no set with an equilibrium preload (score <= INFEASIBLE) are
+        # counted, not averaged in
+        finite = [q for q in self.restarts if np.isfinite(q) and q > INFEASIBLE]
+        spread = {"restarts": [q if np.isfinite(q) and q > INFEASIBLE else None
+                               for q in self.restarts],
+                  "restarts_without_equilibrium": len(self.restarts) - len(finite)}
         if finite:
             best = max(finite)
             spread.update(best=best, worst=min(finite), median=float(np.median(finite)),

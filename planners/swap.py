@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Evaluator, Plan, Planner, register
-from .evaluate import well_posed
+from .evaluate import INFEASIBLE, well_posed
 from .greedy import greedy_logdet
 
 __all__ = ["swap_search", "iterated_swap_search", "SwapPlanner"]
@@ -139,6 +139,12 @@ def _start(problem, evaluator, rng, m, greedy):
     return sets[int(np.argmax(qs))]
 
 
+#: Fresh starts a restart may take when its search ends without any set that admits an
+#: equilibrium preload (few candidate sets restrain every motion on some parts: a shaft's
+#: rotation about its axis needs contacts on its flat).
+INFEASIBLE_RETRIES = 3
+
+
 @register
 class SwapPlanner(Planner):
     """Multistart iterated swap search: each restart starts from the best of a seeded batch of
@@ -157,6 +163,11 @@ class SwapPlanner(Planner):
                 break
             start = _start(problem, evaluator, rng, m, greedy=(r == 0))
             idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
+            for _ in range(INFEASIBLE_RETRIES):   # a restart that found no admissible set
+                if q > INFEASIBLE or evaluator.out_of_time():  # gets fresh starts (seeded)
+                    break
+                start = _start(problem, evaluator, rng, m, greedy=False)
+                idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
             results.append(q)
             if q > best_q:
                 best, best_q = idx, q

@@ -194,7 +194,9 @@ def cmd_plan(args) -> int:
     a = result.finished.analysis
     if not args.quiet:
         unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"
-        spread = [q for q in result.restarts if np.isfinite(q)]
+        from .planners.evaluate import INFEASIBLE
+
+        spread = [q for q in result.restarts if np.isfinite(q) and q > INFEASIBLE]
         print(f"planned {settings.contacts} contacts on {path.name} in "
               f"{result.timings['total']:.1f} s ({result.evaluations} sets evaluated)")
         pre = result.finished.preload
@@ -204,7 +206,9 @@ def cmd_plan(args) -> int:
               f"{rel:.1e}")
         if len(spread) > 1:
             print(f"  restarts: best {max(spread):.5g}, worst {min(spread):.5g} "
-                  f"({min(spread) / max(spread) * 100:.1f}% of best)")
+                  f"({min(spread) / max(spread) * 100:.1f}% of best)"
+                  + (f"; {len(result.restarts) - len(spread)} found no equilibrium set"
+                     if len(spread) < len(result.restarts) else ""))
         print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png")
     return 0
 
