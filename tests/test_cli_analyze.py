@@ -167,3 +167,20 @@ def test_preload_infeasible_names_escape(tmp_path, capsys):
     assert main(["analyze", str(src), "--preload", "stiffest", "--stress-fraction", "0.5"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "escape" in err
+
+
+def test_custom_materials_without_allowable_stress(tmp_path, capsys):
+    """No allowable stress known: the stress ratio is reported as unknown (null), not NaN."""
+    d = copy.deepcopy(BLOCK)
+    d["part"] = {"E": 7e10, "nu": 0.33, "density": 2700}
+    for c in d["contacts"]:
+        c["finger"]["material"] = {"E": 2e11, "nu": 0.3}
+    src = tmp_path / "g.json"
+    src.write_text(json.dumps(d))
+    out = tmp_path / "a.json"
+    assert main(["analyze", str(src), "--json", str(out)]) == 0
+    assert "n/a" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert all(c["stress_ratio"] is None for c in data["contacts"])
+    assert main(["analyze", str(src), "--preload", "stiffest", "--stress-fraction", "0.5"]) == 2
+    assert "allowable" in capsys.readouterr().err

@@ -4,6 +4,7 @@ never a traceback, a hang, or a result with NaN in it.
 Quick by default (part of `make test`); `make fuzz` sets HERTZFIX_FUZZ_EXAMPLES for a long run.
 """
 
+import copy
 import json
 import math
 import os
@@ -32,7 +33,12 @@ leaf = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
     st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
     st.just([]), st.just({}), st.just([0, 0, 0]), st.just([[0, 0, 0], [0, 0, 0]]),
-    st.just(-1e-3), st.just(0.0), st.just(1e300), st.just("steel"), st.just("NaN"))
+    st.just(-1e-3), st.just(0.0), st.just(1e300), st.just("steel"), st.just("NaN"),
+    # fresh objects each draw (st.just of a dict would share one object and could nest it)
+    st.fixed_dictionaries({"E": st.just(7e10), "nu": st.just(0.33)}),
+    st.fixed_dictionaries({"material": st.just("pom")}),
+    st.fixed_dictionaries({"E": st.just(7e10), "nu": st.just(0.33), "density": st.just(2700),
+                           "allowable_stress": st.just(1e8)}))
 
 
 def paths(obj, prefix=()):
@@ -64,7 +70,7 @@ def mutated_grasp(draw):
                     and not isinstance(obj[p[-1]], bool):
                 obj[p[-1]] = obj[p[-1]] * draw(st.sampled_from([-1, 0, 1e-12, 1e12, 1.0001]))
             else:
-                obj[p[-1]] = draw(leaf)
+                obj[p[-1]] = copy.deepcopy(draw(leaf))   # st.just objects are shared
         except (KeyError, IndexError, TypeError):
             continue
     return data

@@ -294,7 +294,9 @@ def analysis_to_dict(a: Analysis) -> dict:
             "overlap": c.overlap, "force": c.force, "stiffness": c.stiffness,
             "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
             "r_rel": list(c.r_rel), "eccentricity": c.eccentricity,
-            "semi_axes": list(c.semi_axes), "p_max": c.p_max, "stress_ratio": c.stress_ratio,
+            "semi_axes": list(c.semi_axes), "p_max": c.p_max,
+            # null when no allowable stress is known for either body (custom materials)
+            "stress_ratio": c.stress_ratio if math.isfinite(c.stress_ratio) else None,
             "a_over_r_rel2": c.a_over_r_rel2, "a_over_r_body": c.a_over_r_body,
             "hertz_valid": c.hertz_valid,
             "contact_type": c.contact_type,
