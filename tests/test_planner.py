@@ -25,7 +25,7 @@ from hertzfix.part import Candidates, load_part, reachable
 from hertzfix.planners import PlanSettings, build_problem, get_planner
 from hertzfix.planners.api import plan_part, write_plan
 from hertzfix.planners.base import Evaluator, Trace
-from hertzfix.planners.evaluate import _null_space, screen, screen_swaps
+from hertzfix.planners.evaluate import screen, screen_swaps
 from hertzfix.planners.problem import candidate_terms
 from hertzfix.planners.swap import _neighbours
 
@@ -143,30 +143,24 @@ def test_keep_out_box_and_normal_are_respected(bracket):
 
 # -------------------------------------------------------------------------- search quality
 
+def load_bench():
+    """benchmarks/bench_planner.py as a module (the benchmarks are scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location("bench_planner",
+                                                  ROOT / "benchmarks" / "bench_planner.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench
+
+
 def small_instances(problem, size, count, seed):
     """``count`` candidate subsets of ``size`` with an exhaustive optimum worth finding.
 
-    Random subsets of a prismatic part's candidates rarely hold a 7-set that resists all six
-    motions in equilibrium (their optimum is a degenerate set of quality ~0), so each subset
-    plants one random feasible full-rank 7-set among size − 7 random others; the optimum over
-    the subset is then usually another set. Returns [(restricted problem, exhaustive Plan)].
+    The subsets are the benchmark's (bench_planner.small_instances: one random feasible
+    full-rank 7-set planted among size − 7 random others, since random subsets of a prismatic
+    part's candidates rarely hold one). Returns [(restricted problem, exhaustive Plan)].
     """
-    rng = np.random.default_rng(seed)
-    ev = Evaluator(problem)
-    n = len(problem.terms)
-    out = []
-    for _ in range(50 * count):
-        sets = np.sort(np.argpartition(rng.random((2048, n)), 7, axis=1)[:, :7], axis=1)
-        good = np.flatnonzero(_null_space(problem.terms.G[sets])[1] & (ev(sets) > 0))
-        if len(good) == 0:
-            continue
-        planted = sets[rng.choice(good)]
-        others = rng.choice(np.setdiff1d(np.arange(n), planted), size - 7, replace=False)
-        small = restricted(problem, np.sort(np.concatenate([planted, others])))
-        out.append((small, search(small, "exhaustive")))
-        if len(out) == count:
-            break
-    return out
+    subsets = load_bench().small_instances(problem, size, count, seed)
+    return [(small, search(small, "exhaustive")) for small in subsets]
 
 
 @pytest.mark.parametrize("name", ["l_bracket", "shaft_flat", "housing"])
@@ -273,10 +267,7 @@ def test_too_few_reachable_candidates_names_the_exclusions(bracket):
 # ------------------------------------------------------------------------------- benchmark
 
 def test_benchmark_quick_runs(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("bench_planner",
-                                                  ROOT / "benchmarks" / "bench_planner.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_bench()
     assert bench.main(["--quick", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert {"large_part", "exhaustive", "versus_random"} <= data.keys()
