@@ -32,7 +32,7 @@ from .errors import InvalidInput
 from .tol import tol
 
 __all__ = [
-    "TAU_MAX_OVER_P_MAX",
+    "HERTZ_VALID_RATIO",
     "eccentricity",
     "elliptic_parameters",
     "eq2_ratio",
@@ -43,7 +43,7 @@ __all__ = [
     "point_overlap",
     "max_pressure",
     "semi_axes",
-    "allowable_pressure",
+    "validity_limited_overlap",
     "stress_limited_overlap",
     "stress_limited_force",
     "PointContact",
@@ -57,9 +57,10 @@ __all__ = [
     "matched_spring_constant",
 ]
 
-#: τ_max / p_max for a circular Hertz contact with ν ≈ 0.3, the paper's stress criterion
-#: (Sec. 6, after Johnson): the largest sub-surface shear stress is 0.31 p_max (FORMULAS §6).
-TAU_MAX_OVER_P_MAX = 0.31
+#: Largest contact semi-axis over the smaller relevant radius for which Hertz theory holds
+#: (docs/theory.md §6): the half-space approximation neglects terms of order (a/R)², about a
+#: percent at 0.1 (Johnson, Contact Mechanics, §4.2).
+HERTZ_VALID_RATIO = 0.1
 
 # Largest ratio r_rel1/r_rel2 accepted: b/a = sqrt(m1) must stay a normal double (m1 ≥ 1e-300).
 _RATIO_MAX = 1e295
@@ -372,25 +373,29 @@ def semi_axes(delta, r_rel, e, beta3, m1=None):
     return cm / q, cm * q
 
 
-def allowable_pressure(allowable_stress, gamma):
-    """Peak pressure allowed by the paper's stress criterion: p_a = γ σ_a / 0.31 (FORMULAS §6).
+def validity_limited_overlap(radius, r_rel, beta3, m1):
+    """Largest overlap keeping Hertz valid: a ≤ 0.1 r (docs/theory.md §6, Eq. 5 inverted).
+
+    a = β3 (r_rel δ)^(1/2) m1^(−1/4) ≤ ``HERTZ_VALID_RATIO`` r gives
+    δ_max = (0.1 r m1^(1/4) / β3)² / r_rel, with r the smaller relevant radius (r_rel2 and the
+    bodies' own radii at the contact).
 
     Parameters
     ----------
-    allowable_stress : (n,) float, Pa
-        σ_a.
-    gamma : (n,) float, 1
-        Preload factor, 0 < γ ≤ 1 (τ_max = 0.31 p_max = γ σ_a).
+    radius : (n,) float, m
+        The smaller relevant radius r.
+    r_rel : (n,) float, m
+    beta3 : (n,) float, 1
+    m1 : (n,) float, 1
+        1 − e² = (b/a)².
 
     Returns
     -------
-    p_allow : (n,) float, Pa
+    delta_max : (n,) float, m
     """
-    s = _positive(allowable_stress, "allowable stress")
-    g = _positive(gamma, "preload factor gamma")
-    if np.any(g > 1):
-        raise InvalidInput(f"preload factor gamma must be in (0, 1], got {gamma!r}")
-    return g * s / TAU_MAX_OVER_P_MAX
+    r = _positive(radius, "radius for Hertz validity")
+    a_max = HERTZ_VALID_RATIO * r * np.asarray(m1, dtype=float) ** 0.25
+    return (a_max / np.asarray(beta3, dtype=float)) ** 2 / np.asarray(r_rel, dtype=float)
 
 
 def stress_limited_overlap(p_allow, E_star, r_rel, beta2):
