@@ -4,7 +4,8 @@ For each candidate contact i (a spherical tip touching the part at a sampled sur
 precomputes, once, in the frame of the part's centre of mass:
 
 - g_i = ∇δ_i (6,) (Eq. 9) and Ψ_i (6, 6) (Prop. 4.1, at the stress-limited overlap),
-- the Hertz law F = c_i δ^{3/2} (Eq. 3) and the stress-limited force f_max,i (FORMULAS §6),
+- the Hertz law F = c_i δ^{3/2} (Eq. 3) and the force limit f_max,i: first yield of the weaker
+  body / SF or Hertz validity a <= 0.1 r, whichever is smaller (docs/theory.md §6, §6b),
 - the same terms "whitened" by the weight W of the objective (W = M, the spatial inertia, for
   natural frequencies; W = k0 S² for the scaled K̄): with W = L Lᵀ, g̃ = L⁻¹ g, Ψ̃ = L⁻¹ Ψ L⁻ᵀ,
   so that λ_min(K, W) is the plain λ_min of Σ f'(f) g̃ g̃ᵀ + f Ψ̃ (FORMULAS §10).
@@ -23,6 +24,7 @@ from hertzfix import hertz
 from hertzfix.batch import contact_terms
 from hertzfix.curvature import Segmentation, segment_surface
 from hertzfix.errors import PlanningError
+from hertzfix.limits import BODIES, YieldLimit
 from hertzfix.materials import Material, effective_modulus
 from hertzfix.part import (
     Candidates,
@@ -65,7 +67,8 @@ class PlanSettings:
 
     contacts m; tip_radius m; tip and part materials; objective "frequency" (lowest natural
     frequency, Hz) or "scaled" (λ_min of K̄ with ``length`` m, default the radius of gyration);
-    stress_fraction γ (τ_max <= γ σ_a at every contact); total_force N (optional budget);
+    safety_factor SF and criterion "tresca" | "von-mises" (every contact below first yield of
+    the weaker body / SF, docs/theory.md §6b); total_force N (optional budget);
     min_force_fraction: every contact carries at least this fraction of the smallest stress
     limit among the chosen contacts' limits; candidates asked for; keep-out zones; planner name;
     seed; restarts; time_limit s.
@@ -77,7 +80,8 @@ class PlanSettings:
     part_material: Material
     objective: str = "frequency"
     length: float | None = None
-    stress_fraction: float = 0.6
+    safety_factor: float = 1.5
+    criterion: str = "tresca"
     total_force: float | None = None
     min_force_fraction: float = 0.05
     candidates: int = 1500
@@ -93,11 +97,12 @@ class PlanSettings:
     def to_dict(self) -> dict:
         def mat(m: Material):
             return m.name if m.name != "custom" else {
-                "E": m.E, "nu": m.nu, "density": m.density, "allowable_stress": m.allowable_stress}
+                "E": m.E, "nu": m.nu, "density": m.density, "yield_strength": m.yield_strength}
         return {"contacts": self.contacts, "tip_radius": self.tip_radius,
                 "tip_material": mat(self.tip_material), "part_material": mat(self.part_material),
                 "objective": self.objective, "length": self.length,
-                "stress_fraction": self.stress_fraction, "total_force": self.total_force,
+                "safety_factor": self.safety_factor, "criterion": self.criterion,
+                "total_force": self.total_force,
                 "min_force_fraction": self.min_force_fraction, "candidates": self.candidates,
                 "keep_out_normals": [[list(d), a] for d, a in self.keep_out_normals],
                 "keep_out_boxes": [[list(lo), list(hi)] for lo, hi in self.keep_out_boxes],
@@ -151,7 +156,8 @@ class Problem:
 
     origin (3,) m: the centre of mass, reference point of all twists; W (6, 6) objective weight
     and L_inv (6, 6) its inverse Cholesky factor; quality(λ) converts λ_min(K, W) to the
-    reported quality (Hz for "frequency", λ itself for "scaled"); E_star Pa; allowable Pa.
+    reported quality (Hz for "frequency", λ itself for "scaled"); E_star Pa; allowable Pa, the
+    smaller yield strength of part and tip; p_allow the limits.YieldLimit of part and tip.
     """
 
     part: Part
@@ -167,7 +173,7 @@ class Problem:
     k0: float
     E_star: float
     allowable: float
-    p_allow: float
+    p_allow: YieldLimit
     approach_length: float
     segmentation: Segmentation
     excluded: dict = field(default_factory=dict)
@@ -187,7 +193,12 @@ class Problem:
 
 
 def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow, origin, L_inv):
-    """Per-contact terms for spherical tips (see the module docstring). Vectorized over rows."""
+    """Per-contact terms for spherical tips (see the module docstring). Vectorized over rows.
+
+    p_allow : limits.YieldLimit of (part, tip), one row: the force limit is the smaller of first
+    yield / SF (with c(b/a, ν) of each candidate's ellipse) and Hertz validity, a <= 0.1 of the
+    smaller of r_rel2, the tip radius and the part's smallest radius (docs/theory.md §6, §6b).
+    """
     k = np.asarray(k, dtype=float)
     n = len(points)
     tip = np.full(n, float(tip_radius))
@@ -196,8 +207,14 @@ def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow,
     probe = contact_terms(points, normals, k, directions, tip, Es, np.full(n, 1e-12), origin,
                           hessians=False)
     r_rel = np.sqrt(probe.r_rel1 * probe.r_rel2)
-    d_max = hertz.stress_limited_overlap(p_allow, Es, r_rel, probe.beta2)
-    d_max = np.minimum(d_max, 0.5 * float(tip_radius))
+    m1 = np.clip(1.0 - probe.eccentricity**2, 0.0, 1.0)
+    p0 = np.min(p_allow.pressures(np.sqrt(m1)), axis=-1)
+    d_max = hertz.stress_limited_overlap(p0, Es, r_rel, probe.beta2)
+    with np.errstate(divide="ignore"):
+        r_part = np.where(np.abs(k).max(axis=1) > 0, 1.0 / np.abs(k).max(axis=1), np.inf)
+    r_valid = np.minimum(np.minimum(probe.r_rel2, float(tip_radius)), r_part)
+    d_valid = hertz.validity_limited_overlap(r_valid, r_rel, probe.beta3, m1)
+    d_max = np.minimum(np.minimum(d_max, d_valid), 0.5 * float(tip_radius))
     t = contact_terms(points, normals, k, directions, tip, Es, d_max, origin)
     a_max, _ = hertz.semi_axes(d_max, r_rel, probe.eccentricity, probe.beta3)
     Gw = t.gradients @ L_inv.T
@@ -221,8 +238,10 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
                             "for the preload)")
     if not (s.tip_radius > 0 and math.isfinite(s.tip_radius)):
         raise PlanningError(f"tip radius must be a positive length, got {s.tip_radius!r}")
-    if not 0 < s.stress_fraction <= 1:
-        raise PlanningError(f"stress fraction must be in (0, 1], got {s.stress_fraction!r}")
+    if not (s.safety_factor > 0 and math.isfinite(s.safety_factor)):
+        raise PlanningError(f"safety factor must be a positive number, got {s.safety_factor!r}")
+    if s.criterion not in ("tresca", "von-mises"):
+        raise PlanningError(f"criterion must be 'tresca' or 'von-mises', got {s.criterion!r}")
     if s.model not in MODELS:
         raise PlanningError(f"model must be one of {', '.join(MODELS)}, got {s.model!r}")
     if s.objective not in ("frequency", "scaled"):
@@ -235,12 +254,13 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     mass, com, inertia = part.mass_properties(s.part_material)
     length = s.length if s.length is not None else float(np.sqrt(np.trace(inertia) / (2 * mass)))
     E_star = effective_modulus(s.part_material, s.tip_material)
-    allowable = float(np.nanmin([s.part_material.allowable_stress,
-                                 s.tip_material.allowable_stress]))
-    if not math.isfinite(allowable):
-        raise PlanningError("the materials give no allowable stress; set 'allowable' in a "
-                            "material spec")
-    p_allow = hertz.allowable_pressure(allowable, s.stress_fraction)
+    p_allow = YieldLimit.of(s.part_material, [s.tip_material], s.criterion, s.safety_factor)
+    if not np.all(np.isfinite(p_allow.yield_strength)):
+        body = BODIES[int(np.flatnonzero(~np.isfinite(p_allow.yield_strength[0]))[0])]
+        flag = "--part-material" if body == "part" else "--tip-material"
+        raise PlanningError(f"the {body}'s material has no yield strength, so contacts have no "
+                            f"stress limit; give yield=... (Pa) in {flag}")
+    allowable = float(np.min(p_allow.yield_strength))
     k0 = E_star * length
     if s.objective == "frequency":
         W = spatial_inertia(mass, np.zeros(3), inertia)

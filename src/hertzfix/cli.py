@@ -49,16 +49,26 @@ def format_summary(grasp, analysis, preload=None) -> str:
     if preload is not None:
         lines.append(f"  preload                {preload}")
     lines.append("")
+    if a.contacts:
+        c0 = a.contacts[0]
+        lines.append(f"  stress ratio           p_max over first yield of the weaker body / "
+                     f"{c0.safety_factor:g} ({c0.criterion}); 1 = at the limit")
     header = (f"  {'#':>2} {'force N':>10} {'overlap µm':>10} {'f′ N/µm':>9} {'a mm':>8} "
-              f"{'b mm':>8} {'e':>6} {'p_max MPa':>10} {'τ/σa':>6} {'a/r2':>7}  type")
+              f"{'b mm':>8} {'e':>6} {'p_max MPa':>10} {'ratio':>6} {'body':>6} "
+              f"{'F_lim N':>9} {'a/r':>7}  type")
     lines.append(header)
     for i, c in enumerate(a.contacts):
         flag = "" if c.hertz_valid else "  (Hertz not valid: contact too large)"
+        if c.stress_ratio > 1:
+            flag += "  (beyond the stress limit)"
         ratio = f"{c.stress_ratio:6.3f}" if np.isfinite(c.stress_ratio) else "   n/a"
+        flim = f"{c.force_limit:9.4g}" if np.isfinite(c.force_limit) else "      n/a"
+        kind = c.contact_type + (" line" if c.law == "line" else "")
         lines.append(
             f"  {i:>2} {c.force:10.4g} {c.overlap * 1e6:10.4g} {c.stiffness * 1e-6:9.4g} "
             f"{c.semi_axes[0] * 1e3:8.4g} {c.semi_axes[1] * 1e3:8.4g} {c.eccentricity:6.3f} "
-            f"{c.p_max * 1e-6:10.4g} {ratio} {c.a_over_r_rel2:7.3g}  {c.contact_type}{flag}")
+            f"{c.p_max * 1e-6:10.4g} {ratio} {c.governing or 'n/a':>6} {flim} "
+            f"{c.a_over_r:7.3g}  {kind}{flag}")
     return "\n".join(lines)
 
 
@@ -74,7 +84,12 @@ def cmd_analyze(args) -> int:
             from .preload_cli import choose_preload
 
             grasp, preload_note, extra = choose_preload(grasp, args)
-        analysis = analyze(grasp, length=args.length)
+        else:
+            from .preload_cli import refuse_stress_fraction
+
+            refuse_stress_fraction(args)
+        analysis = analyze(grasp, length=args.length, criterion=args.criterion,
+                           safety_factor=args.safety_factor)
     except HertzfixError as exc:   # name the file in errors found past loading
         exc.args = (f"{args.grasp}: {exc}",) + exc.args[1:]
         raise
@@ -134,12 +149,15 @@ def plan_settings(args):
         boxes.append((tuple(x * u for x in v[:3]), tuple(x * u for x in v[3:])))
     if args.contacts < 1:
         raise InvalidInput(f"--contacts must be a positive integer, got {args.contacts}")
+    from .preload_cli import refuse_stress_fraction
+
+    refuse_stress_fraction(args)
     return PlanSettings(
         contacts=args.contacts, tip_radius=args.tip_radius * u,
         tip_material=parse_material(args.tip_material),
         part_material=parse_material(args.part_material), objective=args.objective,
         length=None if args.length is None else args.length * u,
-        stress_fraction=args.stress_fraction if args.stress_fraction is not None else 0.6,
+        safety_factor=args.safety_factor, criterion=args.criterion,
         total_force=args.total_force, candidates=args.candidates,
         keep_out_normals=tuple(normals), keep_out_boxes=tuple(boxes), planner=args.planner,
         model=args.model,
@@ -248,6 +266,23 @@ def cmd_plan_batch(args) -> int:
     return 1 if n["failed"] else 0
 
 
+def _material_names():
+    from .materials import MATERIALS
+
+    return list(MATERIALS)
+
+
+def _add_stress_options(q):
+    """--safety-factor and --criterion (docs/theory.md §6b); the old --stress-fraction is
+    accepted by the parser only to be refused with a message saying what to use."""
+    q.add_argument("--safety-factor", type=_positive, default=1.5, metavar="S",
+                   help="contacts stay below first yield of the weaker body divided by S "
+                   "(default 1.5)")
+    q.add_argument("--criterion", choices=["tresca", "von-mises"], default="tresca",
+                   help="yield criterion of both bodies (default tresca)")
+    q.add_argument("--stress-fraction", default=None, help=argparse.SUPPRESS)
+
+
 def _add_plan_options(q, out_help="output folder"):
     """The options of ``plan`` (shared by ``plan-batch``)."""
     q.add_argument("--out", required=True, metavar="DIR", help=out_help)
@@ -257,8 +292,12 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--units", default="mm", help="length unit of the part file and of "
                    "lengths given here: mm, cm, m or in (default mm)")
     q.add_argument("--part-material", default="aluminium-6061",
-                   help="name or E=..,nu=..,density=..,allowable=.. (SI)")
-    q.add_argument("--tip-material", default="steel", help="name or spec, as --part-material")
+                   help="name or E=..,nu=..,density=..,yield=.. (SI); names: "
+                   + ", ".join(_material_names()) + ". 'steel' is a structural steel (S355), "
+                   "not a hardened tip")
+    q.add_argument("--tip-material", default="bearing-steel",
+                   help="name or spec, as --part-material (default bearing-steel: AISI 52100 at "
+                   "60 HRC, what locator and finger tips are made of)")
     q.add_argument("--planner", default="swap", help="swap (default), greedy, random, exhaustive")
     q.add_argument("--model", choices=["hertz", "first-order", "linear"], default="hertz",
                    help="contact model steering the search: Hertz with curvature (default), "
@@ -269,8 +308,7 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--length", type=_positive, default=None,
                    help="characteristic length for --objective scaled, in --units "
                    "(default: radius of gyration)")
-    q.add_argument("--stress-fraction", type=_positive, default=None, metavar="G",
-                   help="largest shear stress at most G times the allowable (default 0.6)")
+    _add_stress_options(q)
     q.add_argument("--total-force", type=_positive, default=None, metavar="F",
                    help="total clamping budget in N")
     q.add_argument("--keep-out-normal", action="append", metavar="X,Y,Z[,ANGLE]",
@@ -305,8 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--preload", choices=["stiffest", "nearest"], default=None,
                    help="choose the contact forces: the stiffest preload or the nearest "
                    "equilibrium to the given forces")
-    a.add_argument("--stress-fraction", type=float, default=None, metavar="G",
-                   help="largest shear stress at most G times the allowable (0 < G <= 1)")
+    _add_stress_options(a)
     a.add_argument("--total-force", type=float, default=None, metavar="F",
                    help="total clamping budget Σ f_i <= F, in N")
     a.set_defaults(func=cmd_analyze)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import hertz
+from . import hertz, limits
 from .errors import InvalidGrasp
 from .materials import Material
 from .quality import characteristic_length, natural_frequencies_about_com
@@ -27,24 +27,33 @@ from .stiffness import (
     scaled_stiffness,
     stiffness_matrix,
 )
-from .surface import relative_curvature, shrunk_weingarten, sphere_weingarten, weingarten
+from .surface import (
+    classify_contacts,
+    cylinder_weingarten,
+    relative_curvature,
+    shrunk_weingarten,
+    sphere_weingarten,
+    tangent_pseudo_inverse,
+    weingarten,
+)
 
 __all__ = ["Finger", "MassProperties", "Grasp", "ContactReport", "Analysis", "analyze",
-           "contact_type"]
+           "contact_type", "valid_radius"]
 
-#: Largest contact-ellipse semi-axis over the smaller relative radius, a / r_rel2, for which a
-#: contact is reported as Hertz-valid. Hertz theory needs a ≪ r_rel2 (FORMULAS §6); 0.1 keeps the
-#: neglected terms of the half-space approximation at about a percent (Johnson, Contact
-#: Mechanics, §4.2: errors grow like (a/R)²).
-HERTZ_VALID_RATIO = 0.1
+#: Largest contact-ellipse semi-axis over the smaller relevant radius for which a contact is
+#: reported as Hertz-valid (docs/theory.md §6); see hertz.HERTZ_VALID_RATIO.
+HERTZ_VALID_RATIO = hertz.HERTZ_VALID_RATIO
 
 
 @dataclass(frozen=True)
 class Finger:
     """A finger tip (or fixture locator) as a surface patch at its contact.
 
-    shape : "sphere" (``radius``, m) or "general" (``curvatures`` (2,) 1/m, + convex, and
-    ``directions`` (2, 3) unit, in the contact's tangent plane); ``material``.
+    shape : "sphere" (``radius``, m), "cylinder" (``radius`` m, ``length`` m, ``axis`` (3,) unit
+    ⟂ the contact normal: a line contact on a flat or parallel cylindrical face) or "general"
+    (``curvatures`` (2,) 1/m, + convex, and ``directions`` (2, 3) unit, in the contact's tangent
+    plane; ``length`` m if it makes a line contact); ``material``. ``depth_finger``,
+    ``depth_part`` (m, optional): the reference depths ℓ_A, ℓ_B of the line law (Eq. 6).
     """
 
     shape: str
@@ -52,11 +61,17 @@ class Finger:
     radius: float | None = None
     curvatures: tuple[float, float] | None = None
     directions: tuple[tuple[float, ...], ...] | None = None
+    length: float | None = None
+    axis: tuple[float, float, float] | None = None
+    depth_finger: float | None = None
+    depth_part: float | None = None
 
     def weingarten(self, normal):
         """The tip's Weingarten map at a contact with normal ``normal`` (3,): (3, 3), 1/m."""
         if self.shape == "sphere":
             return sphere_weingarten(self.radius, normal)
+        if self.shape == "cylinder":
+            return cylinder_weingarten(self.radius, np.asarray(self.axis, float), normal)
         return weingarten(np.asarray(self.curvatures, float), np.asarray(self.directions, float))
 
 
@@ -101,31 +116,64 @@ class Grasp:
                      self.fingers, self.part_material, np.full(self.m, np.nan), forces,
                      self.origin, self.mass_properties)
 
-    def contact_geometry(self):
-        """Per-contact arrays independent of the preload: lever arms (m, 3), gradients (m, 6),
-        part and finger Weingarten maps (m, 3, 3), E* (m,), the Hertz law ``hertz.PointContact``
-        (from the real bodies, L_A + L_B), and the allowable stress of the weaker body (m,)."""
+    def contact_geometry(self, criterion="tresca", safety_factor=1.5):
+        """Per-contact arrays independent of the preload, for the preload programs: lever arms
+        (m, 3), gradients (m, 6), part and finger Weingarten maps (m, 3, 3), E* (m,), the Hertz
+        law ``hertz.PointContact`` (from the real bodies, L_A + L_B) and the bodies' first-yield
+        data ``limits.YieldLimit``. Line contacts have no power law: InvalidGrasp names them."""
         labels = [f"contact {i}" for i in range(self.m)]
         rho = self.points - self.origin
         grads = overlap_gradient(rho, self.normals)
         L_B = weingarten(self.part_curvatures, self.part_directions)
         L_A = np.stack([f.weingarten(n) for f, n in zip(self.fingers, self.normals, strict=True)])
-        _, _, kr, _ = relative_curvature(L_A, L_B, self.normals, labels)
+        kinds, _, kr = classify_contacts(L_A, L_B, self.normals, labels)
+        if np.any(kinds == "line"):
+            i = int(np.flatnonzero(kinds == "line")[0])
+            raise InvalidGrasp(f"contact {i} is a line contact (Eq. 6): the preload programs need "
+                               "Hertz point contacts; give its force and analyze without --preload")
         E_star = np.array([1.0 / (self.part_material.compliance + f.material.compliance)
                            for f in self.fingers])
         law = hertz.point_contact(1.0 / kr[:, 0], 1.0 / kr[:, 1], E_star)
-        allow = np.array([np.nanmin([self.part_material.allowable_stress,
-                                     f.material.allowable_stress]) for f in self.fingers])
-        return rho, grads, L_A, L_B, E_star, law, allow
+        yl = limits.YieldLimit.of(self.part_material, [f.material for f in self.fingers],
+                                  criterion, safety_factor)
+        return rho, grads, L_A, L_B, E_star, law, yl
+
+    def force_limits(self, criterion="tresca", safety_factor=1.5):
+        """Largest force of every point contact (m,) N — first yield / SF or Hertz validity,
+        whichever is smaller (docs/theory.md §6, §6b) — with its limits.PointLimits, the law and
+        the YieldLimit. NaN where a body's yield strength is unknown."""
+        rho, grads, L_A, L_B, E_star, law, yl = self.contact_geometry(criterion, safety_factor)
+        lim = limits.point_limits(law, yl, valid_radius(law.r_rel2, L_A, L_B))
+        return lim, law, yl, grads, E_star
+
+
+def valid_radius(r_rel_min, L_A, L_B):
+    """The smaller relevant radius for Hertz validity (docs/theory.md §6), (m,) m: the smaller
+    relative radius and each body's own smallest radius at the contact (inf when flat)."""
+    kappa = np.maximum(np.abs(np.linalg.eigvalsh(L_A)).max(axis=-1),
+                       np.abs(np.linalg.eigvalsh(L_B)).max(axis=-1))
+    with np.errstate(divide="ignore"):
+        return np.minimum(np.asarray(r_rel_min, float), np.where(kappa > 0, 1.0 / kappa, np.inf))
 
 
 @dataclass(frozen=True)
 class ContactReport:
-    """Mechanics of one contact (FORMULAS §6): overlap m, force N, stiffness f' N/m, gradient (6,),
-    hessian (6, 6) Ψ, r_rel (r1, r2) m, eccentricity, semi_axes (a, b) m, p_max Pa, stress_ratio
-    τ_max/σ_a, validity a/r_rel2 and a/(smallest radius of either body) and the flag (both
-    below HERTZ_VALID_RATIO), contact type, Prop. 5.3 indicators δ0‖L_Ã‖ and
-    δ0‖L_B‖."""
+    """Mechanics of one contact (docs/theory.md §6, §6b, §7).
+
+    overlap m, force N, stiffness f' N/m, gradient (6,), hessian (6, 6) Ψ, r_rel (r1, r2) m
+    (r1 = inf for a line contact), eccentricity (1 for a line), semi_axes (a, b) m (a line
+    contact: half its length, half-width), p_max Pa; validity a/r_rel2, a/(smallest radius of
+    either body) and the flag; contact type; Prop. 5.3 indicators δ0‖L_Ã‖ and δ0‖L_B‖.
+
+    Stress (§6b): law "point" | "line"; criterion; safety_factor; stress_ratios (part, finger)
+    p_max over each body's first-yield pressure / SF (NaN: that body's yield strength unknown);
+    stress_ratio the governing one (NaN if either is unknown); governing "part" | "finger" |
+    None; stress_factor c(b/a, ν) and depth_of_max (m) of the governing body; force_limit N, the
+    smaller of force_limit_stress and force_limit_validity (NaN if the stress limit is
+    unknown), limit "stress" | "validity"; a_over_r = a (b for a line) over the smaller
+    relevant radius, valid = a_over_r <= 0.1. line: for line contacts {contact_length,
+    depth_finger, depth_part, depth_part_source, direction} (Eq. 6), else None.
+    """
 
     overlap: float
     force: float
@@ -143,6 +191,20 @@ class ContactReport:
     contact_type: str
     delta_L_finger: float
     delta_L_part: float
+    law: str = "point"
+    criterion: str = "tresca"
+    safety_factor: float = 1.5
+    stress_ratios: tuple[float, float] = (float("nan"), float("nan"))
+    governing: str | None = None
+    stress_factor: float = float("nan")
+    depth_of_max: float = float("nan")
+    force_limit: float = float("nan")
+    force_limit_stress: float = float("nan")
+    force_limit_validity: float = float("nan")
+    limit: str = "stress"
+    a_over_r: float = float("nan")
+    valid: bool = True
+    line: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -212,39 +274,139 @@ def contact_type(L_finger, L_part, n):
     return "other"
 
 
-def analyze(grasp: Grasp, length: float | None = None) -> Analysis:
-    """Stiffness matrix and diagnostics of a preloaded grasp (FORMULAS §2–§10).
+def _line_data(grasp: Grasp, i, line_dir, L_A, L_B, labels):
+    """Contact length, depths ℓ_A, ℓ_B and the source of ℓ_B of line contact i (Eq. 6)."""
+    f = grasp.fingers[i]
+    if f.length is None:
+        raise InvalidGrasp(f"{labels[i]}: a line contact (relative curvature zero along "
+                           f"{np.round(line_dir, 6).tolist()}) needs the contact length: give the "
+                           "finger as shape 'cylinder' with 'length' (or 'length' on a general "
+                           "finger)")
+    across = np.cross(grasp.normals[i], line_dir)
+    k_A = float(across @ L_A[i] @ across)
+    k_B = float(across @ L_B[i] @ across)
+    if f.depth_finger is not None:
+        dA = f.depth_finger
+    elif k_A > 0:
+        dA = 1.0 / k_A
+    else:
+        raise InvalidGrasp(f"{labels[i]}: a line contact with a flat finger needs "
+                           "'depth_finger' (the reference depth of Eq. 6, m)")
+    if f.depth_part is not None:
+        dB, src = f.depth_part, "given"
+    elif abs(k_B) > 0:
+        dB, src = 1.0 / abs(k_B), "part radius"
+    else:
+        dB, src = dA, "finger depth (flat part)"
+    return {"contact_length": float(f.length), "depth_finger": float(dA),
+            "depth_part": float(dB), "depth_part_source": src,
+            "depth_finger_source": "given" if f.depth_finger is not None else "finger radius",
+            "direction": line_dir.tolist()}
 
-    Every contact needs an overlap or a force. The Hertz law of each contact uses the real bodies
-    (L_A + L_B); the Hessian Ψ uses the imaginary finger Ã shrunk by the preload overlap (§3, §4).
-    ``length`` ℓ for the scaled K̄ defaults to the part's radius of gyration when mass properties
-    are given, else to the RMS distance of the contacts from their centroid; k0 = mean E* · ℓ.
+
+def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca",
+            safety_factor: float = 1.5) -> Analysis:
+    """Stiffness matrix and diagnostics of a preloaded grasp (docs/theory.md §2–§10).
+
+    Every contact needs an overlap or a force. Contacts whose relative curvature is positive
+    definite are Hertz point contacts (Eq. 3–5); those singular along one direction (a cylinder
+    on a flat) are line contacts (Eq. 6) of the finger's length, whose first-order stiffness
+    includes the tilt resistance f' ℓ²/12 of the distributed load and whose Ψ uses the inverse
+    of L_rel across the line only. The Hessian Ψ uses the imaginary finger Ã shrunk by the
+    preload overlap (§3, §4). Stresses and force limits per body with ``criterion`` ("tresca" |
+    "von-mises") and ``safety_factor`` (§6b). ``length`` ℓ for the scaled K̄ defaults to the
+    part's radius of gyration when mass properties are given, else to the RMS distance of the
+    contacts from their centroid; k0 = mean E* · ℓ.
     """
-    rho, grads, L_A, L_B, E_star, law, allow = grasp.contact_geometry()
+    m = grasp.m
+    labels = [f"contact {i}" for i in range(m)]
+    rho = grasp.points - grasp.origin
+    grads = overlap_gradient(rho, grasp.normals)
+    L_B = weingarten(grasp.part_curvatures, grasp.part_directions)
+    L_A = np.stack([f.weingarten(n) for f, n in zip(grasp.fingers, grasp.normals, strict=True)])
+    kinds, line_dirs, kr = classify_contacts(L_A, L_B, grasp.normals, labels)
+    E_star = np.array([1.0 / (grasp.part_material.compliance + f.material.compliance)
+                       for f in grasp.fingers])
+    yl = limits.YieldLimit.of(grasp.part_material, [f.material for f in grasp.fingers],
+                              criterion, safety_factor)
+    P = np.flatnonzero(kinds == "point")
+    Q = np.flatnonzero(kinds == "line")
+    kappa_A = np.abs(np.linalg.eigvalsh(L_A)).max(axis=-1)
+    r_valid = valid_radius(1.0 / kr[:, 1], L_A, L_B)    # r_rel2 (point) or r_rel (line)
+
     delta = np.asarray(grasp.overlaps, dtype=float).copy()
     forces = np.asarray(grasp.forces, dtype=float)
     need = np.isnan(delta)
     if np.any(need & np.isnan(forces)):
         i = int(np.flatnonzero(need & np.isnan(forces))[0])
         raise InvalidGrasp(f"contact {i}: needs an 'overlap' or a 'force' (or choose a preload)")
-    if np.any(need):
-        delta[need] = hertz.point_overlap(forces[need], law.c[need])
+    f, fp = np.zeros(m), np.zeros(m)
+    p_max, a, b = np.zeros(m), np.zeros(m), np.zeros(m)
+    ecc, r1, r2 = np.ones(m), np.full(m, np.inf), np.zeros(m)
+    factor, depth, p0_lim = np.zeros((m, 2)), np.zeros((m, 2)), np.zeros((m, 2))
+    f_stress, f_valid = np.zeros(m), np.zeros(m)
+    line_info = [None] * m
+    if len(P):
+        law = hertz.point_contact(1.0 / kr[P, 0], 1.0 / kr[P, 1], E_star[P])
+        nP = need[P]
+        if np.any(nP):
+            delta[P[nP]] = hertz.point_overlap(forces[P[nP]], law.c[nP])
+        dP = np.maximum(delta[P], 0.0)
+        f[P], fp[P], p_max[P] = law.force(dP), law.stiffness(dP), law.p_max(dP)
+        a[P], b[P] = law.semi_axes(dP)
+        ecc[P], r1[P], r2[P] = law.e, law.r_rel1, law.r_rel2
+        pl = limits.point_limits(law, yl.take(P), r_valid[P])
+        factor[P], depth[P], p0_lim[P] = pl.factor, pl.depth, pl.p0_limit
+        f_stress[P], f_valid[P] = pl.force_stress, pl.force_validity
+    if len(Q):
+        info = [_line_data(grasp, i, line_dirs[i], L_A, L_B, labels) for i in Q]
+        Lc = np.array([d["contact_length"] for d in info])
+        dA = np.array([d["depth_finger"] for d in info])
+        dB = np.array([d["depth_part"] for d in info])
+        fm = [grasp.fingers[i].material for i in Q]
+        args = (np.array([x.E for x in fm]), np.array([x.nu for x in fm]),
+                grasp.part_material.E, grasp.part_material.nu, 1.0 / kr[Q, 1], dA, dB)
+        nQ = need[Q]
+        if np.any(nQ):
+            sub = tuple(np.broadcast_to(x, len(Q))[nQ] for x in args)
+            delta[Q[nQ]] = hertz.line_overlap(forces[Q[nQ]] / Lc[nQ], *sub)
+        dQ = np.maximum(delta[Q], 0.0)
+        load = hertz.line_force(dQ, *args)                    # N/m
+        f[Q], fp[Q] = load * Lc, hertz.line_stiffness(dQ, *args) * Lc
+        r2[Q] = 1.0 / kr[Q, 1]
+        p_max[Q] = limits.line_max_pressure(load, r2[Q], E_star[Q])
+        a[Q], b[Q] = 0.5 * Lc, limits.line_half_width(load, r2[Q], E_star[Q])
+        ylQ = yl.take(Q)
+        factor[Q], depth[Q] = ylQ.factors(np.zeros(len(Q)))
+        p0_lim[Q] = ylQ.pressures(np.zeros(len(Q)))
+        p_gov = np.where(np.all(np.isfinite(p0_lim[Q]), axis=1), p0_lim[Q].min(axis=1), np.nan)
+        f_stress[Q] = limits.line_stress_limited_load(p_gov, r2[Q], E_star[Q]) * Lc
+        F_crit, _ = hertz.line_overlap_limit(*args)
+        f_valid[Q] = np.minimum(limits.line_validity_limited_load(r_valid[Q], r2[Q], E_star[Q]),
+                                F_crit) * Lc
+        for j, i in enumerate(Q):
+            line_info[i] = info[j]
     if np.any(delta <= 0):
         i = int(np.flatnonzero(delta <= 0)[0])
         raise InvalidGrasp(f"contact {i}: overlap must be > 0 for a loaded contact, got "
                            f"{delta[i]:.6g} m")
-    f = law.force(delta)
-    fp = law.stiffness(delta)
-    labels = [f"contact {i}" for i in range(grasp.m)]
-    kappa_A = np.abs(np.linalg.eigvalsh(L_A)).max(axis=-1)
     if np.any(delta * kappa_A >= 1):
         i = int(np.flatnonzero(delta * kappa_A >= 1)[0])
         raise InvalidGrasp(f"contact {i}: overlap {delta[i]:.6g} m is not smaller than the tip's "
                            f"radius of curvature {1 / kappa_A[i]:.6g} m")
     L_At = shrunk_weingarten(L_A, delta)
-    _, L_inv, _, _ = relative_curvature(L_At, L_B, grasp.normals, labels)
+    L_inv = np.zeros((m, 3, 3))
+    if len(P):
+        _, L_inv[P], _, _ = relative_curvature(L_At[P], L_B[P], grasp.normals[P],
+                                               [labels[i] for i in P])
+    if len(Q):
+        L_inv[Q] = tangent_pseudo_inverse(L_At[Q] + L_B[Q], grasp.normals[Q])
     psi = overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
     K, K1, K2 = stiffness_matrix(fp, f, grads, psi)
+    for i in Q:            # tilt resistance of the distributed line load: f' ∫ s² ds / ℓ
+        h = np.concatenate([np.zeros(3), np.cross(line_dirs[i], grasp.normals[i])])
+        tilt = fp[i] * line_info[i]["contact_length"] ** 2 / 12.0 * np.outer(h, h)
+        K1, K = K1 + tilt, K + tilt
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(f))):
         raise InvalidGrasp(
             f"the stiffness is not finite: an input is out of range (largest force "
@@ -269,26 +431,40 @@ def analyze(grasp: Grasp, length: float | None = None) -> Analysis:
     _, psi_b = overlap_hessian_split(L_At, L_B, L_inv, grasp.normals, rho)
     k_b = scaled_stiffness(np.einsum("i,ijk->jk", f, psi_b), length, k0)
 
-    p_max = law.p_max(delta)
-    a, b = law.semi_axes(delta)
-    # the contact must also be small against each body's own radii (FORMULAS §6)
+    # the contact must also be small against each body's own radii (docs/theory.md §6)
     kappa_body = np.maximum(kappa_A, np.abs(np.linalg.eigvalsh(L_B)).max(axis=-1))
+    ratios = p_max[:, None] / p0_lim                               # NaN where yield unknown
+    known = np.all(np.isfinite(p0_lim), axis=1)
+    gov = np.argmin(np.where(np.isfinite(p0_lim), p0_lim, np.inf), axis=1)
+    a_major = np.where(kinds == "line", b, a)      # the size that validity is about
     reports = []
-    for i in range(grasp.m):
+    for i in range(m):
         n = grasp.normals[i]
+        g = int(gov[i])
+        a_over_r = float(a_major[i] / r_valid[i])
+        f_lim = float(min(f_stress[i], f_valid[i])) if known[i] else float("nan")
         reports.append(ContactReport(
             overlap=float(delta[i]), force=float(f[i]), stiffness=float(fp[i]),
             gradient=grads[i], hessian=psi[i],
-            r_rel=(float(law.r_rel1[i]), float(law.r_rel2[i])),
-            eccentricity=float(law.e[i]), semi_axes=(float(a[i]), float(b[i])),
-            p_max=float(p_max[i]), stress_ratio=float(0.31 * p_max[i] / allow[i]),
-            a_over_r_rel2=float(a[i] / law.r_rel2[i]),
-            a_over_r_body=float(a[i] * kappa_body[i]),
-            hertz_valid=bool(a[i] / law.r_rel2[i] < HERTZ_VALID_RATIO
-                             and a[i] * kappa_body[i] < HERTZ_VALID_RATIO),
+            r_rel=(float(r1[i]), float(r2[i])),
+            eccentricity=float(ecc[i]), semi_axes=(float(a[i]), float(b[i])),
+            p_max=float(p_max[i]),
+            stress_ratio=float(ratios[i, g]) if known[i] else float("nan"),
+            a_over_r_rel2=float(a_major[i] / r2[i]),
+            a_over_r_body=float(a_major[i] * kappa_body[i]),
+            hertz_valid=bool(a_over_r <= HERTZ_VALID_RATIO),
             contact_type=contact_type(L_A[i], L_B[i], n),
             delta_L_finger=float(delta[i] * np.abs(np.linalg.eigvalsh(L_At[i])).max()),
             delta_L_part=float(delta[i] * np.abs(np.linalg.eigvalsh(L_B[i])).max()),
+            law=str(kinds[i]), criterion=criterion, safety_factor=float(safety_factor),
+            stress_ratios=(float(ratios[i, 0]), float(ratios[i, 1])),
+            governing=limits.BODIES[g] if known[i] else None,
+            stress_factor=float(factor[i, g]) if known[i] else float("nan"),
+            depth_of_max=float(depth[i, g] * b[i]) if known[i] else float("nan"),
+            force_limit=f_lim, force_limit_stress=float(f_stress[i]),
+            force_limit_validity=float(f_valid[i]),
+            limit="validity" if known[i] and f_valid[i] < f_stress[i] else "stress",
+            a_over_r=a_over_r, valid=bool(a_over_r <= HERTZ_VALID_RATIO), line=line_info[i],
         ))
     return Analysis(
         K=K, K_first_order=K1, K_second_order=K2, eigenvalues=np.linalg.eigvalsh(K),

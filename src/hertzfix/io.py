@@ -111,19 +111,42 @@ def _curvature(obj, normal, where):
     return k, np.stack([d0, d1])
 
 
+def _positive_length(obj, key, where, required=True):
+    if key not in obj and not required:
+        return None
+    v = _number(_require(obj, key, where), f"{where}.{key}")
+    if v <= 0:
+        raise InvalidGrasp(f"{where}.{key} must be > 0 m, got {v}")
+    return v
+
+
 def _finger(obj, normal, where):
     shape = _require(obj, "shape", where)
     material = _material(_require(obj, "material", where), f"{where}.material")
+    depths = {k: _positive_length(obj, k, where, required=False)
+              for k in ("depth_finger", "depth_part")}
     if shape == "sphere":
         r = _number(_require(obj, "radius", where), f"{where}.radius")
         if r <= 0:
             raise InvalidGrasp(f"{where}.radius must be > 0 m for a sphere, got {r}")
         return Finger("sphere", material, radius=r)
+    if shape == "cylinder":
+        r = _positive_length(obj, "radius", where)
+        length = _positive_length(obj, "length", where)
+        axis = _unit(_require(obj, "axis", where), f"{where}.axis")
+        if abs(axis @ normal) > tol.orthogonal:
+            raise InvalidGrasp(f"{where}.axis must be perpendicular to the contact normal (the "
+                               f"cylinder's side touches the part), got {_fmt(obj['axis'])}")
+        axis = axis - (axis @ normal) * normal
+        axis /= np.linalg.norm(axis)
+        return Finger("cylinder", material, radius=r, length=length, axis=tuple(axis), **depths)
     if shape == "general":
         k, d = _curvature(obj, normal, where)
         return Finger("general", material, curvatures=(float(k[0]), float(k[1])),
-                      directions=tuple(map(tuple, d)))
-    raise InvalidGrasp(f"{where}.shape must be 'sphere' or 'general', got {_fmt(shape)}")
+                      directions=tuple(map(tuple, d)),
+                      length=_positive_length(obj, "length", where, required=False), **depths)
+    raise InvalidGrasp(f"{where}.shape must be 'sphere', 'cylinder' or 'general', got "
+                       f"{_fmt(shape)}")
 
 
 def _mass_properties(obj, where="mass_properties"):
@@ -238,8 +261,8 @@ def _material_dict(m: Material):
     out = {"E": m.E, "nu": m.nu}
     if math.isfinite(m.density):
         out["density"] = m.density
-    if math.isfinite(m.allowable_stress):
-        out["allowable_stress"] = m.allowable_stress
+    if math.isfinite(m.yield_strength):
+        out["yield_strength"] = m.yield_strength
     return out
 
 
@@ -249,11 +272,16 @@ def grasp_to_dict(grasp: Grasp) -> dict:
     for i in range(grasp.m):
         f = grasp.fingers[i]
         fd = {"shape": f.shape, "material": _material_dict(f.material)}
-        if f.shape == "sphere":
+        if f.shape in ("sphere", "cylinder"):
             fd["radius"] = f.radius
-        else:
+        if f.shape == "cylinder":
+            fd["axis"] = list(f.axis)
+        if f.shape == "general":
             fd["principal"] = list(f.curvatures)
             fd["directions"] = [list(d) for d in f.directions]
+        for key in ("length", "depth_finger", "depth_part"):
+            if getattr(f, key) is not None:
+                fd[key] = getattr(f, key)
         c = {"point": grasp.points[i].tolist(), "normal": grasp.normals[i].tolist(),
              "part_curvature": {"principal": grasp.part_curvatures[i].tolist(),
                                 "directions": grasp.part_directions[i].tolist()},
@@ -290,19 +318,37 @@ def analysis_to_dict(a: Analysis) -> dict:
         "quality": quality,
         "second_order_indicators": {"psi_bar_norm": a.psi_bar_norm,
                                     "destabilizing_lambda": a.destabilizing_lambda},
-        "contacts": [{
-            "overlap": c.overlap, "force": c.force, "stiffness": c.stiffness,
-            "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
-            "r_rel": list(c.r_rel), "eccentricity": c.eccentricity,
-            "semi_axes": list(c.semi_axes), "p_max": c.p_max,
-            # null when no allowable stress is known for either body (custom materials)
-            "stress_ratio": c.stress_ratio if math.isfinite(c.stress_ratio) else None,
-            "a_over_r_rel2": c.a_over_r_rel2, "a_over_r_body": c.a_over_r_body,
-            "hertz_valid": c.hertz_valid,
-            "contact_type": c.contact_type,
-            "delta_L_finger": c.delta_L_finger, "delta_L_part": c.delta_L_part,
-        } for c in a.contacts],
+        "contacts": [_contact_dict(c) for c in a.contacts],
     }
+
+
+def _num(x):
+    """A float for JSON, None where it is unknown or infinite (e.g. r_rel1 of a line contact)."""
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _contact_dict(c) -> dict:
+    out = {
+        "overlap": c.overlap, "force": c.force, "stiffness": c.stiffness,
+        "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
+        "law": c.law, "r_rel": [_num(r) for r in c.r_rel], "eccentricity": c.eccentricity,
+        "semi_axes": list(c.semi_axes), "p_max": c.p_max,
+        # interfaces C: stress ratio to first yield / SF, null where a body's yield is unknown
+        "stress_ratio": _num(c.stress_ratio),
+        "stress_ratios": {"part": _num(c.stress_ratios[0]), "finger": _num(c.stress_ratios[1])},
+        "governing": c.governing, "criterion": c.criterion, "safety_factor": c.safety_factor,
+        "stress_factor": _num(c.stress_factor), "depth_of_max_m": _num(c.depth_of_max),
+        "force_limit": _num(c.force_limit), "force_limit_stress": _num(c.force_limit_stress),
+        "force_limit_validity": _num(c.force_limit_validity), "limit": c.limit,
+        "a_over_r": c.a_over_r, "valid": c.valid,
+        "a_over_r_rel2": c.a_over_r_rel2, "a_over_r_body": c.a_over_r_body,
+        "hertz_valid": c.hertz_valid,
+        "contact_type": c.contact_type,
+        "delta_L_finger": c.delta_L_finger, "delta_L_part": c.delta_L_part,
+    }
+    if c.line is not None:
+        out["line"] = dict(c.line)
+    return out
 
 
 def write_bytes_atomic(path, data: bytes) -> None:

@@ -58,10 +58,15 @@ class YieldLimit:
         nu = np.array([[part_material.nu, f.nu] for f in finger_materials])
         return cls(ys.reshape(-1, 2), nu.reshape(-1, 2), criterion, float(safety_factor))
 
+    def take(self, idx) -> YieldLimit:
+        """The limit of the contacts ``idx``."""
+        return YieldLimit(self.yield_strength[idx], self.nu[idx], self.criterion,
+                          self.safety_factor)
+
     def factors(self, b_over_a):
         """c and depth z/b of both bodies for contacts of aspect b/a (n,): two (n, 2) arrays."""
-        r = np.broadcast_to(np.asarray(b_over_a, dtype=float)[..., None], self.nu.shape)
-        return subsurface.stress_factor(r, self.nu, self.criterion)
+        r, nu = np.broadcast_arrays(np.asarray(b_over_a, dtype=float)[..., None], self.nu)
+        return subsurface.stress_factor(r, nu, self.criterion)
 
     def pressures(self, b_over_a):
         """First-yield peak pressure / SF of both bodies, (n, 2) Pa (NaN: yield unknown)."""

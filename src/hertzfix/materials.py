@@ -224,5 +224,6 @@ def effective_modulus(a: Material, b: Material) -> float:
 
 def material_table() -> str:
     """The named materials, one line each (name, E, ν, σY, note), for ``--help`` and docs."""
-    return "\n".join(f"{k:17s} E {m.E / 1e9:5.4g} GPa  nu {m.nu:.3g}  yield {m.yield_strength / 1e6:5.4g}"
-                     f" MPa  {NOTES[k]}" for k, m in MATERIALS.items())
+    return "\n".join(f"{k:17s} E {m.E / 1e9:5.4g} GPa  nu {m.nu:.3g}  "
+                     f"yield {m.yield_strength / 1e6:5.4g} MPa  {NOTES[k]}"
+                     for k, m in MATERIALS.items())

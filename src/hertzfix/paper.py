@@ -32,8 +32,11 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import hertz, stiffness
+from .errors import InvalidInput
 
 __all__ = [
+    "TAU_MAX_OVER_P_MAX",
+    "paper_pressure",
     "Setup",
     "PAPER_SETUP",
     "TABLE1_EPSILONS",
@@ -107,9 +110,38 @@ def symmetric_contacts(rho):
     return rho * u, -u
 
 
+#: τ_max / p_max of the paper's stress rule (Sec. 6, after Johnson): the circular value for
+#: ν ≈ 0.3. Only Table 1 uses it; the product's limit is first yield / SF (docs/theory.md §6b).
+TAU_MAX_OVER_P_MAX = 0.31
+
+
+def paper_pressure(allowable_stress, gamma):
+    """Peak pressure of the paper's rule τ_max = 0.31 p_max = γ σ_a: p = γ σ_a / 0.31 (§6, §9).
+
+    Mixes a shear stress with a tensile-type allowable and ignores b/a and ν — kept here only
+    to reproduce Table 1.
+
+    Parameters
+    ----------
+    allowable_stress : float, Pa
+        σ_a (140 MPa for the paper's steel).
+    gamma : float, 1
+        Preload factor, 0 < γ ≤ 1.
+
+    Returns
+    -------
+    p_max : float, Pa
+    """
+    if not allowable_stress > 0:
+        raise InvalidInput(f"allowable stress must be > 0 Pa, got {allowable_stress!r}")
+    if not 0 < gamma <= 1:
+        raise InvalidInput(f"preload factor gamma must be in (0, 1], got {gamma!r}")
+    return gamma * allowable_stress / TAU_MAX_OVER_P_MAX
+
+
 def _preload(setup: Setup):
     E_star = effective_modulus_same_material(setup.E, setup.nu)
-    p_max = float(hertz.allowable_pressure(setup.allowable_stress, setup.gamma))
+    p_max = float(paper_pressure(setup.allowable_stress, setup.gamma))
     mu = (np.pi * p_max / (2.0 * E_star)) ** 2
     return E_star, p_max, mu
 

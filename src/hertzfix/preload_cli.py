@@ -1,10 +1,13 @@
 """``hertzfix analyze --preload stiffest|nearest``: choose the contact forces of a grasp file.
 
-The stress limit of every contact comes from ``--stress-fraction G`` (τ_max = 0.31 p_max at most
-G σ_a, σ_a of the weaker body; FORMULAS §6); ``--total-force F`` bounds Σ f_i. With neither, G = 1
-(the allowable stress itself) — the stiffest preload is unbounded without a limit. Every contact
-carries at least MIN_FORCE_FRACTION of the smallest stress limit. The quality is λ_min of
-K x = λ M x when the grasp has mass properties, else λ_min of the scaled K̄ (FORMULAS §10).
+Every contact's largest force is first yield of the weaker body divided by ``--safety-factor S``
+(default 1.5; Tresca, or von Mises with ``--criterion von-mises``) or the Hertz validity limit
+a ≤ 0.1 r, whichever is smaller (docs/theory.md §6, §6b; :mod:`hertzfix.limits`);
+``--total-force F`` bounds Σ f_i. Without a known yield strength of both bodies the programs
+refuse, naming the body and the field — unless ``--total-force`` bounds the forces, in which case
+only the validity limit applies. Every contact carries at least MIN_FORCE_FRACTION of the
+smallest force limit. The quality is λ_min of K x = λ M x when the grasp has mass properties,
+else λ_min of the scaled K̄ (docs/theory.md §10).
 """
 
 from __future__ import annotations
@@ -13,49 +16,56 @@ import warnings
 
 import numpy as np
 
-from . import hertz
 from .equilibrium import nearest_equilibrium
 from .errors import InvalidInput
 from .grasp import Grasp, hessians_at
+from .limits import require_known
 from .preload import scaled_weight, stiffest_preload
 from .quality import characteristic_length, spatial_inertia
 
-__all__ = ["choose_preload", "MIN_FORCE_FRACTION", "force_limits"]
+__all__ = ["choose_preload", "MIN_FORCE_FRACTION", "force_limits", "refuse_stress_fraction"]
 
-#: Smallest force of any contact, as a fraction of the smallest stress limit: "every contact
+#: Smallest force of any contact, as a fraction of the smallest force limit: "every contact
 #: loaded" (DESIGN.md) with a margin that survives solver tolerances (forces accurate to ~1e-8).
 MIN_FORCE_FRACTION = 0.05
 
 
-def force_limits(grasp: Grasp, stress_fraction: float):
-    """Stress-limited force of every contact (m,) N (FORMULAS §6), and the Hertz laws."""
-    if not 0 < stress_fraction <= 1:
-        raise InvalidInput(f"--stress-fraction must be in (0, 1], got {stress_fraction}")
-    _, grads, _, _, E_star, law, allow = grasp.contact_geometry()
-    if not np.all(np.isfinite(allow)):
-        raise InvalidInput("a stress limit needs an allowable stress for the materials "
-                           "(give 'allowable_stress' in the material)")
-    p_allow = hertz.allowable_pressure(allow, stress_fraction)
-    d_max = hertz.stress_limited_overlap(p_allow, E_star, law.r_rel, law.beta2)
-    return law.force(d_max), grads, law, E_star
+def refuse_stress_fraction(args):
+    """The first version's ``--stress-fraction`` is refused with what to use instead."""
+    if getattr(args, "stress_fraction", None) is not None:
+        raise InvalidInput("--stress-fraction is no longer supported: contacts are now limited to "
+                           "first yield of the weaker body divided by --safety-factor S (default "
+                           "1.5), with --criterion tresca (default) or von-mises")
+
+
+def force_limits(grasp: Grasp, criterion="tresca", safety_factor=1.5, need_stress=True):
+    """Largest force of every contact (m,) N (docs/theory.md §6, §6b), with the gradients, the
+    Hertz laws, E* and the limits.PointLimits. ``need_stress``: refuse (naming the body and the
+    field) if a yield strength is unknown; else fall back to the validity limit there."""
+    lim, law, yl, grads, E_star = grasp.force_limits(criterion, safety_factor)
+    f_max = lim.force_limit
+    if need_stress:
+        require_known(yl, f_max, "--preload")
+    f_max = np.where(np.isfinite(f_max), f_max, lim.force_validity)
+    return f_max, grads, law, E_star, lim
 
 
 def choose_preload(grasp: Grasp, args):
     """(grasp with the chosen forces, a one-line note, extra JSON fields) for the CLI."""
-    gamma = 1.0 if args.stress_fraction is None and args.total_force is None \
-        else args.stress_fraction
+    refuse_stress_fraction(args)
     if args.total_force is not None and not args.total_force > 0:
         raise InvalidInput(f"--total-force must be > 0 N, got {args.total_force}")
-    f_max, G, law, E_star = force_limits(grasp, gamma) if gamma is not None else \
-        (None, *force_limits(grasp, 1.0)[1:])
-    if f_max is None:
-        f_min = MIN_FORCE_FRACTION * args.total_force / grasp.m
-    else:
-        f_min = MIN_FORCE_FRACTION * float(np.min(f_max))
+    f_max, G, law, E_star, lim = force_limits(grasp, args.criterion, args.safety_factor,
+                                              need_stress=args.total_force is None)
+    f_min = MIN_FORCE_FRACTION * float(np.min(f_max))
+    if args.total_force is not None:
+        f_min = min(f_min, MIN_FORCE_FRACTION * args.total_force / grasp.m)
     mp = grasp.mass_properties
     length = args.length if args.length is not None else characteristic_length(grasp.points, mp)
-    extra = {"program": args.preload, "stress_fraction": gamma, "total_force": args.total_force,
-             "min_force": f_min}
+    extra = {"program": args.preload, "criterion": args.criterion,
+             "safety_factor": args.safety_factor, "total_force": args.total_force,
+             "min_force": f_min, "limits": list(lim.limit),
+             "stress_limit_known": bool(np.all(np.isfinite(lim.force_limit)))}
     if args.preload == "stiffest":
         if mp is not None:
             W = spatial_inertia(mp.mass, mp.center_of_mass - grasp.origin, mp.inertia)
@@ -78,7 +88,8 @@ def choose_preload(grasp: Grasp, args):
         target = np.where(np.isfinite(grasp.forces), grasp.forces,
                           law.force(np.where(np.isfinite(grasp.overlaps), grasp.overlaps, 0.0)))
         if np.all(target <= 0):
-            target = f_max if f_max is not None else np.full(grasp.m, args.total_force / grasp.m)
+            target = f_max if args.total_force is None else \
+                np.minimum(f_max, args.total_force / grasp.m)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             res = nearest_equilibrium(G, target, f_max=f_max, f_min=f_min,
@@ -90,11 +101,12 @@ def choose_preload(grasp: Grasp, args):
     extra.update(forces=forces.tolist(), at_stress_limit=np.asarray(at_max).tolist(),
                  at_min_force=np.asarray(at_min).tolist(), budget_active=bool(budget),
                  warnings=[str(w.message) for w in caught])
-    if f_max is not None:
-        extra["force_limits"] = np.asarray(f_max).tolist()
+    extra["force_limits"] = np.asarray(f_max).tolist()
     active = []
-    if np.any(at_max):
-        active.append(f"stress limit at contacts {', '.join(map(str, np.flatnonzero(at_max)))}")
+    for kind in ("stress", "validity"):
+        idx = [i for i in np.flatnonzero(at_max) if lim.limit[i] == kind]
+        if idx:
+            active.append(f"{kind} limit at contacts {', '.join(map(str, idx))}")
     if np.any(at_min):
         active.append(f"minimum force at {', '.join(map(str, np.flatnonzero(at_min)))}")
     if budget:

@@ -288,7 +288,7 @@ def make_table(ratios=TABLE_RATIOS, nus=TABLE_NUS):
                     rows[crit][0].append(c), rows[crit][1].append(d)
                 continue
 
-            def field(z, nu=nu):
+            def field(z, nu=nu, spline=spline):
                 p = spline(z)
                 return np.stack([p[:, 0] + nu * p[:, 1], p[:, 2] + nu * p[:, 3], p[:, 4]],
                                 axis=-1)

@@ -19,6 +19,9 @@ __all__ = [
     "tangent_basis",
     "weingarten",
     "sphere_weingarten",
+    "cylinder_weingarten",
+    "tangent_pseudo_inverse",
+    "classify_contacts",
     "shrunk_weingarten",
     "tangent_inverse",
     "tangent_eigen",
@@ -80,6 +83,20 @@ def sphere_weingarten(radius, n):
     return kappa[..., None, None] * proj
 
 
+def cylinder_weingarten(radius, axis, n):
+    """Weingarten map of a cylinder of radius r with unit axis t at a point with normal n ⟂ t.
+
+    L = (1/r) u uᵀ with u = n × t, the direction across the cylinder (curvature 0 along t).
+
+    radius : (...) float, m;  axis : (..., 3) unit, ⟂ n;  n : (..., 3) unit
+    returns: (..., 3, 3) float, 1/m
+    """
+    u = np.cross(np.asarray(n, dtype=float), np.asarray(axis, dtype=float))
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    kappa = 1.0 / np.asarray(radius, dtype=float)
+    return kappa[..., None, None] * u[..., :, None] * u[..., None, :]
+
+
 def shrunk_weingarten(L, delta0):
     """Weingarten map of the imaginary finger Ã: the finger shrunk uniformly by δ0 (FORMULAS §3).
 
@@ -105,6 +122,64 @@ def tangent_inverse(L, n):
     n = np.asarray(n, dtype=float)
     nn = n[..., :, None] * n[..., None, :]
     return np.linalg.inv(np.asarray(L, dtype=float) + nn) - nn
+
+
+def tangent_pseudo_inverse(L, n, rel=None):
+    """Pseudo-inverse on T of a map singular along one tangent direction (a line contact, §7).
+
+    Σ_k 1/κ_k d_k d_kᵀ over the eigenvalues κ_k of L on T above ``rel`` (default tol.pd_rel)
+    times the largest; the singular direction is dropped.
+
+    L : (..., 3, 3) symmetric, zero along n;  n : (..., 3) unit  ->  (..., 3, 3)
+    """
+    rel = tol.pd_rel if rel is None else rel
+    w, d = tangent_eigen(L, n)
+    big = np.abs(w).max(axis=-1, keepdims=True)
+    inv = np.where(np.abs(w) > rel * big, 1.0 / np.where(w == 0, 1.0, w), 0.0)
+    return np.einsum("...k,...ki,...kj->...ij", inv, d, d)
+
+
+def classify_contacts(L_finger, L_part, n, labels=None):
+    """Point or line contact, from the relative curvature L_rel = L_finger + L_part on T (§3, §7).
+
+    - both principal relative curvatures > 0: a Hertz point contact ("point");
+    - one ≈ 0 (within tol.pd_rel of the largest curvature involved), the other > 0: a line
+      contact along the singular direction ("line", Eq. 6);
+    - both ≈ 0 (flat on flat, equal radii): conforming, ConformingContact;
+    - one < 0: the finger is flatter than a concave face: the bodies touch away from this point
+      (at the rim), neither a point nor a line contact here, ConformingContact with that message.
+
+    L_finger, L_part : (m, 3, 3) 1/m;  n : (m, 3);  labels : optional m names
+    returns : kinds (m,) str "point" | "line"; line directions (m, 3) unit along the line (zero
+              rows for point contacts); relative curvatures (m, 2) ascending.
+    """
+    L_rel = np.asarray(L_finger, dtype=float) + np.asarray(L_part, dtype=float)
+    values, directions = tangent_eigen(L_rel, n)
+    values, directions = np.atleast_2d(values), np.atleast_3d(directions).reshape(-1, 2, 3)
+    scale = np.maximum(np.abs(np.asarray(L_finger)).max(axis=(-1, -2)),
+                       np.abs(np.asarray(L_part)).max(axis=(-1, -2))).reshape(-1)
+    eps = tol.pd_rel * scale
+    kinds, lines = [], np.zeros((len(values), 3))
+    for i, (k, e) in enumerate(zip(values, eps, strict=True)):
+        name = labels[i] if labels is not None else f"contact {i}"
+        if not np.all(np.isfinite(k)):
+            raise InvalidInput(f"{name}: relative curvature is not finite")
+        if k[0] < -e:
+            raise ConformingContact(
+                f"{name}: the finger is flatter than the part's concave face (principal relative "
+                f"curvatures {k[0]:.6g}, {k[1]:.6g} 1/m): the bodies touch away from this point, "
+                "at the rim, so this is neither a point nor a line contact; use a finger more "
+                "curved than the face")
+        if k[1] <= e:
+            raise ConformingContact(
+                f"{name}: conforming contact (relative curvature zero in every direction, e.g. "
+                "flat on flat or equal radii): Hertz theory does not apply; use a curved finger")
+        if k[0] <= e:
+            kinds.append("line")
+            lines[i] = directions[i, 0]
+        else:
+            kinds.append("point")
+    return np.array(kinds), lines, values
 
 
 def tangent_eigen(L, n):
