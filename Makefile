@@ -22,7 +22,7 @@ test: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/hertzfix plan examples/parts/l_bracket.stl --contacts 7 --tip-radius 10 --units mm \
-		--part-material aluminium-6061 --tip-material steel --out plan/
+		--part-material aluminium-6061 --tip-material bearing-steel --out plan/
 	$(BIN)/hertzfix analyze plan/plan.json
 
 bench: $(STAMP)

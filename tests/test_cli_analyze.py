@@ -92,7 +92,7 @@ BAD = [
      "contact 5: force must be finite"),
     ("negative radius", set_in(["contacts", 0, "finger", "radius"], -0.002),
      "contact 0: finger.radius must be > 0"),
-    ("conforming", conforming, "contact 4: relative curvature is not positive definite"),
+    ("conforming", conforming, "contact 4: conforming contact (relative curvature zero"),
     ("unknown material", set_in(["part", "material"], "unobtanium"), "unknown material"),
     ("both preloads", set_in(["contacts", 6, "overlap"], 1e-6), "contact 6: give 'overlap' or"),
     ("no preload", delete(["contacts", 7, "force"]), "contact 7: missing field 'overlap' or"),
@@ -124,13 +124,14 @@ def test_missing_file(tmp_path, capsys):
 def test_preload_stiffest_respects_limits_and_beats_given_forces(tmp_path, capsys):
     out = tmp_path / "a.json"
     src = EXAMPLES / "block_321.json"
-    assert main(["analyze", str(src), "--preload", "stiffest", "--stress-fraction", "0.6",
+    assert main(["analyze", str(src), "--preload", "stiffest", "--safety-factor", "2",
                  "--json", str(out)]) == 0
     assert "stiffest (optimal" in capsys.readouterr().out
     data = json.loads(out.read_text())
     assert data["equilibrium_relative"] < 1e-6          # solver accuracy ~1e-8
-    # stress limit: τ_max <= 0.6 σ_a up to the solver's relative accuracy (1e-6)
-    assert max(c["stress_ratio"] for c in data["contacts"]) <= 0.6 * (1 + 1e-6)
+    # first yield / SF at most, up to the solver's relative accuracy (1e-6)
+    assert max(c["stress_ratio"] for c in data["contacts"]) <= 1 + 1e-6
+    assert all(c["safety_factor"] == 2 and c["criterion"] == "tresca" for c in data["contacts"])
     pre = data["preload"]
     assert pre["program"] == "stiffest" and pre["relative_gap"] < 1e-3
     # the certified bound is not below what the forces achieve
@@ -149,10 +150,11 @@ def test_preload_stiffest_respects_limits_and_beats_given_forces(tmp_path, capsy
 def test_preload_nearest_with_budget(tmp_path):
     out = tmp_path / "a.json"
     assert main(["analyze", str(EXAMPLES / "block_321.json"), "--preload", "nearest",
-                 "--total-force", "300", "--json", str(out)]) == 0
+                 "--total-force", "150", "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     forces = np.array(data["preload"]["forces"])
-    assert forces.sum() <= 300 * (1 + 1e-8) and data["preload"]["budget_active"]
+    # the stress limits allow 12 x 17.2 N here: a budget of 150 N binds
+    assert forces.sum() <= 150 * (1 + 1e-8) and data["preload"]["budget_active"]
     assert data["equilibrium_relative"] < 1e-6
 
 
@@ -164,13 +166,14 @@ def test_preload_infeasible_names_escape(tmp_path, capsys):
         del c["force"]
     src = tmp_path / "g.json"
     src.write_text(json.dumps(d))
-    assert main(["analyze", str(src), "--preload", "stiffest", "--stress-fraction", "0.5"]) == 2
+    assert main(["analyze", str(src), "--preload", "stiffest"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "escape" in err
 
 
-def test_custom_materials_without_allowable_stress(tmp_path, capsys):
-    """No allowable stress known: the stress ratio is reported as unknown (null), not NaN."""
+def test_custom_materials_without_yield_strength(tmp_path, capsys):
+    """No yield strength known: the stress ratio is reported as unknown (null), not NaN, and a
+    preload program that needs the limit refuses naming the body and the field."""
     d = copy.deepcopy(BLOCK)
     d["part"] = {"E": 7e10, "nu": 0.33, "density": 2700}
     for c in d["contacts"]:
@@ -182,5 +185,7 @@ def test_custom_materials_without_allowable_stress(tmp_path, capsys):
     assert "n/a" in capsys.readouterr().out
     data = json.loads(out.read_text())
     assert all(c["stress_ratio"] is None for c in data["contacts"])
-    assert main(["analyze", str(src), "--preload", "stiffest", "--stress-fraction", "0.5"]) == 2
-    assert "allowable" in capsys.readouterr().err
+    assert all(c["stress_ratios"] == {"part": None, "finger": None} for c in data["contacts"])
+    assert main(["analyze", str(src), "--preload", "stiffest"]) == 2
+    err = capsys.readouterr().err
+    assert "part's material has no yield strength" in err and "'yield_strength'" in err

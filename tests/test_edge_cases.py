@@ -56,7 +56,7 @@ def test_exactly_conforming_is_refused():
     R = 0.01
     g = grasp(one_contact(principal=(-1 / R, -1 / R),
                           finger={"shape": "sphere", "radius": R, "material": "steel"}))
-    with pytest.raises(ConformingContact, match="contact 0: relative curvature is not positive"):
+    with pytest.raises(ConformingContact, match="contact 0: conforming contact"):
         analyze(grasp_from_dict(g))
 
 

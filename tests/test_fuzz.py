@@ -38,7 +38,7 @@ leaf = st.one_of(
     st.fixed_dictionaries({"E": st.just(7e10), "nu": st.just(0.33)}),
     st.fixed_dictionaries({"material": st.just("pom")}),
     st.fixed_dictionaries({"E": st.just(7e10), "nu": st.just(0.33), "density": st.just(2700),
-                           "allowable_stress": st.just(1e8)}))
+                           "yield_strength": st.just(1e8)}))
 
 
 def paths(obj, prefix=()):
@@ -106,7 +106,7 @@ def test_fuzz_grasp_json(data, preload, tmp_path_factory, capsys):
     out = d / "out.json"
     argv = ["analyze", str(src), "--json", str(out)]
     if preload:
-        argv += ["--preload", preload, "--stress-fraction", "0.5"]
+        argv += ["--preload", preload, "--safety-factor", "2"]
     code, _ = run_cli(argv, capsys)
     assert src.read_text() == text   # the input is never modified
     if code == 0:

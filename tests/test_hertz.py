@@ -202,15 +202,22 @@ def test_stiffness_is_derivative_and_overlap_is_inverse(ratio):
     assert np.all(pc.force([-1e-6, 0.0]) == 0.0) and np.all(pc.stiffness([-1e-6]) == 0.0)
 
 
-def test_stress_limit_and_allowable_pressure():
+def test_stress_limited_overlap_inverts_eq4():
     pc = hertz.point_contact([10 * R, R], [R, R], E_STAR)
-    p_a = hertz.allowable_pressure(140e6, 0.6)
-    assert p_a == pytest.approx(0.6 * 140e6 / 0.31, rel=1e-15)   # definition, rounding only
+    p_a = 1.2e9
     d_max = pc.overlap_limit(p_a)
     np.testing.assert_allclose(pc.p_max(d_max), p_a, rtol=1e-14)  # Eq. 4 inverted, rounding
     np.testing.assert_allclose(pc.force_limit(p_a), pc.force(d_max), rtol=1e-14)
-    with pytest.raises(InvalidInput, match="gamma"):
-        hertz.allowable_pressure(140e6, 1.5)
+
+
+def test_validity_limited_overlap_gives_a_equal_tenth_of_radius():
+    """At the validity overlap the major semi-axis is exactly 0.1 of the given radius (Eq. 5)."""
+    pc = hertz.point_contact([10 * R, R], [R, R], E_STAR)
+    d = hertz.validity_limited_overlap(pc.r_rel2, pc.r_rel, pc.beta3, pc.m1)
+    a, _ = pc.semi_axes(d)
+    np.testing.assert_allclose(a, 0.1 * pc.r_rel2, rtol=1e-13)
+    with pytest.raises(InvalidInput, match="radius"):
+        hertz.validity_limited_overlap(0.0, 1.0, 1.0, 1.0)
 
 
 def test_matched_linear_spring():

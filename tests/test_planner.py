@@ -82,7 +82,8 @@ def check_certificates(result, part=None):
     assert a.stable
     assert result.quality > 0
     ratios = np.array([c.stress_ratio for c in a.contacts])
-    assert np.all(ratios <= s.stress_fraction * (1 + SOLVER_REL))
+    # first yield / SF at every contact: ratio <= 1 to the solver accuracy (stress ∝ F^(1/3))
+    assert np.all(ratios <= 1 + SOLVER_REL)
     # contacts on the surface: refinement projects onto the mesh, so only round-off remains
     closest, dist, face = trimesh.proximity.closest_point(part.mesh, g.points)
     assert np.all(dist < 1e-9 * part.mesh.scale)

@@ -1,8 +1,11 @@
 """Write the example grasp files (hertzfix.grasp/1, SI units) next to this script.
 
 - block_321.json: an aluminium block 100 x 60 x 40 mm on a 3-2-1 locator scheme with opposing
-  clamps: 12 spherical steel pads of radius 20 mm, 50 N each. Stable, with mass properties.
-- shaft_vblock.json: a steel shaft of diameter 20 mm in a V-block with top clamps and end stops.
+  clamps: 12 spherical hardened-steel pads (AISI 52100) of radius 20 mm, 50 N each — more than
+  first yield of the aluminium / 1.5 allows (the analysis flags it; `--preload stiffest` fixes
+  it). Stable, with mass properties.
+- shaft_vblock.json: an AISI 1045 steel shaft of diameter 20 mm in a V-block with top clamps and
+  end stops.
   Every normal passes through the axis, so the shaft may turn about it: the analysis says
   "stable: no", which is the truth (that is why shafts get a flat).
 
@@ -32,7 +35,7 @@ def contact(point, normal, force, tip_radius=0.020, principal=(0.0, 0.0), direct
         "normal": normal.tolist(),
         "part_curvature": {"principal": list(principal),
                            "directions": directions or tangent_dirs(normal)},
-        "finger": {"shape": "sphere", "radius": tip_radius, "material": "steel"},
+        "finger": {"shape": "sphere", "radius": tip_radius, "material": "bearing-steel"},
         "force": force,
     }
 
@@ -78,7 +81,7 @@ def shaft_vblock():
                                 directions=[[0, 1, 0], [1, 0, 0]]))
     contacts.append(contact([-length / 2, 0, 0], [1, 0, 0], 3.0))   # end stops
     contacts.append(contact([length / 2, 0, 0], [-1, 0, 0], 3.0))
-    return {"format": "hertzfix.grasp/1", "origin": [0, 0, 0], "part": {"material": "steel"},
+    return {"format": "hertzfix.grasp/1", "origin": [0, 0, 0], "part": {"material": "steel-1045"},
             "mass_properties": {"mass": mass, "center_of_mass": [0, 0, 0],
                                 "inertia": np.diag([ixx, iyy, iyy]).tolist()},
             "contacts": contacts}

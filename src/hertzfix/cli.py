@@ -59,7 +59,7 @@ def format_summary(grasp, analysis, preload=None) -> str:
     lines.append(header)
     for i, c in enumerate(a.contacts):
         flag = "" if c.hertz_valid else "  (Hertz not valid: contact too large)"
-        if c.stress_ratio > 1:
+        if c.stress_ratio > 1 + 1e-6:     # solver accuracy of the preload programs ~1e-8
             flag += "  (beyond the stress limit)"
         ratio = f"{c.stress_ratio:6.3f}" if np.isfinite(c.stress_ratio) else "   n/a"
         flim = f"{c.force_limit:9.4g}" if np.isfinite(c.force_limit) else "      n/a"

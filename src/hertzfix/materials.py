@@ -67,9 +67,10 @@ class Material:
 
 
 MATERIALS: dict[str, Material] = {
-    # Structural steel EN 10025-2 S355 (t <= 16 mm): minimum yield 355 MPa; E = 210 GPa,
-    # nu = 0.30, 7850 kg/m^3 (EN 1993-1-1, 3.2.6). Not a hardened tip: use bearing-steel.
-    "steel": Material(210e9, 0.30, 7850.0, 355e6, "steel"),
+    # Structural steel EN 10025-2 S355 (t <= 16 mm): minimum yield 355 MPa; E = 207 GPa,
+    # nu = 0.30, 7850 kg/m^3 (carbon steels, ASM Handbook Vol. 1; the paper's E). Not a
+    # hardened tip: use bearing-steel.
+    "steel": Material(207e9, 0.30, 7850.0, 355e6, "steel"),
     # AISI 1045, cold drawn (ASM Handbook Vol. 1; MatWeb): yield 530 MPa, E = 205 GPa,
     # nu = 0.29, 7870 kg/m^3.
     "steel-1045": Material(205e9, 0.29, 7870.0, 530e6, "steel-1045"),
