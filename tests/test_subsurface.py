@@ -5,11 +5,16 @@ the line contact's (McEwen; Johnson Eq. 4.47) and the checkpoints of docs/theory
 were computed independently (quadrature checked against the circular closed form).
 """
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from hertzfix import subsurface as ss
+from hertzfix.cli import main
 from hertzfix.errors import InvalidInput
+from hertzfix.materials import get_material
 
 
 def test_quadrature_matches_circular_closed_form():
@@ -94,3 +99,49 @@ def test_bad_inputs():
         ss.stress_factor(1.5, 0.3)
     with pytest.raises(InvalidInput, match="safety factor"):
         ss.first_yield_pressure(1e8, 0.3, "tresca", 0.0)
+
+
+# ------------------------------------------------------------------------------------------
+# Done when (issue 11): with --safety-factor 1 the stiffest preload loads the critical contact
+# to first yield of the weaker body, within 1 %, for circular and elliptical contacts.
+# ------------------------------------------------------------------------------------------
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "grasps"
+
+
+def _block(tip_material, elliptical):
+    d = json.loads((EXAMPLES / "block_321.json").read_text())
+    for c in d["contacts"]:
+        del c["force"]
+        if elliptical:      # an ellipsoidal tip, radii 20 and 80 mm: r_rel1/r_rel2 = 4
+            c["finger"] = {"shape": "general", "principal": [50.0, 12.5],
+                           "directions": c["part_curvature"]["directions"],
+                           "material": tip_material}
+        else:
+            c["finger"]["material"] = tip_material
+    return d
+
+
+@pytest.mark.parametrize("tip,elliptical,criterion,body", [
+    ("bearing-steel", False, "tresca", "part"),
+    ("bearing-steel", True, "tresca", "part"),
+    ("bearing-steel", True, "von-mises", "part"),
+    ("pom", False, "tresca", "finger"),
+])
+def test_stiffest_preload_reaches_first_yield(tip, elliptical, criterion, body, tmp_path):
+    """The critical contact's p_max times the stress factor computed here afresh by quadrature
+    (not the table) equals the weaker body's yield strength within 1 %."""
+    src, out = tmp_path / "g.json", tmp_path / "a.json"
+    src.write_text(json.dumps(_block(tip, elliptical)))
+    assert main(["analyze", str(src), "--preload", "stiffest", "--safety-factor", "1",
+                 "--criterion", criterion, "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    c = max(data["contacts"], key=lambda c: c["stress_ratio"])
+    assert c["governing"] == body and c["limit"] == "stress"
+    assert c["stress_ratio"] == pytest.approx(1.0, abs=1e-5)     # solver accuracy ~1e-8
+    a, b = c["semi_axes"]
+    assert (b / a < 0.6) == elliptical                            # ratio 4: b/a = 0.46
+    mat = get_material(tip if body == "finger" else "aluminium-6061")
+    factor, _ = ss.max_over_depth(b / a if elliptical else 1.0, mat.nu, criterion)
+    stress = (2 if criterion == "tresca" else 1) * factor * c["p_max"]
+    assert stress == pytest.approx(mat.yield_strength, rel=0.01)
