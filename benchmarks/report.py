@@ -60,12 +60,13 @@ def jobs(quick: bool):
         ("planner", "planner", "bench_planner.py", [], True, 1500),
         # one run per configuration keeps `make bench` within its time budget
         ("batch", "batch", "bench_batch.py", [] if quick else ["--runs", "1"], True, 900),
+        ("stress", "stress", "bench_stress.py", [], True, 900),
     ]
     return out
 
 
 SECTIONS = ["stiffness", "preload", "anytime", "part_scaling", "accuracy", "classic", "planner",
-            "batch"]
+            "batch", "stress"]
 
 
 def machine() -> dict:
@@ -533,9 +534,50 @@ def sec_batch(results, out, figs):
     return "\n".join(text)
 
 
+def sec_stress(results, out, figs):
+    d = data_of(results, "stress")
+    text = ["## 9. Stress limits: first yield / SF and hardened tips\n",
+            "`bench_stress.py`: (a) the largest sub-surface stress on the axis under elliptical "
+            "Hertz pressure, c(b/a, ν) = max τ1/p0 (Tresca) and max σ_vM/p0 (von Mises), with "
+            "the depth of the maximum, from the project's quadrature of the Boussinesq field "
+            "(docs/theory.md §6b); (b) the example grasps and plans before (the first version's "
+            "rule τ = 0.31 p_max ≤ 0.6 σ_a, `steel` tips with σ_a = 140 MPa) and after (first "
+            "yield of the weaker body / 1.5, Tresca, `bearing-steel` tips).\n"]
+    if d:
+        text.append(f"![shear factor]({d['plot'].split('/')[-1]})\n")
+        nus = [f"{nu:.2f}" for nu in d["nus"]]
+        text.append(table(["b/a"] + [f"ν = {nu}: τ1/p0, z/b, σ_vM/p0" for nu in nus],
+                          [[fmt(r["b_over_a"], ".2f")] + [
+                              f"{r[nu]['tresca']:.4f}, {r[nu]['depth_b']:.3f}, "
+                              f"{r[nu]['von_mises']:.4f}" for nu in nus] for r in d["factors"]]))
+        text.append(f"\nBefore: measured on {d['before_code']}; the commands are stored in "
+                    "`benchmarks/results/stress_before.json`. After: measured by this run. "
+                    "\"Same contacts\" re-preloads the before plan's contacts, so it shows the "
+                    "rule alone; a new plan also differs by the time-limited search.\n")
+        before = {c["name"]: c for c in d["before"]}
+
+        def forces(f):
+            f = np.asarray(f)
+            return f"Σ {f.sum():.4g} ({f.min():.3g}–{f.max():.3g})"
+        rows = []
+        for c in d["after"]:
+            b = before[c["name"]]
+            rows.append([c["name"], c["variant"], forces(b["forces"]),
+                         fmt(b["lowest_frequency_hz"], ".5g"), forces(c["forces"]),
+                         fmt(c["lowest_frequency_hz"], ".5g"),
+                         f"{c['governing']}, {c['limit']}"])
+        text.append(table(["case", "after is", "before forces N", "before f1 Hz",
+                           "after forces N", "after f1 Hz", "critical contact"], rows))
+        text.append("\nThe before commands: " + "; ".join(
+            f"`{c['command']}`" for c in d["before"]) + ". After: " + "; ".join(
+            f"`{c['command']}`" for c in d["after"]) + ".")
+    text.append(failures(results, ["stress"]))
+    return "\n".join(text)
+
+
 RENDER = {"stiffness": sec_stiffness, "preload": sec_preload, "anytime": sec_anytime,
           "part_scaling": sec_scaling, "accuracy": sec_accuracy, "classic": sec_classic,
-          "planner": sec_planner, "batch": sec_batch}
+          "planner": sec_planner, "batch": sec_batch, "stress": sec_stress}
 
 
 def machine_line(meta) -> str:

@@ -31,3 +31,21 @@ def test_bench_part_scaling_quick(capsys):
     assert all(r["faces"] > 1000 and r["total_s"] > 0 and r["maxrss_mib"] > 0 for r in rows)
     assert rows[1]["faces"] > rows[0]["faces"]
     assert math.isfinite(res["time_exponent"])
+
+
+def test_bench_stress_quick(capsys, tmp_path):
+    """The factor table has the §6b checkpoints, the plot is written, and re-preloading the
+    before plans' contacts with hardened tips makes the aluminium part, not the tip, govern."""
+    assert load("bench_stress").main(["--quick", "--json", "--out", str(tmp_path)]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert (tmp_path / "shear_factor.png").read_bytes()[:4] == b"\x89PNG"
+    row = {r["b_over_a"]: r for r in res["factors"]}
+    assert abs(row[1.0]["0.30"]["tresca"] - 0.310) < 5e-4
+    assert abs(row[0.4]["0.30"]["tresca"] - 0.325) < 5e-4
+    assert abs(row[0.0]["0.30"]["tresca"] - 0.300) < 5e-4
+    same = [c for c in res["after"] if c["variant"].startswith("same contacts")]
+    assert len(same) == 3 and all(c["governing"] == "part" for c in same)
+    before = {c["name"]: c for c in res["before"]}
+    for c in same:     # the same contacts carry more: the old rule under-used them
+        assert sum(c["forces"]) > sum(before[c["name"]]["forces"])
+        assert c["lowest_frequency_hz"] > before[c["name"]]["lowest_frequency_hz"]
