@@ -277,7 +277,7 @@ def _draw_table(ax, forces, stress_ratio, colors):
     if n == 0:
         ax.text(0.5, 0.9, "no contacts", ha="center", transform=ax.transAxes)
         return
-    header = ["#", "force (N)"] + ([] if stress_ratio is None else ["τ/σ_allow"])
+    header = ["#", "force (N)"] + ([] if stress_ratio is None else ["stress ratio"])
     rows = []
     for i in range(n):
         row = [str(i + 1), f"{forces[i]:.4g}"]
@@ -334,7 +334,7 @@ def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", s
     title, subtitle : str
         Figure title and a smaller line under it (e.g. ``"lowest natural frequency 1234 Hz"``).
     stress_ratio : (n,) float, dimensionless, optional
-        Peak contact stress over the allowable stress, τ/σ_allow, per contact.
+        Peak pressure over first yield of the weaker body / SF, per contact (1: at the limit).
     units : str
         Display length unit of the axes, a key of :data:`DISPLAY_UNITS` (default ``"mm"``).
     max_faces : int
@@ -422,7 +422,7 @@ def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", s
         cax = fig.add_axes([0.06, 0.05, 0.3, 0.016])
         bar = fig.colorbar(mappable, cax=cax, orientation="horizontal",
                            extend="max" if np.any(stress_ratio > 1) else "neither")
-        bar.set_label("contact stress ratio τ/σ_allow (red: above the allowable)", fontsize=8)
+        bar.set_label("stress ratio p_max / (first yield / SF) (red: above the limit)", fontsize=8)
         bar.ax.tick_params(labelsize=7)
     caption = (f"arrows: preload on the part, length ∝ force (longest = {forces.max():.4g} N)"
                if n else "no contacts")
