@@ -10,9 +10,12 @@
     tips (bearing-steel, AISI 52100 at 60 HRC), measured now:
     - the example grasps, ``hertzfix analyze <grasp> --preload stiffest``;
     - the before plans' own contacts with bearing-steel tips (the same contacts: the rule alone);
-    - fresh plans, ``hertzfix plan ... --tip-material bearing-steel`` (not with --quick).
+    - with ``--plans``, fresh plans, ``hertzfix plan ... --tip-material bearing-steel``: they
+      differ from the before plans by the time-limited search too (on a loaded machine by far
+      more than by the rule: the before l_bracket plan gave 402 Hz once and 1464 Hz repeated),
+      so they are not part of the default comparison.
 
-    python benchmarks/bench_stress.py [--quick] [--json] [--out DIR]
+    python benchmarks/bench_stress.py [--quick] [--plans] [--json] [--out DIR]
 """
 
 from __future__ import annotations
@@ -92,11 +95,12 @@ def summary(analysis):
     crit = max(c, key=lambda x: x["stress_ratio"] if x["stress_ratio"] is not None else -1)
     return {"forces": [x["force"] for x in c], "p_max": [x["p_max"] for x in c],
             "lowest_frequency_hz": analysis["quality"]["lowest_frequency_hz"],
+            "natural_frequencies_hz": analysis["quality"]["natural_frequencies_hz"],
             "governing": crit["governing"], "limit": crit["limit"],
             "depth_of_max_m": crit["depth_of_max_m"]}
 
 
-def after_cases(before, quick, tmp):
+def after_cases(before, plans, tmp):
     out = []
     for case in before["cases"]:
         name = case["name"]
@@ -104,7 +108,8 @@ def after_cases(before, quick, tmp):
         if case["kind"] == "example":
             cmd = cli(["analyze", f"examples/grasps/{name}.json", "--preload", "stiffest",
                        "--json", str(res)])
-            out.append({"name": name, "variant": "example, stiffest preload", "command": cmd,
+            out.append({"name": name, "variant": "example, stiffest preload",
+                        "command": cmd.replace(str(tmp) + "/", ""),
                         **summary(json.loads(res.read_text()))})
             continue
         grasp = json.loads(json.dumps(case["grasp"]))
@@ -117,7 +122,7 @@ def after_cases(before, quick, tmp):
         out.append({"name": name, "variant": "same contacts, bearing-steel tips",
                     "command": cmd.replace(str(tmp) + "/", ""),
                     **summary(json.loads(res.read_text()))})
-        if not quick:
+        if plans:
             plan_dir = tmp / f"plan_{name}"
             cmd = cli(["plan", f"examples/parts/{name}.stl", *PLAN_ARGS, "--out", str(plan_dir)])
             plan = json.loads((plan_dir / "plan.json").read_text())
@@ -134,7 +139,9 @@ def fmt_forces(f):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="skip the fresh plans")
+    ap.add_argument("--quick", action="store_true", help="accepted for report.py (the default "
+                    "run is already quick: no fresh plans)")
+    ap.add_argument("--plans", action="store_true", help="also make fresh plans (see above)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of tables")
     ap.add_argument("--out", type=Path, default=HERE / "results", help="folder of the PNG")
     a = ap.parse_args(argv)
@@ -143,11 +150,11 @@ def main(argv=None) -> int:
     plot(png)
     before = json.loads(BEFORE.read_text())
     with tempfile.TemporaryDirectory() as tmp:
-        after = after_cases(before, a.quick, Path(tmp))
+        after = after_cases(before, a.plans, Path(tmp))
     data = {"factors": table, "nus": list(NUS), "plot": str(png.relative_to(ROOT))
             if png.is_relative_to(ROOT) else str(png),
             "before": [{k: v for k, v in c.items() if k != "grasp"} for c in before["cases"]],
-            "before_code": before["code"], "after": after}
+            "before_code": before["code"], "after": after, "repeat": before.get("repeat")}
     if a.json:
         print(json.dumps(data))
         return 0

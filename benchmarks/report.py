@@ -568,6 +568,19 @@ def sec_stress(results, out, figs):
                          f"{c['governing']}, {c['limit']}"])
         text.append(table(["case", "after is", "before forces N", "before f1 Hz",
                            "after forces N", "after f1 Hz", "critical contact"], rows))
+        rep = d.get("repeat")
+        if rep:
+            text.append(f"\nThe before plans come from a time-limited search on a loaded machine: "
+                        f"repeating the {rep['name']} plan gave f1 = "
+                        f"{rep['lowest_frequency_hz']:.5g} Hz (vs "
+                        f"{before[rep['name']]['lowest_frequency_hz']:.5g} Hz above); that is why "
+                        "the comparison re-preloads the same contacts. shaft_vblock is free to "
+                        "turn about its axis (f1 ≈ 0); its second frequency goes from "
+                        + " to ".join(
+                            f"{c['natural_frequencies_hz'][1]:.5g}" for c in
+                            (before["shaft_vblock"], next(a for a in d["after"]
+                                                          if a["name"] == "shaft_vblock")))
+                        + " Hz.")
         text.append("\nThe before commands: " + "; ".join(
             f"`{c['command']}`" for c in d["before"]) + ". After: " + "; ".join(
             f"`{c['command']}`" for c in d["after"]) + ".")
