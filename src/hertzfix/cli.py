@@ -62,6 +62,48 @@ def format_summary(grasp, analysis, preload=None) -> str:
     return "\n".join(lines)
 
 
+def _um(v):
+    return "        —" if v is None else _fmt_vec(np.asarray(v) * 1e6, "{:+9.4f}")
+
+
+def _mult(x):
+    return "never (≤ 1e3)" if x is None else f"{x:.4g}×"
+
+
+def format_loads(results, locating) -> str:
+    """The per-case tables of ``analyze --loads`` (displacements in µm) and the locating
+    errors (FORMULAS §11)."""
+    lines = []
+    for r in results:
+        state = "holds" if r.holds else "DOES NOT HOLD"
+        lines.append(f"load case '{r.name}': {state}; wrench {_fmt_vec(r.wrench, '{:+.4g}')} "
+                     "(N, N·m)")
+        lines.append(f"  lift-off at {_mult(r.lift_off_multiplier)} the load; stress limit at "
+                     f"{_mult(r.stress_multiplier)}")
+        if not r.converged:
+            lines.append("  no equilibrium found at the full load: the contacts cannot hold it")
+        lines.append(f"  {'point':<14} {'nonlinear µm':>33}   {'linear K⁻¹w µm':>33}")
+        for k, u in r.points.items():
+            lines.append(f"  {k:<14} {_um(u):>33}   {_um(r.linear_points[k]):>33}")
+        if r.forces is not None:
+            lifted = ", ".join(map(str, r.lifted_off)) or "none"
+            lines.append(f"  forces N {_fmt_vec(r.forces, '{:.4g}')}; lifted off: {lifted}")
+            if r.stress_ratios is not None:
+                lines.append(f"  stress ratios (p_max / limit) max {np.max(r.stress_ratios):.3f}"
+                             f" at contact {int(np.argmax(r.stress_ratios))}")
+        lines.append("")
+    loc = locating
+    cond = "∞" if loc.condition_number is None else f"{loc.condition_number:.4g}"
+    det = "deterministic" if loc.rank == 6 else "NOT deterministic (a motion is unrestrained)"
+    lines.append(f"locating error per 1 µm locator error: wrench matrix rank {loc.rank} ({det}), "
+                 f"condition number {cond}")
+    lines.append(f"  {'point':<14} {'RSS µm':>9} {'worst µm':>9}")
+    for k, (rss, worst, exact) in loc.points.items():
+        lines.append(f"  {k:<14} {rss * 1e6:9.4g} {worst * 1e6:9.4g}"
+                     + ("" if exact else "  (worst: upper bound)"))
+    return "\n".join(lines)
+
+
 def cmd_analyze(args) -> int:
     from .grasp import analyze
     from .io import analysis_to_dict, load_grasp, write_json_atomic
@@ -80,10 +122,29 @@ def cmd_analyze(args) -> int:
         raise
     out = analysis_to_dict(analysis)
     out.update(extra)
+    from .locating import locating_report, locating_to_dict
+
+    results, points = None, {}
+    if args.loads:
+        from .loads import analyze_loads, contact_force_limits, load_loads, loads_to_dict
+
+        loads = load_loads(args.loads)
+        points = loads.points
+        try:
+            results = analyze_loads(grasp, analysis, loads,
+                                    contact_force_limits(grasp, args.stress_fraction))
+        except HertzfixError as exc:
+            exc.args = (f"{args.loads}: {exc}",) + exc.args[1:]
+            raise
+        out["loads"] = loads_to_dict(results)
+    locating = locating_report(grasp, analysis, points)
+    out["locating"] = locating_to_dict(locating)
     if args.json == "-":
         sys.stdout.write(json.dumps(out, indent=2, allow_nan=False) + "\n")
     else:
         print(format_summary(grasp, analysis, preload_note))
+        print()
+        print(format_loads(results or [], locating))
         if args.json:
             write_json_atomic(args.json, out)
             print(f"\nwrote {args.json}")
@@ -309,6 +370,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="largest shear stress at most G times the allowable (0 < G <= 1)")
     a.add_argument("--total-force", type=float, default=None, metavar="F",
                    help="total clamping budget Σ f_i <= F, in N")
+    a.add_argument("--loads", metavar="LOADS", default=None,
+                   help="load cases (hertzfix.loads/1 JSON): nonlinear equilibrium, lift-off "
+                   "and stress multipliers, displacements at named points")
     a.set_defaults(func=cmd_analyze)
 
     q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY)")

@@ -1,0 +1,729 @@
+"""The fixture under load: load cases, the nonlinear equilibrium, lift-off and stress margins.
+
+A load case (format ``hertzfix.loads/1``, SI units, the grasp's frame) is a set of forces F_k
+applied at material points p_k of the part, a torque T and/or gravity (the weight m·g at the
+centre of mass). The part, held by one-sided Hertz contacts with spherical tips, moves by a
+finite rigid motion: a point x goes to X = o + t + R (x − o) (o the grasp's origin). Each contact's
+overlap is the exact overlap of the fixed tip sphere with the displaced part's osculating
+surface, δ_i = r_i − dist(y_i, ∂B) (FORMULAS §4, §11), and it carries f_i = F_i(max(δ_i, 0))
+(Eq. 3). Equilibrium Σ f_i ∇δ_i(q) = w(q) (§11) is solved by Newton's method with a
+backtracking line search on the residual, to a residual of ``RTOL`` of the load.
+
+Array convention: rows over the m contacts — points (m, 3), normals (m, 3); twists and wrenches
+translation first (m, rad | N, N·m), torques about the grasp's origin.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.spatial.transform import Rotation
+
+from .errors import InvalidInput
+from .grasp import Analysis, Grasp, hessians_at
+from .surface import skew
+
+__all__ = [
+    "LOADS_FORMAT",
+    "LoadCase",
+    "Loads",
+    "loads_from_dict",
+    "load_loads",
+    "case_wrench",
+    "ContactModel",
+    "contact_model",
+    "Osculating",
+    "osculating",
+    "surface_distance",
+    "Solution",
+    "solve_equilibrium",
+    "CaseResult",
+    "analyze_case",
+    "find_multiplier",
+    "reference_pose",
+    "analyze_loads",
+    "contact_force_limits",
+    "linear_displacement",
+    "point_displacement",
+    "loads_to_dict",
+    "RTOL",
+    "rotation_matrix",
+    "MULTIPLIER_MAX",
+]
+
+LOADS_FORMAT = "hertzfix.loads/1"
+#: Equilibrium residual accepted, relative to the load (the issue asks for a millionth). Newton
+#: converges quadratically, so the solves end well below it (~1e-10 typically).
+RTOL = 1e-6
+#: Multipliers are searched on (0, MULTIPLIER_MAX]: beyond a thousand times the load the
+#: question "at what load does it lift off" has no engineering meaning (the issue's 1e3).
+MULTIPLIER_MAX = 1e3
+#: Relative accuracy of the lift-off and stress multipliers found by bracketing (brentq): three
+#: digits are more than the load data (a cutting force known to ~10%) carries.
+MULTIPLIER_RTOL = 1e-3
+#: Newton iterations per solve; a converging solve needs 2–6 (quadratic convergence from a
+#: warm start), so 60 only stops a solve that has no equilibrium to find (the part escapes).
+MAX_ITERATIONS = 60
+#: A principal curvature is treated as zero when |κ| r_tip is below this (exact CAD planes and
+#: cylinders carry exact zeros; mesh estimates are never this small unless flat), and the two
+#: curvatures as equal (a sphere) when |κ1 − κ2| r_tip is below it.
+CURVATURE_ZERO = 1e-9
+#: Newton steps of the closest-point solve on an osculating quadric: the tip centre lies within
+#: one tip radius of a surface whose curvature radius exceeds it (non-conforming contact), so
+#: the problem is strongly convex and 8 steps from the normal projection reach round-off.
+QUADRIC_STEPS = 8
+
+
+# --------------------------------------------------------------------------------------------
+# The hertzfix.loads/1 format
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class LoadCase:
+    """One load case: forces (k, 3) N at points (k, 3) m (material points of the part, in the
+    grasp's frame), torque (3,) N·m, gravity (3,) m/s² or None."""
+
+    name: str
+    forces: np.ndarray
+    points: np.ndarray
+    torque: np.ndarray
+    gravity: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Loads:
+    """Named points (name -> (3,) m) to report displacements at, and the load cases."""
+
+    points: dict
+    cases: tuple
+
+
+def _fmt(value):
+    try:
+        return json.dumps(value)
+    except (TypeError, ValueError):
+        return repr(value)
+
+
+def _vec3(value, where):
+    ok = (isinstance(value, list) and len(value) == 3
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value))
+    if not ok or not all(math.isfinite(v) for v in value):
+        raise InvalidInput(f"{where} must be a list of 3 finite numbers, got {_fmt(value)}")
+    return np.array(value, dtype=float)
+
+
+def _force_entry(obj, where):
+    if not isinstance(obj, dict):
+        raise InvalidInput(f"{where} must be an object with 'force' and optional 'point', got "
+                           f"{_fmt(obj)}")
+    unknown = set(obj) - {"force", "point"}
+    if unknown:
+        raise InvalidInput(f"{where}: unknown field '{sorted(unknown)[0]}' (expected 'force', "
+                           "'point')")
+    if "force" not in obj:
+        raise InvalidInput(f"{where}: missing field 'force'")
+    F = _vec3(obj["force"], f"{where}: force")
+    p = _vec3(obj["point"], f"{where}: point") if "point" in obj else np.zeros(3)
+    return F, p
+
+
+CASE_FIELDS = {"name", "force", "point", "torque", "forces", "gravity"}
+
+
+def _case(obj, i, names):
+    where = f"case {i}"
+    if not isinstance(obj, dict):
+        raise InvalidInput(f"{where} must be a JSON object, got {_fmt(obj)}")
+    name = obj.get("name")
+    if not isinstance(name, str) or not name:
+        raise InvalidInput(f"{where}: 'name' must be a non-empty string, got {_fmt(name)}")
+    where = f"case '{name}'"
+    if name in names:
+        raise InvalidInput(f"{where}: the name is used by another case")
+    unknown = set(obj) - CASE_FIELDS
+    if unknown:
+        raise InvalidInput(f"{where}: unknown field '{sorted(unknown)[0]}' (expected "
+                           f"{', '.join(sorted(CASE_FIELDS))})")
+    if "point" in obj and "force" not in obj:
+        raise InvalidInput(f"{where}: 'point' needs a 'force' (use 'forces' for several)")
+    Fs, ps = [], []
+    if "force" in obj:
+        F, p = _force_entry({k: obj[k] for k in ("force", "point") if k in obj}, where)
+        Fs.append(F)
+        ps.append(p)
+    if "forces" in obj:
+        lst = obj["forces"]
+        if not isinstance(lst, list) or not lst:
+            raise InvalidInput(f"{where}: 'forces' must be a non-empty list of "
+                               f"{{\"force\": [..], \"point\": [..]}}, got {_fmt(lst)}")
+        for j, e in enumerate(lst):
+            F, p = _force_entry(e, f"{where}: forces[{j}]")
+            Fs.append(F)
+            ps.append(p)
+    torque = _vec3(obj["torque"], f"{where}: torque") if "torque" in obj else np.zeros(3)
+    gravity = _vec3(obj["gravity"], f"{where}: gravity") if "gravity" in obj else None
+    if not Fs and gravity is None and "torque" not in obj:
+        raise InvalidInput(f"{where}: needs a 'force', 'forces', 'torque' or 'gravity'")
+    total = sum(np.linalg.norm(F) for F in Fs) + np.linalg.norm(torque) \
+        + (np.linalg.norm(gravity) if gravity is not None else 0.0)
+    if total == 0:
+        raise InvalidInput(f"{where}: the load is zero")
+    return LoadCase(name, np.array(Fs).reshape(-1, 3), np.array(ps).reshape(-1, 3), torque,
+                    gravity)
+
+
+def loads_from_dict(data) -> Loads:
+    """Validate a ``hertzfix.loads/1`` object; errors name the case and field."""
+    if not isinstance(data, dict):
+        raise InvalidInput(f"the loads must be a JSON object, got {_fmt(data)}")
+    if data.get("format") != LOADS_FORMAT:
+        raise InvalidInput(f"'format' must be \"{LOADS_FORMAT}\", got {_fmt(data.get('format'))}")
+    unknown = set(data) - {"format", "points", "cases"}
+    if unknown:
+        raise InvalidInput(f"unknown field '{sorted(unknown)[0]}' (expected format, points, "
+                           "cases)")
+    pts = data.get("points", {})
+    if not isinstance(pts, dict):
+        raise InvalidInput(f"'points' must be an object name -> [x, y, z], got {_fmt(pts)}")
+    points = {str(k): _vec3(v, f"points: '{k}'") for k, v in pts.items()}
+    cases = data.get("cases")
+    if not isinstance(cases, list) or not cases:
+        raise InvalidInput(f"'cases' must be a non-empty list, got {_fmt(cases)}")
+    out, names = [], set()
+    for i, c in enumerate(cases):
+        case = _case(c, i, names)
+        names.add(case.name)
+        out.append(case)
+    return Loads(points, tuple(out))
+
+
+def load_loads(path) -> Loads:
+    """Read a ``hertzfix.loads/1`` file; errors are prefixed with the file name."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InvalidInput(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidInput(f"{path}: cannot read: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise InvalidInput(f"{path}: not valid JSON: {exc}") from None
+    try:
+        return loads_from_dict(data)
+    except InvalidInput as exc:
+        raise InvalidInput(f"{path}: {exc}") from None
+
+
+def _point_loads(case: LoadCase, grasp: Grasp):
+    """All forces of a case as (forces (k, 3) N, points (k, 3) m), gravity included as m·g at
+    the centre of mass (FORMULAS §11)."""
+    F, p = case.forces, case.points
+    if case.gravity is not None:
+        mp = grasp.mass_properties
+        if mp is None:
+            raise InvalidInput(f"case '{case.name}': gravity needs the grasp's "
+                               "'mass_properties'")
+        F = np.vstack([F, mp.mass * case.gravity])
+        p = np.vstack([p, mp.center_of_mass])
+    return F, p
+
+
+def case_wrench(case: LoadCase, grasp: Grasp):
+    """The wrench w = [Σ F_k; Σ (p_k − o) × F_k + T] of a case at the undisplaced part
+    (FORMULAS §11): (6,) N, N·m, about the grasp's origin o."""
+    F, p = _point_loads(case, grasp)
+    tau = np.cross(p - grasp.origin, F).sum(axis=0) + case.torque
+    return np.concatenate([F.sum(axis=0), tau])
+
+
+# --------------------------------------------------------------------------------------------
+# Exact overlap of a tip sphere with the osculating surface
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Osculating:
+    """The osculating surfaces of m contacts, classified once (see :func:`osculating`).
+
+    x, n, k, d: points (m, 3) m, inward normals (m, 3), curvatures (m, 2) 1/m, directions
+    (m, 2, 3); flat, quad: index arrays; round: index array of spheres and cylinders with their
+    centre point C (r, 3) m, signed curvature kappa (r,) 1/m, axis (r, 3) (zero for spheres).
+    """
+
+    x: np.ndarray
+    n: np.ndarray
+    k: np.ndarray
+    d: np.ndarray
+    flat: np.ndarray
+    quad: np.ndarray
+    round: np.ndarray
+    C: np.ndarray
+    kappa: np.ndarray
+    axis: np.ndarray
+
+
+def osculating(x, n, k, d, scale) -> Osculating:
+    """Classify each contact's osculating surface: a plane (κ1 = κ2 = 0), a sphere (κ1 = κ2),
+    a cylinder (one κ zero) — all exact — else the osculating quadric z = ½(κ1 u² + κ2 v²).
+
+    scale : (m,) m, the tip radius (a curvature is zero when |κ| r_tip < ``CURVATURE_ZERO``).
+    """
+    x, n, k, d = (np.asarray(a, dtype=float) for a in (x, n, k, d))
+    kz = np.abs(k) * np.asarray(scale, float)[:, None] < CURVATURE_ZERO
+    flat = kz.all(axis=1)
+    sph = ~kz.any(axis=1) & (np.abs(k[:, 0] - k[:, 1]) * scale < CURVATURE_ZERO)
+    cyl = kz.any(axis=1) & ~flat
+    rnd = np.flatnonzero(sph | cyl)
+    j = np.where(kz[rnd, 0], 1, 0)                          # the curved direction
+    kappa = k[rnd, j]
+    axis = np.where(cyl[rnd][:, None], d[rnd, 1 - j], 0.0)  # cylinder axis: the straight one
+    C = x[rnd] + n[rnd] / kappa[:, None]                    # centre (line) of curvature
+    return Osculating(x, n, k, d, np.flatnonzero(flat), np.flatnonzero(~(flat | sph | cyl)),
+                      rnd, C, kappa, axis)
+
+
+def _dot(a, b):
+    return (a * b).sum(axis=-1)
+
+
+def _cross(a, b):
+    """Row-wise a × b for (..., 3) arrays (np.cross without its axis bookkeeping)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def surface_distance(y, surf: Osculating):
+    """Signed distance from points y (m, 3) m to the osculating surfaces ``surf``.
+
+    Exact for planes, spheres and cylinders; the osculating quadric (closest point by Newton)
+    otherwise. All agree with the part's surface to second order, which is what the overlap's
+    Hessian Ψ sees (FORMULAS §4).
+
+    returns (s (m,) m, positive outside the part; n_c (m, 3) unit inward normal at the closest
+    point, = −∇s).
+    """
+    y = np.asarray(y, dtype=float)
+    s = np.empty(len(y))
+    nc = np.empty((len(y), 3))
+    i = surf.flat
+    if len(i):
+        s[i] = -_dot(y[i] - surf.x[i], surf.n[i])
+        nc[i] = surf.n[i]
+    i = surf.round
+    if len(i):
+        w = y[i] - surf.C
+        w = w - _dot(w, surf.axis)[:, None] * surf.axis
+        rho = np.sqrt(_dot(w, w))
+        sign = np.sign(surf.kappa)                          # + convex, − concave
+        s[i] = sign * (rho - 1.0 / np.abs(surf.kappa))
+        nc[i] = -sign[:, None] * w / rho[:, None]
+    i = surf.quad
+    if len(i):
+        s[i], nc[i] = _quadric_distance(y[i], surf.x[i], surf.n[i], surf.k[i], surf.d[i])
+    return s, nc
+
+
+def _quadric_distance(y, x, n, k, d):
+    """Closest point on z = ½(κ1 u² + κ2 v²) (local frame d1, d2, n at x), by Newton."""
+    e = y - x
+    Y1, Y2, Y3 = (_dot(e, b) for b in (d[:, 0], d[:, 1], n))
+    k1, k2 = k[:, 0], k[:, 1]
+    u, v = Y1.copy(), Y2.copy()
+    for _ in range(QUADRIC_STEPS):
+        h = 0.5 * (k1 * u * u + k2 * v * v)
+        r3 = Y3 - h
+        gu = -(Y1 - u) - r3 * k1 * u
+        gv = -(Y2 - v) - r3 * k2 * v
+        huu = 1 - r3 * k1 + (k1 * u) ** 2
+        hvv = 1 - r3 * k2 + (k2 * v) ** 2
+        huv = k1 * k2 * u * v
+        det = huu * hvv - huv * huv
+        u = u - (hvv * gu - huv * gv) / det
+        v = v - (huu * gv - huv * gu) / det
+    h = 0.5 * (k1 * u * u + k2 * v * v)
+    N = n - (k1 * u)[:, None] * d[:, 0] - (k2 * v)[:, None] * d[:, 1]
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    p = x + u[:, None] * d[:, 0] + v[:, None] * d[:, 1] + h[:, None] * n
+    return -_dot(y - p, N), N
+
+
+@dataclass(frozen=True, eq=False)
+class ContactModel:
+    """The contacts of a grasp for the load solve: tip centres fixed in the world.
+
+    centres (m, 3) m (c_i = x_i − (r_i − δ0_i) n_i, at q = 0 the part frame is the world),
+    radii (m,) m, points/normals/curvatures/directions of the part surface at the preload,
+    delta0 (m,) m, law (hertz.PointContact), psi0 (m, 6, 6) Ψ at the preload (for the Newton
+    Jacobian), origin (3,) m, length m (scales torques in the residual norm).
+    """
+
+    grasp: Grasp
+    surface: Osculating
+    centres: np.ndarray
+    radii: np.ndarray
+    delta0: np.ndarray
+    law: object
+    psi0: np.ndarray
+    length: float
+
+
+def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
+    """Build the load model of a preloaded grasp (spherical tips only: their exact overlap)."""
+    for i, f in enumerate(grasp.fingers):
+        if f.shape != "sphere":
+            raise InvalidInput(f"contact {i}: the load solve needs spherical tips (the exact "
+                               f"overlap of a sphere), got finger shape '{f.shape}'")
+    radii = np.array([f.radius for f in grasp.fingers], dtype=float)
+    delta0 = np.array([c.overlap for c in analysis.contacts])
+    centres = grasp.points - (radii - delta0)[:, None] * grasp.normals
+    law = grasp.contact_geometry()[5]
+    surf = osculating(grasp.points, grasp.normals, grasp.part_curvatures,
+                      grasp.part_directions, radii)
+    return ContactModel(grasp, surf, centres, radii, delta0, law, hessians_at(grasp, delta0),
+                        analysis.length)
+
+
+def overlaps(model: ContactModel, t, R, tip_shift=None):
+    """Exact overlaps of the tips with the part displaced by (t, R), and the gradients.
+
+    t : (3,) m; R : (3, 3); tip_shift : (m,) m, optional tip displacement along its normal
+    (into the part; the locating error of FORMULAS §11).
+    returns (δ (m,) m, ∇δ (m, 6) about the displaced origin o + t, Eq. 9 at q).
+    """
+    g = model.grasp
+    c = model.centres
+    if tip_shift is not None:
+        c = c + np.asarray(tip_shift, float)[:, None] * g.normals
+    o = g.origin
+    y = o + (c - o - t) @ R                                 # Rᵀ (c − o − t), rows
+    s, nc = surface_distance(y, model.surface)
+    nw = nc @ R.T
+    grad = -np.concatenate([nw, _cross(c - o - t, nw)], axis=1)
+    return model.radii - s, grad
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solved equilibrium: pose (t (3,) m, R (3, 3)), overlaps (m,) m, forces (m,) N,
+    relative residual, Newton iterations, converged flag."""
+
+    t: np.ndarray
+    R: np.ndarray
+    delta: np.ndarray
+    forces: np.ndarray
+    residual: float
+    iterations: int
+    converged: bool
+
+
+def rotation_matrix(theta):
+    """exp(θ^) by Rodrigues' formula (FORMULAS §1): θ (3,) rad -> (3, 3); series below 1e-8
+    rad, where the closed form's 1 − cos θ loses all digits."""
+    theta = np.asarray(theta, dtype=float)
+    a2 = float(theta @ theta)
+    K = skew(theta)
+    if a2 < 1e-16:
+        return np.eye(3) + K + 0.5 * K @ K
+    a = math.sqrt(a2)
+    return np.eye(3) + (math.sin(a) / a) * K + ((1 - math.cos(a)) / a2) * (K @ K)
+
+
+def _scale(v, length):
+    return np.concatenate([v[..., :3], v[..., 3:] / length], axis=-1)
+
+
+def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=None,
+                      atol=None) -> Solution:
+    """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) for forces F (k, 3) N at material points p (k, 3) m and a
+    torque (3,) N·m (FORMULAS §11), by Newton with backtracking on ‖residual‖.
+
+    The Jacobian is the tangent stiffness Σ f′ ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload: exact
+    at q = 0, so convergence is quadratic near the preload and fast beyond) minus the load's
+    own stiffness (a force at a moving point: ∂τ/∂θ = F^ a^). Converged when the residual, with
+    torques over the length ℓ, is at most RTOL of the load's norm (or ``atol``, N, for no load).
+    """
+    g = model.grasp
+    o, ell = g.origin, model.length
+    law = model.law
+    if start is None:
+        t, R = np.zeros(3), np.eye(3)
+    else:
+        t, R = start.t.copy(), start.R.copy()
+    F = np.asarray(F, float).reshape(-1, 3)
+    p = np.asarray(p, float).reshape(-1, 3)
+    torque = np.asarray(torque, float)
+    load_norm = np.linalg.norm(_scale(np.concatenate([F.sum(0), torque]), ell))
+    if atol is None:
+        atol = 0.0
+    target = max(RTOL * load_norm, atol)
+
+    m = len(model.delta0)
+    psi_flat = model.psi0.reshape(m, 36)
+    Fsum = F.sum(0)
+    SF = skew(F)                                            # (k, 3, 3)
+
+    def residual(t, R):
+        delta, grad = overlaps(model, t, R, tip_shift)
+        f = law.force(delta)
+        a = (p - o) @ R.T                                   # load points about o + t
+        w = np.concatenate([Fsum, _cross(a, F).sum(0) + torque])
+        return f @ grad - w, delta, grad, f, a
+
+    r, delta, grad, f, a = residual(t, R)
+    norm = np.linalg.norm(_scale(r, ell))
+    it = 0
+    while norm > target and it < MAX_ITERATIONS:
+        it += 1
+        fp = law.stiffness(delta)
+        J = (grad.T * fp) @ grad + (f @ psi_flat).reshape(6, 6)
+        if len(F):                                          # the load's own stiffness F^ a^
+            J[3:, 3:] -= np.einsum("kij,kjl->il", SF, skew(a))
+        try:
+            step = -np.linalg.solve(J, r)
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(step)):
+            break
+        lam, accepted = 1.0, False
+        for _ in range(40):
+            t1 = t + lam * step[:3]
+            R1 = rotation_matrix(lam * step[3:]) @ R
+            r1, d1, g1, f1, a1 = residual(t1, R1)
+            n1 = np.linalg.norm(_scale(r1, ell))
+            if n1 < norm:
+                accepted = True
+                break
+            lam *= 0.5
+        if not accepted:
+            break
+        t, R, r, delta, grad, f, a, norm = t1, R1, r1, d1, g1, f1, a1, n1
+    rel = norm / load_norm if load_norm > 0 else norm
+    return Solution(t, R, delta, f, float(rel), it, bool(norm <= target))
+
+
+# --------------------------------------------------------------------------------------------
+# Displacements, linear model, margins
+# --------------------------------------------------------------------------------------------
+
+def point_displacement(sol: Solution, ref: Solution, origin, x):
+    """Exact displacement of material points x (k, 3) m from pose ``ref`` to ``sol``: (k, 3) m."""
+    x = np.asarray(x, float).reshape(-1, 3) - origin
+    return (sol.t - ref.t) + x @ (sol.R - ref.R).T
+
+
+def twist_between(sol: Solution, ref: Solution):
+    """The displacement from ``ref`` to ``sol`` as (t, θ): translation of the origin m and
+    rotation vector rad (6,)."""
+    rot = Rotation.from_matrix(sol.R @ ref.R.T).as_rotvec()
+    return np.concatenate([sol.t - ref.t, rot])
+
+
+def linear_displacement(K, w, origin, x, stable=True):
+    """The linear model (FORMULAS §11): q = K⁻¹ w (6,), and point displacements
+    u = t + θ × (x − o) (k, 3) m at points x (k, 3).
+
+    For a singular K (``stable`` False: a motion without stiffness) the least-squares q
+    restricted to the stiff motions is returned when the load does not push along the free
+    motion (‖K q − w‖ <= RTOL ‖w‖); otherwise (None, None): the linear model has no answer.
+    """
+    K = np.asarray(K, float)
+    w = np.asarray(w, float)
+    if stable:
+        q = np.linalg.solve(K, w)
+    else:
+        # 1e-12 of the largest eigenvalue: the free motion's eigenvalue is round-off (~1e-17
+        # relative); a real stiffness is far above
+        q = np.linalg.lstsq(K, w, rcond=1e-12)[0]
+        if np.linalg.norm(K @ q - w) > RTOL * np.linalg.norm(w):
+            return None, None
+    x = np.asarray(x, float).reshape(-1, 3) - origin
+    return q, q[:3] + np.cross(q[3:], x)
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """The result of one load case (interfaces D / the analysis JSON's ``loads`` entry)."""
+
+    name: str
+    wrench: np.ndarray
+    displacement: np.ndarray | None
+    points: dict
+    linear_displacement: np.ndarray
+    linear_points: dict
+    forces: np.ndarray | None
+    lifted_off: list
+    lift_off_multiplier: float | None
+    stress_multiplier: float | None
+    stress_ratios: np.ndarray | None
+    holds: bool
+    converged: bool
+    residual: float
+    iterations: int
+
+
+def _margin_value(model, sol: Solution, which: str, d_limit):
+    """> 0 while safe, <= 0 at the event: the smallest overlap over the largest preload overlap
+    ("lift"), or the smallest remaining overlap to the stress-limited overlap, relative
+    ("stress"; f <= f_limit ⇔ δ <= δ_limit at fixed geometry, Eq. 3–4). A solve that found no
+    equilibrium counts as past the event."""
+    if not sol.converged:
+        return -1.0
+    if which == "lift":
+        return float(np.min(sol.delta)) / float(np.max(model.delta0))
+    return float(np.min((d_limit - sol.delta) / d_limit))
+
+
+def _predict(model, sol: Solution, lam, which, d_limit):
+    """Linear extrapolation of the event multiplier from the overlaps at multiplier lam."""
+    rate = (sol.delta - model.delta0) / lam
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if which == "lift":
+            cand = np.where(rate < 0, model.delta0 / -rate, np.inf)
+        else:
+            cand = np.where(rate > 0, (d_limit - model.delta0) / rate, np.inf)
+    return float(np.min(cand))
+
+
+def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None):
+    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` ("lift": some overlap
+    reaches 0; "stress": some force reaches its limit) happens, or None.
+
+    Bracketed from the solution at λ = 1 by linear extrapolation of the overlaps (re-predicted
+    after every safe solve, steps at least ×1.2), each solve warm-started from the last safe
+    one; then brentq to MULTIPLIER_RTOL. ``solve(lam, start) -> Solution``.
+    """
+    def value(s):
+        return _margin_value(model, s, which, d_limit)
+
+    if value(ref) <= 0:
+        return 0.0
+    if value(one) <= 0:
+        lo, s_lo, hi = 0.0, ref, 1.0
+    else:
+        lo, s_lo, hi = 1.0, one, None
+        lam = _predict(model, one, 1.0, which, d_limit)
+        while hi is None:
+            if lo >= MULTIPLIER_MAX:
+                return None
+            lam = float(np.clip(lam, 1.2 * lo, MULTIPLIER_MAX))
+            s = solve(lam, s_lo)
+            if value(s) > 0:
+                nxt = _predict(model, s, lam, which, d_limit)
+                lo, s_lo, lam = lam, s, max(1.05 * nxt, 1.2 * lam)
+            else:
+                hi = lam
+    start = s_lo
+    return float(brentq(lambda lam: value(solve(lam, start) if lam > 0 else ref), lo, hi,
+                        rtol=MULTIPLIER_RTOL))
+
+
+def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solution,
+                 f_limit=None, stable=True) -> CaseResult:
+    """Solve one case at multiplier 1 and find its lift-off and stress multipliers
+    (:func:`find_multiplier`; p_max grows monotonically with f at fixed geometry, Eq. 3–4, so
+    "some f_i reaches its force limit" is the stress event). ``stable``: K is positive definite
+    (else the linear model has no answer and its fields are None).
+    """
+    g = model.grasp
+    F, p = _point_loads(case, g)
+    T = case.torque
+    w = case_wrench(case, g)
+    names = list(points)
+    X = np.array([points[k] for k in names]).reshape(-1, 3)
+
+    def solve(lam, start):
+        return solve_equilibrium(model, lam * F, p, lam * T, start=start)
+
+    one = solve(1.0, ref)
+    if not one.converged:                 # continuation from below for a hard case
+        prev = ref
+        for lam in (0.25, 0.5, 0.75, 1.0):
+            prev = solve(lam, prev)
+            if not prev.converged:
+                break
+        one = prev if prev.converged else one
+    lift_mult = find_multiplier(model, solve, ref, one, "lift")
+    stress_mult = None
+    d_limit = None
+    if f_limit is not None:
+        d_limit = model.law.overlap(f_limit)
+        stress_mult = find_multiplier(model, solve, ref, one, "stress", d_limit)
+    q_lin, u_lin = linear_displacement(K, w, g.origin, X, stable)
+    if u_lin is None:
+        u_lin = [None] * len(names)
+    if one.converged:
+        disp = twist_between(one, ref)
+        u = point_displacement(one, ref, g.origin, X)
+        lifted = [int(i) for i in np.flatnonzero(one.delta <= 0)]
+        ratios = None if f_limit is None else np.cbrt(one.forces / f_limit)
+        within = f_limit is None or bool(np.all(one.forces <= f_limit))
+        holds = not lifted and within
+        forces = one.forces
+    else:
+        disp, u, lifted, ratios, holds, forces = None, None, [], None, False, None
+    return CaseResult(
+        name=case.name, wrench=w, displacement=disp,
+        points={k: (None if u is None else u[j]) for j, k in enumerate(names)},
+        linear_displacement=q_lin, linear_points={k: u_lin[j] for j, k in enumerate(names)},
+        forces=forces, lifted_off=lifted, lift_off_multiplier=lift_mult,
+        stress_multiplier=stress_mult, stress_ratios=ratios, holds=bool(holds),
+        converged=one.converged, residual=one.residual, iterations=one.iterations)
+
+
+def reference_pose(model: ContactModel) -> Solution:
+    """The unloaded equilibrium (the preload may be off equilibrium by the preload solver's
+    ~1e-8): displacements are reported from it."""
+    f0 = model.law.force(model.delta0)
+    return solve_equilibrium(model, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(3),
+                             atol=1e-10 * float(np.sum(f0)))
+
+
+def contact_force_limits(grasp: Grasp, stress_fraction: float | None = None):
+    """Each contact's stress-limited force (m,) N, or None when no allowable stress is known.
+
+    The ONE place the load analysis gets its force limits (today τ_max = 0.31 p_max <= G σ_a,
+    FORMULAS §6, via ``preload_cli.force_limits``; G defaults to 1 as for ``--preload``).
+    """
+    from .preload_cli import force_limits
+
+    G = 1.0 if stress_fraction is None else stress_fraction
+    _, _, _, _, _, _, allow = grasp.contact_geometry()
+    if not np.all(np.isfinite(allow)):
+        return None
+    return np.asarray(force_limits(grasp, G)[0], dtype=float)
+
+
+def analyze_loads(grasp: Grasp, analysis: Analysis, loads: Loads, f_limit=None):
+    """Every case of ``loads`` on the preloaded grasp: list of :class:`CaseResult`.
+
+    f_limit : (m,) N or None — each contact's stress-limited force (the stress multiplier and
+    ratios are None without it).
+    """
+    model = contact_model(grasp, analysis)
+    ref = reference_pose(model)
+    return [analyze_case(model, analysis.K, c, loads.points, ref, f_limit, analysis.stable)
+            for c in loads.cases]
+
+
+def _lst(x):
+    return None if x is None else np.asarray(x, float).tolist()
+
+
+def loads_to_dict(results) -> list:
+    """The analysis JSON's ``loads`` list (interfaces section D)."""
+    return [{
+        "name": r.name, "wrench": _lst(r.wrench), "displacement": _lst(r.displacement),
+        "points": {k: _lst(v) for k, v in r.points.items()},
+        "linear_displacement": _lst(r.linear_displacement),
+        "linear_points": {k: _lst(v) for k, v in r.linear_points.items()},
+        "forces": _lst(r.forces), "lifted_off": list(r.lifted_off),
+        "lift_off_multiplier": r.lift_off_multiplier, "stress_multiplier": r.stress_multiplier,
+        "holds": r.holds, "stress_ratios": _lst(r.stress_ratios),
+        "converged": r.converged, "residual_relative": r.residual, "iterations": r.iterations,
+    } for r in results]

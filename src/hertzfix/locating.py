@@ -1,0 +1,118 @@
+"""Locating error: how a locator's position error moves the part (FORMULAS §11; Asada & By).
+
+A tip displaced by ε_i along its normal (into the part) raises its overlap by ε_i; to first
+order the part moves by q = −K⁻¹ Σ_i f′_i ∇δ_i ε_i, and a material point x by
+u = t + θ × (x − o). Deterministic locating needs the contact normals' wrench matrix to have
+full rank 6.
+
+Array convention: rows over the m contacts; twists translation first; SI units (m, rad).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .surface import skew
+
+__all__ = ["pose_sensitivity", "point_sensitivity", "rss_error", "worst_error",
+           "LocatingReport", "locating_report", "locating_to_dict", "MICRON", "EXACT_WORST_MAX"]
+
+#: The error size reported: 1 µm per locator.
+MICRON = 1e-6
+#: Up to this many contacts the worst case over the box |ε_i| <= 1 µm is found exactly by
+#: enumerating its 2^(m−1) vertex pairs (a convex function's maximum over a box is at a vertex);
+#: beyond, the triangle-inequality bound Σ_i |B_i| is reported (and flagged).
+EXACT_WORST_MAX = 20
+#: Relative singular-value threshold for the rank of the scaled wrench matrix: below 1e-9 σ_max
+#: a direction is unrestrained to first order (the inputs carry ~1e-12 relative round-off).
+RANK_REL = 1e-9
+
+
+def pose_sensitivity(K, gradients, stiffness):
+    """dq/dε = −K⁻¹ Gᵀ diag(f′) (FORMULAS §11): (6, m), (m, rad) per m of tip error.
+
+    K : (6, 6) N/m | N | N·m/rad (Eq. 10);  gradients : (m, 6) ∇δ_i (Eq. 9);
+    stiffness : (m,) f′_i N/m.
+    """
+    G = np.asarray(gradients, float)
+    return -np.linalg.solve(np.asarray(K, float), G.T * np.asarray(stiffness, float))
+
+
+def point_sensitivity(S, origin, x):
+    """du/dε at material point x (3,) m for the pose sensitivity S (6, m): (3, m), m per m.
+
+    u = t + θ × (x − o) = [I, −(x − o)^] q (FORMULAS §11).
+    """
+    A = np.hstack([np.eye(3), -skew(np.asarray(x, float) - origin)])
+    return A @ S
+
+
+def rss_error(B, eps=MICRON):
+    """RSS displacement sqrt(E|u|²) for independent errors of standard size eps on every contact:
+    ‖B‖_F eps, m. B : (3, m)."""
+    return float(np.linalg.norm(B) * eps)
+
+
+def worst_error(B, eps=MICRON):
+    """max |B ε| over |ε_i| <= eps: (value m, exact flag). Exact by vertex enumeration up to
+    EXACT_WORST_MAX contacts, else the bound eps Σ_i |B_i|."""
+    B = np.asarray(B, float)
+    m = B.shape[1]
+    if m == 0:
+        return 0.0, True
+    if m > EXACT_WORST_MAX:
+        return float(eps * np.linalg.norm(B, axis=0).sum()), False
+    best = 0.0
+    # fix ε_0 = +1 (ε and −ε give the same |Bε|); enumerate the rest in chunks of sign patterns
+    rest = m - 1
+    chunk = 1 << min(rest, 14)
+    base = B[:, 0]
+    for start in range(0, 1 << rest, chunk):
+        idx = np.arange(start, min(start + chunk, 1 << rest))
+        signs = 1.0 - 2.0 * ((idx[:, None] >> np.arange(rest)) & 1)
+        u = base + signs @ B[:, 1:].T
+        best = max(best, float(np.sqrt((u * u).sum(axis=1)).max()))
+    return best * eps, True
+
+
+@dataclass(frozen=True)
+class LocatingReport:
+    """points: name -> (rss m, worst m, worst exact) for 1 µm errors; sensitivity (6, m) dq/dε;
+    rank and condition number of the scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ]."""
+
+    points: dict
+    sensitivity: np.ndarray
+    rank: int
+    condition_number: float
+
+
+def locating_report(grasp, analysis, points: dict) -> LocatingReport:
+    """Locating errors at the named points (and the centre of mass when known)."""
+    G = np.array([c.gradient for c in analysis.contacts])
+    fp = np.array([c.stiffness for c in analysis.contacts])
+    S = pose_sensitivity(analysis.K, G, fp)
+    named = dict(points)
+    if grasp.mass_properties is not None and "center_of_mass" not in named:
+        named["center_of_mass"] = grasp.mass_properties.center_of_mass
+    out = {}
+    for name, x in named.items():
+        B = point_sensitivity(S, grasp.origin, x)
+        worst, exact = worst_error(B)
+        out[name] = (rss_error(B), worst, exact)
+    Gs = np.concatenate([G[:, :3], G[:, 3:] / analysis.length], axis=1)
+    sv = np.linalg.svd(Gs, compute_uv=False)
+    rank = int(np.sum(sv > RANK_REL * sv[0])) if len(sv) else 0
+    cond = float(sv[0] / sv[-1]) if len(sv) == 6 and sv[-1] > RANK_REL * sv[0] else None
+    return LocatingReport(out, S, rank, cond)
+
+
+def locating_to_dict(rep: LocatingReport) -> dict:
+    """The analysis JSON's ``locating`` object (interfaces section D)."""
+    return {"points": {k: {"rss_per_um": r, "worst_per_um": w, "worst_exact": e}
+                       for k, (r, w, e) in rep.points.items()},
+            "rank": rep.rank, "condition_number": rep.condition_number,
+            "deterministic": rep.rank == 6,
+            "sensitivity_per_m": rep.sensitivity.tolist()}
+
