@@ -56,6 +56,7 @@ class PlanResult:
     evaluations: int
     timings: dict
     cut_by_time_limit: bool
+    loads: dict | None = None          # planners.loads.hold_loads report (with --loads)
 
     @property
     def quality(self) -> float:
@@ -76,10 +77,16 @@ class PlanResult:
             spread.update(best=best, worst=min(finite), median=float(np.median(finite)),
                           worst_relative_to_best=min(finite) / best if best > 0 else None)
         unit = "Hz" if s.objective == "frequency" else "1"
+        analysis = analysis_to_dict(self.finished.analysis)
+        if self.loads is not None:         # interfaces D: "loads" and "locating" in the analysis
+            analysis["loads"] = self.loads["cases"]
+            analysis["locating"] = self.loads["locating"]
         return {
             "format": PLAN_FORMAT,
             "grasp": grasp_to_dict(self.finished.grasp),
-            "analysis": analysis_to_dict(self.finished.analysis),
+            "analysis": analysis,
+            **({"loads": {k: v for k, v in self.loads.items() if k not in ("cases", "locating")}}
+               if self.loads is not None else {}),
             "quality": {"objective": s.objective, "value": self.quality, "unit": unit,
                         "search_screened": self.search_quality,
                         "after_refinement_screened": self.refined_quality},
@@ -153,6 +160,12 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     say("stiffest preload", 0.9)
     t = time.perf_counter()
     fin = finish(problem, contacts)
+    load_report = None
+    if settings.loads is not None:
+        from .loads import hold_loads
+
+        say("checking the load cases", 0.95)
+        fin, load_report = hold_loads(problem, contacts, fin)
     timings["preload_and_analysis"] = time.perf_counter() - t
     if not fin.analysis.stable:
         from hertzfix.errors import PlanningError
@@ -165,7 +178,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     timings["total"] = time.perf_counter() - t0
     say("done", 1.0)
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
-                      plan.restarts, trace.evaluations, timings, cut)
+                      plan.restarts, trace.evaluations, timings, cut, load_report)
 
 
 def _no_equilibrium_message(problem) -> str:
@@ -185,6 +198,21 @@ def _no_equilibrium_message(problem) -> str:
             "equilibrium preload; try more contacts or --candidates")
 
 
+def _load_subtitle(result: PlanResult) -> str:
+    """The load results for plan.png: cases held and the smallest margin."""
+    if result.loads is None:
+        return ""
+    cases = result.loads["cases"]
+    mults = [x for c in cases for x in (c["lift_off_multiplier"], c["stress_multiplier"])
+             if x is not None]
+    low = f", smallest margin {min(mults):.3g}×" if mults else ""
+    text = f"; {len(cases)} load cases hold{low}"
+    d = result.loads.get("deflection")
+    if d and d["worst_m"] is not None:
+        text += f"; worst |u_{d['point']}| {d['worst_m'] * 1e6:.3g} µm"
+    return text
+
+
 def write_plan(result: PlanResult, out_dir, render=True) -> dict:
     """Write DIR/plan.png, DIR/convergence.png and then DIR/plan.json, each atomically (the JSON
     last: a folder whose plan.json exists holds a complete plan). Returns the plan dict."""
@@ -202,7 +230,7 @@ def write_plan(result: PlanResult, out_dir, render=True) -> dict:
                     title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
                           f"{p.settings.tip_radius * 1e3:.3g} mm",
                     subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
-                             f"(stable: {'yes' if a.stable else 'no'})",
+                             f"(stable: {'yes' if a.stable else 'no'})" + _load_subtitle(result),
                     stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
                     units="mm")
         curves = result.trace.curves()

@@ -33,7 +33,9 @@ class Finished:
     quality: float
 
 
-def finish(problem, contacts: ContactSet) -> Finished:
+def finish(problem, contacts: ContactSet, W=None, f_min=None) -> Finished:
+    """Stiffest preload of ``contacts`` (bounds ``contacts.f_max``; ``f_min`` (m,) N or the
+    settings' floor; weight ``W`` (6, 6) or the problem's) and the full analysis."""
     s = problem.settings
     m = len(contacts)
     tip = np.full(m, s.tip_radius)
@@ -43,8 +45,10 @@ def finish(problem, contacts: ContactSet) -> Finished:
         return contact_terms(contacts.points, contacts.normals, contacts.k, contacts.directions,
                              tip, Es, delta, problem.origin).hessians
 
-    f_min = s.min_force_fraction * float(contacts.f_max.min())
-    res = stiffest_preload(contacts.G, contacts.c, problem.W, f_max=contacts.f_max, f_min=f_min,
+    if f_min is None:
+        f_min = s.min_force_fraction * float(contacts.f_max.min())
+    res = stiffest_preload(contacts.G, contacts.c, problem.W if W is None else W,
+                           f_max=contacts.f_max, f_min=f_min,
                            total=s.total_force, hessian=hessian_at, length=problem.length)
     finger = Finger("sphere", s.tip_material, radius=s.tip_radius)
     grasp = Grasp(points=contacts.points, normals=contacts.normals,

@@ -89,6 +89,9 @@ class PlanSettings:
     restarts: int = 4
     time_limit: float = 30.0
     approach_length: float | None = None  # default: a quarter of the part's bounding diagonal
+    loads: dict | None = None             # a hertzfix.loads/1 object every plan must hold
+    load_margin: float = 1.0              # lift-off and stress multipliers at least this
+    deflection_point: str | None = None   # --objective deflection:NAME (a point of the loads)
 
     def to_dict(self) -> dict:
         def mat(m: Material):
@@ -103,7 +106,10 @@ class PlanSettings:
                 "keep_out_boxes": [[list(lo), list(hi)] for lo, hi in self.keep_out_boxes],
                 "planner": self.planner, "model": self.model, "seed": self.seed,
                 "restarts": self.restarts,
-                "time_limit": self.time_limit, "approach_length": self.approach_length}
+                "time_limit": self.time_limit, "approach_length": self.approach_length,
+                # only when set, so that the hashes of plans without loads do not change
+                **({"loads": self.loads, "load_margin": self.load_margin,
+                    "deflection_point": self.deflection_point} if self.loads is not None else {})}
 
 
 @dataclass(frozen=True)

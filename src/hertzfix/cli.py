@@ -175,6 +175,37 @@ def _positive(text):
     return v
 
 
+def _objective(text):
+    """--objective: frequency, scaled, or deflection:NAME (a named point of --loads)."""
+    if text in ("frequency", "scaled"):
+        return text
+    if text.startswith("deflection:") and len(text) > len("deflection:"):
+        return text
+    raise argparse.ArgumentTypeError(f"expected frequency, scaled or deflection:NAME, got "
+                                     f"{text!r}")
+
+
+def _load_settings(args):
+    """(objective, loads dict or None, deflection point or None) from the plan options."""
+    from .errors import InvalidInput
+
+    objective, point = args.objective, None
+    if objective.startswith("deflection:"):
+        objective, point = "frequency", objective.split(":", 1)[1]
+        if not args.loads:
+            raise InvalidInput(f"--objective deflection:{point} needs --loads (the load cases "
+                               "and the named point)")
+    loads = None
+    if args.loads:
+        from .loads import load_loads_dict
+
+        loads = load_loads_dict(args.loads)
+        if point is not None and point not in loads.get("points", {}):
+            raise InvalidInput(f"--objective deflection:{point}: {args.loads} has no point "
+                               f"'{point}' (points: {', '.join(loads.get('points', {})) or 'none'})")
+    return objective, loads, point
+
+
 def plan_settings(args):
     """PlanSettings from the ``plan`` options (lengths converted from --units to metres)."""
     from .errors import InvalidInput
@@ -195,10 +226,12 @@ def plan_settings(args):
         boxes.append((tuple(x * u for x in v[:3]), tuple(x * u for x in v[3:])))
     if args.contacts < 1:
         raise InvalidInput(f"--contacts must be a positive integer, got {args.contacts}")
+    objective, loads, point = _load_settings(args)
     return PlanSettings(
+        loads=loads, load_margin=args.load_margin, deflection_point=point,
         contacts=args.contacts, tip_radius=args.tip_radius * u,
         tip_material=parse_material(args.tip_material),
-        part_material=parse_material(args.part_material), objective=args.objective,
+        part_material=parse_material(args.part_material), objective=objective,
         length=None if args.length is None else args.length * u,
         stress_fraction=args.stress_fraction if args.stress_fraction is not None else 0.6,
         total_force=args.total_force, candidates=args.candidates,
@@ -270,6 +303,18 @@ def cmd_plan(args) -> int:
                   f"({min(spread) / max(spread) * 100:.1f}% of best)"
                   + (f"; {len(result.restarts) - len(spread)} found no equilibrium set"
                      if len(spread) < len(result.restarts) else ""))
+        if result.loads is not None:
+            for case in result.loads["cases"]:
+                pts = "; ".join(f"|u_{k}| {np.linalg.norm(v) * 1e6:.4g} µm"
+                                for k, v in case["points"].items() if v is not None)
+                lift, stress = case["lift_off_multiplier"], case["stress_multiplier"]
+                print(f"  load '{case['name']}': {'holds' if case['holds'] else 'DOES NOT HOLD'}"
+                      f"; lift-off at {'never' if lift is None else f'{lift:.3g}×'}, stress "
+                      f"limit at {'never' if stress is None else f'{stress:.3g}×'}; {pts}")
+            d = result.loads.get("deflection")
+            if d is not None:
+                print(f"  deflection at '{d['point']}': worst {d['worst_m'] * 1e6:.4g} µm "
+                      f"(linear bound {d['linear_bound_m'] * 1e6:.4g} µm)")
         print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png")
     return 0
 
@@ -325,8 +370,15 @@ def _add_plan_options(q, out_help="output folder"):
                    help="contact model steering the search: Hertz with curvature (default), "
                    "Hertz first order only, or classic linear springs matched to Hertz at the "
                    "nominal preload; the final preload and analysis always use full Hertz")
-    q.add_argument("--objective", choices=["frequency", "scaled"], default="frequency",
-                   help="lowest natural frequency (default) or λ_min of the scaled K̄")
+    q.add_argument("--objective", type=_objective, default="frequency",
+                   metavar="frequency|scaled|deflection:NAME",
+                   help="lowest natural frequency (default), λ_min of the scaled K̄, or the "
+                   "worst displacement of the named point NAME of --loads over the cases")
+    q.add_argument("--loads", metavar="LOADS", default=None,
+                   help="load cases (hertzfix.loads/1, SI, the part file's frame in metres) "
+                   "that the plan must hold")
+    q.add_argument("--load-margin", type=_positive, default=1.0, metavar="M",
+                   help="lift-off and stress multipliers of every case at least M (default 1)")
     q.add_argument("--length", type=_positive, default=None,
                    help="characteristic length for --objective scaled, in --units "
                    "(default: radius of gyration)")

@@ -34,6 +34,7 @@ __all__ = [
     "Loads",
     "loads_from_dict",
     "load_loads",
+    "load_loads_dict",
     "case_wrench",
     "ContactModel",
     "contact_model",
@@ -205,6 +206,11 @@ def loads_from_dict(data) -> Loads:
 
 def load_loads(path) -> Loads:
     """Read a ``hertzfix.loads/1`` file; errors are prefixed with the file name."""
+    return loads_from_dict(load_loads_dict(path))
+
+
+def load_loads_dict(path) -> dict:
+    """The validated JSON object of a ``hertzfix.loads/1`` file (for plan settings)."""
     path = Path(path)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -215,9 +221,10 @@ def load_loads(path) -> Loads:
     except json.JSONDecodeError as exc:
         raise InvalidInput(f"{path}: not valid JSON: {exc}") from None
     try:
-        return loads_from_dict(data)
+        loads_from_dict(data)
     except InvalidInput as exc:
         raise InvalidInput(f"{path}: {exc}") from None
+    return data
 
 
 def _point_loads(case: LoadCase, grasp: Grasp):
