@@ -326,3 +326,68 @@ def test_cli_bad_loads_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "case 'cut': force must be a list of 3" in err
     assert str(bad) in err
+
+
+# ------------------------------------------------------------------------------------------
+# planning under load
+# ------------------------------------------------------------------------------------------
+
+PARTS = EX / "parts"
+BRACKET_LOADS = EX / "loads" / "l_bracket_drilling.json"
+#: small and quick (as tests/test_cli_plan.py): 150 candidates, one restart, 8 s at most
+FAST = ["--contacts", "7", "--tip-radius", "10", "--units", "mm", "--candidates", "150",
+        "--restarts", "1", "--time-limit", "8", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def planned_under_load(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan") / "bracket"
+    code = main(["plan", str(PARTS / "l_bracket.stl"), "--out", str(out), "--loads",
+                 str(BRACKET_LOADS), "--objective", "deflection:drill", *FAST])
+    return code, out
+
+
+def test_plan_under_load_holds_every_case(planned_under_load, capsys):
+    code, out = planned_under_load
+    assert code == 0
+    data = json.loads((out / "plan.json").read_text())
+    cases = data["analysis"]["loads"]
+    assert [c["name"] for c in cases] == ["drill", "side_mill", "weight"]
+    for c in cases:
+        assert c["holds"] and c["lifted_off"] == []
+        for k in ("lift_off_multiplier", "stress_multiplier"):
+            assert c[k] is None or c[k] >= 1.0
+    assert data["loads"]["rounds"][-1]["holds"] is True
+    assert data["settings"]["load_margin"] == 1.0
+    # the linear displacement of the point obeys the proven bound sqrt(wᵀW⁻¹w)/λ_min(K, W_x)
+    d = data["loads"]["deflection"]
+    worst_linear = max(np.linalg.norm(c["linear_points"]["drill"]) for c in cases)
+    assert worst_linear <= d["linear_bound_m"] * (1 + 1e-9)
+    assert d["worst_m"] == pytest.approx(max(np.linalg.norm(c["points"]["drill"])
+                                             for c in cases), rel=1e-12)
+    # re-analysing the plan file with the plan's stress fraction gives the same margins
+    capsys.readouterr()
+    again = out / "again.json"
+    assert main(["analyze", str(out / "plan.json"), "--loads", str(BRACKET_LOADS),
+                 "--stress-fraction", "0.6", "--json", str(again)]) == 0
+    re = {c["name"]: c for c in json.loads(again.read_text())["loads"]}
+    for c in cases:
+        for k in ("lift_off_multiplier", "stress_multiplier"):
+            if c[k] is None:
+                assert re[c["name"]][k] is None
+            else:
+                assert re[c["name"]][k] == pytest.approx(c[k], rel=3e-3)
+
+
+def test_plan_refuses_loads_it_cannot_hold(tmp_path, capsys):
+    code = main(["plan", str(PARTS / "l_bracket.stl"), "--out", str(tmp_path / "o"), "--loads",
+                 str(BRACKET_LOADS), "--load-margin", "1000", *FAST])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "cannot hold load case" in err and "Traceback" not in err
+
+
+def test_plan_deflection_needs_a_known_point(tmp_path, capsys):
+    code = main(["plan", str(PARTS / "l_bracket.stl"), "--out", str(tmp_path / "o"), "--loads",
+                 str(BRACKET_LOADS), "--objective", "deflection:nowhere", *FAST])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "no point 'nowhere'" in err

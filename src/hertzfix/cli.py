@@ -201,8 +201,9 @@ def _load_settings(args):
 
         loads = load_loads_dict(args.loads)
         if point is not None and point not in loads.get("points", {}):
+            names = ", ".join(loads.get("points", {})) or "none"
             raise InvalidInput(f"--objective deflection:{point}: {args.loads} has no point "
-                               f"'{point}' (points: {', '.join(loads.get('points', {})) or 'none'})")
+                               f"'{point}' (points: {names})")
     return objective, loads, point
 
 

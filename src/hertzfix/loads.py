@@ -46,6 +46,7 @@ __all__ = [
     "CaseResult",
     "analyze_case",
     "find_multiplier",
+    "solve_event",
     "reference_pose",
     "analyze_loads",
     "contact_force_limits",
@@ -67,17 +68,19 @@ MULTIPLIER_MAX = 1e3
 #: Relative accuracy of the lift-off and stress multipliers found by bracketing (brentq): three
 #: digits are more than the load data (a cutting force known to ~10%) carries.
 MULTIPLIER_RTOL = 1e-3
+#: The bracketing trial is aimed this far past the linearly extrapolated event, so that it
+#: usually lands just beyond it and brentq starts from a bracket a few percent wide.
+OVERSHOOT = 1.03
 #: Newton iterations per solve; a converging solve needs 2–6 (quadratic convergence from a
 #: warm start), so 60 only stops a solve that has no equilibrium to find (the part escapes).
 MAX_ITERATIONS = 60
+#: Round-off of the residual per unit of f′·length: distances are differences of coordinates of
+#: size L, accurate to a few ulps (2.2e-16 each); measured 1.1e-16 on a torus with a 33 m spine.
+ROUNDOFF = 8 * 2.2e-16
 #: A principal curvature is treated as zero when |κ| r_tip is below this (exact CAD planes and
 #: cylinders carry exact zeros; mesh estimates are never this small unless flat), and the two
 #: curvatures as equal (a sphere) when |κ1 − κ2| r_tip is below it.
 CURVATURE_ZERO = 1e-9
-#: Newton steps of the closest-point solve on an osculating quadric: the tip centre lies within
-#: one tip radius of a surface whose curvature radius exceeds it (non-conforming contact), so
-#: the problem is strongly convex and 8 steps from the normal projection reach round-off.
-QUADRIC_STEPS = 8
 
 
 # --------------------------------------------------------------------------------------------
@@ -257,41 +260,58 @@ def case_wrench(case: LoadCase, grasp: Grasp):
 class Osculating:
     """The osculating surfaces of m contacts, classified once (see :func:`osculating`).
 
-    x, n, k, d: points (m, 3) m, inward normals (m, 3), curvatures (m, 2) 1/m, directions
-    (m, 2, 3); flat, quad: index arrays; round: index array of spheres and cylinders with their
-    centre point C (r, 3) m, signed curvature kappa (r,) 1/m, axis (r, 3) (zero for spheres).
+    x, n: points (m, 3) m and inward normals (m, 3); flat: indices of planes; curved: indices
+    of the others, each the set of points at distance 1/|κ_m| from a spine — a point (sphere),
+    a line (cylinder) or a circle (torus): spine point C (c, 3) m, axis (c, 3) unit (zero for a
+    sphere), line (c,) 1 for a cylinder, ring (c,) m the circle's radius (0 unless a torus),
+    kappa (c,) 1/m the signed curvature κ_m across the spine (+ convex).
     """
 
     x: np.ndarray
     n: np.ndarray
-    k: np.ndarray
-    d: np.ndarray
     flat: np.ndarray
-    quad: np.ndarray
-    round: np.ndarray
+    curved: np.ndarray
     C: np.ndarray
-    kappa: np.ndarray
     axis: np.ndarray
+    line: np.ndarray
+    ring: np.ndarray
+    kappa: np.ndarray
 
 
 def osculating(x, n, k, d, scale) -> Osculating:
-    """Classify each contact's osculating surface: a plane (κ1 = κ2 = 0), a sphere (κ1 = κ2),
-    a cylinder (one κ zero) — all exact — else the osculating quadric z = ½(κ1 u² + κ2 v²).
+    """An exact surface through each contact point with the part's normal and principal
+    curvatures there: a plane (κ1 = κ2 = 0), a sphere (κ1 = κ2), a cylinder (one κ zero), else a
+    torus — tube radius 1/κ_m along the direction of larger |κ| (the meridian, parallel to the
+    torus axis at x) and the axis at x + n/κ_p, κ_p the other curvature (the parallel circle's
+    normal curvature 1/distance-to-axis). All four have a closed-form distance and agree with
+    the part's surface to second order, which is what the overlap's Hessian Ψ sees (FORMULAS
+    §4; the tests check Ψ by finite differences on each kind).
 
+    x : (m, 3) m;  n : (m, 3) unit into the part;  k : (m, 2) 1/m, + convex;  d : (m, 2, 3);
     scale : (m,) m, the tip radius (a curvature is zero when |κ| r_tip < ``CURVATURE_ZERO``).
     """
     x, n, k, d = (np.asarray(a, dtype=float) for a in (x, n, k, d))
-    kz = np.abs(k) * np.asarray(scale, float)[:, None] < CURVATURE_ZERO
+    scale = np.asarray(scale, float)
+    kz = np.abs(k) * scale[:, None] < CURVATURE_ZERO
     flat = kz.all(axis=1)
-    sph = ~kz.any(axis=1) & (np.abs(k[:, 0] - k[:, 1]) * scale < CURVATURE_ZERO)
     cyl = kz.any(axis=1) & ~flat
-    rnd = np.flatnonzero(sph | cyl)
-    j = np.where(kz[rnd, 0], 1, 0)                          # the curved direction
-    kappa = k[rnd, j]
-    axis = np.where(cyl[rnd][:, None], d[rnd, 1 - j], 0.0)  # cylinder axis: the straight one
-    C = x[rnd] + n[rnd] / kappa[:, None]                    # centre (line) of curvature
-    return Osculating(x, n, k, d, np.flatnonzero(flat), np.flatnonzero(~(flat | sph | cyl)),
-                      rnd, C, kappa, axis)
+    sph = ~kz.any(axis=1) & (np.abs(k[:, 0] - k[:, 1]) * scale < CURVATURE_ZERO)
+    cur = np.flatnonzero(~flat)
+    kc, dc, xc, nc = k[cur], d[cur], x[cur], n[cur]
+    jm = np.argmax(np.abs(kc), axis=1)                      # meridian: the larger |κ|
+    rows = np.arange(len(cur))
+    km, kp = kc[rows, jm], kc[rows, 1 - jm]
+    is_cyl, is_sph = cyl[cur], sph[cur]
+    is_tor = ~(is_cyl | is_sph)
+    tube = xc + nc / km[:, None]                            # centre of the meridian circle
+    with np.errstate(divide="ignore", invalid="ignore"):
+        A = np.where(is_tor[:, None], xc + nc / kp[:, None], tube)
+    # a cylinder's axis is its straight direction (the non-meridian one); a torus' is the
+    # meridian's direction at x; a sphere has none
+    axis = np.where(is_cyl[:, None], dc[rows, 1 - jm],
+                    np.where(is_tor[:, None], dc[rows, jm], 0.0))
+    ring = np.where(is_tor, np.linalg.norm(tube - A, axis=1), 0.0)
+    return Osculating(x, n, np.flatnonzero(flat), cur, A, axis, is_cyl.astype(float), ring, km)
 
 
 def _dot(a, b):
@@ -306,11 +326,10 @@ def _cross(a, b):
 
 
 def surface_distance(y, surf: Osculating):
-    """Signed distance from points y (m, 3) m to the osculating surfaces ``surf``.
+    """Signed distance from points y (m, 3) m to the osculating surfaces ``surf`` (exact).
 
-    Exact for planes, spheres and cylinders; the osculating quadric (closest point by Newton)
-    otherwise. All agree with the part's surface to second order, which is what the overlap's
-    Hessian Ψ sees (FORMULAS §4).
+    The closest spine point is P = C + line·h·a + ring·ŵ⊥ (w = y − C, h = w·a, w⊥ = w − h a),
+    the distance D = |y − P|, and s = sign(κ_m)(D − 1/|κ_m|).
 
     returns (s (m,) m, positive outside the part; n_c (m, 3) unit inward normal at the closest
     point, = −∇s).
@@ -322,42 +341,20 @@ def surface_distance(y, surf: Osculating):
     if len(i):
         s[i] = -_dot(y[i] - surf.x[i], surf.n[i])
         nc[i] = surf.n[i]
-    i = surf.round
+    i = surf.curved
     if len(i):
         w = y[i] - surf.C
-        w = w - _dot(w, surf.axis)[:, None] * surf.axis
-        rho = np.sqrt(_dot(w, w))
+        h = _dot(w, surf.axis)
+        perp = w - h[:, None] * surf.axis
+        rho = np.sqrt(_dot(perp, perp))
+        P = surf.C + (surf.line * h)[:, None] * surf.axis \
+            + (surf.ring / np.where(surf.ring > 0, rho, 1.0))[:, None] * perp
+        v = y[i] - P
+        D = np.sqrt(_dot(v, v))
         sign = np.sign(surf.kappa)                          # + convex, − concave
-        s[i] = sign * (rho - 1.0 / np.abs(surf.kappa))
-        nc[i] = -sign[:, None] * w / rho[:, None]
-    i = surf.quad
-    if len(i):
-        s[i], nc[i] = _quadric_distance(y[i], surf.x[i], surf.n[i], surf.k[i], surf.d[i])
+        s[i] = sign * (D - 1.0 / np.abs(surf.kappa))
+        nc[i] = -sign[:, None] * v / D[:, None]
     return s, nc
-
-
-def _quadric_distance(y, x, n, k, d):
-    """Closest point on z = ½(κ1 u² + κ2 v²) (local frame d1, d2, n at x), by Newton."""
-    e = y - x
-    Y1, Y2, Y3 = (_dot(e, b) for b in (d[:, 0], d[:, 1], n))
-    k1, k2 = k[:, 0], k[:, 1]
-    u, v = Y1.copy(), Y2.copy()
-    for _ in range(QUADRIC_STEPS):
-        h = 0.5 * (k1 * u * u + k2 * v * v)
-        r3 = Y3 - h
-        gu = -(Y1 - u) - r3 * k1 * u
-        gv = -(Y2 - v) - r3 * k2 * v
-        huu = 1 - r3 * k1 + (k1 * u) ** 2
-        hvv = 1 - r3 * k2 + (k2 * v) ** 2
-        huv = k1 * k2 * u * v
-        det = huu * hvv - huv * huv
-        u = u - (hvv * gu - huv * gv) / det
-        v = v - (huu * gv - huv * gu) / det
-    h = 0.5 * (k1 * u * u + k2 * v * v)
-    N = n - (k1 * u)[:, None] * d[:, 0] - (k2 * v)[:, None] * d[:, 1]
-    N /= np.linalg.norm(N, axis=1, keepdims=True)
-    p = x + u[:, None] * d[:, 0] + v[:, None] * d[:, 1] + h[:, None] * n
-    return -_dot(y - p, N), N
 
 
 @dataclass(frozen=True, eq=False)
@@ -367,7 +364,9 @@ class ContactModel:
     centres (m, 3) m (c_i = x_i − (r_i − δ0_i) n_i, at q = 0 the part frame is the world),
     radii (m,) m, points/normals/curvatures/directions of the part surface at the preload,
     delta0 (m,) m, law (hertz.PointContact), psi0 (m, 6, 6) Ψ at the preload (for the Newton
-    Jacobian), origin (3,) m, length m (scales torques in the residual norm).
+    Jacobian), origin (3,) m, length m (scales torques in the residual norm), noise N: the
+    round-off floor of the residual, ``ROUNDOFF`` · Σ f′_i L_i with L_i the largest length in
+    contact i's distance (a torus of a nearly flat direction has a spine metres away).
     """
 
     grasp: Grasp
@@ -378,6 +377,7 @@ class ContactModel:
     law: object
     psi0: np.ndarray
     length: float
+    noise: float
 
 
 def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
@@ -392,8 +392,11 @@ def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
     law = grasp.contact_geometry()[5]
     surf = osculating(grasp.points, grasp.normals, grasp.part_curvatures,
                       grasp.part_directions, radii)
+    L = radii + np.linalg.norm(grasp.points - grasp.origin, axis=1)
+    L[surf.curved] += np.linalg.norm(surf.C - surf.x[surf.curved], axis=1) + surf.ring
+    noise = ROUNDOFF * float(np.sum(law.stiffness(delta0) * L))
     return ContactModel(grasp, surf, centres, radii, delta0, law, hessians_at(grasp, delta0),
-                        analysis.length)
+                        analysis.length, noise)
 
 
 def overlaps(model: ContactModel, t, R, tip_shift=None):
@@ -445,73 +448,138 @@ def _scale(v, length):
     return np.concatenate([v[..., :3], v[..., 3:] / length], axis=-1)
 
 
+def _state(model, t, R, F, p, torque, tip_shift=None):
+    """Residual Σ f_i ∇δ_i − w(q) at pose (t, R) with everything the Jacobian needs:
+    (r (6,), δ (m,), ∇δ (m, 6), f (m,), load points about o + t (k, 3), w (6,))."""
+    delta, grad = overlaps(model, t, R, tip_shift)
+    f = model.law.force(delta)
+    a = (p - model.grasp.origin) @ R.T
+    w = np.concatenate([F.sum(0), _cross(a, F).sum(0) + torque])
+    return f @ grad - w, delta, grad, f, a, w
+
+
+def _tangent(model, delta, grad, f, F, a):
+    """∂r/∂q: Σ f′ ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload) minus the load's own stiffness
+    (a force at a moving point: ∂τ/∂θ = F^ a^)."""
+    m = len(delta)
+    J = (grad.T * model.law.stiffness(delta)) @ grad \
+        + (f @ model.psi0.reshape(m, 36)).reshape(6, 6)
+    if len(F):
+        J[3:, 3:] -= np.einsum("kij,kjl->il", skew(F), skew(a))
+    return J
+
+
+def _step_pose(t, R, step):
+    return t + step[:3], rotation_matrix(step[3:]) @ R
+
+
 def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=None,
                       atol=None) -> Solution:
     """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) for forces F (k, 3) N at material points p (k, 3) m and a
     torque (3,) N·m (FORMULAS §11), by Newton with backtracking on ‖residual‖.
 
-    The Jacobian is the tangent stiffness Σ f′ ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload: exact
-    at q = 0, so convergence is quadratic near the preload and fast beyond) minus the load's
-    own stiffness (a force at a moving point: ∂τ/∂θ = F^ a^). Converged when the residual, with
-    torques over the length ℓ, is at most RTOL of the load's norm (or ``atol``, N, for no load).
+    The Jacobian is the tangent stiffness (:func:`_tangent`; exact at q = 0, so convergence is
+    quadratic near the preload and fast beyond). Converged when the residual, with torques over
+    the length ℓ, is at most RTOL of the load's norm (or ``atol``, N, for no load), and never
+    below the round-off floor ``model.noise``.
     """
-    g = model.grasp
-    o, ell = g.origin, model.length
-    law = model.law
-    if start is None:
-        t, R = np.zeros(3), np.eye(3)
-    else:
-        t, R = start.t.copy(), start.R.copy()
+    ell = model.length
+    t, R = (np.zeros(3), np.eye(3)) if start is None else (start.t.copy(), start.R.copy())
     F = np.asarray(F, float).reshape(-1, 3)
     p = np.asarray(p, float).reshape(-1, 3)
     torque = np.asarray(torque, float)
     load_norm = np.linalg.norm(_scale(np.concatenate([F.sum(0), torque]), ell))
-    if atol is None:
-        atol = 0.0
-    target = max(RTOL * load_norm, atol)
-
-    m = len(model.delta0)
-    psi_flat = model.psi0.reshape(m, 36)
-    Fsum = F.sum(0)
-    SF = skew(F)                                            # (k, 3, 3)
-
-    def residual(t, R):
-        delta, grad = overlaps(model, t, R, tip_shift)
-        f = law.force(delta)
-        a = (p - o) @ R.T                                   # load points about o + t
-        w = np.concatenate([Fsum, _cross(a, F).sum(0) + torque])
-        return f @ grad - w, delta, grad, f, a
-
-    r, delta, grad, f, a = residual(t, R)
-    norm = np.linalg.norm(_scale(r, ell))
+    target = max(RTOL * load_norm, atol or 0.0, model.noise)
+    st = _state(model, t, R, F, p, torque, tip_shift)
+    norm = np.linalg.norm(_scale(st[0], ell))
     it = 0
     while norm > target and it < MAX_ITERATIONS:
         it += 1
-        fp = law.stiffness(delta)
-        J = (grad.T * fp) @ grad + (f @ psi_flat).reshape(6, 6)
-        if len(F):                                          # the load's own stiffness F^ a^
-            J[3:, 3:] -= np.einsum("kij,kjl->il", SF, skew(a))
+        r, delta, grad, f, a, _ = st
         try:
-            step = -np.linalg.solve(J, r)
+            step = -np.linalg.solve(_tangent(model, delta, grad, f, F, a), r)
         except np.linalg.LinAlgError:
             break
         if not np.all(np.isfinite(step)):
             break
         lam, accepted = 1.0, False
         for _ in range(40):
-            t1 = t + lam * step[:3]
-            R1 = rotation_matrix(lam * step[3:]) @ R
-            r1, d1, g1, f1, a1 = residual(t1, R1)
-            n1 = np.linalg.norm(_scale(r1, ell))
+            t1, R1 = _step_pose(t, R, lam * step)
+            st1 = _state(model, t1, R1, F, p, torque, tip_shift)
+            n1 = np.linalg.norm(_scale(st1[0], ell))
             if n1 < norm:
                 accepted = True
                 break
             lam *= 0.5
         if not accepted:
             break
-        t, R, r, delta, grad, f, a, norm = t1, R1, r1, d1, g1, f1, a1, n1
+        t, R, st, norm = t1, R1, st1, n1
     rel = norm / load_norm if load_norm > 0 else norm
-    return Solution(t, R, delta, f, float(rel), it, bool(norm <= target))
+    return Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= target))
+
+
+def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solution, lam0):
+    """The load multiplier λ at which contact j's overlap is ``delta_target`` (0: it lifts
+    off; δ_lim: it reaches its stress limit) in equilibrium under λ·(F, torque).
+
+    Newton on the bordered system [Σ f ∇δ − λ w(q) = 0, δ_j(q) = δ_target] (unknowns q, λ)
+    with backtracking; the bordered Jacobian [[J − λ L, −w], [∇δ_jᵀ, 0]] stays regular where
+    the contact's own stiffness vanishes (f′ → 0 at lift-off), unlike a bracket on δ_j(λ),
+    whose value is ill-determined there. Returns (Solution, λ), Solution.converged False when
+    it fails.
+    """
+    ell = model.length
+    F = np.asarray(F, float).reshape(-1, 3)
+    p = np.asarray(p, float).reshape(-1, 3)
+    torque = np.asarray(torque, float)
+    unit = np.linalg.norm(_scale(np.concatenate([F.sum(0), torque]), ell))
+    ds = float(np.max(model.delta0))                        # overlap scale of the constraint
+    t, R, lam = start.t.copy(), start.R.copy(), float(lam0)
+
+    def merit(st, lam):
+        r, delta = st[0] + (1 - lam) * st[5], st[1]        # st at unit load: r = Σfg − w
+        e = _scale(r, ell) / unit
+        c = (delta[j] - delta_target) / ds
+        return float(np.sqrt(e @ e + c * c)), r
+
+    st = _state(model, t, R, F, p, torque)
+    norm, r = merit(st, lam)
+    it, ok = 0, False
+    while it < MAX_ITERATIONS:
+        rn = np.linalg.norm(_scale(r, ell))
+        if rn <= max(RTOL * lam * unit, model.noise) \
+                and abs(st[1][j] - delta_target) <= RTOL * ds:
+            ok = True
+            break
+        it += 1
+        _, delta, grad, f, a, w = st
+        B = np.zeros((7, 7))
+        B[:6, :6] = _tangent(model, delta, grad, f, lam * F, a)
+        B[:6, 6] = -w
+        B[6, :6] = grad[j]
+        rhs = -np.concatenate([r, [delta[j] - delta_target]])
+        try:
+            step = np.linalg.solve(B, rhs)
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(step)):
+            break
+        h, accepted = 1.0, False
+        for _ in range(40):
+            t1, R1 = _step_pose(t, R, h * step[:6])
+            lam1 = lam + h * step[6]
+            st1 = _state(model, t1, R1, F, p, torque)
+            n1, r1 = merit(st1, lam1)
+            if n1 < norm:
+                accepted = True
+                break
+            h *= 0.5
+        if not accepted:
+            break
+        t, R, lam, st, norm, r = t1, R1, lam1, st1, n1, r1
+    f = model.law.force(st[1])
+    res = float(np.linalg.norm(_scale(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
+    return Solution(t, R, st[1], f, res, it, ok and lam > 0), lam
 
 
 # --------------------------------------------------------------------------------------------
@@ -597,13 +665,14 @@ def _predict(model, sol: Solution, lam, which, d_limit):
     return float(np.min(cand))
 
 
-def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None):
+def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None):
     """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` ("lift": some overlap
     reaches 0; "stress": some force reaches its limit) happens, or None.
 
-    Bracketed from the solution at λ = 1 by linear extrapolation of the overlaps (re-predicted
-    after every safe solve, steps at least ×1.2), each solve warm-started from the last safe
-    one; then brentq to MULTIPLIER_RTOL. ``solve(lam, start) -> Solution``.
+    Bracketed from the solution at λ = 1 by linear extrapolation of the overlaps, aimed
+    ``OVERSHOOT`` past the predicted event (re-predicted after every safe solve), each solve
+    warm-started from the last safe one; then brentq to MULTIPLIER_RTOL in the narrow bracket.
+    ``solve(lam, start) -> Solution``.
     """
     def value(s):
         return _margin_value(model, s, which, d_limit)
@@ -614,20 +683,73 @@ def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_li
         lo, s_lo, hi = 0.0, ref, 1.0
     else:
         lo, s_lo, hi = 1.0, one, None
-        lam = _predict(model, one, 1.0, which, d_limit)
+        lam = OVERSHOOT * _predict(model, one, 1.0, which, d_limit)
         while hi is None:
             if lo >= MULTIPLIER_MAX:
                 return None
-            lam = float(np.clip(lam, 1.2 * lo, MULTIPLIER_MAX))
+            lam = float(np.clip(lam, (1 + 10 * MULTIPLIER_RTOL) * lo, MULTIPLIER_MAX))
             s = solve(lam, s_lo)
             if value(s) > 0:
                 nxt = _predict(model, s, lam, which, d_limit)
-                lo, s_lo, lam = lam, s, max(1.05 * nxt, 1.2 * lam)
+                lo, s_lo, lam = lam, s, OVERSHOOT * nxt
             else:
                 hi = lam
     start = s_lo
     return float(brentq(lambda lam: value(solve(lam, start) if lam > 0 else ref), lo, hi,
                         rtol=MULTIPLIER_RTOL))
+
+
+def _predict_each(model, sol: Solution, lam, which, d_limit):
+    """Per-contact linear extrapolation of the event multiplier (m,) (inf: not approaching)."""
+    rate = (sol.delta - model.delta0) / lam
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if which == "lift":
+            return np.where(rate < 0, model.delta0 / -rate, np.inf)
+        return np.where(rate > 0, (d_limit - model.delta0) / rate, np.inf)
+
+
+def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None,
+                    load=None):
+    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` ("lift": some overlap
+    reaches 0; "stress": some force reaches its limit, i.e. its overlap reaches δ_lim) happens,
+    or None.
+
+    The contact predicted first by linear extrapolation of the overlaps at λ = 1 is solved for
+    with the bordered Newton system of :func:`solve_event`; if another contact is past its
+    event there, it becomes the candidate (at most m switches). Where that fails (no
+    equilibrium on the way, or no contact approaching its event) the bracketing search of
+    :func:`_bracket_multiplier` decides. ``load`` = (F, p, torque) of the unit case.
+    """
+    def value(s):
+        return _margin_value(model, s, which, d_limit)
+
+    if value(ref) <= 0:
+        return 0.0
+    if load is not None and one.converged:
+        F, p, T = load
+        target_all = np.zeros_like(model.delta0) if which == "lift" else d_limit
+        pred = _predict_each(model, one, 1.0, which, d_limit)
+        start, tried = (one, 1.0) if value(one) > 0 else (ref, 0.0), set()
+        for _ in range(len(pred)):
+            j = int(np.argmin(pred))
+            if not np.isfinite(pred[j]) or j in tried:
+                break
+            tried.add(j)
+            sol, lam = solve_event(model, F, p, T, j, target_all[j], start[0],
+                                   min(pred[j], MULTIPLIER_MAX))
+            if not sol.converged:
+                break
+            if which == "lift":
+                over = -sol.delta / float(np.max(model.delta0))
+            else:
+                over = (sol.delta - d_limit) / d_limit
+            over[j] = -np.inf
+            if np.max(over) <= 10 * RTOL:           # no other contact is past its event
+                if start[1] == 1.0 and lam < 1.0 or start[1] == 0.0 and lam > 1.0:
+                    break                            # inconsistent with λ = 1: let brackets decide
+                return None if lam > MULTIPLIER_MAX else float(lam)
+            pred = np.where(over >= np.max(over), 0.0, pred)   # the worst offender next
+    return _bracket_multiplier(model, solve, ref, one, which, d_limit)
 
 
 def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solution,
@@ -655,12 +777,12 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
             if not prev.converged:
                 break
         one = prev if prev.converged else one
-    lift_mult = find_multiplier(model, solve, ref, one, "lift")
+    lift_mult = find_multiplier(model, solve, ref, one, "lift", load=(F, p, T))
     stress_mult = None
     d_limit = None
     if f_limit is not None:
         d_limit = model.law.overlap(f_limit)
-        stress_mult = find_multiplier(model, solve, ref, one, "stress", d_limit)
+        stress_mult = find_multiplier(model, solve, ref, one, "stress", d_limit, load=(F, p, T))
     q_lin, u_lin = linear_displacement(K, w, g.origin, X, stable)
     if u_lin is None:
         u_lin = [None] * len(names)
