@@ -165,7 +165,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         from .loads import hold_loads
 
         say("checking the load cases", 0.95)
-        fin, load_report = hold_loads(problem, contacts, fin)
+        fin, load_report = hold_loads(problem, contacts, fin, indices=plan.indices)
     timings["preload_and_analysis"] = time.perf_counter() - t
     if not fin.analysis.stable:
         from hertzfix.errors import PlanningError

@@ -48,8 +48,8 @@ from hertzfix.surface import skew
 
 from .finish import finish
 
-__all__ = ["hold_loads", "deflection_weight", "load_box", "check_margins", "MAX_ROUNDS",
-           "SAFETY_GROWTH"]
+__all__ = ["hold_loads", "deflection_weight", "load_box", "check_margins", "load_screen",
+           "repair_layout", "problem_wrenches", "MAX_ROUNDS", "SAFETY_GROWTH"]
 
 #: Rounds of the fixed point (solve, verify, tighten); each costs one conic re-solve and one
 #: nonlinear check of every case. Measured: the example parts settle in 1–3.
@@ -103,12 +103,33 @@ def _worst_deflection(results, name):
     return float(max(vals)) if vals else None
 
 
-def hold_loads(problem, contacts, fin):
+def hold_loads(problem, contacts, fin, indices=None):
     """The preload of ``contacts`` that holds every load case with the settings' margin.
 
-    Returns (Finished, report dict for plan.json). Raises PlanningError when no box preload
-    of this layout holds the loads (the message names the case and why).
+    Returns (Finished, report dict for plan.json). When this layout cannot hold the loads and
+    ``indices`` (its candidate indices) are given, the layout is repaired by a load-aware swap
+    search (:func:`repair_layout`, 7 contacts) and the preload chosen again. Raises
+    PlanningError when no box preload holds the loads (the message names the case and why).
     """
+    try:
+        return _hold(problem, contacts, fin)
+    except PlanningError as first:
+        if indices is None or len(indices) != problem.terms.G.shape[1] + 1:
+            raise
+        loads = loads_from_dict(problem.settings.loads)
+        new = repair_layout(problem, np.asarray(indices), loads,
+                            float(problem.settings.load_margin))
+        if new is None or set(new.tolist()) == set(np.asarray(indices).tolist()):
+            raise first from None
+        contacts = problem.terms.take(np.sort(new))
+        fin, rep = _hold(problem, contacts, finish(problem, contacts))
+        rep["layout_repaired"] = {"from": np.sort(indices).tolist(), "to": np.sort(new).tolist(),
+                                  "reason": str(first)}
+        return fin, rep
+
+
+def _hold(problem, contacts, fin):
+    """:func:`hold_loads` for a fixed layout."""
     s = problem.settings
     loads = loads_from_dict(s.loads)
     margin = float(s.load_margin)
@@ -172,3 +193,103 @@ def hold_loads(problem, contacts, fin):
         rep["deflection"] = {"point": name, "worst_m": _worst_deflection(results, name),
                              "linear_bound_m": bound, "lambda_min_Kx": lam}
     return fin, rep
+
+
+def problem_wrenches(problem, loads):
+    """Wrenches (C, 6) of the cases about the problem's origin (the centre of mass)."""
+    out = []
+    for c in loads.cases:
+        F, p = c.forces, c.points
+        if c.gravity is not None:
+            F = np.vstack([F, problem.mass * c.gravity])
+            p = np.vstack([p, problem.origin])
+        out.append(np.concatenate([F.sum(0), np.cross(p - problem.origin, F).sum(0) + c.torque]))
+    return np.array(out)
+
+
+def _cubic_roots(a, b, d):
+    """Positive roots (lower, upper) of a x³ − d x + b = 0 (a, d > 0, b >= 0), elementwise:
+    the ends of {x > 0 : a x² + b / x <= d}; NaN where empty. Trigonometric (Viète) form."""
+    p = -d / a
+    q = b / a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = 2 * np.sqrt(-p / 3)
+        arg = np.clip(3 * q / (p * r), -1.0, 1.0)
+        phi = np.arccos(arg) / 3
+        x0 = r * np.cos(phi)                                # the largest root
+        x1 = r * np.cos(phi - 4 * np.pi / 3)                # the middle root
+        real = 4 * p**3 + 27 * q**2 <= 0
+    lo = np.where(b > 0, x1, 0.0)
+    return np.where(real, lo, np.nan), np.where(real, x0, np.nan)
+
+
+def load_screen(problem, sets, wrenches, margin):
+    """Load-aware scores of 7-contact sets (B, 7): the screened quality at the largest preload
+    scale that holds every case in the linear box of the module docstring; below −1e9 (by how
+    far the scale window is empty) where no scale does; −inf without an equilibrium.
+
+    For m = 7 the equilibrium preloads are f = s v (v the positive null vector of Gᵀ); the
+    first-order K(s) = s^(1/3) K(1), so the overlap changes are Δδ(s) = s^(-1/3) Δδ(1), the
+    lift-off bound is s >= max_i (c_i (M Δδ⁻_i)^(3/2) / v_i)^(2/3), and the stress bound
+    (s v_i / c_i)^(2/3) + M s^(-1/3) Δδ⁺_i <= δ_lim,i is a cubic in x = s^(1/3).
+    """
+    t = problem.terms
+    sets = np.atleast_2d(sets)
+    G = t.G[sets]                                           # (B, 7, 6)
+    c = t.c[sets]
+    fmax = t.f_max[sets]
+    _, _, Vt = np.linalg.svd(np.swapaxes(G, 1, 2))
+    v = Vt[:, -1, :]
+    v = v * np.sign(v.sum(axis=1, keepdims=True))
+    vmax = np.abs(v).max(axis=1, keepdims=True)
+    positive = (v > 1e-9 * vmax).all(axis=1)
+    v = np.where(positive[:, None], v, 1.0)
+    s_hi = np.min(fmax / v, axis=1)
+    f_floor = problem.settings.min_force_fraction * fmax.min(axis=1)
+    s_lo = np.max(f_floor[:, None] / v, axis=1)
+    k1 = 1.5 * np.cbrt(c**2 * v)                            # f′ at s = 1 (Eq. 3)
+    K1 = np.einsum("bi,bij,bik->bjk", k1, G, G)
+    K1 = K1 + 1e-12 * np.trace(K1, axis1=1, axis2=2)[:, None, None] * np.eye(6)
+    dd = np.einsum("bij,bjc->bic", G, np.linalg.solve(K1, wrenches.T[None, :, :]))
+    down = margin * np.maximum(-dd, 0).max(axis=2)          # (B, 7) at s = 1
+    up = margin * np.maximum(dd, 0).max(axis=2)
+    s_lift = np.max((c * down**1.5 / v) ** (2 / 3), axis=1)
+    d_lim = np.cbrt((fmax / c) ** 2)
+    a = np.cbrt((v / c) ** 2)                               # preload overlap = a s^(2/3)
+    lo_x, hi_x = _cubic_roots(a, up, d_lim)
+    ok_all = np.all(np.isfinite(hi_x), axis=1)
+    s_need = np.maximum.reduce([s_lo, s_lift, np.nanmax(lo_x, axis=1) ** 3])
+    s_top = np.minimum(s_hi, np.nanmin(hi_x, axis=1) ** 3)
+    feasible = positive & ok_all & (s_need <= s_top)
+    s_best = np.where(feasible, s_top, s_hi)
+    Gw, Psiw = t.Gw[sets], t.Psiw[sets]
+    Kw = np.einsum("bi,bij,bik->bjk", k1 * np.cbrt(s_best)[:, None], Gw, Gw) \
+        + np.einsum("bi,bijk->bjk", v * s_best[:, None], Psiw)
+    lam = np.linalg.eigvalsh(Kw)[:, 0]
+    q = np.asarray(problem.quality(lam), dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        short = np.where(ok_all, np.log(np.maximum(s_need / s_top, 1.0)), 50.0)
+    score = np.where(feasible, q, -1e9 - short)
+    return np.where(positive, score, -np.inf)
+
+
+def repair_layout(problem, indices, loads, margin, max_rounds=20):
+    """Swap search from ``indices`` (7 candidate indices) on :func:`load_screen`: first to a
+    set that holds the loads in the linear box, then to the best such set. Returns the new
+    indices, or None when no set reachable by swaps holds them."""
+    w = problem_wrenches(problem, loads)
+    n = len(problem.terms)
+    cur = np.sort(indices)
+    q_cur = float(load_screen(problem, cur[None, :], w, margin)[0])
+    for _ in range(max_rounds):
+        outside = np.setdiff1d(np.arange(n), cur)
+        sets = np.repeat(cur[None, :], len(cur) * len(outside), axis=0)
+        pos = np.repeat(np.arange(len(cur)), len(outside))
+        sets[np.arange(len(sets)), pos] = np.tile(outside, len(cur))
+        q = np.concatenate([load_screen(problem, sets[i:i + 2048], w, margin)
+                            for i in range(0, len(sets), 2048)])
+        b = int(np.argmax(q))
+        if not q[b] > q_cur:
+            break
+        cur, q_cur = np.sort(sets[b]), float(q[b])
+    return cur if q_cur > -1e9 else None
