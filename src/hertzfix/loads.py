@@ -68,12 +68,26 @@ MULTIPLIER_MAX = 1e3
 #: Relative accuracy of the lift-off and stress multipliers found by bracketing (brentq): three
 #: digits are more than the load data (a cutting force known to ~10%) carries.
 MULTIPLIER_RTOL = 1e-3
+#: Backtracking halvings per Newton step (down to 1/4096 of it): a step that must be cut more
+#: means the tangent model is wrong there — the part is escaping along an unrestrained motion.
+LINE_SEARCH_HALVINGS = 12
+#: A solve stops when 5 accepted steps in a row each reduce the residual by less than this
+#: fraction (no equilibrium nearby: a load along a free motion creeps instead of converging).
+STAGNATION = 0.01
 #: The bracketing trial is aimed this far past the linearly extrapolated event, so that it
 #: usually lands just beyond it and brentq starts from a bracket a few percent wide.
 OVERSHOOT = 1.03
+#: A solution in which some tip centre has slid along the part's surface by more than this
+#: fraction of the tip radius (relative to the part) is not a held part: the part escapes along
+#: a motion the contacts do not restrain (e.g. a shaft spinning in a frictionless V-block), and
+#: the local surface model (exact near the contact only; faces end at edges) no longer holds.
+SLIDE_LIMIT = 0.1
+#: Multipliers below this fraction of the bracket are reported as 0 (the grasp does not resist
+#: the load's direction at all).
+TINY_MULTIPLIER = 1e-6
 #: Newton iterations per solve; a converging solve needs 2–6 (quadratic convergence from a
-#: warm start), so 60 only stops a solve that has no equilibrium to find (the part escapes).
-MAX_ITERATIONS = 60
+#: warm start), so 40 only stops a solve that has no equilibrium to find (the part escapes).
+MAX_ITERATIONS = 40
 #: Round-off of the residual per unit of f′·length: distances are differences of coordinates of
 #: size L, accurate to a few ulps (2.2e-16 each); measured 1.1e-16 on a torus with a 33 m spine.
 ROUNDOFF = 8 * 2.2e-16
@@ -418,6 +432,15 @@ def overlaps(model: ContactModel, t, R, tip_shift=None):
     return model.radii - s, grad
 
 
+def slide(model: ContactModel, sol) -> float:
+    """Largest tangential shift of a tip centre relative to the part, over its tip radius."""
+    g = model.grasp
+    y = g.origin + (model.centres - g.origin - sol.t) @ sol.R
+    e = y - model.centres
+    e = e - _dot(e, g.normals)[:, None] * g.normals
+    return float(np.max(np.sqrt(_dot(e, e)) / model.radii))
+
+
 @dataclass(frozen=True)
 class Solution:
     """A solved equilibrium: pose (t (3,) m, R (3, 3)), overlaps (m,) m, forces (m,) N,
@@ -492,7 +515,7 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
     target = max(RTOL * load_norm, atol or 0.0, model.noise)
     st = _state(model, t, R, F, p, torque, tip_shift)
     norm = np.linalg.norm(_scale(st[0], ell))
-    it = 0
+    it = slow = 0
     while norm > target and it < MAX_ITERATIONS:
         it += 1
         r, delta, grad, f, a, _ = st
@@ -503,7 +526,7 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
         if not np.all(np.isfinite(step)):
             break
         lam, accepted = 1.0, False
-        for _ in range(40):
+        for _ in range(LINE_SEARCH_HALVINGS):
             t1, R1 = _step_pose(t, R, lam * step)
             st1 = _state(model, t1, R1, F, p, torque, tip_shift)
             n1 = np.linalg.norm(_scale(st1[0], ell))
@@ -513,9 +536,16 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
             lam *= 0.5
         if not accepted:
             break
+        slow = slow + 1 if n1 > (1 - STAGNATION) * norm else 0
         t, R, st, norm = t1, R1, st1, n1
+        if slow >= 5 or slide(model, Solution(t, R, None, None, 0.0, 0, False)) \
+                > 10 * SLIDE_LIMIT:
+            break                          # creeping, or escaping along a free motion
     rel = norm / load_norm if load_norm > 0 else norm
-    return Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= target))
+    sol = Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= target))
+    if sol.converged and slide(model, sol) > SLIDE_LIMIT:   # escaped: not held
+        sol = Solution(t, R, st[1], st[3], float(rel), it, False)
+    return sol
 
 
 def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solution, lam0):
@@ -565,7 +595,7 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
         if not np.all(np.isfinite(step)):
             break
         h, accepted = 1.0, False
-        for _ in range(40):
+        for _ in range(LINE_SEARCH_HALVINGS):
             t1, R1 = _step_pose(t, R, h * step[:6])
             lam1 = lam + h * step[6]
             st1 = _state(model, t1, R1, F, p, torque)
@@ -579,7 +609,10 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
         t, R, lam, st, norm, r = t1, R1, lam1, st1, n1, r1
     f = model.law.force(st[1])
     res = float(np.linalg.norm(_scale(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
-    return Solution(t, R, st[1], f, res, it, ok and lam > 0), lam
+    sol = Solution(t, R, st[1], f, res, it, ok and lam > 0)
+    if sol.converged and slide(model, sol) > SLIDE_LIMIT:
+        sol = Solution(t, R, st[1], f, res, it, False)
+    return sol, lam
 
 
 # --------------------------------------------------------------------------------------------
@@ -695,8 +728,10 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
             else:
                 hi = lam
     start = s_lo
+    if lo == 0.0 and value(solve(TINY_MULTIPLIER * hi, ref)) <= 0:
+        return 0.0          # not even a millionth of the load is held (a free motion)
     return float(brentq(lambda lam: value(solve(lam, start) if lam > 0 else ref), lo, hi,
-                        rtol=MULTIPLIER_RTOL))
+                        rtol=MULTIPLIER_RTOL, xtol=TINY_MULTIPLIER * hi))
 
 
 def _predict_each(model, sol: Solution, lam, which, d_limit):
