@@ -58,6 +58,7 @@ SURFACES = {                       # principal curvatures (1/m), + convex
     "concave cylinder": (0.0, -30.0),
     "ellipsoid-like": (70.0, 20.0),
     "saddle": (35.0, -15.0),
+    "torus, nearly flat way": (50.0, 1e-5),     # its axis 100 km away: no cancellation
 }
 
 
@@ -79,6 +80,8 @@ def test_overlap_derivatives_match_eq9_and_prop41(name):
         return overlaps(model, q[:3], rotation_matrix(q[3:]))[0][0]
 
     assert delta(np.zeros(6)) == pytest.approx(d0, rel=1e-12)
+    ref = reference_pose(model)                   # the one-contact "grasp" is its own balance
+    assert np.abs(ref.delta - d0).max() < 1e-13 * d0 or not ref.converged
     h = 1e-6                                            # m and rad: δ is smooth on this scale
     E = np.eye(6) * h
     grad_fd = np.array([(delta(E[i]) - delta(-E[i])) / (2 * h) for i in range(6)])
@@ -391,3 +394,23 @@ def test_plan_deflection_needs_a_known_point(tmp_path, capsys):
                  str(BRACKET_LOADS), "--objective", "deflection:nowhere", *FAST])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "no point 'nowhere'" in err
+
+
+def test_cubic_roots_bound_the_stress_window():
+    from hertzfix.planners.loads import _cubic_roots
+
+    rng = np.random.default_rng(5)
+    a, b, d = rng.uniform(0.5, 2, 50), rng.uniform(0, 0.3, 50), rng.uniform(1, 3, 50)
+    lo, hi = _cubic_roots(a, b, d)
+    ok = np.isfinite(hi)
+    assert ok.sum() > 40
+    h = lambda x: a[ok] * x**2 + b[ok] / np.where(x > 0, x, np.inf)   # noqa: E731
+    np.testing.assert_allclose(h(hi[ok]), d[ok], rtol=1e-9)
+    pos = ok & (b > 0)
+    np.testing.assert_allclose(a[pos] * lo[pos] ** 2 + b[pos] / lo[pos], d[pos], rtol=1e-9)
+    mid = 0.5 * (lo[ok] + hi[ok])
+    assert np.all(h(mid) <= d[ok]) and np.all(h(1.01 * hi[ok]) > d[ok])
+    # no window where the minimum of a x² + b/x (at x = (b/2a)^(1/3)) exceeds d
+    x_min = np.cbrt(b / (2 * a))
+    empty = a * x_min**2 + b / np.where(x_min > 0, x_min, np.inf) > d
+    assert np.array_equal(~np.isfinite(hi), empty)

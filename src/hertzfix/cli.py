@@ -67,7 +67,7 @@ def _um(v):
 
 
 def _mult(x):
-    return "never (≤ 1e3)" if x is None else f"{x:.4g}×"
+    return "— (not below 1e3)" if x is None else f"{x:.4g}×"
 
 
 def format_loads(results, locating) -> str:

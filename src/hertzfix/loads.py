@@ -89,7 +89,7 @@ TINY_MULTIPLIER = 1e-6
 #: warm start), so 40 only stops a solve that has no equilibrium to find (the part escapes).
 MAX_ITERATIONS = 40
 #: Round-off of the residual per unit of f′·length: distances are differences of coordinates of
-#: size L, accurate to a few ulps (2.2e-16 each); measured 1.1e-16 on a torus with a 33 m spine.
+#: size L, accurate to a few ulps (2.2e-16 each).
 ROUNDOFF = 8 * 2.2e-16
 #: A principal curvature is treated as zero when |κ| r_tip is below this (exact CAD planes and
 #: cylinders carry exact zeros; mesh estimates are never this small unless flat), and the two
@@ -276,8 +276,9 @@ class Osculating:
 
     x, n: points (m, 3) m and inward normals (m, 3); flat: indices of planes; curved: indices
     of the others, each the set of points at distance 1/|κ_m| from a spine — a point (sphere),
-    a line (cylinder) or a circle (torus): spine point C (c, 3) m, axis (c, 3) unit (zero for a
-    sphere), line (c,) 1 for a cylinder, ring (c,) m the circle's radius (0 unless a torus),
+    a line (cylinder) or a circle (torus) — through the meridian's centre of curvature T0
+    (c, 3) m; axis (c, 3) unit (zero for a sphere); line (c,) 1 for a cylinder; u (c, 3) m,
+    for a torus the vector from its axis to T0 (|u| the circle's radius; zero otherwise);
     kappa (c,) 1/m the signed curvature κ_m across the spine (+ convex).
     """
 
@@ -285,10 +286,10 @@ class Osculating:
     n: np.ndarray
     flat: np.ndarray
     curved: np.ndarray
-    C: np.ndarray
+    T0: np.ndarray
     axis: np.ndarray
     line: np.ndarray
-    ring: np.ndarray
+    u: np.ndarray
     kappa: np.ndarray
 
 
@@ -317,15 +318,14 @@ def osculating(x, n, k, d, scale) -> Osculating:
     km, kp = kc[rows, jm], kc[rows, 1 - jm]
     is_cyl, is_sph = cyl[cur], sph[cur]
     is_tor = ~(is_cyl | is_sph)
-    tube = xc + nc / km[:, None]                            # centre of the meridian circle
-    with np.errstate(divide="ignore", invalid="ignore"):
-        A = np.where(is_tor[:, None], xc + nc / kp[:, None], tube)
+    T0 = xc + nc / km[:, None]                              # centre of the meridian circle
     # a cylinder's axis is its straight direction (the non-meridian one); a torus' is the
     # meridian's direction at x; a sphere has none
     axis = np.where(is_cyl[:, None], dc[rows, 1 - jm],
                     np.where(is_tor[:, None], dc[rows, jm], 0.0))
-    ring = np.where(is_tor, np.linalg.norm(tube - A, axis=1), 0.0)
-    return Osculating(x, n, np.flatnonzero(flat), cur, A, axis, is_cyl.astype(float), ring, km)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.where(is_tor[:, None], (1.0 / km - 1.0 / kp)[:, None] * nc, 0.0)
+    return Osculating(x, n, np.flatnonzero(flat), cur, T0, axis, is_cyl.astype(float), u, km)
 
 
 def _dot(a, b):
@@ -342,8 +342,11 @@ def _cross(a, b):
 def surface_distance(y, surf: Osculating):
     """Signed distance from points y (m, 3) m to the osculating surfaces ``surf`` (exact).
 
-    The closest spine point is P = C + line·h·a + ring·ŵ⊥ (w = y − C, h = w·a, w⊥ = w − h a),
-    the distance D = |y − P|, and s = sign(κ_m)(D − 1/|κ_m|).
+    With z = y − T0: the closest spine point is P = T0 for a sphere, T0 + (z·a) a for a
+    cylinder, and for a torus (circle of radius ρ = |u| about the axis, through T0)
+    P − T0 = [ρ z⊥ + (ρ − |z⊥ + u|) u] / |z⊥ + u|, ρ − |z⊥ + u| = −(|z⊥|² + 2 z⊥·u)/(ρ + |z⊥ + u|),
+    a form without the cancellation of the spine's large coordinates (a nearly flat direction
+    puts the axis metres away). D = |y − P| and s = sign(κ_m)(D − 1/|κ_m|).
 
     returns (s (m,) m, positive outside the part; n_c (m, 3) unit inward normal at the closest
     point, = −∇s).
@@ -357,13 +360,15 @@ def surface_distance(y, surf: Osculating):
         nc[i] = surf.n[i]
     i = surf.curved
     if len(i):
-        w = y[i] - surf.C
-        h = _dot(w, surf.axis)
-        perp = w - h[:, None] * surf.axis
-        rho = np.sqrt(_dot(perp, perp))
-        P = surf.C + (surf.line * h)[:, None] * surf.axis \
-            + (surf.ring / np.where(surf.ring > 0, rho, 1.0))[:, None] * perp
-        v = y[i] - P
+        z = y[i] - surf.T0
+        h = _dot(z, surf.axis)
+        zp = z - h[:, None] * surf.axis
+        rho = np.sqrt(_dot(surf.u, surf.u))
+        zu = np.sqrt(_dot(zp, zp) + 2 * _dot(zp, surf.u) + rho * rho)
+        gap = -(_dot(zp, zp) + 2 * _dot(zp, surf.u)) / np.where(rho > 0, rho + zu, 1.0)
+        ring = (rho[:, None] * zp + gap[:, None] * surf.u) / np.where(rho > 0, zu, 1.0)[:, None]
+        dP = (surf.line * h)[:, None] * surf.axis + np.where(rho[:, None] > 0, ring, 0.0)
+        v = z - dP
         D = np.sqrt(_dot(v, v))
         sign = np.sign(surf.kappa)                          # + convex, − concave
         s[i] = sign * (D - 1.0 / np.abs(surf.kappa))
@@ -380,7 +385,7 @@ class ContactModel:
     delta0 (m,) m, law (hertz.PointContact), psi0 (m, 6, 6) Ψ at the preload (for the Newton
     Jacobian), origin (3,) m, length m (scales torques in the residual norm), noise N: the
     round-off floor of the residual, ``ROUNDOFF`` · Σ f′_i L_i with L_i the largest length in
-    contact i's distance (a torus of a nearly flat direction has a spine metres away).
+    contact i's distance computation.
     """
 
     grasp: Grasp
@@ -407,7 +412,7 @@ def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
     surf = osculating(grasp.points, grasp.normals, grasp.part_curvatures,
                       grasp.part_directions, radii)
     L = radii + np.linalg.norm(grasp.points - grasp.origin, axis=1)
-    L[surf.curved] += np.linalg.norm(surf.C - surf.x[surf.curved], axis=1) + surf.ring
+    L[surf.curved] += np.linalg.norm(surf.T0 - surf.x[surf.curved], axis=1)
     noise = ROUNDOFF * float(np.sum(law.stiffness(delta0) * L))
     return ContactModel(grasp, surf, centres, radii, delta0, law, hessians_at(grasp, delta0),
                         analysis.length, noise)
@@ -722,6 +727,8 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
                 return None
             lam = float(np.clip(lam, (1 + 10 * MULTIPLIER_RTOL) * lo, MULTIPLIER_MAX))
             s = solve(lam, s_lo)
+            if which == "stress" and not s.converged:
+                return None        # the part escapes before any contact reaches its limit
             if value(s) > 0:
                 nxt = _predict(model, s, lam, which, d_limit)
                 lo, s_lo, lam = lam, s, OVERSHOOT * nxt
@@ -746,8 +753,9 @@ def _predict_each(model, sol: Solution, lam, which, d_limit):
 def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None,
                     load=None):
     """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` ("lift": some overlap
-    reaches 0; "stress": some force reaches its limit, i.e. its overlap reaches δ_lim) happens,
-    or None.
+    reaches 0, or the part escapes; "stress": some force reaches its limit, i.e. its overlap
+    reaches δ_lim, while the part is held) happens, or None (not below 1e3; for "stress" also
+    when the part is not held at the full load or escapes first).
 
     The contact predicted first by linear extrapolation of the overlaps at λ = 1 is solved for
     with the bordered Newton system of :func:`solve_event`; if another contact is past its
@@ -760,6 +768,8 @@ def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_li
 
     if value(ref) <= 0:
         return 0.0
+    if which == "stress" and not one.converged:
+        return None                # not held at the full load: the stress limit is moot
     if load is not None and one.converged:
         F, p, T = load
         target_all = np.zeros_like(model.delta0) if which == "lift" else d_limit
