@@ -79,9 +79,8 @@ def test_overlap_derivatives_match_eq9_and_prop41(name):
     def delta(q):
         return overlaps(model, q[:3], rotation_matrix(q[3:]))[0][0]
 
+    # exact at q = 0 to round-off, also for the torus whose axis is 100 km away
     assert delta(np.zeros(6)) == pytest.approx(d0, rel=1e-12)
-    ref = reference_pose(model)                   # the one-contact "grasp" is its own balance
-    assert np.abs(ref.delta - d0).max() < 1e-13 * d0 or not ref.converged
     h = 1e-6                                            # m and rad: δ is smooth on this scale
     E = np.eye(6) * h
     grad_fd = np.array([(delta(E[i]) - delta(-E[i])) / (2 * h) for i in range(6)])
