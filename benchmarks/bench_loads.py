@@ -127,8 +127,11 @@ def main(argv=None):
     args = ap.parse_args(argv)
     repeats = 2 if args.quick else 5
     rng = np.random.default_rng(12)
+    import os
+
     out = {"analysis": {}, "targets": {"analysis_s": TARGET_ANALYSIS_S,
-                                       "plan_ratio": TARGET_PLAN_RATIO}}
+                                       "plan_ratio": TARGET_PLAN_RATIO},
+           "load_average": list(os.getloadavg()), "cpus": os.cpu_count()}
     grasps = {"block_321": load_grasp(EX / "grasps" / "block_321.json"),
               "shaft_vblock": load_grasp(EX / "grasps" / "shaft_vblock.json")}
     plan_row = None
@@ -141,7 +144,8 @@ def main(argv=None):
     if args.json:
         print(json.dumps(out, indent=2))
         return out
-    print("analyze --loads: 10 load cases (nonlinear solve, multipliers, linear model, locating)")
+    print("analyze --loads: 10 load cases (nonlinear solve, multipliers, linear model, locating)"
+          f"; {out['cpus']} CPUs, load average {out['load_average'][0]:.2f}")
     print(f"  {'grasp':<16} {'contacts':>8} {'median s':>9} {'min s':>7} {'held':>5} "
           f"{'max resid':>10} {'|u−u_lin|/|u|':>14}")
     for name, r in out["analysis"].items():

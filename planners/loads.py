@@ -1,4 +1,5 @@
-"""Planning under load (issue 12 item 4): keep only preloads that hold every load case.
+"""Planning under load (issue 12 item 4; docs/theory.md §11): keep only preloads that hold
+every load case.
 
 The layout comes from the search (frequency screen) and the refinement as without loads; this
 module chooses its preload and checks it:
@@ -60,7 +61,8 @@ SAFETY_GROWTH = 1.25
 
 
 def deflection_weight(origin, point, length):
-    """W_x = Tᵀ diag(I, ℓ² I) T with T = [[I, −(x − o)^], [0, I]] (twist about o → about x).
+    """W_x = Tᵀ diag(I, ℓ² I) T with T = [[I, −(x − o)^], [0, I]] (twist about o → about x;
+    docs/theory.md §10–§11).
 
     origin, point : (3,) m;  length ℓ m  ->  (6, 6) SPD (kg-free: m², the units of |v_x|²).
     With K ⪰ λ W_x, the linear displacement of x under w obeys |u_x| <= sqrt(wᵀ W_x⁻¹ w) / λ.
@@ -72,7 +74,11 @@ def deflection_weight(origin, point, length):
 
 
 def load_box(fin, wrenches, f_limit, margin, safety, f_floor):
-    """The linearized box (lo, hi) (m,) N of module step 1 at the preload of ``fin``."""
+    """The linearized box (lo, hi) (m,) N of module step 1 at the preload of ``fin``:
+    Δδ = G K⁻¹ w (docs/theory.md §11), bounds through F = c δ^(3/2) (§6, Eq. 3).
+
+    wrenches (C, 6) N, N·m; f_limit (m,) N; margin M; safety s; f_floor N.
+    """
     a = fin.analysis
     G = np.array([c.gradient for c in a.contacts])
     dd = G @ np.linalg.solve(a.K, np.asarray(wrenches, float).T)      # (m, cases) m per load

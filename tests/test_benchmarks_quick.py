@@ -31,3 +31,11 @@ def test_bench_part_scaling_quick(capsys):
     assert all(r["faces"] > 1000 and r["total_s"] > 0 and r["maxrss_mib"] > 0 for r in rows)
     assert rows[1]["faces"] > rows[0]["faces"]
     assert math.isfinite(res["time_exponent"])
+
+
+def test_bench_loads_quick(capsys):
+    res = load("bench_loads").main(["--quick", "--json", "--no-plan"])
+    printed = json.loads(capsys.readouterr().out)
+    assert set(printed["analysis"]) == {"block_321", "shaft_vblock"}
+    for row in res["analysis"].values():
+        assert row["cases"] == 10 and row["median_s"] > 0 and row["max_residual"] <= 1e-6

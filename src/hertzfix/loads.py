@@ -5,7 +5,7 @@ applied at material points p_k of the part, a torque T and/or gravity (the weigh
 centre of mass). The part, held by one-sided Hertz contacts with spherical tips, moves by a
 finite rigid motion: a point x goes to X = o + t + R (x − o) (o the grasp's origin). Each contact's
 overlap is the exact overlap of the fixed tip sphere with the displaced part's osculating
-surface, δ_i = r_i − dist(y_i, ∂B) (FORMULAS §4, §11), and it carries f_i = F_i(max(δ_i, 0))
+surface, δ_i = r_i − dist(y_i, ∂B) (docs/theory.md §4, §11), and it carries f_i = F_i(max(δ_i, 0))
 (Eq. 3). Equilibrium Σ f_i ∇δ_i(q) = w(q) (§11) is solved by Newton's method with a
 backtracking line search on the residual, to a residual of ``RTOL`` of the load.
 
@@ -72,8 +72,10 @@ MULTIPLIER_RTOL = 1e-3
 #: means the tangent model is wrong there — the part is escaping along an unrestrained motion.
 LINE_SEARCH_HALVINGS = 12
 #: A solve stops when 5 accepted steps in a row each reduce the residual by less than this
-#: fraction (no equilibrium nearby: a load along a free motion creeps instead of converging).
+#: fraction, or are cut below SHORT_STEP of the Newton step (no equilibrium nearby: a load
+#: along a free motion creeps instead of converging; near an equilibrium full steps are taken).
 STAGNATION = 0.01
+SHORT_STEP = 1 / 64
 #: The bracketing trial is aimed this far past the linearly extrapolated event, so that it
 #: usually lands just beyond it and brentq starts from a bracket a few percent wide.
 OVERSHOOT = 1.03
@@ -246,7 +248,7 @@ def load_loads_dict(path) -> dict:
 
 def _point_loads(case: LoadCase, grasp: Grasp):
     """All forces of a case as (forces (k, 3) N, points (k, 3) m), gravity included as m·g at
-    the centre of mass (FORMULAS §11)."""
+    the centre of mass (docs/theory.md §11)."""
     F, p = case.forces, case.points
     if case.gravity is not None:
         mp = grasp.mass_properties
@@ -260,7 +262,7 @@ def _point_loads(case: LoadCase, grasp: Grasp):
 
 def case_wrench(case: LoadCase, grasp: Grasp):
     """The wrench w = [Σ F_k; Σ (p_k − o) × F_k + T] of a case at the undisplaced part
-    (FORMULAS §11): (6,) N, N·m, about the grasp's origin o."""
+    (docs/theory.md §11): (6,) N, N·m, about the grasp's origin o."""
     F, p = _point_loads(case, grasp)
     tau = np.cross(p - grasp.origin, F).sum(axis=0) + case.torque
     return np.concatenate([F.sum(axis=0), tau])
@@ -299,7 +301,7 @@ def osculating(x, n, k, d, scale) -> Osculating:
     torus — tube radius 1/κ_m along the direction of larger |κ| (the meridian, parallel to the
     torus axis at x) and the axis at x + n/κ_p, κ_p the other curvature (the parallel circle's
     normal curvature 1/distance-to-axis). All four have a closed-form distance and agree with
-    the part's surface to second order, which is what the overlap's Hessian Ψ sees (FORMULAS
+    the part's surface to second order, which is what the overlap's Hessian Ψ sees (docs/theory.md
     §4; the tests check Ψ by finite differences on each kind).
 
     x : (m, 3) m;  n : (m, 3) unit into the part;  k : (m, 2) 1/m, + convex;  d : (m, 2, 3);
@@ -422,7 +424,7 @@ def overlaps(model: ContactModel, t, R, tip_shift=None):
     """Exact overlaps of the tips with the part displaced by (t, R), and the gradients.
 
     t : (3,) m; R : (3, 3); tip_shift : (m,) m, optional tip displacement along its normal
-    (into the part; the locating error of FORMULAS §11).
+    (into the part; the locating error of docs/theory.md §11).
     returns (δ (m,) m, ∇δ (m, 6) about the displaced origin o + t, Eq. 9 at q).
     """
     g = model.grasp
@@ -461,7 +463,7 @@ class Solution:
 
 
 def rotation_matrix(theta):
-    """exp(θ^) by Rodrigues' formula (FORMULAS §1): θ (3,) rad -> (3, 3); series below 1e-8
+    """exp(θ^) by Rodrigues' formula (docs/theory.md §1): θ (3,) rad -> (3, 3); series below 1e-8
     rad, where the closed form's 1 − cos θ loses all digits."""
     theta = np.asarray(theta, dtype=float)
     a2 = float(theta @ theta)
@@ -504,7 +506,7 @@ def _step_pose(t, R, step):
 def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=None,
                       atol=None) -> Solution:
     """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) for forces F (k, 3) N at material points p (k, 3) m and a
-    torque (3,) N·m (FORMULAS §11), by Newton with backtracking on ‖residual‖.
+    torque (3,) N·m (docs/theory.md §11), by Newton with backtracking on ‖residual‖.
 
     The Jacobian is the tangent stiffness (:func:`_tangent`; exact at q = 0, so convergence is
     quadratic near the preload and fast beyond). Converged when the residual, with torques over
@@ -541,7 +543,7 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
             lam *= 0.5
         if not accepted:
             break
-        slow = slow + 1 if n1 > (1 - STAGNATION) * norm else 0
+        slow = slow + 1 if n1 > (1 - STAGNATION) * norm or lam < SHORT_STEP else 0
         t, R, st, norm = t1, R1, st1, n1
         if slow >= 5 or slide(model, Solution(t, R, None, None, 0.0, 0, False)) \
                 > 10 * SLIDE_LIMIT:
@@ -579,7 +581,7 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
 
     st = _state(model, t, R, F, p, torque)
     norm, r = merit(st, lam)
-    it, ok = 0, False
+    it, ok, slow = 0, False, 0
     while it < MAX_ITERATIONS:
         rn = np.linalg.norm(_scale(r, ell))
         if rn <= max(RTOL * lam * unit, model.noise) \
@@ -611,7 +613,10 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
             h *= 0.5
         if not accepted:
             break
+        slow = slow + 1 if n1 > (1 - STAGNATION) * norm or h < SHORT_STEP else 0
         t, R, lam, st, norm, r = t1, R1, lam1, st1, n1, r1
+        if slow >= 5:
+            break
     f = model.law.force(st[1])
     res = float(np.linalg.norm(_scale(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
     sol = Solution(t, R, st[1], f, res, it, ok and lam > 0)
@@ -638,7 +643,7 @@ def twist_between(sol: Solution, ref: Solution):
 
 
 def linear_displacement(K, w, origin, x, stable=True):
-    """The linear model (FORMULAS §11): q = K⁻¹ w (6,), and point displacements
+    """The linear model (docs/theory.md §11): q = K⁻¹ w (6,), and point displacements
     u = t + θ × (x − o) (k, 3) m at points x (k, 3).
 
     For a singular K (``stable`` False: a motion without stiffness) the least-squares q
@@ -862,7 +867,7 @@ def contact_force_limits(grasp: Grasp, stress_fraction: float | None = None):
     """Each contact's stress-limited force (m,) N, or None when no allowable stress is known.
 
     The ONE place the load analysis gets its force limits (today τ_max = 0.31 p_max <= G σ_a,
-    FORMULAS §6, via ``preload_cli.force_limits``; G defaults to 1 as for ``--preload``).
+    docs/theory.md §6, via ``preload_cli.force_limits``; G defaults to 1 as for ``--preload``).
     """
     from .preload_cli import force_limits
 

@@ -1,4 +1,4 @@
-"""Locating error: how a locator's position error moves the part (FORMULAS §11; Asada & By).
+"""Locating error: how a locator's position error moves the part (docs/theory.md §11; Asada & By).
 
 A tip displaced by ε_i along its normal (into the part) raises its overlap by ε_i; to first
 order the part moves by q = −K⁻¹ Σ_i f′_i ∇δ_i ε_i, and a material point x by
@@ -31,7 +31,7 @@ RANK_REL = 1e-9
 
 
 def pose_sensitivity(K, gradients, stiffness):
-    """dq/dε = −K⁻¹ Gᵀ diag(f′) (FORMULAS §11): (6, m), (m, rad) per m of tip error.
+    """dq/dε = −K⁻¹ Gᵀ diag(f′) (docs/theory.md §11): (6, m), (m, rad) per m of tip error.
 
     K : (6, 6) N/m | N | N·m/rad (Eq. 10);  gradients : (m, 6) ∇δ_i (Eq. 9);
     stiffness : (m,) f′_i N/m.
@@ -43,7 +43,7 @@ def pose_sensitivity(K, gradients, stiffness):
 def point_sensitivity(S, origin, x):
     """du/dε at material point x (3,) m for the pose sensitivity S (6, m): (3, m), m per m.
 
-    u = t + θ × (x − o) = [I, −(x − o)^] q (FORMULAS §11).
+    u = t + θ × (x − o) = [I, −(x − o)^] q (docs/theory.md §11).
     """
     A = np.hstack([np.eye(3), -skew(np.asarray(x, float) - origin)])
     return A @ S
