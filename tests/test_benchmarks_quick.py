@@ -49,3 +49,11 @@ def test_bench_stress_quick(capsys, tmp_path):
     for c in same:     # the same contacts carry more: the old rule under-used them
         assert sum(c["forces"]) > sum(before[c["name"]]["forces"])
         assert c["lowest_frequency_hz"] > before[c["name"]]["lowest_frequency_hz"]
+
+
+def test_bench_loads_quick(capsys):
+    res = load("bench_loads").main(["--quick", "--json", "--no-plan"])
+    printed = json.loads(capsys.readouterr().out)
+    assert set(printed["analysis"]) == {"block_321", "shaft_vblock"}
+    for row in res["analysis"].values():
+        assert row["cases"] == 10 and row["median_s"] > 0 and row["max_residual"] <= 1e-6

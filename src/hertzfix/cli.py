@@ -72,6 +72,48 @@ def format_summary(grasp, analysis, preload=None) -> str:
     return "\n".join(lines)
 
 
+def _um(v):
+    return "        —" if v is None else _fmt_vec(np.asarray(v) * 1e6, "{:+9.4f}")
+
+
+def _mult(x):
+    return "— (not below 1e3)" if x is None else f"{x:.4g}×"
+
+
+def format_loads(results, locating) -> str:
+    """The per-case tables of ``analyze --loads`` (displacements in µm) and the locating
+    errors (FORMULAS §11)."""
+    lines = []
+    for r in results:
+        state = "holds" if r.holds else "DOES NOT HOLD"
+        lines.append(f"load case '{r.name}': {state}; wrench {_fmt_vec(r.wrench, '{:+.4g}')} "
+                     "(N, N·m)")
+        lines.append(f"  lift-off at {_mult(r.lift_off_multiplier)} the load; stress limit at "
+                     f"{_mult(r.stress_multiplier)}")
+        if not r.converged:
+            lines.append("  no equilibrium found at the full load: the contacts cannot hold it")
+        lines.append(f"  {'point':<14} {'nonlinear µm':>33}   {'linear K⁻¹w µm':>33}")
+        for k, u in r.points.items():
+            lines.append(f"  {k:<14} {_um(u):>33}   {_um(r.linear_points[k]):>33}")
+        if r.forces is not None:
+            lifted = ", ".join(map(str, r.lifted_off)) or "none"
+            lines.append(f"  forces N {_fmt_vec(r.forces, '{:.4g}')}; lifted off: {lifted}")
+            if r.stress_ratios is not None:
+                lines.append(f"  stress ratios (p_max / limit) max {np.max(r.stress_ratios):.3f}"
+                             f" at contact {int(np.argmax(r.stress_ratios))}")
+        lines.append("")
+    loc = locating
+    cond = "∞" if loc.condition_number is None else f"{loc.condition_number:.4g}"
+    det = "deterministic" if loc.rank == 6 else "NOT deterministic (a motion is unrestrained)"
+    lines.append(f"locating error per 1 µm locator error: wrench matrix rank {loc.rank} ({det}), "
+                 f"condition number {cond}")
+    lines.append(f"  {'point':<14} {'RSS µm':>9} {'worst µm':>9}")
+    for k, (rss, worst, exact) in loc.points.items():
+        lines.append(f"  {k:<14} {rss * 1e6:9.4g} {worst * 1e6:9.4g}"
+                     + ("" if exact else "  (worst: upper bound)"))
+    return "\n".join(lines)
+
+
 def cmd_analyze(args) -> int:
     from .grasp import analyze
     from .io import analysis_to_dict, load_grasp, write_json_atomic
@@ -95,10 +137,30 @@ def cmd_analyze(args) -> int:
         raise
     out = analysis_to_dict(analysis)
     out.update(extra)
+    from .locating import locating_report, locating_to_dict
+
+    results, points = None, {}
+    if args.loads:
+        from .loads import analyze_loads, contact_force_limits, load_loads, loads_to_dict
+
+        loads = load_loads(args.loads)
+        points = loads.points
+        try:
+            results = analyze_loads(grasp, analysis, loads,
+                                    contact_force_limits(grasp, args.criterion,
+                                                         args.safety_factor))
+        except HertzfixError as exc:
+            exc.args = (f"{args.loads}: {exc}",) + exc.args[1:]
+            raise
+        out["loads"] = loads_to_dict(results)
+    locating = locating_report(grasp, analysis, points)
+    out["locating"] = locating_to_dict(locating)
     if args.json == "-":
         sys.stdout.write(json.dumps(out, indent=2, allow_nan=False) + "\n")
     else:
         print(format_summary(grasp, analysis, preload_note))
+        print()
+        print(format_loads(results or [], locating))
         if args.json:
             write_json_atomic(args.json, out)
             print(f"\nwrote {args.json}")
@@ -129,6 +191,38 @@ def _positive(text):
     return v
 
 
+def _objective(text):
+    """--objective: frequency, scaled, or deflection:NAME (a named point of --loads)."""
+    if text in ("frequency", "scaled"):
+        return text
+    if text.startswith("deflection:") and len(text) > len("deflection:"):
+        return text
+    raise argparse.ArgumentTypeError(f"expected frequency, scaled or deflection:NAME, got "
+                                     f"{text!r}")
+
+
+def _load_settings(args):
+    """(objective, loads dict or None, deflection point or None) from the plan options."""
+    from .errors import InvalidInput
+
+    objective, point = args.objective, None
+    if objective.startswith("deflection:"):
+        objective, point = "frequency", objective.split(":", 1)[1]
+        if not args.loads:
+            raise InvalidInput(f"--objective deflection:{point} needs --loads (the load cases "
+                               "and the named point)")
+    loads = None
+    if args.loads:
+        from .loads import load_loads_dict
+
+        loads = load_loads_dict(args.loads)
+        if point is not None and point not in loads.get("points", {}):
+            names = ", ".join(loads.get("points", {})) or "none"
+            raise InvalidInput(f"--objective deflection:{point}: {args.loads} has no point "
+                               f"'{point}' (points: {names})")
+    return objective, loads, point
+
+
 def plan_settings(args):
     """PlanSettings from the ``plan`` options (lengths converted from --units to metres)."""
     from .errors import InvalidInput
@@ -152,10 +246,12 @@ def plan_settings(args):
     from .preload_cli import refuse_stress_fraction
 
     refuse_stress_fraction(args)
+    objective, loads, point = _load_settings(args)
     return PlanSettings(
+        loads=loads, load_margin=args.load_margin, deflection_point=point,
         contacts=args.contacts, tip_radius=args.tip_radius * u,
         tip_material=parse_material(args.tip_material),
-        part_material=parse_material(args.part_material), objective=args.objective,
+        part_material=parse_material(args.part_material), objective=objective,
         length=None if args.length is None else args.length * u,
         safety_factor=args.safety_factor, criterion=args.criterion,
         total_force=args.total_force, candidates=args.candidates,
@@ -227,6 +323,18 @@ def cmd_plan(args) -> int:
                   f"({min(spread) / max(spread) * 100:.1f}% of best)"
                   + (f"; {len(result.restarts) - len(spread)} found no equilibrium set"
                      if len(spread) < len(result.restarts) else ""))
+        if result.loads is not None:
+            for case in result.loads["cases"]:
+                pts = "; ".join(f"|u_{k}| {np.linalg.norm(v) * 1e6:.4g} µm"
+                                for k, v in case["points"].items() if v is not None)
+                lift, stress = case["lift_off_multiplier"], case["stress_multiplier"]
+                print(f"  load '{case['name']}': {'holds' if case['holds'] else 'DOES NOT HOLD'}"
+                      f"; lift-off at {'never' if lift is None else f'{lift:.3g}×'}, stress "
+                      f"limit at {'never' if stress is None else f'{stress:.3g}×'}; {pts}")
+            d = result.loads.get("deflection")
+            if d is not None:
+                print(f"  deflection at '{d['point']}': worst {d['worst_m'] * 1e6:.4g} µm "
+                      f"(linear bound {d['linear_bound_m'] * 1e6:.4g} µm)")
         print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png")
     return 0
 
@@ -303,8 +411,15 @@ def _add_plan_options(q, out_help="output folder"):
                    help="contact model steering the search: Hertz with curvature (default), "
                    "Hertz first order only, or classic linear springs matched to Hertz at the "
                    "nominal preload; the final preload and analysis always use full Hertz")
-    q.add_argument("--objective", choices=["frequency", "scaled"], default="frequency",
-                   help="lowest natural frequency (default) or λ_min of the scaled K̄")
+    q.add_argument("--objective", type=_objective, default="frequency",
+                   metavar="frequency|scaled|deflection:NAME",
+                   help="lowest natural frequency (default), λ_min of the scaled K̄, or the "
+                   "worst displacement of the named point NAME of --loads over the cases")
+    q.add_argument("--loads", metavar="LOADS", default=None,
+                   help="load cases (hertzfix.loads/1, SI, the part file's frame in metres) "
+                   "that the plan must hold")
+    q.add_argument("--load-margin", type=_positive, default=1.0, metavar="M",
+                   help="lift-off and stress multipliers of every case at least M (default 1)")
     q.add_argument("--length", type=_positive, default=None,
                    help="characteristic length for --objective scaled, in --units "
                    "(default: radius of gyration)")
@@ -346,6 +461,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_stress_options(a)
     a.add_argument("--total-force", type=float, default=None, metavar="F",
                    help="total clamping budget Σ f_i <= F, in N")
+    a.add_argument("--loads", metavar="LOADS", default=None,
+                   help="load cases (hertzfix.loads/1 JSON): nonlinear equilibrium, lift-off "
+                   "and stress multipliers, displacements at named points")
     a.set_defaults(func=cmd_analyze)
 
     q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY)")
