@@ -185,9 +185,10 @@ def _no_equilibrium_message(problem) -> str:
             "equilibrium preload; try more contacts or --candidates")
 
 
-def write_plan(result: PlanResult, out_dir, render=True) -> dict:
-    """Write DIR/plan.png, DIR/convergence.png and then DIR/plan.json, each atomically (the JSON
-    last: a folder whose plan.json exists holds a complete plan). Returns the plan dict."""
+def write_plan(result: PlanResult, out_dir, render=True, html=True) -> dict:
+    """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html (``html``) and then DIR/plan.json,
+    each atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
+    Returns the plan dict."""
     from hertzfix.render import render_convergence, render_plan
 
     out = Path(out_dir)
@@ -211,5 +212,9 @@ def write_plan(result: PlanResult, out_dir, render=True) -> dict:
                                title=f"{p.settings.planner}: best quality against time",
                                ylabel="lowest natural frequency (Hz)"
                                if p.settings.objective == "frequency" else "λ_min of K̄")
+    if html:
+        from hertzfix.html import write_page
+
+        write_page(out / "plan.html", data, p.part.mesh)
     write_json_atomic(out / "plan.json", data)
     return data

@@ -196,9 +196,10 @@ def _check_folder(folder: Path, path: Path, sha256: str, force: bool):
                            "--force to overwrite it or choose another --out")
 
 
-def plan_one(path, out_dir, name, settings: PlanSettings, units="mm", force=False) -> PartRecord:
+def plan_one(path, out_dir, name, settings: PlanSettings, units="mm", force=False,
+             html=True) -> PartRecord:
     """Plan one part and write ``out_dir/name/`` (the task of a batch; never raises for a part's
-    own failure: it returns a record with status "failed")."""
+    own failure: it returns a record with status "failed"); ``html``: write plan.html."""
     t0 = time.perf_counter()
     path = Path(path)
     sha = None
@@ -208,7 +209,7 @@ def plan_one(path, out_dir, name, settings: PlanSettings, units="mm", force=Fals
             sha = _file_sha256(path)
             folder = Path(out_dir) / name
             _check_folder(folder, path, sha, force)
-            data = write_plan(plan_part(path, settings, units=units), folder)
+            data = write_plan(plan_part(path, settings, units=units), folder, html=html)
             rec = _record_from_plan(path, name, data, "ok", None)
         except HertzfixError as exc:
             rec = PartRecord(str(path), name, sha, "failed", str(exc))
@@ -271,7 +272,8 @@ def _local_client(n_workers: int):
 
 
 def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None, progress=None,
-               *, units: str = "mm", force: bool = False) -> list[PartRecord]:
+               *, units: str = "mm", force: bool = False,
+               html: bool = True) -> list[PartRecord]:
     """Plan every part (files, or folders searched for STL/OBJ/PLY) with the same settings.
 
     parts : paths; settings : PlanSettings; out_dir : OUT (created); client : a
@@ -279,7 +281,7 @@ def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None
     number of local worker processes (default: the usable cores; 1, or a single part to plan:
     an in-process loop without Dask); progress : ``progress(stage, fraction)`` (e.g.
     :class:`hertzfix.progress.Progress`); units : of the part files; force : overwrite plans of
-    other files found in a part's folder.
+    other files found in a part's folder; html : write each part's plan.html.
 
     Returns the records in the order of the parts. On KeyboardInterrupt the tasks are cancelled,
     a cluster started here is closed, and the summary holds every finished part.
@@ -330,10 +332,11 @@ def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None
     try:
         if client is None or not todo:
             for i in todo:
-                done(i, plan_one(paths[i], out, names[i], settings, units, force))
+                done(i, plan_one(paths[i], out, names[i], settings, units, force, html))
         else:
             _run_on(client, todo, paths, names, done,
-                    lambda i: (plan_one, paths[i], out, names[i], settings, units, force))
+                    lambda i: (plan_one, paths[i], out, names[i], settings, units, force,
+                               html))
     finally:
         if own is not None:
             own.close()

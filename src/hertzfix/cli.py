@@ -87,7 +87,26 @@ def cmd_analyze(args) -> int:
         if args.json:
             write_json_atomic(args.json, out)
             print(f"\nwrote {args.json}")
+    if args.html:
+        _write_analysis_page(args.html, args.grasp, grasp, out)
+        if args.json != "-":
+            print(f"wrote {args.html}")
     return 0
+
+
+def _write_analysis_page(path, grasp_file, grasp, analysis_dict):
+    """``analyze --html``: the page of a grasp and its analysis; when the grasp file is a plan,
+    its part (if the file is found unchanged) and its plan facts come along."""
+    from .html import plan_mesh, write_page
+    from .io import grasp_to_dict
+
+    page = {"grasp": grasp_to_dict(grasp), "analysis": analysis_dict,
+            "title": os.path.basename(grasp_file)}
+    mesh, part_info, notes = plan_mesh(grasp_file)
+    if part_info is not None:
+        page["part"] = part_info
+    page["notes"] = notes
+    write_page(path, page, mesh)
 
 
 def _floats(text, n_min, n_max, what):
@@ -190,7 +209,7 @@ def cmd_plan(args) -> int:
                            reserve=FINISH_RESERVE + RENDER_RESERVE)
     finally:
         bar.close()
-    write_plan(result, args.out)
+    write_plan(result, args.out, html=not args.no_html)
     a = result.finished.analysis
     if not args.quiet:
         unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"
@@ -209,7 +228,8 @@ def cmd_plan(args) -> int:
                   f"({min(spread) / max(spread) * 100:.1f}% of best)"
                   + (f"; {len(result.restarts) - len(spread)} found no equilibrium set"
                      if len(spread) < len(result.restarts) else ""))
-        print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png")
+        print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png"
+              + ("" if args.no_html else ", plan.html"))
     return 0
 
 
@@ -227,7 +247,8 @@ def cmd_plan_batch(args) -> int:
     bar = Progress(enabled=False if args.quiet else None)
     try:
         recs = plan_batch(args.paths, settings, out, client=client, workers=args.workers,
-                          progress=bar, units=args.units, force=args.force)
+                          progress=bar, units=args.units, force=args.force,
+                          html=not args.no_html)
     except KeyboardInterrupt:
         bar.close()
         print(f"hertzfix: interrupted; finished parts are listed in {out / 'summary.csv'}",
@@ -290,6 +311,8 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--force", action="store_true",
                    help="overwrite a plan of another part in --out")
     q.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    q.add_argument("--no-html", action="store_true",
+                   help="do not write plan.html (the interactive, self-contained page)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -309,6 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="largest shear stress at most G times the allowable (0 < G <= 1)")
     a.add_argument("--total-force", type=float, default=None, metavar="F",
                    help="total clamping budget Σ f_i <= F, in N")
+    a.add_argument("--html", metavar="OUT", help="write the grasp and its analysis as an "
+                   "interactive, self-contained page (with the part when GRASP is a plan whose "
+                   "part file is found)")
     a.set_defaults(func=cmd_analyze)
 
     q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY)")

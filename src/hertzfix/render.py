@@ -20,7 +20,7 @@ import numpy as np
 from .errors import InvalidInput
 from .io import write_bytes_atomic
 
-__all__ = ["DISPLAY_UNITS", "render_plan", "render_convergence"]
+__all__ = ["DISPLAY_UNITS", "display_mesh", "render_plan", "render_convergence"]
 
 #: Display unit name -> factor from metres.
 DISPLAY_UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0, "um": 1e6, "µm": 1e6, "in": 1 / 0.0254}
@@ -115,6 +115,12 @@ def _display_mesh(mesh, max_faces):
         cell *= 1.25
     rng = np.random.default_rng(0)
     return vertices, faces[np.sort(rng.choice(len(faces), max_faces, replace=False))]
+
+
+def display_mesh(mesh, max_faces):
+    """Vertices (v, 3) m and faces (f, 3) int of ``mesh`` with at most ``max_faces`` faces, for
+    display (plan.png and plan.html); the mesh itself when it is small enough."""
+    return _display_mesh(mesh, max_faces)
 
 
 def _shade(tri):
