@@ -185,10 +185,11 @@ def _no_equilibrium_message(problem) -> str:
             "equilibrium preload; try more contacts or --candidates")
 
 
-def write_plan(result: PlanResult, out_dir, render=True, html=True) -> dict:
-    """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html (``html``) and then DIR/plan.json,
-    each atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
-    Returns the plan dict."""
+def write_plan(result: PlanResult, out_dir, render=True, html=None) -> dict:
+    """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html and then DIR/plan.json, each
+    atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
+    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). Returns the
+    plan dict."""
     from hertzfix.render import render_convergence, render_plan
 
     out = Path(out_dir)
@@ -212,7 +213,7 @@ def write_plan(result: PlanResult, out_dir, render=True, html=True) -> dict:
                                title=f"{p.settings.planner}: best quality against time",
                                ylabel="lowest natural frequency (Hz)"
                                if p.settings.objective == "frequency" else "λ_min of K̄")
-    if html:
+    if render if html is None else html:
         from hertzfix.html import write_page
 
         write_page(out / "plan.html", data, p.part.mesh)

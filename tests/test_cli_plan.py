@@ -28,7 +28,8 @@ def planned(tmp_path_factory):
 def test_plan_writes_the_folder(planned):
     code, out = planned
     assert code == 0
-    assert sorted(p.name for p in out.iterdir()) == ["convergence.png", "plan.json", "plan.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["convergence.png", "plan.html", "plan.json",
+                                                     "plan.png"]
     data = json.loads((out / "plan.json").read_text())
     assert data["format"] == "hertzfix.plan/1"
     assert data["part"]["file"].endswith("shaft_flat.stl")
