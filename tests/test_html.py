@@ -10,6 +10,7 @@ import copy
 import io
 import json
 import math
+import os
 import re
 from html.parser import HTMLParser
 from pathlib import Path
@@ -392,8 +393,9 @@ def test_analyze_html_of_a_grasp_file(tmp_path, capsys):
 
 # ----------------------------------------------------------------------------- browser
 
+#: CI (.ci/run) sets HERTZFIX_REQUIRE_BROWSER=1: there a missing browser fails the tests.
 needs_chromium = pytest.mark.skipif(
-    find_chromium() is None,
+    find_chromium() is None and not os.environ.get("HERTZFIX_REQUIRE_BROWSER"),
     reason="chromium not found: install Debian's chromium (apt-get install chromium; .ci/run "
            "does) or set HERTZFIX_CHROMIUM to run plan.html in a headless browser")
 
@@ -415,7 +417,7 @@ def view_pixels(report):
 def test_plan_page_renders_in_headless_chromium(planned, plan_dict, tmp_path):
     try:
         r = load_page(planned / "plan.html", expressions={"rows": ROWS, "view": VIEW})
-    except BrowserError as exc:
+    except BrowserError as exc:     # e.g. HERTZFIX_REQUIRE_BROWSER set and no chromium
         pytest.fail(str(exc))
     (tmp_path / "plan_page.png").write_bytes(r.screenshot)
     assert r.status == "ready", r.errors
