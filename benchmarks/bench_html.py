@@ -133,12 +133,12 @@ def main(argv=None) -> int:
         return 0
     print(f"plan.html in headless Chromium ({os.cpu_count()} CPUs, load average {load:.1f}; "
           "browser figures are medians)")
-    head = (f"{'part':<34} {'faces':>8} {'shown':>8} {'page MB':>8} {'build s':>8} "
+    head = (f"{'part':<46} {'faces':>8} {'shown':>8} {'page MB':>8} {'build s':>8} "
             f"{'load s':>7} {'task s':>7} {'script s':>8} {'CPU s':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['part']:<34} {r['faces']:>8} {r['display_faces']:>8} {r['page_mb']:>8.2f} "
+        print(f"{r['part']:<46} {r['faces']:>8} {r['display_faces']:>8} {r['page_mb']:>8.2f} "
               f"{r['build_s']:>8.2f} {r.get('load_s', np.nan):>7.2f} "
               f"{r.get('task_s', np.nan):>7.2f} {r.get('script_s', np.nan):>8.2f} "
               f"{r.get('cpu_s', np.nan):>6.2f}")

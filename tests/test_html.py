@@ -307,6 +307,8 @@ def test_optional_keys_add_columns_panels_and_hover(plan_dict, mesh):
     assert "(finger governs)" in c[2]["hover"] and "surface cone (region 12, face 102)" in \
         c[2]["hover"]
     assert "stress ratio n/a" in c[3]["hover"] and c[3]["colour"] == "#9e9e9e"
+    assert "tresca, SF 1.5" in c[1]["hover"] and "FAILED edge_margin" in c[1]["hover"]
+    assert "clearance 0.1 mm, edge distance 3 mm, checks passed" in c[0]["hover"]
     cut, grav = data["loads"]
     assert cut["lifted_off"] == [1, 4] and grav["lifted_off"] == []
     assert "does NOT hold" in cut["text"] and "tool: 2.236 µm" in cut["text"]
@@ -366,11 +368,14 @@ def test_bad_plan_is_refused_in_one_line():
 
 # ----------------------------------------------------------------------------- CLI
 
-def test_no_html_skips_the_page(tmp_path):
+@pytest.mark.parametrize("command", ["plan", "plan-batch"])
+def test_no_html_skips_the_page(tmp_path, command):
     out = tmp_path / "p"
-    assert main(["plan", str(PARTS / "shaft_flat.stl"), "--out", str(out), "--no-html",
-                 *FAST]) == 0
-    assert (out / "plan.json").exists() and not (out / "plan.html").exists()
+    extra = ["--workers", "1"] if command == "plan-batch" else []
+    assert main([command, str(PARTS / "shaft_flat.stl"), "--out", str(out), "--no-html",
+                 *extra, *FAST]) == 0
+    folder = out / "shaft_flat" if command == "plan-batch" else out
+    assert (folder / "plan.json").exists() and not (folder / "plan.html").exists()
 
 
 def test_analyze_html_of_a_plan_brings_the_part(planned, tmp_path, capsys):
@@ -461,3 +466,21 @@ def test_rows_highlight_and_load_cases_in_headless_chromium(plan_dict, mesh, tmp
     assert r.values["details"].startswith("contact 2")
     assert r.values["lifted"] == ["1", "4"]
     assert r.values["info"].startswith("cut: largest motion of the part")
+
+
+def test_plan_mesh_explains_a_missing_or_changed_part(plan_dict, tmp_path):
+    from hertzfix.html import plan_mesh
+
+    p = copy.deepcopy(plan_dict)
+    p["part"]["file"] = str(tmp_path / "gone.stl")
+    (tmp_path / "missing.json").write_text(json.dumps(p))
+    mesh, part, notes = plan_mesh(tmp_path / "missing.json")
+    assert mesh is None and part["file"].endswith("gone.stl")
+    assert notes == [f"The plan's part file {tmp_path / 'gone.stl'} was not found: the contacts "
+                     "are shown alone."]
+    changed = tmp_path / "changed.stl"
+    changed.write_bytes((PARTS / "l_bracket.stl").read_bytes() + b"\0")
+    p["part"]["file"] = str(changed)
+    (tmp_path / "changed.json").write_text(json.dumps(p))
+    mesh, _, notes = plan_mesh(tmp_path / "changed.json")
+    assert mesh is None and "changed since the plan was made" in notes[0]

@@ -23,8 +23,9 @@ EXIT_USAGE = 2
 #: When the command started: ``plan --time-limit`` counts from here.
 _T0 = time.perf_counter()
 #: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png (measured
-#: ~1.5–2 s on the example parts, decimated above 20k faces).
-RENDER_RESERVE = 2.0
+#: ~1.5–2 s on the example parts, decimated above 20k faces) and to write plan.html (0.2–0.3 s
+#: for 1k–100k faces, benchmarks/bench_html.py).
+RENDER_RESERVE = 2.5
 
 
 def _fmt_vec(v, spec="{:+.4g}"):

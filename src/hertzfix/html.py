@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidInput
+from .errors import HertzfixError, InvalidInput
 from .io import write_bytes_atomic
 
 __all__ = [
@@ -319,6 +319,13 @@ def _contacts(plan) -> list[dict]:
             "surface": v.get("surface", c.get("surface")),
             "region": v.get("region", c.get("region")),
             "face": v.get("face", c.get("face")),
+            "criterion": a.get("criterion") if isinstance(a.get("criterion"), str) else None,
+            "safety_factor": _num(a.get("safety_factor")),
+            "force_limit": _num(a.get("force_limit")),
+            "limit": a.get("limit") if isinstance(a.get("limit"), str) else None,
+            "law": a.get("law") if isinstance(a.get("law"), str) else None,
+            "clearance": _num(v.get("clearance_m")),
+            "edge_distance": _num(v.get("edge_distance_m")),
             "verified": v.get("passed") if isinstance(v.get("passed"), bool) else None,
             "failed": [str(x) for x in v.get("failed", []) or []],
         })
@@ -350,7 +357,23 @@ def _hover(i, c) -> str:
     a, b = c["semi_axes"]
     if a is not None and b is not None:
         lines.append(f"ellipse a × b = {a * 1e3:.3g} × {b * 1e3:.3g} mm, "
-                     f"e = {_fmt(c['eccentricity'], '.3f')}")
+                     f"e = {_fmt(c['eccentricity'], '.3f')}"
+                     + (f" ({c['law']} contact)" if c["law"] else ""))
+    limit = [x for x in (c["criterion"], f"SF {c['safety_factor']:.3g}"
+                         if c["safety_factor"] is not None else None) if x]
+    if c["force_limit"] is not None:
+        limit.append(f"force limit {c['force_limit']:.4g} N"
+                     + (f" ({c['limit']})" if c["limit"] else ""))
+    if limit:
+        lines.append(", ".join(limit))
+    checks = [f"{label} {x * 1e3:.3g} mm" for label, x in
+              (("clearance", c["clearance"]), ("edge distance", c["edge_distance"]))
+              if x is not None]
+    if c["verified"] is not None:
+        checks.append("checks passed" if c["verified"] else
+                      "FAILED " + (", ".join(c["failed"]) or "checks"))
+    if checks:
+        lines.append(", ".join(checks))
     return f"<b>{_e(lines[0])}</b><br>" + "<br>".join(_e(s) for s in lines[1:])
 
 
@@ -513,8 +536,10 @@ def _header(plan, rows) -> str:
         verdict = "passed" if passed is True else "FAILED" if passed is False else "?"
         bad = [f"contact {i}: {', '.join(c['failed'])}" for i, c in enumerate(rows)
                if c["failed"]]
+        flags = [str(k) for k, x in ver.items() if x is True and k != "passed"]
         items.append(("verification", f"{verdict} ({checks})"
-                      + (f"; {'; '.join(bad)}" if bad else "")))
+                      + (f"; {'; '.join(bad)}" if bad else "")
+                      + (f"; flags: {', '.join(flags)}" if flags else "")))
     else:
         items.append(("verification", "not recorded in this plan"))
     cls = {"stable": "ok" if stable is True else "bad" if stable is False else "",
@@ -623,7 +648,8 @@ def build_page(plan: dict, mesh=None, *, max_faces: int = MAX_DISPLAY_FACES,
     """
     data = page_data(plan, mesh, max_faces)
     rows = _contacts(plan)
-    name = title or Path(str(_get(plan, "part", "file", default="") or "")).name or "grasp"
+    name = title or Path(str(_get(plan, "part", "file", default="") or "")).name \
+        or str(plan.get("title") or "grasp")
     notes = data["scene"]["notes"] + [data["scene"]["arrow_note"]]
     conv = ('<section id="convergence-section"><h2>convergence</h2>'
             '<div id="convergence" class="plot"></div></section>'
@@ -697,6 +723,10 @@ def plan_mesh(grasp_file):
         if part.get("sha256") and hashlib.sha256(data).hexdigest() != part["sha256"]:
             return None, part, [f"The part file {cand} changed since the plan was made: the "
                                 "contacts are shown alone."]
-        return load_part(cand, units=part.get("units", "mm")).mesh, part, []
+        try:
+            return load_part(cand, units=part.get("units", "mm")).mesh, part, []
+        except HertzfixError as exc:
+            return None, part, [f"The part could not be loaded ({exc}): the contacts are shown "
+                                "alone."]
     return None, part, [f"The plan's part file {name} was not found: the contacts are shown "
                         "alone."]
