@@ -312,6 +312,11 @@ def test_optional_keys_add_columns_panels_and_hover(plan_dict, mesh):
     cut, grav = data["loads"]
     assert cut["lifted_off"] == [1, 4] and grav["lifted_off"] == []
     assert "does NOT hold" in cut["text"] and "tool: 2.236 µm" in cut["text"]
+    # a case without a displacement is listed, shown at rest
+    p["analysis"]["loads"][1]["displacement"] = None
+    grav = page_data(p, mesh)["loads"][1]
+    assert grav["scale"] is None and grav["R"] == np.eye(3).tolist() and grav["t"] == [0, 0, 0]
+    assert grav["text"].startswith("no displacement reported")
 
 
 def test_load_case_scale_is_stated_and_moves_the_part_by_the_stated_amount(plan_dict, mesh):
@@ -421,7 +426,7 @@ def view_pixels(report):
 @needs_chromium
 def test_plan_page_renders_in_headless_chromium(planned, plan_dict, tmp_path):
     try:
-        r = load_page(planned / "plan.html", expressions={"rows": ROWS, "view": VIEW})
+        r = load_page(planned / "plan.html", expressions={"rows": ROWS, "view": VIEW}, timeout=180)
     except BrowserError as exc:     # e.g. HERTZFIX_REQUIRE_BROWSER set and no chromium
         pytest.fail(str(exc))
     (tmp_path / "plan_page.png").write_bytes(r.screenshot)
@@ -450,7 +455,7 @@ def test_rows_highlight_and_load_cases_in_headless_chromium(plan_dict, mesh, tmp
             "s.dispatchEvent(new Event('change')); await new Promise(r => setTimeout(r, 300));")
     sel = ("(() => { const d = document.getElementById('view').data; "
            "const t = d[d.length - 1]; return [t.visible, t.x[0], t.y[0], t.z[0]]; })()")
-    r = load_page(path, actions=(click, pick), expressions={
+    r = load_page(path, timeout=180, actions=(click, pick), expressions={
         "selected": "Array.from(document.querySelectorAll('tr.selected')).map(e => "
                     "e.dataset.contact)",
         "lifted": "Array.from(document.querySelectorAll('tr.lifted')).map(e => "

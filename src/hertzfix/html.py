@@ -377,8 +377,9 @@ def _hover(i, c) -> str:
     return f"<b>{_e(lines[0])}</b><br>" + "<br>".join(_e(s) for s in lines[1:])
 
 
-def _scene(plan, mesh, max_faces) -> dict:
-    """Geometry of the 3-D view in mm: part, tips, arrows, normals; and the display notes."""
+def _scene(plan, mesh, max_faces):
+    """Geometry of the 3-D view in mm (part, tips, arrows, normals, display notes), the display
+    vertices (k, 3) in m, and the per-contact facts."""
     rows = _contacts(plan)
     pts = np.array([c["point"] for c in rows])
     nrm = np.array([c["normal"] for c in rows])
@@ -397,11 +398,11 @@ def _scene(plan, mesh, max_faces) -> dict:
         lo, hi = np.asarray(mesh.bounds[0], float), np.asarray(mesh.bounds[1], float)
     else:
         notes.append("No part mesh is available: the contacts are shown alone.")
+    radii = np.array([c["radius"] if c["radius"] is not None else 0.0 for c in rows])
+    if mesh is None:
         v = pts
-        radii = np.array([c["radius"] or 0.0 for c in rows])
         lo, hi = (pts - radii[:, None]).min(axis=0), (pts + radii[:, None]).max(axis=0)
     diag = float(np.linalg.norm(hi - lo)) or 1.0
-    radii = np.array([c["radius"] if c["radius"] is not None else 0.0 for c in rows])
     forces = np.array([c["force"] if c["force"] is not None else 0.0 for c in rows])
     longest = ARROW_FRACTION * diag
     tails, heads = arrow_segments(pts, nrm, forces, 2.0 * radii, longest)
@@ -446,15 +447,18 @@ def _load_cases(plan, display_vertices, diag) -> list[dict]:
         if not isinstance(case, dict):
             continue
         tw = case.get("displacement")
-        if not (isinstance(tw, list) and len(tw) == 6 and all(_num(x) is not None for x in tw)):
-            continue
-        ext = motion_extent(tw, origin, display_vertices)
-        scale = nice_scale(MOTION_FRACTION * diag / ext) if ext > 0 else 1.0
-        R, t = rigid_motion(tw, origin, scale)
+        if isinstance(tw, list) and len(tw) == 6 and all(_num(x) is not None for x in tw):
+            ext = motion_extent(tw, origin, display_vertices)
+            scale = nice_scale(MOTION_FRACTION * diag / ext) if ext > 0 else 1.0
+            R, t = rigid_motion(tw, origin, scale)
+            moved = f"largest motion of the part {ext * 1e6:.4g} µm, shown × {scale:g}"
+        else:     # e.g. a case the fixture does not hold: shown without motion
+            scale, R, t = None, np.eye(3), np.zeros(3)
+            moved = "no displacement reported (the part is shown at rest)"
         lifted = sorted({int(j) for j in case.get("lifted_off", []) or []
                          if isinstance(j, int) and 0 <= j < m})
         forces = case.get("forces") if isinstance(case.get("forces"), list) else None
-        text = [f"largest motion of the part {ext * 1e6:.4g} µm, shown × {scale:g}"]
+        text = [moved]
         holds = case.get("holds")
         if isinstance(holds, bool):
             text.append("holds" if holds else "does NOT hold")
