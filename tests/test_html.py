@@ -403,6 +403,15 @@ def test_analyze_html_of_a_grasp_file(tmp_path, capsys):
 
 # ----------------------------------------------------------------------------- browser
 
+def test_browser_errors_are_one_line(tmp_path, monkeypatch):
+    monkeypatch.setenv("HERTZFIX_CHROMIUM", str(tmp_path / "no-such-chromium"))
+    assert find_chromium() is None
+    with pytest.raises(BrowserError, match="chromium not found"):
+        load_page(tmp_path / "x.html")
+    with pytest.raises(BrowserError, match="is not an executable file"):
+        load_page(tmp_path / "x.html", chromium=str(tmp_path / "nothing"))
+
+
 #: CI (.ci/run) sets HERTZFIX_REQUIRE_BROWSER=1: there a missing browser fails the tests.
 needs_chromium = pytest.mark.skipif(
     find_chromium() is None and not os.environ.get("HERTZFIX_REQUIRE_BROWSER"),

@@ -18,6 +18,7 @@ import json
 import os
 import select
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -185,6 +186,10 @@ def load_page(path, *, width: int = 1400, height: int = 900, timeout: float = 90
     if not exe:
         raise BrowserError("chromium not found (Debian: apt-get install chromium, or set "
                            "HERTZFIX_CHROMIUM)")
+    if not (Path(exe).exists() and os.access(exe, os.X_OK)):
+        raise BrowserError(f"chromium: {exe} is not an executable file")
+    if not Path(path).is_file():
+        raise BrowserError(f"{path}: no such page")
     url = Path(path).resolve().as_uri()
     profile = tempfile.mkdtemp(prefix="hertzfix-chromium-")
     to_child_r, to_child_w = os.pipe()
@@ -199,7 +204,8 @@ def load_page(path, *, width: int = 1400, height: int = 900, timeout: float = 90
     cmd = [exe, *BROWSER_FLAGS, "--remote-debugging-pipe", f"--user-data-dir={profile}",
            f"--window-size={width},{height}", "about:blank"]
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, close_fds=False, preexec_fn=wire)
+                            stderr=subprocess.DEVNULL, close_fds=False, preexec_fn=wire,
+                            start_new_session=True)   # its own group: see the kill below
     for fd in (to_child_r, from_child_w, a, b):
         os.close(fd)
     pipe = _Pipe(to_child_w, from_child_r, time.monotonic() + timeout)
@@ -251,7 +257,10 @@ def load_page(path, *, width: int = 1400, height: int = 900, timeout: float = 90
             os.close(fd)
         try:
             proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        except subprocess.TimeoutExpired:   # hung: end the browser and the helpers it started
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
             proc.wait()
         shutil.rmtree(profile, ignore_errors=True)
