@@ -54,7 +54,7 @@
     partIndex = traces.length;
     traces.push(part);
   }
-  var perContact = [];
+  var perContact = [], owner = {};   // owner: trace index -> contact of a tip, arrow or normal
   scene.contacts.forEach(function (c, i) {
     var idx = {};
     if (c.sphere) { idx.sphere = traces.length; traces.push(meshTrace(c.sphere, c.colour, 0.85, c.hover, "tip " + i)); }
@@ -64,6 +64,7 @@
     idx.normal = traces.length;
     traces.push(line(c.point, c.normal_end, "#30343b", 3, "dash", c.hover, "normal " + i));
     perContact.push(idx);
+    Object.keys(idx).forEach(function (key) { owner[idx[key]] = i; });
   });
   var pts = scene.contacts.map(function (c) { return c.point; });
   var markerIndex = traces.length;
@@ -169,7 +170,9 @@
   var ready = [Plotly.newPlot(view, traces, layout, config).then(function () {
     view.on("plotly_click", function (ev) {
       var p = ev && ev.points && ev.points[0];
-      if (p && (p.curveNumber === markerIndex || p.curveNumber === labelIndex)) { select(p.pointNumber); }
+      if (!p) { return; }
+      if (p.curveNumber === markerIndex || p.curveNumber === labelIndex) { select(p.pointNumber); }
+      else if (owner[p.curveNumber] !== undefined) { select(owner[p.curveNumber]); }
     });
     document.getElementById("reset-view").addEventListener("click", function () {
       Plotly.relayout(view, { "scene.camera": JSON.parse(JSON.stringify(CAMERA)) });
