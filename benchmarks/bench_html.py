@@ -15,7 +15,7 @@ The ~100k-face part is a real CAD export from the shared parts folder (``../shar
 relative to the repository, or ``$HERTZFIX_REALPARTS``), subdivided to about 100k faces; without
 that folder the example bracket is subdivided instead (and the script says so).
 
-    python benchmarks/bench_html.py [--faces 100000] [--repeats 2] [--json]
+    python benchmarks/bench_html.py [--faces 100000] [--repeats 2] [--json] [--quick]
 """
 
 from __future__ import annotations
@@ -108,7 +108,10 @@ def main(argv=None) -> int:
     ap.add_argument("--faces", type=int, default=100_000, help="size of the big part")
     ap.add_argument("--repeats", type=int, default=2, help="browser loads per page")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    ap.add_argument("--quick", action="store_true", help="a 20k-face big part, one load each")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.faces, args.repeats = 20_000, 1
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
