@@ -23,7 +23,7 @@ EXIT_USAGE = 2
 #: When the command started: ``plan --time-limit`` counts from here.
 _T0 = time.perf_counter()
 #: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png (measured
-#: ~1.5–2 s on the example parts, decimated above 20k faces) and to write plan.html (0.2–0.3 s
+#: ~1.5–2 s on the example parts, decimated above 20k faces) and to write plan.html (0.2–0.6 s
 #: for 1k–100k faces, benchmarks/bench_html.py).
 RENDER_RESERVE = 2.5
 
