@@ -213,9 +213,11 @@ def _load_subtitle(result: PlanResult) -> str:
     return text
 
 
-def write_plan(result: PlanResult, out_dir, render=True) -> dict:
-    """Write DIR/plan.png, DIR/convergence.png and then DIR/plan.json, each atomically (the JSON
-    last: a folder whose plan.json exists holds a complete plan). Returns the plan dict."""
+def write_plan(result: PlanResult, out_dir, render=True, html=None) -> dict:
+    """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html and then DIR/plan.json, each
+    atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
+    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). Returns the
+    plan dict."""
     from hertzfix.render import render_convergence, render_plan
 
     out = Path(out_dir)
@@ -239,5 +241,9 @@ def write_plan(result: PlanResult, out_dir, render=True) -> dict:
                                title=f"{p.settings.planner}: best quality against time",
                                ylabel="lowest natural frequency (Hz)"
                                if p.settings.objective == "frequency" else "λ_min of K̄")
+    if render if html is None else html:
+        from hertzfix.html import write_page
+
+        write_page(out / "plan.html", data, p.part.mesh)
     write_json_atomic(out / "plan.json", data)
     return data

@@ -23,8 +23,9 @@ EXIT_USAGE = 2
 #: When the command started: ``plan --time-limit`` counts from here.
 _T0 = time.perf_counter()
 #: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png (measured
-#: ~1.5–2 s on the example parts, decimated above 20k faces).
-RENDER_RESERVE = 2.0
+#: ~1.5–2 s on the example parts, decimated above 20k faces) and to write plan.html (0.2–0.6 s
+#: for 1k–100k faces, benchmarks/bench_html.py).
+RENDER_RESERVE = 2.5
 
 
 def _fmt_vec(v, spec="{:+.4g}"):
@@ -164,7 +165,26 @@ def cmd_analyze(args) -> int:
         if args.json:
             write_json_atomic(args.json, out)
             print(f"\nwrote {args.json}")
+    if args.html:
+        _write_analysis_page(args.html, args.grasp, grasp, out)
+        if args.json != "-":
+            print(f"wrote {args.html}")
     return 0
+
+
+def _write_analysis_page(path, grasp_file, grasp, analysis_dict):
+    """``analyze --html``: the page of a grasp and its analysis; when the grasp file is a plan,
+    its part (if the file is found unchanged) and its plan facts come along."""
+    from .html import plan_mesh, write_page
+    from .io import grasp_to_dict
+
+    page = {"grasp": grasp_to_dict(grasp), "analysis": analysis_dict,
+            "title": os.path.basename(grasp_file)}
+    mesh, part_info, notes = plan_mesh(grasp_file)
+    if part_info is not None:
+        page["part"] = part_info
+    page["notes"] = notes
+    write_page(path, page, mesh)
 
 
 def _floats(text, n_min, n_max, what):
@@ -304,7 +324,7 @@ def cmd_plan(args) -> int:
                            reserve=FINISH_RESERVE + RENDER_RESERVE)
     finally:
         bar.close()
-    write_plan(result, args.out)
+    write_plan(result, args.out, html=not args.no_html)
     a = result.finished.analysis
     if not args.quiet:
         unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"
@@ -335,7 +355,8 @@ def cmd_plan(args) -> int:
             if d is not None:
                 print(f"  deflection at '{d['point']}': worst {d['worst_m'] * 1e6:.4g} µm "
                       f"(linear bound {d['linear_bound_m'] * 1e6:.4g} µm)")
-        print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png")
+        print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png"
+              + ("" if args.no_html else ", plan.html"))
     return 0
 
 
@@ -353,7 +374,8 @@ def cmd_plan_batch(args) -> int:
     bar = Progress(enabled=False if args.quiet else None)
     try:
         recs = plan_batch(args.paths, settings, out, client=client, workers=args.workers,
-                          progress=bar, units=args.units, force=args.force)
+                          progress=bar, units=args.units, force=args.force,
+                          html=not args.no_html)
     except KeyboardInterrupt:
         bar.close()
         print(f"hertzfix: interrupted; finished parts are listed in {out / 'summary.csv'}",
@@ -443,6 +465,8 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--force", action="store_true",
                    help="overwrite a plan of another part in --out")
     q.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    q.add_argument("--no-html", action="store_true",
+                   help="do not write plan.html (the interactive, self-contained page)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -464,6 +488,9 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--loads", metavar="LOADS", default=None,
                    help="load cases (hertzfix.loads/1 JSON): nonlinear equilibrium, lift-off "
                    "and stress multipliers, displacements at named points")
+    a.add_argument("--html", metavar="OUT", help="write the grasp and its analysis as an "
+                   "interactive, self-contained page (with the part when GRASP is a plan whose "
+                   "part file is found)")
     a.set_defaults(func=cmd_analyze)
 
     q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY)")
