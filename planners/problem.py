@@ -36,7 +36,7 @@ from hertzfix.quality import spatial_inertia
 from hertzfix.stiffness import scaling_matrix
 
 __all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms",
-           "apply_model", "MODELS"]
+           "apply_model", "MODELS", "MIN_CONTACTS", "check_settings", "contacts_problem"]
 
 #: Search models. "hertz": Hertz point contacts with the curvature (second-order) term — the
 #: product. "first-order": Hertz without the curvature term. "linear": the classic model, linear
@@ -81,7 +81,7 @@ class PlanSettings:
     total_force: float | None = None
     min_force_fraction: float = 0.05
     candidates: int = 1500
-    keep_out_normals: tuple = ()          # ((x, y, z), angle_deg) pairs
+    keep_out_normals: tuple = ()          # ((x, y, z), angle_rad) pairs
     keep_out_boxes: tuple = ()            # ((xmin, ymin, zmin), (xmax, ymax, zmax)) pairs
     planner: str = "swap"
     model: str = "hertz"                  # search model: hertz | first-order | linear
@@ -89,6 +89,10 @@ class PlanSettings:
     restarts: int = 4
     time_limit: float = 30.0
     approach_length: float | None = None  # default: a quarter of the part's bounding diagonal
+
+    def __post_init__(self):
+        """Refuse bad settings where they are made, with the command line's messages."""
+        check_settings(self)
 
     def to_dict(self) -> dict:
         def mat(m: Material):
@@ -104,6 +108,70 @@ class PlanSettings:
                 "planner": self.planner, "model": self.model, "seed": self.seed,
                 "restarts": self.restarts,
                 "time_limit": self.time_limit, "approach_length": self.approach_length}
+
+
+#: Frictionless equilibrium with every contact loaded needs d + 1 contacts to restrain all d = 6
+#: motions of a part in space (docs/theory.md §2: the m gradients must positively span R^6).
+MIN_CONTACTS = 7
+
+
+def contacts_problem(n) -> str | None:
+    """Why ``n`` is not a valid number of contacts (the message the CLI prints too), or None."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        return f"expected an integer number of contacts, got {n!r}"
+    if n < MIN_CONTACTS:
+        return (f"a part held by frictionless contacts needs at least {MIN_CONTACTS} to be "
+                f"restrained in all six directions (6 motions + 1 for the preload), got {n}")
+    return None
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+
+
+def check_settings(s: PlanSettings) -> None:
+    """Validate the settings the search needs before any work (called by PlanSettings itself).
+
+    Raises PlanningError naming the field: contacts (integer >= 7), tip_radius (positive finite,
+    m), objective, model, planner (a registered name), seed (integer >= 0), restarts (integer
+    >= 1), time_limit (positive finite, s), candidates (integer >= contacts), keep_out_normals
+    (((x, y, z), angle) pairs, angle in radians in (0, π]).
+    """
+    why = contacts_problem(s.contacts)
+    if why:
+        raise PlanningError(f"contacts: {why}")
+    if not (isinstance(s.tip_radius, (int, float, np.floating)) and not isinstance(
+            s.tip_radius, bool) and s.tip_radius > 0 and math.isfinite(s.tip_radius)):
+        raise PlanningError(f"tip radius must be a positive length, got {s.tip_radius!r}")
+    if s.objective not in ("frequency", "scaled"):
+        raise PlanningError(f"objective must be 'frequency' or 'scaled', got {s.objective!r}")
+    if s.model not in MODELS:
+        raise PlanningError(f"model must be one of {', '.join(MODELS)}, got {s.model!r}")
+    from .base import PLANNERS  # base imports this module: look the registry up late
+
+    if s.planner not in PLANNERS:
+        raise PlanningError(f"unknown planner {s.planner!r}; known: {', '.join(sorted(PLANNERS))}")
+    if not _is_int(s.seed) or s.seed < 0:
+        raise PlanningError(f"seed must be an integer >= 0, got {s.seed!r}")
+    if not _is_int(s.restarts) or s.restarts < 1:
+        raise PlanningError(f"restarts must be an integer >= 1, got {s.restarts!r}")
+    if not (isinstance(s.time_limit, (int, float, np.floating)) and not isinstance(
+            s.time_limit, bool) and s.time_limit > 0 and math.isfinite(s.time_limit)):
+        raise PlanningError(f"time limit must be a positive number of seconds, got "
+                            f"{s.time_limit!r}")
+    if not _is_int(s.candidates) or s.candidates < s.contacts:
+        raise PlanningError(f"candidates must be an integer >= contacts ({s.contacts}), got "
+                            f"{s.candidates!r}")
+    for i, item in enumerate(s.keep_out_normals):
+        try:
+            direction, angle = item
+            ok = len(direction) == 3 and 0 < float(angle) <= math.pi
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise PlanningError(f"keep_out_normals[{i}]: expected ((x, y, z), angle) with the "
+                                f"angle in radians in (0, π], got {item!r} (degrees? use "
+                                "math.radians)")
 
 
 @dataclass(frozen=True)

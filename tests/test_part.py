@@ -276,7 +276,7 @@ def test_deep_narrow_slot_is_reachable_by_a_small_tip_only(tmp_path):
 def test_keep_out_filters_and_select(tmp_path):
     part = load_part(_write(tmp_path, trimesh.creation.box((40, 20, 10))), units="mm")
     c = sample_candidates(part, 800, seed=3)
-    bottom = keep_out_normal(c, (0, 0, -5), 10.0)
+    bottom = keep_out_normal(c, (0, 0, -5), np.radians(10.0))
     assert np.array_equal(bottom, np.abs(c.points[:, 2] + 0.005) < 1e-12)
     box = keep_out_box(c, (0.0, -1, -1), (1, 1, 1))
     assert np.array_equal(box, c.points[:, 0] >= 0)

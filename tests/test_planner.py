@@ -129,7 +129,7 @@ def test_keep_out_box_and_normal_are_respected(bracket):
     lo, hi = bracket.mesh.bounds
     cut = lo[2] + 0.75 * (hi[2] - lo[2])             # the top quarter
     box = ((float(lo[0] - 1.0), float(lo[1] - 1.0), float(cut)), tuple(hi + 1.0))
-    fillet = ((0.0, 1.0, 1.0), 30.0)     # the fillet between the plates faces (0, 1, 1)
+    fillet = ((0.0, 1.0, 1.0), math.radians(30.0))   # the fillet between the plates faces (0, 1, 1)
     result = plan_part(bracket, settings(keep_out_boxes=(box,), keep_out_normals=(fillet,),
                                          time_limit=10.0, candidates=300))
     check_certificates(result)

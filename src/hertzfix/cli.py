@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -114,6 +115,20 @@ def _positive(text):
     return v
 
 
+def _contacts(text):
+    """--contacts: an integer >= 7, refused at parsing with the message PlanSettings gives."""
+    from .planners.problem import contacts_problem
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    why = contacts_problem(n)
+    if why:
+        raise argparse.ArgumentTypeError(why)
+    return n
+
+
 def plan_settings(args):
     """PlanSettings from the ``plan`` options (lengths converted from --units to metres)."""
     from .errors import InvalidInput
@@ -127,13 +142,15 @@ def plan_settings(args):
     normals = []
     for spec in args.keep_out_normal or []:
         v = _floats(spec, 3, 4, "--keep-out-normal")
-        normals.append((tuple(v[:3]), v[3] if len(v) == 4 else 30.0))
+        angle = v[3] if len(v) == 4 else 30.0          # degrees on the command line
+        if not 0 < angle <= 180:
+            raise InvalidInput(f"--keep-out-normal: ANGLE must be in (0, 180] degrees, got "
+                               f"{angle:g}")
+        normals.append((tuple(v[:3]), math.radians(angle)))   # the core takes radians
     boxes = []
     for spec in args.keep_out_box or []:
         v = _floats(spec, 6, 6, "--keep-out-box")
         boxes.append((tuple(x * u for x in v[:3]), tuple(x * u for x in v[3:])))
-    if args.contacts < 1:
-        raise InvalidInput(f"--contacts must be a positive integer, got {args.contacts}")
     return PlanSettings(
         contacts=args.contacts, tip_radius=args.tip_radius * u,
         tip_material=parse_material(args.tip_material),
@@ -251,7 +268,7 @@ def cmd_plan_batch(args) -> int:
 def _add_plan_options(q, out_help="output folder"):
     """The options of ``plan`` (shared by ``plan-batch``)."""
     q.add_argument("--out", required=True, metavar="DIR", help=out_help)
-    q.add_argument("--contacts", type=int, default=7, help="number of contacts (>= 7)")
+    q.add_argument("--contacts", type=_contacts, default=7, help="number of contacts (>= 7)")
     q.add_argument("--tip-radius", type=_positive, default=5.0,
                    help="radius of the spherical tips, in --units (default 5)")
     q.add_argument("--units", default="mm", help="length unit of the part file and of "

@@ -39,7 +39,7 @@ __all__ = ["Finger", "MassProperties", "Grasp", "ContactReport", "Analysis", "an
 HERTZ_VALID_RATIO = 0.1
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
 class Finger:
     """A finger tip (or fixture locator) as a surface patch at its contact.
 
@@ -60,7 +60,7 @@ class Finger:
         return weingarten(np.asarray(self.curvatures, float), np.asarray(self.directions, float))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
 class MassProperties:
     """mass kg; center_of_mass (3,) m in the grasp frame; inertia (3, 3) kg·m² about the COM."""
 
@@ -69,7 +69,7 @@ class MassProperties:
     inertia: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
 class Grasp:
     """m contacts on a part. Exactly one of ``overlaps`` / ``forces`` per contact is set (NaN in
     the other), or neither when a preload program is to choose the forces.

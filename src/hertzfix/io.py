@@ -46,9 +46,20 @@ def _fmt(value):
         return repr(value)
 
 
+def _as_float(value, where):
+    """float(value), refusing a JSON integer beyond the float range with a one-line error."""
+    try:
+        return float(value)
+    except OverflowError:
+        digits = len(str(abs(value)))
+        raise InvalidGrasp(f"{where} must be a number within the float range (about ±1.8e308), "
+                           f"got an integer of {digits} digits") from None
+
+
 def _number(value, where):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InvalidGrasp(f"{where} must be a number, got {_fmt(value)}")
+    value = _as_float(value, where)
     if not math.isfinite(value):
         raise InvalidGrasp(f"{where} must be finite, got {value}")
     return float(value)
@@ -77,6 +88,13 @@ def _unit(value, where):
 
 
 def _material(value, where):
+    if isinstance(value, dict) and isinstance(value.get("material"), (str, dict)):
+        # "part": {"material": "steel"} or {"material": {"E": ..}}: the form a finger takes
+        return _material(value["material"], f"{where}.material")
+    if isinstance(value, dict):
+        for key, v in value.items():
+            if isinstance(v, int) and not isinstance(v, bool):
+                _as_float(v, f"{where}.{key}")
     try:
         if isinstance(value, (str, dict)):
             return parse_material(value)

@@ -513,16 +513,17 @@ def _surface_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     return closest_points(mesh, points)[1]
 
 
-def keep_out_normal(cands: Candidates, direction, angle_deg: float) -> np.ndarray:
-    """True where the OUTWARD normal (−normals) is within ``angle_deg`` of ``direction``.
+def keep_out_normal(cands: Candidates, direction, angle: float) -> np.ndarray:
+    """True where the OUTWARD normal (−normals) is within ``angle`` of ``direction``.
 
-    E.g. ``direction = (0, 0, -1)``, 30°: the faces the part rests on.
+    E.g. ``direction = (0, 0, -1)``, ``angle = math.radians(30)``: the faces the part rests on.
+    (The command line takes the angle in degrees and converts it.)
 
     Parameters
     ----------
     cands : Candidates
     direction : (3,) float       any length > 0.
-    angle_deg : float, degrees
+    angle : float, rad           in (0, π].
 
     Returns
     -------
@@ -533,7 +534,7 @@ def keep_out_normal(cands: Candidates, direction, angle_deg: float) -> np.ndarra
     if not (norm > 0 and np.isfinite(norm)):
         raise InvalidInput(f"direction must be a nonzero finite 3-vector, got {direction!r}")
     cos = -np.asarray(cands.normals) @ (d / norm)
-    return cos >= np.cos(np.radians(float(angle_deg)))
+    return cos >= np.cos(float(angle))
 
 
 def keep_out_box(cands: Candidates, lo, hi) -> np.ndarray:
@@ -549,3 +550,71 @@ def keep_out_box(cands: Candidates, lo, hi) -> np.ndarray:
         raise InvalidInput(f"keep-out box needs lo <= hi, two 3-vectors in m; got {lo}, {hi}")
     p = np.asarray(cands.points)
     return np.all((p >= lo) & (p <= hi), axis=1)
+
+
+def part_from_trimesh(mesh: trimesh.Trimesh, units: str = "mm",
+                      max_faces: int = 5_000_000) -> Part:
+    """A :class:`Part` from a mesh already in memory, validated and repaired as :func:`load_part`
+    validates a file.
+
+    The mesh goes through exactly the path a file takes (it is written to a temporary binary PLY
+    with float64 vertices — trimesh's own PLY export rounds them to float32 — and loaded with
+    :func:`load_part`), so every check, repair and message is the same; the caller's mesh is not
+    modified.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh      vertex coordinates in ``units``.
+    units : {'mm', 'cm', 'm', 'in'}   the mesh's length unit.
+    max_faces : int             refuse larger meshes.
+
+    Returns
+    -------
+    Part
+        ``path`` is the mesh's ``metadata['file_path']`` (or ``file_name``, else ``"<Trimesh>"``);
+        ``sha256`` hashes the exported PLY (the same mesh always gives the same hash).
+
+    Raises
+    ------
+    InvalidPart
+        Not a ``trimesh.Trimesh``, or a mesh :func:`load_part` would refuse; the message names
+        the mesh by its label instead of the temporary file.
+    """
+    import tempfile
+    from dataclasses import replace
+
+    if not isinstance(mesh, trimesh.Trimesh):
+        raise InvalidPart(f"expected a trimesh.Trimesh, got {type(mesh).__name__}")
+    meta = getattr(mesh, "metadata", None) or {}
+    label = str(meta.get("file_path") or meta.get("file_name") or "<Trimesh>")
+    if len(mesh.faces) == 0 or len(mesh.vertices) == 0:
+        raise InvalidPart(f"{label}: the mesh is empty (no faces)")
+    if len(mesh.faces) > max_faces:
+        raise InvalidPart(f"{label}: {len(mesh.faces)} faces is more than max_faces={max_faces}")
+    if not np.all(np.isfinite(mesh.vertices)):
+        bad = int((~np.isfinite(mesh.vertices)).any(axis=1).sum())
+        raise InvalidPart(f"{label}: {bad} vertices have NaN or infinite coordinates")
+    data = _ply_float64(np.asarray(mesh.vertices, dtype="<f8"), np.asarray(mesh.faces))
+    with tempfile.TemporaryDirectory(prefix="hertzfix-") as tmp:
+        path = Path(tmp) / "mesh.ply"
+        path.write_bytes(data)
+        try:
+            part = load_part(path, units=units, max_faces=max_faces)
+        except InvalidPart as exc:
+            raise InvalidPart(str(exc).replace(str(path), label)) from None
+    return replace(part, path=label)
+
+
+def _ply_float64(vertices: np.ndarray, faces: np.ndarray) -> bytes:
+    """A binary little-endian PLY of a triangle mesh with double-precision vertices."""
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(vertices)}\n"
+            "property double x\nproperty double y\nproperty double z\n"
+            f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+    rows = np.zeros(len(faces), dtype=[("n", "u1"), ("v", "<i4", (3,))])
+    rows["n"] = 3
+    rows["v"] = faces
+    return head.encode("ascii") + vertices.tobytes() + rows.tobytes()
+
+
+
+__all__.append("part_from_trimesh")   # added after the others (issue 14)

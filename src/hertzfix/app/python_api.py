@@ -1,0 +1,173 @@
+"""``hertzfix.plan``: plan a fixture from Python in one call; the frozen :class:`Plan` it returns.
+
+The call mirrors ``hertzfix plan`` on the command line: the part is a mesh file or a
+``trimesh.Trimesh``, ``units`` is the unit of the mesh and of every length given (the tip radius
+and the length options), materials are names, spec strings, dicts or :class:`~hertzfix.Material`,
+and any other :class:`hertzfix.planners.PlanSettings` field is passed by name. Bad settings are
+refused where they are made, with the command line's messages.
+
+>>> import hertzfix as hf                                      # doctest: +SKIP
+>>> p = hf.plan("examples/parts/l_bracket.stl", contacts=7, tip_radius=10)  # doctest: +SKIP
+>>> p.quality, p.analysis.stable                               # doctest: +SKIP
+>>> p.save("plan/")                                            # plan.json, plan.png, ...
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hertzfix.errors import InvalidInput
+from hertzfix.grasp import Analysis, Grasp
+from hertzfix.materials import parse_material
+from hertzfix.part import UNITS, Part, part_from_trimesh
+from hertzfix.planners.api import PlanResult, plan_part, write_plan
+from hertzfix.planners.problem import PlanSettings
+
+__all__ = ["Plan", "plan", "LENGTH_OPTIONS"]
+
+#: PlanSettings fields that are lengths: given in ``units`` to :func:`plan`, stored in metres.
+#: ``keep_out_boxes`` holds pairs of corners ((x, y, z), (x, y, z)); the others are scalars.
+#: Fields not listed here (and not present in this version) pass through unchanged.
+LENGTH_OPTIONS = ("length", "approach_length", "edge_margin", "keep_out_boxes")
+#: The arguments :func:`plan` names itself; every other PlanSettings field is an option.
+_OWN = ("contacts", "tip_radius", "tip_material", "part_material", "seed", "time_limit")
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A finished plan: the grasp, its analysis, its quality and how the search got there.
+
+    Attributes
+    ----------
+    grasp : Grasp               the contacts with their stiffest preload (SI, part frame).
+    analysis : Analysis         the full analysis of ``grasp`` (as ``hertzfix analyze`` gives).
+    quality : float             the objective's value: lowest natural frequency, Hz (objective
+                                "frequency") or λ_min of the scaled K̄, 1 ("scaled").
+    trace : tuple of dict       best quality against time: {"t": s, "label": str, "quality": ..}.
+    checks : dict or None       the verification of the final plan (plan.json "verification"),
+                                when this version of the planners makes one.
+    settings : PlanSettings     what was planned with (lengths in m).
+    result : PlanResult         the planners' full result (problem, preload certificate, timings).
+    """
+
+    grasp: Grasp
+    analysis: Analysis
+    quality: float
+    trace: tuple
+    checks: dict | None
+    settings: PlanSettings
+    result: PlanResult
+    _data: dict = dataclasses.field(repr=False)
+
+    def to_dict(self) -> dict:
+        """The ``hertzfix.plan/1`` object (a copy: changing it does not change the plan)."""
+        return copy.deepcopy(self._data)
+
+    def save(self, folder, render: bool = True) -> Path:
+        """Write FOLDER/plan.json and, with ``render``, plan.png and convergence.png (each
+        atomically, plan.json last). The folder is created if needed; files of the same names in
+        it are replaced. Returns the path of plan.json."""
+        write_plan(self.result, folder, render=render)
+        return Path(folder) / "plan.json"
+
+    def __repr__(self) -> str:
+        unit = "Hz" if self.settings.objective == "frequency" else "(scaled λ_min)"
+        return (f"Plan({self.grasp.m} contacts, {self.settings.objective} {self.quality:.5g} "
+                f"{unit}, stable={self.analysis.stable})")
+
+
+def _scale_length(name: str, value, u: float):
+    if value is None:
+        return None
+    try:
+        if name == "keep_out_boxes":
+            return tuple((tuple(float(x) * u for x in lo), tuple(float(x) * u for x in hi))
+                         for lo, hi in value)
+        return float(value) * u
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name}: expected a length in the given units (a number"
+                           + (", or pairs of corners ((x, y, z), (x, y, z))"
+                              if name == "keep_out_boxes" else "")
+                           + f"), got {value!r}") from None
+
+
+def make_settings(contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
+                  part_material: Any = "aluminium-6061", tip_material: Any = "bearing-steel",
+                  seed: int = 1, time_limit: float = 20.0, **options) -> PlanSettings:
+    """The PlanSettings :func:`plan` uses (lengths converted from ``units`` to metres).
+
+    Raises TypeError for an option that is not a PlanSettings field (listing the valid ones),
+    InvalidInput for unknown units or materials, PlanningError for invalid values.
+    """
+    if units not in UNITS:
+        raise InvalidInput(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+    u = UNITS[units]
+    names = [f.name for f in dataclasses.fields(PlanSettings)]
+    unknown = sorted(set(options) - set(names))
+    if unknown or set(options) & set(_OWN):
+        bad = unknown or sorted(set(options) & set(_OWN))
+        valid = [n for n in names if n not in _OWN]
+        raise TypeError(f"plan() got unexpected option(s) {', '.join(map(repr, bad))}; valid "
+                        f"options: {', '.join(valid)}")
+    for name in LENGTH_OPTIONS:
+        if name in options:
+            options[name] = _scale_length(name, options[name], u)
+    if "keep_out_normals" in options:
+        options["keep_out_normals"] = tuple((tuple(d), a) for d, a in options["keep_out_normals"])
+    try:
+        radius = float(tip_radius) * u
+    except (TypeError, ValueError):
+        raise InvalidInput(f"tip_radius: expected a length in {units}, got {tip_radius!r}") \
+            from None
+    return PlanSettings(contacts=contacts, tip_radius=radius,
+                        tip_material=parse_material(tip_material),
+                        part_material=parse_material(part_material), seed=seed,
+                        time_limit=time_limit, **options)
+
+
+def plan(part, contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
+         part_material: Any = "aluminium-6061", tip_material: Any = "bearing-steel",
+         seed: int = 1, time_limit: float = 20.0, **options) -> Plan:
+    """Plan where to put ``contacts`` spherical tips on a part and how hard to preload them.
+
+    Parameters
+    ----------
+    part : str, Path, trimesh.Trimesh or Part
+        An STL/OBJ/PLY file, or a mesh in memory, in ``units``.
+    contacts : int              number of contacts, >= 7.
+    tip_radius : float          radius of the spherical tips, in ``units``.
+    units : {'mm', 'cm', 'm', 'in'}
+        Unit of the mesh and of every length argument (``tip_radius``, ``length``,
+        ``approach_length``, ``edge_margin``, ``keep_out_boxes``), as on the command line.
+    part_material, tip_material : str, dict or Material
+        A name (``hertzfix.MATERIALS``), a spec ``"E=..,nu=..,..."`` (SI) or a Material.
+    seed : int                  seed of the sampling and of the search (>= 0).
+    time_limit : float, s       wall-clock limit of the planning, counted from this call.
+    **options
+        Any other :class:`hertzfix.planners.PlanSettings` field by name, e.g.
+        ``objective="scaled"``, ``planner="greedy"``, ``candidates=800``, ``restarts=2``,
+        ``keep_out_normals=[((0, 0, -1), math.radians(30))]`` (angles in radians).
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    TypeError         an option that is not a PlanSettings field (the message lists them).
+    HertzfixError     InvalidInput / InvalidPart / InvalidMaterial for bad inputs,
+                      PlanningError when no stable plan exists, SolverFailed, as the CLI reports.
+    """
+    settings = make_settings(contacts, tip_radius, units, part_material, tip_material, seed,
+                             time_limit, **options)
+    if not isinstance(part, (str, Path, Part)):
+        part = part_from_trimesh(part, units=units)
+    result = plan_part(part, settings, units=units)
+    data = result.to_dict()
+    return Plan(grasp=result.finished.grasp, analysis=result.finished.analysis,
+                quality=float(result.quality), trace=tuple(data["search"]["trace"]),
+                checks=data.get("verification"), settings=settings, result=result, _data=data)

@@ -1,0 +1,137 @@
+"""Issue 14, item 5: the small things users tripped over, each pinned by a test."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hertzfix.cli import build_parser, main, plan_settings
+from hertzfix.errors import InvalidGrasp, PlanningError
+from hertzfix.grasp import analyze
+from hertzfix.io import grasp_from_dict, load_grasp
+from hertzfix.part import Candidates, keep_out_normal
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# ------------------------------------------------ the part's material nested under "material"
+
+def test_part_material_nested_under_material_is_accepted(block_grasp):
+    named = analyze(grasp_from_dict(block_grasp))
+    block_grasp["part"] = {"material": "aluminium-6061"}                  # the name, nested
+    assert grasp_from_dict(block_grasp).part_material.name == "aluminium-6061"
+    # the finger's form: an object with E and nu under "material" (6061-T6: 68.9 GPa, 0.33)
+    block_grasp["part"] = {"material": {"E": 68.9e9, "nu": 0.33}}
+    g = grasp_from_dict(block_grasp)
+    assert (g.part_material.E, g.part_material.nu) == (68.9e9, 0.33)
+    # K depends on the materials only through E and ν: the same numbers as the named material
+    K = analyze(g).K
+    assert np.abs(K - named.K).max() <= 1e-12 * np.abs(named.K).max()
+
+
+def test_a_bad_nested_part_material_names_the_field(block_grasp):
+    block_grasp["part"] = {"material": {"E": 68.9e9}}
+    with pytest.raises(InvalidGrasp, match=r"^part\.material: .*missing nu"):
+        grasp_from_dict(block_grasp)
+    block_grasp["part"] = {"material": "cheese"}
+    with pytest.raises(InvalidGrasp, match=r"^part\.material: unknown material 'cheese'"):
+        grasp_from_dict(block_grasp)
+
+
+# ---------------------------------------------------- an integer too large for a float
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda d: d["contacts"][0]["point"].__setitem__(0, 10**400), r"contact 0: point\[0\]"),
+    (lambda d: d["contacts"][2].__setitem__("force", 10**309), "contact 2: force"),
+    (lambda d: d["mass_properties"].__setitem__("mass", -(10**400)), r"mass_properties\.mass"),
+    (lambda d: d.__setitem__("part", {"E": 10**400, "nu": 0.3}), r"part\.E"),
+])
+def test_a_huge_json_integer_is_one_line_naming_the_field(block_grasp, tmp_path, capsys, edit,
+                                                          field):
+    for c in block_grasp["contacts"]:           # force instead of overlap, so "force" can be set
+        c.pop("overlap", None)
+        c["force"] = 10.0
+    edit(block_grasp)
+    path = tmp_path / "huge.json"
+    path.write_text(json.dumps(block_grasp))    # Python writes the integer digit for digit
+    with pytest.raises(InvalidGrasp, match=f"{re.escape(str(path))}: {field} .*float range"):
+        load_grasp(path)
+    assert main(["analyze", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1 and "float range" in err
+
+
+def test_integers_within_the_float_range_still_load(block_grasp):
+    block_grasp["contacts"][0]["point"] = [int(v * 0) for v in block_grasp["contacts"][0]["point"]]
+    assert grasp_from_dict(block_grasp).points[0].tolist() == [0.0, 0.0, 0.0]
+
+
+# ------------------------------------------------------------ equality must not raise
+
+def test_grasp_finger_and_mass_properties_compare_without_raising(block_grasp):
+    a, b = grasp_from_dict(block_grasp), grasp_from_dict(block_grasp)
+    assert (a == a) and not (a == b) and (a != b)          # identity: arrays are not compared
+    assert a.mass_properties == a.mass_properties and a.mass_properties != b.mass_properties
+    assert a.fingers[0] == a.fingers[0] and a.fingers[0] != b.fingers[0]
+    assert len({a, b, a.fingers[0], a.mass_properties}) == 4   # hashable
+
+
+# --------------------------------------------------- --contacts below 7 refused at parsing
+
+def test_contacts_below_seven_are_refused_by_the_parser(tmp_path, capsys):
+    out = tmp_path / "out"
+    part = ROOT / "examples" / "parts" / "shaft_flat.stl"
+    assert main(["plan", str(part), "--contacts", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "argument --contacts: a part held by frictionless contacts needs at least 7" in err
+    assert "got 1" in err and "Traceback" not in err and not out.exists()
+    assert main(["plan", str(part), "--contacts", "seven", "--out", str(out)]) == 2
+    assert "argument --contacts: expected an integer, got 'seven'" in capsys.readouterr().err
+    # the same words when the settings are made in Python
+    from hertzfix.planners.problem import contacts_problem
+
+    with pytest.raises(PlanningError, match=re.escape(f"contacts: {contacts_problem(1)}")):
+        _settings("--contacts", "7", contacts=1)
+
+
+def _settings(*argv, **changes):
+    from dataclasses import replace
+
+    args = build_parser().parse_args(["plan", "p.stl", "--out", "o", *argv])
+    return replace(plan_settings(args), **changes)
+
+
+# ---------------------------------- keep-out normal: degrees on the CLI, radians in the core
+
+def test_keep_out_angle_is_degrees_on_the_cli_and_radians_in_the_core():
+    s = _settings("--keep-out-normal", "0,0,-1,45", "--keep-out-normal", "1,0,0")
+    (d1, a1), (d2, a2) = s.keep_out_normals
+    assert d1 == (0.0, 0.0, -1.0) and a1 == pytest.approx(math.pi / 4, rel=1e-15)
+    assert a2 == pytest.approx(math.radians(30), rel=1e-15)      # the documented default
+    assert s.to_dict()["keep_out_normals"][0][1] == pytest.approx(math.pi / 4)
+
+
+def test_keep_out_normal_takes_radians():
+    # outward normals at 0°, 29°, 31° and 90° from +z (candidate normals point INTO the part)
+    angles = np.radians([0.0, 29.0, 31.0, 90.0])
+    out = np.stack([np.sin(angles), np.zeros(4), np.cos(angles)], axis=1)
+    n = len(out)
+    c = Candidates(points=np.zeros((n, 3)), normals=-out, k1=np.zeros(n), k2=np.zeros(n),
+                   d1=np.tile([0.0, 1, 0], (n, 1)), d2=np.tile([0.0, 1, 0], (n, 1)),
+                   face=np.zeros(n, int), edge_distance=np.full(n, np.inf),
+                   region=np.zeros(n, int), flat=np.ones(n, bool))
+    assert keep_out_normal(c, (0, 0, 2), math.radians(30)).tolist() == [True, True, False, False]
+
+
+@pytest.mark.parametrize("angle", ["0", "-5", "181"])
+def test_keep_out_angle_out_of_range_is_refused(angle, tmp_path, capsys):
+    part = ROOT / "examples" / "parts" / "shaft_flat.stl"
+    code = main(["plan", str(part), "--keep-out-normal", f"0,0,1,{angle}", "--out",
+                 str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--keep-out-normal: ANGLE must be in (0, 180] degrees" in err
