@@ -27,7 +27,7 @@ from hertzfix.part import UNITS, Part, part_from_trimesh
 from hertzfix.planners.api import PlanResult, plan_part, write_plan
 from hertzfix.planners.problem import PlanSettings
 
-__all__ = ["Plan", "plan", "LENGTH_OPTIONS"]
+__all__ = ["Plan", "plan", "make_settings", "LENGTH_OPTIONS"]
 
 #: PlanSettings fields that are lengths: given in ``units`` to :func:`plan`, stored in metres.
 #: ``keep_out_boxes`` holds pairs of corners ((x, y, z), (x, y, z)); the others are scalars.
