@@ -19,9 +19,10 @@ import numpy as np
 from hertzfix.io import analysis_to_dict, grasp_to_dict, write_json_atomic
 from hertzfix.part import Part, load_part
 
-from .base import Evaluator, Trace, get_planner
+from .base import Evaluator, Trace
 from .evaluate import INFEASIBLE
 from .finish import Finished, finish
+from .parallel import plan_search, resolve_jobs
 from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
 
@@ -98,6 +99,7 @@ class PlanResult:
             "candidates": p.excluded,
             "search": {"planner": s.planner, "evaluations": self.evaluations,
                        "spread": spread, "cut_by_time_limit": self.cut_by_time_limit,
+                       "jobs": resolve_jobs(s.jobs, max(1, s.restarts)),
                        "trace": self.trace.to_list()},
             "timings": self.timings,
         }
@@ -137,7 +139,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     rng = np.random.default_rng(settings.seed)
     say(f"searching ({settings.planner})", 0.2)
     t = time.perf_counter()
-    plan = get_planner(settings.planner).plan(problem, evaluator, rng)
+    plan = plan_search(problem, evaluator, rng,
+                       progress=lambda stage, f: say(stage, 0.2 + 0.55 * f))
     timings["search"] = time.perf_counter() - t
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:

@@ -21,8 +21,8 @@ __all__ = ["Plan", "Trace", "Planner", "PLANNERS", "register", "get_planner", "E
 class Trace:
     """Best quality found so far against wall time, per search label (for convergence.png)."""
 
-    def __init__(self):
-        self.t0 = time.perf_counter()
+    def __init__(self, t0: float | None = None):
+        self.t0 = time.perf_counter() if t0 is None else t0   # a time.perf_counter() value
         self.events: list[tuple[float, str, float]] = []
         self.evaluations = 0
 
@@ -61,10 +61,18 @@ class Trace:
 class Evaluator:
     """Screens contact sets of a problem, counts evaluations and keeps the trace."""
 
-    def __init__(self, problem, trace: Trace | None = None, deadline: float | None = None):
+    def __init__(self, problem, trace: Trace | None = None, deadline: float | None = None,
+                 counter=None):
         self.problem = problem
         self.trace = trace or Trace()
         self.deadline = deadline           # seconds since trace.t0
+        self.counter = counter             # a shared multiprocessing.Value summing evaluations
+
+    def _count(self, k: int):
+        self.trace.evaluations += k
+        if self.counter is not None:
+            with self.counter.get_lock():
+                self.counter.value += k
 
     def __call__(self, idx, chunk=4096):
         """Search scores of sets idx (B, m): the quality where an equilibrium preload exists,
@@ -76,7 +84,7 @@ class Evaluator:
             r = screen(self.problem.terms, idx[a:a + chunk], s.min_force_fraction, s.total_force,
                        self.problem.quality)
             q[a:a + chunk] = r.score
-        self.trace.evaluations += len(idx)
+        self._count(len(idx))
         return q
 
     def swaps(self, current, floor=None, full_rank_only=False):
@@ -96,7 +104,7 @@ class Evaluator:
             sets, q = screen_swaps(terms, current, s.min_force_fraction, s.total_force,
                                    self.problem.quality, floor=lam_floor,
                                    full_rank_only=full_rank_only)
-            self.trace.evaluations += len(sets)
+            self._count(len(sets))
             return sets, q
         n = len(terms)
         outside = np.setdiff1d(np.arange(n), current)

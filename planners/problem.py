@@ -68,7 +68,8 @@ class PlanSettings:
     stress_fraction γ (τ_max <= γ σ_a at every contact); total_force N (optional budget);
     min_force_fraction: every contact carries at least this fraction of the smallest stress
     limit among the chosen contacts' limits; candidates asked for; keep-out zones; planner name;
-    seed; restarts; time_limit s.
+    seed; restarts; time_limit s; jobs: worker processes for the restarts (None: all cores;
+    the plan is the same for every value, see planners.parallel).
     """
 
     contacts: int
@@ -89,6 +90,8 @@ class PlanSettings:
     restarts: int = 4
     time_limit: float = 30.0
     approach_length: float | None = None  # default: a quarter of the part's bounding diagonal
+    jobs: int | None = None               # processes for the restarts (None: all cores); not
+    #                                       in to_dict: the plan does not depend on it
 
     def to_dict(self) -> dict:
         def mat(m: Material):

@@ -14,7 +14,7 @@ from .base import Evaluator, Plan, Planner, register
 from .evaluate import INFEASIBLE, well_posed
 from .greedy import greedy_logdet
 
-__all__ = ["swap_search", "iterated_swap_search", "SwapPlanner"]
+__all__ = ["swap_search", "iterated_swap_search", "run_restart", "SwapPlanner"]
 
 #: Relative improvement below which a swap does not count (round-off in λ_min is ~1e-15).
 MIN_GAIN = 1e-9
@@ -145,31 +145,37 @@ def _start(problem, evaluator, rng, m, greedy):
 INFEASIBLE_RETRIES = 3
 
 
+def run_restart(problem, evaluator: Evaluator, r: int, rng):
+    """Restart ``r`` of the multistart: a start (restart 0 also considers the deterministic
+    greedy log-det set), the iterated swap search, and up to INFEASIBLE_RETRIES fresh starts if
+    it found no set with an equilibrium preload. Depends on (problem, r, rng) only (and on the
+    evaluator's deadline): restarts can run in any order or process. Returns (indices, quality)."""
+    m = problem.settings.contacts
+    start = _start(problem, evaluator, rng, m, greedy=(r == 0))
+    idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
+    for _ in range(INFEASIBLE_RETRIES):   # a restart that found no admissible set
+        if q > INFEASIBLE or evaluator.out_of_time():  # gets fresh starts (seeded)
+            break
+        start = _start(problem, evaluator, rng, m, greedy=False)
+        idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
+    return idx, q
+
+
 @register
 class SwapPlanner(Planner):
     """Multistart iterated swap search: each restart starts from the best of a seeded batch of
     random and randomized greedy sets (restart 0 also considers the greedy log-det set),
     descends by swaps, then perturbs and re-descends (iterated local search); the best restart
-    wins and the spread of the restarts is reported."""
+    wins (the first of equal ones) and the spread of the restarts is reported.
+
+    Restart r draws from its own stream (planners.parallel.restart_seeds), so the restarts and
+    the best plan are the same whether they run here one after the other or in parallel
+    processes (planners.parallel.run_restarts, ``--jobs``)."""
 
     name = "swap"
+    run_restart = staticmethod(run_restart)
 
     def plan(self, problem, evaluator: Evaluator, rng) -> Plan:
-        m = problem.settings.contacts
-        best, best_q, results = None, -np.inf, []
-        restarts = max(1, problem.settings.restarts)
-        for r in range(restarts):
-            if r > 0 and evaluator.out_of_time():
-                break
-            start = _start(problem, evaluator, rng, m, greedy=(r == 0))
-            idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
-            for _ in range(INFEASIBLE_RETRIES):   # a restart that found no admissible set
-                if q > INFEASIBLE or evaluator.out_of_time():  # gets fresh starts (seeded)
-                    break
-                start = _start(problem, evaluator, rng, m, greedy=False)
-                idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
-            results.append(q)
-            if q > best_q:
-                best, best_q = idx, q
-        return Plan(best, best_q, self.name, evaluator.trace, results,
-                    evaluator.trace.evaluations, evaluator.trace.elapsed())
+        from .parallel import run_restarts
+
+        return run_restarts(self, problem, evaluator, rng, jobs=1)

@@ -134,6 +134,8 @@ def plan_settings(args):
         boxes.append((tuple(x * u for x in v[:3]), tuple(x * u for x in v[3:])))
     if args.contacts < 1:
         raise InvalidInput(f"--contacts must be a positive integer, got {args.contacts}")
+    if args.jobs is not None and args.jobs < 1:
+        raise InvalidInput(f"--jobs must be a positive integer, got {args.jobs}")
     return PlanSettings(
         contacts=args.contacts, tip_radius=args.tip_radius * u,
         tip_material=parse_material(args.tip_material),
@@ -143,7 +145,7 @@ def plan_settings(args):
         total_force=args.total_force, candidates=args.candidates,
         keep_out_normals=tuple(normals), keep_out_boxes=tuple(boxes), planner=args.planner,
         model=args.model,
-        seed=args.seed, restarts=args.restarts, time_limit=args.time_limit)
+        seed=args.seed, restarts=args.restarts, time_limit=args.time_limit, jobs=args.jobs)
 
 
 def _check_out_dir(out, part_sha, force):
@@ -280,6 +282,9 @@ def _add_plan_options(q, out_help="output folder"):
                    help="no contacts inside this box (in --units); repeatable")
     q.add_argument("--candidates", type=int, default=1500, help="candidate points sampled")
     q.add_argument("--restarts", type=int, default=4, help="multistart restarts")
+    q.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="processes running the restarts in parallel (default: all cores; the "
+                   "plan is the same for every N)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--time-limit", type=_positive, default=30.0, metavar="SECONDS",
                    help="wall-clock limit of the whole command; the search stops in time and "

@@ -1,0 +1,152 @@
+"""Restarts of a multistart planner in parallel processes (``hertzfix plan --jobs N``).
+
+A planner that can run one restart on its own (``planner.run_restart(problem, evaluator, r,
+rng)``, e.g. "swap") gets its R restarts spread over N worker processes. Restart r always draws
+from the same stream — :func:`restart_seeds`, spawned from the planner's generator — and the
+best plan is the best restart (the first of equal ones), so the restarts, their qualities and the
+best plan are the same for every N (as long as the time limit cuts no restart). What N changes:
+the wall time, the order of the trace's events, and, under a time limit, how many restarts fit.
+
+Time limit: every worker stops its search at the evaluator's deadline (the same instant for all:
+the trace's clock is time.perf_counter(), which is system-wide on Linux, macOS and Windows); a
+restart other than restart 0 that would start after the deadline is not run. Progress: the
+workers add their evaluations to one shared counter, which the caller's progress line shows.
+
+Workers are forked where the platform allows (the problem is inherited, not pickled), else
+spawned with the problem pickled once per worker. Planners without ``run_restart`` (greedy,
+random, exhaustive) run in-process as before.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+import numpy as np
+
+from .base import Evaluator, Plan, Trace, get_planner
+
+__all__ = ["restart_seeds", "run_restarts", "plan_search", "default_jobs", "resolve_jobs"]
+
+#: Seconds between redraws of the progress line while workers search.
+POLL = 0.25
+
+
+def default_jobs() -> int:
+    """The usable cores of this process."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def resolve_jobs(jobs, restarts: int) -> int:
+    """Worker processes for ``restarts`` restarts: ``jobs`` (None: all cores), at most one per
+    restart; 1 inside a daemonic process (e.g. a Dask worker: it may not have children)."""
+    n = default_jobs() if jobs is None else int(jobs)
+    if n < 1:
+        from hertzfix.errors import InvalidInput
+
+        raise InvalidInput(f"--jobs must be a positive integer, got {jobs}")
+    if mp.current_process().daemon:
+        return 1
+    return max(1, min(n, restarts))
+
+
+def restart_seeds(rng: np.random.Generator, restarts: int) -> list[np.random.SeedSequence]:
+    """One independent seed per restart, drawn once from ``rng`` (so a seeded plan is
+    reproducible and restart r is the same whichever process runs it)."""
+    root = np.random.SeedSequence(int(rng.integers(2**63)))
+    return root.spawn(restarts)
+
+
+# --- worker side --------------------------------------------------------------------------------
+
+_WORKER: dict = {}
+
+
+def _init_worker(planner_name, problem, counter):
+    _WORKER.update(planner=get_planner(planner_name), problem=problem, counter=counter)
+
+
+def _restart_task(r, seed, t0, deadline):
+    """Run restart r in a worker: (r, indices, quality, trace events, evaluations), or
+    (r, None, None, [], 0) when it would start after the deadline (r > 0)."""
+    trace = Trace(t0=t0)
+    ev = Evaluator(_WORKER["problem"], trace, deadline=deadline, counter=_WORKER["counter"])
+    if r > 0 and ev.out_of_time():
+        return r, None, None, [], 0
+    idx, q = _WORKER["planner"].run_restart(_WORKER["problem"], ev, r,
+                                            np.random.default_rng(seed))
+    return r, idx, q, trace.events, trace.evaluations
+
+
+# --- caller side --------------------------------------------------------------------------------
+
+
+def _context():
+    methods = mp.get_all_start_methods()
+    return mp.get_context("fork" if "fork" in methods else "spawn")
+
+
+def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=None) -> Plan:
+    """The planner's ``problem.settings.restarts`` restarts on ``jobs`` processes (see the
+    module docstring); events and evaluations land in ``evaluator.trace``.
+    ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far."""
+    restarts = max(1, problem.settings.restarts)
+    seeds = restart_seeds(rng, restarts)
+    n_jobs = resolve_jobs(jobs, restarts)
+    trace = evaluator.trace
+    results: dict[int, tuple] = {}
+
+    def say(done):
+        if progress:
+            progress(f"searching: {done}/{restarts} restarts, {trace.evaluations:,} sets",
+                     done / restarts)
+
+    if n_jobs == 1:
+        for r in range(restarts):
+            if r > 0 and evaluator.out_of_time():
+                break
+            results[r] = planner.run_restart(problem, evaluator, r, np.random.default_rng(seeds[r]))
+            say(len(results))
+    else:
+        counter = _context().Value("q", 0)
+        base = evals_total = trace.evaluations
+        with ProcessPoolExecutor(n_jobs, mp_context=_context(), initializer=_init_worker,
+                                 initargs=(planner.name, problem, counter)) as pool:
+            pending = {pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline)
+                       for r in range(restarts)}
+            done = 0
+            while pending:
+                finished, pending = wait(pending, timeout=POLL, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    r, idx, q, events, evals = fut.result()
+                    done += 1
+                    evals_total += evals
+                    if idx is not None:
+                        results[r] = (idx, q)
+                        trace.events.extend(events)
+                if progress:
+                    progress(f"searching: {done}/{restarts} restarts, "
+                             f"{base + counter.value:,} sets", done / restarts)
+        trace.events.sort(key=lambda e: e[0])
+        trace.evaluations = evals_total
+    best, best_q, qualities = None, -np.inf, []
+    for r in sorted(results):
+        idx, q = results[r]
+        qualities.append(q)
+        if q > best_q:
+            best, best_q = idx, q
+    return Plan(best, best_q, planner.name, trace, qualities, trace.evaluations, trace.elapsed())
+
+
+def plan_search(problem, evaluator: Evaluator, rng, progress=None) -> Plan:
+    """Run the problem's planner: restarts on ``problem.settings.jobs`` processes when the
+    planner has ``run_restart``, else its own ``plan`` in-process."""
+    planner = get_planner(problem.settings.planner)
+    if getattr(planner, "run_restart", None) is None:
+        return planner.plan(problem, evaluator, rng)
+    return run_restarts(planner, problem, evaluator, rng,
+                        jobs=getattr(problem.settings, "jobs", 1), progress=progress)
