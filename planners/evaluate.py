@@ -185,15 +185,9 @@ def screen(terms, idx, f_min_fraction=0.05, total=None, quality=None) -> Screen:
     f_max = terms.f_max[idx]
     f_min = f_min_fraction * f_max.min(axis=-1)
     forces, feasible, margin = equilibrium_forces(terms.G[idx], f_max, f_min, total)
-    Gw = terms.Gw[idx]
     lam = np.full(len(idx), -np.inf)
     if np.any(feasible):                   # K and its λ_min only where a preload exists
-        f = forces[feasible]
-        fp = terms.fprime(idx[feasible], f)
-        Gf = Gw[feasible]
-        K = np.swapaxes(Gf * fp[..., None], -1, -2) @ Gf
-        K += np.einsum("bi,bijk->bjk", f, terms.Psiw[idx[feasible]])
-        lam[feasible] = np.linalg.eigvalsh(K)[..., 0]
+        lam[feasible] = terms.factors.lambda_min(idx[feasible], forces[feasible])
     q = lam if quality is None else np.where(feasible, quality(lam), -np.inf)
     return Screen(q, lam, forces, feasible, margin)
 
@@ -274,8 +268,7 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
     margin = np.clip(V.min(axis=0) / np.maximum(vmax, 1e-300) + gap, -1.0, 1.0)
     sc = INFEASIBLE + np.minimum(margin, 0.0)
     if np.any(ok):
-        Gw, Psiw = terms.Gw, terms.Psiw.reshape(n, 36)
-        GGw = (Gw[:, :, None] * Gw[:, None, :]).reshape(n, 36)
+        GGw, Psiw = terms.factors.H[:n], terms.factors.H[n:]         # (n, 36) each
         F = s_hi[ok] * V[:, ok]                                          # (m, S_ok)
         pos = np.repeat(np.arange(len(P)), no)[ok]
         cand = np.tile(outside, len(P))[ok]

@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
 from hertzfix import hertz
-from hertzfix.batch import contact_terms
+from hertzfix.batch import StiffnessFactors, contact_terms
 from hertzfix.curvature import Segmentation, segment_surface
 from hertzfix.errors import PlanningError
 from hertzfix.materials import Material, effective_modulus
@@ -139,6 +140,12 @@ class ContactSet:
     def take(self, idx) -> ContactSet:
         return ContactSet(*(None if getattr(self, f) is None else getattr(self, f)[idx]
                             for f in self.__dataclass_fields__))
+
+    @cached_property
+    def factors(self) -> StiffnessFactors:
+        """The whitened terms stacked for fast K assembly (hertzfix.batch.StiffnessFactors),
+        built on first use and kept (they do not change during a search)."""
+        return StiffnessFactors.from_terms(self.Gw, self.Psiw, self.c, self.k_linear)
 
     def fprime(self, idx, f):
         """Contact stiffness f'_i (N/m) at forces f of the contacts idx: Hertz

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from hertzfix import hertz
-from hertzfix.batch import contact_terms, fixture_stiffness
+from hertzfix.batch import StiffnessFactors, contact_terms, fixture_stiffness
+from hertzfix.errors import InvalidInput
 from hertzfix.hertz_table import tabulated_coefficients
 from hertzfix.stiffness import overlap_gradient, overlap_hessian, stiffness_matrix
 from hertzfix.surface import relative_curvature, shrunk_weingarten, sphere_weingarten, weingarten
@@ -71,3 +72,65 @@ def test_table_beyond_range_is_exact():
     e, b1, _, _ = tabulated_coefficients(np.array([3e7]))
     m, m1 = hertz.elliptic_parameters(np.array([3e7]))
     assert b1[0] == hertz.beta_coefficients(np.sqrt(m), m1)[0][0]
+
+
+# ---------------------------------------------------------------- fast path: StiffnessFactors
+
+
+def candidate_pool(count, seed):
+    """``count`` candidate contacts (rows of random_fixtures) with their terms and factors."""
+    geom = tuple(a[0] for a in random_fixtures(1, count, seed))
+    origin = np.array([0.01, -0.02, 0.03])
+    t = contact_terms(*geom, origin=origin)
+    return geom, origin, t, StiffnessFactors.from_terms(t.gradients, t.hessians, t.c)
+
+
+@pytest.mark.parametrize("m", [3, 7, 12])
+def test_fast_path_equals_fixture_stiffness_and_the_generic_path(m):
+    geom, origin, t, fac = candidate_pool(40, 3)
+    rng = np.random.default_rng(m)
+    idx = np.sort(np.argsort(rng.random((25, 40)), axis=1)[:, :m], axis=1)
+    K = fac.stiffness(idx, t.force[idx])
+    Kb, *_ = fixture_stiffness(*(a[idx] for a in geom), origin)
+    # the same terms summed in another order: round-off only
+    np.testing.assert_allclose(K, Kb, rtol=0, atol=1e-13 * np.abs(Kb).max())
+    for b in (0, 24):
+        (Kg, _, _), _, _ = generic(*(a[idx[b]] for a in geom), origin)
+        np.testing.assert_allclose(K[b], Kg, rtol=0, atol=1e-9 * np.abs(Kg).max())
+    lam = fac.lambda_min(idx, t.force[idx])
+    np.testing.assert_allclose(lam, np.linalg.eigvalsh(Kb)[:, 0], rtol=0,
+                               atol=1e-12 * np.abs(Kb).max())
+
+
+def test_fast_path_properties():
+    geom, origin, t, fac = candidate_pool(30, 4)
+    rng = np.random.default_rng(0)
+    idx = rng.integers(0, 30, size=(10, 7))
+    f = rng.uniform(1.0, 50.0, size=(10, 7))
+    K = fac.stiffness(idx, f)
+    np.testing.assert_allclose(K, np.swapaxes(K, 1, 2), rtol=0, atol=1e-14 * np.abs(K).max())
+    # the order of the contacts in a fixture does not matter
+    perm = rng.permutation(7)
+    np.testing.assert_allclose(fac.stiffness(idx[:, perm], f[:, perm]), K, rtol=1e-13,
+                               atol=1e-14 * np.abs(K).max())
+    # f' = (3/2) c^(2/3) f^(1/3): against a central difference of F(δ) = c δ^1.5
+    delta = (f / t.c[idx]) ** (2 / 3)
+    h = 1e-6 * delta
+    fd = t.c[idx] * ((delta + h) ** 1.5 - (delta - h) ** 1.5) / (2 * h)
+    np.testing.assert_allclose(fac.fprime(idx, f), fd, rtol=1e-9)
+    # K is linear in (f', f): each contact's explicit terms, summed by hand
+    fp = fac.fprime(idx, f)
+    b = 3
+    ref = sum(fp[b, i] * np.outer(t.gradients[j], t.gradients[j]) + f[b, i] * t.hessians[j]
+              for i, j in enumerate(idx[b]))
+    np.testing.assert_allclose(K[b], ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+    # a repeated candidate counts twice; the linear model uses its constant springs
+    two = fac.stiffness(np.array([[5, 5]]), np.array([[2.0, 2.0]]))
+    np.testing.assert_allclose(two[0], 2 * fac.stiffness(np.array([[5]]), np.array([[2.0]]))[0])
+    lin = StiffnessFactors.from_terms(t.gradients, t.hessians, t.c, k_linear=np.full(30, 7.0))
+    np.testing.assert_array_equal(lin.fprime(idx, f), np.full((10, 7), 7.0))
+
+
+def test_fast_path_refuses_misshapen_terms():
+    with pytest.raises(InvalidInput, match="gradients must be"):
+        StiffnessFactors.from_terms(np.zeros((3, 5)), np.zeros((3, 6, 6)), np.ones(3))

@@ -14,6 +14,14 @@ diagonal, so Prop. 4.1 reduces to sums of outer products of 3-vectors (t_j and u
 K is then one batched matrix product of stacked 6-vectors. tests/test_batch.py checks every
 entry against the generic path.
 
+The fast path for searches, :class:`StiffnessFactors`: a planner evaluates millions of fixtures
+drawn from the same n candidates, whose ∇δ ∇δᵀ and Ψ do not change during the search. They are
+flattened once into the rows of one (2n, 36) matrix H; the K of B fixtures (index sets (B, m),
+forces (B, m)) is then C H with C the sparse (B, 2n) matrix holding f'_i and f_i in the columns
+of the fixture's candidates — one compiled sparse-times-dense product (scipy's CSR kernel: 2m
+axpy's of length 36 per fixture, no temporaries, no fancy-index writes), which costs a fraction
+of numpy's batched eigvalsh of the same 6x6 matrices.
+
 Shapes: leading axes (...) index fixtures, then m contacts. SI units.
 """
 
@@ -22,11 +30,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from .errors import ConformingContact, InvalidInput
 from .hertz_table import RATIO_TABLE_MAX, tabulated_beta1, tabulated_coefficients
 
-__all__ = ["ContactTerms", "contact_terms", "fixture_stiffness", "assemble_stiffness"]
+__all__ = ["ContactTerms", "contact_terms", "fixture_stiffness", "assemble_stiffness",
+           "StiffnessFactors", "hertz_stiffness"]
 
 
 @dataclass(frozen=True)
@@ -196,3 +206,77 @@ def fixture_stiffness(points, normals, curvatures, directions, tip_radius, E_sta
         F[sl] = f
     return (K.reshape(lead + (6, 6)), K1.reshape(lead + (6, 6)), K2.reshape(lead + (6, 6)),
             F.reshape(lead + (m,)))
+
+
+def hertz_stiffness(c, force):
+    """Contact stiffness f' = dF/dδ of the Hertz law F = c δ^(3/2) at the force F.
+
+    docs/theory.md §6 (Eq. 3): δ = (F / c)^(2/3), f' = (3/2) c δ^(1/2) = (3/2) c^(2/3) F^(1/3).
+    c (...) N/m^1.5 and force (...) N broadcast; returns N/m with their broadcast shape.
+    """
+    return 1.5 * np.cbrt(np.asarray(c) ** 2 * np.asarray(force))
+
+
+@dataclass(frozen=True, eq=False)
+class StiffnessFactors:
+    """Per-candidate factors of K = Σ_i f'_i g_i g_iᵀ + f_i Ψ_i (docs/theory.md §2, Eq. 10),
+    stacked once for fast assembly over many fixtures (see the module docstring).
+
+    H (2n, 36): rows i < n are g_i g_iᵀ, rows n + i are Ψ_i, each 6x6 flattened row-major;
+    c (n,) N/m^1.5 Hertz coefficients (F = c δ^1.5); k_linear (n,) N/m constant spring
+    stiffnesses (the linear model) or None (Hertz). Any units the caller whitened g and Ψ with
+    (e.g. g̃ = L⁻¹ g, Ψ̃ = L⁻¹ Ψ L⁻ᵀ) carry over to K.
+    """
+
+    H: np.ndarray
+    c: np.ndarray
+    k_linear: np.ndarray | None = None
+
+    @classmethod
+    def from_terms(cls, gradients, hessians, c, k_linear=None) -> StiffnessFactors:
+        """From g (n, 6), Ψ (n, 6, 6) (symmetric) and c (n,) [, k_linear (n,)]."""
+        g = np.asarray(gradients, dtype=float)
+        psi = np.asarray(hessians, dtype=float)
+        n = len(g)
+        if g.shape != (n, 6) or psi.shape != (n, 6, 6):
+            raise InvalidInput(f"gradients must be (n, 6) and hessians (n, 6, 6); got "
+                               f"{g.shape} and {psi.shape}")
+        H = np.empty((2 * n, 36))
+        H[:n] = (g[:, :, None] * g[:, None, :]).reshape(n, 36)
+        H[n:] = psi.reshape(n, 36)
+        kl = None if k_linear is None else np.asarray(k_linear, dtype=float)
+        return cls(H, np.asarray(c, dtype=float), kl)
+
+    def __len__(self):
+        return len(self.c)
+
+    def fprime(self, idx, force):
+        """f' (B, m) N/m of candidates idx (B, m) at forces (B, m) N: Hertz, or k_linear."""
+        if self.k_linear is None:
+            return hertz_stiffness(self.c[idx], force)
+        return np.broadcast_to(self.k_linear[idx], np.shape(force))
+
+    def coefficients(self, idx, force, fprime=None):
+        """The sparse (B, 2n) matrix C of K = C H: row b holds f'_i at column idx[b, i] and f_i
+        at column n + idx[b, i]. ``fprime`` (B, m) overrides the Hertz/linear f'."""
+        idx = np.asarray(idx)
+        f = np.asarray(force, dtype=float)
+        B, m = idx.shape
+        n = len(self)
+        fp = self.fprime(idx, f) if fprime is None else fprime
+        cols = np.empty((B, 2 * m), dtype=np.int64)
+        cols[:, :m] = idx
+        np.add(idx, n, out=cols[:, m:])
+        data = np.empty((B, 2 * m))
+        data[:, :m] = fp
+        data[:, m:] = f
+        indptr = np.arange(0, 2 * m * B + 1, 2 * m, dtype=np.int64)
+        return sp.csr_matrix((data.ravel(), cols.ravel(), indptr), shape=(B, 2 * n))
+
+    def stiffness(self, idx, force, fprime=None):
+        """K (B, 6, 6) of the fixtures idx (B, m) at contact forces (B, m) N (Eq. 10)."""
+        return np.asarray(self.coefficients(idx, force, fprime) @ self.H).reshape(-1, 6, 6)
+
+    def lambda_min(self, idx, force, fprime=None):
+        """λ_min (B,) of K (numpy's batched eigvalsh)."""
+        return np.linalg.eigvalsh(self.stiffness(idx, force, fprime))[:, 0]
