@@ -5,14 +5,17 @@ task that plans AND writes ``OUT/<name>/plan.json`` (+ plan.png, convergence.png
 returns a small :class:`PartRecord`; the caller rewrites ``OUT/summary.json`` and
 ``OUT/summary.csv`` atomically as records arrive, so an interruption loses no finished result.
 
-Executors: a plain in-process loop (one worker, no Dask needed), a ``LocalCluster`` of worker
-processes (one thread each; Dask's nanny sets OMP/MKL/OPENBLAS_NUM_THREADS=1 in them), or any
-``dask.distributed.Client`` (e.g. ``Client("tcp://host:8786")``). With a remote cluster, OUT must
-be a folder the workers see under the same path (they write there), and so must the part files.
+Executors: a plain in-process loop (one worker), a pool of local worker processes
+(``concurrent.futures``, no Dask needed; each part planned with one process, ``jobs=1``, unless
+the settings ask otherwise), or any ``dask.distributed.Client`` (e.g.
+``Client("tcp://host:8786")``, or one of a ``LocalCluster``: see ``_local_client``). With a
+remote cluster, OUT must be a folder the workers see under the same path (they write there),
+and so must the part files.
 
 Failure isolation: a task catches every error of its part (HertzfixError messages as they are,
 anything else as ``internal error: ...``); a worker that dies is retried by Dask on another
-worker up to ``distributed.scheduler.allowed-failures`` times (default 3), then recorded as failed.
+worker up to ``distributed.scheduler.allowed-failures`` times (default 3), then recorded as failed;
+in the local pool, the parts a dying process took down are re-run one by one (``_run_local``).
 
 Resume: a part whose ``plan.json`` is complete (it is written last) and matches the file's sha256,
 the settings hash and the units is not planned again (status ``skipped``, previous values).
@@ -277,7 +280,7 @@ def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None
     parts : paths; settings : PlanSettings; out_dir : OUT (created); client : a
     ``dask.distributed.Client`` to run on (not closed here); workers : without a client, the
     number of local worker processes (default: the usable cores; 1, or a single part to plan:
-    an in-process loop without Dask); progress : ``progress(stage, fraction)`` (e.g.
+    an in-process loop; no Dask needed either way); progress : ``progress(stage, fraction)`` (e.g.
     :class:`hertzfix.progress.Progress`); units : of the part files; force : overwrite plans of
     other files found in a part's folder.
 
@@ -288,7 +291,7 @@ def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None
     if client is None and workers is not None and workers < 1:
         raise InvalidInput(f"--workers must be a positive integer, got {workers}")
     n_workers = workers if workers is not None else _default_workers()
-    if client is not None or n_workers > 1:
+    if client is not None:
         require_distributed()
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -323,22 +326,67 @@ def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None
         progress(f"{n_done[0]}/{len(paths)} parts (planning {len(todo)})",
                  n_done[0] / max(len(paths), 1))
 
-    own = cluster = None
-    if client is None and min(n_workers, len(todo)) > 1:
-        own, cluster = _local_client(min(n_workers, len(todo)))
-        client = own
-    try:
-        if client is None or not todo:
-            for i in todo:
-                done(i, plan_one(paths[i], out, names[i], settings, units, force))
-        else:
-            _run_on(client, todo, paths, names, done,
-                    lambda i: (plan_one, paths[i], out, names[i], settings, units, force))
-    finally:
-        if own is not None:
-            own.close()
-            cluster.close()
+    n_local = min(n_workers, len(todo))
+    if (client is not None or n_local > 1) and settings.jobs is None:
+        settings = replace(settings, jobs=1)     # parts in parallel: one process per part
+    if client is None and n_local <= 1:
+        for i in todo:
+            done(i, plan_one(paths[i], out, names[i], settings, units, force))
+    elif client is None:
+        _run_local(todo, n_local, paths, names, done,
+                   lambda i: (plan_one, paths[i], out, names[i], settings, units, force))
+    elif todo:
+        _run_on(client, todo, paths, names, done,
+                lambda i: (plan_one, paths[i], out, names[i], settings, units, force))
     return [summary.records[i] for i in sorted(summary.records)]
+
+
+def _run_local(todo, n_workers, paths, names, done, task):
+    """Run ``task(i)`` (a function and its arguments) for each i on a pool of ``n_workers``
+    local processes (concurrent.futures, no Dask); hand records to ``done`` as they complete.
+
+    A worker that dies breaks the whole pool, so every part not finished then is suspect: each
+    is run again alone in a fresh one-process pool, and only a part whose own process dies
+    there too is recorded failed (as the Dask path's KilledWorker retry)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+
+    def failed(i, exc):
+        return PartRecord(str(paths[i]), names[i], None, "failed",
+                          f"internal error: {type(exc).__name__}: {exc}")
+
+    suspects = []
+    pool = ProcessPoolExecutor(n_workers, mp_context=ctx)
+    try:
+        futures = {pool.submit(*task(i)): i for i in todo}
+        for fut in as_completed(futures):
+            i = futures[fut]
+            try:
+                rec = fut.result()
+            except BrokenProcessPool:
+                suspects.append(i)
+                continue
+            except Exception as exc:  # noqa: BLE001 — e.g. an unpicklable result: record, go on
+                rec = failed(i, exc)
+            done(i, rec)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    for i in sorted(suspects):             # alone, so no other part can take it down
+        with ProcessPoolExecutor(1, mp_context=ctx) as lone:
+            try:
+                rec = lone.submit(*task(i)).result()
+            except BrokenProcessPool as exc:
+                rec = PartRecord(str(paths[i]), names[i], None, "failed",
+                                 f"the process planning this part died, and again when run "
+                                 f"alone ({exc})")
+            except Exception as exc:  # noqa: BLE001
+                rec = failed(i, exc)
+        done(i, rec)
 
 
 def _run_on(client, todo, paths, names, done, task):

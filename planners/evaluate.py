@@ -221,7 +221,7 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
     """
     cur = np.sort(np.asarray(current))
     m, n = len(cur), len(terms)
-    outside = np.setdiff1d(np.arange(n), cur)
+    outside = outside_of(cur, n)
     no = len(outside)
     rest = np.stack([np.delete(cur, p) for p in range(m)])             # (m, m − 1)
     sets = np.empty((m, no, m), dtype=cur.dtype)
@@ -249,7 +249,7 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
         return sets, score
     # entries first: V[e, p, j] is entry e of the null vector of swap (position P[p], cand. j)
     V = np.empty((m, len(P), no))
-    V[:-1] = -np.linalg.solve(np.swapaxes(A[P], 1, 2), terms.G[outside].T[None]).transpose(1, 0, 2)
+    V[:-1] = -_solve_many(np.swapaxes(A[P], 1, 2), terms.G[outside].T).transpose(1, 0, 2)
     V[-1] = 1.0
     V = V.reshape(m, -1)
     V *= np.where(V.sum(axis=0) >= 0, 1.0, -1.0)
@@ -268,20 +268,13 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
     margin = np.clip(V.min(axis=0) / np.maximum(vmax, 1e-300) + gap, -1.0, 1.0)
     sc = INFEASIBLE + np.minimum(margin, 0.0)
     if np.any(ok):
-        GGw, Psiw = terms.factors.H[:n], terms.factors.H[n:]         # (n, 36) each
-        F = s_hi[ok] * V[:, ok]                                          # (m, S_ok)
-        pos = np.repeat(np.arange(len(P)), no)[ok]
-        cand = np.tile(outside, len(P))[ok]
-        coef = terms.c if terms.k_linear is None else terms.k_linear
-        c = np.empty_like(F)
-        c[:-1] = coef[rest[P]].T[:, pos]
-        c[-1] = coef[cand]
-        Fp = 1.5 * np.cbrt(c * c * F) if terms.k_linear is None else c
-        K = Fp[-1, :, None] * GGw[cand] + F[-1, :, None] * Psiw[cand]     # (S_ok, 36)
-        for k in range(len(P)):
-            sel = pos == k
-            r = rest[P[k]]
-            K[sel] += Fp[:-1, sel].T @ GGw[r] + F[:-1, sel].T @ Psiw[r]
+        # the swaps' contacts (the kept ones of their position, then the new one) and forces;
+        # K of all of them in one sparse product over the candidates' stacked factors
+        sel = np.flatnonzero(ok)
+        idx = np.empty((len(sel), m), dtype=np.int64)
+        idx[:, :-1] = rest[P][sel // no]
+        idx[:, -1] = outside[sel % no]
+        K = terms.factors.stiffness(idx, (s_hi[sel] * V[:, sel]).T).reshape(-1, 36)
         lam = np.full(len(K), np.nan)
         todo = np.ones(len(K), dtype=bool)
         if floor is not None and np.isfinite(floor):
@@ -295,6 +288,25 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
         sc[ok] = lam if quality is None else quality(lam)
     score.reshape(m, no)[P] = sc.reshape(len(P), no)
     return sets, score
+
+
+def outside_of(current, n):
+    """The candidates 0..n−1 not in ``current``, ascending (np.setdiff1d without its sort)."""
+    mask = np.ones(n, dtype=bool)
+    mask[current] = False
+    return np.flatnonzero(mask)
+
+
+def _solve_many(A, B):
+    """X (p, d, k) with A[i] X[i] = B for stacked A (p, d, d) and one right-hand side B (d, k).
+
+    Inverses and one step of iterative refinement: two small matrix products instead of numpy's
+    broadcast solve, which copies B per matrix and is ~10x slower at k ~ 1000; the refinement
+    brings the residual back to a backward-stable solve's (cond(A) <= SWAP_COND here)."""
+    Ainv = np.linalg.inv(A)
+    X = Ainv @ B
+    X += Ainv @ (B - A @ X)
+    return X
 
 
 def _current_eigenvectors(terms, cur, f_min_fraction, total, k=3):

@@ -13,12 +13,17 @@ restart other than restart 0 that would start after the deadline is not run. Pro
 workers add their evaluations to one shared counter, which the caller's progress line shows.
 
 Workers are forked where the platform allows (the problem is inherited, not pickled), else
-spawned with the problem pickled once per worker. Planners without ``run_restart`` (greedy,
+spawned with the problem pickled once per worker. The search's linear algebra is on 6x6 and
+(k x 36) matrices, where BLAS threads only contend with the worker processes (and with each
+other: a 10,000 x 12 by 12 x 36 product took 3x longer with two OpenBLAS threads than with one on
+a busy 2-core machine), so every search — in-process or in a worker — runs with one BLAS thread
+(threadpoolctl). Planners without ``run_restart`` (greedy,
 random, exhaustive) run in-process as before.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -27,7 +32,8 @@ import numpy as np
 
 from .base import Evaluator, Plan, Trace, get_planner
 
-__all__ = ["restart_seeds", "run_restarts", "plan_search", "default_jobs", "resolve_jobs"]
+__all__ = ["restart_seeds", "run_restarts", "plan_search", "default_jobs", "resolve_jobs",
+           "one_blas_thread"]
 
 #: Seconds between redraws of the progress line while workers search.
 POLL = 0.25
@@ -61,12 +67,22 @@ def restart_seeds(rng: np.random.Generator, restarts: int) -> list[np.random.See
     return root.spawn(restarts)
 
 
+def one_blas_thread():
+    """A context in which BLAS uses one thread (threadpoolctl; a no-op without it)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 # --- worker side --------------------------------------------------------------------------------
 
 _WORKER: dict = {}
 
 
 def _init_worker(planner_name, problem, counter):
+    one_blas_thread()                       # for the worker's lifetime
     _WORKER.update(planner=get_planner(planner_name), problem=problem, counter=counter)
 
 
@@ -106,11 +122,13 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                      done / restarts)
 
     if n_jobs == 1:
-        for r in range(restarts):
-            if r > 0 and evaluator.out_of_time():
-                break
-            results[r] = planner.run_restart(problem, evaluator, r, np.random.default_rng(seeds[r]))
-            say(len(results))
+        with one_blas_thread():
+            for r in range(restarts):
+                if r > 0 and evaluator.out_of_time():
+                    break
+                results[r] = planner.run_restart(problem, evaluator, r,
+                                                 np.random.default_rng(seeds[r]))
+                say(len(results))
     else:
         counter = _context().Value("q", 0)
         base = evals_total = trace.evaluations

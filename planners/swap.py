@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Evaluator, Plan, Planner, register
-from .evaluate import INFEASIBLE, well_posed
+from .evaluate import INFEASIBLE, outside_of, well_posed
 from .greedy import greedy_logdet
 
 __all__ = ["swap_search", "iterated_swap_search", "run_restart", "SwapPlanner"]
@@ -70,7 +70,7 @@ def _kick(evaluator, current, q_current, rng, tries=4):
     kicks found none. (Descents from infeasible or rank-deficient sets — feasible, with a tiny
     quality from the curvature terms alone — climb through sets only Dykstra can screen.)"""
     n, m = len(evaluator.problem.terms), len(current)
-    outside = np.setdiff1d(np.arange(n), current)
+    outside = outside_of(current, n)
     for _ in range(tries):
         sets = np.repeat(current[None], KICK_BATCH, axis=0)
         for b in range(KICK_BATCH):

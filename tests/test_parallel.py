@@ -80,3 +80,55 @@ def test_resolve_jobs_and_the_cli_refusal(tmp_path, capsys):
                  "--jobs", "0", "--quiet"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and "--jobs" in err and "\n" not in err
+
+
+# ------------------------------------------------------------ plan-batch on local processes
+
+
+def test_plan_batch_local_processes_without_dask(monkeypatch, tmp_path, capsys):
+    import json
+    import shutil
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)      # import distributed fails
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    shutil.copy(PARTS / "l_bracket.stl", lib / "l_bracket.stl")
+    shutil.copy(PARTS / "housing.stl", lib / "housing.stl")
+    (lib / "broken.stl").write_bytes(np.random.default_rng(0).bytes(3000))
+    out = tmp_path / "out"
+    args = ["plan-batch", str(lib), "--out", str(out), "--workers", "2", "--candidates", "150",
+            "--restarts", "1", "--time-limit", "60", "--quiet"]
+    assert main(args) == 1                              # the broken part fails, alone
+    summary = json.loads((out / "summary.json").read_text())
+    status = {p["name"]: p["status"] for p in summary["parts"]}
+    assert status == {"broken": "failed", "housing": "ok", "l_bracket": "ok"}
+    # each part planned with one process inside its worker, as plan --jobs 1 would
+    plan = json.loads((out / "l_bracket" / "plan.json").read_text())
+    assert plan["search"]["jobs"] == 1
+    one = tmp_path / "one"
+    assert main(["plan", str(lib / "l_bracket.stl"), "--out", str(one), "--candidates", "150",
+                 "--restarts", "1", "--time-limit", "60", "--quiet", "--jobs", "1"]) == 0
+    ref = json.loads((one / "plan.json").read_text())
+    assert [c["point"] for c in plan["grasp"]["contacts"]] == \
+        [c["point"] for c in ref["grasp"]["contacts"]]
+
+
+def _die_on_one(i):
+    import os
+
+    from hertzfix.planners.batch import PartRecord
+
+    if i == 1:
+        os._exit(3)
+    return PartRecord(f"p{i}", f"p{i}", None, "ok")
+
+
+def test_a_dying_local_process_fails_only_its_part():
+    from hertzfix.planners import batch
+
+    got = {}
+    batch._run_local([0, 1, 2], 2, ["p0", "p1", "p2"], ["p0", "p1", "p2"],
+                     lambda i, rec: got.__setitem__(i, rec), lambda i: (_die_on_one, i))
+    assert {i: r.status for i, r in got.items()} == {0: "ok", 1: "failed", 2: "ok"}
+    assert "died" in got[1].message

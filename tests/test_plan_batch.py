@@ -199,7 +199,8 @@ def test_scheduler_option_runs_on_an_external_cluster(tmp_path, capsys):
 
 def test_without_dask_one_line_naming_the_extra(monkeypatch, tmp_path, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)     # import distributed fails
-    code = main(["plan-batch", str(HOUSING), "--out", str(tmp_path / "o"), "--workers", "2"])
+    code = main(["plan-batch", str(HOUSING), "--out", str(tmp_path / "o"),
+                 "--scheduler", "tcp://127.0.0.1:1"])   # local workers need no Dask
     err = capsys.readouterr().err.strip()
     assert code == 2 and "pip install hertzfix[dask]" in err and "\n" not in err
     assert not (tmp_path / "o").exists()

@@ -222,7 +222,7 @@ def cmd_plan_batch(args) -> int:
     from .progress import Progress
 
     settings = plan_settings(args)
-    if args.scheduler or args.workers != 1:
+    if args.scheduler:
         require_distributed()
     out = Path(args.out)
     client = connect(args.scheduler) if args.scheduler else None
@@ -328,7 +328,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plan_options(b, out_help="output folder: OUT/<part>/plan.json, OUT/summary.csv")
     ex = b.add_mutually_exclusive_group()
     ex.add_argument("--workers", type=int, default=None, metavar="N",
-                    help="local worker processes (default: the cores; 1: in-process, no Dask)")
+                    help="local worker processes planning parts in parallel (default: the cores; "
+                    "1: in-process; no Dask needed)")
     ex.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="run on an existing Dask cluster, e.g. tcp://host:8786")
     b.set_defaults(func=cmd_plan_batch)

@@ -1,0 +1,131 @@
+"""Benchmark: every core — ``hertzfix plan --jobs N`` and ``hertzfix plan-batch --workers N``.
+
+(a) plan: the same part, seed and number of restarts with ``--jobs 1`` and ``--jobs N`` (and a
+    time limit far beyond the run, so that nothing is cut and both find the same plan), run
+    one after the other as subprocesses of the CLI, alternating, ``--repeats`` times: the
+    command's wall time, the search stage's time (plan.json timings), the speed-ups (medians),
+    and whether the two plans are the same.
+(b) plan-batch: ``--batch-parts`` copies of the example parts planned with ``--workers 1`` and
+    ``--workers N`` (local processes, no Dask): wall time and speed-up.
+
+The load average is printed with the figures: on a shared machine the speed-up is capped by the
+cores the other processes leave free.
+
+    python benchmarks/bench_parallel.py [--part PATH] [--restarts 4] [--jobs 2] [--repeats 2]
+                                        [--candidates 1500] [--json] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PARTS = ROOT / "examples" / "parts"
+HERTZFIX = Path(sys.executable).with_name("hertzfix")
+
+
+def load():
+    return list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+
+
+def cli(*args):
+    t = time.perf_counter()
+    proc = subprocess.run([str(HERTZFIX), *map(str, args)], capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if proc.returncode not in (0, 1):
+        raise RuntimeError(f"hertzfix {' '.join(map(str, args))}: exit {proc.returncode}: "
+                           f"{proc.stderr.strip()}")
+    return wall
+
+
+def plan_speedup(part, restarts, jobs, repeats, candidates, tmp):
+    """(a): see the module docstring."""
+    common = ["--restarts", restarts, "--candidates", candidates, "--time-limit", 3600,
+              "--quiet", "--force"]
+    runs = {1: [], jobs: []}
+    plans = {}
+    for _ in range(repeats):
+        for n in (1, jobs):
+            out = Path(tmp) / f"plan_jobs{n}"
+            wall = cli("plan", part, "--out", out, "--jobs", n, *common)
+            data = json.loads((out / "plan.json").read_text())
+            runs[n].append({"wall_s": wall, "search_s": data["timings"]["search"],
+                            "jobs": data["search"]["jobs"]})
+            plans[n] = data
+    med = {n: {k: statistics.median(r[k] for r in runs[n]) for k in ("wall_s", "search_s")}
+           for n in runs}
+    same = ([c["point"] for c in plans[1]["grasp"]["contacts"]]
+            == [c["point"] for c in plans[jobs]["grasp"]["contacts"]]
+            and plans[1]["search"]["spread"]["restarts"]
+            == plans[jobs]["search"]["spread"]["restarts"])
+    return {"part": str(part), "restarts": restarts, "candidates": candidates, "jobs": jobs,
+            "repeats": repeats, "runs": {str(n): r for n, r in runs.items()},
+            "median": {str(n): v for n, v in med.items()},
+            "speedup_wall": med[1]["wall_s"] / med[jobs]["wall_s"],
+            "speedup_search": med[1]["search_s"] / med[jobs]["search_s"],
+            "same_plan": same, "search_quality": plans[1]["quality"]["search_screened"]}
+
+
+def batch_speedup(copies, jobs, candidates, tmp):
+    """(b): see the module docstring."""
+    lib = Path(tmp) / "lib"
+    lib.mkdir()
+    for k in range(copies):
+        name = ("l_bracket", "shaft_flat", "housing")[k % 3]
+        shutil.copy(PARTS / f"{name}.stl", lib / f"{name}_{k}.stl")
+    walls = {}
+    for n in (1, jobs):
+        walls[n] = cli("plan-batch", lib, "--out", Path(tmp) / f"batch{n}", "--workers", n,
+                       "--candidates", candidates, "--restarts", 2, "--time-limit", 3600,
+                       "--quiet")
+    return {"parts": copies, "workers": jobs, "wall_s": {str(n): w for n, w in walls.items()},
+            "speedup": walls[1] / walls[jobs]}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--part", default=str(PARTS / "l_bracket.stl"))
+    ap.add_argument("--restarts", type=int, default=4)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--candidates", type=int, default=1500)
+    ap.add_argument("--batch-parts", type=int, default=4)
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="tiny run for smoke tests")
+    a = ap.parse_args(argv)
+    if a.quick:
+        a.restarts, a.repeats, a.candidates, a.batch_parts = 2, 1, 150, 2
+    res = {"cpus": os.cpu_count(), "load_average_start": load()}
+    with tempfile.TemporaryDirectory() as tmp:
+        res["plan"] = plan_speedup(a.part, a.restarts, a.jobs, a.repeats, a.candidates, tmp)
+        res["batch"] = batch_speedup(a.batch_parts, a.jobs, a.candidates, tmp)
+    res["load_average_end"] = load()
+    if a.json:
+        print(json.dumps(res))
+        return res
+    p, b = res["plan"], res["batch"]
+    print(f"{res['cpus']} CPUs; load average at start {res['load_average_start']}, at end "
+          f"{res['load_average_end']}")
+    print(f"(a) hertzfix plan {Path(p['part']).name}, {p['restarts']} restarts, "
+          f"{p['candidates']} candidates, median of {p['repeats']}:")
+    for n, v in p["median"].items():
+        print(f"    --jobs {n}: wall {v['wall_s']:7.2f} s, search {v['search_s']:7.2f} s")
+    print(f"    speed-up: search {p['speedup_search']:.2f}x, whole command "
+          f"{p['speedup_wall']:.2f}x; same plan: {'yes' if p['same_plan'] else 'NO'}")
+    print(f"(b) hertzfix plan-batch, {b['parts']} parts: --workers 1 {b['wall_s']['1']:.1f} s, "
+          f"--workers {b['workers']} {b['wall_s'][str(b['workers'])]:.1f} s, speed-up "
+          f"{b['speedup']:.2f}x")
+    return res
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
