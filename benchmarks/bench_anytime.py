@@ -16,6 +16,14 @@ random subsets of a prismatic part rarely hold a feasible set). Each planner the
 subset with a short budget and is compared to the exact optimum there.
 
     python benchmarks/bench_anytime.py [--seconds 20] [--subset 20] [--json] [--quick]
+
+``--large``: instead, the anytime curve of the whole ``hertzfix plan`` pipeline on the ~96k-face
+bracket of bench_planner.py (l_bracket.stl subdivided): plan_part with the CLI's time reserves at
+each of ``--limits`` (default 2, 3, 5, 10 s; restarts on all cores, ``--jobs``), its screened
+search quality against a 10x multistart on the same candidates (10x the restarts, no time
+limit), and the best-so-far curve of each run against the time since the command started.
+
+    python benchmarks/bench_anytime.py --large [--limits 2,3,5,10] [--jobs N] [--json]
 """
 
 from __future__ import annotations
@@ -105,8 +113,81 @@ def part_run(name, seconds, seed, candidates, subset, subset_seconds):
             "curves": curves, "ratio_to_random": ratios, "exhaustive_subset": ex}
 
 
+def fine_bracket(faces_target, folder):
+    """l_bracket.stl subdivided to about ``faces_target`` faces, written to ``folder``."""
+    import trimesh
+
+    mesh = trimesh.load(PARTS / "l_bracket.stl")
+    big = mesh.subdivide_to_size(2.8 * np.sqrt(95_838 / faces_target))  # 2.8 mm: 95,838 faces
+    path = Path(folder) / "l_bracket_fine.stl"
+    big.export(path)
+    return path
+
+
+def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
+    """--large: see the module docstring."""
+    import os
+    import tempfile
+
+    from hertzfix.cli import RENDER_RESERVE
+    from hertzfix.planners.api import FINISH_RESERVE, plan_part
+    from hertzfix.planners.parallel import resolve_jobs
+
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        path = fine_bracket(faces, tmp)
+        for limit in limits:
+            t0 = time.perf_counter()
+            res = plan_part(path, settings(time_limit=limit, seed=seed, jobs=jobs), started=t0,
+                            reserve=FINISH_RESERVE + RENDER_RESERVE)
+            offset = res.timings["load"] + res.timings["candidates"]
+            ts, qs = best_so_far(res.trace)
+            runs.append({"time_limit": limit, "search_quality": res.search_quality,
+                         "final_quality": res.quality, "timings": res.timings,
+                         "cut_by_time_limit": res.cut_by_time_limit,
+                         "restarts_run": len(res.restarts),
+                         "times_since_start": [offset + t for t in ts], "best": qs})
+        problem = res.problem
+    s = problem.settings
+    longer = replace(problem, settings=replace(s, restarts=factor * s.restarts, jobs=jobs))
+    trace = Trace()
+    t = time.perf_counter()
+    from hertzfix.planners.parallel import plan_search
+
+    ref = plan_search(longer, Evaluator(longer, trace), np.random.default_rng(seed + 1))
+    ref_s = time.perf_counter() - t
+    for r in runs:
+        r["ratio"] = r["search_quality"] / ref.quality
+    return {"faces": int(len(problem.part.mesh.faces)), "candidates": int(len(problem.terms)),
+            "jobs": resolve_jobs(jobs, s.restarts), "factor": factor,
+            "reference_quality": float(ref.quality), "reference_seconds": ref_s,
+            "reference_restarts": len(ref.restarts), "runs": runs,
+            "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+
+
+def print_large(r):
+    print(f"{r['faces']} faces, {r['candidates']} candidates, {r['jobs']} jobs; reference: "
+          f"{r['factor']}x multistart ({r['reference_restarts']} restarts, "
+          f"{r['reference_seconds']:.0f} s) {r['reference_quality']:.5g} Hz; load average "
+          f"{r['load_average']}")
+    print(f"  {'limit s':>7} {'wall s':>7} {'search s':>8} {'restarts':>8} {'search Hz':>10} "
+          f"{'x reference':>11}")
+    for x in r["runs"]:
+        print(f"  {x['time_limit']:7.3g} {x['timings']['total']:7.2f} "
+              f"{x['timings']['search']:8.2f} {x['restarts_run']:8d} "
+              f"{x['search_quality']:10.5g} {x['ratio']:11.4f}")
+    for x in r["runs"]:
+        pts = ", ".join(f"{t:.2f} s {q:.5g}" for t, q in
+                        zip(x["times_since_start"], x["best"], strict=True))
+        print(f"  curve at --time-limit {x['time_limit']:g} (time since start, best Hz): {pts}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--large", action="store_true", help="the 96k-face bracket, whole pipeline")
+    ap.add_argument("--limits", default="2,3,5,10", help="--large: time limits, s")
+    ap.add_argument("--faces", type=int, default=100_000, help="--large: target faces")
+    ap.add_argument("--jobs", type=int, default=None, help="--large: processes (all cores)")
     ap.add_argument("--seconds", type=float, default=20.0, help="budget per planner and part")
     ap.add_argument("--subset", type=int, default=20, help="candidates for the exhaustive run")
     ap.add_argument("--candidates", type=int, default=1500)
@@ -115,6 +196,12 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="1 s budgets, 300 candidates")
     a = ap.parse_args(argv)
+    if a.large:
+        limits = (2.0, 4.0) if a.quick else tuple(float(x) for x in a.limits.split(","))
+        res = large_anytime(8_000 if a.quick else a.faces, limits, factor=2 if a.quick else 10,
+                            seed=a.seed, jobs=a.jobs)
+        print(json.dumps(res)) if a.json else print_large(res)
+        return res
     if a.quick:
         a.seconds, a.subset, a.candidates = 1.0, 12, 300
     subset_seconds = min(2.0, a.seconds)
