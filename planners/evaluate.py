@@ -224,10 +224,12 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
     outside = outside_of(cur, n)
     no = len(outside)
     rest = np.stack([np.delete(cur, p) for p in range(m)])             # (m, m − 1)
-    sets = np.empty((m, no, m), dtype=cur.dtype)
-    sets[:, :, :-1] = rest[:, None, :]
-    sets[:, :, -1] = outside[None, :]
-    sets = np.sort(sets.reshape(m * no, m), axis=1)
+    # the sorted rows of rest[p] ∪ {j}: j goes in at its searchsorted place (no row sort)
+    at = np.stack([np.searchsorted(r, outside) for r in rest])[..., None]   # (m, no, 1)
+    col = np.arange(m)
+    sets = np.where(col < at, rest[:, None, np.minimum(col, m - 2)],
+                    np.where(col == at, outside[None, :, None],
+                             rest[:, None, np.maximum(col - 1, 0)])).reshape(m * no, m)
     score = np.full(m * no, INFEASIBLE - 1.0)
     A = terms.G[rest]                                                  # (m, 6, 6)
     good = np.linalg.cond(A) <= SWAP_COND

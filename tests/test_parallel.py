@@ -98,8 +98,9 @@ def test_plan_batch_local_processes_without_dask(monkeypatch, tmp_path, capsys):
     (lib / "broken.stl").write_bytes(np.random.default_rng(0).bytes(3000))
     out = tmp_path / "out"
     args = ["plan-batch", str(lib), "--out", str(out), "--workers", "2", "--candidates", "150",
-            "--restarts", "1", "--time-limit", "60", "--quiet"]
+            "--restarts", "1", "--time-limit", "600", "--quiet"]
     assert main(args) == 1                              # the broken part fails, alone
+    # (a time limit far beyond the run: the refinement, cut by time, would differ)
     summary = json.loads((out / "summary.json").read_text())
     status = {p["name"]: p["status"] for p in summary["parts"]}
     assert status == {"broken": "failed", "housing": "ok", "l_bracket": "ok"}
@@ -108,7 +109,7 @@ def test_plan_batch_local_processes_without_dask(monkeypatch, tmp_path, capsys):
     assert plan["search"]["jobs"] == 1
     one = tmp_path / "one"
     assert main(["plan", str(lib / "l_bracket.stl"), "--out", str(one), "--candidates", "150",
-                 "--restarts", "1", "--time-limit", "60", "--quiet", "--jobs", "1"]) == 0
+                 "--restarts", "1", "--time-limit", "600", "--quiet", "--jobs", "1"]) == 0
     ref = json.loads((one / "plan.json").read_text())
     assert [c["point"] for c in plan["grasp"]["contacts"]] == \
         [c["point"] for c in ref["grasp"]["contacts"]]
