@@ -12,7 +12,8 @@ The load average is printed with the figures: on a shared machine the speed-up i
 cores the other processes leave free.
 
     python benchmarks/bench_parallel.py [--part PATH] [--restarts 4] [--jobs 2] [--repeats 2]
-                                        [--candidates 1500] [--json] [--quick]
+                                        [--candidates 1500] [--batch-parts 4]
+                                        [--batch-candidates 500] [--json] [--quick]
 """
 
 from __future__ import annotations
@@ -87,7 +88,8 @@ def batch_speedup(copies, jobs, candidates, tmp):
         walls[n] = cli("plan-batch", lib, "--out", Path(tmp) / f"batch{n}", "--workers", n,
                        "--candidates", candidates, "--restarts", 2, "--time-limit", 3600,
                        "--quiet")
-    return {"parts": copies, "workers": jobs, "wall_s": {str(n): w for n, w in walls.items()},
+    return {"parts": copies, "workers": jobs, "candidates": candidates,
+            "wall_s": {str(n): w for n, w in walls.items()},
             "speedup": walls[1] / walls[jobs]}
 
 
@@ -99,15 +101,16 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--candidates", type=int, default=1500)
     ap.add_argument("--batch-parts", type=int, default=4)
+    ap.add_argument("--batch-candidates", type=int, default=500)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="tiny run for smoke tests")
     a = ap.parse_args(argv)
     if a.quick:
-        a.restarts, a.repeats, a.candidates, a.batch_parts = 2, 1, 150, 2
+        a.restarts, a.repeats, a.candidates, a.batch_parts, a.batch_candidates = 2, 1, 150, 2, 150
     res = {"cpus": os.cpu_count(), "load_average_start": load()}
     with tempfile.TemporaryDirectory() as tmp:
         res["plan"] = plan_speedup(a.part, a.restarts, a.jobs, a.repeats, a.candidates, tmp)
-        res["batch"] = batch_speedup(a.batch_parts, a.jobs, a.candidates, tmp)
+        res["batch"] = batch_speedup(a.batch_parts, a.jobs, a.batch_candidates, tmp)
     res["load_average_end"] = load()
     if a.json:
         print(json.dumps(res))
