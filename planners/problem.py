@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
 from hertzfix import hertz
-from hertzfix.batch import contact_terms
+from hertzfix.batch import StiffnessFactors, contact_terms
 from hertzfix.curvature import Segmentation, segment_surface
 from hertzfix.errors import PlanningError
 from hertzfix.limits import BODIES, YieldLimit
@@ -71,7 +72,8 @@ class PlanSettings:
     the weaker body / SF, docs/theory.md §6b); total_force N (optional budget);
     min_force_fraction: every contact carries at least this fraction of the smallest stress
     limit among the chosen contacts' limits; candidates asked for; keep-out zones; planner name;
-    seed; restarts; time_limit s.
+    seed; restarts; time_limit s; jobs: worker processes for the restarts (None: all cores;
+    the plan is the same for every value, see planners.parallel).
     """
 
     contacts: int
@@ -96,6 +98,9 @@ class PlanSettings:
     loads: dict | None = None             # a hertzfix.loads/1 object every plan must hold
     load_margin: float = 1.0              # lift-off and stress multipliers at least this
     deflection_point: str | None = None   # --objective deflection:NAME (a point of the loads)
+
+    jobs: int | None = None               # processes for the restarts (None: all cores); not
+    #                                       in to_dict: the plan does not depend on it
 
     def __post_init__(self):
         """Refuse bad settings where they are made, with the command line's messages."""
@@ -215,6 +220,12 @@ class ContactSet:
     def take(self, idx) -> ContactSet:
         return ContactSet(*(None if getattr(self, f) is None else getattr(self, f)[idx]
                             for f in self.__dataclass_fields__))
+
+    @cached_property
+    def factors(self) -> StiffnessFactors:
+        """The whitened terms stacked for fast K assembly (hertzfix.batch.StiffnessFactors),
+        built on first use and kept (they do not change during a search)."""
+        return StiffnessFactors.from_terms(self.Gw, self.Psiw, self.c, self.k_linear)
 
     def fprime(self, idx, f):
         """Contact stiffness f'_i (N/m) at forces f of the contacts idx: Hertz

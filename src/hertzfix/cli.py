@@ -280,6 +280,8 @@ def plan_settings(args):
     for spec in args.keep_out_box or []:
         v = _floats(spec, 6, 6, "--keep-out-box")
         boxes.append((tuple(x * u for x in v[:3]), tuple(x * u for x in v[3:])))
+    if args.jobs is not None and args.jobs < 1:
+        raise InvalidInput(f"--jobs must be a positive integer, got {args.jobs}")
     from .preload_cli import refuse_stress_fraction
 
     refuse_stress_fraction(args)
@@ -294,7 +296,7 @@ def plan_settings(args):
         total_force=args.total_force, candidates=args.candidates,
         keep_out_normals=tuple(normals), keep_out_boxes=tuple(boxes), planner=args.planner,
         model=args.model,
-        seed=args.seed, restarts=args.restarts, time_limit=args.time_limit)
+        seed=args.seed, restarts=args.restarts, time_limit=args.time_limit, jobs=args.jobs)
 
 
 def _check_out_dir(out, part_sha, force):
@@ -384,7 +386,7 @@ def cmd_plan_batch(args) -> int:
     from .progress import Progress
 
     settings = plan_settings(args)
-    if args.scheduler or args.workers != 1:
+    if args.scheduler:
         require_distributed()
     out = Path(args.out)
     client = connect(args.scheduler) if args.scheduler else None
@@ -472,6 +474,9 @@ def _add_plan_options(q, out_help="output folder"):
                    help="no contacts inside this box (in --units); repeatable")
     q.add_argument("--candidates", type=int, default=1500, help="candidate points sampled")
     q.add_argument("--restarts", type=int, default=4, help="multistart restarts")
+    q.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="processes running the restarts in parallel (default: all cores; the "
+                   "plan is the same for every N)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--time-limit", type=_positive, default=30.0, metavar="SECONDS",
                    help="wall-clock limit of the whole command; the search stops in time and "
@@ -522,7 +527,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plan_options(b, out_help="output folder: OUT/<part>/plan.json, OUT/summary.csv")
     ex = b.add_mutually_exclusive_group()
     ex.add_argument("--workers", type=int, default=None, metavar="N",
-                    help="local worker processes (default: the cores; 1: in-process, no Dask)")
+                    help="local worker processes planning parts in parallel (default: the cores; "
+                    "1: in-process; no Dask needed)")
     ex.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="run on an existing Dask cluster, e.g. tcp://host:8786")
     b.set_defaults(func=cmd_plan_batch)

@@ -69,8 +69,8 @@ class Plan:
 
     def save(self, folder, render: bool = True) -> Path:
         """Write FOLDER/plan.json and, with ``render``, plan.png, convergence.png and plan.html
-        (each atomically, plan.json last). The folder is created if needed; files of the same names in
-        it are replaced. Returns the path of plan.json."""
+        (each atomically, plan.json last). The folder is created if needed; files of the same
+        names in it are replaced. Returns the path of plan.json."""
         write_plan(self.result, folder, render=render)
         return Path(folder) / "plan.json"
 
