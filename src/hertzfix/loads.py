@@ -9,6 +9,11 @@ surface, δ_i = r_i − dist(y_i, ∂B) (docs/theory.md §4, §11), and it carri
 (Eq. 3). Equilibrium Σ f_i ∇δ_i(q) = w(q) (§11) is solved by Newton's method with a
 backtracking line search on the residual, to a residual of ``RTOL`` of the load.
 
+Load model: forces keep their direction in the world and act at material points (they move
+with the part: a dead load, as gravity and a tool's feed force are); the torque is constant in
+the world. A solution in which a tip slides along the part by more than ``SLIDE_LIMIT`` of its
+radius counts as not held (the part escapes along a motion the contacts do not restrain).
+
 Array convention: rows over the m contacts — points (m, 3), normals (m, 3); twists and wrenches
 translation first (m, rad | N, N·m), torques about the grasp's origin.
 """
