@@ -56,6 +56,8 @@ class PlanResult:
     evaluations: int
     timings: dict
     cut_by_time_limit: bool
+    #: [issue 13] rows of problem.candidates the contacts came from (refinement keeps regions)
+    contact_rows: np.ndarray | None = None
 
     @property
     def quality(self) -> float:
@@ -100,7 +102,33 @@ class PlanResult:
                        "spread": spread, "cut_by_time_limit": self.cut_by_time_limit,
                        "trace": self.trace.to_list()},
             "timings": self.timings,
+            **self._geometry_dict(),
         }
+
+    def _geometry_dict(self) -> dict:
+        """[issue 13] Per contact its region/face and surface type (also written into each
+        grasp contact as "face" and "surface"), and the exact model's tessellation."""
+        p = self.problem
+        geometry = getattr(p.part, "geometry", None)
+        if geometry is None or self.contact_rows is None:
+            return {}
+        c = p.candidates
+        rows = self.contact_rows
+        contacts = [{"face": int(c.region[i]),
+                     "surface": None if c.surface is None else str(c.surface[i])}
+                    for i in rows]
+        out = {"geometry": {"kind": geometry.kind, "contacts": contacts}}
+        if geometry.kind == "brep":
+            out["geometry"].update(
+                tessellation={"linear_deflection_m": geometry.deflection[0],
+                              "angular_deflection_rad": geometry.deflection[1],
+                              "triangles": int(len(p.part.mesh.faces))},
+                file_unit=getattr(geometry, "file_unit", None),
+                solid=getattr(geometry, "solid_index", 0),
+                solids_in_file=getattr(geometry, "solid_count", 1),
+                faces_in_solid=len(geometry.faces),
+                tangent_angle_deg=float(np.degrees(geometry.tangent_angle)))
+        return out
 
 
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
@@ -125,7 +153,12 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     timings = {}
     say("loading part", 0.0)
     if not isinstance(part, Part):
-        part = load_part(part, units=units, max_faces=max_faces)
+        from hertzfix.step import is_step, load_step
+
+        if is_step(part):             # [issue 13] STEP: exact B-rep geometry, the file's unit
+            part = load_step(part, units=units)
+        else:
+            part = load_part(part, units=units, max_faces=max_faces)
     timings["load"] = time.perf_counter() - t0
     say("candidates", 0.05)
     t = time.perf_counter()
@@ -165,7 +198,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     timings["total"] = time.perf_counter() - t0
     say("done", 1.0)
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
-                      plan.restarts, trace.evaluations, timings, cut)
+                      plan.restarts, trace.evaluations, timings, cut,
+                      contact_rows=np.asarray(plan.indices))
 
 
 def _no_equilibrium_message(problem) -> str:
@@ -211,5 +245,8 @@ def write_plan(result: PlanResult, out_dir, render=True) -> dict:
                                title=f"{p.settings.planner}: best quality against time",
                                ylabel="lowest natural frequency (Hz)"
                                if p.settings.objective == "frequency" else "λ_min of K̄")
+    for c, extra in zip(data["grasp"]["contacts"], data.get("geometry", {}).get("contacts", []),
+                        strict=False):
+        c.update(extra)               # [issue 13] "face": 12, "surface": "cylinder"
     write_json_atomic(out / "plan.json", data)
     return data

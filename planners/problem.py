@@ -89,6 +89,8 @@ class PlanSettings:
     restarts: int = 4
     time_limit: float = 30.0
     approach_length: float | None = None  # default: a quarter of the part's bounding diagonal
+    faces: tuple = ()                     # [issue 13] only these regions (B-rep faces), if any
+    keep_out_faces: tuple = ()            # [issue 13] no contacts on these regions
 
     def to_dict(self) -> dict:
         def mat(m: Material):
@@ -103,7 +105,9 @@ class PlanSettings:
                 "keep_out_boxes": [[list(lo), list(hi)] for lo, hi in self.keep_out_boxes],
                 "planner": self.planner, "model": self.model, "seed": self.seed,
                 "restarts": self.restarts,
-                "time_limit": self.time_limit, "approach_length": self.approach_length}
+                "time_limit": self.time_limit, "approach_length": self.approach_length,
+                **({"faces": list(self.faces)} if self.faces else {}),
+                **({"keep_out_faces": list(self.keep_out_faces)} if self.keep_out_faces else {})}
 
 
 @dataclass(frozen=True)
@@ -251,8 +255,30 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     if progress:
         progress("sampling candidates and curvature")
     seg = segment_surface(mesh)
-    cands = sample_candidates(part, n=s.candidates, seed=s.seed, seg=seg)
+    geometry = getattr(part, "geometry", None)
+    if geometry is not None:  # [issue 13] exact surface model (B-rep): its own sampling
+        cands = geometry.sample(s.candidates, s.seed)
+    else:
+        cands = sample_candidates(part, n=s.candidates, seed=s.seed, seg=seg)
     excluded = {"sampled": len(cands)}
+    # [issue 13] --faces / --keep-out-face: restrict to / exclude regions (B-rep faces)
+    n_regions = (len(geometry.regions()) if geometry is not None
+                 else int(seg.face_region.max()) + 1)
+    for name, given in (("--faces", s.faces), ("--keep-out-face", s.keep_out_faces)):
+        wrong = [int(f) for f in given if not 0 <= int(f) < n_regions]
+        if wrong:
+            raise PlanningError(f"{name} {','.join(map(str, wrong))}: the part has {n_regions} "
+                                f"faces (0..{n_regions - 1}; `hertzfix faces PART` lists them)")
+    region_ok = np.ones(len(cands), dtype=bool)
+    if s.faces:
+        region_ok &= np.isin(cands.region, list(s.faces))
+        excluded["not_in_faces"] = int((~region_ok).sum())
+    if s.keep_out_faces:
+        bad = np.isin(cands.region, list(s.keep_out_faces)) & region_ok
+        excluded["keep_out_face"] = int(bad.sum())
+        region_ok &= ~bad
+    if not region_ok.all():
+        cands = cands.select(region_ok)
     # Hertz needs a tip more curved than any concave face it touches
     ok = (1.0 / s.tip_radius + np.minimum(cands.k1, cands.k2)) > 1e-9 / s.tip_radius
     excluded["conforming"] = int((~ok).sum())

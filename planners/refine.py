@@ -49,6 +49,20 @@ def _contact_set(problem, points, faces, normals_hint=None):
     return terms, cands
 
 
+def _exact_contact_set(problem, cands):
+    """[issue 13] ContactSet (and the Candidates) from an exact surface model's evaluation; None
+    where a point is more concave than the tip (as :func:`_contact_set`)."""
+    s = problem.settings
+    if not np.all(1.0 / s.tip_radius + np.minimum(cands.k1, cands.k2) > 1e-9 / s.tip_radius):
+        return None
+    k = np.stack([cands.k1, cands.k2], axis=1)
+    d = np.stack([cands.d1, cands.d2], axis=1)
+    terms = apply_model(candidate_terms(cands.points, cands.normals, k, d, s.tip_radius,
+                                        problem.E_star, problem.p_allow, problem.origin,
+                                        problem.L_inv), s.model)
+    return terms, cands
+
+
 def refine_contacts(problem, indices, evaluator, max_evaluations=400):
     """Refine the contacts ``indices`` (m,) of the problem's candidates on the surface.
 
@@ -63,6 +77,7 @@ def refine_contacts(problem, indices, evaluator, max_evaluations=400):
     if q0 <= INFEASIBLE:
         return None, q0
     mesh = problem.part.mesh
+    geometry = getattr(problem.part, "geometry", None)
     spacing = float(np.sqrt(mesh.area / max(len(problem.candidates), 1)))
     t1 = cand.d1
     t2 = np.cross(-cand.normals, t1)
@@ -77,11 +92,14 @@ def refine_contacts(problem, indices, evaluator, max_evaluations=400):
         m_evals[0] += 1
         uv = x.reshape(m, 2) * spacing
         target = cand.points + uv[:, :1] * t1 + uv[:, 1:] * t2
-        points, _, faces = closest_points(mesh, target)
-        if np.any(problem.segmentation.face_region[faces] != regions):
-            return -INFEASIBLE            # left its smooth region: rejected
         try:
-            built = _contact_set(problem, points, faces)
+            if geometry is not None:      # [issue 13] exact surface: project onto the same face
+                built = _exact_contact_set(problem, geometry.evaluate(target, regions))
+            else:
+                points, _, faces = closest_points(mesh, target)
+                if np.any(problem.segmentation.face_region[faces] != regions):
+                    return -INFEASIBLE    # left its smooth region: rejected
+                built = _contact_set(problem, points, faces)
         except ConformingContact:          # within the core's tolerance of conforming
             built = None
         if built is None:

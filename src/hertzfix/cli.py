@@ -1,4 +1,4 @@
-"""The ``hertzfix`` command line: ``analyze``, ``plan``, ``plan-batch``.
+"""The ``hertzfix`` command line: ``analyze``, ``plan``, ``plan-batch``, ``faces``.
 
 Every error a user can cause ends in one line on stderr and exit status 2, never a traceback;
 outputs are written atomically and inputs are never modified.
@@ -134,6 +134,9 @@ def plan_settings(args):
         boxes.append((tuple(x * u for x in v[:3]), tuple(x * u for x in v[3:])))
     if args.contacts < 1:
         raise InvalidInput(f"--contacts must be a positive integer, got {args.contacts}")
+    faces = _face_list(getattr(args, "faces", None), "--faces")              # [issue 13]
+    keep_out_faces = _face_list(",".join(getattr(args, "keep_out_face", None) or []) or None,
+                                "--keep-out-face")
     return PlanSettings(
         contacts=args.contacts, tip_radius=args.tip_radius * u,
         tip_material=parse_material(args.tip_material),
@@ -142,8 +145,95 @@ def plan_settings(args):
         stress_fraction=args.stress_fraction if args.stress_fraction is not None else 0.6,
         total_force=args.total_force, candidates=args.candidates,
         keep_out_normals=tuple(normals), keep_out_boxes=tuple(boxes), planner=args.planner,
-        model=args.model,
+        model=args.model, faces=faces, keep_out_faces=keep_out_faces,
         seed=args.seed, restarts=args.restarts, time_limit=args.time_limit)
+
+
+def _face_list(text, what):
+    """[issue 13] "3,7,12" -> (3, 7, 12): face indices (integers >= 0), as ``hertzfix faces``
+    numbers them; None -> ()."""
+    from .errors import InvalidInput
+
+    if not text:
+        return ()
+    try:
+        vals = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise InvalidInput(f"{what}: expected comma-separated face numbers, got {text!r}") from None
+    if any(v < 0 for v in vals):
+        raise InvalidInput(f"{what}: face numbers start at 0, got {text!r}")
+    return vals
+
+
+class _UnitsAction(argparse.Action):
+    """--units, remembering that the user gave it (a STEP file's own unit wins, with a warning
+    only when --units was explicit)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        namespace.units_explicit = True
+
+
+def _load_step_part(args):
+    """[issue 13] Load the STEP file of ``plan``/``faces`` (one-line hint if OCP is missing)."""
+    from .step import load_step, require_ocp
+
+    require_ocp()
+    return load_step(args.part, units=args.units if getattr(args, "units_explicit", False)
+                     else None, solid=args.solid, file_units=args.file_units)
+
+
+def format_faces(part) -> str:
+    """[issue 13] The table of ``hertzfix faces``: index, surface type, area, principal radii
+    and the normal (planes) or axis (cylinders, cones, tori, revolutions; sphere: centre), mm."""
+    g = part.geometry
+    lines = [f"{part.path}: {len(g.faces)} faces (solid {g.solid_index} of {g.solid_count}; "
+             f"file unit {g.file_unit}; lengths in mm)",
+             f"  {'#':>4}  {'surface':<10} {'area mm²':>11} {'radii mm':>19}  normal / axis"]
+
+    def r(x):
+        return "-" if not np.isfinite(x) else f"{x * 1e3:.4g}"
+
+    def v(x, spec="{:+.4g}"):
+        return "(" + ", ".join(spec.format(c) for c in x) + ")"
+    for reg in g.regions():
+        radii = " ".join(r(x) for x in reg.radii) if np.isfinite(reg.radii).any() else "flat"
+        if reg.normal is not None:
+            where = f"normal {v(reg.normal, '{:+.4f}')}"
+        elif reg.axis_direction is not None:
+            where = (f"axis {v(reg.axis_direction, '{:+.4f}')} through "
+                     f"{v(np.asarray(reg.axis_point) * 1e3)}")
+        elif reg.axis_point is not None:
+            where = f"centre {v(np.asarray(reg.axis_point) * 1e3)}"
+        else:
+            where = ""
+        lines.append(f"  {reg.index:>4}  {reg.surface:<10} {reg.area * 1e6:11.5g} "
+                     f"{radii:>19}  {where}")
+    return "\n".join(lines)
+
+
+def cmd_faces(args) -> int:
+    """[issue 13] ``hertzfix faces part.step``: list the B-rep faces (optionally as JSON)."""
+    from .io import write_json_atomic
+
+    part = _load_step_part(args)
+    if args.json:
+        data = {"file": str(part.path), "solid": part.geometry.solid_index,
+                "solids": part.geometry.solid_count, "file_unit": part.geometry.file_unit,
+                "faces": [{"index": r.index, "surface": r.surface, "area_m2": r.area,
+                           "radii_m": [None if not np.isfinite(x) else x for x in r.radii],
+                           "normal": None if r.normal is None else np.asarray(r.normal).tolist(),
+                           "axis_point": None if r.axis_point is None
+                           else np.asarray(r.axis_point).tolist(),
+                           "axis_direction": None if r.axis_direction is None
+                           else np.asarray(r.axis_direction).tolist()}
+                          for r in part.geometry.regions()]}
+        if args.json == "-":
+            sys.stdout.write(json.dumps(data, indent=2) + "\n")
+            return 0
+        write_json_atomic(args.json, data)
+    print(format_faces(part))
+    return 0
 
 
 def _check_out_dir(out, part_sha, force):
@@ -183,13 +273,21 @@ def cmd_plan(args) -> int:
     except OSError as exc:
         raise InvalidPart(f"{path}: cannot read: {exc.strerror or exc}") from None
     _check_out_dir(args.out, sha, args.force)
+    from .step import is_step
+
+    t_load = time.perf_counter()
+    part = _load_step_part(args) if is_step(path) else path      # [issue 13]
+    t_load = time.perf_counter() - t_load
     bar = Progress(enabled=False if args.quiet else None)
     try:
-        result = plan_part(path, settings, units=args.units, progress=bar,
+        result = plan_part(part, settings, units=args.units, progress=bar,
                            max_faces=args.max_faces, started=_T0,
                            reserve=FINISH_RESERVE + RENDER_RESERVE)
     finally:
         bar.close()
+    if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
+        result.timings["load"] = t_load
+        result.timings["total"] += t_load
     write_plan(result, args.out)
     a = result.finished.analysis
     if not args.quiet:
@@ -254,8 +352,9 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--contacts", type=int, default=7, help="number of contacts (>= 7)")
     q.add_argument("--tip-radius", type=_positive, default=5.0,
                    help="radius of the spherical tips, in --units (default 5)")
-    q.add_argument("--units", default="mm", help="length unit of the part file and of "
-                   "lengths given here: mm, cm, m or in (default mm)")
+    q.add_argument("--units", default="mm", action=_UnitsAction,
+                   help="length unit of the part file and of lengths given here: mm, cm, m or "
+                   "in (default mm); a STEP file's own unit wins for the part")
     q.add_argument("--part-material", default="aluminium-6061",
                    help="name or E=..,nu=..,density=..,allowable=.. (SI)")
     q.add_argument("--tip-material", default="steel", help="name or spec, as --part-material")
@@ -278,6 +377,11 @@ def _add_plan_options(q, out_help="output folder"):
                    "(default 30) of X,Y,Z; repeatable")
     q.add_argument("--keep-out-box", action="append", metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
                    help="no contacts inside this box (in --units); repeatable")
+    q.add_argument("--faces", default=None, metavar="I,J,..",
+                   help="contacts only on these faces (STEP: as `hertzfix faces` lists them)")
+    q.add_argument("--keep-out-face", action="append", metavar="I[,J..]",
+                   help="no contacts on these faces; repeatable")
+    _add_step_options(q)
     q.add_argument("--candidates", type=int, default=1500, help="candidate points sampled")
     q.add_argument("--restarts", type=int, default=4, help="multistart restarts")
     q.add_argument("--seed", type=int, default=0)
@@ -290,6 +394,15 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--force", action="store_true",
                    help="overwrite a plan of another part in --out")
     q.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+
+def _add_step_options(q):
+    """[issue 13] Options for STEP files (ignored for meshes)."""
+    q.add_argument("--solid", type=int, default=None, metavar="N",
+                   help="STEP file with several solids: plan solid N (0-based)")
+    q.add_argument("--file-units", choices=["mm", "cm", "m", "in"], default=None,
+                   help="STEP: override the length unit the file declares (for files that "
+                   "declare the wrong one)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -311,8 +424,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="total clamping budget Σ f_i <= F, in N")
     a.set_defaults(func=cmd_analyze)
 
-    q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY)")
-    q.add_argument("part", help="part mesh file (STL, OBJ or PLY)")
+    q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY, "
+                       "or STEP with the step extra)")
+    q.add_argument("part", help="part file: mesh (STL, OBJ or PLY) or STEP (.step/.stp)")
     _add_plan_options(q)
     q.set_defaults(func=cmd_plan)
 
@@ -327,6 +441,14 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="run on an existing Dask cluster, e.g. tcp://host:8786")
     b.set_defaults(func=cmd_plan_batch)
+
+    f = sub.add_parser("faces", help="list the faces of a STEP part: index, surface type, "
+                       "area, radii, normal or axis")
+    f.add_argument("part", help="STEP file (.step/.stp)")
+    _add_step_options(f)
+    f.add_argument("--json", metavar="OUT", default=None, help="also write the list as JSON "
+                   "('-': only JSON on stdout)")
+    f.set_defaults(func=cmd_faces, units="mm")
     return p
 
 

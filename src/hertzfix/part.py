@@ -29,6 +29,7 @@ __all__ = [
     "UNITS",
     "Part",
     "Candidates",
+    "RegionInfo",
     "load_part",
     "sample_candidates",
     "near_edge",
@@ -67,6 +68,7 @@ class Part:
     units: str
     sha256: str
     repairs: tuple[str, ...] = ()
+    geometry: object | None = None
 
     def mass_properties(self, material) -> tuple[float, np.ndarray, np.ndarray]:
         """Mass, centre of mass and inertia about the centre of mass, for a uniform density.
@@ -85,6 +87,9 @@ class Part:
         if not math.isfinite(density) or density <= 0:
             raise InvalidInput(f"{self.path}: mass properties need a positive finite density, "
                                f"got {density!r}")
+        # [issue 13] a B-rep part integrates its exact solid instead of the tessellation
+        if self.geometry is not None and hasattr(self.geometry, "mass_properties"):
+            return self.geometry.mass_properties(density)
         props = trimesh.triangles.mass_properties(self.mesh.triangles, density=density)
         return (float(props["mass"]), np.asarray(props["center_mass"], dtype=float),
                 np.asarray(props["inertia"], dtype=float))
@@ -110,6 +115,9 @@ class Candidates:
     edge_distance : (n,) float, m    distance to the nearest sharp edge (inf if none).
     region : (n,) int                smooth region (surfaces split at sharp edges).
     flat : (n,) bool                 on a flat facet (k1 = k2 = 0 exactly).
+    surface : (n,) str, optional     surface type ("plane", "cylinder", ..., "freeform").
+    boundary_distance : (n,) float, m, optional   distance to the nearest region boundary of any
+                                     kind (sharp or tangent).
     """
 
     points: np.ndarray
@@ -122,13 +130,35 @@ class Candidates:
     edge_distance: np.ndarray
     region: np.ndarray
     flat: np.ndarray
+    surface: np.ndarray | None = None              # [issue 13 / interfaces A]
+    boundary_distance: np.ndarray | None = None    # [issue 13 / interfaces A]
 
     def __len__(self) -> int:
         return len(self.points)
 
     def select(self, mask) -> Candidates:
         """The candidates where ``mask`` (n,) bool is True (or at integer indices ``mask``)."""
-        return Candidates(**{f.name: getattr(self, f.name)[mask] for f in fields(self)})
+        return Candidates(**{f.name: None if getattr(self, f.name) is None
+                             else getattr(self, f.name)[mask] for f in fields(self)})
+
+
+@dataclass(frozen=True)
+class RegionInfo:
+    """One smooth region of a part's surface (a B-rep face, or a recognized mesh region).
+
+    index : int; surface : str (as ``Candidates.surface``); area : float, m²; radii : tuple of
+    float, m (principal radii, inf where flat); normal : (3,) outward, planes only, else None;
+    axis_point, axis_direction : (3,) or None (cylinders, cones, tori, surfaces of revolution;
+    a sphere has its centre as axis_point and no direction).
+    """
+
+    index: int
+    surface: str
+    area: float
+    radii: tuple
+    normal: np.ndarray | None = None
+    axis_point: np.ndarray | None = None
+    axis_direction: np.ndarray | None = None
 
 
 # ---------------------------------------------------------------------------------------- loading
