@@ -160,6 +160,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         else:
             part = load_part(part, units=units, max_faces=max_faces)
     timings["load"] = time.perf_counter() - t0
+    _refuse_solid_of_revolution(part)
     say("candidates", 0.05)
     t = time.perf_counter()
     problem = build_problem(part, settings, progress=lambda msg: say(msg, 0.1))
@@ -200,6 +201,21 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
                       plan.restarts, trace.evaluations, timings, cut,
                       contact_rows=np.asarray(plan.indices))
+
+
+def _refuse_solid_of_revolution(part) -> None:
+    """[issue 13] An exact B-rep that is a solid of revolution cannot be held by frictionless
+    contacts (each pushes through the axis: turning about it is a zero mode); refuse up front."""
+    axis = getattr(getattr(part, "geometry", None), "revolution_axis", lambda: None)()
+    if axis is not None:
+        from hertzfix.errors import PlanningError
+
+        raise PlanningError(
+            f"{Path(part.path).name}: the part is a solid of revolution about the axis "
+            f"{np.round(axis[1], 4).tolist()} through "
+            f"{np.round(np.asarray(axis[0]) * 1e3, 3).tolist()} mm: frictionless contacts on "
+            "it all push through that axis, so none can stop it turning about it; hold it on a "
+            "non-round feature, or with friction")
 
 
 def _no_equilibrium_message(problem) -> str:

@@ -451,6 +451,34 @@ class BrepGeometry:
                                   "k2": np.where(ok, cands.k2, 0.0)})
         return cands
 
+    def revolution_axis(self, angle_tol: float = 1e-9, dist_rel: float = 1e-9):
+        """(point (3,) m, direction (3,)) if the whole part is a solid of revolution — every
+        face a plane perpendicular to one axis or a cylinder, cone, torus, sphere or surface of
+        revolution about it — else None. Frictionless contacts on such a part all push through
+        the axis, so none can stop it turning about it (a zero mode of K; docs/theory.md §2)."""
+        axis = None
+        size = float(np.linalg.norm(self.mesh.extents))
+        for r in self.regions():
+            if r.surface == "plane":
+                continue
+            if r.surface not in ("cylinder", "cone", "torus", "sphere", "revolution"):
+                return None
+            if r.axis_direction is not None:
+                if axis is None:
+                    axis = (np.asarray(r.axis_point), np.asarray(r.axis_direction))
+                    continue
+                if abs(abs(float(r.axis_direction @ axis[1])) - 1) > angle_tol:
+                    return None
+            q = np.asarray(r.axis_point) - axis[0] if axis is not None else None
+            if q is not None and np.linalg.norm(q - (q @ axis[1]) * axis[1]) > dist_rel * size:
+                return None
+        if axis is None:
+            return None
+        for r in self.regions():
+            if r.surface == "plane" and abs(abs(float(r.normal @ axis[1])) - 1) > angle_tol:
+                return None
+        return axis
+
     def mass_properties(self, density: float) -> tuple[float, np.ndarray, np.ndarray]:
         """Mass (kg), centre of mass (3,) m and inertia (3, 3) kg m² about it, from the B-rep's
         volume integrals (``BRepGProp.VolumeProperties_s``), for a uniform density kg/m³."""

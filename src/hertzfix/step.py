@@ -234,13 +234,20 @@ def load_step(path, units: str | None = None, solid: int | None = None,
     mesh, owner = _tessellate(shape, path, lin, ang)
     repairs = []
     if not mesh.is_watertight:
-        raise InvalidPart(f"{path}: the tessellation of the solid is not closed; the B-rep may "
-                          "have gaps between faces (heal it in the CAD tool)")
-    if mesh.volume < 0:                               # every face reversed: an inside-out solid
-        raise InvalidPart(f"{path}: the solid is inside out (negative volume)")
+        # gaps between B-rep faces (within the file's tolerance) leave a few open edges; the mass
+        # comes from the B-rep itself and the reach checks only need distances, so note it
+        open_edges = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
+        faces = np.unique(owner[mesh.edges_face[open_edges]])
+        if len(open_edges) > 0.01 * len(mesh.edges_unique):
+            raise InvalidPart(f"{path}: the tessellation of the solid has {len(open_edges)} open "
+                              "edges; the B-rep has gaps between faces (heal it in the CAD tool)")
+        repairs.append(f"tessellation left {len(open_edges)} open edges (B-rep gaps at faces "
+                       f"{', '.join(map(str, faces.tolist()))}); mass properties from the B-rep")
     mesh.apply_scale(scale)
     geometry = BrepGeometry(shape, scale, mesh, owner, (lin * scale, ang),
                             **({} if tangent_angle is None else {"tangent_angle": tangent_angle}))
+    if not geometry.mass_properties(1.0)[0] > 0:        # raises on an inside-out solid
+        raise InvalidPart(f"{path}: the solid has no positive volume")
     geometry.file_unit = file_unit_used
     geometry.declared_units = tuple(names)
     geometry.solid_index = index
