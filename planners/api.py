@@ -229,8 +229,10 @@ def _no_equilibrium_message(problem) -> str:
         return (f"no contacts on the reachable surface can hold this part: it can move away from "
                 f"every candidate along translation {np.round(v, 3).tolist()} with rotation "
                 f"{np.round(w, 3).tolist()} rad/m (keep-out zones: {len(s.keep_out_normals)} "
-                f"normal, {len(s.keep_out_boxes)} box); remove a keep-out zone or use a "
-                "smaller tip")
+                f"normal, {len(s.keep_out_boxes)} box"
+                + (f"; --faces {len(s.faces)} faces" if s.faces else "")          # [issue 13]
+                + (f"; --keep-out-face {len(s.keep_out_faces)}" if s.keep_out_faces else "")
+                + "); remove a keep-out zone or use a smaller tip")
     return (f"no set of {s.contacts} of the {len(problem.terms)} candidate contacts admits an "
             "equilibrium preload; try more contacts or --candidates")
 

@@ -342,16 +342,19 @@ def test_cli_faces_and_plan_on_step(tmp_path, capsys):
     assert len(faces) == 52 and faces[1]["surface"] == "plane"
     upper = tmp_path / "WRIST.STEP"
     upper.write_bytes(path.read_bytes())
-    planes = [f["index"] for f in faces if f["surface"] == "plane" and f["area_m2"] > 2e-4]
-    args = ["plan", str(upper), "--out", str(tmp_path / "plan"), "--candidates", "400",
-            "--restarts", "1", "--time-limit", "20", "--quiet", "--tip-radius", "3",
-            "--faces", ",".join(map(str, planes))]
+    planes = [f["index"] for f in faces if f["surface"] == "plane"]
+    args = ["plan", str(upper), "--out", str(tmp_path / "plan"), "--candidates", "300",
+            "--restarts", "1", "--time-limit", "8", "--quiet", "--tip-radius", "3",
+            "--faces", ",".join(map(str, planes)), "--keep-out-face", "4"]
     assert main(args) == 0
     plan = json.loads((tmp_path / "plan" / "plan.json").read_text())
     contacts = plan["grasp"]["contacts"]
     assert len(contacts) == 7
-    assert all(c["face"] in planes and c["surface"] == "plane" for c in contacts)
+    assert all(c["face"] in planes and c["face"] != 4 and c["surface"] == "plane"
+               for c in contacts)
     assert plan["geometry"]["kind"] == "brep" and plan["settings"]["faces"] == planes
+    assert plan["settings"]["keep_out_faces"] == [4]
+    assert plan["candidates"]["not_in_faces"] > 0 and plan["candidates"]["keep_out_face"] > 0
     # planes: the contact curvature written is exactly zero
     assert all(c["part_curvature"]["principal"] == [0.0, 0.0] for c in contacts)
     assert main(["plan", str(upper), "--out", str(tmp_path / "p2"), "--quiet",

@@ -269,8 +269,8 @@ class BrepGeometry:
         for i, f in enumerate(self.faces):
             for e in _explore(f, TopAbs_EDGE):
                 face_of.setdefault(int(edge_map.FindIndex(e)), set()).add(i)
-        edges = []
-        face_edges = [[] for _ in self.faces]
+        # boundary edges (no degenerate edge, no seam) with points along each
+        items = []
         for key in sorted(face_of):
             e = _downcast(edge_map.FindKey(key))
             if BRep_Tool.Degenerated_s(e):
@@ -279,12 +279,23 @@ class BrepGeometry:
             if len(adj) == 1 and BRep_Tool.IsClosed_s(e, self.faces[adj[0]]):
                 continue                          # a seam: inside its face, not a boundary
             c = BRepAdaptor_Curve(e)
-            t0, t1 = c.FirstParameter(), c.LastParameter()
-            ts = np.linspace(t0, t1, _EDGE_SAMPLES)
-            pts = np.array([c.Value(float(t)).Coord() for t in ts])
+            ts = np.linspace(c.FirstParameter(), c.LastParameter(), _EDGE_SAMPLES)
+            items.append((e, adj, c, np.array([c.Value(float(t)).Coord() for t in ts])))
+        # outward normals of each adjacent face at those points, one batch per face
+        normals = {}
+        for f in range(len(self.faces)):
+            rows = [(j, side) for j, it in enumerate(items) for side, g in enumerate(it[1])
+                    if g == f]
+            if rows:
+                pts = np.concatenate([items[j][3] for j, _ in rows])
+                nrm = self._outward_at(f, pts).reshape(len(rows), _EDGE_SAMPLES, 3)
+                for (j, side), n in zip(rows, nrm, strict=True):
+                    normals[j, side] = n
+        edges = []
+        face_edges = [[] for _ in self.faces]
+        for j, (e, adj, c, pts) in enumerate(items):
             if len(adj) == 2:
-                na = self._outward_at(adj[0], pts)
-                nb = self._outward_at(adj[1], pts)
+                na, nb = normals[j, 0], normals[j, 1]
                 good = np.isfinite(na).all(1) & np.isfinite(nb).all(1)
                 angle = edge_angle(na[good], nb[good]) if good.any() else math.pi
             else:
@@ -294,10 +305,9 @@ class BrepGeometry:
                 poly = np.array([disc.Value(i + 1).Coord() for i in range(disc.NbPoints())])
             else:
                 poly = pts
-            edge = _Edge(e, adj, angle, angle > self.tangent_angle, poly)
             for f in adj:
                 face_edges[f].append(len(edges))
-            edges.append(edge)
+            edges.append(_Edge(e, adj, angle, angle > self.tangent_angle, poly))
         return edges, face_edges
 
     def _outward_at(self, face: int, points_model):
