@@ -256,7 +256,10 @@ def write_plan(result: PlanResult, out_dir, render=True) -> dict:
                     subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
                              f"(stable: {'yes' if a.stable else 'no'})",
                     stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
-                    units="mm")
+                    units="mm",
+                    face_labels=[f"{c['face']} {c['surface']}"
+                                 for c in data["geometry"]["contacts"]]
+                    if "geometry" in data else None)        # [issue 13] label the faces
         curves = result.trace.curves()
         if curves:
             render_convergence(out / "convergence.png", curves,

@@ -269,7 +269,7 @@ def _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, color
     ax.set_title(name, fontsize=10)
 
 
-def _draw_table(ax, forces, stress_ratio, colors):
+def _draw_table(ax, forces, stress_ratio, colors, faces=None):
     from matplotlib.colors import to_rgb
 
     ax.axis("off")
@@ -278,14 +278,18 @@ def _draw_table(ax, forces, stress_ratio, colors):
         ax.text(0.5, 0.9, "no contacts", ha="center", transform=ax.transAxes)
         return
     header = ["#", "force (N)"] + ([] if stress_ratio is None else ["τ/σ_allow"])
+    header += [] if faces is None else ["face"]             # [issue 13] B-rep face labels
     rows = []
     for i in range(n):
         row = [str(i + 1), f"{forces[i]:.4g}"]
         if stress_ratio is not None:
             flag = "  ▲" if stress_ratio[i] > 1 else ""
             row.append(f"{stress_ratio[i]:.2f}{flag}")
+        if faces is not None:
+            row.append(str(faces[i]))
         rows.append(row)
-    rows.append(["Σ", f"{forces.sum():.4g}"] + ([] if stress_ratio is None else [""]))
+    rows.append(["Σ", f"{forces.sum():.4g}"] + ([] if stress_ratio is None else [""])
+                + ([] if faces is None else [""]))
     row_h = min(0.05, 0.92 / (n + 2))
     table = ax.table(cellText=rows, colLabels=header, loc="upper center", cellLoc="center",
                      bbox=[0.0, 1.0 - row_h * (n + 2), 1.0, row_h * (n + 2)])
@@ -307,7 +311,7 @@ def _draw_table(ax, forces, stress_ratio, colors):
 
 
 def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
-                units="mm", max_faces=20000):
+                units="mm", max_faces=20000, face_labels=None):
     """Write a PNG of the part with its contacts, inward normals and preload arrows.
 
     One figure with an isometric 3-D view and the three orthographic views (top, front, side),
@@ -339,6 +343,9 @@ def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", s
         Display length unit of the axes, a key of :data:`DISPLAY_UNITS` (default ``"mm"``).
     max_faces : int
         Meshes with more faces are decimated for display (the part itself is not changed).
+    face_labels : (n,) str, optional
+        A label per contact for the table's "face" column (e.g. ``"12 cylinder"``: the B-rep
+        face a STEP part's contact lies on, as ``hertzfix faces`` numbers it).
 
     Raises
     ------
@@ -413,7 +420,7 @@ def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", s
     for ax, view in zip(axes, _VIEWS, strict=True):
         _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, colors, lo, hi,
                     units, ortho)
-    _draw_table(fig.add_subplot(grid[0, 2]), forces, stress_ratio, colors)
+    _draw_table(fig.add_subplot(grid[0, 2]), forces, stress_ratio, colors, face_labels)
 
     if cmap is not None:
         from matplotlib.cm import ScalarMappable
