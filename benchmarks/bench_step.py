@@ -76,14 +76,27 @@ def plan_outcome(part, s) -> dict:
 
 def curvature_comparison(step_part, mesh_part, n=1500) -> dict:
     """Mesh-path curvature (and normals) at the mesh's candidates against the exact values."""
+    import trimesh
+
     from hertzfix.part import closest_points, sample_candidates
 
     lo_s, hi_s = step_part.mesh.bounds
     lo_m, hi_m = mesh_part.mesh.bounds
     size = float(np.linalg.norm(hi_s - lo_s))
-    if np.abs(lo_s - lo_m).max() > 1e-3 * size or np.abs(hi_s - hi_m).max() > 1e-3 * size:
-        return {"aligned": False}
     mc = sample_candidates(mesh_part, n=n, seed=0)
+    registered = False
+    if np.abs(lo_s - lo_m).max() > 1e-3 * size or np.abs(hi_s - hi_m).max() > 1e-3 * size:
+        # the exporters used different frames: register the STL onto the STEP tessellation
+        # (principal axes, then ICP; trimesh.registration), rigid, no scaling
+        T, cost = trimesh.registration.mesh_other(mesh_part.mesh, step_part.mesh, samples=800,
+                                                  scale=False, icp_first=10, icp_final=50,
+                                                  reflection=False, seed=0)
+        if not cost < 1e-3 * size:
+            return {"aligned": False, "registration_rms_m": float(cost)}
+        R = T[:3, :3]
+        mc = type(mc)(**{**mc.__dict__, "points": mc.points @ R.T + T[:3, 3],
+                         "normals": mc.normals @ R.T})
+        registered = True
     _, dist, tri = closest_points(step_part.mesh, mc.points)
     g = step_part.geometry
     ex = g.evaluate(mc.points, g.triangle_face[tri])
@@ -97,7 +110,7 @@ def curvature_comparison(step_part, mesh_part, n=1500) -> dict:
     flat = ~curved & (ex.surface[ok] == "plane")
     ang = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", ex.normals[ok], mc.normals[ok]),
                                        -1, 1)))
-    return {"aligned": True, "points": int(ok.sum()),
+    return {"aligned": True, "registered": registered, "points": int(ok.sum()),
             "curved_points": int(curved.sum()),
             "curved_rel_error_median": float(np.median(rel)) if curved.any() else None,
             "curved_rel_error_p95": float(np.percentile(rel, 95)) if curved.any() else None,
@@ -111,6 +124,8 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=20.0)
     ap.add_argument("--only", default=None, help="only STEP files whose name contains this")
     ap.add_argument("--json", default=None, help="write the results as JSON here")
+    ap.add_argument("--no-plan", action="store_true", help="only load, sample and compare "
+                    "curvature (no planning)")
     args = ap.parse_args(argv)
     base = realparts_dir()
     if base is None:
@@ -150,12 +165,14 @@ def main(argv=None) -> int:
         rec["candidates_s"] = time.perf_counter() - t
         rec.update(faces=len(part.geometry.faces), candidates=len(cands),
                    triangles=int(len(part.mesh.faces)))
-        rec["exact"] = plan_outcome(part, s)
+        if not args.no_plan:
+            rec["exact"] = plan_outcome(part, s)
         twin = TWINS.get(path.name)
         if twin and (base / twin[0]).exists():
             mesh_part = load_part(base / twin[0], units=twin[1])
             rec["twin"] = twin[0]
-            rec["mesh"] = plan_outcome(mesh_part, s)
+            if not args.no_plan:
+                rec["mesh"] = plan_outcome(mesh_part, s)
             rec["curvature"] = curvature_comparison(part, mesh_part)
         results.append(rec)
         print(json.dumps(rec), flush=True)
