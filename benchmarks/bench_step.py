@@ -10,7 +10,7 @@ nearest B-rep face): the median and 95th percentile of |k_mesh − k_exact| / |k
 faces, the share of points on planar faces where the mesh gives a nonzero curvature, and the
 median normal error.
 
-    python benchmarks/bench_step.py [--time-limit 20] [--only NAME] [--json OUT]
+    python benchmarks/bench_step.py [--time-limit 20] [--only NAME] [--no-plan] [--quick] [--json]
 """
 
 from __future__ import annotations
@@ -123,28 +123,38 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--time-limit", type=float, default=20.0)
     ap.add_argument("--only", default=None, help="only STEP files whose name contains this")
-    ap.add_argument("--json", default=None, help="write the results as JSON here")
+    ap.add_argument("--json", action="store_true", help="print the results as JSON only")
+    ap.add_argument("--quick", action="store_true", help="two parts (flange, wrist mount), "
+                    "10 s plans")
     ap.add_argument("--no-plan", action="store_true", help="only load, sample and compare "
                     "curvature (no planning)")
     args = ap.parse_args(argv)
     base = realparts_dir()
+    skipped = None
     if base is None:
-        print("bench_step: the real parts folder is missing (../shared/realparts or "
-              "$HERTZFIX_REALPARTS); nothing to do")
-        return 0
-    try:
-        from hertzfix.step import load_step, require_ocp
+        skipped = ("the real parts folder is missing (../shared/realparts or "
+                   "$HERTZFIX_REALPARTS); nothing to do")
+    else:
+        try:
+            from hertzfix.step import require_ocp
 
-        require_ocp()
-    except Exception as exc:                      # noqa: BLE001 - report and stop
-        print(f"bench_step: {exc}")
+            require_ocp()
+        except Exception as exc:                  # noqa: BLE001 - report and stop
+            skipped = str(exc)
+    if skipped:
+        print(json.dumps({"skipped": skipped, "results": []}) if args.json
+              else f"bench_step: {skipped}")
         return 0
     from hertzfix.part import load_part
+    from hertzfix.step import load_step
 
-    s = settings(args.time_limit)
+    s = settings(10.0 if args.quick else args.time_limit)
     results = []
+    log = sys.stderr if args.json else sys.stdout
     for path in sorted((base / "step").glob("*.st*p")):
         if args.only and args.only not in path.name:
+            continue
+        if args.quick and path.name not in ("flange_solidworks.step", "wristmount_fusion.step"):
             continue
         rec = {"file": path.name}
         t = time.perf_counter()
@@ -157,7 +167,7 @@ def main(argv=None) -> int:
             rec.update(load_s=time.perf_counter() - t, exact={"planned": False,
                                                               "reason": str(exc)})
             results.append(rec)
-            print(json.dumps(rec), flush=True)
+            print(json.dumps(rec), file=log, flush=True)
             continue
         rec["load_s"] = time.perf_counter() - t
         t = time.perf_counter()
@@ -175,7 +185,11 @@ def main(argv=None) -> int:
                 rec["mesh"] = plan_outcome(mesh_part, s)
             rec["curvature"] = curvature_comparison(part, mesh_part)
         results.append(rec)
-        print(json.dumps(rec), flush=True)
+        print(json.dumps(rec), file=log, flush=True)
+    if args.json:
+        print(json.dumps({"time_limit_s": s.time_limit, "candidates": s.candidates,
+                          "tip_radius_m": s.tip_radius, "results": results}, allow_nan=True))
+        return 0
     print()
     print(f"{'file':<36} {'load s':>7} {'cand s':>7} {'exact Hz':>10} {'mesh Hz':>10} "
           f"{'k err med':>9} {'k err p95':>9} {'flat≠0':>7}")
@@ -196,10 +210,6 @@ def main(argv=None) -> int:
             o = r.get(kind)
             if o and not o.get("planned"):
                 print(f"  {r['file']} ({kind}): refused: {o['reason']}")
-    if args.json:
-        from hertzfix.io import write_json_atomic
-
-        write_json_atomic(args.json, {"results": results})
     return 0
 
 

@@ -60,12 +60,13 @@ def jobs(quick: bool):
         ("planner", "planner", "bench_planner.py", [], True, 1500),
         # one run per configuration keeps `make bench` within its time budget
         ("batch", "batch", "bench_batch.py", [] if quick else ["--runs", "1"], True, 900),
+        ("step", "step", "bench_step.py", [], True, 1800),                      # [issue 13]
     ]
     return out
 
 
 SECTIONS = ["stiffness", "preload", "anytime", "part_scaling", "accuracy", "classic", "planner",
-            "batch"]
+            "batch", "step"]
 
 
 def machine() -> dict:
@@ -533,9 +534,48 @@ def sec_batch(results, out, figs):
     return "\n".join(text)
 
 
+def sec_step(results, out, figs):
+    """[issue 13] STEP parts with exact B-rep geometry against their STL twins."""
+    d = data_of(results, "step")
+    text = ["## 9. STEP parts: exact B-rep geometry\n",
+            "`bench_step.py`: every STEP file of the real-parts folder loaded (read, tessellate, "
+            "classify edges), sampled (exact candidates) and planned with the default settings; "
+            "where an STL twin exists, the mesh path is planned with the same settings and its "
+            "curvature compared with the exact one at the mesh's candidates (relative error on "
+            "curved faces; share of planar-face points where the mesh sees curvature).\n"]
+    if d and d.get("skipped"):
+        text.append(f"*Skipped: {d['skipped']}.*")
+    elif d:
+        text.append(f"Plans: 7 contacts, tip {d['tip_radius_m'] * 1e3:.3g} mm, "
+                    f"{d['candidates']} candidates, time limit {d['time_limit_s']:.3g} s.\n")
+
+        def hz(o):
+            if not o:
+                return "–"
+            return fmt(o.get("frequency_hz"), ".4g") if o.get("planned") else "refused"
+        rows = []
+        for r in d["results"]:
+            cv = r.get("curvature") or {}
+            rows.append([r["file"], r.get("faces", "–"), fmt(r.get("load_s"), ".2f"),
+                         fmt(r.get("candidates_s"), ".2f"),
+                         fmt((r.get("exact") or {}).get("plan_s"), ".1f"), hz(r.get("exact")),
+                         hz(r.get("mesh")),
+                         fmt(cv.get("curved_rel_error_median"), ".2%"),
+                         fmt(cv.get("curved_rel_error_p95"), ".2%"),
+                         fmt(cv.get("planar_points_with_mesh_curvature"), ".1%")])
+        text.append(table(["file", "faces", "load s", "candidates s", "plan s", "exact Hz",
+                           "mesh Hz", "k err median", "k err p95", "planar with k ≠ 0"], rows))
+        refusals = [f"- {r['file']} ({k}): {r[k]['reason']}" for r in d["results"]
+                    for k in ("exact", "mesh") if r.get(k) and not r[k].get("planned")]
+        if refusals:
+            text.append("\nRefused:\n\n" + "\n".join(refusals))
+    text.append(failures(results, ["step"]))
+    return "\n".join(text)
+
+
 RENDER = {"stiffness": sec_stiffness, "preload": sec_preload, "anytime": sec_anytime,
           "part_scaling": sec_scaling, "accuracy": sec_accuracy, "classic": sec_classic,
-          "planner": sec_planner, "batch": sec_batch}
+          "planner": sec_planner, "batch": sec_batch, "step": sec_step}
 
 
 def machine_line(meta) -> str:
