@@ -194,13 +194,37 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         lowest = fin.analysis.natural_frequencies
         raise PlanningError(
             f"the best {settings.contacts} contacts found do not hold the part stably (lowest "
-            f"mode {lowest[0]:.3g} Hz): the reachable surface leaves a motion unrestrained; try "
-            "more contacts, a smaller tip or fewer keep-out zones")
+            f"mode {lowest[0]:.3g} Hz{_free_mode_text(fin.analysis.K, problem)}): the reachable "
+            "surface leaves a motion unrestrained; try more contacts, a smaller tip or fewer "
+            "keep-out zones")
     timings["total"] = time.perf_counter() - t0
     say("done", 1.0)
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
                       plan.restarts, trace.evaluations, timings, cut,
                       contact_rows=np.asarray(plan.indices))
+
+
+def _free_mode_text(K, problem) -> str:
+    """[issue 13] The least restrained motion as words: the screw axis of the lowest mode of
+    K x = λ M x (twist about the centre of mass; docs/theory.md §10), e.g. ", which turns the
+    part about the axis [0, 0, 1] through [0, 0, 12.5] mm"."""
+    from scipy.linalg import eigh
+
+    try:
+        _, vec = eigh(np.asarray(K, float), problem.W)
+    except (ValueError, np.linalg.LinAlgError):
+        return ""
+    v, w = vec[:3, 0], vec[3:, 0]
+    if np.linalg.norm(w) * problem.length < 0.5 * np.linalg.norm(v):
+        return f", which translates the part along {np.round(v / np.linalg.norm(v), 3).tolist()}"
+    axis = w / np.linalg.norm(w)
+    point = np.asarray(problem.origin) + np.cross(w, v) / float(w @ w)
+    pitch = float(w @ v) / float(w @ w)
+    text = (f", which turns the part about the axis {np.round(axis, 3).tolist()} through "
+            f"{np.round(point * 1e3, 2).tolist()} mm")
+    if abs(pitch) > 0.05 * problem.length:
+        text += f" while moving {pitch * 1e3 * 2 * np.pi:.3g} mm along it per turn (a screw)"
+    return text
 
 
 def _refuse_solid_of_revolution(part) -> None:
