@@ -353,6 +353,8 @@ class BrepGeometry:
                                for e in eids], axis=1)          # (r, E)
             is_sharp = np.array([self.edges[e].sharp for e in eids])
             for j, r in enumerate(rows):
+                if not np.isfinite(coarse[j]).all():
+                    continue                      # a singular point: no distance (caller)
                 for mask, out in ((np.ones_like(is_sharp), anyd), (is_sharp, sharp)):
                     if not mask.any():
                         continue
