@@ -215,6 +215,8 @@ def _free_mode_text(K, problem) -> str:
     except (ValueError, np.linalg.LinAlgError):
         return ""
     v, w = vec[:3, 0], vec[3:, 0]
+    sign = np.sign(w[np.argmax(np.abs(w))]) or 1.0     # eigenvectors have no sign: fix one
+    v, w = sign * v, sign * w
     if np.linalg.norm(w) * problem.length < 0.5 * np.linalg.norm(v):
         return f", which translates the part along {np.round(v / np.linalg.norm(v), 3).tolist()}"
     axis = w / np.linalg.norm(w)

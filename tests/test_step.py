@@ -360,3 +360,42 @@ def test_cli_faces_and_plan_on_step(tmp_path, capsys):
     assert main(["plan", str(upper), "--out", str(tmp_path / "p2"), "--quiet",
                  "--faces", "99"]) == 2
     assert "--faces 99: the part has 52 faces" in capsys.readouterr().err
+
+
+def test_solid_of_revolution_is_refused_up_front(tmp_path):
+    """A cylinder (all faces coaxial): refused before any search, naming the axis."""
+    from hertzfix.errors import PlanningError
+    from hertzfix.materials import parse_material
+    from hertzfix.planners import PlanSettings
+    from hertzfix.planners.api import plan_part
+
+    part = load_step(write_step(BRepPrimAPI_MakeCylinder(8.0, 20.0).Shape(),
+                                tmp_path / "cyl.step"))
+    axis = part.geometry.revolution_axis()
+    assert axis is not None and abs(abs(axis[1][2]) - 1) < 1e-12
+    s = PlanSettings(contacts=7, tip_radius=2e-3, tip_material=parse_material("steel"),
+                     part_material=parse_material("aluminium-6061"), candidates=100)
+    with pytest.raises(PlanningError, match=r"solid of revolution about the axis \[0\.0, 0\.0, "
+                       r"-?1\.0\].*none can stop it turning"):
+        plan_part(part, s)
+    box = load_step(write_step(BRepPrimAPI_MakeBox(1.0, 2.0, 3.0).Shape(), tmp_path / "b.step"))
+    assert box.geometry.revolution_axis() is None
+
+
+def test_free_mode_text_names_the_screw_axis():
+    """K stiff in every direction but rotation about z through (0, 0.01, 0) m: the free mode's
+    axis is z through that point (the twist about the origin is ω = ẑ, v = −ω × p)."""
+    from types import SimpleNamespace
+
+    from hertzfix.planners.api import _free_mode_text
+
+    p = np.array([0.0, 0.01, 0.0])
+    w = np.array([0.0, 0.0, 1.0])
+    twist = np.concatenate([-np.cross(w, p), w])
+    twist /= np.linalg.norm(twist)
+    K = 1e6 * (np.eye(6) - np.outer(twist, twist))
+    problem = SimpleNamespace(W=np.eye(6), length=0.02, origin=np.zeros(3))
+    text = _free_mode_text(K, problem)
+    assert "turns the part about the axis [0.0, 0.0, 1.0] through [0.0, 10.0, 0.0] mm" in \
+        text.replace("-0.0", "0.0")
+    assert "screw" not in text
