@@ -156,7 +156,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         from hertzfix.step import is_step, load_step
 
         if is_step(part):             # [issue 13] STEP: exact B-rep geometry, the file's unit
-            part = load_step(part, units=units)
+            part = load_step(part)
         else:
             part = load_part(part, units=units, max_faces=max_faces)
     timings["load"] = time.perf_counter() - t0
