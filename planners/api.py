@@ -58,6 +58,8 @@ class PlanResult:
     timings: dict
     cut_by_time_limit: bool
     loads: dict | None = None          # planners.loads.hold_loads report (with --loads)
+    #: [issue 13] rows of problem.candidates the contacts came from (refinement keeps regions)
+    contact_rows: np.ndarray | None = None
 
     @property
     def quality(self) -> float:
@@ -109,7 +111,33 @@ class PlanResult:
                        "jobs": resolve_jobs(s.jobs, max(1, s.restarts)),
                        "trace": self.trace.to_list()},
             "timings": self.timings,
+            **self._geometry_dict(),
         }
+
+    def _geometry_dict(self) -> dict:
+        """[issue 13] Per contact its region/face and surface type (also written into each
+        grasp contact as "face" and "surface"), and the exact model's tessellation."""
+        p = self.problem
+        geometry = getattr(p.part, "geometry", None)
+        if geometry is None or self.contact_rows is None:
+            return {}
+        c = p.candidates
+        rows = self.contact_rows
+        contacts = [{"face": int(c.region[i]),
+                     "surface": None if c.surface is None else str(c.surface[i])}
+                    for i in rows]
+        out = {"geometry": {"kind": geometry.kind, "contacts": contacts}}
+        if geometry.kind == "brep":
+            out["geometry"].update(
+                tessellation={"linear_deflection_m": geometry.deflection[0],
+                              "angular_deflection_rad": geometry.deflection[1],
+                              "triangles": int(len(p.part.mesh.faces))},
+                file_unit=getattr(geometry, "file_unit", None),
+                solid=getattr(geometry, "solid_index", 0),
+                solids_in_file=getattr(geometry, "solid_count", 1),
+                faces_in_solid=len(geometry.faces),
+                tangent_angle_deg=float(np.degrees(geometry.tangent_angle)))
+        return out
 
 
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
@@ -134,8 +162,14 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     timings = {}
     say("loading part", 0.0)
     if not isinstance(part, Part):
-        part = load_part(part, units=units, max_faces=max_faces)
+        from hertzfix.step import is_step, load_step
+
+        if is_step(part):             # [issue 13] STEP: exact B-rep geometry, the file's unit
+            part = load_step(part)
+        else:
+            part = load_part(part, units=units, max_faces=max_faces)
     timings["load"] = time.perf_counter() - t0
+    _refuse_solid_of_revolution(part)
     say("candidates", 0.05)
     t = time.perf_counter()
     problem = build_problem(part, settings, progress=lambda msg: say(msg, 0.1))
@@ -176,12 +210,54 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         lowest = fin.analysis.natural_frequencies
         raise PlanningError(
             f"the best {settings.contacts} contacts found do not hold the part stably (lowest "
-            f"mode {lowest[0]:.3g} Hz): the reachable surface leaves a motion unrestrained; try "
-            "more contacts, a smaller tip or fewer keep-out zones")
+            f"mode {lowest[0]:.3g} Hz{_free_mode_text(fin.analysis.K, problem)}): the reachable "
+            "surface leaves a motion unrestrained; try more contacts, a smaller tip or fewer "
+            "keep-out zones")
     timings["total"] = time.perf_counter() - t0
     say("done", 1.0)
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
-                      plan.restarts, trace.evaluations, timings, cut, load_report)
+                      plan.restarts, trace.evaluations, timings, cut, load_report,
+                      contact_rows=np.asarray(plan.indices))
+
+
+def _free_mode_text(K, problem) -> str:
+    """[issue 13] The least restrained motion as words: the screw axis of the lowest mode of
+    K x = λ M x (twist about the centre of mass; docs/theory.md §10), e.g. ", which turns the
+    part about the axis [0, 0, 1] through [0, 0, 12.5] mm"."""
+    from scipy.linalg import eigh
+
+    try:
+        _, vec = eigh(np.asarray(K, float), problem.W)
+    except (ValueError, np.linalg.LinAlgError):
+        return ""
+    v, w = vec[:3, 0], vec[3:, 0]
+    sign = np.sign(w[np.argmax(np.abs(w))]) or 1.0     # eigenvectors have no sign: fix one
+    v, w = sign * v, sign * w
+    if np.linalg.norm(w) * problem.length < 0.5 * np.linalg.norm(v):
+        return f", which translates the part along {np.round(v / np.linalg.norm(v), 3).tolist()}"
+    axis = w / np.linalg.norm(w)
+    point = np.asarray(problem.origin) + np.cross(w, v) / float(w @ w)
+    pitch = float(w @ v) / float(w @ w)
+    text = (f", which turns the part about the axis {np.round(axis, 3).tolist()} through "
+            f"{np.round(point * 1e3, 2).tolist()} mm")
+    if abs(pitch) > 0.05 * problem.length:
+        text += f" while moving {pitch * 1e3 * 2 * np.pi:.3g} mm along it per turn (a screw)"
+    return text
+
+
+def _refuse_solid_of_revolution(part) -> None:
+    """[issue 13] An exact B-rep that is a solid of revolution cannot be held by frictionless
+    contacts (each pushes through the axis: turning about it is a zero mode); refuse up front."""
+    axis = getattr(getattr(part, "geometry", None), "revolution_axis", lambda: None)()
+    if axis is not None:
+        from hertzfix.errors import PlanningError
+
+        raise PlanningError(
+            f"{Path(part.path).name}: the part is a solid of revolution about the axis "
+            f"{np.round(axis[1], 4).tolist()} through "
+            f"{np.round(np.asarray(axis[0]) * 1e3, 3).tolist()} mm: frictionless contacts on "
+            "it all push through that axis, so none can stop it turning about it; hold it on a "
+            "non-round feature, or with friction")
 
 
 def _no_equilibrium_message(problem) -> str:
@@ -195,8 +271,10 @@ def _no_equilibrium_message(problem) -> str:
         return (f"no contacts on the reachable surface can hold this part: it can move away from "
                 f"every candidate along translation {np.round(v, 3).tolist()} with rotation "
                 f"{np.round(w, 3).tolist()} rad/m (keep-out zones: {len(s.keep_out_normals)} "
-                f"normal, {len(s.keep_out_boxes)} box); remove a keep-out zone or use a "
-                "smaller tip")
+                f"normal, {len(s.keep_out_boxes)} box"
+                + (f"; --faces {len(s.faces)} faces" if s.faces else "")          # [issue 13]
+                + (f"; --keep-out-face {len(s.keep_out_faces)}" if s.keep_out_faces else "")
+                + "); remove a keep-out zone or use a smaller tip")
     return (f"no set of {s.contacts} of the {len(problem.terms)} candidate contacts admits an "
             "equilibrium preload; try more contacts or --candidates")
 
@@ -237,13 +315,19 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None) -> dict:
                     subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
                              f"(stable: {'yes' if a.stable else 'no'})" + _load_subtitle(result),
                     stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
-                    units="mm")
+                    units="mm",
+                    face_labels=[f"{c['face']} {c['surface']}"
+                                 for c in data["geometry"]["contacts"]]
+                    if "geometry" in data else None)        # [issue 13] label the faces
         curves = result.trace.curves()
         if curves:
             render_convergence(out / "convergence.png", curves,
                                title=f"{p.settings.planner}: best quality against time",
                                ylabel="lowest natural frequency (Hz)"
                                if p.settings.objective == "frequency" else "λ_min of K̄")
+    for c, extra in zip(data["grasp"]["contacts"], data.get("geometry", {}).get("contacts", []),
+                        strict=False):
+        c.update(extra)               # [issue 13] "face": 12, "surface": "cylinder"
     if render if html is None else html:
         from hertzfix.html import write_page
 

@@ -98,7 +98,8 @@ class PlanSettings:
     loads: dict | None = None             # a hertzfix.loads/1 object every plan must hold
     load_margin: float = 1.0              # lift-off and stress multipliers at least this
     deflection_point: str | None = None   # --objective deflection:NAME (a point of the loads)
-
+    faces: tuple = ()                     # [issue 13] only these regions (B-rep faces), if any
+    keep_out_faces: tuple = ()            # [issue 13] no contacts on these regions
     jobs: int | None = None               # processes for the restarts (None: all cores); not
     #                                       in to_dict: the plan does not depend on it
 
@@ -123,7 +124,9 @@ class PlanSettings:
                 "time_limit": self.time_limit, "approach_length": self.approach_length,
                 # only when set, so that the hashes of plans without loads do not change
                 **({"loads": self.loads, "load_margin": self.load_margin,
-                    "deflection_point": self.deflection_point} if self.loads is not None else {})}
+                    "deflection_point": self.deflection_point} if self.loads is not None else {}),
+                **({"faces": list(self.faces)} if self.faces else {}),
+                **({"keep_out_faces": list(self.keep_out_faces)} if self.keep_out_faces else {})}
 
 
 #: Frictionless equilibrium with every contact loaded needs d + 1 contacts to restrain all d = 6
@@ -356,8 +359,30 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     if progress:
         progress("sampling candidates and curvature")
     seg = segment_surface(mesh)
-    cands = sample_candidates(part, n=s.candidates, seed=s.seed, seg=seg)
+    geometry = getattr(part, "geometry", None)
+    if geometry is not None:  # [issue 13] exact surface model (B-rep): its own sampling
+        cands = geometry.sample(s.candidates, s.seed)
+    else:
+        cands = sample_candidates(part, n=s.candidates, seed=s.seed, seg=seg)
     excluded = {"sampled": len(cands)}
+    # [issue 13] --faces / --keep-out-face: restrict to / exclude regions (B-rep faces)
+    n_regions = (len(geometry.regions()) if geometry is not None
+                 else int(seg.face_region.max()) + 1)
+    for name, given in (("--faces", s.faces), ("--keep-out-face", s.keep_out_faces)):
+        wrong = [int(f) for f in given if not 0 <= int(f) < n_regions]
+        if wrong:
+            raise PlanningError(f"{name} {','.join(map(str, wrong))}: the part has {n_regions} "
+                                f"faces (0..{n_regions - 1}; `hertzfix faces PART` lists them)")
+    region_ok = np.ones(len(cands), dtype=bool)
+    if s.faces:
+        region_ok &= np.isin(cands.region, list(s.faces))
+        excluded["not_in_faces"] = int((~region_ok).sum())
+    if s.keep_out_faces:
+        bad = np.isin(cands.region, list(s.keep_out_faces)) & region_ok
+        excluded["keep_out_face"] = int(bad.sum())
+        region_ok &= ~bad
+    if not region_ok.all():
+        cands = cands.select(region_ok)
     # Hertz needs a tip more curved than any concave face it touches
     ok = (1.0 / s.tip_radius + np.minimum(cands.k1, cands.k2)) > 1e-9 / s.tip_radius
     excluded["conforming"] = int((~ok).sum())
