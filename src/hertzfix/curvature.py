@@ -69,6 +69,7 @@ __all__ = [
     "segment_surface",
     "principal_curvatures",
     "edge_distance",
+    "segments_distance",
     "igl_vertex_curvatures",
 ]
 
@@ -320,25 +321,32 @@ def _fit_normal_field(x, nrm, valid, p, n_raw, n_unit):
 
 
 def edge_distance(seg: Segmentation, points: np.ndarray, scale: float | None = None) -> np.ndarray:
-    """Distance from each point to the nearest sharp edge.
+    """Distance from each point to the nearest sharp edge of a Segmentation (see
+    :func:`segments_distance`)."""
+    return segments_distance(seg.sharp_segments, points, scale)
 
-    Sharp edges are cut into pieces no longer than ``scale``; a k-d tree on the piece midpoints
+
+def segments_distance(segs: np.ndarray, points: np.ndarray,
+                      scale: float | None = None) -> np.ndarray:
+    """Distance from each point to the nearest of a set of line segments (e.g. sharp edges).
+
+    Segments are cut into pieces no longer than ``scale``; a k-d tree on the piece midpoints
     picks 8 candidates per point and the exact point-to-segment distance is taken over them. The
     result is exact unless more than 8 pieces are nearer by midpoint than the nearest piece, and
     never more than ``scale / 2`` too large.
 
     Parameters
     ----------
-    seg : Segmentation
+    segs : (m, 2, 3) float, m       end points of the segments.
     points : (n, 3) float, m
-    scale : float, m, optional      longest edge piece (default: 1/500 of the sharp edges' extent).
+    scale : float, m, optional      longest piece (default: 1/500 of the segments' extent).
 
     Returns
     -------
-    (n,) float, m       +inf when the mesh has no sharp edge.
+    (n,) float, m       +inf when there is no segment.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    segs = seg.sharp_segments
+    segs = np.asarray(segs, dtype=float).reshape(-1, 2, 3)
     if len(segs) == 0:
         return np.full(len(points), np.inf)
     a, b = segs[:, 0], segs[:, 1]

@@ -108,8 +108,12 @@ class Candidates:
     d1, d2 : (n, 3) float, 1         unit principal directions, ⟂ normal and to each other.
     face : (n,) int                  mesh face of each point.
     edge_distance : (n,) float, m    distance to the nearest sharp edge (inf if none).
-    region : (n,) int                smooth region (surfaces split at sharp edges).
-    flat : (n,) bool                 on a flat facet (k1 = k2 = 0 exactly).
+    region : (n,) int                region (one recognized surface; see hertzfix.regions).
+    flat : (n,) bool                 on a plane (k1 = k2 = 0 exactly).
+    surface : (n,) str               "plane", "cylinder", "cone", "sphere", "torus" or
+                                     "freeform" (default: "freeform").
+    boundary_distance : (n,) float, m   distance to the nearest region boundary of any kind,
+                                     sharp or tangent (default: ``edge_distance``).
     """
 
     points: np.ndarray
@@ -122,6 +126,16 @@ class Candidates:
     edge_distance: np.ndarray
     region: np.ndarray
     flat: np.ndarray
+    surface: np.ndarray | None = None
+    boundary_distance: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.surface is None:
+            object.__setattr__(self, "surface",
+                               np.full(len(self.points), "freeform", dtype=object))
+        if self.boundary_distance is None:
+            object.__setattr__(self, "boundary_distance",
+                               np.array(self.edge_distance, dtype=float, copy=True))
 
     def __len__(self) -> int:
         return len(self.points)

@@ -1,0 +1,536 @@
+"""Regions of a CAD mesh and the analytic surface of each: ``part.geometry`` for meshes.
+
+A CAD tessellation is cut into REGIONS, each one surface of the CAD model (a plane, cylinder,
+cone, sphere, torus, or a freeform patch), by fitting vertex positions (the vertices of a CAD
+export lie on the true surface; the facets, and above all sliver facets, do not represent its
+normal). Steps, all vectorized over faces, with Python loops over regions only:
+
+1. Smooth pieces: faces joined across edges whose dihedral angle is below the sharp angle.
+   Each piece is fitted whole (:func:`hertzfix.recognize.fit_surface`, simplest surface first)
+   with a residual test: every vertex within ``fit_tolerance`` (:data:`FIT_TOLERANCE_REL` of
+   the part's size: float32 and ASCII rounding, far below any chord error of a curved face).
+2. ATOMS: the pieces that fitted a plane, and the planar patches (faces joined where the four
+   vertices of two neighbours are coplanar within the tolerance — a test of positions, immune
+   to sliver normals) of the pieces that fitted nothing.
+3. Region growing over atoms joined across edges below :data:`MERGE_ANGLE` (40°, so the strips
+   of a coarse cylinder, 10+ segments per turn, meet even when the sharp angle splits them):
+   from the smallest atom up, a seed with its neighbours (at least 3 atoms: two strips always
+   fit some cylinder) that fits a curved surface grows while the union still fits. A narrow
+   flat band beside a fillet does not fit the fillet's cylinder (its far vertices are off it by
+   w²/2R) and stays a plane.
+4. What is left: connected leftover faces fitted once more (a plane of noisy slivers), else
+   FREEFORM: there normals and curvatures come from a local quadric fit of vertex positions.
+5. Region boundaries: mesh edges between regions; SHARP where the regions' surface normals
+   (evaluated at the edge) differ by more than the sharp angle — a 31° crease between a flat and
+   a cylinder is an edge even if the facets there meet at 15°.
+
+Per face, the CHORD ERROR (largest distance of the facet from its region's surface, at its
+centroid and edge midpoints) bounds how far the tessellation deviates from the part: the
+clearance check of the tip allows exactly that, not a slack growing with facet size.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from . import recognize as rc
+from .curvature import segments_distance
+
+__all__ = [
+    "SHARP_ANGLE",
+    "MERGE_ANGLE",
+    "FIT_TOLERANCE_REL",
+    "RegionInfo",
+    "MeshGeometry",
+    "local_quadric",
+]
+
+#: Default sharp angle (rad): a normal jump above 20° between regions is an edge (the issue's
+#: default; settable with ``--sharp-angle``).
+SHARP_ANGLE: float = math.radians(20.0)
+#: Largest facet angle (rad) across which strips are tried as one curved surface: 40° admits
+#: cylinders tessellated with 9 or more segments per turn (CAD exporters write 12+), and keeps
+#: 45° chamfers and 90° corners out.
+MERGE_ANGLE: float = math.radians(40.0)
+#: Residual tolerance of a fit, relative to the part's bounding diagonal: 2e-6 is 0.2 µm on a
+#: 100 mm part, 30x the float32 rounding of its coordinates (6e-8 relative) and 2x the rounding
+#: of a 6-digit ASCII STL, and 10–1000x below the chord error of any curved CAD face.
+FIT_TOLERANCE_REL: float = 2e-6
+#: Nearest region vertices in a freeform local fit: 6 unknowns, 20 points (about two rings).
+FREEFORM_NEIGHBOURS: int = 20
+#: Fewest vertices of a seed of region growing: a cylinder has 5 parameters; 8 vertices (three
+#: strips of a short cylinder: four lines of two) leave 3 residuals to test it.
+_MIN_SEED_VERTICES: int = 8
+#: Atoms fitted in one region-growing step are at most this many (bounds the cost per region).
+_MAX_GROW_STEPS: int = 400
+
+
+@dataclass(frozen=True)
+class RegionInfo:
+    """One region of a part's surface (interfaces section A).
+
+    index : int; surface : str ("plane", "cylinder", ...); area : float, m²;
+    radii : tuple of float, m (principal radii, inf for flat; signed + convex);
+    normal : (3,) outward normal of a plane or None; axis_point, axis_direction : (3,) or None
+    (cylinder, cone, torus; sphere: axis_point is the centre, axis_direction None).
+    """
+
+    index: int
+    surface: str
+    area: float
+    radii: tuple
+    normal: np.ndarray | None
+    axis_point: np.ndarray | None
+    axis_direction: np.ndarray | None
+
+
+def _components(n: int, pairs: np.ndarray) -> np.ndarray:
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def _groups(labels: np.ndarray):
+    """(order, bounds): indices sorted by label and the start of each label's run."""
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(labels.max() + 2)) if len(labels) else \
+        np.zeros(1, dtype=np.int64)
+    return order, bounds
+
+
+def _coplanar_distance(mesh: trimesh.Trimesh, adj: np.ndarray) -> np.ndarray:
+    """For each adjacent face pair (e, 2): distance (m) of its 4 vertices from coplanarity,
+    3 |volume| / (largest of the tetrahedron's face areas) — a test of positions only."""
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    a, b = f[adj[:, 0]], f[adj[:, 1]]
+    # the vertex of b not in a
+    not_in = ~((b[:, :, None] == a[:, None, :]).any(axis=2))
+    d = b[np.arange(len(b)), np.argmax(not_in, axis=1)]
+    v = mesh.vertices
+    p0, p1, p2, p3 = v[a[:, 0]], v[a[:, 1]], v[a[:, 2]], v[d]
+    vol6 = np.abs(np.einsum("ij,ij->i", np.cross(p1 - p0, p2 - p0), p3 - p0))
+    areas = np.stack([np.linalg.norm(np.cross(q - p, r - p), axis=1)
+                      for p, q, r in ((p0, p1, p2), (p0, p1, p3), (p0, p2, p3), (p1, p2, p3))])
+    return vol6 / np.maximum(areas.max(axis=0), 1e-300)
+
+
+class MeshGeometry:
+    """Regions and recognized surfaces of a watertight, outward mesh (in m); see the module
+    docstring. Duck-typed ``part.geometry`` API: ``kind``, ``sample``, ``evaluate``,
+    ``regions``; plus ``face_region``, ``params``, ``chord_error``, ``sharp_segments``,
+    ``boundary_segments`` and the distances to them.
+    """
+
+    kind = "mesh"
+
+    def __init__(self, mesh: trimesh.Trimesh, sharp_angle: float = SHARP_ANGLE):
+        self.mesh = mesh
+        self.sharp_angle = float(sharp_angle)
+        self.scale = float(np.linalg.norm(mesh.extents))
+        self.fit_tolerance = FIT_TOLERANCE_REL * self.scale
+        self._trees: dict = {}
+        self._build()
+
+    # ------------------------------------------------------------------------- segmentation
+    def _fit(self, faces: np.ndarray, kinds=None, polish: bool = True, chord_angle: float = 0.0):
+        """Fit faces' vertices; with ``chord_angle`` α > 0 (rad) the tolerance grows by the
+        sagitta r (1 − cos α/2) of a facet spanning α on the fitted radius r (meshes whose
+        vertices are not all on the surface, e.g. convex hulls or subdivided facets)."""
+        mesh = self.mesh
+        verts = np.unique(np.asarray(mesh.faces)[faces])
+        x = mesh.vertices[verts]
+        fn, fa = mesh.face_normals[faces], mesh.area_faces[faces]
+        kw = {} if kinds is None else {"kinds": kinds}
+        sag = 1.0 - math.cos(0.5 * chord_angle)
+        tol = self.fit_tolerance + sag * self.scale
+        row, res = rc.fit_surface(x, fn, fa, tol, centroids=mesh.triangles_center[faces],
+                                  polish=polish, **kw)
+        if row is not None and chord_angle > 0 and row[0] != rc.PLANE:
+            # the loose fit must be a curved surface the facets are chords of: radius within
+            # the part's size, residual within its sagitta, and every facet (slivers aside:
+            # their normals are noise) within the facet angle of the surface normal
+            if row[7] > self.scale or res > self.fit_tolerance + sag * row[7]:
+                return None
+            n = rc.evaluate_surfaces(row[None], mesh.triangles_center[faces],
+                                     np.zeros(len(faces), dtype=np.int64))[1]
+            dev = np.arccos(np.clip(np.einsum("ij,ij->i", n, fn), -1.0, 1.0))
+            big = fa >= 0.01 * fa.mean()
+            if np.any(dev[big] > chord_angle):
+                return None
+        return row
+
+    def _build(self) -> None:
+        mesh = self.mesh
+        n_faces = len(mesh.faces)
+        adj = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+        ang = np.asarray(mesh.face_adjacency_angles, dtype=float)
+        area = mesh.area_faces
+
+        # 1. smooth pieces, each fitted whole
+        piece = _components(n_faces, adj[ang < self.sharp_angle])
+        order, bounds = _groups(piece)
+        region = np.full(n_faces, -1, dtype=np.int64)
+        rows: list[np.ndarray] = []
+        is_atom = np.zeros(n_faces, dtype=bool)
+        atom = np.full(n_faces, -1, dtype=np.int64)
+        n_atoms = 0
+        unresolved = []
+        self._atom_rows: dict = {}
+        for p in range(len(bounds) - 1):
+            faces = order[bounds[p]:bounds[p + 1]]
+            row = self._fit(faces)
+            if row is None:
+                unresolved.append(faces)
+                continue
+            if row[0] == rc.PLANE:
+                atom[faces] = n_atoms            # a plane may be a strip of a coarse cylinder
+                self._atom_rows[n_atoms] = row
+                n_atoms += 1
+            else:
+                region[faces] = len(rows)
+                rows.append(row)
+        # 2. planar patches of the unresolved pieces
+        if unresolved:
+            faces_u = np.concatenate(unresolved)
+            in_u = np.zeros(n_faces, dtype=bool)
+            in_u[faces_u] = True
+            both = in_u[adj[:, 0]] & in_u[adj[:, 1]] & (piece[adj[:, 0]] == piece[adj[:, 1]])
+            cop = np.zeros(len(adj), dtype=bool)
+            cop[both] = _coplanar_distance(mesh, adj[both]) <= self.fit_tolerance
+            patch = _components(n_faces, adj[cop])
+            plabel = np.unique(patch[faces_u], return_inverse=True)[1]
+            porder, pbounds = _groups(plabel)
+            for q in range(len(pbounds) - 1):
+                faces = faces_u[porder[pbounds[q]:pbounds[q + 1]]]
+                if len(faces) > 1:
+                    row = self._fit(faces, kinds=(rc.PLANE,))
+                    if row is None:            # a chain of tiny bends: single faces
+                        for f in faces:
+                            atom[f] = n_atoms
+                            n_atoms += 1
+                        continue
+                atom[faces] = n_atoms
+                n_atoms += 1
+            is_atom[faces_u] = True
+        is_atom |= atom >= 0
+        # 3. region growing over atoms across edges below MERGE_ANGLE
+        self._grow(adj, ang, atom, n_atoms, area, region, rows)
+        # 3b. again with the chord tolerance, for atoms whose vertices are off the surface
+        self._grow(adj, ang, atom, n_atoms, area, region, rows, loose=True)
+        # 4. leftovers: planar atoms stay planes; leftover single faces are joined and fitted
+        #    once more (a plane of noisy slivers), else freeform
+        left = region < 0
+        if left.any():
+            idx = np.flatnonzero(left)
+            counts = np.bincount(atom[idx], minlength=n_atoms)
+            multi = counts[atom[idx]] > 1
+            mf = idx[multi]
+            if len(mf):
+                mo, mb = _groups(np.unique(atom[mf], return_inverse=True)[1])
+                for q in range(len(mb) - 1):
+                    faces = mf[mo[mb[q]:mb[q + 1]]]
+                    row = self._atom_rows.get(int(atom[faces[0]]))
+                    if row is None:
+                        row = self._fit(faces, kinds=(rc.PLANE,))
+                    region[faces] = len(rows)
+                    rows.append(row if row is not None else rc._row(rc.FREEFORM))
+            single = np.zeros(n_faces, dtype=bool)
+            single[idx[~multi]] = True
+            if single.any():
+                both = single[adj[:, 0]] & single[adj[:, 1]] & (ang < self.sharp_angle)
+                lab = _components(n_faces, adj[both])
+                sidx = np.flatnonzero(single)
+                lorder, lbounds = _groups(np.unique(lab[sidx], return_inverse=True)[1])
+                for q in range(len(lbounds) - 1):
+                    faces = sidx[lorder[lbounds[q]:lbounds[q + 1]]]
+                    row = self._atom_rows.get(int(atom[faces[0]])) if len(faces) == 1 else None
+                    if row is None:
+                        row = self._fit(faces)
+                    region[faces] = len(rows)
+                    rows.append(row if row is not None else rc._row(rc.FREEFORM))
+        self._finish(region, rows, adj)
+
+    def _grow(self, adj, ang, atom, n_atoms, area, region, rows, loose: bool = False) -> None:
+        """Step 3 of the module docstring (mutates ``region`` and ``rows``). ``loose``: the
+        tolerance includes the chord error of facets spanning the largest facet angle between
+        the atoms (see :meth:`_fit`)."""
+        if n_atoms < 3:
+            return
+        ea, eb = atom[adj[:, 0]], atom[adj[:, 1]]
+        link = (ea >= 0) & (eb >= 0) & (ea != eb) & (ang < MERGE_ANGLE)
+        link &= (region[adj[:, 0]] < 0) & (region[adj[:, 1]] < 0)
+        if not link.any():
+            return
+        pairs = np.unique(np.sort(np.stack([ea[link], eb[link]], axis=1), axis=1), axis=0)
+        nbrs: list[list[int]] = [[] for _ in range(n_atoms)]
+        for i, j in pairs.tolist():
+            nbrs[i].append(j)
+            nbrs[j].append(i)
+        alpha = 0.0
+        if loose:
+            alpha = float(ang[link].max())
+        has = np.flatnonzero(atom >= 0)
+        a_order, a_bounds = _groups(atom[has])
+        atom_faces = [has[a_order[a_bounds[k]:a_bounds[k + 1]]] for k in range(n_atoms)]
+        atom_area = np.array([area[f].sum() for f in atom_faces])
+        assigned = np.zeros(n_atoms, dtype=bool)
+        curved = (rc.SPHERE, rc.CYLINDER, rc.CONE)   # tori only as whole smooth pieces
+        verts_of = [np.unique(np.asarray(self.mesh.faces)[f]) for f in atom_faces]
+        tried: set = set()
+        for seed in np.argsort(atom_area, kind="stable"):
+            if assigned[seed] or not nbrs[seed]:
+                continue
+            free = sorted((j for j in nbrs[seed] if not assigned[j]), key=lambda j: -atom_area[j])
+            # the seed with all its free neighbours, else with its two largest (a strip's two
+            # neighbouring strips, without the small triangles that close a fillet's end)
+            row = None
+            for trial_set in (free, free[:2]):
+                members = {int(seed), *trial_set}
+                key = frozenset(members)
+                if len(members) < 3 or key in tried:
+                    continue
+                tried.add(key)
+                faces = np.concatenate([atom_faces[k] for k in members])
+                if len(np.unique(np.asarray(self.mesh.faces)[faces])) < _MIN_SEED_VERTICES:
+                    continue
+                row = self._fit(faces, kinds=curved, polish=False, chord_angle=alpha)
+                if row is not None:
+                    break
+            if row is None:
+                continue
+            for _ in range(_MAX_GROW_STEPS):
+                frontier = sorted({j for k in members for j in nbrs[k]
+                                   if not assigned[j] and j not in members})
+                if not frontier:
+                    break
+                # atoms already on the current surface join without a new fit
+                on = [j for j in frontier
+                      if self._on_surface(row, verts_of[j], alpha)]
+                if on:
+                    members |= set(on)
+                    continue
+                trial = self._fit(np.concatenate([atom_faces[k] for k in members | set(frontier)]),
+                                  kinds=(int(row[0]),), chord_angle=alpha)
+                if trial is None:
+                    break
+                members |= set(frontier)
+                row = trial
+            faces = np.concatenate([atom_faces[k] for k in members])
+            region[faces] = len(rows)
+            rows.append(row)
+            assigned[list(members)] = True
+
+    def _on_surface(self, row, verts, chord_angle: float = 0.0) -> bool:
+        x = self.mesh.vertices[verts]
+        d = rc.surface_distance(row[None], x, np.zeros(len(x), dtype=np.int64))
+        sag = (1.0 - math.cos(0.5 * chord_angle)) * row[7]
+        return bool(d.max() <= self.fit_tolerance + sag)
+
+    def _finish(self, region: np.ndarray, rows: list, adj: np.ndarray) -> None:
+        mesh = self.mesh
+        self.face_region = region
+        self.params = np.array(rows, dtype=float).reshape(-1, rc.N_PARAMS)
+        kinds = self.params[:, 0].astype(np.int64)
+        self.region_surface = np.array([rc.SURFACES[k] for k in kinds], dtype=object)
+        self.region_area = np.bincount(region, weights=mesh.area_faces,
+                                       minlength=len(self.params))
+        # chord error per face: its centroid and edge midpoints against its region's surface
+        tri = mesh.triangles
+        probes = np.stack([tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
+                           0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])], axis=1)
+        chord = np.zeros(len(tri))
+        analytic = kinds[region] != rc.FREEFORM
+        if analytic.any():
+            idx = np.repeat(region[analytic], 4)
+            d = rc.surface_distance(self.params, probes[analytic].reshape(-1, 3), idx)
+            chord[analytic] = d.reshape(-1, 4).max(axis=1)
+        free = np.flatnonzero(~analytic)
+        if len(free):
+            fit = self._freeform(probes[free, 0], region[free], mesh.face_normals[free])
+            chord[free] = np.linalg.norm(fit[0] - probes[free, 0], axis=1)
+        self.chord_error = chord
+        # boundaries: edges between regions; sharp where the surfaces' normals jump
+        ra, rb = region[adj[:, 0]], region[adj[:, 1]]
+        between = ra != rb
+        edges = np.asarray(mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2)[between]
+        seg = mesh.vertices[edges]
+        mid = seg.mean(axis=1)
+        na = self._normals_at(mid, ra[between], adj[between, 0])
+        nb = self._normals_at(mid, rb[between], adj[between, 1])
+        jump = np.arccos(np.clip(np.einsum("ij,ij->i", na, nb), -1.0, 1.0))
+        sharp = jump > self.sharp_angle
+        self.boundary_segments = seg.reshape(-1, 2, 3)
+        self.sharp_segments = seg[sharp].reshape(-1, 2, 3)
+        self.boundary_angle = jump
+
+    def _normals_at(self, x, region, face):
+        """Outward unit normals of the regions' surfaces at points x (facet normals where
+        freeform)."""
+        n = np.array(self.mesh.face_normals[face], dtype=float)
+        ok = self.params[region, 0] != rc.FREEFORM
+        if ok.any():
+            n[ok] = rc.evaluate_surfaces(self.params, x[ok], region[ok])[1]
+        return n
+
+    # ------------------------------------------------------------------------ freeform fits
+    def _region_tree(self, r: int):
+        hit = self._trees.get(r)
+        if hit is None:
+            faces = np.flatnonzero(self.face_region == r)
+            verts = np.unique(np.asarray(self.mesh.faces)[faces])
+            hit = (verts, cKDTree(self.mesh.vertices[verts]))
+            self._trees[r] = hit
+        return hit
+
+    def _freeform(self, x, region, face_normal):
+        """Local quadric fits at points x (n, 3) of freeform regions; see :func:`local_quadric`."""
+        n = len(x)
+        k = FREEFORM_NEIGHBOURS
+        nb = np.zeros((n, k, 3))
+        valid = np.zeros((n, k), dtype=bool)
+        order, bounds = _groups(region)
+        for r in np.unique(region):
+            rows = order[bounds[r]:bounds[r + 1]]
+            verts, tree = self._region_tree(int(r))
+            kk = min(k, len(verts))
+            _, idx = tree.query(x[rows], k=kk)
+            idx = np.asarray(idx).reshape(len(rows), kk)
+            nb[rows, :kk] = self.mesh.vertices[verts[idx]]
+            nb[rows, kk:] = nb[rows, :1]
+            valid[rows, :kk] = True
+        return local_quadric(x, nb, valid, face_normal)
+
+    # ----------------------------------------------------------------------------- the API
+    def evaluate(self, points, region, project: bool = True, face=None):
+        """Geometry at points (n, 3) m of regions (n,): the interfaces' ``geometry.evaluate``.
+
+        Each point is projected onto its region's recognized surface (``project=False`` keeps
+        the given points, e.g. points on the tessellation, and evaluates at their projection).
+
+        Returns
+        -------
+        Candidates   normals INTO the part (FORMULAS §1), curvatures + where convex (§3).
+        """
+        from .part import Candidates
+
+        x = np.asarray(points, dtype=float).reshape(-1, 3)
+        region = np.asarray(region, dtype=np.int64).reshape(-1)
+        if face is None:
+            from .part import closest_points
+            face = closest_points(self.mesh, x)[2]
+        face = np.asarray(face, dtype=np.int64).reshape(-1)
+        proj, n_out, k1, k2, d1, d2 = rc.evaluate_surfaces(self.params, x, region)
+        free = self.params[region, 0] == rc.FREEFORM
+        if free.any():
+            fp, fn, fk1, fk2, fd1, fd2 = self._freeform(x[free], region[free],
+                                                        self.mesh.face_normals[face[free]])
+            proj[free], n_out[free], k1[free], k2[free], d1[free], d2[free] = \
+                fp, fn, fk1, fk2, fd1, fd2
+        kinds = self.params[region, 0].astype(np.int64)
+        edist = segments_distance(self.sharp_segments, proj)
+        bdist = segments_distance(self.boundary_segments, proj)
+        return Candidates(points=proj if project else x, normals=-n_out, k1=k1, k2=k2, d1=d1,
+                          d2=d2, face=face, edge_distance=edist, region=region,
+                          flat=kinds == rc.PLANE,
+                          surface=np.array([rc.SURFACES[k] for k in kinds], dtype=object),
+                          boundary_distance=bdist)
+
+    def sample(self, n: int, seed: int = 0, radius: float | None = None):
+        """Evenly spaced points on the tessellation (``trimesh.sample.sample_surface_even``,
+        uniform in area, deterministic for a seed), evaluated on their regions' surfaces; the
+        points stay on the facets (the tessellation the user sees), within the chord error of
+        the surface."""
+        points, face = trimesh.sample.sample_surface_even(self.mesh, int(n), radius=radius,
+                                                          seed=seed)
+        face = np.asarray(face, dtype=np.int64)
+        return self.evaluate(np.asarray(points, dtype=float), self.face_region[face],
+                             project=False, face=face)
+
+    def regions(self) -> list[RegionInfo]:
+        """One :class:`RegionInfo` per region, in region order."""
+        out = []
+        for i, row in enumerate(self.params):
+            kind = int(row[0])
+            c, a = row[1:4].copy(), row[4:7].copy()
+            sg = row[11]
+            normal = axis_point = axis_dir = None
+            if kind == rc.PLANE:
+                radii, normal = (math.inf, math.inf), a
+            elif kind == rc.CYLINDER:
+                radii, axis_point, axis_dir = (sg * row[7], math.inf), c, a
+            elif kind == rc.CONE:
+                radii, axis_point, axis_dir = (sg * row[7], math.inf), c, a
+            elif kind == rc.SPHERE:
+                radii, axis_point = (sg * row[7], sg * row[7]), c
+            elif kind == rc.TORUS:
+                radii, axis_point, axis_dir = (sg * row[7], sg * (row[10] + row[7])), c, a
+            else:
+                radii = (math.nan, math.nan)
+            out.append(RegionInfo(i, rc.SURFACES[kind], float(self.region_area[i]),
+                                  tuple(float(r) for r in radii), normal, axis_point, axis_dir))
+        return out
+
+
+def local_quadric(x, nb, valid, face_normal, iterations: int = 2):
+    """Surface geometry at points from a local quadric fit of neighbouring vertex POSITIONS
+    (docs/theory.md §3), robust to slivers: no facet or vertex normal enters but for the sign.
+
+    In the frame (t1, t2, n) at each point, h(u, v) = f + d u + e v + a u² + b u v + c v² is
+    fitted to the neighbours by least squares; the point moves to the surface (+f n), the frame
+    turns to the fitted normal, and the fit is repeated (``iterations``). Curvatures are the
+    eigenvalues of −[[2a, b], [b, 2c]] (positive where convex for an outward n).
+
+    Parameters
+    ----------
+    x : (n, 3) float, m          points near the surface.
+    nb : (n, k, 3) float, m      their neighbouring vertices (on the surface).
+    valid : (n, k) bool          which neighbours count.
+    face_normal : (n, 3) float   any outward-ish normal per point (orientation only).
+
+    Returns
+    -------
+    proj (n, 3) m, normal (n, 3) outward unit, k1, k2 (n,) 1/m (k1 >= k2), d1, d2 (n, 3).
+    """
+    x = np.asarray(x, dtype=float).copy()
+    w = valid.astype(float)
+    # initial normal: least principal axis of the neighbours (PCA), oriented by the facet
+    cen = (nb * w[..., None]).sum(1) / np.maximum(w.sum(1, keepdims=True), 1)
+    dz = (nb - cen[:, None]) * w[..., None]
+    cov = np.einsum("nki,nkj->nij", dz, dz)
+    n = np.linalg.eigh(cov)[1][:, :, 0]
+    n *= np.sign(np.einsum("ij,ij->i", n, face_normal) + 1e-300)[:, None]
+    k1 = k2 = None
+    for _ in range(max(1, iterations)):
+        helper = np.where((np.abs(n[:, :1]) < 0.9), [[1.0, 0, 0]], [[0, 1.0, 0]])
+        t1 = np.cross(n, helper)
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        t2 = np.cross(n, t1)
+        d = nb - x[:, None]
+        u = np.einsum("nkj,nj->nk", d, t1)
+        v = np.einsum("nkj,nj->nk", d, t2)
+        h = np.einsum("nkj,nj->nk", d, n)
+        A = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1) * w[..., None]
+        ata = np.einsum("nki,nkj->nij", A, A)
+        atb = np.einsum("nki,nk->ni", A, h * w)
+        coef = np.einsum("nij,nj->ni", np.linalg.pinv(ata, rcond=1e-10), atb)
+        f, gd, ge = coef[:, 0], coef[:, 1], coef[:, 2]
+        x = x + f[:, None] * n
+        newn = n - gd[:, None] * t1 - ge[:, None] * t2
+        newn /= np.linalg.norm(newn, axis=1, keepdims=True)
+        H = np.stack([np.stack([2 * coef[:, 3], coef[:, 4]], -1),
+                      np.stack([coef[:, 4], 2 * coef[:, 5]], -1)], axis=1)
+        evals, evecs = np.linalg.eigh(-H)      # ascending
+        k1, k2 = evals[:, 1], evals[:, 0]
+        e1 = evecs[:, 0, 1, None] * t1 + evecs[:, 1, 1, None] * t2
+        n = newn
+    # principal directions orthogonal to the final normal
+    e1 = e1 - np.einsum("ij,ij->i", e1, n)[:, None] * n
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(n, e1)
+    return x, n, k1, k2, e1, e2
