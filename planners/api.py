@@ -11,11 +11,12 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from hertzfix.errors import PlanningError
 from hertzfix.io import analysis_to_dict, grasp_to_dict, write_json_atomic
 from hertzfix.part import Part, load_part
 
@@ -24,6 +25,7 @@ from .evaluate import INFEASIBLE
 from .finish import Finished, finish
 from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
+from .verify import describe_failures, verify_plan
 
 __all__ = ["PlanResult", "plan_part", "write_plan", "PLAN_FORMAT", "settings_hash"]
 
@@ -35,6 +37,9 @@ FINISH_SHARE = 0.25
 FINISH_RESERVE = 1.0
 #: Smallest search time, s, even when loading the part used up the time limit.
 MIN_SEARCH = 0.2
+#: Rounds of "replace the contacts that failed verification and search again" before a plan
+#: that still fails is refused.
+MAX_REPLACEMENTS = 2
 
 
 def settings_hash(settings: PlanSettings) -> str:
@@ -56,6 +61,7 @@ class PlanResult:
     evaluations: int
     timings: dict
     cut_by_time_limit: bool
+    verification: dict | None = None
 
     @property
     def quality(self) -> float:
@@ -100,12 +106,13 @@ class PlanResult:
                        "spread": spread, "cut_by_time_limit": self.cut_by_time_limit,
                        "trace": self.trace.to_list()},
             "timings": self.timings,
+            **({"verification": _public(self.verification)} if self.verification else {}),
         }
 
 
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
-              reserve: float = FINISH_RESERVE) -> PlanResult:
+              reserve: float = FINISH_RESERVE, largest_body: bool = False) -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
@@ -125,7 +132,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     timings = {}
     say("loading part", 0.0)
     if not isinstance(part, Part):
-        part = load_part(part, units=units, max_faces=max_faces)
+        part = load_part(part, units=units, max_faces=max_faces, largest_body=largest_body)
     timings["load"] = time.perf_counter() - t0
     say("candidates", 0.05)
     t = time.perf_counter()
@@ -141,31 +148,70 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     timings["search"] = time.perf_counter() - t
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
-        from hertzfix.errors import PlanningError
-
         raise PlanningError(_no_equilibrium_message(problem))
-    say("refining on the surface", 0.75)
-    t = time.perf_counter()
-    evaluator.deadline = max(budget, evaluator.deadline)
-    refined, q_ref = refine_contacts(problem, plan.indices, evaluator)
-    timings["refine"] = time.perf_counter() - t
-    contacts = refined if refined is not None else problem.terms.take(plan.indices)
-    say("stiffest preload", 0.9)
-    t = time.perf_counter()
-    fin = finish(problem, contacts)
-    timings["preload_and_analysis"] = time.perf_counter() - t
+    replaced: list[str] = []
+    for attempt in range(MAX_REPLACEMENTS + 1):
+        say("refining on the surface", 0.75)
+        t = time.perf_counter()
+        evaluator.deadline = max(budget, evaluator.deadline)
+        refined, q_ref = refine_contacts(problem, plan.indices, evaluator)
+        timings["refine"] = timings.get("refine", 0.0) + time.perf_counter() - t
+        contacts = refined if refined is not None else problem.terms.take(plan.indices)
+        say("stiffest preload", 0.9)
+        t = time.perf_counter()
+        fin = finish(problem, contacts)
+        timings["preload_and_analysis"] = (timings.get("preload_and_analysis", 0.0)
+                                           + time.perf_counter() - t)
+        say("verifying", 0.95)
+        t = time.perf_counter()
+        ver = verify_plan(problem, contacts, fin, finish)
+        timings["verify"] = timings.get("verify", 0.0) + time.perf_counter() - t
+        if ver["passed"] or not ver["failed_contacts"] or attempt == MAX_REPLACEMENTS:
+            break
+        # replace the failing contacts: search again without their candidates
+        bad = np.asarray(plan.indices)[ver["failed_contacts"]]
+        replaced.append(describe_failures(ver))
+        keep = np.setdiff1d(np.arange(len(problem.terms)), bad)
+        if len(keep) < settings.contacts:
+            break
+        problem = replace(problem, candidates=problem.candidates.select(keep),
+                          terms=problem.terms.take(keep),
+                          excluded={**problem.excluded, "replaced_after_verification":
+                                    problem.excluded.get("replaced_after_verification", 0)
+                                    + len(bad), "kept": len(keep)})
+        say(f"replacing {len(bad)} contacts that failed verification", 0.7)
+        remaining = max(end - time.perf_counter(), MIN_SEARCH)
+        evaluator = Evaluator(problem, trace, deadline=max(
+            (time.perf_counter() - trace.t0) + remaining * (1 - FINISH_SHARE), MIN_SEARCH))
+        budget = (time.perf_counter() - trace.t0) + remaining
+        t = time.perf_counter()
+        plan = get_planner(settings.planner).plan(problem, evaluator, rng)
+        timings["search"] += time.perf_counter() - t
+        cut = cut or evaluator.out_of_time()
+        if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
+            raise PlanningError("every contact set left after replacing contacts that failed "
+                                "verification lacks an equilibrium; failures: "
+                                + " | ".join(replaced))
+    ver["replaced"] = replaced
     if not fin.analysis.stable:
-        from hertzfix.errors import PlanningError
-
         lowest = fin.analysis.natural_frequencies
         raise PlanningError(
             f"the best {settings.contacts} contacts found do not hold the part stably (lowest "
             f"mode {lowest[0]:.3g} Hz): the reachable surface leaves a motion unrestrained; try "
             "more contacts, a smaller tip or fewer keep-out zones")
+    if not ver["passed"]:
+        raise PlanningError("the best plan found fails its verification ("
+                            + describe_failures(ver) + "); no plan is reported"
+                            + (f" (replaced before: {' | '.join(replaced)})" if replaced else ""))
     timings["total"] = time.perf_counter() - t0
     say("done", 1.0)
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
-                      plan.restarts, trace.evaluations, timings, cut)
+                      plan.restarts, trace.evaluations, timings, cut, ver)
+
+
+def _public(ver: dict) -> dict:
+    """The verification dict as written to plan.json (without internal bookkeeping)."""
+    return {k: v for k, v in ver.items() if k != "failed_contacts"}
 
 
 def _no_equilibrium_message(problem) -> str:

@@ -21,7 +21,7 @@ import numpy as np
 
 from hertzfix import hertz
 from hertzfix.batch import contact_terms
-from hertzfix.curvature import Segmentation, segment_surface
+from hertzfix.curvature import Segmentation
 from hertzfix.errors import PlanningError
 from hertzfix.materials import Material, effective_modulus
 from hertzfix.part import (
@@ -29,9 +29,11 @@ from hertzfix.part import (
     Part,
     keep_out_box,
     keep_out_normal,
+    part_geometry,
     reachable,
     sample_candidates,
 )
+from hertzfix.spin import unresisted_motions
 from hertzfix.quality import spatial_inertia
 from hertzfix.stiffness import scaling_matrix
 
@@ -89,6 +91,8 @@ class PlanSettings:
     restarts: int = 4
     time_limit: float = 30.0
     approach_length: float | None = None  # default: a quarter of the part's bounding diagonal
+    edge_margin: float = 1e-3             # m, contact point to any sharp edge
+    sharp_angle: float = math.radians(20.0)  # rad, normal jump that makes a region boundary an edge
 
     def to_dict(self) -> dict:
         def mat(m: Material):
@@ -103,7 +107,8 @@ class PlanSettings:
                 "keep_out_boxes": [[list(lo), list(hi)] for lo, hi in self.keep_out_boxes],
                 "planner": self.planner, "model": self.model, "seed": self.seed,
                 "restarts": self.restarts,
-                "time_limit": self.time_limit, "approach_length": self.approach_length}
+                "time_limit": self.time_limit, "approach_length": self.approach_length,
+                "edge_margin": self.edge_margin, "sharp_angle": self.sharp_angle}
 
 
 @dataclass(frozen=True)
@@ -169,8 +174,9 @@ class Problem:
     allowable: float
     p_allow: float
     approach_length: float
-    segmentation: Segmentation
+    segmentation: Segmentation | None
     excluded: dict = field(default_factory=dict)
+    geometry: object | None = None        # the part's surface model (part.geometry)
 
     def quality(self, lam):
         """λ_min(K, W) → the objective's value: Hz (−Hz if λ < 0) or λ_min of K̄."""
@@ -186,6 +192,27 @@ class Problem:
         return q
 
 
+#: Hertz validity enforced on the preload: the contact ellipse's semi-axis a stays at most this
+#: fraction of the smaller relative radius and of the smallest radius of either body (the
+#: analysis' HERTZ_VALID_RATIO, 0.1, less 1 % so that the solver's round-off stays inside it).
+VALIDITY_LIMIT = 0.099
+
+
+def validity_limited_overlap(probe, k, tip_radius):
+    """Largest overlap δ (n,) m at which a/r <= VALIDITY_LIMIT (docs/theory.md §6, Eq. 5:
+    a = β3 (r_rel δ)^½ (1 − e²)^(−¼), so a ∝ √δ): r the smaller relative radius r_rel2 and the
+    smallest radius of either body (1 / max(|κ_part|, 1/tip radius)).
+
+    probe : the contact terms at any overlap (its r_rel1, r_rel2, eccentricity, β3 are used);
+    k (n, 2) 1/m part curvatures; tip_radius m.
+    """
+    r_rel = np.sqrt(probe.r_rel1 * probe.r_rel2)
+    a1, _ = hertz.semi_axes(np.ones(len(r_rel)), r_rel, probe.eccentricity, probe.beta3)
+    kmax = np.maximum(np.abs(np.asarray(k, dtype=float)).max(axis=1), 1.0 / float(tip_radius))
+    r_lim = np.minimum(probe.r_rel2, 1.0 / kmax)
+    return (VALIDITY_LIMIT * r_lim / a1) ** 2          # a(δ) = a1 √δ
+
+
 def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow, origin, L_inv):
     """Per-contact terms for spherical tips (see the module docstring). Vectorized over rows."""
     k = np.asarray(k, dtype=float)
@@ -198,6 +225,7 @@ def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow,
     r_rel = np.sqrt(probe.r_rel1 * probe.r_rel2)
     d_max = hertz.stress_limited_overlap(p_allow, Es, r_rel, probe.beta2)
     d_max = np.minimum(d_max, 0.5 * float(tip_radius))
+    d_max = np.minimum(d_max, validity_limited_overlap(probe, k, tip_radius))
     t = contact_terms(points, normals, k, directions, tip, Es, d_max, origin)
     a_max, _ = hertz.semi_axes(d_max, r_rel, probe.eccentricity, probe.beta3)
     Gw = t.gradients @ L_inv.T
@@ -249,12 +277,13 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     L_inv = np.linalg.inv(np.linalg.cholesky(W))
 
     if progress:
-        progress("sampling candidates and curvature")
-    seg = segment_surface(mesh)
-    cands = sample_candidates(part, n=s.candidates, seed=s.seed, seg=seg)
+        progress("regions, surfaces and candidates")
+    geometry = part_geometry(part, s.sharp_angle)
+    cands = sample_candidates(part, n=s.candidates, seed=s.seed, sharp_angle=s.sharp_angle)
     excluded = {"sampled": len(cands)}
     # Hertz needs a tip more curved than any concave face it touches
     ok = (1.0 / s.tip_radius + np.minimum(cands.k1, cands.k2)) > 1e-9 / s.tip_radius
+    ok &= np.isfinite(cands.k1) & np.isfinite(cands.k2)
     excluded["conforming"] = int((~ok).sum())
     for direction, angle in s.keep_out_normals:
         bad = keep_out_normal(cands, direction, angle)
@@ -273,7 +302,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     terms = candidate_terms(cands.points, cands.normals, k, d, s.tip_radius, E_star, p_allow,
                             com, L_inv)
     terms = apply_model(terms, s.model)
-    near = cands.edge_distance < EDGE_MARGIN * terms.a_max
+    near = edge_violation(cands, terms.a_max, s.edge_margin)
     excluded["near_edge"] = int(near.sum())
     keep = ~near
     if progress:
@@ -288,6 +317,29 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
                             f"{excluded['sampled']} sampled; excluded: "
                             + ", ".join(f"{k} {v}" for k, v in excluded.items() if k != "sampled")
                             + f") for {s.contacts} contacts; try a smaller tip or fewer keep-outs")
+    refuse_unresisted(cands.select(idx), terms.take(idx), com, length)
     excluded["kept"] = len(idx)
     return Problem(part, s, cands.select(idx), terms.take(idx), com, mass, inertia, W, L_inv,
-                   length, k0, E_star, allowable, p_allow, approach, seg, excluded)
+                   length, k0, E_star, allowable, p_allow, approach, None, excluded, geometry)
+
+
+def edge_violation(cands: Candidates, a_max, edge_margin: float) -> np.ndarray:
+    """True where a contact is too near an edge (n,) bool: its point closer than
+    ``edge_margin`` (m) to a sharp edge, or its contact ellipse (semi-axis a_max times
+    EDGE_MARGIN) reaching any region boundary (a curvature jump breaks Hertz theory too)."""
+    a = EDGE_MARGIN * np.asarray(a_max, dtype=float)
+    return ((np.asarray(cands.edge_distance) < np.maximum(float(edge_margin), a))
+            | (np.asarray(cands.boundary_distance) < a))
+
+
+def refuse_unresisted(cands: Candidates, terms: ContactSet, origin, length) -> None:
+    """PlanningError when the reachable candidates leave a motion exactly unresisted (a spin
+    about an axis of revolution, a sphere's centre, a slide along an extrusion; hertzfix.spin)."""
+    free = unresisted_motions(cands.points, cands.normals, origin, length, terms.Psi)
+    if free:
+        what = "; ".join(u.describe() for u in free)
+        surfaces = sorted(set(np.asarray(cands.surface, dtype=str).tolist()))
+        raise PlanningError(f"the reachable surfaces ({', '.join(surfaces)}) leave the part free "
+                            f"to move: {what}; frictionless contacts on them cannot hold it "
+                            "(the part can spin/slide there) — make other faces reachable "
+                            "(smaller tip, fewer keep-outs) or add a locating feature")

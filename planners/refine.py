@@ -1,10 +1,11 @@
 """Continuous refinement of chosen contacts on the surface (scipy.optimize, Powell).
 
 The discrete search picks m of N sampled points; refinement then moves each contact within its
-tangent plane by (u, v), projects it back onto the mesh (closest point), re-estimates the part's
-curvature there and re-evaluates the screened quality. Moves that leave the contact's smooth
-region, bring the contact ellipse within EDGE_MARGIN·a of a sharp edge or lose equilibrium are
-rejected (penalized). Powell's method needs no gradients — the quality is a λ_min, not smooth
+tangent plane by (u, v), projects it back onto the mesh (closest point), evaluates the part's
+recognized surface there (``part.geometry.evaluate``: exact normal and curvatures on analytic
+regions) and re-evaluates the screened quality. Moves that leave the contact's region, come
+nearer than the edge margin to a sharp edge, let the contact ellipse reach a region boundary or
+lose equilibrium are rejected (penalized). Powell's method needs no gradients — the quality is a λ_min, not smooth
 where eigenvalues cross — and works within box bounds of one candidate spacing. The result is
 checked for reach before it is accepted.
 """
@@ -14,12 +15,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-from hertzfix.curvature import edge_distance, principal_curvatures
 from hertzfix.errors import ConformingContact
-from hertzfix.part import Candidates, closest_points, reachable
+from hertzfix.part import closest_points, reachable
 
 from .evaluate import INFEASIBLE, screen
-from .problem import EDGE_MARGIN, apply_model, candidate_terms
+from .problem import apply_model, candidate_terms, edge_violation
 
 __all__ = ["refine_contacts"]
 
@@ -28,24 +28,20 @@ class _Deadline(Exception):
     pass
 
 
-def _contact_set(problem, points, faces, normals_hint=None):
-    """ContactSet (and Candidates for the reach check) for points (m, 3) on faces (m,); None
-    where a point lands on a face more concave than the tip (no Hertz contact there: the same
+def _contact_set(problem, points, faces, regions):
+    """ContactSet and Candidates for points (m, 3) on faces (m,) of regions (m,); None where
+    a point lands where the part is more concave than the tip (no Hertz contact there: the same
     check build_problem applies to the candidates)."""
-    mesh = problem.part.mesh
-    out, k1, k2, d1, d2, flat = principal_curvatures(mesh, points, faces, problem.segmentation)
+    cands = problem.geometry.evaluate(points, regions, project=False, face=faces)
     s = problem.settings
-    if not np.all(1.0 / s.tip_radius + np.minimum(k1, k2) > 1e-9 / s.tip_radius):
+    k1, k2 = cands.k1, cands.k2
+    if not np.all(np.isfinite(k1) & np.isfinite(k2)
+                  & (1.0 / s.tip_radius + np.minimum(k1, k2) > 1e-9 / s.tip_radius)):
         return None
-    normals = -out
     k = np.stack([k1, k2], axis=1)
-    d = np.stack([d1, d2], axis=1)
-    terms = apply_model(candidate_terms(points, normals, k, d, s.tip_radius, problem.E_star,
+    d = np.stack([cands.d1, cands.d2], axis=1)
+    terms = apply_model(candidate_terms(points, cands.normals, k, d, s.tip_radius, problem.E_star,
                                         problem.p_allow, problem.origin, problem.L_inv), s.model)
-    edist = edge_distance(problem.segmentation, points)
-    cands = Candidates(points=points, normals=normals, k1=k1, k2=k2, d1=d1, d2=d2, face=faces,
-                       edge_distance=edist,
-                       region=problem.segmentation.face_region[faces], flat=flat)
     return terms, cands
 
 
@@ -78,16 +74,16 @@ def refine_contacts(problem, indices, evaluator, max_evaluations=400):
         uv = x.reshape(m, 2) * spacing
         target = cand.points + uv[:, :1] * t1 + uv[:, 1:] * t2
         points, _, faces = closest_points(mesh, target)
-        if np.any(problem.segmentation.face_region[faces] != regions):
-            return -INFEASIBLE            # left its smooth region: rejected
+        if np.any(problem.geometry.face_region[faces] != regions):
+            return -INFEASIBLE            # left its region: rejected
         try:
-            built = _contact_set(problem, points, faces)
+            built = _contact_set(problem, points, faces, regions)
         except ConformingContact:          # within the core's tolerance of conforming
             built = None
         if built is None:
             return -INFEASIBLE            # moved onto a conforming (too concave) face
         terms, cands = built
-        if np.any(cands.edge_distance < EDGE_MARGIN * terms.a_max):
+        if np.any(edge_violation(cands, terms.a_max, s.edge_margin)):
             return -INFEASIBLE
         r = screen(terms, np.arange(m)[None], s.min_force_fraction, s.total_force,
                    problem.quality)

@@ -28,12 +28,16 @@ from .errors import InvalidInput, InvalidPart
 __all__ = [
     "UNITS",
     "Part",
+    "part_geometry",
     "Candidates",
     "load_part",
     "sample_candidates",
     "near_edge",
     "reachable",
     "closest_points",
+    "tip_clearance",
+    "surface_points",
+    "CLEARANCE_TOLERANCE",
     "keep_out_normal",
     "keep_out_box",
 ]
@@ -60,6 +64,10 @@ class Part:
     units : str               the file's length unit (mm, cm, m, in).
     sha256 : str              hash of the file's bytes (hex).
     repairs : tuple of str    what was repaired at load, in order (empty if nothing).
+    geometry : object or None the surface model (interfaces section A: ``kind``, ``sample``,
+                              ``evaluate``, ``regions``); for meshes a
+                              :class:`hertzfix.regions.MeshGeometry`, built on first use by
+                              :func:`part_geometry`.
     """
 
     mesh: trimesh.Trimesh
@@ -67,6 +75,7 @@ class Part:
     units: str
     sha256: str
     repairs: tuple[str, ...] = ()
+    geometry: object | None = None
 
     def mass_properties(self, material) -> tuple[float, np.ndarray, np.ndarray]:
         """Mass, centre of mass and inertia about the centre of mass, for a uniform density.
@@ -173,7 +182,8 @@ def _header_face_count(path: Path, data_head: bytes, size: int, fmt: str) -> int
     return None
 
 
-def load_part(path, units: str = "mm", max_faces: int = 5_000_000) -> Part:
+def load_part(path, units: str = "mm", max_faces: int = 5_000_000,
+              largest_body: bool = False) -> Part:
     """Load, validate and repair a part mesh (STL, OBJ or PLY), scaled to metres.
 
     Parameters
@@ -181,6 +191,8 @@ def load_part(path, units: str = "mm", max_faces: int = 5_000_000) -> Part:
     path : str or Path          the mesh file.
     units : {'mm', 'cm', 'm', 'in'}   the file's length unit.
     max_faces : int             refuse larger meshes (checked from the header where cheap).
+    largest_body : bool         keep only the largest body (by area) of a mesh of several
+                                bodies, instead of refusing it.
 
     Returns
     -------
@@ -230,12 +242,31 @@ def load_part(path, units: str = "mm", max_faces: int = 5_000_000) -> Part:
     if not np.all(np.isfinite(mesh.vertices)):
         bad = int((~np.isfinite(mesh.vertices)).any(axis=1).sum())
         raise InvalidPart(f"{path}: {bad} vertices have NaN or infinite coordinates")
-    mesh, repairs = _repair(mesh, path, fmt)
+    mesh, repairs = _repair(mesh, path, fmt, largest_body)
     mesh.apply_scale(UNITS[units])
     return Part(mesh=mesh, path=str(path), units=units, sha256=digest, repairs=tuple(repairs))
 
 
-def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str) -> tuple[trimesh.Trimesh, list[str]]:
+def _bodies_and_nonmanifold(mesh: trimesh.Trimesh) -> tuple[np.ndarray, int]:
+    """Body label (F,) of each face (faces joined across shared edges) and the number of
+    non-manifold edges (shared by more than two faces)."""
+    edges = mesh.edges_sorted
+    _, inverse, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+    nonmanifold = int((counts > 2).sum())
+    face_of_edge = np.repeat(np.arange(len(mesh.faces)), 3)
+    order = np.argsort(inverse.reshape(-1), kind="stable")
+    inv = inverse.reshape(-1)[order]
+    first = np.r_[True, inv[1:] != inv[:-1]]
+    start = np.flatnonzero(first)
+    root = np.repeat(face_of_edge[order][start], np.diff(np.r_[start, len(inv)]))
+    pairs = np.stack([root, face_of_edge[order]], axis=1)
+    n = len(mesh.faces)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[1], nonmanifold
+
+
+def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str,
+            largest_body: bool = False) -> tuple[trimesh.Trimesh, list[str]]:
     """Merge, clean, orient and close a mesh; refuse what cannot be held -> (mesh, repairs)."""
     repairs: list[str] = []
     n_vert = len(mesh.vertices)
@@ -261,6 +292,20 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str) -> tuple[trimesh.Trimes
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0:
         raise InvalidPart(f"{path}: no faces left after removing degenerate ones")
+    body, nonmanifold = _bodies_and_nonmanifold(mesh)
+    n_bodies = int(body.max()) + 1
+    if n_bodies > 1 and largest_body:
+        keep = body == np.argmax(np.bincount(body, weights=mesh.area_faces))
+        mesh.update_faces(keep)
+        mesh.remove_unreferenced_vertices()
+        repairs.append(f"kept the largest of {n_bodies} bodies ({int(keep.sum())} faces)")
+        body, nonmanifold = _bodies_and_nonmanifold(mesh)
+        n_bodies = 1
+    if n_bodies > 1 or nonmanifold:
+        raise InvalidPart(f"{path}: the mesh has {n_bodies} separate "
+                          f"bod{'y' if n_bodies == 1 else 'ies'} and {nonmanifold} non-manifold "
+                          "edges; a part must be one closed body"
+                          + (" (--largest-body plans the largest one)" if n_bodies > 1 else ""))
     if not mesh.is_watertight:
         _fill_small_holes(mesh)
         if mesh.is_watertight:
@@ -354,15 +399,33 @@ def _fill_small_holes(mesh: trimesh.Trimesh, max_edges: int = 4) -> None:
 
 # ------------------------------------------------------------------------------------- candidates
 
+def part_geometry(part: Part, sharp_angle: float | None = None):
+    """The part's surface model (``part.geometry``), built on first use and kept on the part.
+
+    A mesh part gets a :class:`hertzfix.regions.MeshGeometry` (regions and recognized
+    surfaces); it is rebuilt when a different ``sharp_angle`` (rad) is asked for.
+    """
+    from .regions import SHARP_ANGLE, MeshGeometry
+
+    geo = part.geometry
+    want = SHARP_ANGLE if sharp_angle is None else float(sharp_angle)
+    if geo is not None and (getattr(geo, "kind", None) != "mesh" or sharp_angle is None
+                            or abs(geo.sharp_angle - want) < 1e-12):
+        return geo
+    geo = MeshGeometry(part.mesh, want)
+    object.__setattr__(part, "geometry", geo)   # a cache of derived data, like trimesh's
+    return geo
+
+
 def sample_candidates(part: Part, n: int = 2000, seed: int = 0, radius: float | None = None,
-                      sharp_angle: float = _curv.SHARP_ANGLE,
-                      seg: _curv.Segmentation | None = None) -> Candidates:
+                      sharp_angle: float | None = None, seg=None) -> Candidates:
     """Evenly spaced candidate contact points with normals, curvatures and edge distances.
 
-    Points come from ``trimesh.sample.sample_surface_even`` (rejection to a minimum spacing), so
-    fewer than ``n`` may come back; the result is deterministic for a seed. Curvatures come from
-    :func:`hertzfix.curvature.principal_curvatures` (exact 0 on flat facets, exact on coarse
-    cylinders and spheres; see that module).
+    Points come from the part's surface model (``part_geometry(part).sample``: for meshes
+    ``trimesh.sample.sample_surface_even``, rejection to a minimum spacing, so fewer than ``n``
+    may come back; deterministic for a seed). Normals, curvatures and directions come from the
+    recognized surface of each point's region (exact on planes, cylinders, cones, spheres and
+    tori; a local fit of vertex positions on freeform regions; see :mod:`hertzfix.regions`).
 
     Parameters
     ----------
@@ -370,9 +433,9 @@ def sample_candidates(part: Part, n: int = 2000, seed: int = 0, radius: float | 
     n : int                   number of points asked for.
     seed : int                random seed.
     radius : float, m, optional    minimum spacing (default: trimesh's, from the area and n).
-    sharp_angle : float, rad  dihedral angle at and above which an edge is sharp.
-    seg : Segmentation, optional   the part's segmentation, if already computed (its own
-                              sharp angle then applies).
+    sharp_angle : float, rad, optional   normal jump above which a region boundary is a sharp
+                              edge (default 20°).
+    seg : ignored             (kept for callers of the former facet-based estimator).
 
     Returns
     -------
@@ -380,16 +443,10 @@ def sample_candidates(part: Part, n: int = 2000, seed: int = 0, radius: float | 
     """
     if not isinstance(n, (int, np.integer)) or n < 1:
         raise InvalidInput(f"n must be a positive integer, got {n!r}")
-    mesh = part.mesh
-    points, face = trimesh.sample.sample_surface_even(mesh, int(n), radius=radius, seed=seed)
-    face = np.asarray(face, dtype=np.int64)
-    if seg is None:
-        seg = _curv.segment_surface(mesh, sharp_angle)
-    n_out, k1, k2, d1, d2, flat = _curv.principal_curvatures(mesh, points, face, seg)
-    # contact normals point into the part (FORMULAS §1); the fit used outward ones
-    return Candidates(points=np.asarray(points, dtype=float), normals=-n_out, k1=k1, k2=k2,
-                      d1=d1, d2=d2, face=face, edge_distance=_curv.edge_distance(seg, points),
-                      region=seg.face_region[face], flat=flat)
+    geo = part_geometry(part, sharp_angle)
+    if getattr(geo, "kind", None) == "mesh":
+        return geo.sample(int(n), seed=seed, radius=radius)
+    return geo.sample(int(n), seed)
 
 
 # ---------------------------------------------------------------------------------------- filters
@@ -418,11 +475,10 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
 
     1. A ray from each point outward (along −normal) hits nothing within ``approach_length``.
     2. The tip sphere, centred at ``p − tip_radius · normal`` (touching at p) and at stations up
-       to ``approach_length`` further out along the approach, keeps a distance of at least
-       ``tip_radius · (1 − 1e-3)`` from the part's surface: it touches the part at p only and the
-       swept tip collides with nothing on the way in. (The 1e-3 tolerates the point lying on a
-       facet while the sphere centre sees the neighbouring facets at slightly under r on curved
-       tessellated surfaces; it is ~0.1 % of the tip radius.)
+       to ``approach_length`` further out along the approach, has a clearance of at least
+       −:data:`CLEARANCE_TOLERANCE` (1 µm) to the part (:func:`tip_clearance`: the exact distance
+       to the tessellation corrected by the chord error of the facet it faces): it touches the
+       part at p only and the swept tip collides with nothing on the way in.
 
     Parameters
     ----------
@@ -460,15 +516,51 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
     if stations is None:
         stations = int(min(64, max(1, math.ceil(length / (0.5 * r))) + 1)) if length > 0 else 1
     s = np.linspace(0.0, length, stations) if stations > 1 else np.zeros(1)
-    centres = (p[:, None, :] + (r + s)[None, :, None] * out[:, None, :]).reshape(-1, 3)
-    dist = _surface_distance(mesh, centres).reshape(n, len(s))
-    # the tip touches the smooth surface the facets approximate, so allow the facets' sagitta
-    # ℓ² |k| / 8 (ℓ the facet's longest edge), doubled, on top of 0.1 % of the tip radius
-    edge = np.asarray(mesh.edges_unique_length)[mesh.faces_unique_edges[cands.face]].max(axis=1)
-    kmax = np.maximum(np.abs(cands.k1), np.abs(cands.k2))
-    slack = 1e-3 * r + 0.25 * edge**2 * kmax
-    ok &= (dist >= r - slack[:, None]).all(axis=1)
+    # the tip touches the recognized surface: start from the point's projection onto it (a
+    # point on a facet lies up to the facet's chord error off the surface)
+    q = surface_points(part, p)
+    centres = (q[:, None, :] + (r + s)[None, :, None] * out[:, None, :]).reshape(-1, 3)
+    margin = tip_clearance(part, centres, r).reshape(n, len(s))
+    ok &= (margin >= -CLEARANCE_TOLERANCE).all(axis=1)
     return ok
+
+
+#: Tip clearance tolerance, m: the tip sphere may come this close beyond the part's surface
+#: (after the facets' own chord error is allowed for): 1 µm, far below any locator's tolerance
+#: and above the float32 rounding of CAD coordinates (~0.01 µm on a 100 mm part).
+CLEARANCE_TOLERANCE: float = 1e-6
+
+
+def surface_points(part: Part, points) -> np.ndarray:
+    """Points (n, 3) m projected onto the recognized surface of the region of the facet
+    nearest to each (freeform regions: onto their local fit)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(p) == 0:
+        return p.copy()
+    geo = part_geometry(part)
+    if getattr(geo, "kind", None) != "mesh":
+        return p.copy()                      # other surface models place points on it already
+    face = closest_points(part.mesh, p)[2]
+    return geo.evaluate(p, geo.face_region[face], project=True, face=face).points
+
+
+def tip_clearance(part: Part, centres, tip_radius: float) -> np.ndarray:
+    """Clearance (m) of tip spheres of radius ``tip_radius`` centred at ``centres`` (n, 3).
+
+    The exact distance from each centre to the tessellation (libigl AABB tree), minus the tip
+    radius, plus the chord error of the facet it comes closest to (how far that facet lies
+    inside the recognized surface it tessellates; see :mod:`hertzfix.regions`): the clearance
+    to the part's true surface, with no slack that grows with facet size. Negative: the tip
+    enters the part.
+
+    Returns
+    -------
+    (n,) float, m
+    """
+    _, dist, face = closest_points(part.mesh, centres)
+    chord = getattr(part_geometry(part), "chord_error", None)
+    extra = np.asarray(chord)[face] if chord is not None else 0.0
+    return dist - float(tip_radius) + extra
 
 
 #: libigl AABB trees by id(mesh): (weak reference to the mesh, its trimesh hash, V, F, tree).

@@ -1,0 +1,172 @@
+"""Verify a finished plan, independently of the numbers that steered the search.
+
+For every final contact (docs/theory.md §3, §6):
+
+- ``geometry``: the contact point is projected onto the tessellation again, its region found from
+  the facet it lands on, and the recognized surface evaluated afresh there; the normal and the
+  curvatures must agree with those the plan used (NORMAL_TOL_DEG, CURVATURE_TOL_REL).
+- ``clearance``: the tip sphere touching the recognized surface at the point, and swept back
+  along the approach, keeps at least −1 µm of clearance to the part (the exact distance to the
+  tessellation corrected by the facets' chord error; hertzfix.part.tip_clearance).
+- ``edge_margin``: the point keeps the edge margin from every sharp edge and the contact
+  ellipse (at the final force) does not reach any region boundary.
+- ``hertz_validity``: a / r <= 0.1 at the final force (a the ellipse's semi-major axis, r the
+  smaller relative radius and the smallest radius of either body).
+- ``preload_resolve``: the stiffest preload is solved again with the re-estimated geometry; the
+  quality must agree within PRELOAD_TOL_REL and the part must be stably held.
+
+A plan whose lowest natural frequency is NEARLY_UNHELD_RATIO or more below the next is flagged
+``nearly_unheld``: some motion is held only by curvature or by nothing real.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hertzfix.grasp import HERTZ_VALID_RATIO
+from hertzfix.part import (
+    CLEARANCE_TOLERANCE,
+    Candidates,
+    closest_points,
+    reachable,
+    surface_points,
+    tip_clearance,
+)
+
+from .problem import ContactSet, candidate_terms, edge_violation
+
+__all__ = ["verify_plan", "describe_failures", "CHECKS", "NORMAL_TOL_DEG", "CURVATURE_TOL_REL", "PRELOAD_TOL_REL",
+           "NEARLY_UNHELD_RATIO"]
+
+CHECKS = ("geometry", "clearance", "edge_margin", "hertz_validity", "preload_resolve")
+#: Largest change of a contact normal between the plan and the re-estimate, degrees: exact
+#: surfaces agree to ~1e-10°; a local freeform fit moves by ~0.1° with its neighbourhood.
+NORMAL_TOL_DEG = 1.0
+#: Largest change of a principal curvature, relative to max(|κ|, 1/tip radius) (the scale of the
+#: relative curvature that enters Hertz' law): 5 % moves the contact stiffness by ~2 %.
+CURVATURE_TOL_REL = 0.05
+#: Largest relative change of the quality when the preload is re-solved on the re-estimated
+#: geometry (the solver's own accuracy is ~1e-6).
+PRELOAD_TOL_REL = 0.02
+#: f_1 / f_2 below which a plan is "nearly unheld" (a 100x lower frequency is a 10⁴x softer mode).
+NEARLY_UNHELD_RATIO = 1e-2
+
+
+def _angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
+
+
+def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
+    """Run the checks (module docstring) on a finished plan -> the plan.json ``verification``
+    dict (interfaces section B), with ``failed_contacts``: the indices of failing contacts.
+
+    ``finish_fn(problem, contacts) -> Finished`` solves the stiffest preload (planners.finish).
+    """
+    s = problem.settings
+    part = problem.part
+    geo = problem.geometry
+    g, a = finished.grasp, finished.analysis
+    m = g.m
+    points = np.asarray(g.points, dtype=float)
+    normals = np.asarray(g.normals, dtype=float)
+    k_old = np.asarray(g.part_curvatures, dtype=float)
+    _, _, face = closest_points(part.mesh, points)
+    region = geo.face_region[face]
+    fresh = geo.evaluate(points, region, project=True, face=face)
+    # geometry
+    dn = _angle_deg(normals, fresh.normals)
+    k_new = np.stack([fresh.k1, fresh.k2], axis=1)
+    kscale = np.maximum(np.abs(k_old).max(axis=1), 1.0 / s.tip_radius)
+    dk = np.where(np.isfinite(k_new).all(axis=1),
+                  np.abs(k_new - k_old).max(axis=1) / kscale, np.inf)
+    geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL)
+    # clearance: the tip on the recognized surface, at the contact and along the approach
+    q = surface_points(part, points)
+    clearance = tip_clearance(part, q - s.tip_radius * normals, s.tip_radius)
+    cands = Candidates(points=points, normals=normals, k1=k_old[:, 0], k2=k_old[:, 1],
+                       d1=g.part_directions[:, 0], d2=g.part_directions[:, 1], face=face,
+                       edge_distance=fresh.edge_distance, region=region, flat=fresh.flat,
+                       surface=fresh.surface, boundary_distance=fresh.boundary_distance)
+    approach_ok = reachable(part, cands, s.tip_radius, problem.approach_length)
+    clearance_ok = (clearance >= -CLEARANCE_TOLERANCE) & approach_ok
+    # edge margin and Hertz validity at the final force
+    a_final = np.array([c.semi_axes[0] for c in a.contacts])
+    edge_ok = ~edge_violation(fresh, a_final, s.edge_margin)
+    a_over_r = np.array([max(c.a_over_r_rel2, c.a_over_r_body) for c in a.contacts])
+    valid_ok = a_over_r <= HERTZ_VALID_RATIO
+    # the stiffest preload again, on the re-estimated geometry
+    resolve_ok = np.ones(m, dtype=bool)
+    resolved = None
+    reason = None
+    if np.all(np.isfinite(k_new)):
+        d_new = np.stack([fresh.d1, fresh.d2], axis=1)
+        try:
+            again = candidate_terms(points, fresh.normals, k_new, d_new, s.tip_radius,
+                                    problem.E_star, problem.p_allow, problem.origin,
+                                    problem.L_inv)
+            fin2 = finish_fn(problem, again)
+            resolved = float(fin2.quality)
+            rel = abs(resolved - finished.quality) / max(abs(finished.quality), 1e-300)
+            if not fin2.analysis.stable or rel > PRELOAD_TOL_REL:
+                resolve_ok[:] = False
+                reason = (f"re-solved preload gives {resolved:.5g} (plan {finished.quality:.5g}, "
+                          f"stable {'yes' if fin2.analysis.stable else 'no'})")
+        except Exception as exc:                   # a core error: the check fails, with it
+            resolve_ok[:] = False
+            reason = f"re-solving the preload failed: {exc}"
+    else:
+        resolve_ok[:] = False
+        reason = "no curvature at some contact"
+    per = []
+    for i in range(m):
+        failed = [name for name, ok in (("geometry", geometry_ok[i]), ("clearance", clearance_ok[i]),
+                                        ("edge_margin", edge_ok[i]),
+                                        ("hertz_validity", valid_ok[i]),
+                                        ("preload_resolve", resolve_ok[i])) if not ok]
+        per.append({"region": int(region[i]), "face": None, "mesh_face": int(face[i]),
+                    "surface": str(fresh.surface[i]),
+                    "clearance_m": float(clearance[i]),
+                    "approach_clear": bool(approach_ok[i]),
+                    "normal_change_deg": float(dn[i]),
+                    "curvature_change_rel": float(dk[i]),
+                    "edge_distance_m": float(fresh.edge_distance[i]),
+                    "boundary_distance_m": float(fresh.boundary_distance[i]),
+                    "a_over_r": float(a_over_r[i]),
+                    "passed": not failed, "failed": failed})
+    freqs = a.natural_frequencies
+    nearly = False
+    ratio = None
+    if freqs is not None and len(freqs) > 1 and freqs[1] > 0:
+        ratio = float(freqs[0] / freqs[1])
+        nearly = bool(ratio < NEARLY_UNHELD_RATIO)
+    finite = np.isfinite
+    worst = {"clearance_m": float(clearance.min()),
+             "normal_change_deg": float(dn.max()),
+             "curvature_change_rel": float(dk.max()) if finite(dk).all() else None,
+             "edge_distance_m": float(fresh.edge_distance.min()),
+             "a_over_r": float(a_over_r.max())}
+    failed_idx = [i for i, c in enumerate(per) if not c["passed"]
+                  and c["failed"] != ["preload_resolve"]]
+    passed = all(c["passed"] for c in per) and not nearly
+    return {"checks": list(CHECKS), "passed": bool(passed), "worst": worst,
+            "tolerances": {"normal_change_deg": NORMAL_TOL_DEG,
+                           "curvature_change_rel": CURVATURE_TOL_REL,
+                           "clearance_m": -CLEARANCE_TOLERANCE,
+                           "edge_margin_m": s.edge_margin, "a_over_r": HERTZ_VALID_RATIO,
+                           "preload_rel": PRELOAD_TOL_REL},
+            "preload_resolved_quality": resolved, "preload_resolve_note": reason,
+            "nearly_unheld": nearly, "lowest_to_next_frequency": ratio,
+            "contacts": per, "failed_contacts": failed_idx,
+            "near_limit": [i for i in range(m) if a_over_r[i] > 0.8 * HERTZ_VALID_RATIO]}
+
+
+def describe_failures(ver: dict) -> str:
+    """One line naming each failing contact and its failed checks."""
+    parts = [f"contact {i}: {', '.join(c['failed'])}" for i, c in enumerate(ver["contacts"])
+             if c["failed"]]
+    if ver.get("nearly_unheld"):
+        parts.append(f"nearly unheld (lowest/next frequency {ver['lowest_to_next_frequency']:.2g})")
+    if ver.get("preload_resolve_note"):
+        parts.append(ver["preload_resolve_note"])
+    return "; ".join(parts)
+

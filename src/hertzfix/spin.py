@@ -1,0 +1,98 @@
+"""Motions that no frictionless contact on the reachable surface can resist (an axis of spin).
+
+A frictionless contact at x with inward normal n resists the twist (v, ω) (about the origin) to
+first order only through n·(v + ω × x) (docs/theory.md §2, Eq. 9: ∇δ = −(n; x × n)). If a twist
+is reciprocal to EVERY candidate's wrench (n; x × n), no choice of contacts resists it to first
+order; if in addition the candidates' curvature terms tᵀ Ψ t vanish (docs/theory.md §4), the
+surface is invariant under the motion — a surface of revolution spun about its axis, a sphere
+about its centre, an extrusion slid along itself — and the part is not held at all. On a faceted
+mesh the facets would resist it: that stiffness is an artefact, and the plan is refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Unresisted", "unresisted_motions", "screw_axis", "NULL_REL"]
+
+#: Singular value of the candidates' scaled wrench matrix, relative to the largest, below which
+#: a twist counts as unresisted: recognized surfaces give normals exact to ~1e-12, so 1e-7 is
+#: far above their noise; a local freeform fit (normals good to ~1e-3) never reaches it.
+NULL_REL: float = 1e-7
+#: |tᵀ Ψ_i t| relative to ‖Ψ_i‖ below which the curvature term does not resist either.
+CURVATURE_REL: float = 1e-6
+
+
+@dataclass(frozen=True)
+class Unresisted:
+    """An unresisted twist: ``twist`` (6,) unit (v m/s-like, ω rad), and its screw axis:
+    ``point`` (3,) m on the axis, ``direction`` (3,) unit, ``pitch`` m/rad (inf: translation)."""
+
+    twist: np.ndarray
+    point: np.ndarray
+    direction: np.ndarray
+    pitch: float
+
+    def describe(self, unit: float = 1e-3, unit_name: str = "mm") -> str:
+        d = np.round(self.direction, 4).tolist()
+        if not np.isfinite(self.pitch):
+            return f"translation along {d}"
+        p = np.round(self.point / unit, 4).tolist()
+        kind = "rotation" if abs(self.pitch) < 1e-9 else f"screw (pitch {self.pitch / unit:.4g} " \
+                                                          f"{unit_name}/rad)"
+        return f"{kind} about the axis through {p} {unit_name} along {d}"
+
+
+def screw_axis(twist: np.ndarray, origin) -> tuple[np.ndarray, np.ndarray, float]:
+    """Screw axis of a twist (v, ω) about ``origin``: (point (3,) m, unit direction, pitch m/rad).
+
+    For ω ≠ 0: direction ω/|ω|, point origin + ω × v / |ω|², pitch ω·v / |ω|². For ω = 0 a pure
+    translation: direction v/|v|, the origin, pitch inf.
+    """
+    v, w = np.asarray(twist[:3], float), np.asarray(twist[3:], float)
+    ww = float(w @ w)
+    if ww <= 1e-24 * max(float(v @ v), 1e-300):
+        return np.asarray(origin, float).copy(), v / np.linalg.norm(v), float("inf")
+    return (np.asarray(origin, float) + np.cross(w, v) / ww, w / np.sqrt(ww),
+            float(w @ v) / ww)
+
+
+def unresisted_motions(points, normals, origin, length, hessians=None) -> list[Unresisted]:
+    """Twists that no candidate contact resists (see the module docstring).
+
+    Parameters
+    ----------
+    points : (n, 3) float, m      candidate contact points.
+    normals : (n, 3) float        unit normals into the part.
+    origin : (3,) float, m        reference point of the twists.
+    length : float, m             characteristic length (rotations are scaled by it).
+    hessians : (n, 6, 6) float, optional   Ψ_i of the candidates; with them, only twists whose
+                                  curvature terms vanish too are returned.
+
+    Returns
+    -------
+    list of Unresisted (empty: every motion can be resisted by some contacts).
+    """
+    x = np.asarray(points, float) - np.asarray(origin, float)
+    n = np.asarray(normals, float)
+    if len(n) == 0:
+        return []
+    G = np.hstack([n, np.cross(x, n) / length])          # wrench rows, torque scaled by 1/ℓ
+    _, sv, vt = np.linalg.svd(G, full_matrices=True)
+    sv = np.concatenate([sv, np.zeros(6 - len(sv))]) if len(sv) < 6 else sv
+    out = []
+    for k in np.flatnonzero(sv <= NULL_REL * sv[0]):
+        t = vt[k].copy()
+        t[3:] /= length                                   # back to (v, ω)
+        t /= np.linalg.norm(t)
+        if hessians is not None:
+            H = np.asarray(hessians, float)
+            q = np.einsum("i,nij,j->n", t, H, t)
+            norm = np.linalg.norm(H.reshape(len(H), -1), axis=1)
+            if np.any(np.abs(q) > CURVATURE_REL * np.maximum(norm, 1e-300) * (t @ t)):
+                continue
+        point, direction, pitch = screw_axis(t, origin)
+        out.append(Unresisted(t, point, direction, pitch))
+    return out
