@@ -33,8 +33,8 @@ from hertzfix.part import (
     reachable,
     sample_candidates,
 )
-from hertzfix.spin import unresisted_motions
 from hertzfix.quality import spatial_inertia
+from hertzfix.spin import unresisted_motions
 from hertzfix.stiffness import scaling_matrix
 
 __all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms",

@@ -5,8 +5,8 @@ tangent plane by (u, v), projects it back onto the mesh (closest point), evaluat
 recognized surface there (``part.geometry.evaluate``: exact normal and curvatures on analytic
 regions) and re-evaluates the screened quality. Moves that leave the contact's region, come
 nearer than the edge margin to a sharp edge, let the contact ellipse reach a region boundary or
-lose equilibrium are rejected (penalized). Powell's method needs no gradients — the quality is a λ_min, not smooth
-where eigenvalues cross — and works within box bounds of one candidate spacing. The result is
+lose equilibrium are rejected (penalized). Powell's method needs no gradients — the quality is
+a λ_min, not smooth where eigenvalues cross — and works within box bounds of one candidate spacing. The result is
 checked for reach before it is accepted.
 """
 

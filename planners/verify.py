@@ -35,8 +35,8 @@ from hertzfix.part import (
 
 from .problem import ContactSet, candidate_terms, edge_violation
 
-__all__ = ["verify_plan", "describe_failures", "CHECKS", "NORMAL_TOL_DEG", "CURVATURE_TOL_REL", "PRELOAD_TOL_REL",
-           "NEARLY_UNHELD_RATIO"]
+__all__ = ["verify_plan", "describe_failures", "CHECKS", "NORMAL_TOL_DEG", "CURVATURE_TOL_REL",
+           "PRELOAD_TOL_REL", "NEARLY_UNHELD_RATIO"]
 
 CHECKS = ("geometry", "clearance", "edge_margin", "hertz_validity", "preload_resolve")
 #: Largest change of a contact normal between the plan and the re-estimate, degrees: exact
@@ -119,10 +119,10 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
         reason = "no curvature at some contact"
     per = []
     for i in range(m):
-        failed = [name for name, ok in (("geometry", geometry_ok[i]), ("clearance", clearance_ok[i]),
-                                        ("edge_margin", edge_ok[i]),
-                                        ("hertz_validity", valid_ok[i]),
-                                        ("preload_resolve", resolve_ok[i])) if not ok]
+        checks = (("geometry", geometry_ok[i]), ("clearance", clearance_ok[i]),
+                  ("edge_margin", edge_ok[i]), ("hertz_validity", valid_ok[i]),
+                  ("preload_resolve", resolve_ok[i]))
+        failed = [name for name, ok in checks if not ok]
         per.append({"region": int(region[i]), "face": None, "mesh_face": int(face[i]),
                     "surface": str(fresh.surface[i]),
                     "clearance_m": float(clearance[i]),

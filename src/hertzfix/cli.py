@@ -114,6 +114,16 @@ def _positive(text):
     return v
 
 
+def _nonnegative(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v >= 0 and np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
 def plan_settings(args):
     """PlanSettings from the ``plan`` options (lengths converted from --units to metres)."""
     from .errors import InvalidInput
@@ -143,7 +153,23 @@ def plan_settings(args):
         total_force=args.total_force, candidates=args.candidates,
         keep_out_normals=tuple(normals), keep_out_boxes=tuple(boxes), planner=args.planner,
         model=args.model,
-        seed=args.seed, restarts=args.restarts, time_limit=args.time_limit)
+        seed=args.seed, restarts=args.restarts, time_limit=args.time_limit,
+        **_edge_settings(args, u))
+
+
+def _edge_settings(args, u):
+    """edge_margin (m) and sharp_angle (rad) from --edge-margin (in --units) and --sharp-angle
+    (degrees)."""
+    import math
+
+    from .errors import InvalidInput
+
+    margin = 1e-3 if getattr(args, "edge_margin", None) is None else args.edge_margin * u
+    angle = getattr(args, "sharp_angle", None)
+    angle = 20.0 if angle is None else angle
+    if not 0.0 < angle < 180.0:
+        raise InvalidInput(f"--sharp-angle must be between 0 and 180 degrees, got {angle!r}")
+    return {"edge_margin": float(margin), "sharp_angle": math.radians(angle)}
 
 
 def _check_out_dir(out, part_sha, force):
@@ -187,7 +213,8 @@ def cmd_plan(args) -> int:
     try:
         result = plan_part(path, settings, units=args.units, progress=bar,
                            max_faces=args.max_faces, started=_T0,
-                           reserve=FINISH_RESERVE + RENDER_RESERVE)
+                           reserve=FINISH_RESERVE + RENDER_RESERVE,
+                           largest_body=getattr(args, "largest_body", False))
     finally:
         bar.close()
     write_plan(result, args.out)
@@ -209,8 +236,31 @@ def cmd_plan(args) -> int:
                   f"({min(spread) / max(spread) * 100:.1f}% of best)"
                   + (f"; {len(result.restarts) - len(spread)} found no equilibrium set"
                      if len(spread) < len(result.restarts) else ""))
+        for line in _verification_lines(result.verification):
+            print(line)
         print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png")
     return 0
+
+
+def _verification_lines(ver):
+    """Summary lines of a plan's verification (planners/verify.py)."""
+    if not ver:
+        return ["  verification: not run"]
+    w = ver["worst"]
+    curv = w.get("curvature_change_rel")
+    lines = [f"  verified ({', '.join(ver['checks'])}): worst clearance "
+             f"{w['clearance_m'] * 1e6:+.3g} µm, normal change {w['normal_change_deg']:.3g}°, "
+             + (f"curvature change {curv * 100:.3g} %, " if curv is not None else "")
+             + f"edge distance {w['edge_distance_m'] * 1e3:.4g} mm, a/r {w['a_over_r']:.3g}"]
+    surfaces = [c["surface"] for c in ver["contacts"]]
+    lines.append("  contacts on: " + ", ".join(f"{surfaces.count(k)} {k}"
+                                             for k in dict.fromkeys(surfaces)))
+    if ver.get("near_limit"):
+        lines.append("  near the Hertz validity limit (a/r > 0.08): contacts "
+                     + ", ".join(str(i) for i in ver["near_limit"]))
+    for r in ver.get("replaced", []):
+        lines.append(f"  replaced after verification: {r}")
+    return lines
 
 
 def cmd_plan_batch(args) -> int:
@@ -284,6 +334,14 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--time-limit", type=_positive, default=30.0, metavar="SECONDS",
                    help="wall-clock limit of the whole command; the search stops in time and "
                    "returns the best plan so far (default 30)")
+    q.add_argument("--edge-margin", type=_nonnegative, default=None, metavar="D",
+                   help="keep every contact point at least D from sharp edges, in --units "
+                   "(default 1 mm)")
+    q.add_argument("--sharp-angle", type=_positive, default=None, metavar="DEG",
+                   help="a normal jump above DEG degrees between surfaces is a sharp edge "
+                   "(default 20)")
+    q.add_argument("--largest-body", action="store_true",
+                   help="plan the largest body of a mesh of several bodies (default: refuse)")
     q.add_argument("--max-faces", type=int, default=5_000_000, metavar="N",
                    help="refuse meshes with more faces, before loading them whole where the "
                    "format allows (default 5,000,000)")

@@ -22,7 +22,6 @@ import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from . import curvature as _curv
 from .errors import InvalidInput, InvalidPart
 
 __all__ = [
@@ -43,7 +42,7 @@ __all__ = [
 ]
 
 #: Length of one file unit in metres.
-UNITS: dict[str, float] = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
+UNITS: dict[str, float] = {"um": 1e-6, "mm": 1e-3, "cm": 1e-2, "m": 1.0, "in": 0.0254}
 _FORMATS = ("stl", "obj", "ply")
 #: A face whose area is below this fraction of (mesh extent)² is degenerate: 1e-14 is ~100 ulp of
 #: the squared extent, far below any real facet (a 1 µm² facet on a 1 m part is 1e-12).

@@ -115,16 +115,13 @@ def _cone_given_axis(y: np.ndarray, a: np.ndarray, cone: bool) -> np.ndarray:
     if cone:
         cols += [t, t * t]
     sol = np.linalg.lstsq(np.column_stack(cols), rhs, rcond=None)[0]
-    c2 = sol[:2]
-    k0 = sol[2] + c2 @ c2                      # r0² (at t = 0)
-    if cone:
-        s2 = max(sol[4], 0.0)
-        s = np.sqrt(s2)
-        r0 = np.sqrt(max(k0, 0.0))
-        if r0 > 0:
-            s = np.copysign(s, sol[3])         # 2 r0 s = coefficient of t
+    c2 = sol[:2]                               # the axis (identifiable even when the points
+    if cone:                                   # lie on two cross-sections only)
+        rho = np.linalg.norm(p - c2, axis=1)
+        line = np.linalg.lstsq(np.column_stack([np.ones(len(t)), t]), rho, rcond=None)[0]
+        r0, s = float(line[0]), float(line[1])
     else:
-        s, r0 = 0.0, np.sqrt(max(k0, 0.0))
+        s, r0 = 0.0, float(np.sqrt(max(sol[2] + c2 @ c2, 0.0)))
     centre = m + c2[0] * u + c2[1] * v
     if cone and abs(s) > _CYLINDER_SLOPE:
         return _row(CONE, centre, a, r0=r0, s=s)

@@ -63,6 +63,9 @@ MERGE_ANGLE: float = math.radians(40.0)
 #: 100 mm part, 30x the float32 rounding of its coordinates (6e-8 relative) and 2x the rounding
 #: of a 6-digit ASCII STL, and 10–1000x below the chord error of any curved CAD face.
 FIT_TOLERANCE_REL: float = 2e-6
+#: A planar patch inside a smooth surface is a CAD plane when at least this many times larger
+#: than every patch it bends smoothly into (strips of a fillet are about equal, ratio ~1).
+FLAT_AREA_RATIO: float = 4.0
 #: Nearest region vertices in a freeform local fit: 6 unknowns, 20 points (about two rings).
 FREEFORM_NEIGHBOURS: int = 20
 #: Fewest vertices of a seed of region growing: a cylinder has 5 parameters; 8 vertices (three
@@ -221,15 +224,17 @@ class MeshGeometry:
         is_atom |= atom >= 0
         # 3. region growing over atoms across edges below MERGE_ANGLE
         self._grow(adj, ang, atom, n_atoms, area, region, rows)
-        # 3b. again with the chord tolerance, for atoms whose vertices are off the surface
-        self._grow(adj, ang, atom, n_atoms, area, region, rows, loose=True)
-        # 4. leftovers: planar atoms stay planes; leftover single faces are joined and fitted
-        #    once more (a plane of noisy slivers), else freeform
+        # 4. leftovers. A planar atom stays a plane when it is a CAD face: bounded in part by a
+        #    sharp edge (the narrow flat band beside a fillet) or FLAT_AREA_RATIO times larger
+        #    than every atom it bends smoothly into; a small planar patch in the middle of a
+        #    smooth surface (a planar quad of a freeform tessellation) is not. Leftover faces
+        #    are joined and tried as a plane once more (a plane of noisy slivers), else FREEFORM.
         left = region < 0
         if left.any():
             idx = np.flatnonzero(left)
             counts = np.bincount(atom[idx], minlength=n_atoms)
-            multi = counts[atom[idx]] > 1
+            cad_face = self._cad_faces(adj, ang, atom, n_atoms, area, counts)
+            multi = (counts[atom[idx]] > 1) & cad_face[atom[idx]]
             mf = idx[multi]
             if len(mf):
                 mo, mb = _groups(np.unique(atom[mf], return_inverse=True)[1])
@@ -251,10 +256,25 @@ class MeshGeometry:
                     faces = sidx[lorder[lbounds[q]:lbounds[q + 1]]]
                     row = self._atom_rows.get(int(atom[faces[0]])) if len(faces) == 1 else None
                     if row is None:
-                        row = self._fit(faces)
+                        row = self._fit(faces, kinds=(rc.PLANE,))
                     region[faces] = len(rows)
                     rows.append(row if row is not None else rc._row(rc.FREEFORM))
         self._finish(region, rows, adj)
+
+    def _cad_faces(self, adj, ang, atom, n_atoms, area, counts) -> np.ndarray:
+        """(n_atoms,) bool: the atom is a CAD face (step 4 of ``_build``)."""
+        ea, eb = atom[adj[:, 0]], atom[adj[:, 1]]
+        cross = (ea != eb) & (ea >= 0) & (eb >= 0)
+        sharp = np.zeros(n_atoms, dtype=bool)
+        hard = cross & (ang >= self.sharp_angle)
+        sharp[ea[hard]] = True
+        sharp[eb[hard]] = True
+        atom_area = np.bincount(atom[atom >= 0], weights=area[atom >= 0], minlength=n_atoms)
+        soft = cross & (ang < self.sharp_angle)
+        biggest = np.zeros(n_atoms)
+        np.maximum.at(biggest, ea[soft], atom_area[eb[soft]])
+        np.maximum.at(biggest, eb[soft], atom_area[ea[soft]])
+        return sharp | (atom_area >= FLAT_AREA_RATIO * biggest)
 
     def _grow(self, adj, ang, atom, n_atoms, area, region, rows, loose: bool = False) -> None:
         """Step 3 of the module docstring (mutates ``region`` and ``rows``). ``loose``: the

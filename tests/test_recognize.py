@@ -1,0 +1,209 @@
+"""Surface recognition on analytic meshes made sliver-heavy on purpose (hertzfix.recognize,
+hertzfix.regions): the regions, surface types, radii, normals and curvatures must be those of the
+analytic solid, not of its facets; region boundaries are sharp by the surfaces' normal jump."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from hertzfix import recognize as rc
+from hertzfix.errors import InvalidPart
+from hertzfix.part import load_part, sample_candidates
+from hertzfix.regions import MeshGeometry
+
+
+def prism(profile, height):
+    """A right prism over a CONVEX counter-clockwise profile (k, 2) m: the sides are long strips
+    of two triangles (slivers when the profile is fine), the caps fans from one vertex (slivers
+    near it) — the way SolidWorks writes extrusions."""
+    p = np.asarray(profile, dtype=float)
+    k = len(p)
+    v = np.vstack([np.column_stack([p, np.zeros(k)]), np.column_stack([p, np.full(k, height)])])
+    i = np.arange(k)
+    j = (i + 1) % k
+    side = np.vstack([np.column_stack([i, j, j + k]), np.column_stack([i, j + k, i + k])])
+    fan = np.column_stack([np.zeros(k - 2, int), np.arange(2, k), np.arange(1, k - 1)])
+    top = np.column_stack([np.full(k - 2, k), np.arange(k + 1, 2 * k - 1), np.arange(k + 2, 2 * k)])
+    mesh = trimesh.Trimesh(v, np.vstack([side, fan, top]), process=False)
+    assert mesh.is_watertight and mesh.volume > 0
+    return mesh
+
+
+def through_stl(tmp_path, mesh, name="part.stl"):
+    """The mesh as a CAD export would give it: binary STL, float32 coordinates, in mm."""
+    path = tmp_path / name
+    m = mesh.copy()
+    m.apply_scale(1e3)
+    m.export(path)
+    return load_part(path, units="mm")
+
+
+def circle(r, n, a0=0.0, a1=2 * math.pi, centre=(0.0, 0.0), endpoint=False):
+    t = np.linspace(a0, a1, n, endpoint=endpoint)
+    return np.column_stack([centre[0] + r * np.cos(t), centre[1] + r * np.sin(t)])
+
+
+def side_of(c, geo, kind):
+    return np.asarray(c.surface) == kind
+
+
+@pytest.mark.parametrize("sections", [12, 128])
+def test_sliver_cylinder_is_one_exact_cylinder(tmp_path, sections):
+    """R2 x 30 mm: 128 sections make 0.1 mm x 30 mm strips (min angle 0.2°, every side facet a
+    sliver); 12 sections meet at 30°, above the sharp angle, and must still merge."""
+    r = 2e-3
+    part = through_stl(tmp_path, prism(circle(r, sections), 0.03))
+    geo = MeshGeometry(part.mesh)
+    kinds = sorted(geo.region_surface.tolist())
+    assert kinds == ["cylinder", "plane", "plane"]
+    cyl = [x for x in geo.regions() if x.surface == "cylinder"][0]
+    assert cyl.radii[0] == pytest.approx(r, rel=1e-6)          # float32 STL: ~1e-7
+    np.testing.assert_allclose(np.abs(cyl.axis_direction), [0, 0, 1], atol=1e-6)
+    c = sample_candidates(part, 600, seed=1)
+    side = side_of(c, geo, "cylinder")
+    assert side.sum() > 100
+    radial = c.points[side, :2] / np.linalg.norm(c.points[side, :2], axis=1, keepdims=True)
+    # exact normals (into the part: −radial) and curvatures (1/r, 0), whatever the facets say
+    np.testing.assert_allclose(c.normals[side, :2], -radial, atol=1e-5)
+    np.testing.assert_allclose(c.k1[side], 1 / r, rtol=1e-5)
+    np.testing.assert_allclose(c.k2[side], 0, atol=1e-9)
+    # the caps are exactly flat
+    assert np.all(c.k1[~side] == 0) and np.all(c.k2[~side] == 0)
+    # the rim is the only sharp edge: 90° between cap and side, the strips' seams are not edges
+    assert len(geo.sharp_segments) == 2 * sections
+    np.testing.assert_allclose(np.degrees(geo.boundary_angle), 90.0, atol=1e-3)
+
+
+def test_narrow_flat_band_beside_a_fillet_stays_flat(tmp_path):
+    """A 20 x 2.5 mm profile whose corner is an R2 round (8 strips) leaves a 0.5 mm flat band
+    beside the fillet: it must be a plane with k = 0 and its exact normal, not a curved strip."""
+    arc = circle(2e-3, 9, 0.0, math.pi / 2, centre=(18e-3, 0.5e-3), endpoint=True)
+    profile = np.vstack([[0.0, 0.0], [20e-3, 0.0], arc, [0.0, 2.5e-3]])
+    profile = np.vstack([profile[:2], profile[3:]])     # arc starts at (20, 0.5)
+    part = through_stl(tmp_path, prism(np.vstack([[0.0, 0.0], [20e-3, 0.0], arc,
+                                                  [0.0, 2.5e-3]]), 0.03))
+    geo = MeshGeometry(part.mesh)
+    info = geo.regions()
+    cyl = [x for x in info if x.surface == "cylinder"]
+    assert len(cyl) == 1 and cyl[0].radii[0] == pytest.approx(2e-3, rel=1e-5)
+    band = [x for x in info if x.surface == "plane" and x.normal is not None
+            and abs(x.normal[0] - 1) < 1e-9]
+    assert len(band) == 1 and band[0].area == pytest.approx(0.5e-3 * 0.03, rel=1e-5)
+    # candidates on the band: exactly flat, normal exactly −x
+    pts = np.array([[20e-3, 0.25e-3, z] for z in np.linspace(0.005, 0.025, 5)])
+    c = geo.evaluate(pts, np.full(5, band[0].index))
+    assert np.all(c.k1 == 0) and np.all(c.k2 == 0)
+    np.testing.assert_allclose(c.normals, [[-1, 0, 0]] * 5, atol=1e-12)
+    # the band meets the fillet tangentially: a boundary, not a sharp edge
+    assert np.all(c.boundary_distance < 0.26e-3) and np.all(c.edge_distance > 0.24e-3)
+
+
+def test_crease_between_flat_and_cylinder_is_a_sharp_edge(tmp_path):
+    """A flat meeting an R5 arc at a 31° crease: the boundary's normal jump is measured on the
+    recognized surfaces (31°), not on the facets, and it is a sharp edge at the 20° default."""
+    crease = math.radians(31.0)
+    r = 5e-3
+    # arc centred at the origin from angle -90°+31° up to 90°; a flat chord closes the profile
+    arc = circle(r, 40, -math.pi / 2 + crease, math.pi / 2, endpoint=True)
+    # the flat leaves the arc's first point along the direction turned 31° from its tangent
+    p0 = arc[0]
+    tangent = np.array([-math.sin(-math.pi / 2 + crease), math.cos(-math.pi / 2 + crease)])
+    ang = -crease
+    d = -np.array([tangent[0] * math.cos(ang) - tangent[1] * math.sin(ang),
+                   tangent[0] * math.sin(ang) + tangent[1] * math.cos(ang)])
+    # go back along −d until x = -r: the flat ends at the profile's left side
+    s = (p0[0] + r) / max(-d[0], 1e-9)
+    p_left = p0 + s * d
+    profile = np.vstack([p_left, arc, [-r, r]])
+    part = through_stl(tmp_path, prism(profile, 0.02))
+    geo = MeshGeometry(part.mesh)
+    kinds = geo.region_surface.tolist()
+    assert kinds.count("cylinder") == 1
+    jumps = np.degrees(geo.boundary_angle)
+    assert np.any(np.abs(jumps - 31.0) < 0.05)
+    assert np.sum(np.abs(jumps - 31.0) < 0.05) == np.sum(
+        np.abs(np.degrees(geo.boundary_angle[jumps > 20]) - 31.0) < 0.05)
+    # a point on the cylinder 0.5 mm (along the arc) from the crease is 0.5 mm from a sharp edge
+    a = -math.pi / 2 + crease + 0.5e-3 / r
+    cyl = int(np.flatnonzero(geo.region_surface == "cylinder")[0])
+    c = geo.evaluate([[r * math.cos(a), r * math.sin(a), 0.01]], [cyl])
+    assert c.edge_distance[0] == pytest.approx(2 * r * math.sin(0.25e-3 / r), rel=1e-3)
+
+
+def test_sphere_cone_and_torus_are_recognized_exactly():
+    sphere = trimesh.creation.icosphere(3, radius=0.02)
+    geo = MeshGeometry(sphere)
+    assert geo.region_surface.tolist() == ["sphere"]
+    assert geo.regions()[0].radii[0] == pytest.approx(0.02, rel=1e-9)
+    torus = trimesh.creation.torus(0.03, 0.01, major_sections=48, minor_sections=24)
+    geo = MeshGeometry(torus)
+    assert geo.region_surface.tolist() == ["torus"]
+    c = geo.sample(300, seed=0)
+    # outer equator: k = 1/r (tube) and 1/(R + r); inner equator: 1/r and −1/(R − r)
+    rho = np.linalg.norm(c.points[:, :2], axis=1)
+    outer, inner = rho > 0.0399, rho < 0.0201
+    assert outer.any() and inner.any()
+    np.testing.assert_allclose(c.k1[outer], 1 / 0.01, rtol=1e-3)
+    np.testing.assert_allclose(c.k2[outer], 1 / 0.04, rtol=2e-2)
+    np.testing.assert_allclose(c.k2[inner], -1 / 0.02, rtol=2e-2)
+    cone = trimesh.creation.cone(0.02, 0.03, sections=48)
+    geo = MeshGeometry(cone)
+    assert sorted(geo.region_surface.tolist()) == ["cone", "plane"]
+    row = geo.params[geo.region_surface == "cone"][0]
+    assert abs(row[8]) == pytest.approx(0.02 / 0.03, rel=1e-6)     # slope dρ/dt
+
+
+def test_freeform_local_fit_converges_on_an_ellipsoid():
+    """An ellipsoid is none of the analytic kinds: a local quadric fit of vertex positions gives
+    its curvature at the pole, c/a² and c/b², closer on the finer mesh."""
+    a, b, cc = 0.02, 0.016, 0.012
+    errs = []
+    for count in (24, 48):
+        m = trimesh.creation.uv_sphere(radius=1.0, count=[count, count])
+        m.vertices *= [a, b, cc]
+        geo = MeshGeometry(m)
+        assert "freeform" in geo.region_surface.tolist()
+        top = int(np.argmax(m.vertices[:, 2]))
+        face = int(np.flatnonzero((m.faces == top).any(axis=1))[0])
+        c = geo.evaluate(m.vertices[[top]], geo.face_region[[face]], face=[face])
+        np.testing.assert_allclose(c.normals[0], [0, 0, -1], atol=2e-2)
+        errs.append(max(abs(c.k1[0] - cc / b**2) / (cc / b**2),
+                        abs(c.k2[0] - cc / a**2) / (cc / a**2)))
+    assert errs[1] < 0.05 and errs[1] < errs[0]
+
+
+def test_fit_surface_prefers_the_cylinder_to_the_sphere_through_its_rims():
+    """The two rims of a cylinder lie on a sphere too; the facets' normals decide."""
+    m = trimesh.creation.cylinder(radius=0.01, height=0.004, sections=32)
+    side = np.abs(m.face_normals[:, 2]) < 0.5
+    x = m.vertices[np.unique(m.faces[side])]
+    row, res = rc.fit_surface(x, m.face_normals[side], m.area_faces[side], 1e-9,
+                              centroids=m.triangles_center[side])
+    assert int(row[0]) == rc.CYLINDER and res < 1e-12
+
+
+def test_several_bodies_and_non_manifold_edges_are_refused_with_counts(tmp_path):
+    a = trimesh.creation.box((0.01, 0.01, 0.01))
+    b = a.copy()
+    b.apply_translation((0.03, 0, 0))
+    c = a.copy()
+    c.apply_scale(0.5)
+    c.apply_translation((0.06, 0, 0))
+    path = tmp_path / "three.stl"
+    trimesh.util.concatenate([a, b, c]).export(path)
+    with pytest.raises(InvalidPart, match=r"3 separate bodies and 0 non-manifold edges.*"
+                                          r"--largest-body"):
+        load_part(path, units="m")
+    part = load_part(path, units="m", largest_body=True)
+    assert len(part.mesh.faces) == 12 and "largest of 3 bodies" in part.repairs[-1]
+    # two cubes sharing one edge: one body, non-manifold
+    d = a.copy()
+    d.apply_translation((0.01, 0.01, 0))
+    path = tmp_path / "edge.stl"
+    trimesh.util.concatenate([a, d]).export(path)
+    with pytest.raises(InvalidPart, match=r"1 separate body and [1-9]\d* non-manifold edges"):
+        load_part(path, units="m")
