@@ -335,7 +335,11 @@ def edge_violation(cands: Candidates, a_max, edge_margin: float) -> np.ndarray:
 def refuse_unresisted(cands: Candidates, terms: ContactSet, origin, length) -> None:
     """PlanningError when the reachable candidates leave a motion exactly unresisted (a spin
     about an axis of revolution, a sphere's centre, a slide along an extrusion; hertzfix.spin)."""
-    free = unresisted_motions(cands.points, cands.normals, origin, length, terms.Psi)
+    # no curvature test: a surface all of whose normals are reciprocal to one screw is invariant
+    # under that screw motion (surfaces of revolution, cylinders, helicoids), so the first-order
+    # null is the exact one (and the contact points lie on the facets, up to the chord error off
+    # the recognized surface, which would make tᵀΨt spuriously nonzero)
+    free = unresisted_motions(cands.points, cands.normals, origin, length)
     if free:
         what = "; ".join(u.describe() for u in free)
         surfaces = sorted(set(np.asarray(cands.surface, dtype=str).tolist()))

@@ -6,8 +6,8 @@ recognized surface there (``part.geometry.evaluate``: exact normal and curvature
 regions) and re-evaluates the screened quality. Moves that leave the contact's region, come
 nearer than the edge margin to a sharp edge, let the contact ellipse reach a region boundary or
 lose equilibrium are rejected (penalized). Powell's method needs no gradients — the quality is
-a λ_min, not smooth where eigenvalues cross — and works within box bounds of one candidate spacing. The result is
-checked for reach before it is accepted.
+a λ_min, not smooth where eigenvalues cross — and works within box bounds of one candidate
+spacing. The result is checked for reach before it is accepted.
 """
 
 from __future__ import annotations

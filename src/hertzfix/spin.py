@@ -3,9 +3,11 @@
 A frictionless contact at x with inward normal n resists the twist (v, ω) (about the origin) to
 first order only through n·(v + ω × x) (docs/theory.md §2, Eq. 9: ∇δ = −(n; x × n)). If a twist
 is reciprocal to EVERY candidate's wrench (n; x × n), no choice of contacts resists it to first
-order; if in addition the candidates' curvature terms tᵀ Ψ t vanish (docs/theory.md §4), the
-surface is invariant under the motion — a surface of revolution spun about its axis, a sphere
-about its centre, an extrusion slid along itself — and the part is not held at all. On a faceted
+order. A surface all of whose normal lines are reciprocal to one screw is invariant under that
+screw motion (normals in a linear complex: surfaces of revolution, cylinders, helicoids), so the
+motion is unresisted at every order — a surface of revolution spun about its axis, a sphere about
+its centre, an extrusion slid along itself — and the part is not held at all (an optional test of
+the curvature terms tᵀ Ψ t, docs/theory.md §4, is available). On a faceted
 mesh the facets would resist it: that stiffness is an artefact, and the plan is refused.
 """
 
@@ -36,10 +38,10 @@ class Unresisted:
     pitch: float
 
     def describe(self, unit: float = 1e-3, unit_name: str = "mm") -> str:
-        d = np.round(self.direction, 4).tolist()
+        d = (np.round(self.direction, 4) + 0.0).tolist()      # + 0.0: no "-0.0"
         if not np.isfinite(self.pitch):
             return f"translation along {d}"
-        p = np.round(self.point / unit, 4).tolist()
+        p = (np.round(self.point / unit, 4) + 0.0).tolist()
         kind = "rotation" if abs(self.pitch) < 1e-9 else f"screw (pitch {self.pitch / unit:.4g} " \
                                                           f"{unit_name}/rad)"
         return f"{kind} about the axis through {p} {unit_name} along {d}"
@@ -82,9 +84,24 @@ def unresisted_motions(points, normals, origin, length, hessians=None) -> list[U
     G = np.hstack([n, np.cross(x, n) / length])          # wrench rows, torque scaled by 1/ℓ
     _, sv, vt = np.linalg.svd(G, full_matrices=True)
     sv = np.concatenate([sv, np.zeros(6 - len(sv))]) if len(sv) < 6 else sv
+    B = vt[sv <= NULL_REL * sv[0]]                        # (k, 6) null basis, scaled twists
+    if len(B) == 0:
+        return []
+    # name pure motions: the translations in the null space (ω = 0), then what is orthogonal
+    # to them (for a cylinder: the slide along the axis and the spin about it)
+    _, s_w, vt_w = np.linalg.svd(B[:, 3:].T, full_matrices=True)   # (3, k)
+    s_w = np.concatenate([s_w, np.zeros(len(B) - len(s_w))]) if len(s_w) < len(B) else s_w
+    trans = vt_w[s_w <= 1e-9] @ B if len(B) else np.zeros((0, 6))
+    if len(trans):
+        _, s_c, vt_c = np.linalg.svd(trans @ B.T, full_matrices=True)
+        s_c = np.concatenate([s_c, np.zeros(len(B) - len(s_c))]) if len(s_c) < len(B) else s_c
+        rots = vt_c[s_c <= 1e-9] @ B
+        basis = np.vstack([rots, trans])
+    else:
+        basis = B
     out = []
-    for k in np.flatnonzero(sv <= NULL_REL * sv[0]):
-        t = vt[k].copy()
+    for t in basis:
+        t = t.copy()
         t[3:] /= length                                   # back to (v, ω)
         t /= np.linalg.norm(t)
         if hessians is not None:
