@@ -71,6 +71,9 @@ FREEFORM_NEIGHBOURS: int = 20
 #: Fewest vertices of a seed of region growing: a cylinder has 5 parameters; 8 vertices (three
 #: strips of a short cylinder: four lines of two) leave 3 residuals to test it.
 _MIN_SEED_VERTICES: int = 8
+#: Seeds of region growing that may fail to fit before growing stops: bounds the time spent on
+#: freeform tessellations (a planar quad mesh of a B-spline face offers thousands of seeds).
+_MAX_FAILED_SEEDS: int = 300
 #: Atoms fitted in one region-growing step are at most this many (bounds the cost per region).
 _MAX_GROW_STEPS: int = 400
 
@@ -303,7 +306,10 @@ class MeshGeometry:
         curved = (rc.SPHERE, rc.CYLINDER, rc.CONE)   # tori only as whole smooth pieces
         verts_of = [np.unique(np.asarray(self.mesh.faces)[f]) for f in atom_faces]
         tried: set = set()
+        failures = 0
         for seed in np.argsort(atom_area, kind="stable"):
+            if failures > _MAX_FAILED_SEEDS:
+                break                      # a freeform tessellation: stop trying seeds
             if assigned[seed] or not nbrs[seed]:
                 continue
             free = sorted((j for j in nbrs[seed] if not assigned[j]), key=lambda j: -atom_area[j])
@@ -535,10 +541,14 @@ def local_quadric(x, nb, valid, face_normal, iterations: int = 2):
         u = np.einsum("nkj,nj->nk", d, t1)
         v = np.einsum("nkj,nj->nk", d, t2)
         h = np.einsum("nkj,nj->nk", d, n)
-        A = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1) * w[..., None]
+        # in units of the neighbourhood's size, so that the normal equations are well scaled
+        sc = np.maximum(np.sqrt((w * (u * u + v * v)).sum(1) / np.maximum(w.sum(1), 1)), 1e-300)
+        us, vs = u / sc[:, None], v / sc[:, None]
+        A = np.stack([np.ones_like(us), us, vs, us * us, us * vs, vs * vs], axis=-1) * w[..., None]
         ata = np.einsum("nki,nkj->nij", A, A)
         atb = np.einsum("nki,nk->ni", A, h * w)
         coef = np.einsum("nij,nj->ni", np.linalg.pinv(ata, rcond=1e-10), atb)
+        coef = coef / np.stack([np.ones_like(sc), sc, sc, sc**2, sc**2, sc**2], axis=1)
         f, gd, ge = coef[:, 0], coef[:, 1], coef[:, 2]
         x = x + f[:, None] * n
         newn = n - gd[:, None] * t1 - ge[:, None] * t2
