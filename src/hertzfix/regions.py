@@ -328,6 +328,7 @@ class MeshGeometry:
                 row = self._fit(faces, kinds=curved, polish=False, chord_angle=alpha)
                 if row is not None:
                     break
+                failures += 1
             if row is None:
                 continue
             for _ in range(_MAX_GROW_STEPS):
