@@ -16,7 +16,7 @@ DATA = Path(__file__).resolve().parent / "data"
 STEEL, ALU = parse_material("steel"), parse_material("aluminium-6061")
 
 
-@pytest.mark.parametrize("name, units", [("plate_onshape_metres.stl", "m"),
+@pytest.mark.parametrize("name, units", [("adapterplate_solidworks.stl", "mm"),
                                          ("wristmount_fusion_pair.stl", "mm")])
 def test_real_part_plans_pass_their_verification(name, units):
     part = load_part(DATA / name, units=units)
