@@ -106,8 +106,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     lib = library()
     if lib is None:
-        print("bench_realparts: the realparts library is missing (set HERTZFIX_REALPARTS or "
-              "put it at ../shared/realparts); nothing to do")
+        msg = ("the realparts library is missing (set HERTZFIX_REALPARTS or put it at "
+               "../shared/realparts); nothing to do")
+        print(json.dumps({"missing": msg, "load_average": os.getloadavg(), "time_limit": 0,
+                          "parts": []}) if args.json else f"bench_realparts: {msg}")
         return 0
     paths = sorted(lib.glob("*.stl"))
     if args.parts:

@@ -60,12 +60,14 @@ def jobs(quick: bool):
         ("planner", "planner", "bench_planner.py", [], True, 1500),
         # one run per configuration keeps `make bench` within its time budget
         ("batch", "batch", "bench_batch.py", [] if quick else ["--runs", "1"], True, 900),
+        ("realparts", "realparts", "bench_realparts.py", ["--quick"] if quick else [], True,
+         2400),
     ]
     return out
 
 
 SECTIONS = ["stiffness", "preload", "anytime", "part_scaling", "accuracy", "classic", "planner",
-            "batch"]
+            "batch", "realparts"]
 
 
 def machine() -> dict:
@@ -533,9 +535,28 @@ def sec_batch(results, out, figs):
     return "\n".join(text)
 
 
+def sec_realparts(results, out, figs):
+    d = data_of(results, "realparts")
+    text = ["## 9. Real CAD parts\n", "`bench_realparts.py`: every mesh of the realparts library "
+            "(SolidWorks, Fusion 360, Onshape, Inventor, FreeCAD, OpenSCAD exports) planned with "
+            "the default settings, each plan verified (planners/verify.py) or refused.\n"]
+    if d:
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location(
+            "bench_realparts", HERE / "bench_realparts.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        text.append(f"Time limit {d['time_limit']:g} s, load average "
+                    f"{', '.join(f'{x:.2f}' for x in d['load_average'])}.\n")
+        text.append(mod.table(d["parts"]))
+    text.append(failures(results, ["realparts"]))
+    return "\n".join(text)
+
+
 RENDER = {"stiffness": sec_stiffness, "preload": sec_preload, "anytime": sec_anytime,
           "part_scaling": sec_scaling, "accuracy": sec_accuracy, "classic": sec_classic,
-          "planner": sec_planner, "batch": sec_batch}
+          "planner": sec_planner, "batch": sec_batch, "realparts": sec_realparts}
 
 
 def machine_line(meta) -> str:
