@@ -62,12 +62,14 @@ def jobs(quick: bool):
         ("batch", "batch", "bench_batch.py", [] if quick else ["--runs", "1"], True, 900),
         ("stress", "stress", "bench_stress.py", [], True, 900),
         ("step", "step", "bench_step.py", [], True, 1800),                      # [issue 13]
+        ("realparts", "realparts", "bench_realparts.py", ["--quick"] if quick else [], True,
+         2400),
     ]
     return out
 
 
 SECTIONS = ["stiffness", "preload", "anytime", "part_scaling", "accuracy", "classic", "planner",
-            "batch", "stress", "step"]
+            "batch", "stress", "step", "realparts"]
 
 
 def machine() -> dict:
@@ -586,6 +588,7 @@ def sec_stress(results, out, figs):
             f"`{c['command']}`" for c in d["before"]) + ". After: " + "; ".join(
             f"`{c['command']}`" for c in d["after"]) + ".")
     text.append(failures(results, ["stress"]))
+    return "\n".join(text)
 
 
 def sec_step(results, out, figs):
@@ -627,10 +630,29 @@ def sec_step(results, out, figs):
     return "\n".join(text)
 
 
+def sec_realparts(results, out, figs):
+    d = data_of(results, "realparts")
+    text = ["## 11. Real CAD parts\n", "`bench_realparts.py`: every mesh of the realparts library "
+            "(SolidWorks, Fusion 360, Onshape, Inventor, FreeCAD, OpenSCAD exports) planned with "
+            "the default settings, each plan verified (planners/verify.py) or refused.\n"]
+    if d:
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location(
+            "bench_realparts", HERE / "bench_realparts.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        text.append(f"Time limit {d['time_limit']:g} s, load average "
+                    f"{', '.join(f'{x:.2f}' for x in d['load_average'])}.\n")
+        text.append(mod.table(d["parts"]))
+    text.append(failures(results, ["realparts"]))
+    return "\n".join(text)
+
+
 RENDER = {"stiffness": sec_stiffness, "preload": sec_preload, "anytime": sec_anytime,
           "part_scaling": sec_scaling, "accuracy": sec_accuracy, "classic": sec_classic,
           "planner": sec_planner, "batch": sec_batch, "stress": sec_stress,
-          "step": sec_step}
+          "step": sec_step, "realparts": sec_realparts}
 
 
 def machine_line(meta) -> str:

@@ -23,7 +23,7 @@ import numpy as np
 
 from hertzfix import hertz
 from hertzfix.batch import StiffnessFactors, contact_terms
-from hertzfix.curvature import Segmentation, segment_surface
+from hertzfix.curvature import Segmentation
 from hertzfix.errors import PlanningError
 from hertzfix.limits import BODIES, YieldLimit
 from hertzfix.materials import Material, effective_modulus
@@ -32,10 +32,12 @@ from hertzfix.part import (
     Part,
     keep_out_box,
     keep_out_normal,
+    part_geometry,
     reachable,
     sample_candidates,
 )
 from hertzfix.quality import spatial_inertia
+from hertzfix.spin import unresisted_motions
 from hertzfix.stiffness import scaling_matrix
 
 __all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms",
@@ -100,6 +102,8 @@ class PlanSettings:
     deflection_point: str | None = None   # --objective deflection:NAME (a point of the loads)
     faces: tuple = ()                     # [issue 13] only these regions (B-rep faces), if any
     keep_out_faces: tuple = ()            # [issue 13] no contacts on these regions
+    edge_margin: float = 1e-3             # m, contact point to any sharp edge
+    sharp_angle: float = math.radians(20.0)  # rad, normal jump that makes a region boundary an edge
     jobs: int | None = None               # processes for the restarts (None: all cores); not
     #                                       in to_dict: the plan does not depend on it
 
@@ -126,7 +130,8 @@ class PlanSettings:
                 **({"loads": self.loads, "load_margin": self.load_margin,
                     "deflection_point": self.deflection_point} if self.loads is not None else {}),
                 **({"faces": list(self.faces)} if self.faces else {}),
-                **({"keep_out_faces": list(self.keep_out_faces)} if self.keep_out_faces else {})}
+                **({"keep_out_faces": list(self.keep_out_faces)} if self.keep_out_faces else {}),
+                "edge_margin": self.edge_margin, "sharp_angle": self.sharp_angle}
 
 
 #: Frictionless equilibrium with every contact loaded needs d + 1 contacts to restrain all d = 6
@@ -263,8 +268,9 @@ class Problem:
     allowable: float
     p_allow: YieldLimit
     approach_length: float
-    segmentation: Segmentation
+    segmentation: Segmentation | None
     excluded: dict = field(default_factory=dict)
+    geometry: object | None = None        # the part's surface model (part.geometry)
 
     def quality(self, lam):
         """λ_min(K, W) → the objective's value: Hz (−Hz if λ < 0) or λ_min of K̄."""
@@ -357,17 +363,12 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     L_inv = np.linalg.inv(np.linalg.cholesky(W))
 
     if progress:
-        progress("sampling candidates and curvature")
-    seg = segment_surface(mesh)
-    geometry = getattr(part, "geometry", None)
-    if geometry is not None:  # [issue 13] exact surface model (B-rep): its own sampling
-        cands = geometry.sample(s.candidates, s.seed)
-    else:
-        cands = sample_candidates(part, n=s.candidates, seed=s.seed, seg=seg)
+        progress("regions, surfaces and candidates")
+    geometry = part_geometry(part, s.sharp_angle)
+    cands = sample_candidates(part, n=s.candidates, seed=s.seed, sharp_angle=s.sharp_angle)
     excluded = {"sampled": len(cands)}
     # [issue 13] --faces / --keep-out-face: restrict to / exclude regions (B-rep faces)
-    n_regions = (len(geometry.regions()) if geometry is not None
-                 else int(seg.face_region.max()) + 1)
+    n_regions = len(geometry.regions())
     for name, given in (("--faces", s.faces), ("--keep-out-face", s.keep_out_faces)):
         wrong = [int(f) for f in given if not 0 <= int(f) < n_regions]
         if wrong:
@@ -385,6 +386,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         cands = cands.select(region_ok)
     # Hertz needs a tip more curved than any concave face it touches
     ok = (1.0 / s.tip_radius + np.minimum(cands.k1, cands.k2)) > 1e-9 / s.tip_radius
+    ok &= np.isfinite(cands.k1) & np.isfinite(cands.k2)
     excluded["conforming"] = int((~ok).sum())
     for direction, angle in s.keep_out_normals:
         bad = keep_out_normal(cands, direction, angle)
@@ -403,7 +405,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     terms = candidate_terms(cands.points, cands.normals, k, d, s.tip_radius, E_star, p_allow,
                             com, L_inv)
     terms = apply_model(terms, s.model)
-    near = cands.edge_distance < EDGE_MARGIN * terms.a_max
+    near = edge_violation(cands, terms.a_max, s.edge_margin)
     excluded["near_edge"] = int(near.sum())
     keep = ~near
     if progress:
@@ -418,6 +420,33 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
                             f"{excluded['sampled']} sampled; excluded: "
                             + ", ".join(f"{k} {v}" for k, v in excluded.items() if k != "sampled")
                             + f") for {s.contacts} contacts; try a smaller tip or fewer keep-outs")
+    refuse_unresisted(cands.select(idx), terms.take(idx), com, length)
     excluded["kept"] = len(idx)
     return Problem(part, s, cands.select(idx), terms.take(idx), com, mass, inertia, W, L_inv,
-                   length, k0, E_star, allowable, p_allow, approach, seg, excluded)
+                   length, k0, E_star, allowable, p_allow, approach, None, excluded, geometry)
+
+
+def edge_violation(cands: Candidates, a_max, edge_margin: float) -> np.ndarray:
+    """True where a contact is too near an edge (n,) bool: its point closer than
+    ``edge_margin`` (m) to a sharp edge, or its contact ellipse (semi-axis a_max times
+    EDGE_MARGIN) reaching any region boundary (a curvature jump breaks Hertz theory too)."""
+    a = EDGE_MARGIN * np.asarray(a_max, dtype=float)
+    return ((np.asarray(cands.edge_distance) < np.maximum(float(edge_margin), a))
+            | (np.asarray(cands.boundary_distance) < a))
+
+
+def refuse_unresisted(cands: Candidates, terms: ContactSet, origin, length) -> None:
+    """PlanningError when the reachable candidates leave a motion exactly unresisted (a spin
+    about an axis of revolution, a sphere's centre, a slide along an extrusion; hertzfix.spin)."""
+    # no curvature test: a surface all of whose normals are reciprocal to one screw is invariant
+    # under that screw motion (surfaces of revolution, cylinders, helicoids), so the first-order
+    # null is the exact one (and the contact points lie on the facets, up to the chord error off
+    # the recognized surface, which would make tᵀΨt spuriously nonzero)
+    free = unresisted_motions(cands.points, cands.normals, origin, length)
+    if free:
+        what = "; ".join(u.describe() for u in free)
+        surfaces = sorted(set(np.asarray(cands.surface, dtype=str).tolist()))
+        raise PlanningError(f"the reachable surfaces ({', '.join(surfaces)}) leave the part free "
+                            f"to move: {what}; frictionless contacts on them cannot hold it "
+                            "(the part can spin/slide there) — make other faces reachable "
+                            "(smaller tip, fewer keep-outs) or add a locating feature")

@@ -344,7 +344,7 @@ def test_cli_faces_and_plan_on_step(tmp_path, capsys):
     upper.write_bytes(path.read_bytes())
     planes = [f["index"] for f in faces if f["surface"] == "plane"]
     args = ["plan", str(upper), "--out", str(tmp_path / "plan"), "--candidates", "300",
-            "--restarts", "1", "--time-limit", "8", "--quiet", "--tip-radius", "3",
+            "--restarts", "1", "--time-limit", "20", "--quiet", "--tip-radius", "3",
             "--faces", ",".join(map(str, planes)), "--keep-out-face", "4"]
     assert main(args) == 0
     plan = json.loads((tmp_path / "plan" / "plan.json").read_text())

@@ -443,10 +443,20 @@ class BrepGeometry:
         cands, ok = self._candidates(face_idx, uv, tri)
         return cands.select(ok)
 
-    def evaluate(self, points, region) -> Candidates:
+    @property
+    def face_region(self) -> np.ndarray:
+        """(n_triangles,) int: the B-rep face of each tessellation triangle (the name the mesh
+        surface model uses for its triangle → region map)."""
+        return self.triangle_face
+
+    def evaluate(self, points, region, project: bool = True, face=None) -> Candidates:
         """Project points (n, 3) m onto the surfaces of their faces ``region`` (n,) and return the
         exact geometry there. A projection that falls outside its trimmed face (or on a
-        singular point) gets edge and boundary distance 0, so the edge margin refuses it."""
+        singular point) gets edge and boundary distance 0, so the edge margin refuses it.
+
+        ``project`` and ``face`` (the tessellation triangles) are accepted for the mesh model's
+        signature; a B-rep point is always projected onto its exact face.
+        """
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         face_idx = np.asarray(region, dtype=np.int64).reshape(-1)
         uv = self._project(face_idx, points / self.scale)
