@@ -52,7 +52,8 @@ def test_cylinder_held_on_its_side_only_is_refused_naming_the_axis(tmp_path):
     mesh = trimesh.creation.cylinder(radius=0.01, height=0.04, sections=24)
     mesh.apply_translation((0.003, -0.002, 0.0))
     part = as_part(mesh, tmp_path, "shaft.stl")
-    s = settings(keep_out_normals=(((0, 0, 1), math.radians(10.0)), ((0, 0, -1), math.radians(10.0))))
+    ten = math.radians(10.0)
+    s = settings(keep_out_normals=(((0, 0, 1), ten), ((0, 0, -1), ten)))
     with pytest.raises(PlanningError, match=r"rotation about the axis through \[3\.0, -2\.0, "
                                             r"[-0-9.e]+\] mm along \[0\.0, 0\.0, -?1\.0\].*spin"):
         build_problem(part, s)
