@@ -189,3 +189,38 @@ def test_custom_materials_without_yield_strength(tmp_path, capsys):
     assert main(["analyze", str(src), "--preload", "stiffest"]) == 2
     err = capsys.readouterr().err
     assert "part's material has no yield strength" in err and "'yield_strength'" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["analyze", str(EXAMPLES / "block_321.json"), "--stress-fraction", "0.6"],
+    ["analyze", str(EXAMPLES / "block_321.json"), "--preload", "stiffest", "--stress-fraction",
+     "0.6"],
+    ["plan", str(EXAMPLES.parent / "parts" / "l_bracket.stl"), "--out", "never-written",
+     "--stress-fraction", "0.6"],
+])
+def test_stress_fraction_refused_with_what_to_use(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--stress-fraction is no longer supported" in err
+    assert "--safety-factor" in err and "--criterion" in err
+    assert not (tmp_path / "never-written").exists()
+
+
+def test_criterion_and_safety_factor_reach_every_contact(tmp_path, capsys):
+    """The ratio scales with the safety factor exactly; on a circular contact σr = σθ on the
+    axis, so σ_vM = 2 τ1 and Tresca and von Mises give the same first yield (docs/theory.md
+    §6b: p0 = 1.613 σY for both at ν = 0.3)."""
+    runs = {}
+    for crit, sf in (("tresca", 1.5), ("tresca", 3.0), ("von-mises", 1.5)):
+        out = tmp_path / f"{crit}{sf}.json"
+        assert main(["analyze", str(EXAMPLES / "block_321.json"), "--criterion", crit,
+                     "--safety-factor", str(sf), "--json", str(out)]) == 0
+        runs[crit, sf] = json.loads(out.read_text())["contacts"][0]
+    capsys.readouterr()
+    t, t3, vm = runs["tresca", 1.5], runs["tresca", 3.0], runs["von-mises", 1.5]
+    assert t3["stress_ratio"] == pytest.approx(2 * t["stress_ratio"], rel=1e-12)
+    assert vm["criterion"] == "von-mises" and t["criterion"] == "tresca"
+    assert vm["stress_factor"] == pytest.approx(2 * t["stress_factor"], rel=2e-4)
+    assert vm["stress_ratio"] == pytest.approx(t["stress_ratio"], rel=2e-4)   # table interp.
+    assert main(["analyze", str(EXAMPLES / "block_321.json"), "--safety-factor", "0"]) == 2
