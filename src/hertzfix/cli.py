@@ -77,6 +77,8 @@ def cmd_analyze(args) -> int:
     from .io import analysis_to_dict, load_grasp, write_json_atomic
 
     grasp = load_grasp(args.grasp, require_preload=args.preload is None)
+    if any(f.material.name == "steel" for f in grasp.fingers):
+        _warn_structural_tips()
     preload_note = None
     extra = {}
     try:
@@ -152,6 +154,8 @@ def plan_settings(args):
     from .preload_cli import refuse_stress_fraction
 
     refuse_stress_fraction(args)
+    if parse_material(args.tip_material).name == "steel":
+        _warn_structural_tips()
     return PlanSettings(
         contacts=args.contacts, tip_radius=args.tip_radius * u,
         tip_material=parse_material(args.tip_material),
@@ -264,6 +268,12 @@ def cmd_plan_batch(args) -> int:
             msg = r.message if r.message.startswith(r.file) else f"{r.file}: {r.message}"
             print(f"  failed: {msg}", file=sys.stderr)
     return 1 if n["failed"] else 0
+
+
+def _warn_structural_tips():
+    warnings.warn("finger material 'steel' is a structural steel (S355, yield 355 MPa); locator "
+                  "and finger tips are hardened: use 'bearing-steel' (AISI 52100, 60 HRC)",
+                  stacklevel=2)
 
 
 def _material_names():
