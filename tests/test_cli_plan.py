@@ -21,7 +21,7 @@ def planned(tmp_path_factory):
     out = tmp_path_factory.mktemp("plan") / "shaft"
     code = main(["plan", str(PARTS / "shaft_flat.stl"), "--contacts", "7", "--tip-radius", "5",
                  "--units", "mm", "--part-material", "aluminium-6061", "--tip-material",
-                 "steel", "--out", str(out), *FAST])
+                 "bearing-steel", "--out", str(out), *FAST])
     return code, out
 
 

@@ -14,7 +14,7 @@ from hertzfix.planners.api import plan_part
 from hertzfix.planners.evaluate import screen
 
 PART = Path(__file__).resolve().parents[1] / "examples" / "parts" / "housing.stl"
-SETTINGS = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("steel"),
+SETTINGS = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("bearing-steel"),
                         part_material=get_material("aluminium-6061"), candidates=300,
                         restarts=1, time_limit=20)
 

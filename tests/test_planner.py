@@ -31,7 +31,7 @@ from hertzfix.planners.swap import _neighbours
 
 ROOT = Path(__file__).resolve().parents[1]
 PARTS = ROOT / "examples" / "parts"
-STEEL = parse_material("steel")
+TIP = parse_material("bearing-steel")
 ALU = parse_material("aluminium-6061")
 
 #: Relative equilibrium residual of a finished plan: Clarabel solves to ~1e-8; tol.equilibrium_rel
@@ -43,7 +43,7 @@ SOLVER_REL = 1e-6
 
 
 def settings(**kw) -> PlanSettings:
-    base = dict(contacts=7, tip_radius=5e-3, tip_material=STEEL, part_material=ALU,
+    base = dict(contacts=7, tip_radius=5e-3, tip_material=TIP, part_material=ALU,
                 candidates=200, restarts=2, time_limit=20.0)
     base.update(kw)
     return PlanSettings(**base)

@@ -12,7 +12,7 @@ PART = Path(__file__).resolve().parents[1] / "examples" / "parts" / "housing.stl
 
 def test_time_limit_cuts_a_long_multistart():
     limit = 5.0
-    s = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("steel"),
+    s = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("bearing-steel"),
                      part_material=get_material("aluminium-6061"), candidates=600,
                      restarts=1000, time_limit=limit)
     t0 = time.perf_counter()
