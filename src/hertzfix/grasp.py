@@ -170,8 +170,8 @@ class ContactReport:
     stress_ratio the governing one (NaN if either is unknown); governing "part" | "finger" |
     None; stress_factor c(b/a, ν) and depth_of_max (m) of the governing body; force_limit N, the
     smaller of force_limit_stress and force_limit_validity (NaN if the stress limit is
-    unknown), limit "stress" | "validity"; a_over_r = a (b for a line) over the smaller
-    relevant radius, valid = a_over_r <= 0.1. line: for line contacts {contact_length,
+    unknown), limit "stress" | "validity" (None if unknown); a_over_r = a (b for a line) over
+    the smaller relevant radius, valid = a_over_r <= 0.1. line: for line contacts {contact_length,
     depth_finger, depth_part, depth_part_source, direction} (Eq. 6), else None.
     """
 
@@ -201,7 +201,7 @@ class ContactReport:
     force_limit: float = float("nan")
     force_limit_stress: float = float("nan")
     force_limit_validity: float = float("nan")
-    limit: str = "stress"
+    limit: str | None = "stress"
     a_over_r: float = float("nan")
     valid: bool = True
     line: dict | None = None
@@ -463,7 +463,8 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
             depth_of_max=float(depth[i, g] * b[i]) if known[i] else float("nan"),
             force_limit=f_lim, force_limit_stress=float(f_stress[i]),
             force_limit_validity=float(f_valid[i]),
-            limit="validity" if known[i] and f_valid[i] < f_stress[i] else "stress",
+            limit=(("validity" if f_valid[i] < f_stress[i] else "stress") if known[i]
+                   else None),
             a_over_r=a_over_r, valid=bool(a_over_r <= HERTZ_VALID_RATIO), line=line_info[i],
         ))
     return Analysis(

@@ -82,7 +82,8 @@ class PointLimits:
     factor, depth (n, 2): c(b/a, ν) and z/b of the maximum for (part, finger); p0_limit (n, 2) Pa;
     governing (n,) int index into BODIES of the smaller p0_limit, −1 if a body's yield is
     unknown; force_stress (n,) N (NaN if unknown); force_validity (n,) N; force_limit (n,) N,
-    the smaller (NaN if the stress limit is unknown); limit (n,) "stress" | "validity".
+    the smaller (NaN if the stress limit is unknown); limit (n,) "stress" | "validity", the one
+    that binds ("validity" where the stress limit is unknown: it is the only one known).
     """
 
     factor: np.ndarray
@@ -132,7 +133,7 @@ def point_limits(law: hertz.PointContact, yl: YieldLimit, valid_radius):
     d_val = hertz.validity_limited_overlap(valid_radius, law.r_rel, law.beta3, law.m1)
     f_val = law.force(d_val)
     f_lim = np.where(ok, np.minimum(f_stress, f_val), np.nan)
-    limit = tuple("validity" if (k and fv < fs) else "stress"
+    limit = tuple("validity" if (not k or fv < fs) else "stress"
                   for k, fs, fv in zip(ok, f_stress, f_val, strict=True))
     return PointLimits(c, depth, p0, gov, f_stress, f_val, f_lim, limit)
 
