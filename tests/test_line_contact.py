@@ -129,3 +129,12 @@ def test_line_factor_is_the_limit_of_the_table():
         c, depth = subsurface.stress_factor(0.0, nu)
         assert float(c) == pytest.approx(0.3003, abs=1e-4)
         assert float(depth) == pytest.approx(0.786, abs=1e-3)
+
+
+def test_poisson_ratio_outside_the_table_leaves_the_limit_unknown():
+    """An auxetic part (ν < 0) is analysed; its stress limit is unknown, not invented."""
+    d = one(force=50.0)
+    d["part"] = {"E": 7e10, "nu": -0.2, "yield_strength": 3e8}
+    c = analyze(grasp_from_dict(d)).contacts[0]
+    assert np.isnan(c.stress_ratio) and np.isnan(c.stress_ratios[0]) and c.governing is None
+    assert np.isfinite(c.stress_ratios[1]) and c.limit is None

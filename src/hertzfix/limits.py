@@ -66,7 +66,10 @@ class YieldLimit:
     def factors(self, b_over_a):
         """c and depth z/b of both bodies for contacts of aspect b/a (n,): two (n, 2) arrays."""
         r, nu = np.broadcast_arrays(np.asarray(b_over_a, dtype=float)[..., None], self.nu)
-        return subsurface.stress_factor(r, nu, self.criterion)
+        # the table covers ν in [0, 0.5]; a body outside it has an unknown limit (NaN)
+        ok = (nu >= subsurface.NU_RANGE[0]) & (nu <= subsurface.NU_RANGE[1])
+        c, depth = subsurface.stress_factor(r, np.where(ok, nu, 0.3), self.criterion)
+        return np.where(ok, c, np.nan), np.where(ok, depth, np.nan)
 
     def pressures(self, b_over_a):
         """First-yield peak pressure / SF of both bodies, (n, 2) Pa (NaN: yield unknown)."""
@@ -181,8 +184,13 @@ def require_known(yl: YieldLimit, force_limit, what="the preload program"):
     bad = np.flatnonzero(~np.isfinite(np.asarray(force_limit, dtype=float)))
     if len(bad):
         i = int(bad[0])
-        body = BODIES[int(np.flatnonzero(~np.isfinite(yl.yield_strength[i]))[0])] \
-            if not np.all(np.isfinite(yl.yield_strength[i])) else "part"
-        raise InvalidInput(f"contact {i}: {what} needs a stress limit, but the {body}'s material "
-                           "has no yield strength; give 'yield_strength' (Pa) in its material "
-                           "(or yield=... in a material spec)")
+        if not np.all(np.isfinite(yl.yield_strength[i])):
+            body = BODIES[int(np.flatnonzero(~np.isfinite(yl.yield_strength[i]))[0])]
+            raise InvalidInput(f"contact {i}: {what} needs a stress limit, but the {body}'s "
+                               "material has no yield strength; give 'yield_strength' (Pa) in "
+                               "its material (or yield=... in a material spec)")
+        lo, hi = subsurface.NU_RANGE
+        body = BODIES[int(np.flatnonzero((yl.nu[i] < lo) | (yl.nu[i] > hi))[0])]
+        raise InvalidInput(f"contact {i}: {what} needs a stress limit, but the {body}'s Poisson "
+                           f"ratio is outside the sub-surface stress table "
+                           f"[{subsurface.NU_RANGE[0]}, {subsurface.NU_RANGE[1]}]")
