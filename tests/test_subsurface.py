@@ -1,7 +1,7 @@
 """Sub-surface stress under Hertz pressure and the factor table (docs/theory.md §6b).
 
-Numbers from outside the code: the circular closed form (Johnson, Contact Mechanics, Eq. 3.45),
-the line contact's (McEwen; Johnson Eq. 4.47) and the checkpoints of docs/theory.md §6b, which
+Numbers from outside the code: the circular closed form (Johnson, Contact Mechanics, ch. 3–4),
+the line contact's (McEwen 1949) and the checkpoints of docs/theory.md §6b, which
 were computed independently (quadrature checked against the circular closed form).
 """
 

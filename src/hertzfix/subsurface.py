@@ -70,7 +70,7 @@ def circular_axis_stresses(zeta, nu):
     """Principal stresses on the axis under a circular Hertz pressure (docs/theory.md §6b).
 
     σz = −p0 / (1 + ζ²),  σr = σθ = p0 [−(1 + ν)(1 − ζ atan(1/ζ)) + 1 / (2 (1 + ζ²))],
-    ζ = z / a (Johnson, Contact Mechanics, Eq. 3.45).
+    ζ = z / a (docs/theory.md §6b; Johnson, Contact Mechanics, ch. 3–4).
 
     Parameters
     ----------
@@ -93,7 +93,7 @@ def line_axis_stresses(zeta, nu):
     """Principal stresses on the axis under a Hertz line contact, plane strain (§6b, §7).
 
     σx = −p0 [(1 + 2ζ²)/sqrt(1 + ζ²) − 2ζ],  σz = −p0 / sqrt(1 + ζ²),  σy = ν (σx + σz),
-    ζ = z / b with b the half-width (McEwen 1949; Johnson, Contact Mechanics, Eq. 4.47).
+    ζ = z / b with b the half-width (McEwen 1949; Johnson, Contact Mechanics, ch. 4).
     The limit b/a → 0 of the elliptical contact.
 
     Parameters
@@ -117,7 +117,7 @@ def line_axis_stresses(zeta, nu):
 def _axis_parts(ratio, zeta):
     """(σx, σy) = part0 + ν part1 and σz on the axis, in units of p0, by quadrature.
 
-    Boussinesq's point load P at the origin (Johnson, Contact Mechanics, Eq. 3.22), field point
+    Boussinesq's point load P at the origin (Johnson, Contact Mechanics, ch. 3), field point
     (X, Y, z), r² = X² + Y², ρ² = r² + z², with (1 − z/ρ)/r² = 1/(ρ(ρ + z)) (no cancellation):
 
         σx = P/(2π) [(1 − 2ν)((X² − Y²)/(r² ρ(ρ + z)) + z Y²/(r² ρ³)) − 3 z X²/ρ⁵]
