@@ -54,7 +54,8 @@ def finish(problem, contacts: ContactSet) -> Finished:
                   origin=np.asarray(problem.origin, dtype=float),
                   mass_properties=MassProperties(problem.mass, np.asarray(problem.origin, float),
                                                  np.asarray(problem.inertia, float)))
-    analysis = analyze(grasp, length=problem.length)
+    analysis = analyze(grasp, length=problem.length, criterion=s.criterion,
+                       safety_factor=s.safety_factor)
     if s.objective == "frequency":
         quality = float(analysis.natural_frequencies[0])
     else:

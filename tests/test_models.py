@@ -61,3 +61,14 @@ def test_linear_model_plan_is_finished_with_full_hertz():
     assert res.to_dict()["settings"]["model"] == "linear"
     assert np.abs(a.K_second_order).max() > 0          # the analysis has the curvature term
     assert a.equilibrium_relative < 1e-6 and a.stable
+
+
+def test_plan_analysis_uses_the_plan_s_criterion_and_safety_factor():
+    """The finished plan's analysis reports stress ratios with the settings' SF and criterion,
+    and the preload keeps every contact at or below first yield / SF (ratio <= 1)."""
+
+    s = replace(SETTINGS, safety_factor=2.5, criterion="von-mises", candidates=150,
+                restarts=1, time_limit=15.0)
+    a = plan_part(PART, s).finished.analysis
+    assert all(c.safety_factor == 2.5 and c.criterion == "von-mises" for c in a.contacts)
+    assert max(c.stress_ratio for c in a.contacts) <= 1 + 1e-6     # solver accuracy ~1e-8
