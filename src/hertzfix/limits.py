@@ -63,17 +63,18 @@ class YieldLimit:
         return YieldLimit(self.yield_strength[idx], self.nu[idx], self.criterion,
                           self.safety_factor)
 
-    def factors(self, b_over_a):
-        """c and depth z/b of both bodies for contacts of aspect b/a (n,): two (n, 2) arrays."""
+    def factors(self, b_over_a, depth=True):
+        """c and depth z/b of both bodies for contacts of aspect b/a (n,): two (n, 2) arrays
+        (depth None when ``depth`` is False: half the interpolation work)."""
         r, nu = np.broadcast_arrays(np.asarray(b_over_a, dtype=float)[..., None], self.nu)
         # the table covers ν in [0, 0.5]; a body outside it has an unknown limit (NaN)
         ok = (nu >= subsurface.NU_RANGE[0]) & (nu <= subsurface.NU_RANGE[1])
-        c, depth = subsurface.stress_factor(r, np.where(ok, nu, 0.3), self.criterion)
-        return np.where(ok, c, np.nan), np.where(ok, depth, np.nan)
+        c, z = subsurface.stress_factor(r, np.where(ok, nu, 0.3), self.criterion, depth)
+        return np.where(ok, c, np.nan), (np.where(ok, z, np.nan) if depth else None)
 
     def pressures(self, b_over_a):
         """First-yield peak pressure / SF of both bodies, (n, 2) Pa (NaN: yield unknown)."""
-        c, _ = self.factors(b_over_a)
+        c, _ = self.factors(b_over_a, depth=False)
         return subsurface.first_yield_pressure(self.yield_strength, c, self.criterion,
                                                self.safety_factor)
 

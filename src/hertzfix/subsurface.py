@@ -315,7 +315,7 @@ def load_table():
     return out
 
 
-def stress_factor(ratio, nu, criterion="tresca"):
+def stress_factor(ratio, nu, criterion="tresca", depth=True):
     """Interpolated c(b/a, ν) and depth z/b of the maximum (docs/theory.md §6b).
 
     Parameters
@@ -325,6 +325,8 @@ def stress_factor(ratio, nu, criterion="tresca"):
     nu : (n,) float, 1
         Poisson's ratio of the body, in [0, 0.5].
     criterion : "tresca" | "von-mises"
+    depth : bool
+        Also interpolate the depth (else None is returned for it).
 
     Returns
     -------
@@ -342,7 +344,7 @@ def stress_factor(ratio, nu, criterion="tresca"):
     r, nu = np.broadcast_arrays(r, nu)
     pts = np.stack([r.ravel(), nu.ravel()], axis=-1)
     fac, dep = load_table()[criterion]
-    return fac(pts).reshape(r.shape), dep(pts).reshape(r.shape)
+    return fac(pts).reshape(r.shape), (dep(pts).reshape(r.shape) if depth else None)
 
 
 def yield_factor(c, criterion):
