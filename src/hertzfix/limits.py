@@ -63,14 +63,18 @@ class YieldLimit:
         return YieldLimit(self.yield_strength[idx], self.nu[idx], self.criterion,
                           self.safety_factor)
 
-    def factors(self, b_over_a):
-        """c and depth z/b of both bodies for contacts of aspect b/a (n,): two (n, 2) arrays."""
+    def factors(self, b_over_a, depth=True):
+        """c and depth z/b of both bodies for contacts of aspect b/a (n,): two (n, 2) arrays
+        (depth None when ``depth`` is False: half the interpolation work)."""
         r, nu = np.broadcast_arrays(np.asarray(b_over_a, dtype=float)[..., None], self.nu)
-        return subsurface.stress_factor(r, nu, self.criterion)
+        # the table covers ν in [0, 0.5]; a body outside it has an unknown limit (NaN)
+        ok = (nu >= subsurface.NU_RANGE[0]) & (nu <= subsurface.NU_RANGE[1])
+        c, z = subsurface.stress_factor(r, np.where(ok, nu, 0.3), self.criterion, depth)
+        return np.where(ok, c, np.nan), (np.where(ok, z, np.nan) if depth else None)
 
     def pressures(self, b_over_a):
         """First-yield peak pressure / SF of both bodies, (n, 2) Pa (NaN: yield unknown)."""
-        c, _ = self.factors(b_over_a)
+        c, _ = self.factors(b_over_a, depth=False)
         return subsurface.first_yield_pressure(self.yield_strength, c, self.criterion,
                                                self.safety_factor)
 
@@ -82,7 +86,8 @@ class PointLimits:
     factor, depth (n, 2): c(b/a, ν) and z/b of the maximum for (part, finger); p0_limit (n, 2) Pa;
     governing (n,) int index into BODIES of the smaller p0_limit, −1 if a body's yield is
     unknown; force_stress (n,) N (NaN if unknown); force_validity (n,) N; force_limit (n,) N,
-    the smaller (NaN if the stress limit is unknown); limit (n,) "stress" | "validity".
+    the smaller (NaN if the stress limit is unknown); limit (n,) "stress" | "validity", the one
+    that binds ("validity" where the stress limit is unknown: it is the only one known).
     """
 
     factor: np.ndarray
@@ -132,7 +137,7 @@ def point_limits(law: hertz.PointContact, yl: YieldLimit, valid_radius):
     d_val = hertz.validity_limited_overlap(valid_radius, law.r_rel, law.beta3, law.m1)
     f_val = law.force(d_val)
     f_lim = np.where(ok, np.minimum(f_stress, f_val), np.nan)
-    limit = tuple("validity" if (k and fv < fs) else "stress"
+    limit = tuple("validity" if (not k or fv < fs) else "stress"
                   for k, fs, fv in zip(ok, f_stress, f_val, strict=True))
     return PointLimits(c, depth, p0, gov, f_stress, f_val, f_lim, limit)
 
@@ -180,8 +185,13 @@ def require_known(yl: YieldLimit, force_limit, what="the preload program"):
     bad = np.flatnonzero(~np.isfinite(np.asarray(force_limit, dtype=float)))
     if len(bad):
         i = int(bad[0])
-        body = BODIES[int(np.flatnonzero(~np.isfinite(yl.yield_strength[i]))[0])] \
-            if not np.all(np.isfinite(yl.yield_strength[i])) else "part"
-        raise InvalidInput(f"contact {i}: {what} needs a stress limit, but the {body}'s material "
-                           "has no yield strength; give 'yield_strength' (Pa) in its material "
-                           "(or yield=... in a material spec)")
+        if not np.all(np.isfinite(yl.yield_strength[i])):
+            body = BODIES[int(np.flatnonzero(~np.isfinite(yl.yield_strength[i]))[0])]
+            raise InvalidInput(f"contact {i}: {what} needs a stress limit, but the {body}'s "
+                               "material has no yield strength; give 'yield_strength' (Pa) in "
+                               "its material (or yield=... in a material spec)")
+        lo, hi = subsurface.NU_RANGE
+        body = BODIES[int(np.flatnonzero((yl.nu[i] < lo) | (yl.nu[i] > hi))[0])]
+        raise InvalidInput(f"contact {i}: {what} needs a stress limit, but the {body}'s Poisson "
+                           f"ratio is outside the sub-surface stress table "
+                           f"[{subsurface.NU_RANGE[0]}, {subsurface.NU_RANGE[1]}]")
