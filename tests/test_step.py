@@ -399,3 +399,31 @@ def test_free_mode_text_names_the_screw_axis():
     assert "turns the part about the axis [0.0, 0.0, 1.0] through [0.0, 10.0, 0.0] mm" in \
         text.replace("-0.0", "0.0")
     assert "screw" not in text
+
+
+def test_extrusion_of_an_ellipse_exact(tmp_path):
+    """An elliptic prism (a = 12, b = 5 mm, height 8 mm; lateral face a surface of linear
+    extrusion): at (x, y) = (a cos t, b sin t), k1 = ab / (a² sin² t + b² cos² t)^{3/2}, k2 = 0."""
+    from OCP.BRepBuilderAPI import (
+        BRepBuilderAPI_MakeEdge,
+        BRepBuilderAPI_MakeFace,
+        BRepBuilderAPI_MakeWire,
+    )
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Elips, gp_Vec
+
+    a, b = 12.0, 5.0
+    ellipse = gp_Elips(gp_Ax2(gp_Pnt(0, 0, 0), gp_Dir(0, 0, 1), gp_Dir(1, 0, 0)), a, b)
+    wire = BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(ellipse).Edge()).Wire()
+    prism = BRepPrimAPI_MakePrism(BRepBuilderAPI_MakeFace(wire).Face(), gp_Vec(0, 0, 8.0))
+    part = load_step(write_step(prism.Shape(), tmp_path / "ell.step"))
+    assert "extrusion" in {r.surface for r in part.geometry.regions()}
+    c = part.geometry.sample(600, seed=0)
+    side = c.surface == "extrusion"
+    assert side.sum() > 100
+    x, y = c.points[side, 0] * 1e3, c.points[side, 1] * 1e3
+    cos_t, sin_t = x / a, y / b
+    k = a * b / (a * a * sin_t**2 + b * b * cos_t**2) ** 1.5 * 1e3       # 1/m
+    assert np.all(np.abs(c.k1[side] / k - 1) < EXACT)
+    assert np.all(np.abs(c.k2[side]) < EXACT * k)
+    assert np.all(np.abs(c.normals[side, 2]) < EXACT)                      # horizontal normals
