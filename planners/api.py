@@ -222,8 +222,8 @@ def _free_mode_text(K, problem) -> str:
     axis = w / np.linalg.norm(w)
     point = np.asarray(problem.origin) + np.cross(w, v) / float(w @ w)
     pitch = float(w @ v) / float(w @ w)
-    text = (f", which turns the part about the axis {np.round(axis, 3).tolist()} through "
-            f"{np.round(point * 1e3, 2).tolist()} mm")
+    text = (f", which turns the part about the axis {(np.round(axis, 3) + 0.0).tolist()} "
+            f"through {(np.round(point * 1e3, 2) + 0.0).tolist()} mm")       # + 0.0: no -0.0
     if abs(pitch) > 0.05 * problem.length:
         text += f" while moving {pitch * 1e3 * 2 * np.pi:.3g} mm along it per turn (a screw)"
     return text
