@@ -28,6 +28,7 @@ from .stiffness import (
     stiffness_matrix,
 )
 from .surface import relative_curvature, shrunk_weingarten, sphere_weingarten, weingarten
+from .tol import tol
 
 __all__ = ["Finger", "MassProperties", "Grasp", "ContactReport", "Analysis", "analyze",
            "contact_type"]
@@ -89,6 +90,35 @@ class Grasp:
     forces: np.ndarray
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
     mass_properties: MassProperties | None = None
+
+    def __post_init__(self):
+        """Refuse a malformed grasp where it is made (one line naming the field): shapes, finite
+        geometry, unit normals, one finger per contact. Preload signs are checked by the file
+        reader (io); NaN marks an unset overlap or force."""
+        m = len(self.points) if np.ndim(self.points) == 2 else -1
+        if m == 0:
+            raise InvalidGrasp("a grasp needs at least one contact, got none")
+        shapes = {"points": (m, 3), "normals": (m, 3), "part_curvatures": (m, 2),
+                  "part_directions": (m, 2, 3), "overlaps": (m,), "forces": (m,), "origin": (3,)}
+        for name, shape in shapes.items():
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != shape:
+                raise InvalidGrasp(f"grasp.{name} must have shape {shape} for m = {m} contacts, "
+                                   f"got {value.shape}")
+            if name not in ("overlaps", "forces") and not np.all(np.isfinite(value)):
+                raise InvalidGrasp(f"grasp.{name} must be finite, got {value.tolist()}")
+        norms = np.linalg.norm(np.asarray(self.normals, dtype=float), axis=1)
+        bad = np.flatnonzero(np.abs(norms - 1.0) > tol.unit_norm)
+        if len(bad):
+            raise InvalidGrasp(f"contact {bad[0]}: normal must be a unit 3-vector, got "
+                               f"{np.asarray(self.normals)[bad[0]].tolist()} (norm "
+                               f"{norms[bad[0]]:.6g})")
+        if len(self.fingers) != m or not all(isinstance(f, Finger) for f in self.fingers):
+            raise InvalidGrasp(f"grasp.fingers must be {m} Finger objects, one per contact, got "
+                               f"{len(self.fingers)}")
+        if not isinstance(self.part_material, Material):
+            raise InvalidGrasp(f"grasp.part_material must be a Material, got "
+                               f"{type(self.part_material).__name__}")
 
     @property
     def m(self) -> int:
