@@ -108,11 +108,10 @@ def make_settings(contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
     u = UNITS[units]
     names = [f.name for f in dataclasses.fields(PlanSettings)]
     unknown = sorted(set(options) - set(names))
-    if unknown or set(options) & set(_OWN):
-        bad = unknown or sorted(set(options) & set(_OWN))
+    if unknown:
         valid = [n for n in names if n not in _OWN]
-        raise TypeError(f"plan() got unexpected option(s) {', '.join(map(repr, bad))}; valid "
-                        f"options: {', '.join(valid)}")
+        raise TypeError(f"plan() got unexpected option(s) {', '.join(map(repr, unknown))}; "
+                        f"valid options: {', '.join(valid)}")
     for name in LENGTH_OPTIONS:
         if name in options:
             options[name] = _scale_length(name, options[name], u)
