@@ -102,6 +102,7 @@ def main(argv=None):
     ap.add_argument("--candidates", type=int, default=1500)
     ap.add_argument("--batch-parts", type=int, default=4)
     ap.add_argument("--batch-candidates", type=int, default=500)
+    ap.add_argument("--skip-batch", action="store_true", help="only (a)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="tiny run for smoke tests")
     a = ap.parse_args(argv)
@@ -110,12 +111,13 @@ def main(argv=None):
     res = {"cpus": os.cpu_count(), "load_average_start": load()}
     with tempfile.TemporaryDirectory() as tmp:
         res["plan"] = plan_speedup(a.part, a.restarts, a.jobs, a.repeats, a.candidates, tmp)
-        res["batch"] = batch_speedup(a.batch_parts, a.jobs, a.batch_candidates, tmp)
+        if not a.skip_batch:
+            res["batch"] = batch_speedup(a.batch_parts, a.jobs, a.batch_candidates, tmp)
     res["load_average_end"] = load()
     if a.json:
         print(json.dumps(res))
         return res
-    p, b = res["plan"], res["batch"]
+    p, b = res["plan"], res.get("batch")
     print(f"{res['cpus']} CPUs; load average at start {res['load_average_start']}, at end "
           f"{res['load_average_end']}")
     print(f"(a) hertzfix plan {Path(p['part']).name}, {p['restarts']} restarts, "
@@ -124,6 +126,8 @@ def main(argv=None):
         print(f"    --jobs {n}: wall {v['wall_s']:7.2f} s, search {v['search_s']:7.2f} s")
     print(f"    speed-up: search {p['speedup_search']:.2f}x, whole command "
           f"{p['speedup_wall']:.2f}x; same plan: {'yes' if p['same_plan'] else 'NO'}")
+    if b is None:
+        return res
     print(f"(b) hertzfix plan-batch, {b['parts']} parts: --workers 1 {b['wall_s']['1']:.1f} s, "
           f"--workers {b['workers']} {b['wall_s'][str(b['workers'])]:.1f} s, speed-up "
           f"{b['speedup']:.2f}x")
