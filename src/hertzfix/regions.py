@@ -178,11 +178,31 @@ class MeshGeometry:
         ang = np.asarray(mesh.face_adjacency_angles, dtype=float)
         area = mesh.area_faces
 
-        # 1. smooth pieces, each fitted whole
-        piece = _components(n_faces, adj[ang < self.sharp_angle])
-        order, bounds = _groups(piece)
         region = np.full(n_faces, -1, dtype=np.int64)
         rows: list[np.ndarray] = []
+        # 0. what the sharp angle splits but MERGE_ANGLE joins (a coarse cylinder, sphere or
+        #    torus whose facets meet above the sharp angle) is first fitted whole
+        piece = _components(n_faces, adj[ang < self.sharp_angle])
+        coarse = _components(n_faces, adj[ang < MERGE_ANGLE])
+        n_coarse = int(coarse.max()) + 1
+        uniq = np.unique(np.stack([coarse, piece], axis=1), axis=0)
+        n_pieces = np.bincount(uniq[:, 0], minlength=n_coarse)
+        corder, cbounds = _groups(coarse)
+        for cpt in np.flatnonzero(n_pieces > 1):
+            faces = corder[cbounds[cpt]:cbounds[cpt + 1]]
+            row = self._fit(faces)
+            if row is not None and row[0] != rc.PLANE:
+                region[faces] = len(rows)
+                rows.append(row)
+        # 1. smooth pieces, each fitted whole
+        piece = np.where(region < 0, piece, -1)
+        keep_faces = np.flatnonzero(piece >= 0)
+        piece_ids = np.full(n_faces, -1, dtype=np.int64)
+        if len(keep_faces):
+            piece_ids[keep_faces] = np.unique(piece[keep_faces], return_inverse=True)[1]
+        order, bounds = _groups(piece_ids[keep_faces]) if len(keep_faces) else \
+            (np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64))
+        order = keep_faces[order]
         is_atom = np.zeros(n_faces, dtype=bool)
         atom = np.full(n_faces, -1, dtype=np.int64)
         n_atoms = 0
@@ -206,7 +226,8 @@ class MeshGeometry:
             faces_u = np.concatenate(unresolved)
             in_u = np.zeros(n_faces, dtype=bool)
             in_u[faces_u] = True
-            both = in_u[adj[:, 0]] & in_u[adj[:, 1]] & (piece[adj[:, 0]] == piece[adj[:, 1]])
+            same = piece_ids[adj[:, 0]] == piece_ids[adj[:, 1]]
+            both = in_u[adj[:, 0]] & in_u[adj[:, 1]] & same
             cop = np.zeros(len(adj), dtype=bool)
             cop[both] = _coplanar_distance(mesh, adj[both]) <= self.fit_tolerance
             patch = _components(n_faces, adj[cop])
