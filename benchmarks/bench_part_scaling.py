@@ -1,4 +1,5 @@
-"""Benchmark: part preparation against mesh size (load + validation + sampling + curvature).
+"""Benchmark: part preparation against mesh size (load + validation + regions and surface
+recognition + sampling with normals, curvatures and edge distances).
 
 Meshes of about 10k, 100k and 1M faces are made by subdividing an example part
 (trimesh.remesh.subdivide_to_size) and written as binary STL; each size is then prepared in a
