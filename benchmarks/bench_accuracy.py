@@ -1,6 +1,7 @@
 """Benchmark: accuracy of hertzfix's Hertz law and curvature estimator against outside numbers.
 
-1. Hertz point contact (FORMULAS §6, Eq. 3, 5) against an independent numerical solution of the
+1. Hertz point contact (docs/theory.md §6, Eq. 3, 5) against an independent numerical solution of
+the
    same elastic half-space problem: the FFT boundary-element solver of ContactMechanics
    (``FreeFFTElasticHalfSpace``, non-periodic, Love's uniform-pressure pixels, solved with the
    Polonsky–Keer constrained conjugate gradients of ``ContactMechanics.Optimization``). The rigid
@@ -247,7 +248,7 @@ def _fmt(x, spec):
 
 
 def _print_tables(res: dict) -> None:
-    print("1. Hertz (hertzfix, FORMULAS §6) vs ContactMechanics FFT-BEM, elliptic paraboloid, "
+    print("1. Hertz (hertzfix, theory §6) vs ContactMechanics FFT-BEM, elliptic paraboloid, "
           f"E* = {E_STAR:.4g} Pa, r_rel2 = {R2} m")
     print(f"{'r1/r2':>6} {'n':>4} {'px/b':>5} {'delta um':>8} {'F_num N':>11} {'F_hertz N':>11} "
           f"{'dF %':>7} {'a_num mm':>9} {'a_hz mm':>9} {'da %':>6} {'b_num mm':>9} {'b_hz mm':>9} "

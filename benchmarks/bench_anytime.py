@@ -129,7 +129,7 @@ def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
     import os
     import tempfile
 
-    from hertzfix.cli import RENDER_RESERVE
+    from hertzfix.app.cli import RENDER_RESERVE
     from hertzfix.planners.api import FINISH_RESERVE, plan_part
     from hertzfix.planners.parallel import resolve_jobs
 

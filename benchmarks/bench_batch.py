@@ -27,7 +27,7 @@ PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"
 
 
 def _settings(quick: bool):
-    from hertzfix.cli import build_parser, plan_settings
+    from hertzfix.app.cli import build_parser, plan_settings
 
     opts = (["--candidates", "250", "--restarts", "1", "--time-limit", "3"] if quick else
             ["--candidates", "600", "--restarts", "2", "--time-limit", "10"])
@@ -35,7 +35,7 @@ def _settings(quick: bool):
 
 
 def _warm():
-    import hertzfix.planners.batch  # noqa: F401  (imports cvxpy, trimesh, matplotlib, ...)
+    import hertzfix.app.library  # noqa: F401  (imports cvxpy, trimesh, matplotlib, ...)
     return os.getpid()
 
 

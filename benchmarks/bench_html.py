@@ -2,7 +2,7 @@
 ~100k-face part.
 
 Each part is planned with ``hertzfix plan`` (which writes plan.html); the page is then opened
-``--repeats`` times in headless Chromium (hertzfix.browser, fresh browser each time). Reported
+``--repeats`` times in headless Chromium (hertzfix.app.browser, fresh browser each time). Reported
 per part: faces of the part and of the display mesh, page size, time to build the page in
 Python, and in the browser the wall time from navigation until the page reports itself drawn
 (``data-status="ready"``: both plots resolved, two animation frames later) and the main
@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from hertzfix.browser import find_chromium, load_page
-from hertzfix.cli import main as hertzfix_main
-from hertzfix.html import build_page
+from hertzfix.app.browser import find_chromium, load_page
+from hertzfix.app.cli import main as hertzfix_main
+from hertzfix.app.html import build_page
 from hertzfix.part import load_part
 
 ROOT = Path(__file__).resolve().parents[1]

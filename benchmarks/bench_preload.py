@@ -25,7 +25,7 @@ import numpy as np
 from hertzfix.equilibrium import NearestEquilibriumQP, check_feasible
 from hertzfix.preload import StiffestPreloadProgram
 
-STEEL_E_STAR = 207e9 / (2 * (1 - 0.3**2))  # Pa, steel on steel (FORMULAS §9)
+STEEL_E_STAR = 207e9 / (2 * (1 - 0.3**2))  # Pa, steel on steel (docs/theory.md §9)
 TIP_RADIUS = 5e-3  # m
 DENSITY = 7850.0  # kg/m³
 

@@ -83,7 +83,7 @@ def plot(path):
 
 def cli(args):
     """Run ``hertzfix`` in a fresh process (its time limit counts from its own start)."""
-    cmd = [sys.executable, "-m", "hertzfix.cli", *args]
+    cmd = [sys.executable, "-m", "hertzfix.app.cli", *args]
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(args)}: {p.stderr.strip()}")

@@ -1,7 +1,7 @@
 """Reproduce Table 1 of Lin, Burdick & Rimon (Sec. 6, Ex. 6.2) and the value of Ex. 6.1.
 
 Prints the table twice: with the paper's three simplifications (equal to every printed digit) and
-with exact geometry (FORMULAS §9; the computation lives in :mod:`hertzfix.paper`). ``--json``
+with exact geometry (docs/theory.md §9; the computation lives in :mod:`hertzfix.paper`). ``--json``
 prints one JSON object instead.
 
     python benchmarks/paper_table1.py [--json]
@@ -54,7 +54,7 @@ def results() -> dict:
                      "eig_first_order": d["eig_first"], "eig": d["eig"]})
     return _jsonable({
         "source": "Lin, Burdick & Rimon, Computation and analysis of compliance in grasping "
-                  "and fixturing, Sec. 6, Table 1; FORMULAS.md §9",
+                  "and fixturing, Sec. 6, Table 1; docs/theory.md §9",
         "setup": vars(paper.PAPER_SETUP) | {"rho_bar": paper.rho_bar_curved_triangle(
             paper.PAPER_SETUP.r_bar)},
         "table1_simplified": paper.table1_rows(simplified=True),

@@ -12,7 +12,6 @@ from . import swap as swap  # noqa: F401
 from .base import PLANNERS as PLANNERS
 from .base import Plan as Plan
 from .base import get_planner as get_planner
-from .batch import plan_batch as plan_batch
 from .problem import PlanSettings as PlanSettings
 from .problem import Problem as Problem
 from .problem import build_problem as build_problem

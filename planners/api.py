@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hertzfix.errors import PlanningError
-from hertzfix.io import analysis_to_dict, grasp_to_dict, write_json_atomic
+from hertzfix.io import analysis_to_dict, grasp_to_dict
 from hertzfix.part import Part, load_part
 
 from .base import Evaluator, Trace
@@ -28,7 +28,7 @@ from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
 
-__all__ = ["PlanResult", "plan_part", "write_plan", "PLAN_FORMAT", "settings_hash"]
+__all__ = ["PlanResult", "plan_part", "PLAN_FORMAT", "settings_hash"]
 
 PLAN_FORMAT = "hertzfix.plan/1"
 #: Share of the search-and-refine time given to the refinement on the surface.
@@ -90,9 +90,14 @@ class PlanResult:
         if self.loads is not None:         # interfaces D: "loads" and "locating" in the analysis
             analysis["loads"] = self.loads["cases"]
             analysis["locating"] = self.loads["locating"]
+        geometry = self._geometry_dict()
+        grasp = grasp_to_dict(self.finished.grasp)
+        for c, extra in zip(grasp["contacts"], geometry.get("geometry", {}).get("contacts", []),
+                            strict=True):
+            c.update(extra)               # [issue 13] "face": 12, "surface": "cylinder"
         return {
             "format": PLAN_FORMAT,
-            "grasp": grasp_to_dict(self.finished.grasp),
+            "grasp": grasp,
             "analysis": analysis,
             **({"loads": {k: v for k, v in self.loads.items() if k not in ("cases", "locating")}}
                if self.loads is not None else {}),
@@ -117,7 +122,7 @@ class PlanResult:
                        "jobs": resolve_jobs(s.jobs, max(1, s.restarts)),
                        "trace": self.trace.to_list()},
             "timings": self.timings,
-            **self._geometry_dict(),
+            **geometry,
             **({"verification": _public(self.verification)} if self.verification else {}),
         }
 
@@ -327,60 +332,3 @@ def _no_equilibrium_message(problem) -> str:
                 + "); remove a keep-out zone or use a smaller tip")
     return (f"no set of {s.contacts} of the {len(problem.terms)} candidate contacts admits an "
             "equilibrium preload; try more contacts or --candidates")
-
-
-def _load_subtitle(result: PlanResult) -> str:
-    """The load results for plan.png: cases held and the smallest margin."""
-    if result.loads is None:
-        return ""
-    cases = result.loads["cases"]
-    mults = [x for c in cases for x in (c["lift_off_multiplier"], c["stress_multiplier"])
-             if x is not None]
-    low = f", smallest margin {min(mults):.3g}×" if mults else ""
-    text = f"; {len(cases)} load cases hold{low}"
-    d = result.loads.get("deflection")
-    if d and d["worst_m"] is not None:
-        text += f"; worst |u_{d['point']}| {d['worst_m'] * 1e6:.3g} µm"
-    return text
-
-
-def write_plan(result: PlanResult, out_dir, render=True, html=None) -> dict:
-    """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html and then DIR/plan.json, each
-    atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
-    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). Returns the
-    plan dict."""
-    from hertzfix.render import render_convergence, render_plan
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    data = result.to_dict()
-    p = result.problem
-    g = result.finished.grasp
-    a = result.finished.analysis
-    if render:
-        unit = "Hz" if p.settings.objective == "frequency" else ""
-        render_plan(out / "plan.png", p.part.mesh, g.points, g.normals, g.forces,
-                    title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
-                          f"{p.settings.tip_radius * 1e3:.3g} mm",
-                    subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
-                             f"(stable: {'yes' if a.stable else 'no'})" + _load_subtitle(result),
-                    stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
-                    units="mm",
-                    face_labels=[f"{c.get('face', c.get('region'))} {c['surface']}"
-                                 for c in data["geometry"]["contacts"]]
-                    if "geometry" in data else None)        # [issue 13] label the faces
-        curves = result.trace.curves()
-        if curves:
-            render_convergence(out / "convergence.png", curves,
-                               title=f"{p.settings.planner}: best quality against time",
-                               ylabel="lowest natural frequency (Hz)"
-                               if p.settings.objective == "frequency" else "λ_min of K̄")
-    for c, extra in zip(data["grasp"]["contacts"], data.get("geometry", {}).get("contacts", []),
-                        strict=False):
-        c.update(extra)               # [issue 13] "face": 12, "surface": "cylinder"
-    if render if html is None else html:
-        from hertzfix.html import write_page
-
-        write_page(out / "plan.html", data, p.part.mesh)
-    write_json_atomic(out / "plan.json", data)
-    return data

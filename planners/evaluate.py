@@ -9,7 +9,7 @@ Python loop over sets:
    f_max onto that set (the nearest-equilibrium QP of hertzfix.equilibrium) by Dykstra's
    alternating projections;
 2. K̃ = Σ f'_i g̃_i g̃_iᵀ + f_i Ψ̃_i with f' = (3/2) c^{2/3} f^{1/3} (Hertz, Eq. 3 and 10) in the
-   objective's whitened coordinates, and its λ_min = λ_min(K x = λ W x) (FORMULAS §10).
+   objective's whitened coordinates, and its λ_min = λ_min(K x = λ W x) (docs/theory.md §10).
 
 Sets with no admissible equilibrium get quality −inf. This is the planner's screening model
 (Ψ at the stress-limited overlap); plans are finished with the exact programs of

@@ -8,7 +8,7 @@ precomputes, once, in the frame of the part's centre of mass:
   body / SF or Hertz validity a <= 0.1 r, whichever is smaller (docs/theory.md §6, §6b),
 - the same terms "whitened" by the weight W of the objective (W = M, the spatial inertia, for
   natural frequencies; W = k0 S² for the scaled K̄): with W = L Lᵀ, g̃ = L⁻¹ g, Ψ̃ = L⁻¹ Ψ L⁻ᵀ,
-  so that λ_min(K, W) is the plain λ_min of Σ f'(f) g̃ g̃ᵀ + f Ψ̃ (FORMULAS §10).
+  so that λ_min(K, W) is the plain λ_min of Σ f'(f) g̃ g̃ᵀ + f Ψ̃ (docs/theory.md §10).
 
 Units: SI inside. Arrays are rows over candidates.
 """

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzfix.cli import main
+from hertzfix.app.cli import main
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "grasps"
 BLOCK = json.loads((EXAMPLES / "block_321.json").read_text())
@@ -43,7 +43,7 @@ def test_json_to_stdout(capsys):
 def test_console_script_runs_without_traceback(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    r = subprocess.run([sys.executable, "-m", "hertzfix.cli", "analyze", str(bad)],
+    r = subprocess.run([sys.executable, "-m", "hertzfix.app.cli", "analyze", str(bad)],
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr

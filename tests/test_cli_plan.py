@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from hertzfix.cli import main
+from hertzfix.app.cli import main
 
 PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"
 #: Small and quick: 150 candidates, two restarts, a 10 s limit (the search ends well before).

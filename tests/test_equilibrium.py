@@ -1,6 +1,7 @@
-"""Equilibrium, feasibility, nearest-equilibrium QP, stiffest preload (FORMULAS §2, §6, §8, §10).
+"""Equilibrium, feasibility, nearest-equilibrium QP, stiffest preload (docs/theory.md §2, §6, §8,
+§10).
 
-Grasps are built here from explicit points and inward normals (FORMULAS §1):
+Grasps are built here from explicit points and inward normals (docs/theory.md §1):
 g_i = −(n_i; ρ_i × n_i).
 """
 
@@ -83,7 +84,8 @@ def disk_mass(R=0.02, thickness=0.01, rho=7850.0):
 
 
 def triangle(a=0.01):
-    """Three identical contacts 120° apart, normals through the centre (FORMULAS §9, Ex. 6.1)."""
+    """Three identical contacts 120° apart, normals through the centre (docs/theory.md §9, Ex.
+    6.1)."""
     ang = np.deg2rad([90.0, 210.0, 330.0])
     u = np.column_stack([np.cos(ang), np.sin(ang)])
     return a * u, -u
@@ -381,7 +383,8 @@ def test_linear_springs_same_program():
 
 
 def test_hessian_fixed_point():
-    """Ψ(δ) with curvature κ/(1 − δκ) (imaginary finger, FORMULAS §3): iterate to a fixed point."""
+    """Ψ(δ) with curvature κ/(1 − δκ) (imaginary finger, docs/theory.md §3): iterate to a fixed
+    point."""
     rng = np.random.default_rng(8)
     G = planar_grasp(rng, m=5)
     Psi0 = random_psi(rng, 5, 3, 0.02)

@@ -110,7 +110,7 @@ def test_bad_settings_are_refused_where_they_are_made(kwargs, match):
 
 
 def test_bad_units_and_materials():
-    with pytest.raises(InvalidInput, match="units must be one of mm, cm, m, in, got 'furlong'"):
+    with pytest.raises(InvalidInput, match="units must be one of um, mm, cm, m, in, got 'furlong'"):
         make_settings(units="furlong", tip_material="steel")
     with pytest.raises(InvalidInput, match="unknown material 'cheese'"):
         make_settings(tip_material="cheese")

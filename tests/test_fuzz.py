@@ -16,7 +16,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hertzfix.cli import main
+from hertzfix.app.cli import main
 from hertzfix.errors import HertzfixError
 from hertzfix.part import load_part
 
@@ -182,7 +182,7 @@ def test_fuzz_mesh_random_flips(seed, n_flips, tmp_path_factory):
 
 
 def test_batch_output_names_stay_inside_out():
-    from hertzfix.planners.batch import output_names
+    from hertzfix.app.library import output_names
 
     names = output_names(["/x/...stl", "/y/..stl", "/z/a b;rm -rf.stl", "/w/.hidden.stl",
                           "/v/ok.stl"])

@@ -112,7 +112,8 @@ def transformed(data, Q, s):
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.sampled_from(["block_321.json", "shaft_vblock.json"]))
 def test_frame_invariance(seed, name):
-    """Rigid change of frame: K' = Adᵀ K Ad (at equilibrium K is a tensor, FORMULAS §2) and the
+    """Rigid change of frame: K' = Adᵀ K Ad (at equilibrium K is a tensor, docs/theory.md §2) and
+    the
     natural frequencies do not change; moving the reference origin alone likewise."""
     rng = np.random.default_rng(seed)
     data = load(name)

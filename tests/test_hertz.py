@@ -1,4 +1,4 @@
-"""Numbers for the contact laws of ``hertzfix.hertz`` (FORMULAS §6, §7).
+"""Numbers for the contact laws of ``hertzfix.hertz`` (docs/theory.md §6, §7).
 
 Every tolerance carries the reason for its size.
 """
@@ -23,7 +23,7 @@ R = 0.01                   # m
 
 
 def _literal_betas(e):
-    """β1..β3 exactly as FORMULAS §6 writes them, with scipy's K, E (cancels as e → 0)."""
+    """β1..β3 exactly as docs/theory.md §6 writes them, with scipy's K, E (cancels as e → 0)."""
     m = e * e
     K, E = ellipk(m), ellipe(m)
     phi = (K - E) * (E / (1 - m) - K)
@@ -145,7 +145,7 @@ def test_betas_tend_to_one_and_series_is_continuous():
 
 def test_betas_closed_form_matches_formulas_md_and_quadrature():
     e = np.array([0.05, 0.3, 0.6, 0.9, 0.99, 0.999])
-    # FORMULAS' literal K, E form is accurate away from e → 0: 1e-12 (it loses ~|log10 e²|
+    # theory.md's literal K, E form is accurate away from e → 0: 1e-12 (it loses ~|log10 e²|
     # digits to K − E; at e = 0.05 that is ~3 of 16)
     np.testing.assert_allclose(np.array(hertz.beta_coefficients(e)), np.array(_literal_betas(e)),
                                rtol=1e-12)
@@ -279,7 +279,7 @@ def test_timoshenko_goodier_table_of_m_and_n():
 
 
 # ---------------------------------------------------------------------------------------------
-# Boussinesq check of Eq. 3–5 (FORMULAS §6)
+# Boussinesq check of Eq. 3–5 (docs/theory.md §6)
 # ---------------------------------------------------------------------------------------------
 
 def _boussinesq_displacement(x0, y0, a, b, p0, E_star, n_theta=4096):
@@ -332,7 +332,7 @@ def test_boussinesq_displacement_and_load(ratio):
 
 
 # ---------------------------------------------------------------------------------------------
-# Line contact (FORMULAS §7)
+# Line contact (docs/theory.md §7)
 # ---------------------------------------------------------------------------------------------
 
 LINE = dict(E_A=207e9, nu_A=0.3, E_B=68.9e9, nu_B=0.33, r_rel=0.005, depth_A=0.01, depth_B=0.02)

@@ -1,4 +1,4 @@
-"""The check that trusts no formula (FORMULAS §4): the finite-difference Hessian of the exact
+"""The check that trusts no formula (docs/theory.md §4): the finite-difference Hessian of the exact
 overlap of a spherical finger on analytic surfaces against Prop. 4.1, and Cor. 4.2 against the
 3-D Ψ.
 
@@ -106,13 +106,13 @@ def test_prop41_matches_finite_difference_of_exact_overlap(name, r_finger, frac,
     H = fd_hessian(overlap, h)
     g = fd_gradient(overlap, h)
     np.testing.assert_allclose(g, grad, atol=1e-7)
-    # Relative to the largest entry: FORMULAS §4 reports ~1e-6 agreement.
+    # Relative to the largest entry: docs/theory.md §4 reports ~1e-6 agreement.
     scale = max(np.abs(H).max(), 1.0)
     np.testing.assert_allclose(psi, H, atol=1e-5 * scale)
 
 
 def test_real_finger_instead_of_imaginary_breaks_the_match():
-    """Replacing L_Ã by L_A is wrong by ~10 % at δ0/r_A = 0.25 (FORMULAS §4)."""
+    """Replacing L_Ã by L_A is wrong by ~10 % at δ0/r_A = 0.25 (docs/theory.md §4)."""
     dist, x0, n, k, d = SURFACES["torus-outer"]
     r, delta0 = 0.25, 0.0625
     overlap, psi, _, rho, nw = setup_case("torus-outer", r, delta0, 3)

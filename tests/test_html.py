@@ -19,10 +19,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from hertzfix.browser import BrowserError, find_chromium, load_page
-from hertzfix.cli import main
-from hertzfix.errors import InvalidInput
-from hertzfix.html import (
+from hertzfix.app.browser import BrowserError, find_chromium, load_page
+from hertzfix.app.cli import main
+from hertzfix.app.html import (
     MAX_DISPLAY_FACES,
     RATIO_STOPS,
     arrow_segments,
@@ -37,6 +36,7 @@ from hertzfix.html import (
     sphere_mesh,
     tip_centres,
 )
+from hertzfix.errors import InvalidInput
 from hertzfix.part import load_part
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -264,12 +264,11 @@ def test_plan_writes_plan_html_with_one_row_per_contact(planned, plan_dict):
     assert "<title>hertzfix plan: l_bracket.stl</title>" in text
     f0 = plan_dict["analysis"]["quality"]["lowest_frequency_hz"]
     assert f"{f0:.5g} Hz" in text
-    assert "verification</dt><dd>not recorded in this plan" in text
-    # the analysis has the per-body stress fields: the governing body is shown
-    assert "governs" in page.th
-    # optional columns and panels are absent without their keys
-    for head in ("surface", "region / face", "checks"):
-        assert head not in page.th
+    # the plan records its verification and each contact's region and surface type, and the
+    # analysis the per-body stress fields: the page shows them all
+    assert plan_dict["verification"]["passed"] is True
+    assert "verification</dt><dd>passed (geometry, clearance, edge_margin" in text
+    assert "governs" in page.th and "surface" in page.th
     assert 'id="load-select"' not in text
     assert 'id="convergence"' in text
 
@@ -485,7 +484,7 @@ def test_rows_highlight_and_load_cases_in_headless_chromium(plan_dict, mesh, tmp
 
 
 def test_plan_mesh_explains_a_missing_or_changed_part(plan_dict, tmp_path):
-    from hertzfix.html import plan_mesh
+    from hertzfix.app.html import plan_mesh
 
     p = copy.deepcopy(plan_dict)
     p["part"]["file"] = str(tmp_path / "gone.stl")

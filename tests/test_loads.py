@@ -1,4 +1,5 @@
-"""The fixture under load (issue 12; FORMULAS §11): exact overlap, nonlinear equilibrium, margins.
+"""The fixture under load (issue 12; docs/theory.md §11): exact overlap, nonlinear equilibrium,
+margins.
 
 Every check here trusts no formula of the code under test: the overlap's derivatives are
 finite differences of the exact sphere-surface distance, the nonlinear solve is compared with
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from hertzfix.cli import main
+from hertzfix.app.cli import main
 from hertzfix.errors import InvalidInput
 from hertzfix.grasp import Finger, Grasp, MassProperties, analyze, hessians_at
 from hertzfix.io import load_grasp

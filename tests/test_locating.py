@@ -1,4 +1,4 @@
-"""Locating error (issue 12 item 3; FORMULAS §11): the formula against moving a tip in the
+"""Locating error (issue 12 item 3; docs/theory.md §11): the formula against moving a tip in the
 nonlinear solve, the worst case against brute force, conditioning."""
 
 import itertools
@@ -39,7 +39,7 @@ def test_formula_matches_moving_one_tip_in_the_nonlinear_solve(j):
     G = np.array([c.gradient for c in a.contacts])
     fp = np.array([c.stiffness for c in a.contacts])
     S = pose_sensitivity(a.K, G, fp)
-    # FORMULAS §11 reports 1e-3 agreement for this check
+    # docs/theory.md §11 reports 1e-3 agreement for this check
     np.testing.assert_allclose(q, S[:, j] * eps, atol=1e-3 * np.abs(S[:, j] * eps).max())
 
 

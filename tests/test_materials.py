@@ -40,7 +40,7 @@ def test_bad_specs(spec, msg):
 
 
 def test_effective_modulus_paper_value():
-    """Same material for both bodies: E* = E / (2(1 − ν²)) (FORMULAS §9)."""
+    """Same material for both bodies: E* = E / (2(1 − ν²)) (docs/theory.md §9)."""
     s = get_material("steel")
     assert effective_modulus(s, s) == pytest.approx(207e9 / (2 * (1 - 0.3**2)), rel=1e-15)
     soft = Material(1e9, 0.5 - 1e-9)

@@ -1,4 +1,5 @@
-"""Table 1 and Ex. 6.1 of Lin, Burdick & Rimon (Sec. 6), via :mod:`hertzfix.paper` (FORMULAS §9)."""
+"""Table 1 and Ex. 6.1 of Lin, Burdick & Rimon (Sec. 6), via :mod:`hertzfix.paper` (docs/theory.md
+§9)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import pytest
 
 from hertzfix import paper, stiffness
 
-# Table 1 as printed in the paper (and in FORMULAS §9): ε, A, k̄, ξ_T, ξ_R, δ0/Δr, φ (degrees)
+# Table 1 as printed in the paper (and in docs/theory.md §9): ε, A, k̄, ξ_T, ξ_R, δ0/Δr, φ (degrees)
 PRINTED = [
     (0.01, "1.091", "1.422", "0.0032", "1.541", "0.0048", "1.2"),
     (0.02, "0.492", "1.039", "0.0015", "0.696", "0.0022", "0.9"),
@@ -71,7 +72,7 @@ def test_exact_variant_differs_by_one_to_ten_percent():
 
 def test_exact_matrix_matches_closed_forms():
     for row in paper.table1_rows(simplified=False):
-        # K̄ assembled from Eq. 10 and Cor. 4.2 vs the closed forms of FORMULAS §9: rounding
+        # K̄ assembled from Eq. 10 and Cor. 4.2 vs the closed forms of docs/theory.md §9: rounding
         # in sums of three terms of size ~1 (ξ_T is a difference of ~1e-3 of K̄_vv: 1e-12)
         assert row["k_bar"] == pytest.approx(row["k_bar_closed"], rel=1e-13)
         assert row["xi_T"] == pytest.approx(row["xi_T_closed"], rel=1e-10)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzfix.cli import build_parser, main, plan_settings
+from hertzfix.app.cli import build_parser, main, plan_settings
 from hertzfix.errors import InvalidGrasp, PlanningError
 from hertzfix.grasp import analyze
 from hertzfix.io import grasp_from_dict, load_grasp
@@ -152,7 +152,7 @@ def test_readme_and_docs_point_inside_the_repository():
 
 
 def test_every_cited_section_exists_in_the_theory():
-    """Docstrings cite "docs/theory.md §N" (or, until they are all updated, "FORMULAS §N" with
+    """Docstrings cite "docs/theory.md §N" (or, until they are all updated, "docs/theory.md §N" with
     the same numbers): each cited section must be a heading of docs/theory.md."""
     theory = (ROOT / "docs" / "theory.md").read_text(encoding="utf-8")
     sections = set(re.findall(r"^#+ §(\d+[a-z]?)\b", theory, flags=re.M))

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzfix.cli import main
+from hertzfix.app.cli import main
 from hertzfix.materials import parse_material
 from hertzfix.part import load_part
 from hertzfix.planners import PlanSettings, build_problem, get_planner
@@ -118,7 +118,7 @@ def test_plan_batch_local_processes_without_dask(monkeypatch, tmp_path, capsys):
 def _die_on_one(i):
     import os
 
-    from hertzfix.planners.batch import PartRecord
+    from hertzfix.app.library import PartRecord
 
     if i == 1:
         os._exit(3)

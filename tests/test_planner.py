@@ -18,12 +18,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from hertzfix.cli import main
+from hertzfix.app.cli import main
+from hertzfix.app.plan_files import write_plan
 from hertzfix.errors import PlanningError
 from hertzfix.materials import parse_material
 from hertzfix.part import Candidates, load_part, reachable
 from hertzfix.planners import PlanSettings, build_problem, get_planner
-from hertzfix.planners.api import plan_part, write_plan
+from hertzfix.planners.api import plan_part
 from hertzfix.planners.base import Evaluator, Trace
 from hertzfix.planners.evaluate import screen, screen_swaps
 from hertzfix.planners.problem import candidate_terms

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import trimesh
 
+from hertzfix.app.render import render_convergence, render_plan
 from hertzfix.errors import InvalidInput
-from hertzfix.render import render_convergence, render_plan
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -33,8 +33,8 @@ from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer  # noqa: E402
 from OCP.TopAbs import TopAbs_EDGE  # noqa: E402
 from OCP.TopoDS import TopoDS_Compound  # noqa: E402
 
+from hertzfix.app.cli import main  # noqa: E402
 from hertzfix.brep import _explore, principal_curvatures_from_derivatives  # noqa: E402
-from hertzfix.cli import main  # noqa: E402
 from hertzfix.errors import InvalidInput, InvalidPart  # noqa: E402
 from hertzfix.step import _quiet_occ, load_step, require_ocp  # noqa: E402
 

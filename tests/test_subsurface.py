@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hertzfix import subsurface as ss
-from hertzfix.cli import main
+from hertzfix.app.cli import main
 from hertzfix.errors import InvalidInput
 from hertzfix.materials import get_material
 

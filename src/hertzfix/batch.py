@@ -1,4 +1,4 @@
-"""Stiffness of many fixtures at once, for spherical tips (FORMULAS §2, §4, §6).
+"""Stiffness of many fixtures at once, for spherical tips (docs/theory.md §2, §4, §6).
 
 The generic path (:mod:`hertzfix.grasp`) works with 3x3 Weingarten maps and batched inverses,
 which numpy evaluates slowly for millions of tiny matrices. Here every contact is written in its
@@ -161,7 +161,7 @@ def contact_terms(points, normals, curvatures, directions, tip_radius, E_star, o
 
 def assemble_stiffness(gradients, stiffness, force, factors):
     """K, K1, K2 from ∇δ (..., m, 6), f' and f (..., m) and the outer-product factors of Ψ
-    returned by ``_pairs``: three batched products (FORMULAS §2, Eq. 10)."""
+    returned by ``_pairs``: three batched products (docs/theory.md §2, Eq. 10)."""
     G = np.asarray(gradients)
     k1 = np.swapaxes(G * stiffness[..., None], -1, -2) @ G
     tl, tr, bl, br = factors

@@ -7,7 +7,7 @@ they are exact to round-off on planes, cylinders, cones, spheres, tori, extrusio
 revolution and B-splines alike. Edges come from the B-rep topology: a face's boundary edges, each
 classified sharp or tangent from the two adjacent faces' normals along it.
 
-Conventions (FORMULAS §1, §3, as everywhere in hertzfix): arrays are rows, points (n, 3) in m;
+Conventions (docs/theory.md §1, §3, as everywhere in hertzfix): arrays are rows, points (n, 3) in m;
 candidate normals point INTO the part; a curvature is POSITIVE where the part is convex. Open
 CASCADE works in its model unit (mm after reading a STEP file); ``scale`` (m per model unit)
 converts at this module's edges and nothing else. Regions are B-rep faces, numbered from 0 in

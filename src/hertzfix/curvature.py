@@ -1,9 +1,10 @@
 """Principal curvatures of a triangulated CAD part, and the distance to its sharp edges.
 
 Arrays are rows: points (n, 3) in m, faces (F, 3) vertex indices. Curvatures are in 1/m and, as
-everywhere in hertzfix (FORMULAS §3), POSITIVE where the part is convex. This module works with
+everywhere in hertzfix (docs/theory.md §3), POSITIVE where the part is convex. This module works
+with
 the mesh's OUTWARD normals (trimesh winding); :mod:`hertzfix.part` flips them to point into the
-part for contacts (FORMULAS §1).
+part for contacts (docs/theory.md §1).
 
 Why not libigl alone
 --------------------

@@ -1,11 +1,11 @@
 """Frictionless equilibrium of a held part: grasp matrix, preload feasibility, nearest equilibrium.
 
-Array conventions (FORMULAS §1, §2): contact i has the overlap gradient
+Array conventions (docs/theory.md §1, §2): contact i has the overlap gradient
 ``g_i = ∇δ_i = −(n_i; ρ_i × n_i)`` (Eq. 9), translation first; ``G`` is ``(m, d)`` with these rows,
 ``d = 6`` in space and ``d = 3`` in the plane (``(v_x, v_y, ω_z)``, planar rows ``−(n; ρ × n)_z``).
 Normal forces ``f`` are ``(m,)`` in N, every ``f_i > 0``; equilibrium is ``Gᵀ f = 0``.
 
-Internally every program is scaled (FORMULAS §8): torque rows are divided by a length ``ℓ``
+Internally every program is scaled (docs/theory.md §8): torque rows are divided by a length ``ℓ``
 (``G S⁻¹`` with ``S = diag(I, ℓ I)``) and forces by a reference force, so the solvers see O(1)
 numbers whatever the units of the part.
 
@@ -67,7 +67,8 @@ def _as_gradients(G) -> np.ndarray:
 
 
 def length_scale(G, W=None, length=None) -> float:
-    """Length ``ℓ`` (m) used to mix translations and rotations (FORMULAS §8, ``S = diag(I, ℓ I)``).
+    """Length ``ℓ`` (m) used to mix translations and rotations (docs/theory.md §8, ``S = diag(I, ℓ
+    I)``).
 
     ``length`` if given; else the radius of gyration ``sqrt(tr W_ωω / tr W_vv)`` of the weight
     ``W`` (exactly ``ℓ`` for ``W = k0 S²``); else the RMS lever arm ``‖ρ_i × n_i‖`` of the torque
@@ -103,7 +104,8 @@ def _scale_vector(dim: int, length: float) -> np.ndarray:
 def grasp_matrix(gradients) -> np.ndarray:
     """Grasp (wrench) matrix of frictionless contacts.
 
-    The wrench of contact i on the part is ``f_i (n_i; ρ_i × n_i) = −f_i g_i`` (FORMULAS §1: the
+    The wrench of contact i on the part is ``f_i (n_i; ρ_i × n_i) = −f_i g_i`` (docs/theory.md §1:
+    the
     finger pushes the part along +n_i), so the total contact wrench is ``W f = −Gᵀ f`` and
     equilibrium without external load is ``W f = 0``.
 

@@ -41,7 +41,7 @@ class InvalidPart(InvalidInput):
 
 
 class ConformingContact(InvalidInput):
-    """The relative curvature is not positive definite on the tangent plane (FORMULAS §3).
+    """The relative curvature is not positive definite on the tangent plane (docs/theory.md §3).
 
     The contact is conforming or interpenetrating; Hertz theory does not apply.
     """

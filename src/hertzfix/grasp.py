@@ -1,9 +1,9 @@
 """Grasps and fixtures: contacts on a part, finger tips, materials, preloads — and their analysis.
 
 A :class:`Grasp` holds row arrays for its m contacts (points (m, 3), normals (m, 3), ...), SI
-units, normals into the part, curvatures + where that body is convex (FORMULAS §1, §3).
+units, normals into the part, curvatures + where that body is convex (docs/theory.md §1, §3).
 :func:`analyze` evaluates the Hertzian stiffness matrix with its first- and second-order parts
-(Eq. 10), the contact mechanics of every contact (FORMULAS §6) and the stability diagnostics
+(Eq. 10), the contact mechanics of every contact (docs/theory.md §6) and the stability diagnostics
 (§8, §10).
 """
 
@@ -268,7 +268,7 @@ class Analysis:
 
 
 def contact_type(L_finger, L_part, n):
-    """Contact-type reading of FORMULAS §8 from the definiteness of the two maps on T.
+    """Contact-type reading of docs/theory.md §8 from the definiteness of the two maps on T.
 
     L_finger, L_part : (3, 3) 1/m;  n : (3,)  ->  one of "convex-convex", "convex-concave",
     "convex-saddle", "saddle-saddle", "convex-flat", "other".

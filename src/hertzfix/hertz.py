@@ -2,12 +2,12 @@
 
 Every function is a pure, vectorized function of numpy arrays that broadcast against each other:
 one entry per contact, ``delta : (n,) float, m``. Scalars work too. SI units throughout (m, N,
-Pa; line-contact loads in N/m). Each function names the equation of ``FORMULAS.md`` it implements
+Pa; line-contact loads in N/m). Each function names the equation of ``docs/theory.md`` it implements
 (and the paper's equation number, Lin, Burdick & Rimon).
 
 Elliptic integrals
 ------------------
-Eq. 2 and the β coefficients of FORMULAS §6 are written with the complete elliptic integrals
+Eq. 2 and the β coefficients of docs/theory.md §6 are written with the complete elliptic integrals
 K(e), E(e). The differences K − E and (1 − e²)⁻¹E − K cancel catastrophically as e → 0, so they
 are evaluated through Carlson's symmetric integral R_D (DLMF 19.25.1), which has no cancellation
 anywhere:
@@ -112,7 +112,7 @@ def eq2_ratio(m1):
     Returns
     -------
     ratio : (n,) float, 1
-        r_rel1 / r_rel2 (FORMULAS §6, Eq. 2).
+        r_rel1 / r_rel2 (docs/theory.md §6, Eq. 2).
     """
     m1 = np.asarray(m1, dtype=float)
     return elliprd(0.0, 1.0, m1) / elliprd(0.0, m1, 1.0)
@@ -189,7 +189,7 @@ def eccentricity(ratio, exact=True):
         r_rel1 / r_rel2 ≥ 1.
     exact : bool
         True: solve Eq. 2 (see :func:`elliptic_parameters`). False: the approximation
-        a/b = ratio^(2/3), i.e. e = sqrt(1 − ratio^(−4/3)) (FORMULAS §6, moderate e).
+        a/b = ratio^(2/3), i.e. e = sqrt(1 − ratio^(−4/3)) (docs/theory.md §6, moderate e).
 
     Returns
     -------
@@ -206,11 +206,11 @@ def eccentricity(ratio, exact=True):
 
 
 # --------------------------------------------------------------------------------------------
-# β coefficients (FORMULAS §6)
+# β coefficients (docs/theory.md §6)
 # --------------------------------------------------------------------------------------------
 
 def beta_coefficients(e, m1=None):
-    """The Hertz coefficients β1, β2, β3 of FORMULAS §6 (all → 1 as e → 0).
+    """The Hertz coefficients β1, β2, β3 of docs/theory.md §6 (all → 1 as e → 0).
 
     With Φ = (K − E)((1 − e²)⁻¹E − K) = (m²/9) R_D(0, m1, 1) R_D(0, 1, m1):
 
@@ -436,7 +436,7 @@ def stress_limited_force(p_allow, E_star, r_rel, beta1, beta2):
 
 @dataclass(frozen=True, eq=False)
 class PointContact:
-    """Hertz point contacts with their geometry-dependent constants (FORMULAS §6).
+    """Hertz point contacts with their geometry-dependent constants (docs/theory.md §6).
 
     Build with :func:`point_contact`. All attributes are (n,) float arrays (or 0-d).
 
@@ -483,7 +483,7 @@ class PointContact:
         return semi_axes(delta, self.r_rel, self.e, self.beta3, m1=self.m1)
 
     def validity_ratio(self, delta):
-        """a / r_rel2, 1: Hertz theory needs it ≪ 1 (FORMULAS §6)."""
+        """a / r_rel2, 1: Hertz theory needs it ≪ 1 (docs/theory.md §6)."""
         return self.semi_axes(delta)[0] / self.r_rel2
 
     def overlap_limit(self, p_allow):
@@ -496,7 +496,7 @@ class PointContact:
 
 
 def point_contact(r_rel1, r_rel2, E_star, exact=True):
-    """Build :class:`PointContact` from the principal relative radii and E* (FORMULAS §6).
+    """Build :class:`PointContact` from the principal relative radii and E* (docs/theory.md §6).
 
     Parameters
     ----------
@@ -535,11 +535,11 @@ def point_contact(r_rel1, r_rel2, E_star, exact=True):
 
 
 # --------------------------------------------------------------------------------------------
-# Line contact (FORMULAS §7, Eq. 6)
+# Line contact (docs/theory.md §7, Eq. 6)
 # --------------------------------------------------------------------------------------------
 
 def _line_constants(E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
-    """C and L̄ of the line law written as δ = C F (L̄ − ln F) (FORMULAS §7).
+    """C and L̄ of the line law written as δ = C F (L̄ − ln F) (docs/theory.md §7).
 
     With C_i = (1 − ν_i²)/(π E_i), b = (4 F r_rel/(π E*))^(1/2) and b1 = b at F = 1 N/m,
     2 ln(2ℓ_i/b) = 2 ln(2ℓ_i/b1) − ln F, so δ = Σ C_i F (L_i − ln F) with
@@ -564,7 +564,7 @@ def _line_constants(E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
 
 
 def line_overlap(force_per_length, E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
-    """Approach δ = δ_A + δ_B of two cylinders under load F per length (FORMULAS §7, Eq. 6).
+    """Approach δ = δ_A + δ_B of two cylinders under load F per length (docs/theory.md §7, Eq. 6).
 
     δ_i = F (1 − ν_i²)/(π E_i) (2 ln(2 ℓ_i / b) − ν_i/(1 − ν_i)), b = (4 F r_rel/(π E*))^(1/2).
 
@@ -597,7 +597,7 @@ def line_overlap(force_per_length, E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B
 
 
 def line_overlap_limit(E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
-    """End of the valid range of the line law: (F_crit, δ_crit) where dδ/dF = 0 (FORMULAS §7).
+    """End of the valid range of the line law: (F_crit, δ_crit) where dδ/dF = 0 (docs/theory.md §7).
 
     F_crit = exp(L̄ − 1) N/m and δ_crit = C F_crit; see :func:`line_overlap`.
 
@@ -612,7 +612,7 @@ def line_overlap_limit(E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
 
 
 def line_force(delta, E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
-    """Invert the line law δ = C F (L̄ − ln F) for F (FORMULAS §7, Eq. 6).
+    """Invert the line law δ = C F (L̄ − ln F) for F (docs/theory.md §7, Eq. 6).
 
     With y = L̄ − ln F the equation is y − ln y = w, w = ln(C/δ) + L̄, on the monotone branch
     y > 1. Its solution is y = −W₋₁(−e^(−w)) (Lambert W, lower branch), polished by safeguarded
@@ -651,7 +651,7 @@ def line_force(delta, E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
 
 
 def line_stiffness(delta, E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
-    """Line-contact stiffness f'(δ) = 1 / (dδ/dF) (FORMULAS §7).
+    """Line-contact stiffness f'(δ) = 1 / (dδ/dF) (docs/theory.md §7).
 
     dδ/dF = Σ_i (1 − ν_i²)/(π E_i) (2 ln(2ℓ_i/b) − ν_i/(1 − ν_i) − 1) = C (L̄ − ln F − 1).
 

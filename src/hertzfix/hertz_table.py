@@ -1,4 +1,4 @@
-"""Tabulated Hertz point-contact coefficients for batch evaluation (FORMULAS §6).
+"""Tabulated Hertz point-contact coefficients for batch evaluation (docs/theory.md §6).
 
 Solving Eq. 2 exactly (``hertz.elliptic_parameters``) costs a vectorized Newton solve: ~5 µs per
 contact, too slow for the 10⁵–10⁶ contacts a planner or a benchmark evaluates in one call.
@@ -58,7 +58,7 @@ def tabulated_beta1(ratio):
 
 
 def tabulated_coefficients(ratio):
-    """(e, β1, β2, β3) for r_rel1/r_rel2 = ratio, interpolated (FORMULAS §6, Eq. 2).
+    """(e, β1, β2, β3) for r_rel1/r_rel2 = ratio, interpolated (docs/theory.md §6, Eq. 2).
 
     ratio : (...) float >= 1  ->  four (...) arrays. Exact values outside the table.
     """

@@ -236,7 +236,7 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
 
 def _check_pinched(points, normals):
     """Two contacts at the same point with opposite normals describe a part of zero thickness
-    there: no rigid body fits, the overlap model does not apply (FORMULAS §1)."""
+    there: no rigid body fits, the overlap model does not apply (docs/theory.md §1)."""
     if len(points) < 2:
         return
     scale = max(float(np.ptp(points, axis=0).max()), 1e-3)

@@ -24,7 +24,7 @@ from .errors import InvalidInput
 
 __all__ = ["BODIES", "YieldLimit", "PointLimits", "point_limits", "line_half_width",
            "line_max_pressure", "line_stress_limited_load", "line_validity_limited_load",
-           "require_known"]
+           "require_known", "force_limits"]
 
 #: The two bodies of a contact, in the order of every (n, 2) array here.
 BODIES = ("part", "finger")
@@ -195,3 +195,15 @@ def require_known(yl: YieldLimit, force_limit, what="the preload program"):
         raise InvalidInput(f"contact {i}: {what} needs a stress limit, but the {body}'s Poisson "
                            f"ratio is outside the sub-surface stress table "
                            f"[{subsurface.NU_RANGE[0]}, {subsurface.NU_RANGE[1]}]")
+
+
+def force_limits(grasp, criterion="tresca", safety_factor=1.5, need_stress=True):
+    """Largest force of every contact (m,) N (docs/theory.md §6, §6b), with the gradients, the
+    Hertz laws, E* and the limits.PointLimits. ``need_stress``: refuse (naming the body and the
+    field) if a yield strength is unknown; else fall back to the validity limit there."""
+    lim, law, yl, grads, E_star = grasp.force_limits(criterion, safety_factor)
+    f_max = lim.force_limit
+    if need_stress:
+        require_known(yl, f_max, "--preload")
+    f_max = np.where(np.isfinite(f_max), f_max, lim.force_validity)
+    return f_max, grads, law, E_star, lim

@@ -873,9 +873,9 @@ def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor:
 
     The ONE place the load analysis gets its force limits: first yield of either body divided by
     the safety factor, or Hertz validity (a <= 0.1 r) where that is lower (docs/theory.md §6b),
-    via ``preload_cli.force_limits``.
+    via :func:`hertzfix.limits.force_limits`.
     """
-    from .preload_cli import force_limits
+    from .limits import force_limits
 
     f_max, *_, lim = force_limits(grasp, criterion, safety_factor, need_stress=False)
     if not np.all(np.isfinite(lim.force_limit)):

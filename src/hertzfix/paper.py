@@ -1,9 +1,9 @@
-"""The paper's planar examples (Lin, Burdick & Rimon, Sec. 6) and its Table 1 (FORMULAS §9).
+"""The paper's planar examples (Lin, Burdick & Rimon, Sec. 6) and its Table 1 (docs/theory.md §9).
 
 Three identical contacts 120° apart, normals concurrent at the origin (the part's reference point),
 spherical fingers with the 3-D Hertz law, planar stiffness on (vx, vy, ω). All bodies of one
 material: E* = E / (2 (1 − ν²)), k0 = E* ℓ with ℓ the vertex distance. Preload to the stress limit
-τ_max = 0.31 p_max = γ σ_a; μ = (π p_max / (2 E*))². Then (FORMULAS §8, §9)
+τ_max = 0.31 p_max = γ σ_a; μ = (π p_max / (2 E*))². Then (docs/theory.md §8, §9)
 
     K̄ = k̄ { diag(I, 0) + diag(ξ_T I, ξ_R) },   k̄ = (3/2) f'(δ0)/k0 = 3 (β1/β2) sqrt(μ) r_rel/ℓ,
     δ0 = r_rel μ / β2²,   δ̄0 = 3 F / k0,   x = δ0/Δr,   A = r̄² x,
@@ -12,7 +12,7 @@ and with Cor. 4.2 (r_B = −r for the concave face, r_Ã = r − Δr − δ0, ρ
 
     ξ_T = (2/3) x/(1 + x),   ξ_R = (4/3) x/(1 + x) (r̄ + ρ̄)(r̄ + ρ̄ − (Δr + δ0)/ℓ).
 
-Two variants (FORMULAS §9):
+Two variants (docs/theory.md §9):
 
 - ``simplified=True`` — the paper's three simplifications, which reproduce every printed digit:
   r_rel1 = r/ε, r_rel2 = r; (r̄ + ρ̄)² in ξ_R; φ = arcsin(c/r) with c = sqrt(ab).
@@ -79,12 +79,12 @@ TABLE1_EPSILONS = (0.01, 0.02, 0.03, 0.04, 0.05)
 
 
 def effective_modulus_same_material(E, nu):
-    """E* = E / (2 (1 − ν²)) for two bodies of one material (FORMULAS §6, §9), Pa."""
+    """E* = E / (2 (1 − ν²)) for two bodies of one material (docs/theory.md §6, §9), Pa."""
     return E / (2.0 * (1.0 - nu**2))
 
 
 def rho_bar_curved_triangle(r_bar):
-    """Lever arm ρ̄ = ρ/ℓ of Ex. 6.2: (sqrt(4 r̄² − 3) − 2 r̄ + 1)/2 (FORMULAS §9).
+    """Lever arm ρ̄ = ρ/ℓ of Ex. 6.2: (sqrt(4 r̄² − 3) − 2 r̄ + 1)/2 (docs/theory.md §9).
 
     Distance from the centre to the middle of a concave circular face of radius r̄ through two
     vertices at unit distance, 120° apart.
@@ -193,7 +193,7 @@ def example62_matrices(eps, setup: Setup = PAPER_SETUP):
 
 
 def example62_row(eps, simplified: bool, setup: Setup = PAPER_SETUP) -> dict:
-    """One row of Table 1 (FORMULAS §9): ε, A, k̄, ξ_T, ξ_R, δ0/Δr, φ and diagnostics.
+    """One row of Table 1 (docs/theory.md §9): ε, A, k̄, ξ_T, ξ_R, δ0/Δr, φ and diagnostics.
 
     Simplified: closed forms with the paper's three simplifications. Exact: k̄, ξ_T, ξ_R read off
     the assembled K̄ of :func:`example62_matrices`; ``*_closed`` entries hold the exact closed
@@ -236,7 +236,7 @@ def example62_row(eps, simplified: bool, setup: Setup = PAPER_SETUP) -> dict:
 
 
 def table1_rows(simplified: bool, epsilons=TABLE1_EPSILONS, setup: Setup = PAPER_SETUP):
-    """Table 1 of the paper, as a list of :func:`example62_row` dicts (FORMULAS §9)."""
+    """Table 1 of the paper, as a list of :func:`example62_row` dicts (docs/theory.md §9)."""
     return [example62_row(float(eps), simplified, setup) for eps in epsilons]
 
 

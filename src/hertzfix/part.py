@@ -2,7 +2,8 @@
 
 Units: the mesh is scaled to metres at load (``units`` names the file's unit); everything after
 that is SI. Arrays are rows: points (n, 3) m, normals (n, 3). Normals of candidates point INTO
-the part and curvatures are positive where the part is convex (FORMULAS §1, §3); the mesh itself
+the part and curvatures are positive where the part is convex (docs/theory.md §1, §3); the mesh
+itself
 keeps trimesh's outward winding.
 """
 
@@ -103,7 +104,7 @@ class Part:
 
     def radius_of_gyration(self, material=1.0) -> float:
         """Characteristic length ℓ = sqrt(tr(I_c) / (2 m)), m: the RMS distance of the mass from
-        the centre of mass (independent of the density; FORMULAS §8 needs some ℓ)."""
+        the centre of mass (independent of the density; docs/theory.md §8 needs some ℓ)."""
         mass, _, inertia = self.mass_properties(material)
         return float(np.sqrt(np.trace(inertia) / (2.0 * mass)))
 

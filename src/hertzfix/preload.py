@@ -1,4 +1,4 @@
-"""The stiffest preload (DESIGN "The planning problem"; FORMULAS §2, §6, §8, §10).
+"""The stiffest preload (DESIGN "The planning problem"; docs/theory.md §2, §6, §8, §10).
 
 For fixed contact locations, choose the normal forces ``f`` (N) that maximize the frame-invariant
 quality ``λ_min`` of ``K(f) x = λ W x``::
@@ -6,7 +6,8 @@ quality ``λ_min`` of ``K(f) x = λ W x``::
     max t   s.t.  K(f) − t W ⪰ 0,   Gᵀ f = 0,   f_min <= f <= f_max,   Σ f <= total,
     K(f) = Σ_i [ f'_i(f_i) g_i g_iᵀ + f_i Ψ_i ]                                   (Eq. 10)
 
-``W`` (d, d) SPD is the spatial inertia ``M`` (then ``λ_min = ω_1²`` in 1/s², FORMULAS §10b) or
+``W`` (d, d) SPD is the spatial inertia ``M`` (then ``λ_min = ω_1²`` in 1/s², docs/theory.md §10b)
+or
 ``k0 S²`` (then ``λ_min`` is that of the scaled ``K̄ = S⁻¹ K S⁻¹ / k0``, §10a, dimensionless).
 
 Hertz point contacts have ``F = c δ^{3/2}`` (c in N/m^{3/2}), so ``f' = (3/2) c^{2/3} f^{1/3}`` is
@@ -17,7 +18,7 @@ affine in f, also convex: they enter the same program as a constant term. For la
 is not concave in f (Hertz line contacts, Eq. 6, where ``f'`` grows like ``f / log f``; general
 callables) K(f) is not concave and :func:`local_preload` offers a local method.
 
-Ψ_i depends weakly on the overlaps (the imaginary finger shrinks by δ, FORMULAS §3); pass a
+Ψ_i depends weakly on the overlaps (the imaginary finger shrinks by δ, docs/theory.md §3); pass a
 callable ``hessian_at(delta) -> (m, d, d)`` to iterate ``solve with Ψ(δ_k) → δ_{k+1}`` to a fixed
 point, or a fixed ``(m, d, d)`` array.
 """
@@ -65,7 +66,7 @@ FIXED_POINT_MAXITER = 20
 
 
 def scaled_weight(k0: float, length: float, dim: int = 6) -> np.ndarray:
-    """``W = k0 S²`` with ``S = diag(I, ℓ I)`` (FORMULAS §8): λ_min(K, W) = λ_min(K̄).
+    """``W = k0 S²`` with ``S = diag(I, ℓ I)`` (docs/theory.md §8): λ_min(K, W) = λ_min(K̄).
 
     Parameters
     ----------
@@ -93,7 +94,7 @@ def _law_mask(law, m: int) -> np.ndarray:
 
 
 def _overlaps(f, c, hertz):
-    """δ_i: ``(f/c)^{2/3}`` for Hertz (FORMULAS §6, Eq. 3), ``f/k`` for linear springs (m)."""
+    """δ_i: ``(f/c)^{2/3}`` for Hertz (docs/theory.md §6, Eq. 3), ``f/k`` for linear springs (m)."""
     return np.where(hertz, np.cbrt(f / c) ** 2, f / c)
 
 
@@ -214,7 +215,8 @@ class StiffestPreloadProgram:
     """The conic program of :func:`stiffest_preload`, built once and re-solved with Parameters.
 
     Variables ``φ = f / f_ref`` (m), ``σ`` (m) with ``σ <= φ^{1/3}`` and ``t``. Parameters (all in
-    scaled units, FORMULAS §8: torque rows / ℓ, forces / f_ref, K / k_ref, W / w_ref): ``G`` (m, d),
+    scaled units, docs/theory.md §8: torque rows / ℓ, forces / f_ref, K / k_ref, W / w_ref): ``G``
+    (m, d),
     ``A`` (d², m) with columns ``vec((3/2) c_i^{2/3} f_ref^{1/3} g̃_i g̃_iᵀ)``, ``Psi`` (d², m)
     with columns ``vec(f_ref Ψ̃_i)``, ``K0`` (d, d) the linear springs' constant term, ``W``,
     bounds and budget. ``problem.is_dpp()`` is true, so re-solves skip canonicalization.
@@ -408,7 +410,8 @@ def stiffest_preload(G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, l
     c : (m,) float, N/m^{3/2}, Hertz coefficients ``F = c δ^{3/2}`` (N/m for linear springs)
     W : (d, d) float, SPD, the mass matrix M (kg, kg·m, kg·m²) or ``k0 S²``
         (:func:`scaled_weight`)
-    f_max : float or (m,) float, N, stress limits (FORMULAS §6); required unless ``total`` given
+    f_max : float or (m,) float, N, stress limits (docs/theory.md §6); required unless ``total``
+    given
     f_min : float or (m,) float, N, > 0
     total : float, N, optional total clamping budget
     hessian : None, (m, d, d) float (Ψ_i, m⁻¹ / 1 / m blocks), or callable

@@ -1,4 +1,4 @@
-"""Frame-invariant quality of a held part (FORMULAS §10).
+"""Frame-invariant quality of a held part (docs/theory.md §10).
 
 λ_min(K) mixes N/m with N·m/rad and depends on the origin; the generalized eigenvalues of
 K x = λ M x, with M the 6x6 spatial inertia about the same origin, do not: λ_i = ω_i², the
@@ -24,7 +24,7 @@ __all__ = [
 
 
 def spatial_inertia(mass, center_of_mass, inertia_com):
-    """M = [[m I, −m c^], [m c^, I_o]], I_o = I_c + m(|c|² I − c cᵀ) (FORMULAS §10).
+    """M = [[m I, −m c^], [m c^, I_o]], I_o = I_c + m(|c|² I − c cᵀ) (docs/theory.md §10).
 
     mass : float, kg;  center_of_mass : (3,) m, relative to the reference origin;
     inertia_com : (3, 3) kg·m² about the centre of mass  ->  (6, 6), translation first.
@@ -37,7 +37,7 @@ def spatial_inertia(mass, center_of_mass, inertia_com):
 
 
 def generalized_eigenvalues(K, M):
-    """Eigenvalues λ of K x = λ M x, ascending, via the Cholesky factor of M (FORMULAS §10).
+    """Eigenvalues λ of K x = λ M x, ascending, via the Cholesky factor of M (docs/theory.md §10).
 
     K : (..., d, d) symmetric, N/m etc.;  M : (d, d) or (..., d, d) SPD  ->  (..., d), 1/s².
     """
@@ -48,7 +48,7 @@ def generalized_eigenvalues(K, M):
 
 
 def natural_frequencies(K, M):
-    """Natural frequencies f_i = sqrt(λ_i)/2π in Hz, ascending (FORMULAS §10).
+    """Natural frequencies f_i = sqrt(λ_i)/2π in Hz, ascending (docs/theory.md §10).
 
     An unstable mode (λ < 0) is reported as −sqrt(−λ)/2π so that the sign survives.
     K, M as in :func:`generalized_eigenvalues`  ->  (..., d), Hz.
@@ -61,7 +61,7 @@ def natural_frequencies_about_com(K, mass, com_offset, inertia_com):
     """Natural frequencies (Hz) with K x = λ M x solved in the centre-of-mass frame.
 
     The eigenvalues do not depend on the reference point (K and M transform by the same
-    congruence, FORMULAS §10), but M about a far-away origin is badly conditioned; about the
+    congruence, docs/theory.md §10), but M about a far-away origin is badly conditioned; about the
     centre of mass it is block diagonal, diag(m I, I_c). K is moved there with
     K_c = Adᵀ K Ad, Ad = adjoint(I, c − o) (exact at equilibrium, where K is a tensor).
 
@@ -80,7 +80,8 @@ def radius_of_gyration(mass, inertia_com):
 
 
 def characteristic_length(points, mass_properties=None):
-    """ℓ for the scaled K̄ (FORMULAS §8): the radius of gyration when mass properties are known,
+    """ℓ for the scaled K̄ (docs/theory.md §8): the radius of gyration when mass properties are
+    known,
     else the RMS distance of the contact points (m, 3) from their centroid. Returns m."""
     if mass_properties is not None:
         return radius_of_gyration(mass_properties.mass, mass_properties.inertia)

@@ -19,7 +19,8 @@ torus     4      c, a; tube centre circle at (t0, ρ0) in the meridian half-plan
 freeform  5      (no analytic form: a local fit of vertex positions is used, see regions.py)
 ========  =====  ===============================================================================
 
-Row layout: [kind, cx, cy, cz, ax, ay, az, r0, s, t0, rho0, sigma]. Curvatures follow FORMULAS §3
+Row layout: [kind, cx, cy, cz, ax, ay, az, r0, s, t0, rho0, sigma]. Curvatures follow
+docs/theory.md §3
 (positive where the part is convex); normals here are OUTWARD (the mesh's), contacts flip them.
 Arrays are rows: points (n, 3) m.
 """

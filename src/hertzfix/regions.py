@@ -444,7 +444,7 @@ class MeshGeometry:
 
         Returns
         -------
-        Candidates   normals INTO the part (FORMULAS §1), curvatures + where convex (§3).
+        Candidates   normals INTO the part (docs/theory.md §1), curvatures + where convex (§3).
         """
         from .part import Candidates
 

@@ -1,4 +1,5 @@
-"""Stiffness of a part held by frictionless contacts: ∇δ, Ψ = D²δ and K (FORMULAS §2, §4, §5, §8).
+"""Stiffness of a part held by frictionless contacts: ∇δ, Ψ = D²δ and K (docs/theory.md §2, §4, §5,
+§8).
 
 Array convention: twists and wrenches are translation first; a batch of m contacts is stored in
 rows — gradients (..., m, 6), Hessians (..., m, 6, 6); leading axes (...) index many fixtures at
@@ -29,7 +30,7 @@ __all__ = [
 
 
 def overlap_gradient(rho, n):
-    """∇δ = −(n; ρ × n) (FORMULAS §2, Eq. 9).
+    """∇δ = −(n; ρ × n) (docs/theory.md §2, Eq. 9).
 
     rho : (..., 3) float, m   lever arm ρ = x − d0 from the part's reference origin
     n   : (..., 3) unit       contact normal into the part
@@ -41,7 +42,7 @@ def overlap_gradient(rho, n):
 
 
 def overlap_hessian(L_finger_tilde, L_part, L_rel_inv, n, rho):
-    """Ψ = D²δ(q0) in hybrid coordinates (FORMULAS §4, Prop. 4.1).
+    """Ψ = D²δ(q0) in hybrid coordinates (docs/theory.md §4, Prop. 4.1).
 
     Ψ_vv = −L_Ã L⁻¹ L_B,  Ψ_vω = L_Ã L⁻¹ (L_B P + N),
     Ψ_ωω = Nᵀ L⁻¹ N − Pᵀ L_Ã L⁻¹ L_B P + sym(N L⁻¹ (L_Ã − L_B) P),  N = n^, P = ρ^.
@@ -67,7 +68,8 @@ def overlap_hessian(L_finger_tilde, L_part, L_rel_inv, n, rho):
 
 
 def overlap_hessian_split(L_finger_tilde, L_part, L_rel_inv, n, rho):
-    """The split Ψ = Ψ_a + Ψ_b of FORMULAS §4 / Sec. 5 (Ψ_a PSD, Ψ_b holds what can destabilize).
+    """The split Ψ = Ψ_a + Ψ_b of docs/theory.md §4 / Sec. 5 (Ψ_a PSD, Ψ_b holds what can
+    destabilize).
 
     𝓛_B = L_B P + N;  Ψ_a = [[L_Ã L⁻¹ L_Ã, L_Ã L⁻¹ 𝓛_B], [𝓛_Bᵀ L⁻¹ L_Ã, 𝓛_Bᵀ L⁻¹ 𝓛_B]];
     Ψ_b = diag(−L_Ã, −Pᵀ L_B P + sym(N P)).
@@ -93,7 +95,7 @@ def overlap_hessian_split(L_finger_tilde, L_part, L_rel_inv, n, rho):
 
 
 def planar_overlap_gradient(rho, n):
-    """Planar ∇δ = −(n; ρ × n) on (vx, vy, ω) (FORMULAS §5 with Eq. 9).
+    """Planar ∇δ = −(n; ρ × n) on (vx, vy, ω) (docs/theory.md §5 with Eq. 9).
 
     rho : (..., 2) m;  n : (..., 2) unit into the part  ->  (..., 3)
     """
@@ -104,7 +106,7 @@ def planar_overlap_gradient(rho, n):
 
 
 def planar_overlap_hessian(r_finger_tilde, r_part, n, rho):
-    """Planar D²δ on (vx, vy, ω) (FORMULAS §5, Cor. 4.2; the scan's factor 2 is spurious).
+    """Planar D²δ on (vx, vy, ω) (docs/theory.md §5, Cor. 4.2; the scan's factor 2 is spurious).
 
     D²δ = 1/(r_Ã + r_B) [[−n̄ n̄ᵀ, (r_B − ρ) n̄], [(r_B − ρ) n̄ᵀ, (r_B − ρ)(r_Ã + ρ)]],
     ρ = −(ρ_vec · n), n̄ = R(−π/2) n. Written with κ_B = 1/r_B so that a flat face (r_B = ±inf)
@@ -134,7 +136,7 @@ def planar_overlap_hessian(r_finger_tilde, r_part, n, rho):
 
 
 def stiffness_matrix(stiffness, force, gradients, hessians):
-    """K = Σ_i [ f'_i ∇δ_i ∇δ_iᵀ + f_i Ψ_i ] and its two parts (FORMULAS §2, Eq. 10).
+    """K = Σ_i [ f'_i ∇δ_i ∇δ_iᵀ + f_i Ψ_i ] and its two parts (docs/theory.md §2, Eq. 10).
 
     stiffness : (..., m) float, N/m    f'_i(δ_i0)
     force     : (..., m) float, N      f_i(δ_i0)
@@ -152,7 +154,7 @@ def stiffness_matrix(stiffness, force, gradients, hessians):
 
 
 def equilibrium_residual(force, gradients):
-    """Σ_i f_i ∇δ_i (FORMULAS §2): zero at an equilibrium grasp.
+    """Σ_i f_i ∇δ_i (docs/theory.md §2): zero at an equilibrium grasp.
 
     force : (..., m) N;  gradients : (..., m, d)  ->  (..., d), units (N, N·m)
     """
@@ -161,14 +163,14 @@ def equilibrium_residual(force, gradients):
 
 
 def scaling_matrix(length, dim=6):
-    """S = diag(I, ℓ I) (FORMULAS §8); dim 6 (3-D) or 3 (planar).  length : float, m."""
+    """S = diag(I, ℓ I) (docs/theory.md §8); dim 6 (3-D) or 3 (planar).  length : float, m."""
     half = 3 if dim == 6 else 2
     diag = np.concatenate([np.ones(half), np.full(dim - half, float(length))])
     return np.diag(diag)
 
 
 def scaled_stiffness(K, length, k0):
-    """K̄ = S⁻¹ K S⁻¹ / k0, dimensionless (FORMULAS §8).
+    """K̄ = S⁻¹ K S⁻¹ / k0, dimensionless (docs/theory.md §8).
 
     K : (..., d, d) with d = 6 or 3;  length : m;  k0 : N/m
     """
@@ -178,7 +180,7 @@ def scaled_stiffness(K, length, k0):
 
 
 def scaled_hessian(hessian, length, delta_bar):
-    """Ψ̄ = δ̄0 S⁻¹ Ψ S⁻¹ (FORMULAS §8), dimensionless.
+    """Ψ̄ = δ̄0 S⁻¹ Ψ S⁻¹ (docs/theory.md §8), dimensionless.
 
     hessian : (..., d, d);  length : m;  delta_bar : (...) dimensionless δ̄0 = f_T / k0
     """

@@ -3,7 +3,8 @@
 Array convention (trimesh's habit, stated once): a batch of m contacts is stored in rows —
 normals (m, 3), principal curvatures (m, 2), principal directions (m, 2, 3), 3x3 tangent-plane
 maps (m, 3, 3). Every function broadcasts over leading axes. Units: lengths in m, curvatures in
-1/m. Normals point INTO the part; a curvature is positive where that body is convex (FORMULAS §1,
+1/m. Normals point INTO the part; a curvature is positive where that body is convex (docs/theory.md
+§1,
 §3). Weingarten maps are 3x3 symmetric matrices acting on T = n⊥ and zero along n.
 """
 
@@ -30,7 +31,7 @@ __all__ = [
 
 
 def skew(x):
-    """The skew matrix x^ with x^ y = x × y (FORMULAS §1).
+    """The skew matrix x^ with x^ y = x × y (docs/theory.md §1).
 
     x : (..., 3) float  ->  (..., 3, 3) float
     """
@@ -59,7 +60,7 @@ def tangent_basis(n):
 
 
 def weingarten(curvatures, directions):
-    """Weingarten map L = Σ_k κ_k d_k d_kᵀ (FORMULAS §3).
+    """Weingarten map L = Σ_k κ_k d_k d_kᵀ (docs/theory.md §3).
 
     curvatures : (..., 2) float, 1/m   principal curvatures, + where the body is convex
     directions : (..., 2, 3) float     unit principal directions, ⟂ n and to each other
@@ -98,7 +99,8 @@ def cylinder_weingarten(radius, axis, n):
 
 
 def shrunk_weingarten(L, delta0):
-    """Weingarten map of the imaginary finger Ã: the finger shrunk uniformly by δ0 (FORMULAS §3).
+    """Weingarten map of the imaginary finger Ã: the finger shrunk uniformly by δ0 (docs/theory.md
+    §3).
 
     Each principal curvature κ becomes κ / (1 − δ0 κ), i.e. L_Ã = L (I − δ0 L)⁻¹ (L and
     (I − δ0 L)⁻¹ commute; along n, L is zero and the factor is 1).
@@ -196,7 +198,8 @@ def tangent_eigen(L, n):
 
 
 def relative_curvature(L_finger, L_part, n, labels=None):
-    """Relative curvature L_rel = L_finger + L_part on T, checked positive definite (FORMULAS §3).
+    """Relative curvature L_rel = L_finger + L_part on T, checked positive definite (docs/theory.md
+    §3).
 
     L_finger, L_part : (m, 3, 3) float, 1/m
     n                : (m, 3) unit normals into the part

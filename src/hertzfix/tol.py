@@ -23,7 +23,7 @@ class Tolerances:
     #: eigenvalue below ``pd_rel`` times the largest curvature magnitude involved is conforming.
     #: 1e-9 leaves 6–7 digits of the 2x2 inverse intact in double precision.
     pd_rel: float = 1e-9
-    #: Eccentricity below which β1..β3 use their series limit (FORMULAS §6): at e = 1e-4 the
+    #: Eccentricity below which β1..β3 use their series limit (docs/theory.md §6): at e = 1e-4 the
     #: closed forms lose ~8 digits to cancellation in K − E, the series is exact to 1e-16.
     e_series: float = 1e-4
     #: Relative eigenvalue threshold for "positive definite" stiffness: λ_min(K̄) > stable_rel ·

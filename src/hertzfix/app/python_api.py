@@ -24,8 +24,10 @@ from hertzfix.errors import InvalidInput
 from hertzfix.grasp import Analysis, Grasp
 from hertzfix.materials import parse_material
 from hertzfix.part import UNITS, Part, part_from_trimesh
-from hertzfix.planners.api import PlanResult, plan_part, write_plan
+from hertzfix.planners.api import PlanResult, plan_part
 from hertzfix.planners.problem import PlanSettings
+
+from .plan_files import write_plan
 
 __all__ = ["Plan", "plan", "make_settings", "LENGTH_OPTIONS"]
 

@@ -45,9 +45,10 @@ import numpy as np
 
 from hertzfix.errors import HertzfixError, InvalidInput, InvalidPart
 from hertzfix.io import write_bytes_atomic, write_json_atomic
+from hertzfix.planners.api import FINISH_SHARE, PLAN_FORMAT, PlanResult, plan_part, settings_hash
+from hertzfix.planners.problem import PlanSettings
 
-from .api import FINISH_SHARE, PLAN_FORMAT, PlanResult, plan_part, settings_hash, write_plan
-from .problem import PlanSettings
+from .plan_files import write_plan
 
 __all__ = ["PartRecord", "SUMMARY_FORMAT", "PART_SUFFIXES", "DASK_HINT", "find_parts",
            "output_names", "plan_one", "plan_batch", "plan_part_distributed", "connect",
@@ -283,7 +284,7 @@ def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None
     ``dask.distributed.Client`` to run on (not closed here); workers : without a client, the
     number of local worker processes (default: the usable cores; 1, or a single part to plan:
     an in-process loop; no Dask needed either way); progress : ``progress(stage, fraction)`` (e.g.
-    :class:`hertzfix.progress.Progress`); units : of the part files; force : overwrite plans of
+    :class:`hertzfix.app.progress.Progress`); units : of the part files; force : overwrite plans of
     other files found in a part's folder; html : write each part's plan.html.
 
     Returns the records in the order of the parts. On KeyboardInterrupt the tasks are cancelled,
@@ -446,8 +447,7 @@ def _run_on(client, todo, paths, names, done, task):
 
 def _build_task(path, settings, units):
     from hertzfix.part import load_part
-
-    from .problem import build_problem
+    from hertzfix.planners.problem import build_problem
 
     t0 = time.perf_counter()
     part = load_part(path, units=units)
@@ -468,7 +468,7 @@ def _search_task(built, k, restarts, deadline):
     """Task k of the search: the configured planner with ``restarts`` restarts and task k's
     random stream. Returns (indices, quality, restart qualities, trace events, evaluations,
     cut by the time limit)."""
-    from .base import Evaluator, Trace, get_planner
+    from hertzfix.planners.base import Evaluator, Trace, get_planner
 
     problem, _ = built
     s = problem.settings
@@ -482,9 +482,9 @@ def _search_task(built, k, restarts, deadline):
 
 
 def _finish_task(built, indices, deadline):
-    from .base import Evaluator, Trace
-    from .finish import finish
-    from .refine import refine_contacts
+    from hertzfix.planners.base import Evaluator, Trace
+    from hertzfix.planners.finish import finish
+    from hertzfix.planners.refine import refine_contacts
 
     problem, _ = built
     # A pickled trimesh keeps its cached rtree of triangles but rtree indexes unpickle empty
@@ -543,8 +543,7 @@ def plan_part_distributed(path, settings: PlanSettings, client, units: str = "mm
     best_k = max(range(len(outcomes)), key=lambda k: (outcomes[k][1], -k))
     indices, q_search = outcomes[best_k][0], outcomes[best_k][1]
     from hertzfix.errors import PlanningError
-
-    from .base import Trace
+    from hertzfix.planners.base import Trace
 
     if indices is None or not np.isfinite(q_search) or q_search <= -1e9:
         raise PlanningError(f"no set of {settings.contacts} candidate contacts admits an "

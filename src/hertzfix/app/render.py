@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 
-from .errors import InvalidInput
-from .io import write_bytes_atomic
+from hertzfix.errors import InvalidInput
+from hertzfix.io import write_bytes_atomic
 
 __all__ = ["DISPLAY_UNITS", "display_mesh", "render_plan", "render_convergence"]
 

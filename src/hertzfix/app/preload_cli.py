@@ -16,14 +16,14 @@ import warnings
 
 import numpy as np
 
-from .equilibrium import nearest_equilibrium
-from .errors import InvalidInput
-from .grasp import Grasp, hessians_at
-from .limits import require_known
-from .preload import scaled_weight, stiffest_preload
-from .quality import characteristic_length, spatial_inertia
+from hertzfix.equilibrium import nearest_equilibrium
+from hertzfix.errors import InvalidInput
+from hertzfix.grasp import Grasp, hessians_at
+from hertzfix.limits import force_limits
+from hertzfix.preload import scaled_weight, stiffest_preload
+from hertzfix.quality import characteristic_length, spatial_inertia
 
-__all__ = ["choose_preload", "MIN_FORCE_FRACTION", "force_limits", "refuse_stress_fraction"]
+__all__ = ["choose_preload", "MIN_FORCE_FRACTION", "refuse_stress_fraction"]
 
 #: Smallest force of any contact, as a fraction of the smallest force limit: "every contact
 #: loaded" (DESIGN.md) with a margin that survives solver tolerances (forces accurate to ~1e-8).
@@ -36,18 +36,6 @@ def refuse_stress_fraction(args):
         raise InvalidInput("--stress-fraction is no longer supported: contacts are now limited to "
                            "first yield of the weaker body divided by --safety-factor S (default "
                            "1.5), with --criterion tresca (default) or von-mises")
-
-
-def force_limits(grasp: Grasp, criterion="tresca", safety_factor=1.5, need_stress=True):
-    """Largest force of every contact (m,) N (docs/theory.md §6, §6b), with the gradients, the
-    Hertz laws, E* and the limits.PointLimits. ``need_stress``: refuse (naming the body and the
-    field) if a yield strength is unknown; else fall back to the validity limit there."""
-    lim, law, yl, grads, E_star = grasp.force_limits(criterion, safety_factor)
-    f_max = lim.force_limit
-    if need_stress:
-        require_known(yl, f_max, "--preload")
-    f_max = np.where(np.isfinite(f_max), f_max, lim.force_validity)
-    return f_max, grads, law, E_star, lim
 
 
 def choose_preload(grasp: Grasp, args):

@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import HertzfixError
+from hertzfix.errors import HertzfixError
 
 __all__ = ["BROWSER_FLAGS", "find_chromium", "load_page", "PageReport", "BrowserError"]
 

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import HertzfixError, InvalidInput
-from .io import write_bytes_atomic
+from hertzfix.errors import HertzfixError, InvalidInput
+from hertzfix.io import write_bytes_atomic
 
 __all__ = [
     "MAX_DISPLAY_FACES",
@@ -149,7 +149,7 @@ def cone_mesh(apex, direction, length, radius, segments=16):
 
     apex : (3,) m; direction : (3,) unit vector from the base towards the apex; length, radius m.
     """
-    from .surface import tangent_basis
+    from hertzfix.surface import tangent_basis
 
     d = np.asarray(direction, float)
     d = d / np.linalg.norm(d)
@@ -613,7 +613,7 @@ def _loads_panel(loads) -> str:
 
 
 def _asset(name) -> str:
-    return resources.files("hertzfix").joinpath(name).read_text(encoding="utf-8")
+    return resources.files("hertzfix.app").joinpath(name).read_text(encoding="utf-8")
 
 
 def _plotly_js() -> str:
@@ -708,7 +708,7 @@ def plan_mesh(grasp_file):
     """
     import hashlib
 
-    from .part import load_part
+    from hertzfix.part import load_part
 
     try:
         plan = json.loads(Path(grasp_file).read_text(encoding="utf-8"))

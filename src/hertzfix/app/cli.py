@@ -16,7 +16,7 @@ import warnings
 
 import numpy as np
 
-from .errors import HertzfixError
+from hertzfix.errors import HertzfixError
 
 __all__ = ["main", "build_parser"]
 
@@ -84,7 +84,7 @@ def _mult(x):
 
 def format_loads(results, locating) -> str:
     """The per-case tables of ``analyze --loads`` (displacements in µm) and the locating
-    errors (FORMULAS §11)."""
+    errors (docs/theory.md §11)."""
     lines = []
     for r in results:
         state = "holds" if r.holds else "DOES NOT HOLD"
@@ -117,8 +117,8 @@ def format_loads(results, locating) -> str:
 
 
 def cmd_analyze(args) -> int:
-    from .grasp import analyze
-    from .io import analysis_to_dict, load_grasp, write_json_atomic
+    from hertzfix.grasp import analyze
+    from hertzfix.io import analysis_to_dict, load_grasp, write_json_atomic
 
     grasp = load_grasp(args.grasp, require_preload=args.preload is None)
     if any(f.material.name == "steel" for f in grasp.fingers):
@@ -141,11 +141,11 @@ def cmd_analyze(args) -> int:
         raise
     out = analysis_to_dict(analysis)
     out.update(extra)
-    from .locating import locating_report, locating_to_dict
+    from hertzfix.locating import locating_report, locating_to_dict
 
     results, points = None, {}
     if args.loads:
-        from .loads import analyze_loads, contact_force_limits, load_loads, loads_to_dict
+        from hertzfix.loads import analyze_loads, contact_force_limits, load_loads, loads_to_dict
 
         loads = load_loads(args.loads)
         points = loads.points
@@ -178,8 +178,9 @@ def cmd_analyze(args) -> int:
 def _write_analysis_page(path, grasp_file, grasp, analysis_dict):
     """``analyze --html``: the page of a grasp and its analysis; when the grasp file is a plan,
     its part (if the file is found unchanged) and its plan facts come along."""
+    from hertzfix.io import grasp_to_dict
+
     from .html import plan_mesh, write_page
-    from .io import grasp_to_dict
 
     page = {"grasp": grasp_to_dict(grasp), "analysis": analysis_dict,
             "title": os.path.basename(grasp_file)}
@@ -192,7 +193,7 @@ def _write_analysis_page(path, grasp_file, grasp, analysis_dict):
 
 def _floats(text, n_min, n_max, what):
     """Comma-separated finite numbers (n_min..n_max of them); InvalidInput names the option."""
-    from .errors import InvalidInput
+    from hertzfix.errors import InvalidInput
 
     try:
         vals = [float(x) for x in text.split(",")]
@@ -226,7 +227,7 @@ def _objective(text):
 
 def _load_settings(args):
     """(objective, loads dict or None, deflection point or None) from the plan options."""
-    from .errors import InvalidInput
+    from hertzfix.errors import InvalidInput
 
     objective, point = args.objective, None
     if objective.startswith("deflection:"):
@@ -236,7 +237,7 @@ def _load_settings(args):
                                "and the named point)")
     loads = None
     if args.loads:
-        from .loads import load_loads_dict
+        from hertzfix.loads import load_loads_dict
 
         loads = load_loads_dict(args.loads)
         if point is not None and point not in loads.get("points", {}):
@@ -248,7 +249,7 @@ def _load_settings(args):
 
 def _contacts(text):
     """--contacts: an integer >= 7, refused at parsing with the message PlanSettings gives."""
-    from .planners.problem import contacts_problem
+    from hertzfix.planners.problem import contacts_problem
 
     try:
         n = int(text)
@@ -272,10 +273,10 @@ def _nonnegative(text):
 
 def plan_settings(args):
     """PlanSettings from the ``plan`` options (lengths converted from --units to metres)."""
-    from .errors import InvalidInput
-    from .materials import parse_material
-    from .part import UNITS
-    from .planners import PlanSettings
+    from hertzfix.errors import InvalidInput
+    from hertzfix.materials import parse_material
+    from hertzfix.part import UNITS
+    from hertzfix.planners import PlanSettings
 
     if args.units not in UNITS:
         raise InvalidInput(f"--units must be one of {', '.join(UNITS)}, got {args.units!r}")
@@ -322,7 +323,7 @@ def _edge_settings(args, u):
     (degrees)."""
     import math
 
-    from .errors import InvalidInput
+    from hertzfix.errors import InvalidInput
 
     margin = 1e-3 if getattr(args, "edge_margin", None) is None else args.edge_margin * u
     angle = getattr(args, "sharp_angle", None)
@@ -335,7 +336,7 @@ def _edge_settings(args, u):
 def _face_list(text, what):
     """[issue 13] "3,7,12" -> (3, 7, 12): face indices (integers >= 0), as ``hertzfix faces``
     numbers them; None -> ()."""
-    from .errors import InvalidInput
+    from hertzfix.errors import InvalidInput
 
     if not text:
         return ()
@@ -359,7 +360,7 @@ class _UnitsAction(argparse.Action):
 
 def _load_step_part(args):
     """[issue 13] Load the STEP file of ``plan``/``faces`` (one-line hint if OCP is missing)."""
-    from .step import load_step, require_ocp
+    from hertzfix.step import load_step, require_ocp
 
     require_ocp()
     return load_step(args.part, units=args.units if getattr(args, "units_explicit", False)
@@ -397,7 +398,7 @@ def format_faces(part) -> str:
 
 def cmd_faces(args) -> int:
     """[issue 13] ``hertzfix faces part.step``: list the B-rep faces (optionally as JSON)."""
-    from .io import write_json_atomic
+    from hertzfix.io import write_json_atomic
 
     part = _load_step_part(args)
     if args.json:
@@ -423,7 +424,7 @@ def _check_out_dir(out, part_sha, force):
     """Refuse to overwrite another part's plan without --force (inputs and results are kept)."""
     from pathlib import Path
 
-    from .errors import InvalidInput
+    from hertzfix.errors import InvalidInput
 
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -445,8 +446,10 @@ def cmd_plan(args) -> int:
     import hashlib
     from pathlib import Path
 
-    from .errors import InvalidPart
-    from .planners.api import FINISH_RESERVE, plan_part, write_plan
+    from hertzfix.errors import InvalidPart
+    from hertzfix.planners.api import FINISH_RESERVE, plan_part
+
+    from .plan_files import write_plan
     from .progress import Progress
 
     settings = plan_settings(args)
@@ -456,7 +459,7 @@ def cmd_plan(args) -> int:
     except OSError as exc:
         raise InvalidPart(f"{path}: cannot read: {exc.strerror or exc}") from None
     _check_out_dir(args.out, sha, args.force)
-    from .step import is_step
+    from hertzfix.step import is_step
 
     t_load = time.perf_counter()
     part = _load_step_part(args) if is_step(path) else path      # [issue 13]
@@ -476,7 +479,7 @@ def cmd_plan(args) -> int:
     a = result.finished.analysis
     if not args.quiet:
         unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"
-        from .planners.evaluate import INFEASIBLE
+        from hertzfix.planners.evaluate import INFEASIBLE
 
         spread = [q for q in result.restarts if np.isfinite(q) and q > INFEASIBLE]
         print(f"planned {settings.contacts} contacts on {path.name} in "
@@ -534,7 +537,7 @@ def _verification_lines(ver):
 def cmd_plan_batch(args) -> int:
     from pathlib import Path
 
-    from .planners.batch import connect, plan_batch, require_distributed
+    from .library import connect, plan_batch, require_distributed
     from .progress import Progress
 
     settings = plan_settings(args)
@@ -574,7 +577,7 @@ def _warn_structural_tips():
 
 
 def _material_names():
-    from .materials import MATERIALS
+    from hertzfix.materials import MATERIALS
 
     return list(MATERIALS)
 

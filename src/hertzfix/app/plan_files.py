@@ -1,0 +1,69 @@
+"""Plan files: a plan's folder — plan.png, convergence.png, plan.html and plan.json.
+
+The application layer's writer of what ``hertzfix plan`` and ``hf.Plan.save`` leave on disk
+(each file atomically, plan.json last: a folder whose plan.json exists holds a complete plan).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hertzfix.io import write_json_atomic
+from hertzfix.planners.api import PlanResult
+
+from .html import write_page
+from .render import render_convergence, render_plan
+
+__all__ = ["write_plan"]
+
+
+def _load_subtitle(result: PlanResult) -> str:
+    """The load results for plan.png: cases held and the smallest margin."""
+    if result.loads is None:
+        return ""
+    cases = result.loads["cases"]
+    mults = [x for c in cases for x in (c["lift_off_multiplier"], c["stress_multiplier"])
+             if x is not None]
+    low = f", smallest margin {min(mults):.3g}×" if mults else ""
+    text = f"; {len(cases)} load cases hold{low}"
+    d = result.loads.get("deflection")
+    if d and d["worst_m"] is not None:
+        text += f"; worst |u_{d['point']}| {d['worst_m'] * 1e6:.3g} µm"
+    return text
+
+
+def write_plan(result: PlanResult, out_dir, render=True, html=None) -> dict:
+    """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html and then DIR/plan.json, each
+    atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
+    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). Returns the
+    plan dict."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = result.to_dict()
+    p = result.problem
+    g = result.finished.grasp
+    a = result.finished.analysis
+    if render:
+        unit = "Hz" if p.settings.objective == "frequency" else ""
+        render_plan(out / "plan.png", p.part.mesh, g.points, g.normals, g.forces,
+                    title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
+                          f"{p.settings.tip_radius * 1e3:.3g} mm",
+                    subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
+                             f"(stable: {'yes' if a.stable else 'no'})" + _load_subtitle(result),
+                    stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
+                    units="mm",
+                    face_labels=[f"{c.get('face', c.get('region'))} {c['surface']}"
+                                 for c in data["geometry"]["contacts"]]
+                    if "geometry" in data else None)        # [issue 13] label the faces
+        curves = result.trace.curves()
+        if curves:
+            render_convergence(out / "convergence.png", curves,
+                               title=f"{p.settings.planner}: best quality against time",
+                               ylabel="lowest natural frequency (Hz)"
+                               if p.settings.objective == "frequency" else "λ_min of K̄")
+    if render if html is None else html:
+        write_page(out / "plan.html", data, p.part.mesh)
+    write_json_atomic(out / "plan.json", data)
+    return data
