@@ -62,9 +62,27 @@ def resolve_jobs(jobs, restarts: int) -> int:
 
 def restart_seeds(rng: np.random.Generator, restarts: int) -> list[np.random.SeedSequence]:
     """One independent seed per restart, drawn once from ``rng`` (so a seeded plan is
-    reproducible and restart r is the same whichever process runs it)."""
-    root = np.random.SeedSequence(int(rng.integers(2**63)))
-    return root.spawn(restarts)
+    reproducible and restart r is the same whichever process runs it): the children of
+    SeedSequence(e) for e drawn from ``rng``, made as they are needed (a search may ask for
+    unlimited restarts), so restart r's seed does not depend on ``restarts``."""
+    return _Seeds(int(rng.integers(2**63)), restarts)
+
+
+class _Seeds:
+    """The lazy list SeedSequence(root).spawn(n): item r is SeedSequence(root, spawn_key=(r,))."""
+
+    def __init__(self, root: int, n: int):
+        self.root, self.n = root, n
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, r):
+        if isinstance(r, slice):
+            return [self[i] for i in range(*r.indices(self.n))]
+        if not 0 <= r < self.n:
+            raise IndexError(r)
+        return np.random.SeedSequence(self.root, spawn_key=(r,))
 
 
 def one_blas_thread():
@@ -134,8 +152,13 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
         base = evals_total = trace.evaluations
         with ProcessPoolExecutor(n_jobs, mp_context=_context(), initializer=_init_worker,
                                  initargs=(planner.name, problem, counter)) as pool:
-            pending = {pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline)
-                       for r in range(restarts)}
+            # restarts are handed out as workers free up (at most 2 queued per worker), and
+            # none after the deadline: a search may ask for unlimited restarts
+            def submit(r):
+                return pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline)
+
+            nxt = min(restarts, 2 * n_jobs)
+            pending = {submit(r) for r in range(nxt)}
             done = 0
             while pending:
                 finished, pending = wait(pending, timeout=POLL, return_when=FIRST_COMPLETED)
@@ -146,6 +169,9 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                     if idx is not None:
                         results[r] = (idx, q)
                         trace.events.extend(events)
+                    if nxt < restarts and not evaluator.out_of_time():
+                        pending.add(submit(nxt))
+                        nxt += 1
                 if progress:
                     progress(f"searching: {done}/{restarts} restarts, "
                              f"{base + counter.value:,} sets", done / restarts)
