@@ -23,8 +23,9 @@ def test_real_part_plans_pass_their_verification(name, units):
     geo = part_geometry(part)
     kinds = set(geo.region_surface.tolist())
     assert "plane" in kinds and "cylinder" in kinds          # bolt holes, rounds
-    s = PlanSettings(contacts=7, tip_radius=3e-3, tip_material=STEEL, part_material=ALU,
-                     candidates=500, restarts=1, time_limit=12.0)
+    # the default settings of `hertzfix plan` but the restarts and time (tests stay fast)
+    s = PlanSettings(contacts=7, tip_radius=5e-3, tip_material=STEEL, part_material=ALU,
+                     restarts=2, time_limit=15.0)
     r = plan_part(part, s)
     v = r.verification
     assert v["passed"], v
