@@ -40,7 +40,7 @@ def _warm():
 
 
 def _time_batch(parts, settings, runs, **kw):
-    from hertzfix.planners import plan_batch
+    from hertzfix.app.library import plan_batch
 
     walls, counts = [], None
     for _ in range(runs):

@@ -126,7 +126,7 @@ def _die_on_one(i):
 
 
 def test_a_dying_local_process_fails_only_its_part():
-    from hertzfix.planners import batch
+    from hertzfix.app import library as batch
 
     got = {}
     batch._run_local([0, 1, 2], 2, ["p0", "p1", "p2"], ["p0", "p1", "p2"],

@@ -18,8 +18,9 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
+from hertzfix.app import library as batch  # noqa: E402
 from hertzfix.app.cli import build_parser, main, plan_settings  # noqa: E402
-from hertzfix.planners import batch, plan_batch  # noqa: E402
+from hertzfix.app.library import plan_batch  # noqa: E402
 
 PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"
 HOUSING = PARTS / "housing.stl"
