@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzfix.errors import PlanningError
+from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.io import analysis_to_dict, grasp_to_dict
 from hertzfix.part import Part, load_part
 
@@ -92,9 +92,10 @@ class PlanResult:
             analysis["locating"] = self.loads["locating"]
         geometry = self._geometry_dict()
         grasp = grasp_to_dict(self.finished.grasp)
-        for c, extra in zip(grasp["contacts"], geometry.get("geometry", {}).get("contacts", []),
-                            strict=True):
-            c.update(extra)               # [issue 13] "face": 12, "surface": "cylinder"
+        extras = geometry.get("geometry", {}).get("contacts", [])
+        if len(extras) == len(grasp["contacts"]):    # [issue 13] "face": 12, "surface": ...
+            for c, extra in zip(grasp["contacts"], extras, strict=True):
+                c.update(extra)
         return {
             "format": PLAN_FORMAT,
             "grasp": grasp,
@@ -210,7 +211,16 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         contacts = refined if refined is not None else problem.terms.take(plan.indices)
         say("stiffest preload", 0.9)
         t = time.perf_counter()
-        fin = finish(problem, contacts)
+        try:
+            fin = finish(problem, contacts)
+        except InfeasiblePreload:
+            # the screening's equilibrium is approximate (Dykstra, docs/theory.md §15); a set it
+            # passed, or its refinement, may have no exact one: fall back to the searched set
+            if refined is None:
+                raise
+            say("refined contacts lost equilibrium; using the searched ones", 0.9)
+            contacts = problem.terms.take(plan.indices)
+            fin = finish(problem, contacts)
         timings["preload_and_analysis"] = (timings.get("preload_and_analysis", 0.0)
                                            + time.perf_counter() - t)
         say("verifying", 0.95)

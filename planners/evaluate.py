@@ -27,6 +27,12 @@ __all__ = ["Screen", "screen", "screen_swaps", "equilibrium_forces", "well_posed
 #: linearly; 1e-7 is reached in < 300 sweeps on the sets met in practice, and far below what
 #: moves λ_min (the final plan is re-solved exactly).
 EQ_TOL = 1e-7
+#: The same for a set of d + 1 contacts whose gradients do not span all d motions: its
+#: equilibrium lies in a null space of dimension >= 2 that Dykstra approaches only linearly, and
+#: a set with no exact equilibrium (seen: a shaft held on its cylinder and one side of its flat,
+#: rel 1.7e-10, rejected by the exact LP of the final program) passes 1e-7. Such a set restrains
+#: a motion only through curvature (λ_min ~ 0), so demanding round-off costs the search nothing.
+EQ_TOL_DEFICIENT = 1e-12
 #: Null vectors whose entries change sign (beyond this fraction of the largest) cannot preload
 #: every contact: the set is not in force closure.
 SIGN_TOL = 1e-9
@@ -118,6 +124,8 @@ def equilibrium_forces(G, f_max, f_min, total=None, iterations=400):
         general = np.ones(B, dtype=bool)
     if np.any(general):
         f, ok, res = _dykstra(G[general], f_max[general], f_min[general], total, iterations)
+        if m == d + 1:                 # rank-deficient sets of d + 1: exact equilibrium only
+            ok &= res <= EQ_TOL_DEFICIENT
         forces[general] = f
         feasible[general] = ok
         margin[general] = np.where(ok, 0.0, -np.minimum(res, 1.0))

@@ -117,7 +117,8 @@ def test_cylinder_finger_round_trips_and_refuses_preload_programs():
     d["contacts"][0]["finger"]["depth_part"] = 0.03
     g = grasp_from_dict(d)
     g2 = grasp_from_dict(copy.deepcopy(grasp_to_dict(g)))
-    assert g2.fingers[0] == g.fingers[0]
+    for k in vars(g.fingers[0]):             # Finger compares by identity (eq=False): by field
+        np.testing.assert_equal(getattr(g2.fingers[0], k), getattr(g.fingers[0], k), err_msg=k)
     assert analyze(g2).contacts[0].line["depth_part"] == 0.03
     with pytest.raises(InvalidGrasp, match="contact 0 is a line contact"):
         g.contact_geometry()

@@ -136,7 +136,7 @@ def test_batch_equals_single_plans(client, tmp_path):
     single = tmp_path / "single"
     assert main(["plan", str(HOUSING), "--out", str(single), "--quiet", *UNCUT]) == 0
     ref = read(single / "plan.json")
-    assert not ref["search"]["cut_by_time_limit"]
+    assert not ref["search"]["cut_by_time_limit"], (ref["timings"], ref["search"].get("jobs"))
     s = settings(UNCUT)
     recs = plan_batch([HOUSING], s, tmp_path / "batch", client=client)
     assert recs[0].status == "ok"

@@ -485,6 +485,7 @@ def _finish_task(built, indices, deadline):
     from hertzfix.planners.base import Evaluator, Trace
     from hertzfix.planners.finish import finish
     from hertzfix.planners.refine import refine_contacts
+    from hertzfix.planners.verify import verify_plan
 
     problem, _ = built
     # A pickled trimesh keeps its cached rtree of triangles but rtree indexes unpickle empty
@@ -498,8 +499,12 @@ def _finish_task(built, indices, deadline):
     contacts = refined if refined is not None else problem.terms.take(indices)
     t = time.perf_counter()
     fin = finish(problem, contacts)
+    t_fin = time.perf_counter() - t
+    t = time.perf_counter()
+    ver = verify_plan(problem, contacts, fin, finish)     # the same checks as plan_part's
     return problem, fin, q_ref, trace.events, trace.evaluations, \
-        {"refine": t_refine, "preload_and_analysis": time.perf_counter() - t}
+        {"refine": t_refine, "preload_and_analysis": t_fin,
+         "verify": time.perf_counter() - t}, ver
 
 
 def plan_part_distributed(path, settings: PlanSettings, client, units: str = "mm",
@@ -550,8 +555,16 @@ def plan_part_distributed(path, settings: PlanSettings, client, units: str = "mm
                             "equilibrium preload on this part; try more contacts or candidates")
     # refinement may use what the search left of the plan's budget (as in plan_part)
     deadline = max(0.95 * budget - timings["search"], 0.05 * budget)
-    problem, fin, q_ref, events, evals, t_fin = client.submit(
+    problem, fin, q_ref, events, evals, t_fin, ver = client.submit(
         _finish_task, built, indices, deadline, pure=False).result()
+    if not fin.analysis.stable or not ver["passed"]:
+        from hertzfix.planners.verify import describe_failures
+
+        raise PlanningError("the best plan found "
+                            + ("does not hold the part stably" if not fin.analysis.stable
+                               else f"fails its verification ({describe_failures(ver)})")
+                            + "; no plan is reported (the distributed multistart does not "
+                            "replace contacts: plan the part with `hertzfix plan` to do so)")
     trace = Trace()
     offset = timings["load"] + timings["candidates"]
     for o in outcomes:
@@ -563,4 +576,5 @@ def plan_part_distributed(path, settings: PlanSettings, client, units: str = "mm
     timings["total"] = time.perf_counter() - t0
     restarts = [q for o in outcomes for q in o[2]]
     return PlanResult(problem, q_search, max(q_ref, q_search), fin, trace, restarts,
-                      trace.evaluations, timings, any(o[5] for o in outcomes))
+                      trace.evaluations, timings, any(o[5] for o in outcomes),
+                      contact_rows=np.asarray(indices), verification=ver)
