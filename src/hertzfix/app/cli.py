@@ -21,8 +21,6 @@ from hertzfix.errors import HertzfixError
 __all__ = ["main", "build_parser"]
 
 EXIT_USAGE = 2
-#: When the command started: ``plan --time-limit`` counts from here.
-_T0 = time.perf_counter()
 #: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png (measured
 #: ~1.5–2 s on the example parts, decimated above 20k faces) and to write plan.html (0.2–0.6 s
 #: for 1k–100k faces, benchmarks/bench_html.py).
@@ -467,7 +465,7 @@ def cmd_plan(args) -> int:
     bar = Progress(enabled=False if args.quiet else None)
     try:
         result = plan_part(part, settings, units=args.units, progress=bar,
-                           max_faces=args.max_faces, started=_T0,
+                           max_faces=args.max_faces, started=args.started,
                            reserve=FINISH_RESERVE + RENDER_RESERVE,
                            largest_body=getattr(args, "largest_body", False))
     finally:
@@ -746,11 +744,13 @@ def _print_warnings(caught):
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    started = time.perf_counter()   # ``plan --time-limit`` counts from here (each call: main may
+    parser = build_parser()         # run many times in one process, as in the tests)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse already printed a one-line usage error
         return int(exc.code or 0)
+    args.started = started
     try:
         # numpy's floating-point warnings are not for users: results are checked for finiteness
         # where they are made; our own warnings are printed once each, one line, after success
