@@ -8,7 +8,7 @@ returns a small :class:`PartRecord`; the caller rewrites ``OUT/summary.json`` an
 Executors: a plain in-process loop (one worker), a pool of local worker processes
 (``concurrent.futures``, no Dask needed; each part planned with one process, ``jobs=1``, unless
 the settings ask otherwise), or any ``dask.distributed.Client`` (e.g.
-``Client("tcp://host:8786")``, or one of a ``LocalCluster``: see ``_local_client``). With a
+``Client("tcp://host:8786")``, or one of a ``LocalCluster``). With a
 remote cluster, OUT must be a folder the workers see under the same path (they write there),
 and so must the part files.
 
@@ -259,20 +259,6 @@ def _default_workers() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
-
-
-def _local_client(n_workers: int):
-    """A LocalCluster of n worker processes (1 thread each, no dashboard) and its Client."""
-    import logging
-
-    distributed = require_distributed()
-    cluster = distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.ERROR)
-    try:
-        return distributed.Client(cluster), cluster
-    except BaseException:
-        cluster.close()
-        raise
 
 
 def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None, progress=None,
