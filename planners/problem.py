@@ -37,7 +37,8 @@ from hertzfix.part import (
     sample_candidates,
 )
 from hertzfix.quality import spatial_inertia
-from hertzfix.spin import unresisted_motions
+from hertzfix.regions import SHARP_ANGLE
+from hertzfix.spin import NEAR_ANGLE, nearly_unresisted, unresisted_motions
 from hertzfix.stiffness import scaling_matrix
 
 __all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms",
@@ -420,7 +421,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
                             f"{excluded['sampled']} sampled; excluded: "
                             + ", ".join(f"{k} {v}" for k, v in excluded.items() if k != "sampled")
                             + f") for {s.contacts} contacts; try a smaller tip or fewer keep-outs")
-    refuse_unresisted(cands.select(idx), terms.take(idx), com, length)
+    refuse_unresisted(cands.select(idx), terms.take(idx), com, length, part, s.sharp_angle)
     excluded["kept"] = len(idx)
     return Problem(part, s, cands.select(idx), terms.take(idx), com, mass, inertia, W, L_inv,
                    length, k0, E_star, allowable, p_allow, approach, None, excluded, geometry)
@@ -435,9 +436,13 @@ def edge_violation(cands: Candidates, a_max, edge_margin: float) -> np.ndarray:
             | (np.asarray(cands.boundary_distance) < a))
 
 
-def refuse_unresisted(cands: Candidates, terms: ContactSet, origin, length) -> None:
+def refuse_unresisted(cands: Candidates, terms: ContactSet, origin, length, part=None,
+                      sharp_angle: float | None = None) -> None:
     """PlanningError when the reachable candidates leave a motion exactly unresisted (a spin
-    about an axis of revolution, a sphere's centre, a slide along an extrusion; hertzfix.spin)."""
+    about an axis of revolution, a sphere's centre, a slide along an extrusion; hertzfix.spin),
+    or nearly: every candidate within :data:`hertzfix.spin.NEAR_ANGLE` of not resisting it (on a
+    mesh, a freeform candidate within half its facet's largest bend: a local fit cannot tell
+    the facets from the surface more finely)."""
     # no curvature test: a surface all of whose normals are reciprocal to one screw is invariant
     # under that screw motion (surfaces of revolution, cylinders, helicoids), so the first-order
     # null is the exact one (and the contact points lie on the facets, up to the chord error off
@@ -450,3 +455,29 @@ def refuse_unresisted(cands: Candidates, terms: ContactSet, origin, length) -> N
                             f"to move: {what}; frictionless contacts on them cannot hold it "
                             "(the part can spin/slide there) — make other faces reachable "
                             "(smaller tip, fewer keep-outs) or add a locating feature")
+    angle = np.full(len(cands), NEAR_ANGLE)
+    if part is not None and getattr(part.geometry, "kind", "") == "mesh":
+        free_form = np.asarray(cands.surface, dtype=str) == "freeform"
+        angle[free_form] = np.maximum(NEAR_ANGLE, 0.5 * facet_bend(part.mesh, sharp_angle)[
+            np.asarray(cands.face)[free_form]])
+    near = nearly_unresisted(cands.points, cands.normals, origin, length, angle)
+    if near is not None:
+        free, angle = near
+        surfaces = sorted(set(np.asarray(cands.surface, dtype=str).tolist()))
+        raise PlanningError(f"the reachable surfaces ({', '.join(surfaces)}) are within "
+                            f"{math.degrees(angle):.2g}° of leaving the part free to move: "
+                            f"{free.describe()}; frictionless contacts on them can barely resist "
+                            "it (on a mesh, what resists it is the faceting) — make other faces "
+                            "reachable (smaller tip, fewer keep-outs) or add a locating feature")
+
+
+def facet_bend(mesh, sharp_angle: float | None = None) -> np.ndarray:
+    """(faces,) float, rad: each facet's largest dihedral angle to a neighbour below the sharp
+    angle (0 where it has none): how coarsely the facets there sample a smooth surface."""
+    ang = np.asarray(mesh.face_adjacency_angles, dtype=float)
+    adj = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+    smooth = ang < (SHARP_ANGLE if sharp_angle is None else sharp_angle)
+    out = np.zeros(len(mesh.faces))
+    np.maximum.at(out, adj[smooth, 0], ang[smooth])
+    np.maximum.at(out, adj[smooth, 1], ang[smooth])
+    return out

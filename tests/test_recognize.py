@@ -210,3 +210,46 @@ def test_several_bodies_and_non_manifold_edges_are_refused_with_counts(tmp_path)
     trimesh.util.concatenate([a, d]).export(path)
     with pytest.raises(InvalidPart, match=r"1 separate body and [1-9]\d* non-manifold edges"):
         load_part(path, units="m")
+
+
+def chord_vertex_cylinder(radius=0.045, height=0.0063, sections=24):
+    """A closed cylinder whose rims carry, in every other segment, an extra vertex at the chord's
+    midpoint (as SolidWorks writes where another face's tessellation met the rim): those
+    vertices lie radius (1 − cos(π / sections)) inside the surface."""
+    th = np.arange(sections) * 2 * np.pi / sections
+    ring = []
+    for i, t in enumerate(th):
+        ring.append([radius * np.cos(t), radius * np.sin(t)])
+        if i % 2 == 0:
+            a, b = np.array([np.cos(t), np.sin(t)]), np.array([np.cos(t + th[1]),
+                                                                   np.sin(t + th[1])])
+            ring.append(0.5 * radius * (a + b))
+    ring = np.array(ring)
+    k = len(ring)
+    v = np.vstack([np.column_stack([ring, np.full(k, -height / 2)]),
+                   np.column_stack([ring, np.full(k, height / 2)]),
+                   [[0, 0, -height / 2], [0, 0, height / 2]]])
+    f = []
+    for i in range(k):
+        j = (i + 1) % k
+        f += [[i, j, k + j], [i, k + j, k + i], [2 * k, j, i], [2 * k + 1, k + i, k + j]]
+    mesh = trimesh.Trimesh(v, np.array(f), process=True)
+    assert mesh.is_watertight and mesh.volume > 0
+    return mesh
+
+
+def test_a_rim_with_vertices_on_its_chords_is_still_the_cylinder():
+    """Vertices on chords are 0.38 mm inside a R45 rim: no surface passes through every vertex
+    (a torus through the two rims did, with normals along the axis: refused by the facets), but
+    the cylinder through the others, with those on chords within their sagitta, is exact."""
+    mesh = chord_vertex_cylinder()
+    geo = MeshGeometry(mesh)
+    assert sorted(geo.region_surface.tolist()) == ["cylinder", "plane", "plane"]
+    info = [r for r in geo.regions() if r.surface == "cylinder"][0]
+    assert info.radii[0] == pytest.approx(0.045, rel=1e-9)
+    np.testing.assert_allclose(np.abs(info.axis_direction), [0, 0, 1], atol=1e-9)
+    c = geo.sample(200, seed=1)
+    side = c.surface == "cylinder"
+    radial = c.points[side, :2] / np.linalg.norm(c.points[side, :2], axis=1, keepdims=True)
+    np.testing.assert_allclose(c.normals[side, :2], -radial, atol=1e-9)   # inward, exact
+    assert np.abs(c.normals[side, 2]).max() < 1e-9

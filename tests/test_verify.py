@@ -4,6 +4,7 @@ preload keeps a/r <= 0.1; a verified plan's checks are recorded per contact."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -14,7 +15,7 @@ from hertzfix.errors import PlanningError
 from hertzfix.materials import parse_material
 from hertzfix.part import Part, load_part
 from hertzfix.planners import PlanSettings, build_problem
-from hertzfix.spin import screw_axis, unresisted_motions
+from hertzfix.spin import NEAR_ANGLE, nearly_unresisted, screw_axis, unresisted_motions
 
 STEEL, ALU = parse_material("steel"), parse_material("aluminium-6061")
 
@@ -86,3 +87,56 @@ def test_plan_on_a_block_is_verified_per_contact(tmp_path):
     d = r.to_dict()
     assert d["verification"]["worst"]["a_over_r"] == max(c["a_over_r"] for c in v["contacts"])
     assert isinstance(box, Part)
+
+
+def _ring_candidates(tilt_deg, seed=0, n=400):
+    """Points on a ring (R 20 mm, 6 mm thick) about the axis through (5, 0, 0) mm along y, with
+    inward normals tilted at random by up to ``tilt_deg``: what local fits of a faceted surface
+    of revolution give."""
+    rng = np.random.default_rng(seed)
+    th = rng.uniform(0, 2 * np.pi, n)
+    y = rng.uniform(-3e-3, 3e-3, n)
+    radial = np.column_stack([np.cos(th), np.zeros(n), np.sin(th)])
+    pts = np.array([5e-3, 0, 0]) + 0.02 * radial + np.column_stack([0 * y, y, 0 * y])
+    nrm = -radial + np.tan(np.radians(tilt_deg)) * rng.uniform(-1, 1, (n, 3))
+    top = rng.random(n) < 0.3                       # some on the flat faces, normals ∓y
+    nrm[top] = np.column_stack([0 * th[top], -np.sign(y[top]), 0 * th[top]])
+    pts[top, 1] = 3e-3 * np.sign(y[top])
+    return pts, nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+
+
+def test_a_faceted_spin_is_nearly_unresisted_and_a_real_feature_resists_it():
+    pts, nrm = _ring_candidates(0.5)
+    assert unresisted_motions(pts, nrm, np.zeros(3), 0.02) == []     # not exactly free
+    free, angle = nearly_unresisted(pts, nrm, np.zeros(3), 0.02)
+    assert angle <= math.radians(0.5 * math.sqrt(3)) + 1e-12 and angle < NEAR_ANGLE
+    assert free.pitch == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(np.abs(free.direction), [0, 1, 0], atol=2e-2)
+    np.testing.assert_allclose(free.point[[0, 2]], [5e-3, 0], atol=5e-4)
+    assert "rotation about the axis through [5.0" in free.describe()[:40] or \
+        free.describe().startswith("rotation about the axis through [")
+    # a flat at 30° to the revolution (a D-flat, a tooth flank): the spin is resisted
+    flat_n = np.array([[np.sin(np.radians(30)), 0.0, -np.cos(np.radians(30))]] * 5)
+    flat_p = np.array([[5e-3, 0, 0.02]] * 5) + np.linspace(-1e-3, 1e-3, 5)[:, None] * [1, 0, 0]
+    assert nearly_unresisted(np.vstack([pts, flat_p]), np.vstack([nrm, flat_n]),
+                             np.zeros(3), 0.02) is None
+    assert nearly_unresisted(*_ring_candidates(4.0), np.zeros(3), 0.02) is None
+
+
+def test_a_faceted_vase_held_only_on_its_revolved_faces_is_refused(tmp_path):
+    """A body of revolution with a curved (unrecognized) meridian: faceted, its facets would
+    resist the spin; the plan is refused naming the axis."""
+    z = np.linspace(-0.02, 0.02, 25)
+    r = 0.012 + 0.004 * np.cos(np.pi * z / 0.02) + 0.002 * z / 0.02
+    profile = np.column_stack([np.concatenate([[0], r, [0]]),
+                               np.concatenate([[z[0]], z, [z[-1]]])])
+    mesh = trimesh.creation.revolve(profile, sections=64)
+    assert mesh.is_watertight
+    part = as_part(mesh, tmp_path, "vase.stl")
+    with pytest.raises(PlanningError, match=r"rotation about the axis") as err:
+        build_problem(part, settings(tip_radius=1e-3))
+    import re
+    point, direction = (np.array(json.loads(g)) for g in re.search(
+        r"axis through (\[[^]]*\]) mm along (\[[^]]*\])", str(err.value)).groups())
+    assert abs(direction[2]) > math.cos(math.radians(1.0))        # the z axis, within 1°
+    assert np.hypot(point[0], point[1]) < 0.5                      # mm

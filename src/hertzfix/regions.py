@@ -66,6 +66,9 @@ FIT_TOLERANCE_REL: float = 2e-6
 #: A planar patch inside a smooth surface is a CAD plane when at least this many times larger
 #: than every patch it bends smoothly into (strips of a fillet are about equal, ratio ~1).
 FLAT_AREA_RATIO: float = 4.0
+#: A facet's normal counts in the checks of a fit when its altitude is at least this many fit
+#: tolerances (its normal then errs by under ~1/50 rad, about 1°).
+RELIABLE_ALTITUDE: float = 50.0
 #: Nearest region vertices in a freeform local fit: 6 unknowns, 20 points (about two rings).
 FREEFORM_NEIGHBOURS: int = 20
 #: Fewest vertices of a seed of region growing: a cylinder has 5 parameters; 8 vertices (three
@@ -125,10 +128,14 @@ class MeshGeometry:
         self._build()
 
     # ------------------------------------------------------------------------- segmentation
-    def _fit(self, faces: np.ndarray, kinds=None, polish: bool = True, chord_angle: float = 0.0):
+    def _fit(self, faces: np.ndarray, kinds=None, polish: bool = True, chord_angle: float = 0.0,
+             chords: bool = False):
         """Fit faces' vertices; with ``chord_angle`` α > 0 (rad) the tolerance grows by the
         sagitta r (1 − cos α/2) of a facet spanning α on the fitted radius r (meshes whose
-        vertices are not all on the surface, e.g. convex hulls or subdivided facets)."""
+        vertices are not all on the surface, e.g. convex hulls or subdivided facets). With
+        ``chords``, a piece that fits nothing is tried once more allowing vertices on chords
+        (:meth:`_fit_chord_vertices`). A curved fit the facets deny is refused
+        (:meth:`_facets_agree`)."""
         mesh = self.mesh
         verts = np.unique(np.asarray(mesh.faces)[faces])
         x = mesh.vertices[verts]
@@ -138,6 +145,10 @@ class MeshGeometry:
         tol = self.fit_tolerance + sag * self.scale
         row, res = rc.fit_surface(x, fn, fa, tol, centroids=mesh.triangles_center[faces],
                                   polish=polish, **kw)
+        if row is not None and row[0] != rc.PLANE and not self._facets_agree(row, faces):
+            row = None                 # a surface through the vertices that the facets deny
+        if row is None and chords:
+            row = self._fit_chord_vertices(faces, verts, kinds)
         if row is not None and chord_angle > 0 and row[0] != rc.PLANE:
             # the loose fit must be a curved surface the facets are chords of: radius within
             # the part's size, residual within its sagitta, and every facet (slivers aside:
@@ -150,6 +161,87 @@ class MeshGeometry:
             big = fa >= 0.01 * fa.mean()
             if np.any(dev[big] > chord_angle):
                 return None
+        return row
+
+    def _reliable(self, faces: np.ndarray) -> np.ndarray:
+        """(len(faces),) bool: facets whose normal is known to better than ~5°: altitude (2 ×
+        area / longest edge) at least :data:`RELIABLE_ALTITUDE` fit tolerances (a normal's error
+        is the vertices' rounding over the altitude; a µm-wide sliver of a 100 mm part still
+        qualifies, a degenerate needle does not)."""
+        tri = self.mesh.triangles[faces]
+        longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+        altitude = 2.0 * self.mesh.area_faces[faces] / np.maximum(longest, 1e-300)
+        return altitude >= RELIABLE_ALTITUDE * self.fit_tolerance
+
+    def _facets_agree(self, row: np.ndarray, faces: np.ndarray) -> bool:
+        """The fitted surface's normals at each reliable facet's vertices are within
+        :data:`MERGE_ANGLE` of the facet's normal: a CAD facet is a chord spanning less than that.
+        Vertices on two circles also lie on a torus whose tube turns 180° across each strip (its
+        normals along the axis where the strips' are radial): such a fit is refused."""
+        ok = self._reliable(faces)
+        if not ok.any():
+            return True
+        f = faces[ok]
+        tri = np.asarray(self.mesh.faces)[f]
+        verts, inv = np.unique(tri, return_inverse=True)
+        n = rc.evaluate_surfaces(row[None], self.mesh.vertices[verts],
+                                 np.zeros(len(verts), dtype=np.int64))[1][inv.reshape(-1, 3)]
+        cos = np.einsum("ikj,ij->ik", n, self.mesh.face_normals[f])
+        if row[0] != rc.SPHERE:        # a cone's apex (on the axis) has no normal
+            rho = rc._meridian(row[None], self.mesh.vertices[verts])[4]
+            cos = np.where((rho > self.fit_tolerance)[inv.reshape(-1, 3)], cos, 1.0)
+        return bool(np.all(cos >= math.cos(MERGE_ANGLE)))
+
+    def _fit_chord_vertices(self, faces: np.ndarray, verts: np.ndarray, kinds) -> np.ndarray | None:
+        """A sphere, cylinder or cone through most vertices, the others on CHORDS of it.
+
+        Exporters put some vertices on the chord between two surface vertices (where another
+        face's tessellation met a coarse rim: a T-vertex made conforming). Such a vertex lies on
+        the concave side of the surface by at most the sagitta κ L² / 8 of its longest edge L.
+        The fit is repeated on the vertices within a trimmed residual until those within the
+        tolerance determine it; it is accepted when at least half of the vertices are on it and
+        every other one is a chord vertex by that test (docs/theory.md §12).
+        """
+        curved = tuple(k for k in (rc.SPHERE, rc.CYLINDER, rc.CONE)
+                       if kinds is None or k in kinds)
+        if not curved or len(verts) < 2 * _MIN_SEED_VERTICES:
+            return None
+        mesh = self.mesh
+        x = mesh.vertices[verts]
+        fn, fa = mesh.face_normals[faces], mesh.area_faces[faces]
+        cen = mesh.triangles_center[faces]
+        zero = np.zeros(len(x), dtype=np.int64)
+        keep = np.ones(len(x), dtype=bool)
+        row = None
+        for _ in range(4):
+            row, _ = rc.fit_surface(x[keep], fn, fa, self.scale, kinds=curved, centroids=cen,
+                                    polish=True)
+            if row is None:
+                return None
+            d = rc.surface_distance(row[None], x, zero)
+            on = d <= self.fit_tolerance
+            if on.sum() >= max(0.5 * len(x), _MIN_SEED_VERTICES) and on[keep].all():
+                break
+            keep = d <= max(2.0 * float(np.median(d[keep])), self.fit_tolerance)
+            if keep.sum() < _MIN_SEED_VERTICES:
+                return None
+        else:
+            return None
+        off = ~on
+        if off.any():
+            # signed: a chord vertex is nearer the axis (centre) than the surface
+            proj, normal = rc.evaluate_surfaces(row[None], x[off], zero[off])[:2]
+            radial = np.einsum("ij,ij->i", x[off] - proj, normal) * row[11]
+            edges = np.asarray(mesh.edges_unique)
+            length = mesh.edges_unique_length
+            longest = np.zeros(len(mesh.vertices))
+            np.maximum.at(longest, edges[:, 0], length)
+            np.maximum.at(longest, edges[:, 1], length)
+            sag = longest[verts[off]] ** 2 / (8.0 * row[7]) + self.fit_tolerance
+            if np.any(radial > self.fit_tolerance) or np.any(d[off] > sag):
+                return None
+        if not self._facets_agree(row, faces):
+            return None
         return row
 
     def _build(self) -> None:
@@ -171,7 +263,7 @@ class MeshGeometry:
         corder, cbounds = _groups(coarse)
         for cpt in np.flatnonzero(n_pieces > 1):
             faces = corder[cbounds[cpt]:cbounds[cpt + 1]]
-            row = self._fit(faces)
+            row = self._fit(faces, chords=True)
             if row is not None and row[0] != rc.PLANE:
                 region[faces] = len(rows)
                 rows.append(row)
@@ -191,7 +283,7 @@ class MeshGeometry:
         self._atom_rows: dict = {}
         for p in range(len(bounds) - 1):
             faces = order[bounds[p]:bounds[p + 1]]
-            row = self._fit(faces)
+            row = self._fit(faces, chords=True)
             if row is None:
                 unresolved.append(faces)
                 continue

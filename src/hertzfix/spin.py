@@ -13,16 +13,25 @@ mesh the facets would resist it: that stiffness is an artefact, and the plan is 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Unresisted", "unresisted_motions", "screw_axis", "NULL_REL"]
+__all__ = ["Unresisted", "unresisted_motions", "nearly_unresisted", "screw_axis", "NULL_REL",
+           "NEAR_ANGLE"]
 
 #: Singular value of the candidates' scaled wrench matrix, relative to the largest, below which
 #: a twist counts as unresisted: recognized surfaces give normals exact to ~1e-12, so 1e-7 is
 #: far above their noise; a local freeform fit (normals good to ~1e-3) never reaches it.
 NULL_REL: float = 1e-7
+#: Largest angle (rad) between a candidate's normal and the plane normal to a twist's velocity
+#: there for which the twist still counts as unresisted on a mesh: 2°. A faceted surface of
+#: revolution whose facets are not recognized (local fits) leaves its spin within ~1° of
+#: unresisted; any feature that really resists it (a flat, a slot, a spoke, a tooth flank)
+#: tilts its normals by tens of degrees. A mode held only within 2° is at least ~30x softer
+#: (in frequency) than its contacts' normal stiffness would make it: the facets talking.
+NEAR_ANGLE: float = math.radians(2.0)
 #: |tᵀ Ψ_i t| relative to ‖Ψ_i‖ below which the curvature term does not resist either.
 CURVATURE_REL: float = 1e-6
 
@@ -113,3 +122,71 @@ def unresisted_motions(points, normals, origin, length, hessians=None) -> list[U
         point, direction, pitch = screw_axis(t, origin)
         out.append(Unresisted(t, point, direction, pitch))
     return out
+
+
+def nearly_unresisted(points, normals, origin, length,
+                      angle=NEAR_ANGLE) -> tuple[Unresisted, float] | None:
+    """The twist that every candidate resists least, when all resist it within ``angle``.
+
+    The twist t minimizing the largest |n_i · u_i| (u_i the unit velocity of t at x_i: the sine
+    of the angle between the normal and the plane normal to the motion) is approximated by
+    Lawson's iteratively reweighted least squares on the scaled wrench matrix (docs/theory.md
+    §2, Eq. 9). Points the twist hardly moves (speed below 1e-3 of the largest) are not
+    counted: a normal there says nothing about the motion.
+
+    Parameters
+    ----------
+    points : (n, 3) float, m      candidate contact points.
+    normals : (n, 3) float        unit normals into the part.
+    origin : (3,) float, m        reference point of the twists.
+    length : float, m             characteristic length.
+    angle : float or (n,) float, rad   the largest deviation that still counts as unresisted,
+                                  per candidate (a local fit on coarse facets errs more).
+
+    Returns
+    -------
+    (Unresisted, largest deviation in rad), or None when some candidate resists every motion
+    by more than its ``angle``.
+    """
+    x = np.asarray(points, float) - np.asarray(origin, float)
+    n = np.asarray(normals, float)
+    if len(n) < 6:
+        return None
+    tol = np.sin(np.broadcast_to(np.asarray(angle, float), (len(n),)))
+    G = np.hstack([n, np.cross(x, n) / length]) / tol[:, None]
+
+    def worst_of(t):
+        vel = t[:3] + np.cross(t[3:], x)
+        speed = np.linalg.norm(vel, axis=1)
+        moved = speed > 1e-3 * speed.max()
+        dev = np.zeros(len(n))
+        dev[moved] = np.abs(np.einsum("ij,ij->i", n[moved], vel[moved])) / speed[moved]
+        return dev / tol, float(np.arcsin(min(dev.max(), 1.0)))
+
+    def rotation(t):                      # the same axis, pitch 0
+        w2 = float(t[3:] @ t[3:])
+        if w2 <= 1e-24 * float(t @ t):
+            return t
+        r = t.copy()
+        r[:3] -= (float(t[3:] @ t[:3]) / w2) * t[3:]
+        return r / np.linalg.norm(r)
+
+    w = np.full(len(n), 1.0 / len(n))
+    tried = []
+    for _ in range(8):
+        t = np.linalg.svd(G * np.sqrt(w)[:, None], full_matrices=False)[2][-1].copy()
+        t[3:] /= length
+        t /= np.linalg.norm(t)
+        dev, worst = worst_of(t)
+        tried.append((t, worst))
+        w = w * np.maximum(dev, 1e-12)
+        w /= w.sum()
+    # prefer what a user recognizes: the least-squares twist as a pure rotation, then as is,
+    # then the minimax one (Lawson's iterate with the smallest largest deviation)
+    least, minimax = tried[0][0], min(tried, key=lambda tw: tw[1])[0]
+    for t in (rotation(least), least, rotation(minimax), minimax):
+        rel, worst = worst_of(t)
+        if rel.max() <= 1.0:
+            point, direction, pitch = screw_axis(t, origin)
+            return Unresisted(t, point, direction, pitch), worst
+    return None
