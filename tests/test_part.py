@@ -208,6 +208,42 @@ def test_repairs_are_made_and_recorded(tmp_path):
     assert "filled holes" in part.repairs and part.mesh.volume == pytest.approx(8.0)
 
 
+def test_cracks_between_cad_faces_are_closed_within_the_float_rounding(tmp_path):
+    """SolidWorks writes a face's rim vertices once per face, a few float32 roundings apart, and
+    leaves T-junctions (a vertex of one face's tessellation on its neighbour's edge): both are
+    closed, moving nothing by more than 2e-6 of the diagonal; a real hole is still refused."""
+    tube = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=32)
+    side = np.abs(tube.face_normals[:, 2]) < 0.5
+    v = tube.vertices.copy()
+    rng = np.random.default_rng(3)
+    copies = v + rng.normal(size=v.shape) * 1e-7            # the side's own copies of its rims
+    faces = tube.faces.copy()
+    faces[side] += len(v)
+    cracked = trimesh.Trimesh(np.vstack([v, copies]), faces, process=False)
+    assert not cracked.is_watertight
+    part = load_part(_write(tmp_path, cracked, "cracked.ply"), units="m")
+    assert part.mesh.is_watertight and any("welded" in r for r in part.repairs)
+    assert part.mesh.volume == pytest.approx(tube.volume, rel=1e-6)
+    # a T-junction: the top of a cube fanned through the midpoint of one of its edges
+    box = trimesh.creation.box((2.0, 2.0, 2.0))
+    x, f = box.vertices, box.faces
+    top = np.flatnonzero(box.face_normals[:, 2] > 0.9)
+    for fi in top:
+        tri = f[fi].tolist()
+        for k in range(3):
+            a, b = tri[k], tri[(k + 1) % 3]
+            if x[a][1] == -1 and x[b][1] == -1:
+                c = tri[(k + 2) % 3]
+                m = len(x)
+                faces = np.vstack([np.delete(f, fi, axis=0), [[a, m, c], [m, b, c]]])
+                verts = np.vstack([x, 0.5 * (x[a] + x[b]) + [0, 1e-9, 0]])
+    tjunction = trimesh.Trimesh(verts, faces, process=False)
+    assert not tjunction.is_watertight
+    part = load_part(_write(tmp_path, tjunction, "tjunction.ply"), units="m")
+    assert part.mesh.is_watertight and any("split 1 edges" in r for r in part.repairs)
+    assert part.mesh.volume == pytest.approx(8.0, rel=1e-8)
+
+
 def test_nan_vertices_are_refused(tmp_path):
     path = tmp_path / "nan.obj"
     path.write_text("v 0 0 0\nv 1 0 0\nv 0 nan 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")

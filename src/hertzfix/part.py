@@ -22,6 +22,7 @@ import numpy as np
 import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from .errors import InvalidInput, InvalidPart
 
@@ -52,6 +53,12 @@ _DEGENERATE_AREA_REL = 1e-14
 #: A part whose volume is below this fraction of its bounding-box volume is "no volume" (a sheet
 #: closed on itself); real parts, even thin-walled, are above 1e-4.
 _MIN_VOLUME_REL = 1e-9
+#: Cracks between CAD faces are closed within this fraction of the bounding diagonal: 2e-6 (0.13 µm
+#: on a 66 mm part) is 30x the float32 rounding of the coordinates, the size of the gaps
+#: SolidWorks leaves (measured: 1e-7–3e-5 mm), and far below any real feature.
+CRACK_TOLERANCE_REL = 2e-6
+#: Meshes with more open edges than this are not searched for cracks (a real hole, not a crack).
+MAX_CRACK_EDGES = 200_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,6 +323,10 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str,
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0:
         raise InvalidPart(f"{path}: no faces left after removing degenerate ones")
+    if not mesh.is_watertight:
+        closed = _close_cracks(mesh, CRACK_TOLERANCE_REL * float(np.linalg.norm(mesh.extents)))
+        if closed:
+            repairs.append(closed)
     body, nonmanifold = _bodies_and_nonmanifold(mesh)
     n_bodies = int(body.max()) + 1
     if n_bodies > 1 and largest_body:
@@ -352,6 +363,92 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str,
         raise InvalidPart(f"{path}: the closed surface encloses no volume "
                           f"({mesh.volume:.3g} file units^3)")
     return mesh, repairs
+
+
+def _boundary(mesh: trimesh.Trimesh) -> np.ndarray:
+    """(k, 3) int: the boundary edges (u, v) as their face traverses them, and that face."""
+    directed = mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    once = trimesh.grouping.group_rows(np.sort(directed, axis=1), require_count=1)
+    once = np.asarray(once, dtype=np.int64).reshape(-1)
+    return np.column_stack([directed[once], once // 3])
+
+
+def _close_cracks(mesh: trimesh.Trimesh, tol: float, passes: int = 8) -> str | None:
+    """Close the cracks CAD exporters leave between faces (mutates ``mesh``) -> what was done.
+
+    Two defects make a closed CAD tessellation look open: the same point written twice a few
+    float32 roundings apart, and a T-junction (a vertex of one face's tessellation lying on an
+    edge of its neighbour's). Boundary vertices within ``tol`` (m or file units) of each other
+    are welded; then a boundary edge with a boundary vertex within ``tol`` of its interior is
+    split there (its face becomes two, winding kept), a few passes. Nothing is moved by more
+    than ``tol``, so the surface is unchanged to within it; holes wider than ``tol`` stay open.
+    """
+    b = _boundary(mesh)
+    if len(b) == 0 or len(b) > MAX_CRACK_EDGES:
+        return None
+    n_open = len(b)
+    x = mesh.vertices
+    bv = np.unique(b[:, :2])
+    pairs = cKDTree(x[bv]).query_pairs(tol, output_type="ndarray")
+    welded = 0
+    if len(pairs):
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                           shape=(len(bv), len(bv)))
+        label = connected_components(graph, directed=False)[1]
+        rep = np.full(label.max() + 1, len(x), dtype=np.int64)
+        np.minimum.at(rep, label, bv)
+        remap = np.arange(len(x))
+        remap[bv] = rep[label]
+        welded = int((remap != np.arange(len(x))).sum())
+        f = remap[mesh.faces]
+        ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+        mesh.faces = f[ok]
+    split = 0
+    for _ in range(passes):
+        b = _boundary(mesh)
+        if len(b) == 0:
+            break
+        x = mesh.vertices
+        bv = np.unique(b[:, :2])
+        a, c = x[b[:, 0]], x[b[:, 1]]
+        mid, half = 0.5 * (a + c), 0.5 * np.linalg.norm(c - a, axis=1)
+        tree = cKDTree(x[bv])
+        hits = tree.query_ball_point(mid, half + tol)
+        faces = mesh.faces.copy()
+        extra, done = [], set()
+        for e, near in enumerate(hits):
+            fi = int(b[e, 2])
+            if fi in done:
+                continue
+            u, w = int(b[e, 0]), int(b[e, 1])
+            best = None
+            for j in near:
+                v = int(bv[j])
+                if v in (u, w):
+                    continue
+                ab = c[e] - a[e]
+                t = float((x[v] - a[e]) @ ab) / float(ab @ ab)
+                if 0.0 < t < 1.0 and np.linalg.norm(a[e] + t * ab - x[v]) <= tol and (
+                        best is None or t < best[0]):
+                    best = (t, v)
+            if best is None:
+                continue
+            v = best[1]
+            tri = faces[fi].tolist()
+            k = [(tri[i], tri[(i + 1) % 3]) for i in range(3)].index((u, w))
+            third = tri[(k + 2) % 3]
+            faces[fi] = [u, v, third]
+            extra.append([v, w, third])
+            done.add(fi)
+        if not extra:
+            break
+        split += len(extra)
+        mesh.faces = np.vstack([faces, np.asarray(extra, dtype=faces.dtype)])
+    if not (welded or split):
+        return None
+    left = len(_boundary(mesh))
+    return (f"closed cracks between faces: welded {welded} vertices within {tol:.2g} and split "
+            f"{split} edges at T-junctions ({n_open} open edges before, {left} after)")
 
 
 def _fix_winding(mesh: trimesh.Trimesh) -> None:
