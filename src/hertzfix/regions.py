@@ -124,6 +124,12 @@ class MeshGeometry:
         self.sharp_angle = float(sharp_angle)
         self.scale = float(np.linalg.norm(mesh.extents))
         self.fit_tolerance = FIT_TOLERANCE_REL * self.scale
+        # plain arrays: each access of a trimesh property hashes the mesh to check its cache
+        self._faces = np.asarray(mesh.faces, dtype=np.int64)
+        self._vertices = np.asarray(mesh.vertices, dtype=float)
+        self._face_normals = np.asarray(mesh.face_normals, dtype=float)
+        self._area = np.asarray(mesh.area_faces, dtype=float)
+        self._centroids = np.asarray(mesh.triangles_center, dtype=float)
         self._trees: dict = {}
         self._build()
 
@@ -136,14 +142,13 @@ class MeshGeometry:
         ``chords``, a piece that fits nothing is tried once more allowing vertices on chords
         (:meth:`_fit_chord_vertices`). A curved fit the facets deny is refused
         (:meth:`_facets_agree`)."""
-        mesh = self.mesh
-        verts = np.unique(np.asarray(mesh.faces)[faces])
-        x = mesh.vertices[verts]
-        fn, fa = mesh.face_normals[faces], mesh.area_faces[faces]
+        verts = np.unique(self._faces[faces])
+        x = self._vertices[verts]
+        fn, fa = self._face_normals[faces], self._area[faces]
         kw = {} if kinds is None else {"kinds": kinds}
         sag = 1.0 - math.cos(0.5 * chord_angle)
         tol = self.fit_tolerance + sag * self.scale
-        row, res = rc.fit_surface(x, fn, fa, tol, centroids=mesh.triangles_center[faces],
+        row, res = rc.fit_surface(x, fn, fa, tol, centroids=self._centroids[faces],
                                   polish=polish, **kw)
         if row is not None and row[0] != rc.PLANE and not self._facets_agree(row, faces):
             row = None                 # a surface through the vertices that the facets deny
@@ -155,13 +160,46 @@ class MeshGeometry:
             # their normals are noise) within the facet angle of the surface normal
             if row[7] > self.scale or res > self.fit_tolerance + sag * row[7]:
                 return None
-            n = rc.evaluate_surfaces(row[None], mesh.triangles_center[faces],
+            n = rc.evaluate_surfaces(row[None], self._centroids[faces],
                                      np.zeros(len(faces), dtype=np.int64))[1]
             dev = np.arccos(np.clip(np.einsum("ij,ij->i", n, fn), -1.0, 1.0))
             big = fa >= 0.01 * fa.mean()
             if np.any(dev[big] > chord_angle):
                 return None
         return row
+
+    def _plane_fits(self, faces: np.ndarray, labels: np.ndarray):
+        """Least-squares planes of many groups of faces at once -> (rows (P, N_PARAMS), ok (P,)).
+
+        ``labels`` (k,) in 0..P-1 gives each of ``faces`` (k,) its group; ok where every vertex
+        of the group is within the fit tolerance. The same fit as :func:`recognize.fit_plane`
+        (the least eigenvector of the vertices' covariance), vectorized over groups: a freeform
+        tessellation has thousands of small planar patches. Oriented like the facets."""
+        mesh = self.mesh
+        n_groups = int(labels.max()) + 1 if len(labels) else 0
+        tri = self._faces[faces]
+        nv = len(mesh.vertices)
+        code = np.unique((np.repeat(labels, 3) * nv + tri.reshape(-1)).astype(np.int64))
+        g, v = code // nv, code % nv
+        count = np.bincount(g, minlength=n_groups).astype(float)
+        x = self._vertices[v]
+        c = np.stack([np.bincount(g, x[:, i], n_groups) for i in range(3)], axis=1)
+        c /= np.maximum(count, 1.0)[:, None]
+        d = x - c[g]
+        cov = np.empty((n_groups, 3, 3))
+        for i in range(3):
+            for j in range(i, 3):
+                cov[:, i, j] = cov[:, j, i] = np.bincount(g, d[:, i] * d[:, j], n_groups)
+        normal = np.linalg.eigh(cov)[1][:, :, 0]
+        res = np.zeros(n_groups)
+        np.maximum.at(res, g, np.abs(np.einsum("ij,ij->i", d, normal[g])))
+        agree = np.bincount(labels, self._area[faces] * np.einsum(
+            "ij,ij->i", self._face_normals[faces], normal[labels]), n_groups)
+        normal[agree < 0] *= -1.0
+        rows = np.zeros((n_groups, rc.N_PARAMS))
+        rows[:, 0] = rc.PLANE
+        rows[:, 1:4], rows[:, 4:7], rows[:, 11] = c, normal, 1.0
+        return rows, res <= self.fit_tolerance
 
     def _reliable(self, faces: np.ndarray) -> np.ndarray:
         """(len(faces),) bool: facets whose normal is known to better than ~5°: altitude (2 ×
@@ -170,7 +208,7 @@ class MeshGeometry:
         qualifies, a degenerate needle does not)."""
         tri = self.mesh.triangles[faces]
         longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
-        altitude = 2.0 * self.mesh.area_faces[faces] / np.maximum(longest, 1e-300)
+        altitude = 2.0 * self._area[faces] / np.maximum(longest, 1e-300)
         return altitude >= RELIABLE_ALTITUDE * self.fit_tolerance
 
     def _facets_agree(self, row: np.ndarray, faces: np.ndarray) -> bool:
@@ -182,13 +220,13 @@ class MeshGeometry:
         if not ok.any():
             return True
         f = faces[ok]
-        tri = np.asarray(self.mesh.faces)[f]
+        tri = self._faces[f]
         verts, inv = np.unique(tri, return_inverse=True)
-        n = rc.evaluate_surfaces(row[None], self.mesh.vertices[verts],
+        n = rc.evaluate_surfaces(row[None], self._vertices[verts],
                                  np.zeros(len(verts), dtype=np.int64))[1][inv.reshape(-1, 3)]
-        cos = np.einsum("ikj,ij->ik", n, self.mesh.face_normals[f])
+        cos = np.einsum("ikj,ij->ik", n, self._face_normals[f])
         if row[0] != rc.SPHERE:        # a cone's apex (on the axis) has no normal
-            rho = rc._meridian(row[None], self.mesh.vertices[verts])[4]
+            rho = rc._meridian(row[None], self._vertices[verts])[4]
             cos = np.where((rho > self.fit_tolerance)[inv.reshape(-1, 3)], cos, 1.0)
         return bool(np.all(cos >= math.cos(MERGE_ANGLE)))
 
@@ -207,9 +245,9 @@ class MeshGeometry:
         if not curved or len(verts) < 2 * _MIN_SEED_VERTICES:
             return None
         mesh = self.mesh
-        x = mesh.vertices[verts]
-        fn, fa = mesh.face_normals[faces], mesh.area_faces[faces]
-        cen = mesh.triangles_center[faces]
+        x = self._vertices[verts]
+        fn, fa = self._face_normals[faces], self._area[faces]
+        cen = self._centroids[faces]
         zero = np.zeros(len(x), dtype=np.int64)
         keep = np.ones(len(x), dtype=bool)
         row = None
@@ -305,17 +343,18 @@ class MeshGeometry:
             cop[both] = _coplanar_distance(mesh, adj[both]) <= self.fit_tolerance
             patch = _components(n_faces, adj[cop])
             plabel = np.unique(patch[faces_u], return_inverse=True)[1]
+            prow, pok = self._plane_fits(faces_u, plabel)
             porder, pbounds = _groups(plabel)
             for q in range(len(pbounds) - 1):
                 faces = faces_u[porder[pbounds[q]:pbounds[q + 1]]]
-                if len(faces) > 1:
-                    row = self._fit(faces, kinds=(rc.PLANE,))
-                    if row is None:            # a chain of tiny bends: single faces
-                        for f in faces:
-                            atom[f] = n_atoms
-                            n_atoms += 1
-                        continue
+                if len(faces) > 1 and not pok[q]:   # a chain of tiny bends: single faces
+                    for f in faces:
+                        atom[f] = n_atoms
+                        n_atoms += 1
+                    continue
                 atom[faces] = n_atoms
+                if pok[q]:
+                    self._atom_rows[n_atoms] = prow[q]
                 n_atoms += 1
             is_atom[faces_u] = True
         is_atom |= atom >= 0
@@ -334,12 +373,14 @@ class MeshGeometry:
             multi = (counts[atom[idx]] > 1) & cad_face[atom[idx]]
             mf = idx[multi]
             if len(mf):
-                mo, mb = _groups(np.unique(atom[mf], return_inverse=True)[1])
+                mlabel = np.unique(atom[mf], return_inverse=True)[1]
+                mrow, mok = self._plane_fits(mf, mlabel)
+                mo, mb = _groups(mlabel)
                 for q in range(len(mb) - 1):
                     faces = mf[mo[mb[q]:mb[q + 1]]]
                     row = self._atom_rows.get(int(atom[faces[0]]))
-                    if row is None:
-                        row = self._fit(faces, kinds=(rc.PLANE,))
+                    if row is None and mok[q]:
+                        row = mrow[q]
                     region[faces] = len(rows)
                     rows.append(row if row is not None else rc._row(rc.FREEFORM))
             single = np.zeros(n_faces, dtype=bool)
@@ -348,12 +389,14 @@ class MeshGeometry:
                 both = single[adj[:, 0]] & single[adj[:, 1]] & (ang < self.sharp_angle)
                 lab = _components(n_faces, adj[both])
                 sidx = np.flatnonzero(single)
-                lorder, lbounds = _groups(np.unique(lab[sidx], return_inverse=True)[1])
+                slabel = np.unique(lab[sidx], return_inverse=True)[1]
+                srow, sok = self._plane_fits(sidx, slabel)
+                lorder, lbounds = _groups(slabel)
                 for q in range(len(lbounds) - 1):
                     faces = sidx[lorder[lbounds[q]:lbounds[q + 1]]]
                     row = self._atom_rows.get(int(atom[faces[0]])) if len(faces) == 1 else None
-                    if row is None:
-                        row = self._fit(faces, kinds=(rc.PLANE,))
+                    if row is None and sok[q]:
+                        row = srow[q]
                     region[faces] = len(rows)
                     rows.append(row if row is not None else rc._row(rc.FREEFORM))
         self._finish(region, rows, adj)
@@ -398,7 +441,7 @@ class MeshGeometry:
         atom_area = np.array([area[f].sum() for f in atom_faces])
         assigned = np.zeros(n_atoms, dtype=bool)
         curved = (rc.SPHERE, rc.CYLINDER, rc.CONE)   # tori only as whole smooth pieces
-        verts_of = [np.unique(np.asarray(self.mesh.faces)[f]) for f in atom_faces]
+        verts_of = [np.unique(self._faces[f]) for f in atom_faces]
         tried: set = set()
         failures = 0
         for seed in np.argsort(atom_area, kind="stable"):
@@ -417,7 +460,7 @@ class MeshGeometry:
                     continue
                 tried.add(key)
                 faces = np.concatenate([atom_faces[k] for k in members])
-                if len(np.unique(np.asarray(self.mesh.faces)[faces])) < _MIN_SEED_VERTICES:
+                if len(np.unique(self._faces[faces])) < _MIN_SEED_VERTICES:
                     continue
                 row = self._fit(faces, kinds=curved, polish=False, chord_angle=alpha)
                 if row is not None:
@@ -448,7 +491,7 @@ class MeshGeometry:
             assigned[list(members)] = True
 
     def _on_surface(self, row, verts, chord_angle: float = 0.0) -> bool:
-        x = self.mesh.vertices[verts]
+        x = self._vertices[verts]
         d = rc.surface_distance(row[None], x, np.zeros(len(x), dtype=np.int64))
         sag = (1.0 - math.cos(0.5 * chord_angle)) * row[7]
         return bool(d.max() <= self.fit_tolerance + sag)
