@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Evaluator, Plan, Planner, register
-from .evaluate import INFEASIBLE, outside_of, well_posed
+from .evaluate import outside_of, well_posed
 from .greedy import greedy_logdet
 
 __all__ = ["swap_search", "iterated_swap_search", "run_restart", "SwapPlanner"]
@@ -41,8 +41,13 @@ def swap_search(evaluator: Evaluator, start, label="swap", quality=None):
     current = np.sort(np.asarray(start))
     q = float(evaluator(current[None])[0]) if quality is None else quality
     evaluator.trace.record(label, q)
+    G = evaluator.problem.terms.G
     while not evaluator.out_of_time():
-        sets, qs = evaluator.swaps(current, floor=q, full_rank_only=FULL_RANK_ONLY)
+        # a full-rank set without an equilibrium climbs its margin among full-rank sets only:
+        # through rank-deficient ones it would reach a feasible set that leaves a motion
+        # unresisted (quality 0), where no single swap can restore it in equilibrium
+        full = FULL_RANK_ONLY or (q <= 0 and bool(well_posed(G[current][None])[0]))
+        sets, qs = evaluator.swaps(current, floor=q, full_rank_only=full)
         j = int(np.argmax(qs))
         if qs[j] <= q + MIN_GAIN * max(abs(q), 1e-300):
             break
@@ -140,8 +145,8 @@ def _start(problem, evaluator, rng, m, greedy):
 
 
 #: Fresh starts a restart may take when its search ends without any set that admits an
-#: equilibrium preload (few candidate sets restrain every motion on some parts: a shaft's
-#: rotation about its axis needs contacts on its flat).
+#: equilibrium preload and a positive quality (few candidate sets restrain every motion on
+#: some parts: a shaft's rotation about its axis needs contacts on its flat).
 INFEASIBLE_RETRIES = 3
 
 
@@ -153,8 +158,8 @@ def run_restart(problem, evaluator: Evaluator, r: int, rng):
     m = problem.settings.contacts
     start = _start(problem, evaluator, rng, m, greedy=(r == 0))
     idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
-    for _ in range(INFEASIBLE_RETRIES):   # a restart that found no admissible set
-        if q > INFEASIBLE or evaluator.out_of_time():  # gets fresh starts (seeded)
+    for _ in range(INFEASIBLE_RETRIES):   # a restart that found no set holding the part
+        if q > 0 or evaluator.out_of_time():  # (no equilibrium, or 0 Hz) gets fresh starts
             break
         start = _start(problem, evaluator, rng, m, greedy=False)
         idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")

@@ -72,6 +72,16 @@ def _cross3(a, b) -> np.ndarray:
                      a[0] * b[1] - a[1] * b[0]])
 
 
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (n, 3) arrays (b may be (1, 3)); np.cross's axis handling
+    costs more than the arithmetic on the small arrays of the fits."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _perp_frame(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (3,) completing the unit axis a (3,) to an orthonormal frame."""
     helper = (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0)
@@ -326,7 +336,8 @@ def fit_surface(x: np.ndarray, face_normals: np.ndarray, face_areas: np.ndarray,
     best = None
     for row, res in passing:
         row = orient(row, centroids, face_normals, face_areas)
-        n = evaluate_surfaces(row[None], centroids, np.zeros(len(centroids), np.int64))[1]
+        n = evaluate_surfaces(row[None], centroids, np.zeros(len(centroids), np.int64),
+                              projection_only=True)[1]
         cos = np.clip(np.einsum("ij,ij->i", n, face_normals), -1.0, 1.0)
         dev = float(np.sum(face_areas * np.arccos(cos)) / max(face_areas.sum(), 1e-300))
         if best is None or dev < best[0] - 1e-9:
@@ -339,7 +350,7 @@ def orient(row: np.ndarray, centroids: np.ndarray, face_normals: np.ndarray,
     """Set σ (or the plane's normal sign) so that the surface normal agrees with the facets'."""
     row = row.copy()
     zero = np.zeros(len(centroids), dtype=np.int64)
-    n = evaluate_surfaces(row[None], centroids, zero)[1]
+    n = evaluate_surfaces(row[None], centroids, zero, projection_only=True)[1]
     agree = float(np.sum(face_areas * np.einsum("ij,ij->i", n, face_normals)))
     if agree < 0:
         if row[0] == PLANE:
@@ -357,7 +368,7 @@ def _meridian(params, x):
     radial = d - t[:, None] * a
     rho = np.linalg.norm(radial, axis=1)
     # on the axis itself the radial direction is undefined: any ⟂ direction will do
-    fallback = np.cross(a, np.where((np.abs(a[:, :1]) < 0.9), [[1.0, 0, 0]], [[0, 1.0, 0]]))
+    fallback = _cross_rows(a, np.where((np.abs(a[:, :1]) < 0.9), [[1.0, 0, 0]], [[0, 1.0, 0]]))
     safe = rho > 1e-300
     e = np.where(safe[:, None], radial / np.where(safe, rho, 1.0)[:, None], fallback)
     e /= np.linalg.norm(e, axis=1, keepdims=True)
@@ -366,11 +377,13 @@ def _meridian(params, x):
 
 def surface_distance(params: np.ndarray, x: np.ndarray, index: np.ndarray) -> np.ndarray:
     """Distance (n,) m from points x (n, 3) to the surfaces params[index] (freeform: nan)."""
-    proj = evaluate_surfaces(params, x, index)[0]
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    proj = evaluate_surfaces(params, x, index, projection_only=True)[0]
     return np.linalg.norm(x - proj, axis=1)
 
 
-def evaluate_surfaces(params: np.ndarray, x: np.ndarray, index: np.ndarray):
+def evaluate_surfaces(params: np.ndarray, x: np.ndarray, index: np.ndarray,
+                      projection_only: bool = False):
     """Project points onto analytic surfaces and evaluate them there (docs/theory.md §3).
 
     Parameters
@@ -385,7 +398,8 @@ def evaluate_surfaces(params: np.ndarray, x: np.ndarray, index: np.ndarray):
     normal : (n, 3) float, 1         unit OUTWARD normal there.
     k1, k2 : (n,) float, 1/m         principal curvatures, k1 >= k2, + where convex (§3).
     d1, d2 : (n, 3) float, 1         unit principal directions (⟂ normal, ⟂ each other).
-    Freeform rows give nan everywhere.
+    Freeform rows give nan everywhere. With ``projection_only`` only (proj, normal) are
+    computed (the curvatures and directions come back as None).
     """
     x = np.asarray(x, dtype=float).reshape(-1, 3)
     P = np.asarray(params, dtype=float)[np.asarray(index, dtype=np.int64)]
@@ -397,7 +411,7 @@ def evaluate_surfaces(params: np.ndarray, x: np.ndarray, index: np.ndarray):
     normal = np.full((n, 3), np.nan)
     kpar = np.zeros(n)                      # curvature along the parallel (circumferential)
     kmer = np.zeros(n)                      # curvature along the meridian
-    circ = np.cross(a, e)                   # parallel direction
+    circ = _cross_rows(a, e)                # parallel direction
 
     m = kind == PLANE
     if m.any():
@@ -438,18 +452,20 @@ def evaluate_surfaces(params: np.ndarray, x: np.ndarray, index: np.ndarray):
         normal[m] = sigma[m, None] * u
         kpar[m] = kmer[m] = sigma[m] / P[m, 7]
         helper = np.where((np.abs(u[:, :1]) < 0.9), [[1.0, 0, 0]], [[0, 1.0, 0]])
-        cc = np.cross(u, helper)
+        cc = _cross_rows(u, helper)
         circ[m] = cc / np.linalg.norm(cc, axis=1, keepdims=True)
 
+    if projection_only:
+        return proj, normal, None, None, None, None
     # principal directions: the parallel, and the meridian = normal × parallel
-    mer = np.cross(normal, circ)
+    mer = _cross_rows(normal, circ)
     plane = kind == PLANE
     if plane.any():
         nn = normal[plane]
         helper = np.where((np.abs(nn[:, :1]) < 0.9), [[1.0, 0, 0]], [[0, 1.0, 0]])
-        t1 = np.cross(nn, helper)
+        t1 = _cross_rows(nn, helper)
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        circ[plane], mer[plane] = t1, np.cross(nn, t1)
+        circ[plane], mer[plane] = t1, _cross_rows(nn, t1)
     first = kpar >= kmer
     k1 = np.where(first, kpar, kmer)
     k2 = np.where(first, kmer, kpar)

@@ -161,7 +161,8 @@ class MeshGeometry:
             if row[7] > self.scale or res > self.fit_tolerance + sag * row[7]:
                 return None
             n = rc.evaluate_surfaces(row[None], self._centroids[faces],
-                                     np.zeros(len(faces), dtype=np.int64))[1]
+                                     np.zeros(len(faces), dtype=np.int64),
+                                     projection_only=True)[1]
             dev = np.arccos(np.clip(np.einsum("ij,ij->i", n, fn), -1.0, 1.0))
             big = fa >= 0.01 * fa.mean()
             if np.any(dev[big] > chord_angle):
@@ -223,7 +224,8 @@ class MeshGeometry:
         tri = self._faces[f]
         verts, inv = np.unique(tri, return_inverse=True)
         n = rc.evaluate_surfaces(row[None], self._vertices[verts],
-                                 np.zeros(len(verts), dtype=np.int64))[1][inv.reshape(-1, 3)]
+                                 np.zeros(len(verts), dtype=np.int64),
+                                 projection_only=True)[1][inv.reshape(-1, 3)]
         cos = np.einsum("ikj,ij->ik", n, self._face_normals[f])
         if row[0] != rc.SPHERE:        # a cone's apex (on the axis) has no normal
             rho = rc._meridian(row[None], self._vertices[verts])[4]
@@ -268,7 +270,8 @@ class MeshGeometry:
         off = ~on
         if off.any():
             # signed: a chord vertex is nearer the axis (centre) than the surface
-            proj, normal = rc.evaluate_surfaces(row[None], x[off], zero[off])[:2]
+            proj, normal = rc.evaluate_surfaces(row[None], x[off], zero[off],
+                                                 projection_only=True)[:2]
             radial = np.einsum("ij,ij->i", x[off] - proj, normal) * row[11]
             edges = np.asarray(mesh.edges_unique)
             length = mesh.edges_unique_length
@@ -539,7 +542,7 @@ class MeshGeometry:
         n = np.array(self.mesh.face_normals[face], dtype=float)
         ok = self.params[region, 0] != rc.FREEFORM
         if ok.any():
-            n[ok] = rc.evaluate_surfaces(self.params, x[ok], region[ok])[1]
+            n[ok] = rc.evaluate_surfaces(self.params, x[ok], region[ok], projection_only=True)[1]
         return n
 
     # ------------------------------------------------------------------------ freeform fits
