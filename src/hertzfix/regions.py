@@ -248,17 +248,25 @@ class MeshGeometry:
             return None
         mesh = self.mesh
         x = self._vertices[verts]
-        fn, fa = self._face_normals[faces], self._area[faces]
-        cen = self._centroids[faces]
+        sub = faces[np.linspace(0, len(faces) - 1, min(len(faces), 2000)).astype(np.int64)]
+        fn, fa = self._face_normals[sub], self._area[sub]
+        cen = self._centroids[sub]
         zero = np.zeros(len(x), dtype=np.int64)
         keep = np.ones(len(x), dtype=bool)
         row = None
-        for _ in range(4):
+        edges = np.asarray(mesh.edges_unique)
+        length = mesh.edges_unique_length
+        longest = np.zeros(len(mesh.vertices))
+        np.maximum.at(longest, edges[:, 0], length)
+        np.maximum.at(longest, edges[:, 1], length)
+        for it in range(4):
             row, _ = rc.fit_surface(x[keep], fn, fa, self.scale, kinds=curved, centroids=cen,
                                     polish=True)
             if row is None:
                 return None
             d = rc.surface_distance(row[None], x, zero)
+            if it == 0 and np.median(d) > longest[verts].max() ** 2 / (8.0 * row[7]):
+                return None                # off by more than any chord: another surface
             on = d <= self.fit_tolerance
             if on.sum() >= max(0.5 * len(x), _MIN_SEED_VERTICES) and on[keep].all():
                 break
@@ -273,11 +281,6 @@ class MeshGeometry:
             proj, normal = rc.evaluate_surfaces(row[None], x[off], zero[off],
                                                  projection_only=True)[:2]
             radial = np.einsum("ij,ij->i", x[off] - proj, normal) * row[11]
-            edges = np.asarray(mesh.edges_unique)
-            length = mesh.edges_unique_length
-            longest = np.zeros(len(mesh.vertices))
-            np.maximum.at(longest, edges[:, 0], length)
-            np.maximum.at(longest, edges[:, 1], length)
             sag = longest[verts[off]] ** 2 / (8.0 * row[7]) + self.fit_tolerance
             if np.any(radial > self.fit_tolerance) or np.any(d[off] > sag):
                 return None
@@ -644,6 +647,18 @@ class MeshGeometry:
         return out
 
 
+def _solve_normal_equations(ata: np.ndarray, atb: np.ndarray) -> np.ndarray:
+    """Least-squares coefficients (n, k) from normal equations ata (n, k, k), atb (n, k), by a
+    batched Cholesky solve with a ridge of 1e-10 of the mean eigenvalue (5x cheaper than a
+    pseudo-inverse; like one with rcond 1e-10 it damps the directions too few or collinear
+    neighbours leave undetermined)."""
+    k = ata.shape[-1]
+    ridge = 1e-10 * np.trace(ata, axis1=1, axis2=2) / k + 1e-300
+    c = np.linalg.cholesky(ata + ridge[:, None, None] * np.eye(k))
+    y = np.linalg.solve(c, atb[..., None])
+    return np.linalg.solve(np.swapaxes(c, -1, -2), y)[..., 0]
+
+
 def local_quadric(x, nb, valid, face_normal, iterations: int = 2):
     """Surface geometry at points from a local quadric fit of neighbouring vertex POSITIONS
     (docs/theory.md §3), robust to slivers: no facet or vertex normal enters but for the sign.
@@ -688,7 +703,7 @@ def local_quadric(x, nb, valid, face_normal, iterations: int = 2):
         A = np.stack([np.ones_like(us), us, vs, us * us, us * vs, vs * vs], axis=-1) * w[..., None]
         ata = np.einsum("nki,nkj->nij", A, A)
         atb = np.einsum("nki,nk->ni", A, h * w)
-        coef = np.einsum("nij,nj->ni", np.linalg.pinv(ata, rcond=1e-10), atb)
+        coef = _solve_normal_equations(ata, atb)
         coef = coef / np.stack([np.ones_like(sc), sc, sc, sc**2, sc**2, sc**2], axis=1)
         f, gd, ge = coef[:, 0], coef[:, 1], coef[:, 2]
         x = x + f[:, None] * n
