@@ -71,6 +71,7 @@ __all__ = [
     "principal_curvatures",
     "edge_distance",
     "segments_distance",
+    "SegmentIndex",
     "igl_vertex_curvatures",
 ]
 
@@ -327,14 +328,61 @@ def edge_distance(seg: Segmentation, points: np.ndarray, scale: float | None = N
     return segments_distance(seg.sharp_segments, points, scale)
 
 
-def segments_distance(segs: np.ndarray, points: np.ndarray,
-                      scale: float | None = None) -> np.ndarray:
-    """Distance from each point to the nearest of a set of line segments (e.g. sharp edges).
+class SegmentIndex:
+    """Nearest-segment queries against a fixed set of line segments (e.g. sharp edges).
 
     Segments are cut into pieces no longer than ``scale``; a k-d tree on the piece midpoints
     picks 8 candidates per point and the exact point-to-segment distance is taken over them. The
     result is exact unless more than 8 pieces are nearer by midpoint than the nearest piece, and
-    never more than ``scale / 2`` too large.
+    never more than ``scale / 2`` too large. Built once, queried many times (the refinement asks
+    for the edge distance of 7 points hundreds of times).
+
+    Parameters
+    ----------
+    segs : (m, 2, 3) float, m       end points of the segments.
+    scale : float, m, optional      longest piece (default: 1/500 of the segments' extent).
+    """
+
+    def __init__(self, segs: np.ndarray, scale: float | None = None):
+        segs = np.asarray(segs, dtype=float).reshape(-1, 2, 3)
+        self.empty = len(segs) == 0
+        if self.empty:
+            return
+        a, b = segs[:, 0], segs[:, 1]
+        if scale is None:
+            scale = max(np.ptp(segs.reshape(-1, 3), axis=0).max() / 500.0, 1e-12)
+        length = np.linalg.norm(b - a, axis=1)
+        pieces = np.maximum(np.ceil(length / scale).astype(np.int64), 1)
+        owner = np.repeat(np.arange(len(segs)), pieces)
+        start = np.cumsum(pieces) - pieces
+        local = np.arange(len(owner)) - np.repeat(start, pieces)
+        s0 = local / pieces[owner]
+        s1 = (local + 1) / pieces[owner]
+        d = b - a
+        self.pa = a[owner] + s0[:, None] * d[owner]
+        self.pb = a[owner] + s1[:, None] * d[owner]
+        self.tree = cKDTree(0.5 * (self.pa + self.pb))
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """(n,) float, m: distance of each point (n, 3) to the nearest segment (+inf if none)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if self.empty:
+            return np.full(len(points), np.inf)
+        k = min(8, len(self.pa))
+        _, idx = self.tree.query(points, k=k)
+        idx = np.asarray(idx).reshape(len(points), k)
+        qa, qb = self.pa[idx], self.pb[idx]  # (n, k, 3)
+        e = qb - qa
+        t = np.einsum("ijk,ijk->ij", points[:, None, :] - qa, e) / np.maximum(
+            np.einsum("ijk,ijk->ij", e, e), 1e-300)
+        closest = qa + np.clip(t, 0.0, 1.0)[..., None] * e
+        return np.linalg.norm(points[:, None, :] - closest, axis=2).min(axis=1)
+
+
+def segments_distance(segs: np.ndarray, points: np.ndarray,
+                      scale: float | None = None) -> np.ndarray:
+    """Distance from each point to the nearest of a set of line segments (see
+    :class:`SegmentIndex`, built for this one query).
 
     Parameters
     ----------
@@ -346,32 +394,7 @@ def segments_distance(segs: np.ndarray, points: np.ndarray,
     -------
     (n,) float, m       +inf when there is no segment.
     """
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    segs = np.asarray(segs, dtype=float).reshape(-1, 2, 3)
-    if len(segs) == 0:
-        return np.full(len(points), np.inf)
-    a, b = segs[:, 0], segs[:, 1]
-    if scale is None:
-        scale = max(np.ptp(segs.reshape(-1, 3), axis=0).max() / 500.0, 1e-12)
-    length = np.linalg.norm(b - a, axis=1)
-    pieces = np.maximum(np.ceil(length / scale).astype(np.int64), 1)
-    owner = np.repeat(np.arange(len(segs)), pieces)
-    start = np.cumsum(pieces) - pieces
-    local = np.arange(len(owner)) - np.repeat(start, pieces)
-    s0 = local / pieces[owner]
-    s1 = (local + 1) / pieces[owner]
-    d = b - a
-    pa = a[owner] + s0[:, None] * d[owner]
-    pb = a[owner] + s1[:, None] * d[owner]
-    k = min(8, len(pa))
-    _, idx = cKDTree(0.5 * (pa + pb)).query(points, k=k)
-    idx = np.asarray(idx).reshape(len(points), k)
-    qa, qb = pa[idx], pb[idx]  # (n, k, 3)
-    e = qb - qa
-    t = np.einsum("ijk,ijk->ij", points[:, None, :] - qa, e) / np.maximum(
-        np.einsum("ijk,ijk->ij", e, e), 1e-300)
-    closest = qa + np.clip(t, 0.0, 1.0)[..., None] * e
-    return np.linalg.norm(points[:, None, :] - closest, axis=2).min(axis=1)
+    return SegmentIndex(segs, scale).distance(points)
 
 
 def igl_vertex_curvatures(mesh: trimesh.Trimesh, radius: int = 5):

@@ -46,8 +46,8 @@ def _interp(ratio, columns):
     pos = np.clip(np.log(ratio), 0.0, grid[-1]) / h
     i = np.minimum(pos.astype(np.intp), len(grid) - 2)
     w = (pos - i)[..., None]
-    sub = table[:, columns]
-    return sub[i] * (1.0 - w) + sub[i + 1] * w
+    lo, hi = table[i], table[i + 1]          # gather rows first: table[:, columns] copies it
+    return (lo * (1.0 - w) + hi * w)[..., columns]
 
 
 def tabulated_beta1(ratio):

@@ -40,7 +40,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from . import recognize as rc
-from .curvature import segments_distance
+from .curvature import SegmentIndex
 from .part import RegionInfo
 
 __all__ = [
@@ -131,6 +131,7 @@ class MeshGeometry:
         self._area = np.asarray(mesh.area_faces, dtype=float)
         self._centroids = np.asarray(mesh.triangles_center, dtype=float)
         self._trees: dict = {}
+        self._segment_index: tuple | None = None
         self._build()
 
     # ------------------------------------------------------------------------- segmentation
@@ -603,8 +604,11 @@ class MeshGeometry:
             proj[free], n_out[free], k1[free], k2[free], d1[free], d2[free] = \
                 fp, fn, fk1, fk2, fd1, fd2
         kinds = self.params[region, 0].astype(np.int64)
-        edist = segments_distance(self.sharp_segments, proj)
-        bdist = segments_distance(self.boundary_segments, proj)
+        if self._segment_index is None:
+            self._segment_index = (SegmentIndex(self.sharp_segments),
+                                   SegmentIndex(self.boundary_segments))
+        edist = self._segment_index[0].distance(proj)
+        bdist = self._segment_index[1].distance(proj)
         return Candidates(points=proj if project else x, normals=-n_out, k1=k1, k2=k2, d1=d1,
                           d2=d2, face=face, edge_distance=edist, region=region,
                           flat=kinds == rc.PLANE,
