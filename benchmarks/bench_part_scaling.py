@@ -1,15 +1,21 @@
 """Benchmark: part preparation against mesh size (load + validation + regions and surface
 recognition + sampling with normals, curvatures and edge distances).
 
-Meshes of about 10k, 100k and 1M faces are made by subdividing an example part
-(trimesh.remesh.subdivide_to_size) and written as binary STL; each size is then prepared in a
+Meshes of about 10k, 100k and 1M faces are made in one of two ways and written as binary STL:
+``--source cad`` (the default) builds a perforated plate with manifold3d — 200 x 160 x 12 mm,
+a grid of Ø6 holes and a Ø40 bore, each circle in enough segments to reach the size — so that,
+as in a CAD export, every vertex lies on the true surface and the holes are long sliver strips;
+``--source subdivide`` subdivides an example part (trimesh.remesh.subdivide_to_size: the new
+vertices lie on the facets, not on the curved surfaces). Each size is then prepared in a
 fresh Python process (so that peak memory is that size's own): hertzfix.part.load_part, then
-sample_candidates (candidates with normals, curvatures and edge distances). Reported per size:
+sample_candidates (regions and recognized surfaces, then candidates with normals, curvatures
+and edge distances). Reported per size:
 wall time of each stage, peak resident memory of the process (VmHWM; tracemalloc is not
 used: its per-allocation bookkeeping quadruples the peak on a 1M-face mesh), and the growth
 exponents of time and memory from log-log fits.
 
-    python benchmarks/bench_part_scaling.py [--sizes 1e4,1e5,1e6] [--part PATH] [--json] [--quick]
+    python benchmarks/bench_part_scaling.py [--sizes 1e4,1e5,1e6] [--source cad|subdivide]
+        [--part PATH] [--json] [--quick]
 """
 
 from __future__ import annotations
@@ -65,12 +71,36 @@ def make_mesh(source: Path, faces: int, out: Path) -> int:
     return len(sub.faces)
 
 
-def run(sizes, part=DEFAULT_PART, candidates=2000):
+def make_plate(faces: int, out: Path) -> int:
+    """A perforated plate (mm) of about ``faces`` faces, every vertex on the true surface: 200 x
+    160 x 12 with a 9 x 7 grid of Ø6 holes and a central Ø40 bore (manifold3d CSG), each circle
+    in ``segments`` segments, chosen so that the side strips and the plate's triangulated faces
+    reach the size."""
+    import manifold3d as m3
+
+    holes = [(x, y) for x in np.linspace(-80, 80, 9) for y in np.linspace(-60, 60, 7)
+             if abs(x) > 30 or abs(y) > 30]
+    # each hole: 2 strips per segment on its side + about 1 triangle per segment on each face
+    segments = max(12, int(faces / (4 * (len(holes) + 1))))
+    plate = m3.Manifold.cube([200.0, 160.0, 12.0], True)
+    cut = [m3.Manifold.cylinder(14.0, 3.0, 3.0, segments, True).translate([x, y, 0.0])
+           for x, y in holes]
+    cut.append(m3.Manifold.cylinder(14.0, 20.0, 20.0, segments, True))
+    plate = plate - m3.Manifold.batch_boolean(cut, m3.OpType.Add)
+    mesh = plate.to_mesh()
+    tm = trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts),
+                         process=True)
+    tm.export(out)
+    return len(tm.faces)
+
+
+def run(sizes, part=DEFAULT_PART, candidates=2000, source="cad"):
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for target in sizes:
             path = Path(tmp) / f"part_{int(target)}.stl"
-            faces = make_mesh(Path(part), int(target), path)
+            faces = (make_plate(int(target), path) if source == "cad"
+                     else make_mesh(Path(part), int(target), path))
             out = subprocess.run([sys.executable, "-c", CHILD, str(path), str(candidates)],
                                  capture_output=True, text=True)
             if out.returncode != 0:
@@ -87,14 +117,16 @@ def run(sizes, part=DEFAULT_PART, candidates=2000):
     fit = len(rows) > 1
     slope = float(np.polyfit(np.log(f), np.log(t), 1)[0]) if fit else float("nan")
     mslope = float(np.polyfit(np.log(f), np.log(mem), 1)[0]) if fit else float("nan")
-    return {"part": str(Path(part).name), "candidates": candidates, "rows": rows,
+    name = "perforated plate (manifold3d)" if source == "cad" else f"{Path(part).name} subdivided"
+    return {"part": name, "candidates": candidates, "rows": rows,
             "time_exponent": slope, "memory_exponent": mslope}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1e4,1e5,1e6", help="target face counts")
-    ap.add_argument("--part", default=str(DEFAULT_PART))
+    ap.add_argument("--part", default=str(DEFAULT_PART), help="the part --source subdivide uses")
+    ap.add_argument("--source", choices=("cad", "subdivide"), default="cad")
     ap.add_argument("--candidates", type=int, default=2000)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="sizes 3e3 and 1e4, 300 candidates")
@@ -102,11 +134,11 @@ def main(argv=None):
     sizes = [float(x) for x in a.sizes.split(",")]
     if a.quick:
         sizes, a.candidates = [3e3, 1e4], 300
-    res = run(sizes, a.part, a.candidates)
+    res = run(sizes, a.part, a.candidates, a.source)
     if a.json:
         print(json.dumps(res))
         return res
-    print(f"part preparation ({res['part']} subdivided; {res['candidates']} candidates)")
+    print(f"part preparation ({res['part']}; {res['candidates']} candidates)")
     print(f"{'faces':>10} {'load s':>8} {'sample+curv s':>14} {'total s':>8} "
           f"{'peak RSS MiB':>13}")
     for r in res["rows"]:
@@ -114,7 +146,7 @@ def main(argv=None):
               f"{r['maxrss_mib']:13.0f}")
     print(f"growth exponents (log-log fit): time {res['time_exponent']:.2f}, peak memory "
           f"{res['memory_exponent']:.2f}")
-    print("aim: 1M faces in <= 60 s and <= 2 GiB peak")
+    print("aim: 1M faces in <= 20 s and <= 2 GiB peak")
     return res
 
 
