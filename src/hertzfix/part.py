@@ -281,12 +281,15 @@ def load_part(path, units: str = "mm", max_faces: int = 5_000_000,
 def _bodies_and_nonmanifold(mesh: trimesh.Trimesh) -> tuple[np.ndarray, int]:
     """Body label (F,) of each face (faces joined across shared edges) and the number of
     non-manifold edges (shared by more than two faces)."""
-    edges = mesh.edges_sorted
-    _, inverse, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+    edges = np.sort(mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1).astype(np.int64)
+    key = edges[:, 0] * (int(edges.max()) + 1) + edges[:, 1]   # one int per edge: a 1-D sort
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    first = np.r_[True, sk[1:] != sk[:-1]]
+    counts = np.diff(np.r_[np.flatnonzero(first), len(sk)])
     nonmanifold = int((counts > 2).sum())
     face_of_edge = np.repeat(np.arange(len(mesh.faces)), 3)
-    order = np.argsort(inverse.reshape(-1), kind="stable")
-    inv = inverse.reshape(-1)[order]
+    inv = np.cumsum(first) - 1
     first = np.r_[True, inv[1:] != inv[:-1]]
     start = np.flatnonzero(first)
     root = np.repeat(face_of_edge[order][start], np.diff(np.r_[start, len(inv)]))
@@ -301,7 +304,8 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str,
     """Merge, clean, orient and close a mesh; refuse what cannot be held -> (mesh, repairs)."""
     repairs: list[str] = []
     n_vert = len(mesh.vertices)
-    mesh.merge_vertices()
+    if not _merge_identical_vertices(mesh):
+        mesh.merge_vertices()
     if fmt != "stl" and len(mesh.vertices) < n_vert:  # STL never shares vertices: no repair
         repairs.append(f"merged {n_vert - len(mesh.vertices)} duplicate vertices")
     extent = float(np.ptp(mesh.vertices, axis=0).max())
@@ -323,8 +327,10 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str,
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0:
         raise InvalidPart(f"{path}: no faces left after removing degenerate ones")
-    if not mesh.is_watertight:
-        closed = _close_cracks(mesh, CRACK_TOLERANCE_REL * float(np.linalg.norm(mesh.extents)))
+    open_edges = _boundary(mesh)
+    if len(open_edges):
+        closed = _close_cracks(mesh, CRACK_TOLERANCE_REL * float(np.linalg.norm(mesh.extents)),
+                               boundary=open_edges)
         if closed:
             repairs.append(closed)
     body, nonmanifold = _bodies_and_nonmanifold(mesh)
@@ -365,15 +371,58 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str,
     return mesh, repairs
 
 
-def _boundary(mesh: trimesh.Trimesh) -> np.ndarray:
-    """(k, 3) int: the boundary edges (u, v) as their face traverses them, and that face."""
-    directed = mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    once = trimesh.grouping.group_rows(np.sort(directed, axis=1), require_count=1)
-    once = np.asarray(once, dtype=np.int64).reshape(-1)
-    return np.column_stack([directed[once], once // 3])
+def _merge_identical_vertices(mesh: trimesh.Trimesh) -> bool:
+    """Merge bit-identical vertices (what an STL writes once per facet) by a hash of their
+    coordinates -> False if two different vertices share a hash (the caller then uses
+    trimesh's merge). A 1-D sort of 64-bit hashes instead of trimesh's rounding and row
+    grouping: 3 million vertices in a fraction of a second instead of 3 s. Near-duplicates
+    (different bits) are left to the crack closing (:func:`_close_cracks`)."""
+    v = np.ascontiguousarray(mesh.vertices, dtype=np.float64) + 0.0    # + 0.0: −0.0 is 0.0
+    bits = v.view(np.uint64)
+
+    def mix(z):                                      # splitmix64's finalizer
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return z ^ (z >> np.uint64(31))
+
+    with np.errstate(over="ignore"):
+        h = mix(mix(mix(bits[:, 0]) + bits[:, 1]) + bits[:, 2])
+    _, first, inverse = np.unique(h, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if not np.array_equal(v[first[inverse]], v):
+        return False                                 # a collision: merge the slow way
+    faces = inverse[np.asarray(mesh.faces)]
+    order = np.argsort(first)                        # keep the first-seen order of vertices
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    mesh.vertices = v[first[order]]
+    mesh.faces = rank[faces]
+    return True
 
 
-def _close_cracks(mesh: trimesh.Trimesh, tol: float, passes: int = 8) -> str | None:
+def _boundary(mesh: trimesh.Trimesh, subset: np.ndarray | None = None) -> np.ndarray:
+    """(k, 3) int: the boundary edges (u, v) as their face traverses them, and that face.
+    With ``subset`` (face indices), only among those faces (a closed set of the edges that can
+    be open: see :func:`_close_cracks`)."""
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    ids = np.arange(len(faces)) if subset is None else np.asarray(subset, dtype=np.int64)
+    if len(ids) == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    directed = faces[ids][:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    lo, hi = directed.min(axis=1), directed.max(axis=1)
+    key = lo * (int(hi.max()) + 1) + hi                  # one int per undirected edge
+    order = np.argsort(key)
+    sk = key[order]
+    single = np.ones(len(sk), dtype=bool)
+    same = sk[1:] == sk[:-1]
+    single[1:] &= ~same
+    single[:-1] &= ~same
+    once = order[single]
+    return np.column_stack([directed[once], ids[once // 3]])
+
+
+def _close_cracks(mesh: trimesh.Trimesh, tol: float, passes: int = 8,
+                  boundary: np.ndarray | None = None) -> str | None:
     """Close the cracks CAD exporters leave between faces (mutates ``mesh``) -> what was done.
 
     Two defects make a closed CAD tessellation look open: the same point written twice a few
@@ -382,8 +431,9 @@ def _close_cracks(mesh: trimesh.Trimesh, tol: float, passes: int = 8) -> str | N
     are welded; then a boundary edge with a boundary vertex within ``tol`` of its interior is
     split there (its face becomes two, winding kept), a few passes. Nothing is moved by more
     than ``tol``, so the surface is unchanged to within it; holes wider than ``tol`` stay open.
+    ``boundary``: the mesh's open edges (:func:`_boundary`), if the caller has them.
     """
-    b = _boundary(mesh)
+    b = _boundary(mesh) if boundary is None else boundary
     if len(b) == 0 or len(b) > MAX_CRACK_EDGES:
         return None
     n_open = len(b)
@@ -404,8 +454,16 @@ def _close_cracks(mesh: trimesh.Trimesh, tol: float, passes: int = 8) -> str | N
         ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
         mesh.faces = f[ok]
     split = 0
-    for _ in range(passes):
+    # a split only re-cuts faces through vertices of the open boundary found now: the edges
+    # that can be open from here on are those of the faces that touch it (and the new faces)
+    if welded:
         b = _boundary(mesh)
+    on_boundary = np.zeros(len(mesh.vertices), dtype=bool)
+    on_boundary[b[:, :2].reshape(-1)] = True
+    local = np.flatnonzero(on_boundary[mesh.faces].any(axis=1))
+    for _ in range(passes if len(b) else 0):
+        b = _boundary(mesh, local)
+        b = b[on_boundary[b[:, 0]] & on_boundary[b[:, 1]]]
         if len(b) == 0:
             break
         x = mesh.vertices
@@ -443,10 +501,12 @@ def _close_cracks(mesh: trimesh.Trimesh, tol: float, passes: int = 8) -> str | N
         if not extra:
             break
         split += len(extra)
+        local = np.concatenate([local, len(faces) + np.arange(len(extra))])
         mesh.faces = np.vstack([faces, np.asarray(extra, dtype=faces.dtype)])
     if not (welded or split):
         return None
-    left = len(_boundary(mesh))
+    b = _boundary(mesh, local)
+    left = int((on_boundary[b[:, 0]] & on_boundary[b[:, 1]]).sum())
     return (f"closed cracks between faces: welded {welded} vertices within {tol:.2g} and split "
             f"{split} edges at T-junctions ({n_open} open edges before, {left} after)")
 

@@ -334,6 +334,9 @@ def fit_surface(x: np.ndarray, face_normals: np.ndarray, face_areas: np.ndarray,
     if centroids is None:
         return passing[0]
     best = None
+    if len(centroids) > _FIT_POINTS:     # the normal test on evenly spread facets
+        pick = np.linspace(0, len(centroids) - 1, _FIT_POINTS).astype(np.int64)
+        centroids, face_normals, face_areas = centroids[pick], face_normals[pick], face_areas[pick]
     for row, res in passing:
         row = orient(row, centroids, face_normals, face_areas)
         n = evaluate_surfaces(row[None], centroids, np.zeros(len(centroids), np.int64),
@@ -349,6 +352,9 @@ def orient(row: np.ndarray, centroids: np.ndarray, face_normals: np.ndarray,
            face_areas: np.ndarray) -> np.ndarray:
     """Set σ (or the plane's normal sign) so that the surface normal agrees with the facets'."""
     row = row.copy()
+    if len(centroids) > _FIT_POINTS:     # a sign decided by thousands of facets is decided
+        pick = np.linspace(0, len(centroids) - 1, _FIT_POINTS).astype(np.int64)
+        centroids, face_normals, face_areas = centroids[pick], face_normals[pick], face_areas[pick]
     zero = np.zeros(len(centroids), dtype=np.int64)
     n = evaluate_surfaces(row[None], centroids, zero, projection_only=True)[1]
     agree = float(np.sum(face_areas * np.einsum("ij,ij->i", n, face_normals)))
@@ -378,8 +384,27 @@ def _meridian(params, x):
 def surface_distance(params: np.ndarray, x: np.ndarray, index: np.ndarray) -> np.ndarray:
     """Distance (n,) m from points x (n, 3) to the surfaces params[index] (freeform: nan)."""
     x = np.asarray(x, dtype=float).reshape(-1, 3)
+    params = np.asarray(params, dtype=float)
+    if len(params) == 1:              # one surface (the fits): its closed-form distance
+        return _row_distance(params[0], x)
     proj = evaluate_surfaces(params, x, index, projection_only=True)[0]
     return np.linalg.norm(x - proj, axis=1)
+
+
+def _row_distance(row: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Distance (n,) m from points x (n, 3) to the one surface ``row``: the same distance as
+    the projection of :func:`evaluate_surfaces`, in closed form per kind (the fits evaluate
+    every vertex of a region several times)."""
+    kind = int(row[0])
+    if kind == PLANE:
+        return np.abs((x - row[1:4]) @ row[4:7])
+    if kind in (CYLINDER, CONE):
+        return _cone_distance(x, row)
+    if kind == TORUS:
+        return _torus_distance(x, row)
+    if kind == SPHERE:
+        return np.abs(np.linalg.norm(x - row[1:4], axis=1) - row[7])
+    return np.full(len(x), np.nan)
 
 
 def evaluate_surfaces(params: np.ndarray, x: np.ndarray, index: np.ndarray,

@@ -74,6 +74,8 @@ FREEFORM_NEIGHBOURS: int = 20
 #: Fewest vertices of a seed of region growing: a cylinder has 5 parameters; 8 vertices (three
 #: strips of a short cylinder: four lines of two) leave 3 residuals to test it.
 _MIN_SEED_VERTICES: int = 8
+#: Points evaluated at once on a part's surfaces (bounds the temporaries of a 1M-face part).
+_CHUNK: int = 200_000
 #: Seeds of region growing that may fail to fit before growing stops: bounds the time spent on
 #: freeform tessellations (a planar quad mesh of a B-spline face offers thousands of seeds).
 _MAX_FAILED_SEEDS: int = 300
@@ -143,7 +145,7 @@ class MeshGeometry:
         ``chords``, a piece that fits nothing is tried once more allowing vertices on chords
         (:meth:`_fit_chord_vertices`). A curved fit the facets deny is refused
         (:meth:`_facets_agree`)."""
-        verts = np.unique(self._faces[faces])
+        verts = self._vertices_of(self._faces[faces])
         x = self._vertices[verts]
         fn, fa = self._face_normals[faces], self._area[faces]
         kw = {} if kinds is None else {"kinds": kinds}
@@ -169,6 +171,16 @@ class MeshGeometry:
             if np.any(dev[big] > chord_angle):
                 return None
         return row
+
+    def _vertices_of(self, tri: np.ndarray) -> np.ndarray:
+        """Sorted unique vertex indices of an index array (np.unique by a mask: O(n), where
+        sorting the 3 million indices of a million-face region is not)."""
+        tri = np.asarray(tri).reshape(-1)
+        if len(tri) < 0.05 * len(self._vertices):
+            return np.unique(tri)
+        mask = np.zeros(len(self._vertices), dtype=bool)
+        mask[tri] = True
+        return np.flatnonzero(mask)
 
     def _plane_fits(self, faces: np.ndarray, labels: np.ndarray):
         """Least-squares planes of many groups of faces at once -> (rows (P, N_PARAMS), ok (P,)).
@@ -303,8 +315,8 @@ class MeshGeometry:
         piece = _components(n_faces, adj[ang < self.sharp_angle])
         coarse = _components(n_faces, adj[ang < MERGE_ANGLE])
         n_coarse = int(coarse.max()) + 1
-        uniq = np.unique(np.stack([coarse, piece], axis=1), axis=0)
-        n_pieces = np.bincount(uniq[:, 0], minlength=n_coarse)
+        code = np.unique(coarse.astype(np.int64) * (int(piece.max()) + 1) + piece)
+        n_pieces = np.bincount(code // (int(piece.max()) + 1), minlength=n_coarse)
         corder, cbounds = _groups(coarse)
         for cpt in np.flatnonzero(n_pieces > 1):
             faces = corder[cbounds[cpt]:cbounds[cpt + 1]]
@@ -448,7 +460,7 @@ class MeshGeometry:
         atom_area = np.array([area[f].sum() for f in atom_faces])
         assigned = np.zeros(n_atoms, dtype=bool)
         curved = (rc.SPHERE, rc.CYLINDER, rc.CONE)   # tori only as whole smooth pieces
-        verts_of = [np.unique(self._faces[f]) for f in atom_faces]
+        verts_of = [self._vertices_of(self._faces[f]) for f in atom_faces]
         tried: set = set()
         failures = 0
         for seed in np.argsort(atom_area, kind="stable"):
@@ -467,7 +479,7 @@ class MeshGeometry:
                     continue
                 tried.add(key)
                 faces = np.concatenate([atom_faces[k] for k in members])
-                if len(np.unique(self._faces[faces])) < _MIN_SEED_VERTICES:
+                if len(self._vertices_of(self._faces[faces])) < _MIN_SEED_VERTICES:
                     continue
                 row = self._fit(faces, kinds=curved, polish=False, chord_angle=alpha)
                 if row is not None:
@@ -516,12 +528,25 @@ class MeshGeometry:
         probes = np.stack([tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
                            0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])], axis=1)
         chord = np.zeros(len(tri))
-        analytic = kinds[region] != rc.FREEFORM
-        if analytic.any():
-            idx = np.repeat(region[analytic], 4)
-            d = rc.surface_distance(self.params, probes[analytic].reshape(-1, 3), idx)
-            chord[analytic] = d.reshape(-1, 4).max(axis=1)
-        free = np.flatnonzero(~analytic)
+        face_kind = kinds[region]
+        # a facet of a plane deviates from it most at a vertex (distance is affine on it)
+        flat = np.flatnonzero(face_kind == rc.PLANE)
+        if len(flat):
+            P = self.params[region[flat]]
+            d = np.abs(np.einsum("fkj,fj->fk", tri[flat] - P[:, None, 1:4], P[:, 4:7]))
+            chord[flat] = d.max(axis=1)
+        curved = np.flatnonzero((face_kind != rc.FREEFORM) & (face_kind != rc.PLANE))
+        if len(curved):              # per region, by its closed-form distance, in chunks
+            corder, cbounds = _groups(np.unique(region[curved], return_inverse=True)[1])
+            for q in range(len(cbounds) - 1):
+                fq = curved[corder[cbounds[q]:cbounds[q + 1]]]
+                row = self.params[region[fq[0]]][None]
+                for lo in range(0, len(fq), _CHUNK):
+                    f = fq[lo:lo + _CHUNK]
+                    d = rc.surface_distance(row, probes[f].reshape(-1, 3),
+                                            np.zeros(4 * len(f), dtype=np.int64))
+                    chord[f] = d.reshape(-1, 4).max(axis=1)
+        free = np.flatnonzero(face_kind == rc.FREEFORM)
         if len(free):
             fit = self._freeform(probes[free, 0], region[free], mesh.face_normals[free])
             chord[free] = np.linalg.norm(fit[0] - probes[free, 0], axis=1)
