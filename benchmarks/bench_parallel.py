@@ -9,7 +9,8 @@
     ``--workers N`` (local processes, no Dask): wall time and speed-up.
 
 The load average is printed with the figures: on a shared machine the speed-up is capped by the
-cores the other processes leave free.
+cores the other processes leave free, so the machine's own ceiling is measured first, beside
+them: N copies of a fixed numpy workload at once in N processes against one after the other.
 
     python benchmarks/bench_parallel.py [--part PATH] [--restarts 4] [--jobs 2] [--repeats 2]
                                         [--candidates 1500] [--batch-parts 4]
@@ -46,6 +47,39 @@ def cli(*args):
         raise RuntimeError(f"hertzfix {' '.join(map(str, args))}: exit {proc.returncode}: "
                            f"{proc.stderr.strip()}")
     return wall
+
+
+def _ceiling_work(n):
+    """A fixed numpy workload like the search's (batched 6x6 eigenvalues): seconds it took."""
+    import numpy as np
+
+    t = time.perf_counter()
+    rng = np.random.default_rng(0)
+    a = rng.random((64, 6, 6))
+    a = a + np.swapaxes(a, 1, 2)
+    for _ in range(n):
+        np.linalg.eigvalsh(a)
+    return time.perf_counter() - t
+
+
+def ceiling(jobs, repeats, n=20000):
+    """The machine's own speed-up on perfectly parallel work: ``jobs`` copies of a workload one
+    after the other against at once in ``jobs`` processes (median of ``repeats``): what the
+    cores the other processes leave free allow, measured beside the plans."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    ratios = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(jobs):
+            _ceiling_work(n)
+        serial = time.perf_counter() - t
+        t = time.perf_counter()
+        with ProcessPoolExecutor(jobs) as pool:
+            list(pool.map(_ceiling_work, [n] * jobs))
+        ratios.append(serial / (time.perf_counter() - t))
+    return {"jobs": jobs, "repeats": repeats, "speedups": ratios,
+            "median": statistics.median(ratios)}
 
 
 def plan_speedup(part, restarts, jobs, repeats, candidates, tmp):
@@ -110,6 +144,7 @@ def main(argv=None):
         a.restarts, a.repeats, a.candidates, a.batch_parts, a.batch_candidates = 2, 1, 150, 2, 150
     res = {"cpus": os.cpu_count(), "load_average_start": load()}
     with tempfile.TemporaryDirectory() as tmp:
+        res["ceiling"] = ceiling(a.jobs, a.repeats, 2000 if a.quick else 20000)
         res["plan"] = plan_speedup(a.part, a.restarts, a.jobs, a.repeats, a.candidates, tmp)
         if not a.skip_batch:
             res["batch"] = batch_speedup(a.batch_parts, a.jobs, a.batch_candidates, tmp)
@@ -120,6 +155,10 @@ def main(argv=None):
     p, b = res["plan"], res.get("batch")
     print(f"{res['cpus']} CPUs; load average at start {res['load_average_start']}, at end "
           f"{res['load_average_end']}")
+    c = res["ceiling"]
+    print(f"machine ceiling: {c['jobs']} copies of a batched-eigvalsh workload at once vs one "
+          f"after the other: {c['median']:.2f}x (median of {c['repeats']}: "
+          + ", ".join(f"{x:.2f}" for x in c["speedups"]) + ")")
     print(f"(a) hertzfix plan {Path(p['part']).name}, {p['restarts']} restarts, "
           f"{p['candidates']} candidates, median of {p['repeats']}:")
     for n, v in p["median"].items():

@@ -156,14 +156,16 @@ class PlanResult:
 
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
-              reserve: float = FINISH_RESERVE, largest_body: bool = False) -> PlanResult:
+              reserve: float = FINISH_RESERVE, largest_body: bool = False,
+              while_idle=None) -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
     The time limit counts from ``started`` (a time.perf_counter() value; default: now) and keeps
     ``reserve`` seconds for the final preload, the analysis and whatever the caller does after
     (the CLI adds the time to draw the pictures): search and refinement stop in time, with the
-    best plan found so far.
+    best plan found so far. ``while_idle()``: work of the caller's (e.g. importing what draws
+    the pictures) done once while a core is free near the end of a parallel search.
     Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
@@ -195,8 +197,27 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     rng = np.random.default_rng(settings.seed)
     say(f"searching ({settings.planner})", 0.2)
     t = time.perf_counter()
+    ahead: dict = {}
+
+    def refine_ahead(indices):
+        """While a core is free near the end of a parallel search: refine the best set so far
+        (kept if it stays the best, so the plan is the one a serial run makes)."""
+        nonlocal while_idle
+        if while_idle is not None:
+            while_idle()
+            while_idle = None
+            return False                  # refine at the next poll, if a core is still free
+        key = tuple(np.sort(indices).tolist())
+        if key not in ahead:
+            side = Evaluator(problem, Trace(t0=trace.t0), deadline=max(budget, evaluator.deadline))
+            t_side = time.perf_counter()
+            ahead[key] = (refine_contacts(problem, indices, side), side.trace,
+                          time.perf_counter() - t_side)
+        return False
+
     plan = plan_search(problem, evaluator, rng,
-                       progress=lambda stage, f: say(stage, 0.2 + 0.55 * f))
+                       progress=lambda stage, f: say(stage, 0.2 + 0.55 * f),
+                       idle=refine_ahead if settings.planner == "swap" else None)
     timings["search"] = time.perf_counter() - t
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
@@ -206,7 +227,15 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         say("refining on the surface", 0.75)
         t = time.perf_counter()
         evaluator.deadline = max(budget, evaluator.deadline)
-        refined, q_ref = refine_contacts(problem, plan.indices, evaluator)
+        key = tuple(np.sort(plan.indices).tolist())
+        if attempt == 0 and key in ahead:            # refined while the search finished
+            (refined, q_ref), side_trace, spent = ahead[key]
+            trace.events.extend(side_trace.events)
+            trace.events.sort(key=lambda e: e[0])
+            trace.evaluations += side_trace.evaluations
+            timings["refine_during_search"] = spent
+        else:
+            refined, q_ref = refine_contacts(problem, plan.indices, evaluator)
         timings["refine"] = timings.get("refine", 0.0) + time.perf_counter() - t
         contacts = refined if refined is not None else problem.terms.take(plan.indices)
         say("stiffest preload", 0.9)

@@ -124,10 +124,15 @@ def _context():
     return mp.get_context("fork" if "fork" in methods else "spawn")
 
 
-def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=None) -> Plan:
+def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=None,
+                 idle=None) -> Plan:
     """The planner's ``problem.settings.restarts`` restarts on ``jobs`` processes (see the
     module docstring); events and evaluations land in ``evaluator.trace``.
-    ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far."""
+    ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far.
+    ``idle(best_indices)``: called in this process while a core is free (every restart handed
+    out, fewer running than workers) with the best set found so far, to do work that would
+    otherwise wait for the search (plan_part refines that set ahead of time); it returns True
+    when it has nothing more to do."""
     restarts = max(1, problem.settings.restarts)
     seeds = restart_seeds(rng, restarts)
     n_jobs = resolve_jobs(jobs, restarts)
@@ -172,6 +177,11 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                     if nxt < restarts and not evaluator.out_of_time():
                         pending.add(submit(nxt))
                         nxt += 1
+                if (idle is not None and pending and results and len(pending) < n_jobs
+                        and nxt >= restarts):
+                    best_so_far = max(sorted(results), key=lambda k: results[k][1])
+                    if idle(np.asarray(results[best_so_far][0])):
+                        idle = None
                 if progress:
                     progress(f"searching: {done}/{restarts} restarts, "
                              f"{base + counter.value:,} sets", done / restarts)
@@ -186,11 +196,12 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     return Plan(best, best_q, planner.name, trace, qualities, trace.evaluations, trace.elapsed())
 
 
-def plan_search(problem, evaluator: Evaluator, rng, progress=None) -> Plan:
+def plan_search(problem, evaluator: Evaluator, rng, progress=None, idle=None) -> Plan:
     """Run the problem's planner: restarts on ``problem.settings.jobs`` processes when the
-    planner has ``run_restart``, else its own ``plan`` in-process."""
+    planner has ``run_restart``, else its own ``plan`` in-process (``idle``: see
+    :func:`run_restarts`)."""
     planner = get_planner(problem.settings.planner)
     if getattr(planner, "run_restart", None) is None:
         return planner.plan(problem, evaluator, rng)
     return run_restarts(planner, problem, evaluator, rng,
-                        jobs=getattr(problem.settings, "jobs", 1), progress=progress)
+                        jobs=getattr(problem.settings, "jobs", 1), progress=progress, idle=idle)

@@ -449,6 +449,7 @@ def cmd_plan(args) -> int:
 
     from .plan_files import write_plan
     from .progress import Progress
+    from .render import warm_up
 
     settings = plan_settings(args)
     path = Path(args.part)
@@ -467,7 +468,8 @@ def cmd_plan(args) -> int:
         result = plan_part(part, settings, units=args.units, progress=bar,
                            max_faces=args.max_faces, started=args.started,
                            reserve=FINISH_RESERVE + RENDER_RESERVE,
-                           largest_body=getattr(args, "largest_body", False))
+                           largest_body=getattr(args, "largest_body", False),
+                           while_idle=warm_up)
     finally:
         bar.close()
     if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part

@@ -20,7 +20,8 @@ import numpy as np
 from hertzfix.errors import InvalidInput
 from hertzfix.io import write_bytes_atomic
 
-__all__ = ["DISPLAY_UNITS", "display_mesh", "render_plan", "render_convergence"]
+__all__ = [
+    "DISPLAY_UNITS", "display_mesh", "render_plan", "render_convergence", "warm_up"]
 
 #: Display unit name -> factor from metres.
 DISPLAY_UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0, "um": 1e6, "µm": 1e6, "in": 1 / 0.0254}
@@ -314,6 +315,15 @@ def _draw_table(ax, forces, stress_ratio, colors, faces=None):
         if stress_ratio is not None and 1 <= r <= n and c > 0 and stress_ratio[r - 1] > 1:
             cell.set_facecolor("#fde0dc")
     ax.set_title("contacts", fontsize=10)
+
+
+def warm_up() -> None:
+    """Import what drawing needs (matplotlib's figure, Agg canvas, collections, colormaps: ~1.4
+    s): ``hertzfix plan`` does it while a core is free near the end of a parallel search."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.collections  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+    from matplotlib import colormaps, patheffects  # noqa: F401
 
 
 def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
