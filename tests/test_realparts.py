@@ -17,12 +17,14 @@ STEEL, ALU = parse_material("steel"), parse_material("aluminium-6061")
 
 
 @pytest.mark.parametrize("name, units", [("adapterplate_solidworks.stl", "mm"),
-                                         ("wristmount_fusion_pair.stl", "mm")])
+                                         ("wristmount_fusion_pair.stl", "mm"),
+                                         ("plate_onshape_metres.stl", "m")])
 def test_real_part_plans_pass_their_verification(name, units):
     part = load_part(DATA / name, units=units)
     geo = part_geometry(part)
     kinds = set(geo.region_surface.tolist())
     assert "plane" in kinds and "cylinder" in kinds          # bolt holes, rounds
+    assert "torus" not in kinds       # no torus through two circles (the plate's corner rounds)
     # the default settings of `hertzfix plan` but the restarts and time (tests stay fast)
     s = PlanSettings(contacts=7, tip_radius=5e-3, tip_material=STEEL, part_material=ALU,
                      restarts=2, time_limit=15.0)
