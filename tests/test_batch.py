@@ -1,4 +1,4 @@
-"""The batched spherical-tip path (batch.py, hertz_table.py) against the generic path."""
+"""The batched spherical-tip path (batch.py, hertz/table.py) against the generic path."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ import pytest
 from hertzfix import hertz
 from hertzfix.batch import StiffnessFactors, contact_terms, fixture_stiffness
 from hertzfix.errors import InvalidInput
-from hertzfix.hertz_table import tabulated_coefficients
+from hertzfix.hertz.table import tabulated_coefficients
 from hertzfix.stiffness import overlap_gradient, overlap_hessian, stiffness_matrix
 from hertzfix.surface import relative_curvature, shrunk_weingarten, sphere_weingarten, weingarten
 

@@ -33,7 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import ConformingContact, InvalidInput
-from .hertz_table import RATIO_TABLE_MAX, tabulated_beta1, tabulated_coefficients
+from .hertz.table import RATIO_TABLE_MAX, tabulated_beta1, tabulated_coefficients
 
 __all__ = ["ContactTerms", "contact_terms", "fixture_stiffness", "assemble_stiffness",
            "StiffnessFactors", "hertz_stiffness"]

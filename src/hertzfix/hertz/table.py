@@ -1,6 +1,6 @@
 """Tabulated Hertz point-contact coefficients for batch evaluation (docs/theory.md §6).
 
-Solving Eq. 2 exactly (``hertz.elliptic_parameters``) costs a vectorized Newton solve: ~5 µs per
+Solving Eq. 2 exactly (``elliptic_parameters``) costs a vectorized Newton solve: ~5 µs per
 contact, too slow for the 10⁵–10⁶ contacts a planner or a benchmark evaluates in one call.
 The coefficients are smooth functions of s = ln(r_rel1/r_rel2), so they are tabulated once from
 the exact solution on a uniform grid in s and interpolated with a cubic spline; outside the table
@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from . import hertz
+from .ellipse import beta_coefficients, elliptic_parameters
 
 __all__ = ["RATIO_TABLE_MAX", "tabulated_coefficients", "tabulated_beta1"]
 
@@ -28,8 +28,8 @@ _FINE = 2**17
 @lru_cache(maxsize=1)
 def _splines():
     s = np.linspace(0.0, np.log(RATIO_TABLE_MAX), _NODES)
-    m, m1 = hertz.elliptic_parameters(np.exp(s))
-    b1, b2, b3 = hertz.beta_coefficients(np.sqrt(m), m1)
+    m, m1 = elliptic_parameters(np.exp(s))
+    b1, b2, b3 = beta_coefficients(np.sqrt(m), m1)
     # ln(m1) rather than e: e ~ sqrt(s) near s = 0 is not smooth, ln(1 − e²) is.
     spline = CubicSpline(s, np.stack([np.log(m1), b1, b2, b3], axis=-1), axis=0)
     # A dense table for linear interpolation (np.interp is ~10x faster than the spline): with
@@ -68,8 +68,8 @@ def tabulated_coefficients(ratio):
     b1, b2, b3 = vals[..., 1], vals[..., 2], vals[..., 3]
     out = ratio > RATIO_TABLE_MAX
     if np.any(out):
-        m, m1x = hertz.elliptic_parameters(ratio[out])
-        bx = hertz.beta_coefficients(np.sqrt(m), m1x)
+        m, m1x = elliptic_parameters(ratio[out])
+        bx = beta_coefficients(np.sqrt(m), m1x)
         e, b1, b2, b3 = e.copy(), b1.copy(), b2.copy(), b3.copy()
         e[out] = np.sqrt(m)
         b1[out], b2[out], b3[out] = bx
