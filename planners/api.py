@@ -327,7 +327,7 @@ def _public(ver: dict) -> dict:
 
 def _no_equilibrium_message(problem) -> str:
     """Why no contact set holds the part, in terms a user can act on."""
-    from hertzfix.equilibrium import check_feasible
+    from hertzfix.preload import check_feasible
 
     s = problem.settings
     feas = check_feasible(problem.terms.G, f_min=1.0, scale=problem.length)

@@ -17,17 +17,15 @@ import pytest
 from scipy.linalg import eigh, null_space
 from scipy.spatial.transform import Rotation
 
-from hertzfix.equilibrium import (
+from hertzfix.errors import InfeasiblePreload, InvalidInput
+from hertzfix.preload import (
     NearestEquilibriumQP,
+    StiffestPreloadProgram,
     check_feasible,
     equilibrium_residual,
     grasp_matrix,
-    nearest_equilibrium,
-)
-from hertzfix.errors import InfeasiblePreload, InvalidInput
-from hertzfix.preload import (
-    StiffestPreloadProgram,
     local_preload,
+    nearest_equilibrium,
     scaled_weight,
     stiffest_preload,
     stiffness_of_forces,

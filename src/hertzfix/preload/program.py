@@ -32,19 +32,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .equilibrium import (
-    ACTIVE_REL,
-    _as_gradients,
-    _bounds,
-    _clarabel_solve,
-    _n_translation,
-    _scale_vector,
-    equilibrium_residual,
-    length_scale,
-    nearest_equilibrium,
-    raise_infeasible,
-)
-from .errors import InvalidInput
+from ..errors import InvalidInput
+from .feasibility import raise_infeasible
+from .frames import as_gradients, length_scale, n_translation, scale_vector
+from .nearest import nearest_equilibrium
+from .solver import clarabel_solve
+from .wrench import ACTIVE_REL, equilibrium_residual, force_bounds
 
 __all__ = [
     "PreloadResult",
@@ -52,8 +45,8 @@ __all__ = [
     "stiffest_preload",
     "local_preload",
     "stiffness_of_forces",
-    "scaled_weight",
 ]
+
 
 #: Ψ fixed point: stop when no force moves by more than this fraction of the largest bound between
 #: two solves. The conic solves are accurate to ~1e-8 of that scale; 1e-6 is well above the noise.
@@ -63,25 +56,6 @@ FIXED_POINT_RTOL = 1e-6
 #: keep wandering at solver accuracy while λ_min has converged).
 FIXED_POINT_TTOL = 1e-8
 FIXED_POINT_MAXITER = 20
-
-
-def scaled_weight(k0: float, length: float, dim: int = 6) -> np.ndarray:
-    """``W = k0 S²`` with ``S = diag(I, ℓ I)`` (docs/theory.md §8): λ_min(K, W) = λ_min(K̄).
-
-    Parameters
-    ----------
-    k0 : float, N/m, characteristic contact stiffness (e.g. ``E* ℓ``)
-    length : float, m, characteristic length ℓ
-    dim : int, 3 (planar) or 6 (spatial)
-
-    Returns
-    -------
-    (dim, dim) float, diagonal, N/m on translations and N·m on rotations.
-    """
-    nt = _n_translation(dim)
-    d = np.ones(dim)
-    d[nt:] = length**2
-    return float(k0) * np.diag(d)
 
 
 def _law_mask(law, m: int) -> np.ndarray:
@@ -232,7 +206,7 @@ class StiffestPreloadProgram:
     def __init__(self, m: int, dim: int, budget: bool = False):
         import cvxpy as cp
 
-        _n_translation(dim)
+        n_translation(dim)
         t0 = time.perf_counter()
         self.m, self.dim, self.budget = int(m), int(dim), bool(budget)
         d2 = dim * dim
@@ -265,7 +239,7 @@ class StiffestPreloadProgram:
     # one conic solve with a fixed Ψ
     def _solve_once(self, G, c, hertz, Psi, W, lo, hi, total, ell):
         m, d = self.m, self.dim
-        sv = _scale_vector(d, ell)
+        sv = scale_vector(d, ell)
         Gs = G * sv
         fref = float(np.max(hi))
         outer = np.einsum("ij,ik->ijk", Gs, Gs)
@@ -285,7 +259,7 @@ class StiffestPreloadProgram:
         self.hi.value = hi / fref
         if self.budget:
             self.total.value = total / fref
-        status = _clarabel_solve(self.problem, "stiffest-preload program")
+        status = clarabel_solve(self.problem, "stiffest-preload program")
         if status in ("infeasible", "infeasible_inaccurate") or self.phi.value is None:
             raise_infeasible(G, lo, hi, total, ell, "stiffest-preload program")
         f = np.clip(self.phi.value * fref, lo, hi)
@@ -301,7 +275,7 @@ class StiffestPreloadProgram:
               length=None) -> PreloadResult:
         """Stiffest preload for one placement (see :func:`stiffest_preload` for the arguments)."""
         t_start = time.perf_counter()
-        G = _as_gradients(G)
+        G = as_gradients(G)
         m, d = self.m, self.dim
         if G.shape != (m, d):
             raise InvalidInput(f"G must have shape {(m, d)}, got {G.shape}")
@@ -311,7 +285,7 @@ class StiffestPreloadProgram:
         if f_max is None and total is None:
             raise InvalidInput("the stiffest preload needs f_max (stress limits) or a total "
                                "budget: K grows without bound with the forces")
-        lo, hi = _bounds(m, f_min, f_max)
+        lo, hi = force_bounds(m, f_min, f_max)
         if total is not None:
             if not total > 0:
                 raise InvalidInput(f"total must be positive (N), got {total}")
@@ -409,7 +383,7 @@ def stiffest_preload(G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, l
     G : (m, d) float, overlap gradients ``∇δ_i`` (Eq. 9), d = 6 or 3 (planar)
     c : (m,) float, N/m^{3/2}, Hertz coefficients ``F = c δ^{3/2}`` (N/m for linear springs)
     W : (d, d) float, SPD, the mass matrix M (kg, kg·m, kg·m²) or ``k0 S²``
-        (:func:`scaled_weight`)
+        (:func:`~hertzfix.preload.frames.scaled_weight`)
     f_max : float or (m,) float, N, stress limits (docs/theory.md §6); required unless ``total``
     given
     f_min : float or (m,) float, N, > 0
@@ -430,7 +404,7 @@ def stiffest_preload(G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, l
     SolverFailed
         Clarabel failed twice (the second time with more iterations).
     """
-    G = _as_gradients(G)
+    G = as_gradients(G)
     prog = _cached_program(G.shape[0], G.shape[1], total is not None)
     return prog.solve(G, c, W, f_max=f_max, f_min=f_min, total=total, hessian=hessian, law=law,
                       length=length)
@@ -467,11 +441,11 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
     from scipy.optimize import minimize
 
     t_start = time.perf_counter()
-    G = _as_gradients(G)
+    G = as_gradients(G)
     m, d = G.shape
     if f_max is None and total is None:
         raise InvalidInput("local_preload needs f_max or a total budget")
-    lo, hi = _bounds(m, f_min, f_max)
+    lo, hi = force_bounds(m, f_min, f_max)
     if total is not None:
         hi = np.minimum(hi, float(total))
     W = 0.5 * (np.asarray(W, float) + np.asarray(W, float).T)
@@ -566,4 +540,3 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
         iterations=it, converged=converged, residual=equilibrium_residual(G, f, ell),
         dual_psd=None, dual_equilibrium=None, dual_budget=0.0,
         solve_time=time.perf_counter() - t_start)
-

@@ -1,0 +1,46 @@
+"""The Clarabel call of every conic program: tight settings, one retry, failures as SolverFailed."""
+
+from __future__ import annotations
+
+import warnings
+
+from ..errors import SolverFailed
+
+__all__ = ["CLARABEL_SETTINGS", "CLARABEL_RETRY", "clarabel_solve"]
+
+#: Clarabel settings of the first attempt. The default gaps (1e-8) leave forces accurate to only
+#: ~1e-6 of the scale on these small, O(1)-scaled problems; 1e-10 costs one or two iterations.
+CLARABEL_SETTINGS = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
+#: Second attempt after a failure: more iterations, the default (looser) gaps, more equilibration.
+CLARABEL_RETRY = dict(max_iter=1000, tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8,
+                      equilibrate_max_iter=50)
+
+def clarabel_solve(prob, what: str):
+    """Solve with Clarabel; retry once with CLARABEL_RETRY (more iterations, more
+    equilibration, the standard gaps) on a failure or an inaccurate ("almost solved") result.
+    Returns the status; an inaccurate status that survives the retry is left to the caller to
+    report (it keeps the better of the two solutions: the retry's)."""
+    import cvxpy as cp
+
+    attempts = [CLARABEL_SETTINGS, CLARABEL_RETRY]
+    last = None
+    for k, opts in enumerate(attempts):
+        try:
+            with warnings.catch_warnings():   # cvxpy's generic "may be inaccurate" warning:
+                warnings.simplefilter("ignore", UserWarning)   # the callers report it with
+                prob.solve(solver=cp.CLARABEL, **opts)         # the duality gap instead
+        except cp.SolverError as exc:
+            last = str(exc)
+            continue
+        if prob.status == cp.OPTIMAL_INACCURATE and k + 1 < len(attempts):
+            last = "inaccurate"
+            continue
+        if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE,
+                           cp.INFEASIBLE_INACCURATE):
+            return prob.status
+        last = f"status {prob.status}"
+    raise SolverFailed(
+        f"Clarabel failed on the {what} ({last}) twice, the second time with max_iter=1000; "
+        "hint: check that forces and lengths are in SI units and the contacts are not "
+        "degenerate, or scale the inputs (pass length=...)"
+    )
