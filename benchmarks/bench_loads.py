@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hertzfix.formats import load_grasp
 from hertzfix.grasp import analyze
-from hertzfix.io import load_grasp
 from hertzfix.loads import analyze_loads, contact_force_limits, load_loads_dict, loads_from_dict
 from hertzfix.locating import locating_report
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from hertzfix import subsurface
-from hertzfix.io import write_bytes_atomic
+from hertzfix.files import write_bytes_atomic
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent

@@ -4,7 +4,7 @@ Each benchmark runs as its own subprocess with ``--json`` (``--quick`` is passed
 those that support it); its wall time is recorded, and a failing benchmark (non-zero exit,
 time-out or output that is not JSON) is shown as a failure in the report instead of stopping
 the run; report.py then exits 1 after writing everything. Outputs are written atomically
-(hertzfix.io.write_bytes_atomic / write_json_atomic); non-finite numbers in a benchmark's
+(hertzfix.files.write_bytes_atomic / write_json_atomic); non-finite numbers in a benchmark's
 output are stored as null (and counted in results.json under "non_finite").
 
     python benchmarks/report.py [--quick] [--out DIR] [--only KEY,KEY] [--update-readme]
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzfix.io import write_bytes_atomic, write_json_atomic
+from hertzfix.files import write_bytes_atomic, write_json_atomic
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hertzfix.errors import InfeasiblePreload, PlanningError
-from hertzfix.io import analysis_to_dict, grasp_to_dict
+from hertzfix.formats import analysis_to_dict, grasp_to_dict
 from hertzfix.part import Part, load_part
 
 from .base import Evaluator, Trace

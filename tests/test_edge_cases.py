@@ -11,8 +11,8 @@ import trimesh
 
 from hertzfix import hertz
 from hertzfix.errors import ConformingContact, InfeasiblePreload, InvalidGrasp
+from hertzfix.formats import grasp_from_dict
 from hertzfix.grasp import analyze
-from hertzfix.io import grasp_from_dict
 from hertzfix.materials import get_material
 from hertzfix.part import load_part, sample_candidates
 from hertzfix.preload import stiffest_preload

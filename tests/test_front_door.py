@@ -42,10 +42,10 @@ def test_import_hertzfix_does_not_import_the_planners():
 
 
 def test_front_door_names_are_the_core_functions():
-    from hertzfix import grasp, io, materials, part
+    from hertzfix import formats, grasp, materials, part
     from hertzfix.app import python_api
 
-    assert hf.load_grasp is io.load_grasp and hf.analyze is grasp.analyze
+    assert hf.load_grasp is formats.load_grasp and hf.analyze is grasp.analyze
     assert hf.load_part is part.load_part and hf.part_from_trimesh is part.part_from_trimesh
     assert hf.Material is materials.Material and hf.MATERIALS is materials.MATERIALS
     assert hf.get_material("aluminium") is materials.MATERIALS["aluminium-6061"]

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from hertzfix.formats import grasp_from_dict, grasp_to_dict
 from hertzfix.grasp import analyze
-from hertzfix.io import grasp_from_dict, grasp_to_dict
 from hertzfix.quality import adjoint, spatial_inertia
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "grasps"

@@ -9,8 +9,8 @@ import pytest
 
 from hertzfix import hertz, subsurface
 from hertzfix.errors import ConformingContact, InvalidGrasp
+from hertzfix.formats import grasp_from_dict, grasp_to_dict
 from hertzfix.grasp import analyze
-from hertzfix.io import grasp_from_dict, grasp_to_dict
 from hertzfix.materials import get_material
 
 ALU, TIP = get_material("aluminium-6061"), get_material("bearing-steel")

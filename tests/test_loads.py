@@ -16,8 +16,8 @@ from scipy.optimize import brentq
 
 from hertzfix.app.cli import main
 from hertzfix.errors import InvalidInput
+from hertzfix.formats import load_grasp
 from hertzfix.grasp import Finger, Grasp, MassProperties, analyze, hessians_at
-from hertzfix.io import load_grasp
 from hertzfix.loads import (
     RTOL,
     analyze_loads,

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hertzfix.formats import load_grasp
 from hertzfix.grasp import analyze
-from hertzfix.io import load_grasp
 from hertzfix.loads import contact_model, reference_pose, solve_equilibrium
 from hertzfix.locating import (
     locating_report,

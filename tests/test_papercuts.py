@@ -12,8 +12,8 @@ import pytest
 
 from hertzfix.app.cli import build_parser, main, plan_settings
 from hertzfix.errors import InvalidGrasp, PlanningError
+from hertzfix.formats import grasp_from_dict, load_grasp
 from hertzfix.grasp import analyze
-from hertzfix.io import grasp_from_dict, load_grasp
 from hertzfix.part import Candidates, keep_out_normal
 
 ROOT = Path(__file__).resolve().parents[1]

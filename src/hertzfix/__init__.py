@@ -27,7 +27,7 @@ _EXPORTS = {
     "HertzfixError": "hertzfix.errors",
     "Analysis": "hertzfix.grasp", "Finger": "hertzfix.grasp", "Grasp": "hertzfix.grasp",
     "analyze": "hertzfix.grasp",
-    "load_grasp": "hertzfix.io",
+    "load_grasp": "hertzfix.formats",
     "MATERIALS": "hertzfix.materials", "Material": "hertzfix.materials",
     "get_material": "hertzfix.materials", "parse_material": "hertzfix.materials",
     "Part": "hertzfix.part", "load_part": "hertzfix.part",
@@ -46,11 +46,11 @@ if TYPE_CHECKING:          # for type checkers and IDEs; at run time __getattr__
     from .app.python_api import Plan as Plan
     from .app.python_api import plan as plan
     from .errors import HertzfixError as HertzfixError
+    from .formats import load_grasp as load_grasp
     from .grasp import Analysis as Analysis
     from .grasp import Finger as Finger
     from .grasp import Grasp as Grasp
     from .grasp import analyze as analyze
-    from .io import load_grasp as load_grasp
     from .materials import MATERIALS as MATERIALS
     from .materials import Material as Material
     from .materials import get_material as get_material

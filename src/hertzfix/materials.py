@@ -60,6 +60,24 @@ class Material:
                 raise InvalidMaterial(f"material {self.name!r}: {field} must be a positive number, "
                                       f"got {value!r}")
 
+    def to_dict(self) -> dict:
+        """The material as the grasp format writes it (read back by :func:`parse_material`).
+
+        Returns
+        -------
+        dict
+            ``{"material": name}`` for a named material; else ``E`` (Pa) and ``nu`` with
+            ``density`` (kg/m^3) and ``yield_strength`` (Pa) where they are known.
+        """
+        if self.name != "custom":
+            return {"material": self.name}
+        out = {"E": self.E, "nu": self.nu}
+        if math.isfinite(self.density):
+            out["density"] = self.density
+        if math.isfinite(self.yield_strength):
+            out["yield_strength"] = self.yield_strength
+        return out
+
     @property
     def compliance(self) -> float:
         """(1 − ν²)/E, 1/Pa: one body's share of 1/E* (docs/theory.md §6)."""

@@ -115,8 +115,9 @@ def format_loads(results, locating) -> str:
 
 
 def cmd_analyze(args) -> int:
+    from hertzfix.files import write_json_atomic
+    from hertzfix.formats import analysis_to_dict, load_grasp
     from hertzfix.grasp import analyze
-    from hertzfix.io import analysis_to_dict, load_grasp, write_json_atomic
 
     grasp = load_grasp(args.grasp, require_preload=args.preload is None)
     if any(f.material.name == "steel" for f in grasp.fingers):
@@ -176,7 +177,7 @@ def cmd_analyze(args) -> int:
 def _write_analysis_page(path, grasp_file, grasp, analysis_dict):
     """``analyze --html``: the page of a grasp and its analysis; when the grasp file is a plan,
     its part (if the file is found unchanged) and its plan facts come along."""
-    from hertzfix.io import grasp_to_dict
+    from hertzfix.formats import grasp_to_dict
 
     from .html import plan_mesh, write_page
 
@@ -396,7 +397,7 @@ def format_faces(part) -> str:
 
 def cmd_faces(args) -> int:
     """[issue 13] ``hertzfix faces part.step``: list the B-rep faces (optionally as JSON)."""
-    from hertzfix.io import write_json_atomic
+    from hertzfix.files import write_json_atomic
 
     part = _load_step_part(args)
     if args.json:

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from hertzfix.errors import HertzfixError, InvalidInput
-from hertzfix.io import write_bytes_atomic
+from hertzfix.files import write_bytes_atomic
 
 __all__ = [
     "MAX_DISPLAY_FACES",

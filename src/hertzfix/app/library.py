@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from hertzfix.errors import HertzfixError, InvalidInput, InvalidPart
-from hertzfix.io import write_bytes_atomic, write_json_atomic
+from hertzfix.files import check_output_folder, write_bytes_atomic, write_json_atomic
 from hertzfix.planners.api import FINISH_SHARE, PLAN_FORMAT, PlanResult, plan_part, settings_hash
 from hertzfix.planners.problem import PlanSettings
 
@@ -282,9 +282,7 @@ def plan_batch(parts, settings: PlanSettings, out_dir, client=None, workers=None
     n_workers = workers if workers is not None else _default_workers()
     if client is not None:
         require_distributed()
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise InvalidInput(f"--out {out}: exists and is not a folder")
+    out = check_output_folder(out_dir, "--out")
     out.mkdir(parents=True, exist_ok=True)
     names = output_names(paths)
     shash = settings_hash(settings)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzfix.io import write_json_atomic
+from hertzfix.files import write_json_atomic
 from hertzfix.planners.api import PlanResult
 
 from .html import write_page

@@ -3,7 +3,7 @@
 Headless and free of global state: figures are built with the object-oriented API
 (:class:`matplotlib.figure.Figure` on an Agg canvas, never ``pyplot``), matplotlib is imported
 inside the functions, and every file is written atomically (rendered to memory first, then
-:func:`hertzfix.io.write_bytes_atomic`), so a failed render never leaves a partial PNG behind.
+:func:`hertzfix.files.write_bytes_atomic`), so a failed render never leaves a partial PNG behind.
 
 Array convention as everywhere in hertzfix: rows, SI units. ``points`` and ``normals`` are (n, 3)
 in metres and unit vectors; normals point INTO the part, so a preload arrow (the force the fixture
@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from hertzfix.errors import InvalidInput
-from hertzfix.io import write_bytes_atomic
+from hertzfix.files import write_bytes_atomic
 
 __all__ = ["DISPLAY_UNITS", "display_mesh", "render_plan", "render_convergence"]
 

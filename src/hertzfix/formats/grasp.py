@@ -1,42 +1,27 @@
-"""The JSON interchange formats (DESIGN.md) and atomic file writes.
-
-- ``hertzfix.grasp/1``: a grasp or fixture (input of ``hertzfix analyze``), SI units.
-- ``hertzfix.analysis/1``: its analysis (output of ``hertzfix analyze --json``).
+"""The ``hertzfix.grasp/1`` format: a grasp or fixture (input of ``hertzfix analyze``), SI units.
 
 Input is validated once here, at the boundary; every problem raises :class:`InvalidGrasp` with a
 message that names the contact and field, e.g. ``contact 3: normal must be a unit 3-vector, got
-[0, 0, 0]``.
+[0, 0, 0]``. The fields are described in docs/formats.md.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidGrasp, InvalidMaterial
-from .grasp import Analysis, Finger, Grasp, MassProperties
-from .materials import Material, parse_material
-from .surface import tangent_basis
-from .tol import tol
+from ..errors import InvalidGrasp, InvalidMaterial
+from ..grasp import Finger, Grasp, MassProperties
+from ..materials import parse_material
+from ..surface import tangent_basis
+from ..tol import tol
 
-__all__ = [
-    "GRASP_FORMAT",
-    "ANALYSIS_FORMAT",
-    "grasp_from_dict",
-    "grasp_to_dict",
-    "load_grasp",
-    "analysis_to_dict",
-    "write_json_atomic",
-    "write_bytes_atomic",
-]
+__all__ = ["GRASP_FORMAT", "grasp_from_dict", "grasp_to_dict", "load_grasp"]
 
 GRASP_FORMAT = "hertzfix.grasp/1"
-ANALYSIS_FORMAT = "hertzfix.analysis/1"
 
 
 def _fmt(value):
@@ -273,23 +258,13 @@ def load_grasp(path, require_preload: bool = True) -> Grasp:
         raise InvalidGrasp(f"{path}: {exc}") from None
 
 
-def _material_dict(m: Material):
-    if m.name != "custom":
-        return {"material": m.name}
-    out = {"E": m.E, "nu": m.nu}
-    if math.isfinite(m.density):
-        out["density"] = m.density
-    if math.isfinite(m.yield_strength):
-        out["yield_strength"] = m.yield_strength
-    return out
-
 
 def grasp_to_dict(grasp: Grasp) -> dict:
     """The ``hertzfix.grasp/1`` object of a grasp (round-trips through grasp_from_dict)."""
     contacts = []
     for i in range(grasp.m):
         f = grasp.fingers[i]
-        fd = {"shape": f.shape, "material": _material_dict(f.material)}
+        fd = {"shape": f.shape, "material": f.material.to_dict()}
         if f.shape in ("sphere", "cylinder"):
             fd["radius"] = f.radius
         if f.shape == "cylinder":
@@ -310,89 +285,10 @@ def grasp_to_dict(grasp: Grasp) -> dict:
             c["overlap"] = float(grasp.overlaps[i])
         contacts.append(c)
     out = {"format": GRASP_FORMAT, "origin": grasp.origin.tolist(),
-           "part": _material_dict(grasp.part_material)}
+           "part": grasp.part_material.to_dict()}
     if grasp.mass_properties is not None:
         mp = grasp.mass_properties
         out["mass_properties"] = {"mass": mp.mass, "center_of_mass": mp.center_of_mass.tolist(),
                                   "inertia": mp.inertia.tolist()}
     out["contacts"] = contacts
     return out
-
-
-def analysis_to_dict(a: Analysis) -> dict:
-    """The ``hertzfix.analysis/1`` object (every field DESIGN.md lists)."""
-    quality = {"scaled_lambda_min": a.scaled_lambda_min, "length": a.length, "k0": a.k0}
-    if a.natural_frequencies is not None:
-        quality["natural_frequencies_hz"] = a.natural_frequencies.tolist()
-        quality["lowest_frequency_hz"] = float(a.natural_frequencies[0])
-    return {
-        "format": ANALYSIS_FORMAT,
-        "K": a.K.tolist(), "K_first_order": a.K_first_order.tolist(),
-        "K_second_order": a.K_second_order.tolist(), "K_scaled": a.K_scaled.tolist(),
-        "eigenvalues": a.eigenvalues.tolist(),
-        "stable_first_order": a.stable_first_order, "stable": a.stable,
-        "equilibrium_residual": a.equilibrium_residual.tolist(),
-        "equilibrium_relative": a.equilibrium_relative,
-        "quality": quality,
-        "second_order_indicators": {"psi_bar_norm": a.psi_bar_norm,
-                                    "destabilizing_lambda": a.destabilizing_lambda},
-        "contacts": [_contact_dict(c) for c in a.contacts],
-    }
-
-
-def _num(x):
-    """A float for JSON, None where it is unknown or infinite (e.g. r_rel1 of a line contact)."""
-    return float(x) if x is not None and math.isfinite(x) else None
-
-
-def _contact_dict(c) -> dict:
-    out = {
-        "overlap": c.overlap, "force": c.force, "stiffness": c.stiffness,
-        "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
-        "law": c.law, "r_rel": [_num(r) for r in c.r_rel], "eccentricity": c.eccentricity,
-        "semi_axes": list(c.semi_axes), "p_max": c.p_max,
-        # interfaces C: stress ratio to first yield / SF, null where a body's yield is unknown
-        "stress_ratio": _num(c.stress_ratio),
-        "stress_ratios": {"part": _num(c.stress_ratios[0]), "finger": _num(c.stress_ratios[1])},
-        "governing": c.governing, "criterion": c.criterion, "safety_factor": c.safety_factor,
-        "stress_factor": _num(c.stress_factor), "depth_of_max_m": _num(c.depth_of_max),
-        "force_limit": _num(c.force_limit), "force_limit_stress": _num(c.force_limit_stress),
-        "force_limit_validity": _num(c.force_limit_validity), "limit": c.limit,
-        "a_over_r": c.a_over_r, "valid": c.valid,
-        "a_over_r_rel2": c.a_over_r_rel2, "a_over_r_body": c.a_over_r_body,
-        "hertz_valid": c.hertz_valid,
-        "contact_type": c.contact_type,
-        "delta_L_finger": c.delta_L_finger, "delta_L_part": c.delta_L_part,
-    }
-    if c.line is not None:
-        out["line"] = dict(c.line)
-    return out
-
-
-def write_bytes_atomic(path, data: bytes) -> None:
-    """Write a file atomically: a temporary file in the same folder, fsync, then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        # mkstemp creates the file 0600; give it the mode a plain open() would (0666 & ~umask)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def write_json_atomic(path, obj) -> None:
-    """Write JSON atomically (NaN/inf are refused: a result with NaN in it is a bug)."""
-    text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
-    write_bytes_atomic(path, text.encode("utf-8"))
