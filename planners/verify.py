@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hertzfix.grasp import HERTZ_VALID_RATIO
+from hertzfix.hertz import HERTZ_VALID_RATIO
 from hertzfix.part import (
     CLEARANCE_TOLERANCE,
     Candidates,

@@ -32,7 +32,7 @@ from .point import (
     stress_limited_force,
     stress_limited_overlap,
 )
-from .validity import HERTZ_VALID_RATIO, validity_limited_overlap
+from .validity import HERTZ_VALID_RATIO, valid_radius, validity_limited_overlap
 
 __all__ = [
     "HERTZ_VALID_RATIO",
@@ -46,6 +46,7 @@ __all__ = [
     "point_overlap",
     "max_pressure",
     "semi_axes",
+    "valid_radius",
     "validity_limited_overlap",
     "stress_limited_overlap",
     "stress_limited_force",

@@ -9,7 +9,7 @@ import numpy as np
 
 from ._validate import as_positive
 
-__all__ = ["HERTZ_VALID_RATIO", "validity_limited_overlap"]
+__all__ = ["HERTZ_VALID_RATIO", "valid_radius", "validity_limited_overlap"]
 
 #: Largest contact semi-axis over the smaller relevant radius for which Hertz theory holds
 #: (docs/theory.md §6): the half-space approximation neglects terms of order (a/R)², about a
@@ -39,3 +39,27 @@ def validity_limited_overlap(radius, r_rel, beta3, m1):
     r = as_positive(radius, "radius for Hertz validity")
     a_max = HERTZ_VALID_RATIO * r * np.asarray(m1, dtype=float) ** 0.25
     return (a_max / np.asarray(beta3, dtype=float)) ** 2 / np.asarray(r_rel, dtype=float)
+
+
+def valid_radius(r_rel_min, L_A, L_B):
+    """The smaller relevant radius r of the validity limit a ≤ 0.1 r (docs/theory.md §6).
+
+    The smaller relative radius and each body's own smallest radius of curvature at the contact
+    (a body that is flat there does not limit).
+
+    Parameters
+    ----------
+    r_rel_min : (m,) float, m
+        The smaller principal relative radius r_rel2 (point contact) or r_rel (line contact).
+    L_A, L_B : (m, 3, 3) float, 1/m
+        Weingarten maps of the finger and of the part at the contacts.
+
+    Returns
+    -------
+    r : (m,) float, m
+        inf only where r_rel_min is inf and both bodies are flat.
+    """
+    kappa = np.maximum(np.abs(np.linalg.eigvalsh(L_A)).max(axis=-1),
+                       np.abs(np.linalg.eigvalsh(L_B)).max(axis=-1))
+    with np.errstate(divide="ignore"):
+        return np.minimum(np.asarray(r_rel_min, float), np.where(kappa > 0, 1.0 / kappa, np.inf))

@@ -1,23 +1,21 @@
-"""Grasps and fixtures: contacts on a part, finger tips, materials, preloads — and their analysis.
+"""Analysis of a preloaded grasp: stiffness, contact mechanics, stability (docs/theory.md §2–10).
 
-A :class:`Grasp` holds row arrays for its m contacts (points (m, 3), normals (m, 3), ...), SI
-units, normals into the part, curvatures + where that body is convex (docs/theory.md §1, §3).
 :func:`analyze` evaluates the Hertzian stiffness matrix with its first- and second-order parts
 (Eq. 10), the contact mechanics of every contact (docs/theory.md §6) and the stability diagnostics
-(§8, §10).
+(§8, §10); :func:`hessians_at` gives the Hessians Ψ_i at given overlaps for the preload programs.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from . import hertz, limits
-from .errors import InvalidGrasp
-from .materials import Material
-from .quality import characteristic_length, natural_frequencies_about_com
-from .stiffness import (
+from .. import hertz, limits
+from ..errors import InvalidGrasp
+from ..hertz.validity import HERTZ_VALID_RATIO, valid_radius
+from ..quality import characteristic_length, natural_frequencies_about_com
+from ..stiffness import (
     equilibrium_residual,
     is_positive_definite,
     overlap_gradient,
@@ -27,163 +25,17 @@ from .stiffness import (
     scaled_stiffness,
     stiffness_matrix,
 )
-from .surface import (
+from ..surface import (
     classify_contacts,
-    cylinder_weingarten,
     relative_curvature,
     shrunk_weingarten,
-    sphere_weingarten,
+    tangent_eigen,
     tangent_pseudo_inverse,
     weingarten,
 )
-from .tol import tol
+from .model import Grasp
 
-__all__ = ["Finger", "MassProperties", "Grasp", "ContactReport", "Analysis", "analyze",
-           "contact_type", "valid_radius"]
-
-#: Largest contact-ellipse semi-axis over the smaller relevant radius for which a contact is
-#: reported as Hertz-valid (docs/theory.md §6); see hertz.HERTZ_VALID_RATIO.
-HERTZ_VALID_RATIO = hertz.HERTZ_VALID_RATIO
-
-
-@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
-class Finger:
-    """A finger tip (or fixture locator) as a surface patch at its contact.
-
-    shape : "sphere" (``radius``, m), "cylinder" (``radius`` m, ``length`` m, ``axis`` (3,) unit
-    ⟂ the contact normal: a line contact on a flat or parallel cylindrical face) or "general"
-    (``curvatures`` (2,) 1/m, + convex, and ``directions`` (2, 3) unit, in the contact's tangent
-    plane; ``length`` m if it makes a line contact); ``material``. ``depth_finger``,
-    ``depth_part`` (m, optional): the reference depths ℓ_A, ℓ_B of the line law (Eq. 6).
-    """
-
-    shape: str
-    material: Material
-    radius: float | None = None
-    curvatures: tuple[float, float] | None = None
-    directions: tuple[tuple[float, ...], ...] | None = None
-    length: float | None = None
-    axis: tuple[float, float, float] | None = None
-    depth_finger: float | None = None
-    depth_part: float | None = None
-
-    def weingarten(self, normal):
-        """The tip's Weingarten map at a contact with normal ``normal`` (3,): (3, 3), 1/m."""
-        if self.shape == "sphere":
-            return sphere_weingarten(self.radius, normal)
-        if self.shape == "cylinder":
-            return cylinder_weingarten(self.radius, np.asarray(self.axis, float), normal)
-        return weingarten(np.asarray(self.curvatures, float), np.asarray(self.directions, float))
-
-
-@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
-class MassProperties:
-    """mass kg; center_of_mass (3,) m in the grasp frame; inertia (3, 3) kg·m² about the COM."""
-
-    mass: float
-    center_of_mass: np.ndarray
-    inertia: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
-class Grasp:
-    """m contacts on a part. Exactly one of ``overlaps`` / ``forces`` per contact is set (NaN in
-    the other), or neither when a preload program is to choose the forces.
-
-    points (m, 3) m; normals (m, 3) unit into the part; part_curvatures (m, 2) 1/m;
-    part_directions (m, 2, 3); fingers: m Finger; overlaps (m,) m; forces (m,) N;
-    origin (3,) m: reference point of twists and torques.
-    """
-
-    points: np.ndarray
-    normals: np.ndarray
-    part_curvatures: np.ndarray
-    part_directions: np.ndarray
-    fingers: tuple[Finger, ...]
-    part_material: Material
-    overlaps: np.ndarray
-    forces: np.ndarray
-    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    mass_properties: MassProperties | None = None
-
-    def __post_init__(self):
-        """Refuse a malformed grasp where it is made (one line naming the field): shapes, finite
-        geometry, unit normals, one finger per contact. Preload signs are checked by the file
-        reader (io); NaN marks an unset overlap or force."""
-        m = len(self.points) if np.ndim(self.points) == 2 else -1
-        if m == 0:
-            raise InvalidGrasp("a grasp needs at least one contact, got none")
-        shapes = {"points": (m, 3), "normals": (m, 3), "part_curvatures": (m, 2),
-                  "part_directions": (m, 2, 3), "overlaps": (m,), "forces": (m,), "origin": (3,)}
-        for name, shape in shapes.items():
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != shape:
-                raise InvalidGrasp(f"grasp.{name} must have shape {shape} for m = {m} contacts, "
-                                   f"got {value.shape}")
-            if name not in ("overlaps", "forces") and not np.all(np.isfinite(value)):
-                raise InvalidGrasp(f"grasp.{name} must be finite, got {value.tolist()}")
-        norms = np.linalg.norm(np.asarray(self.normals, dtype=float), axis=1)
-        bad = np.flatnonzero(np.abs(norms - 1.0) > tol.unit_norm)
-        if len(bad):
-            raise InvalidGrasp(f"contact {bad[0]}: normal must be a unit 3-vector, got "
-                               f"{np.asarray(self.normals)[bad[0]].tolist()} (norm "
-                               f"{norms[bad[0]]:.6g})")
-        if len(self.fingers) != m or not all(isinstance(f, Finger) for f in self.fingers):
-            raise InvalidGrasp(f"grasp.fingers must be {m} Finger objects, one per contact, got "
-                               f"{len(self.fingers)}")
-        if not isinstance(self.part_material, Material):
-            raise InvalidGrasp(f"grasp.part_material must be a Material, got "
-                               f"{type(self.part_material).__name__}")
-
-    @property
-    def m(self) -> int:
-        return len(self.points)
-
-    def with_forces(self, forces) -> Grasp:
-        """The same grasp preloaded with the given forces (m,) N."""
-        forces = np.asarray(forces, dtype=float)
-        return Grasp(self.points, self.normals, self.part_curvatures, self.part_directions,
-                     self.fingers, self.part_material, np.full(self.m, np.nan), forces,
-                     self.origin, self.mass_properties)
-
-    def contact_geometry(self, criterion="tresca", safety_factor=1.5):
-        """Per-contact arrays independent of the preload, for the preload programs: lever arms
-        (m, 3), gradients (m, 6), part and finger Weingarten maps (m, 3, 3), E* (m,), the Hertz
-        law ``hertz.PointContact`` (from the real bodies, L_A + L_B) and the bodies' first-yield
-        data ``limits.YieldLimit``. Line contacts have no power law: InvalidGrasp names them."""
-        labels = [f"contact {i}" for i in range(self.m)]
-        rho = self.points - self.origin
-        grads = overlap_gradient(rho, self.normals)
-        L_B = weingarten(self.part_curvatures, self.part_directions)
-        L_A = np.stack([f.weingarten(n) for f, n in zip(self.fingers, self.normals, strict=True)])
-        kinds, _, kr = classify_contacts(L_A, L_B, self.normals, labels)
-        if np.any(kinds == "line"):
-            i = int(np.flatnonzero(kinds == "line")[0])
-            raise InvalidGrasp(f"contact {i} is a line contact (Eq. 6): the preload programs need "
-                               "Hertz point contacts; give its force and analyze without --preload")
-        E_star = np.array([1.0 / (self.part_material.compliance + f.material.compliance)
-                           for f in self.fingers])
-        law = hertz.point_contact(1.0 / kr[:, 0], 1.0 / kr[:, 1], E_star)
-        yl = limits.YieldLimit.of(self.part_material, [f.material for f in self.fingers],
-                                  criterion, safety_factor)
-        return rho, grads, L_A, L_B, E_star, law, yl
-
-    def force_limits(self, criterion="tresca", safety_factor=1.5):
-        """Largest force of every point contact (m,) N — first yield / SF or Hertz validity,
-        whichever is smaller (docs/theory.md §6, §6b) — with its limits.PointLimits, the law and
-        the YieldLimit. NaN where a body's yield strength is unknown."""
-        rho, grads, L_A, L_B, E_star, law, yl = self.contact_geometry(criterion, safety_factor)
-        lim = limits.point_limits(law, yl, valid_radius(law.r_rel2, L_A, L_B))
-        return lim, law, yl, grads, E_star
-
-
-def valid_radius(r_rel_min, L_A, L_B):
-    """The smaller relevant radius for Hertz validity (docs/theory.md §6), (m,) m: the smaller
-    relative radius and each body's own smallest radius at the contact (inf when flat)."""
-    kappa = np.maximum(np.abs(np.linalg.eigvalsh(L_A)).max(axis=-1),
-                       np.abs(np.linalg.eigvalsh(L_B)).max(axis=-1))
-    with np.errstate(divide="ignore"):
-        return np.minimum(np.asarray(r_rel_min, float), np.where(kappa > 0, 1.0 / kappa, np.inf))
+__all__ = ["ContactReport", "Analysis", "analyze", "contact_type", "hessians_at"]
 
 
 @dataclass(frozen=True)
@@ -273,8 +125,6 @@ def contact_type(L_finger, L_part, n):
     L_finger, L_part : (3, 3) 1/m;  n : (3,)  ->  one of "convex-convex", "convex-concave",
     "convex-saddle", "saddle-saddle", "convex-flat", "other".
     """
-    from .surface import tangent_eigen
-
     def kind(L):
         w, _ = tangent_eigen(L, n)
         scale = max(np.abs(w).max(), 1e-300)
@@ -355,8 +205,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     L_B = weingarten(grasp.part_curvatures, grasp.part_directions)
     L_A = np.stack([f.weingarten(n) for f, n in zip(grasp.fingers, grasp.normals, strict=True)])
     kinds, line_dirs, kr = classify_contacts(L_A, L_B, grasp.normals, labels)
-    E_star = np.array([1.0 / (grasp.part_material.compliance + f.material.compliance)
-                       for f in grasp.fingers])
+    E_star = grasp.effective_moduli()
     yl = limits.YieldLimit.of(grasp.part_material, [f.material for f in grasp.fingers],
                               criterion, safety_factor)
     P = np.flatnonzero(kinds == "point")
@@ -515,4 +364,3 @@ def hessians_at(grasp: Grasp, delta):
     L_At = shrunk_weingarten(L_A, np.asarray(delta, dtype=float))
     _, L_inv, _, _ = relative_curvature(L_At, L_B, grasp.normals)
     return overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
-
