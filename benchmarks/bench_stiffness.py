@@ -35,8 +35,9 @@ import time
 import numpy as np
 
 from hertzfix.batch import StiffnessFactors, contact_terms, fixture_stiffness
+from hertzfix.frames import scaling_matrix
 from hertzfix.hertz.table import tabulated_coefficients
-from hertzfix.stiffness import scaled_stiffness, scaling_matrix
+from hertzfix.stiffness import scaled_stiffness
 
 LENGTH, K0 = 0.05, 1e9           # ℓ (m) and k0 (N/m) of the scaled K̄
 

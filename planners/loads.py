@@ -36,6 +36,7 @@ from dataclasses import replace
 import numpy as np
 
 from hertzfix.errors import InfeasiblePreload, PlanningError
+from hertzfix.frames import scaled_weight
 from hertzfix.loads import (
     analyze_loads,
     case_wrench,
@@ -69,8 +70,7 @@ def deflection_weight(origin, point, length):
     """
     T = np.eye(6)
     T[:3, 3:] = -skew(np.asarray(point, float) - np.asarray(origin, float))
-    D = np.diag([1.0, 1.0, 1.0, length**2, length**2, length**2])
-    return T.T @ D @ T
+    return T.T @ scaled_weight(1.0, length) @ T
 
 
 def load_box(fin, wrenches, f_limit, margin, safety, f_floor):

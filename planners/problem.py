@@ -25,6 +25,7 @@ from hertzfix import hertz
 from hertzfix.batch import StiffnessFactors, contact_terms
 from hertzfix.curvature import Segmentation
 from hertzfix.errors import PlanningError
+from hertzfix.frames import scaling_matrix
 from hertzfix.limits import BODIES, YieldLimit
 from hertzfix.materials import Material, effective_modulus
 from hertzfix.part import (
@@ -38,7 +39,6 @@ from hertzfix.part import (
 )
 from hertzfix.quality import spatial_inertia
 from hertzfix.spin import unresisted_motions
-from hertzfix.stiffness import scaling_matrix
 
 __all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms",
            "apply_model", "MODELS", "MIN_CONTACTS", "check_settings", "contacts_problem"]

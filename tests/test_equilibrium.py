@@ -18,6 +18,7 @@ from scipy.linalg import eigh, null_space
 from scipy.spatial.transform import Rotation
 
 from hertzfix.errors import InfeasiblePreload, InvalidInput
+from hertzfix.frames import scaled_weight
 from hertzfix.preload import (
     NearestEquilibriumQP,
     StiffestPreloadProgram,
@@ -26,7 +27,6 @@ from hertzfix.preload import (
     grasp_matrix,
     local_preload,
     nearest_equilibrium,
-    scaled_weight,
     stiffest_preload,
     stiffness_of_forces,
 )

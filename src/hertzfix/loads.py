@@ -30,6 +30,7 @@ from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
 from .errors import InvalidInput
+from .frames import scaled_wrench
 from .grasp import Analysis, Grasp, hessians_at
 from .surface import skew
 
@@ -479,10 +480,6 @@ def rotation_matrix(theta):
     return np.eye(3) + (math.sin(a) / a) * K + ((1 - math.cos(a)) / a2) * (K @ K)
 
 
-def _scale(v, length):
-    return np.concatenate([v[..., :3], v[..., 3:] / length], axis=-1)
-
-
 def _state(model, t, R, F, p, torque, tip_shift=None):
     """Residual Σ f_i ∇δ_i − w(q) at pose (t, R) with everything the Jacobian needs:
     (r (6,), δ (m,), ∇δ (m, 6), f (m,), load points about o + t (k, 3), w (6,))."""
@@ -523,10 +520,10 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
     F = np.asarray(F, float).reshape(-1, 3)
     p = np.asarray(p, float).reshape(-1, 3)
     torque = np.asarray(torque, float)
-    load_norm = np.linalg.norm(_scale(np.concatenate([F.sum(0), torque]), ell))
+    load_norm = np.linalg.norm(scaled_wrench(np.concatenate([F.sum(0), torque]), ell))
     target = max(RTOL * load_norm, atol or 0.0, model.noise)
     st = _state(model, t, R, F, p, torque, tip_shift)
-    norm = np.linalg.norm(_scale(st[0], ell))
+    norm = np.linalg.norm(scaled_wrench(st[0], ell))
     it = slow = 0
     while norm > target and it < MAX_ITERATIONS:
         it += 1
@@ -541,7 +538,7 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
         for _ in range(LINE_SEARCH_HALVINGS):
             t1, R1 = _step_pose(t, R, lam * step)
             st1 = _state(model, t1, R1, F, p, torque, tip_shift)
-            n1 = np.linalg.norm(_scale(st1[0], ell))
+            n1 = np.linalg.norm(scaled_wrench(st1[0], ell))
             if n1 < norm:
                 accepted = True
                 break
@@ -574,13 +571,13 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
     F = np.asarray(F, float).reshape(-1, 3)
     p = np.asarray(p, float).reshape(-1, 3)
     torque = np.asarray(torque, float)
-    unit = np.linalg.norm(_scale(np.concatenate([F.sum(0), torque]), ell))
+    unit = np.linalg.norm(scaled_wrench(np.concatenate([F.sum(0), torque]), ell))
     ds = float(np.max(model.delta0))                        # overlap scale of the constraint
     t, R, lam = start.t.copy(), start.R.copy(), float(lam0)
 
     def merit(st, lam):
         r, delta = st[0] + (1 - lam) * st[5], st[1]        # st at unit load: r = Σfg − w
-        e = _scale(r, ell) / unit
+        e = scaled_wrench(r, ell) / unit
         c = (delta[j] - delta_target) / ds
         return float(np.sqrt(e @ e + c * c)), r
 
@@ -588,7 +585,7 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
     norm, r = merit(st, lam)
     it, ok, slow = 0, False, 0
     while it < MAX_ITERATIONS:
-        rn = np.linalg.norm(_scale(r, ell))
+        rn = np.linalg.norm(scaled_wrench(r, ell))
         if rn <= max(RTOL * lam * unit, model.noise) \
                 and abs(st[1][j] - delta_target) <= RTOL * ds:
             ok = True
@@ -623,7 +620,7 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
         if slow >= 5:
             break
     f = model.law.force(st[1])
-    res = float(np.linalg.norm(_scale(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
+    res = float(np.linalg.norm(scaled_wrench(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
     sol = Solution(t, R, st[1], f, res, it, ok and lam > 0)
     if sol.converged and slide(model, sol) > SLIDE_LIMIT:
         sol = Solution(t, R, st[1], f, res, it, False)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .frames import inverse_scale_diagonal
 from .surface import skew
 
 __all__ = [
@@ -21,7 +22,6 @@ __all__ = [
     "planar_overlap_hessian",
     "stiffness_matrix",
     "equilibrium_residual",
-    "scaling_matrix",
     "scaled_stiffness",
     "scaled_hessian",
     "min_eigenvalue",
@@ -162,20 +162,13 @@ def equilibrium_residual(force, gradients):
                      np.asarray(gradients, dtype=float))
 
 
-def scaling_matrix(length, dim=6):
-    """S = diag(I, ℓ I) (docs/theory.md §8); dim 6 (3-D) or 3 (planar).  length : float, m."""
-    half = 3 if dim == 6 else 2
-    diag = np.concatenate([np.ones(half), np.full(dim - half, float(length))])
-    return np.diag(diag)
-
-
 def scaled_stiffness(K, length, k0):
     """K̄ = S⁻¹ K S⁻¹ / k0, dimensionless (docs/theory.md §8).
 
     K : (..., d, d) with d = 6 or 3;  length : m;  k0 : N/m
     """
     K = np.asarray(K, dtype=float)
-    s_inv = 1.0 / np.diag(scaling_matrix(length, K.shape[-1]))
+    s_inv = inverse_scale_diagonal(length, K.shape[-1])
     return K * s_inv[:, None] * s_inv[None, :] / k0
 
 
@@ -185,7 +178,7 @@ def scaled_hessian(hessian, length, delta_bar):
     hessian : (..., d, d);  length : m;  delta_bar : (...) dimensionless δ̄0 = f_T / k0
     """
     psi = np.asarray(hessian, dtype=float)
-    s_inv = 1.0 / np.diag(scaling_matrix(length, psi.shape[-1]))
+    s_inv = inverse_scale_diagonal(length, psi.shape[-1])
     return np.asarray(delta_bar, dtype=float)[..., None, None] * psi * s_inv[:, None] * s_inv
 
 

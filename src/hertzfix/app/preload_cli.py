@@ -17,9 +17,10 @@ import warnings
 import numpy as np
 
 from hertzfix.errors import InvalidInput
+from hertzfix.frames import scaled_weight
 from hertzfix.grasp import Grasp, hessians_at
 from hertzfix.limits import force_limits
-from hertzfix.preload import nearest_equilibrium, scaled_weight, stiffest_preload
+from hertzfix.preload import nearest_equilibrium, stiffest_preload
 from hertzfix.quality import characteristic_length, spatial_inertia
 
 __all__ = ["choose_preload", "MIN_FORCE_FRACTION", "refuse_stress_fraction"]

@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import hertz, limits
 from ..errors import InvalidGrasp
+from ..frames import scaled_wrench
 from ..hertz.validity import HERTZ_VALID_RATIO, valid_radius
 from ..quality import characteristic_length, natural_frequencies_about_com
 from ..stiffness import (
@@ -298,8 +299,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     k0 = float(np.mean(E_star)) * length
     Ks, K1s = scaled_stiffness(K, length, k0), scaled_stiffness(K1, length, k0)
     residual = equilibrium_residual(f, grads)
-    res_rel = float(np.linalg.norm(np.concatenate([residual[:3], residual[3:] / length]))
-                    / np.sum(f))
+    res_rel = float(np.linalg.norm(scaled_wrench(residual, length)) / np.sum(f))
     freqs = None
     if mp is not None:
         freqs = natural_frequencies_about_com(K, mp.mass, mp.center_of_mass - grasp.origin,

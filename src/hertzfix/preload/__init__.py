@@ -4,11 +4,10 @@ Array conventions (docs/theory.md §1, §2): contact i has the overlap gradient
 ``g_i = ∇δ_i = −(n_i; ρ_i × n_i)`` (Eq. 9), translation first; ``G`` is ``(m, d)`` with these rows,
 ``d = 6`` in space and ``d = 3`` in the plane (``(v_x, v_y, ω_z)``, planar rows ``−(n; ρ × n)_z``).
 Normal forces ``f`` are ``(m,)`` in N, every ``f_i > 0``; equilibrium is ``Gᵀ f = 0``.
-Internally every program is scaled (docs/theory.md §8).
+Internally every program is scaled (docs/theory.md §8) with :mod:`hertzfix.frames`.
 
 The modules:
 
-- :mod:`.frames`: twist coordinates, the length scale ℓ, ``S⁻¹`` and the weight ``k0 S²``;
 - :mod:`.wrench`: the grasp matrix, the equilibrium residual, per-contact force bounds;
 - :mod:`.feasibility`: does a preload exist (HiGHS LPs), the escape twist when it does not;
 - :mod:`.solver`: the Clarabel call shared by the conic programs;
@@ -19,7 +18,6 @@ This package re-exports their public names.
 """
 
 from .feasibility import Feasibility, check_feasible
-from .frames import length_scale, scaled_weight
 from .nearest import NearestEquilibrium, NearestEquilibriumQP, nearest_equilibrium
 from .program import (
     PreloadResult,
@@ -33,7 +31,6 @@ from .wrench import equilibrium_residual, grasp_matrix
 __all__ = [
     "grasp_matrix",
     "equilibrium_residual",
-    "length_scale",
     "Feasibility",
     "check_feasible",
     "NearestEquilibrium",
@@ -44,5 +41,4 @@ __all__ = [
     "stiffest_preload",
     "local_preload",
     "stiffness_of_forces",
-    "scaled_weight",
 ]

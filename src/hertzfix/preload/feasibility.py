@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InfeasiblePreload, SolverFailed
-from .frames import as_gradients, length_scale, n_translation, scale_vector
+from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
 from .wrench import force_bounds
 
 __all__ = ["MARGIN_EPS", "Feasibility", "check_feasible", "raise_infeasible"]
@@ -93,7 +93,7 @@ def _escape_twist(Gs: np.ndarray, ell: float):
             return None
         xi = res.x
     xi = xi / np.linalg.norm(xi)  # ‖(v, ℓ ω)‖ = 1
-    return xi * scale_vector(d, ell)  # physical (v, ω) = S⁻¹ ξ_scaled
+    return xi * inverse_scale_diagonal(ell, d)  # physical (v, ω) = S⁻¹ ξ_scaled
 
 
 def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibility:
@@ -124,7 +124,7 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
     m, d = G.shape
     lo, hi = force_bounds(m, f_min, f_max)
     ell = length_scale(G, length=scale)
-    Gs = G * scale_vector(d, ell)
+    Gs = G * inverse_scale_diagonal(ell, d)
 
     # homogeneous LP over (f, τ): max τ  s.t.  Gsᵀ f = 0, Σ f = m, f_i − τ >= 0
     A_eq = np.vstack([np.hstack([Gs.T, np.zeros((d, 1))]), np.r_[np.ones(m), 0.0]])

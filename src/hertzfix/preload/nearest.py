@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInput
+from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
 from ..tol import tol
 from .feasibility import raise_infeasible
-from .frames import as_gradients, length_scale, n_translation, scale_vector
 from .solver import clarabel_solve
 from .wrench import ACTIVE_REL, equilibrium_residual, force_bounds
 
@@ -118,7 +118,7 @@ class NearestEquilibriumQP:
         if not np.all(np.isfinite(tgt)):
             raise InvalidInput("f_target must be finite (N)")
         ell = length_scale(G, length=length)
-        Gs = G * scale_vector(self.dim, ell)
+        Gs = G * inverse_scale_diagonal(ell, self.dim)
         fref = float(max(np.max(hi) if self.bounded else 0.0, np.max(np.abs(tgt)), np.max(lo),
                          (total or 0.0) / self.m))
         self.G.value = Gs

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInput
+from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
 from .feasibility import raise_infeasible
-from .frames import as_gradients, length_scale, n_translation, scale_vector
 from .nearest import nearest_equilibrium
 from .solver import clarabel_solve
 from .wrench import ACTIVE_REL, equilibrium_residual, force_bounds
@@ -239,7 +239,7 @@ class StiffestPreloadProgram:
     # one conic solve with a fixed Ψ
     def _solve_once(self, G, c, hertz, Psi, W, lo, hi, total, ell):
         m, d = self.m, self.dim
-        sv = scale_vector(d, ell)
+        sv = inverse_scale_diagonal(ell, d)
         Gs = G * sv
         fref = float(np.max(hi))
         outer = np.einsum("ij,ik->ijk", Gs, Gs)

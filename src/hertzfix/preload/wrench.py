@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InvalidInput
-from .frames import as_gradients, length_scale, scale_vector
+from ..frames import as_gradients, inverse_scale_diagonal, length_scale
 
 __all__ = ["ACTIVE_REL", "grasp_matrix", "equilibrium_residual", "force_bounds"]
 
@@ -48,7 +48,7 @@ def equilibrium_residual(G, f, length=None) -> float:
     G = as_gradients(G)
     f = np.asarray(f, dtype=float)
     ell = length_scale(G, length=length)
-    r = (G.T @ f) * scale_vector(G.shape[1], ell)
+    r = (G.T @ f) * inverse_scale_diagonal(ell, G.shape[1])
     return float(np.linalg.norm(r) / max(np.sum(np.abs(f)), np.finfo(float).tiny))
 
 def force_bounds(m, f_min, f_max):
