@@ -37,6 +37,7 @@ import numpy as np
 
 from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.frames import scaled_weight
+from hertzfix.hertz import point_stiffness_of_force
 from hertzfix.loads import (
     analyze_loads,
     case_wrench,
@@ -254,7 +255,7 @@ def load_screen(problem, sets, wrenches, margin):
     s_hi = np.min(fmax / v, axis=1)
     f_floor = problem.settings.min_force_fraction * fmax.min(axis=1)
     s_lo = np.max(f_floor[:, None] / v, axis=1)
-    k1 = 1.5 * np.cbrt(c**2 * v)                            # f′ at s = 1 (Eq. 3)
+    k1 = point_stiffness_of_force(v, c)                     # f′ at s = 1 (Eq. 3)
     K1 = np.einsum("bi,bij,bik->bjk", k1, G, G)
     K1 = K1 + 1e-12 * np.trace(K1, axis1=1, axis2=2)[:, None, None] * np.eye(6)
     dd = np.einsum("bij,bjc->bic", G, np.linalg.solve(K1, wrenches.T[None, :, :]))

@@ -135,21 +135,23 @@ def planar_overlap_hessian(r_finger_tilde, r_part, n, rho):
     return out
 
 
-def stiffness_matrix(stiffness, force, gradients, hessians):
+def stiffness_matrix(stiffness, force, gradients, hessians=None):
     """K = Σ_i [ f'_i ∇δ_i ∇δ_iᵀ + f_i Ψ_i ] and its two parts (docs/theory.md §2, Eq. 10).
 
     stiffness : (..., m) float, N/m    f'_i(δ_i0)
     force     : (..., m) float, N      f_i(δ_i0)
     gradients : (..., m, d) float      ∇δ_i (d = 6, or 3 in the plane)
-    hessians  : (..., m, d, d) float   Ψ_i
+    hessians  : (..., m, d, d) float   Ψ_i, or None for the first-order part alone (K2 = 0)
     returns   : (K, K_first_order, K_second_order), each (..., d, d)
     """
     G = np.asarray(gradients, dtype=float)
     kp = np.asarray(stiffness, dtype=float)
     f = np.asarray(force, dtype=float)
     k1 = np.swapaxes(G * kp[..., None], -1, -2) @ G
-    psi = np.asarray(hessians, dtype=float)
-    k2 = np.einsum("...i,...ijk->...jk", f, psi)
+    if hessians is None:
+        k2 = np.zeros_like(k1)
+    else:
+        k2 = np.einsum("...i,...ijk->...jk", f, np.asarray(hessians, dtype=float))
     return k1 + k2, k1, k2
 
 

@@ -21,6 +21,7 @@ __all__ = [
     "point_force",
     "point_stiffness",
     "point_overlap",
+    "point_stiffness_of_force",
     "max_pressure",
     "semi_axes",
     "stress_limited_overlap",
@@ -100,6 +101,25 @@ def point_overlap(force, c):
     """
     f = as_nonnegative(force, "contact force")
     return np.cbrt((f / np.asarray(c)) ** 2)
+
+
+def point_stiffness_of_force(force, c):
+    """Contact stiffness at the overlap that carries ``force``: f'(F) = (3/2) c^(2/3) F^(1/3).
+
+    Eq. 3 with δ = (F / c)^(2/3) put into F'(δ) = (3/2) c δ^(1/2) (docs/theory.md §6); concave
+    in F, which makes the stiffest-preload program convex (§10).
+
+    Parameters
+    ----------
+    force : (n,) float, N
+        Compressive contact force ≥ 0 (not checked: the preload programs call this in loops).
+    c : (n,) float, N/m^(3/2)
+
+    Returns
+    -------
+    k : (n,) float, N/m
+    """
+    return 1.5 * np.cbrt(np.asarray(c, dtype=float) ** 2 * np.asarray(force, dtype=float))
 
 
 def max_pressure(delta, E_star, r_rel, beta2):

@@ -34,6 +34,8 @@ import numpy as np
 
 from ..errors import InvalidInput
 from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
+from ..hertz.point import point_stiffness_of_force
+from ..stiffness import stiffness_matrix
 from .feasibility import raise_infeasible
 from .nearest import nearest_equilibrium
 from .solver import clarabel_solve
@@ -74,7 +76,7 @@ def _overlaps(f, c, hertz):
 
 def _fprime(f, c, hertz):
     """f'_i = dF/dδ: ``(3/2) c^{2/3} f^{1/3}`` (Hertz) or ``k`` (linear), N/m."""
-    return np.where(hertz, 1.5 * np.cbrt(c) ** 2 * np.cbrt(f), c)
+    return np.where(hertz, point_stiffness_of_force(f, c), c)
 
 
 def stiffness_of_forces(G, f, c, hessians=None, law="hertz") -> np.ndarray:
@@ -96,9 +98,7 @@ def stiffness_of_forces(G, f, c, hessians=None, law="hertz") -> np.ndarray:
     f = np.asarray(f, dtype=float)
     hertz = _law_mask(law, G.shape[0])
     fp = _fprime(f, np.asarray(c, dtype=float), hertz)
-    K = np.einsum("i,ij,ik->jk", fp, G, G)
-    if hessians is not None:
-        K = K + np.einsum("i,ijk->jk", f, np.asarray(hessians, dtype=float))
+    K, _, _ = stiffness_matrix(fp, f, G, hessians)
     return 0.5 * (K + K.T)
 
 
@@ -171,7 +171,7 @@ def _lagrangian_bound(G, c, hertz, Psi, Z, nu, mu, lo, hi, total):
     ``⟨Z, K⟩ >= λ_min(K, W)``; tight at the optimum with the solver's multipliers.
     """
     q = np.einsum("ij,jk,ik->i", G, Z, G)
-    a = np.where(hertz, 1.5 * np.cbrt(c) ** 2 * q, 0.0)
+    a = np.where(hertz, point_stiffness_of_force(1.0, c) * q, 0.0)   # ⟨Z, f'_i g gᵀ⟩ = a f^(1/3)
     const = float(np.sum(np.where(hertz, 0.0, c * q)))
     b = np.einsum("ijk,jk->i", Psi, Z)
     best = np.inf
@@ -243,7 +243,7 @@ class StiffestPreloadProgram:
         Gs = G * sv
         fref = float(np.max(hi))
         outer = np.einsum("ij,ik->ijk", Gs, Gs)
-        At = np.where(hertz, 1.5 * np.cbrt(c) ** 2 * np.cbrt(fref), 0.0)[:, None, None] * outer
+        At = np.where(hertz, point_stiffness_of_force(fref, c), 0.0)[:, None, None] * outer
         K0 = np.einsum("i,ijk->jk", np.where(hertz, 0.0, c), outer)
         Pt = fref * Psi * sv[None, :, None] * sv[None, None, :]
         k_ref = max(np.linalg.norm(At.sum(0) + K0, 2), np.linalg.norm(Pt.sum(0), 2),
