@@ -19,7 +19,6 @@ from hertzfix.errors import InvalidInput
 from hertzfix.formats import load_grasp
 from hertzfix.grasp import Finger, Grasp, MassProperties, analyze, hessians_at
 from hertzfix.loads import (
-    RTOL,
     analyze_loads,
     case_wrench,
     contact_force_limits,
@@ -33,6 +32,7 @@ from hertzfix.loads import (
 )
 from hertzfix.materials import parse_material
 from hertzfix.surface import tangent_basis
+from hertzfix.tol import tol
 
 EX = Path(__file__).resolve().parents[1] / "examples"
 BLOCK = EX / "grasps" / "block_321.json"
@@ -197,7 +197,7 @@ def test_solution_residual_is_a_millionth_of_the_load():
     res = analyze_loads(g, a, loads, contact_force_limits(g))
     for r in res:
         assert r.converged
-        assert r.residual <= RTOL
+        assert r.residual <= tol.load_rtol
         # independent check: the forces balance the wrench (small rotation: to 1e-5)
         G = np.array([c.gradient for c in a.contacts])
         np.testing.assert_allclose(r.forces @ G, r.wrench, atol=1e-4 * np.abs(r.wrench).max())

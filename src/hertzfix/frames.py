@@ -12,14 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InvalidInput
+from .tol import tol
 
-__all__ = ["MIN_ARM", "n_translation", "as_gradients", "length_scale", "scale_diagonal",
+__all__ = ["n_translation", "as_gradients", "length_scale", "scale_diagonal",
            "scaling_matrix", "inverse_scale_diagonal", "scaled_wrench", "scaled_weight"]
 
-#: Lever arms (m) below this are round-off (normals through the origin), see :func:`length_scale`.
-#: Normals through the origin leave torque rows of round-off size (~1e-19 m); a nanometre is
-#: below any real lever arm.
-MIN_ARM = 1e-9
 
 
 def n_translation(dim: int) -> int:
@@ -68,7 +65,7 @@ def length_scale(G, W=None, length=None) -> float:
 
     ``length`` if given; else the radius of gyration ``sqrt(tr W_ωω / tr W_vv)`` of the weight
     ``W`` (exactly ``ℓ`` for ``W = k0 S²``); else the RMS lever arm ``‖ρ_i × n_i‖`` of the torque
-    rows of ``G``; else 1 m (all normals through the origin — RMS arm below ``MIN_ARM`` — and no
+    rows of ``G``; else 1 m (all normals through the origin — RMS arm below ``tol.min_arm`` — and no
     weight given).
 
     Parameters
@@ -98,7 +95,7 @@ def length_scale(G, W=None, length=None) -> float:
             return float(np.sqrt((tw / (W.shape[0] - nt)) / (tv / nt)))
     arm = float(np.sqrt(np.mean(np.sum(G[:, nt:] ** 2, axis=1))))
     # dividing by a round-off "arm" would blow the noise up to O(1)
-    return arm if arm > MIN_ARM else 1.0
+    return arm if arm > tol.min_arm else 1.0
 
 
 def scale_diagonal(length: float, dim: int = 6) -> np.ndarray:

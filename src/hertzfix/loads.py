@@ -7,7 +7,7 @@ finite rigid motion: a point x goes to X = o + t + R (x − o) (o the grasp's or
 overlap is the exact overlap of the fixed tip sphere with the displaced part's osculating
 surface, δ_i = r_i − dist(y_i, ∂B) (docs/theory.md §4, §11), and it carries f_i = F_i(max(δ_i, 0))
 (Eq. 3). Equilibrium Σ f_i ∇δ_i(q) = w(q) (§11) is solved by Newton's method with a
-backtracking line search on the residual, to a residual of ``RTOL`` of the load.
+backtracking line search on the residual, to a residual of ``tol.load_rtol`` of the load.
 
 Load model: forces keep their direction in the world and act at material points (they move
 with the part: a dead load, as gravity and a tool's feed force are); the torque is constant in
@@ -33,6 +33,7 @@ from .errors import InvalidInput
 from .frames import scaled_wrench
 from .grasp import Analysis, Grasp, hessians_at
 from .surface import skew
+from .tol import tol
 
 __all__ = [
     "LOADS_FORMAT",
@@ -59,21 +60,14 @@ __all__ = [
     "linear_displacement",
     "point_displacement",
     "loads_to_dict",
-    "RTOL",
     "rotation_matrix",
     "MULTIPLIER_MAX",
 ]
 
 LOADS_FORMAT = "hertzfix.loads/1"
-#: Equilibrium residual accepted, relative to the load (the issue asks for a millionth). Newton
-#: converges quadratically, so the solves end well below it (~1e-10 typically).
-RTOL = 1e-6
 #: Multipliers are searched on (0, MULTIPLIER_MAX]: beyond a thousand times the load the
 #: question "at what load does it lift off" has no engineering meaning (the issue's 1e3).
 MULTIPLIER_MAX = 1e3
-#: Relative accuracy of the lift-off and stress multipliers found by bracketing (brentq): three
-#: digits are more than the load data (a cutting force known to ~10%) carries.
-MULTIPLIER_RTOL = 1e-3
 #: Backtracking halvings per Newton step (down to 1/4096 of it): a step that must be cut more
 #: means the tangent model is wrong there — the part is escaping along an unrestrained motion.
 LINE_SEARCH_HALVINGS = 12
@@ -90,19 +84,12 @@ OVERSHOOT = 1.03
 #: a motion the contacts do not restrain (e.g. a shaft spinning in a frictionless V-block), and
 #: the local surface model (exact near the contact only; faces end at edges) no longer holds.
 SLIDE_LIMIT = 0.1
-#: Multipliers below this fraction of the bracket are reported as 0 (the grasp does not resist
-#: the load's direction at all).
-TINY_MULTIPLIER = 1e-6
 #: Newton iterations per solve; a converging solve needs 2–6 (quadratic convergence from a
 #: warm start), so 40 only stops a solve that has no equilibrium to find (the part escapes).
 MAX_ITERATIONS = 40
 #: Round-off of the residual per unit of f′·length: distances are differences of coordinates of
 #: size L, accurate to a few ulps (2.2e-16 each).
 ROUNDOFF = 8 * 2.2e-16
-#: A principal curvature is treated as zero when |κ| r_tip is below this (exact CAD planes and
-#: cylinders carry exact zeros; mesh estimates are never this small unless flat), and the two
-#: curvatures as equal (a sphere) when |κ1 − κ2| r_tip is below it.
-CURVATURE_ZERO = 1e-9
 
 
 # --------------------------------------------------------------------------------------------
@@ -311,14 +298,14 @@ def osculating(x, n, k, d, scale) -> Osculating:
     §4; the tests check Ψ by finite differences on each kind).
 
     x : (m, 3) m;  n : (m, 3) unit into the part;  k : (m, 2) 1/m, + convex;  d : (m, 2, 3);
-    scale : (m,) m, the tip radius (a curvature is zero when |κ| r_tip < ``CURVATURE_ZERO``).
+    scale : (m,) m, the tip radius (a curvature is zero when |κ| r_tip < ``tol.curvature_zero``).
     """
     x, n, k, d = (np.asarray(a, dtype=float) for a in (x, n, k, d))
     scale = np.asarray(scale, float)
-    kz = np.abs(k) * scale[:, None] < CURVATURE_ZERO
+    kz = np.abs(k) * scale[:, None] < tol.curvature_zero
     flat = kz.all(axis=1)
     cyl = kz.any(axis=1) & ~flat
-    sph = ~kz.any(axis=1) & (np.abs(k[:, 0] - k[:, 1]) * scale < CURVATURE_ZERO)
+    sph = ~kz.any(axis=1) & (np.abs(k[:, 0] - k[:, 1]) * scale < tol.curvature_zero)
     cur = np.flatnonzero(~flat)
     kc, dc, xc, nc = k[cur], d[cur], x[cur], n[cur]
     jm = np.argmax(np.abs(kc), axis=1)                      # meridian: the larger |κ|
@@ -512,8 +499,8 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
 
     The Jacobian is the tangent stiffness (:func:`_tangent`; exact at q = 0, so convergence is
     quadratic near the preload and fast beyond). Converged when the residual, with torques over
-    the length ℓ, is at most RTOL of the load's norm (or ``atol``, N, for no load), and never
-    below the round-off floor ``model.noise``.
+    the length ℓ, is at most ``tol.load_rtol`` of the load's norm (or ``atol``, N, for no load),
+    and never below the round-off floor ``model.noise``.
     """
     ell = model.length
     t, R = (np.zeros(3), np.eye(3)) if start is None else (start.t.copy(), start.R.copy())
@@ -521,7 +508,7 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
     p = np.asarray(p, float).reshape(-1, 3)
     torque = np.asarray(torque, float)
     load_norm = np.linalg.norm(scaled_wrench(np.concatenate([F.sum(0), torque]), ell))
-    target = max(RTOL * load_norm, atol or 0.0, model.noise)
+    target = max(tol.load_rtol * load_norm, atol or 0.0, model.noise)
     st = _state(model, t, R, F, p, torque, tip_shift)
     norm = np.linalg.norm(scaled_wrench(st[0], ell))
     it = slow = 0
@@ -586,8 +573,8 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
     it, ok, slow = 0, False, 0
     while it < MAX_ITERATIONS:
         rn = np.linalg.norm(scaled_wrench(r, ell))
-        if rn <= max(RTOL * lam * unit, model.noise) \
-                and abs(st[1][j] - delta_target) <= RTOL * ds:
+        if rn <= max(tol.load_rtol * lam * unit, model.noise) \
+                and abs(st[1][j] - delta_target) <= tol.load_rtol * ds:
             ok = True
             break
         it += 1
@@ -650,7 +637,8 @@ def linear_displacement(K, w, origin, x, stable=True):
 
     For a singular K (``stable`` False: a motion without stiffness) the least-squares q
     restricted to the stiff motions is returned when the load does not push along the free
-    motion (‖K q − w‖ <= RTOL ‖w‖); otherwise (None, None): the linear model has no answer.
+    motion (‖K q − w‖ <= tol.load_rtol ‖w‖); otherwise (None, None): the linear model has no
+    answer.
     """
     K = np.asarray(K, float)
     w = np.asarray(w, float)
@@ -660,7 +648,7 @@ def linear_displacement(K, w, origin, x, stable=True):
         # 1e-12 of the largest eigenvalue: the free motion's eigenvalue is round-off (~1e-17
         # relative); a real stiffness is far above
         q = np.linalg.lstsq(K, w, rcond=1e-12)[0]
-        if np.linalg.norm(K @ q - w) > RTOL * np.linalg.norm(w):
+        if np.linalg.norm(K @ q - w) > tol.load_rtol * np.linalg.norm(w):
             return None, None
     x = np.asarray(x, float).reshape(-1, 3) - origin
     return q, q[:3] + np.cross(q[3:], x)
@@ -716,7 +704,7 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
 
     Bracketed from the solution at λ = 1 by linear extrapolation of the overlaps, aimed
     ``OVERSHOOT`` past the predicted event (re-predicted after every safe solve), each solve
-    warm-started from the last safe one; then brentq to MULTIPLIER_RTOL in the narrow bracket.
+    warm-started from the last safe one; then brentq to tol.multiplier_rtol in the narrow bracket.
     ``solve(lam, start) -> Solution``.
     """
     def value(s):
@@ -732,7 +720,7 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
         while hi is None:
             if lo >= MULTIPLIER_MAX:
                 return None
-            lam = float(np.clip(lam, (1 + 10 * MULTIPLIER_RTOL) * lo, MULTIPLIER_MAX))
+            lam = float(np.clip(lam, (1 + 10 * tol.multiplier_rtol) * lo, MULTIPLIER_MAX))
             s = solve(lam, s_lo)
             if which == "stress" and not s.converged:
                 return None        # the part escapes before any contact reaches its limit
@@ -742,10 +730,10 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
             else:
                 hi = lam
     start = s_lo
-    if lo == 0.0 and value(solve(TINY_MULTIPLIER * hi, ref)) <= 0:
+    if lo == 0.0 and value(solve(tol.tiny_multiplier * hi, ref)) <= 0:
         return 0.0          # not even a millionth of the load is held (a free motion)
     return float(brentq(lambda lam: value(solve(lam, start) if lam > 0 else ref), lo, hi,
-                        rtol=MULTIPLIER_RTOL, xtol=TINY_MULTIPLIER * hi))
+                        rtol=tol.multiplier_rtol, xtol=tol.tiny_multiplier * hi))
 
 
 def _predict_each(model, sol: Solution, lam, which, d_limit):
@@ -796,7 +784,7 @@ def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_li
             else:
                 over = (sol.delta - d_limit) / d_limit
             over[j] = -np.inf
-            if np.max(over) <= 10 * RTOL:           # no other contact is past its event
+            if np.max(over) <= 10 * tol.load_rtol:           # no other contact is past its event
                 if start[1] == 1.0 and lam < 1.0 or start[1] == 0.0 and lam > 1.0:
                     break                            # inconsistent with λ = 1: let brackets decide
                 return None if lam > MULTIPLIER_MAX else float(lam)

@@ -161,7 +161,8 @@ def _mass_properties(obj, where="mass_properties"):
     if not isinstance(rows, list) or len(rows) != 3:
         raise InvalidGrasp(f"{where}.inertia must be a 3x3 list, got {_fmt(rows)}")
     inertia = np.stack([_vector(r, 3, f"{where}.inertia[{i}]") for i, r in enumerate(rows)])
-    if not np.allclose(inertia, inertia.T, rtol=1e-9, atol=1e-12 * np.abs(inertia).max()):
+    if not np.allclose(inertia, inertia.T, rtol=tol.same_point_rel,
+                       atol=tol.same_point_rel * np.abs(inertia).max()):
         raise InvalidGrasp(f"{where}.inertia must be symmetric")
     if np.linalg.eigvalsh(inertia)[0] <= 0:
         raise InvalidGrasp(f"{where}.inertia must be positive definite")
@@ -225,10 +226,9 @@ def _check_pinched(points, normals):
     if len(points) < 2:
         return
     scale = max(float(np.ptp(points, axis=0).max()), 1e-3)
-    # same point within 1e-9 of the grasp's extent (JSON keeps ~16 digits; CAD ~1e-6)
     d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
     c = normals @ normals.T
-    bad = np.argwhere(np.triu((d < 1e-9 * scale) & (c < -0.5), 1))
+    bad = np.argwhere(np.triu((d < tol.same_point_rel * scale) & (c < -0.5), 1))
     if len(bad):
         i, j = bad[0]
         raise InvalidGrasp(f"contacts {i} and {j} are at the same point with opposite normals: "

@@ -34,6 +34,7 @@ from ..surface import (
     tangent_pseudo_inverse,
     weingarten,
 )
+from ..tol import tol
 from .model import Grasp
 
 __all__ = ["ContactReport", "Analysis", "analyze", "contact_type", "hessians_at"]
@@ -129,9 +130,7 @@ def contact_type(L_finger, L_part, n):
     def kind(L):
         w, _ = tangent_eigen(L, n)
         scale = max(np.abs(w).max(), 1e-300)
-        # 1e-9 relative: curvatures of CAD faces are exact zeros or O(1/size); this only
-        # separates true zeros from round-off.
-        w = np.where(np.abs(w) < 1e-9 * scale, 0.0, w)
+        w = np.where(np.abs(w) < tol.flat_rel * scale, 0.0, w)
         if np.all(w == 0):
             return "flat"
         if np.all(w >= 0):

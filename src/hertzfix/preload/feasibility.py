@@ -12,14 +12,11 @@ import numpy as np
 
 from ..errors import InfeasiblePreload, SolverFailed
 from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
+from ..tol import tol
 from .wrench import force_bounds
 
-__all__ = ["MARGIN_EPS", "Feasibility", "check_feasible", "raise_infeasible"]
+__all__ = ["Feasibility", "check_feasible", "raise_infeasible"]
 
-#: LP margin (min force / mean force) below which a strictly positive equilibrium is taken not to
-#: exist. HiGHS solves these O(1)-scaled LPs to ~1e-9; a grasp needing force ratios beyond 1e8 is
-#: useless in practice anyway.
-MARGIN_EPS = 1e-8
 
 @dataclass(frozen=True)
 class Feasibility:
@@ -87,9 +84,9 @@ def _escape_twist(Gs: np.ndarray, ell: float):
     res = _linprog(np.r_[np.zeros(d), -1.0], A_ub=A, b_ub=np.zeros(m),
                    bounds=[(-1, 1)] * d + [(0, 1)])
     xi = res.x[:d] if res.status == 0 else None
-    if xi is None or res.x[d] <= MARGIN_EPS:
+    if xi is None or res.x[d] <= tol.margin_eps:
         res = _linprog(Gs.sum(axis=0), A_ub=Gs, b_ub=np.zeros(m), bounds=[(-1, 1)] * d)
-        if res.status != 0 or res.fun >= -MARGIN_EPS:
+        if res.status != 0 or res.fun >= -tol.margin_eps:
             return None
         xi = res.x
     xi = xi / np.linalg.norm(xi)  # ‖(v, ℓ ω)‖ = 1
@@ -133,7 +130,7 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
     res = _linprog(np.r_[np.zeros(m), -1.0], A_ub=A_ub, b_ub=np.zeros(m), A_eq=A_eq, b_eq=b_eq,
                    bounds=[(0, None)] * m + [(None, 1.0)])
     margin = float(res.x[m]) if res.status == 0 else 0.0
-    if margin <= MARGIN_EPS:
+    if margin <= tol.margin_eps:
         twist = _escape_twist(Gs, ell)
         if twist is None:
             msg = ("no preload with every contact loaded holds the part in equilibrium "
@@ -142,7 +139,7 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
                                ell)
         sep = G @ twist
         nt = n_translation(d)
-        opening = np.flatnonzero(sep < -MARGIN_EPS * np.max(np.abs(sep)))
+        opening = np.flatnonzero(sep < -tol.margin_eps * np.max(np.abs(sep)))
         which = ("every contact separates" if opening.size == m else
                  f"contacts {opening.tolist()} separate, the others slide tangentially")
         msg = (f"no preload with every contact loaded holds the part in equilibrium: the part can "
@@ -174,7 +171,7 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
         r = _linprog(np.r_[np.zeros(m), 1.0], A_ub=A, b_ub=np.zeros(fin.sum()),
                      A_eq=np.hstack([Gs.T, np.zeros((d, 1))]), b_eq=np.zeros(d),
                      bounds=[(a / fref, None) for a in lo] + [(0, None)])
-        if r.status == 0 and r.x[m] > 1 + 1e-9:
+        if r.status == 0 and r.x[m] > 1 + tol.lp_slack:
             need_stress = True
             k = int(np.argmax(np.where(fin, r.x[:m] * fref / np.where(fin, hi, 1.0), 0)))
             reasons.append(f"equilibrium with every f_i >= f_min needs the forces at "
@@ -183,7 +180,7 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
     if total is not None:
         r = _linprog(np.ones(m), A_eq=Gs.T, b_eq=np.zeros(d),
                      bounds=[(a / fref, None) for a in lo])
-        if r.status == 0 and r.fun * fref > total * (1 + 1e-9):
+        if r.status == 0 and r.fun * fref > total * (1 + tol.lp_slack):
             need_budget = True
             reasons.append(f"equilibrium with every f_i >= f_min needs a total force of at least "
                            f"{r.fun * fref:.6g} N, the budget is {total:.6g} N")

@@ -18,7 +18,7 @@ from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_trans
 from ..tol import tol
 from .feasibility import raise_infeasible
 from .solver import clarabel_solve
-from .wrench import ACTIVE_REL, equilibrium_residual, force_bounds
+from .wrench import equilibrium_residual, force_bounds
 
 __all__ = ["NearestEquilibrium", "NearestEquilibriumQP", "nearest_equilibrium"]
 
@@ -137,7 +137,7 @@ class NearestEquilibriumQP:
             warnings.warn("Clarabel returned an inaccurate solution of the nearest-equilibrium QP",
                           RuntimeWarning, stacklevel=2)
         f = np.clip(self.f.value * fref, lo, hi)
-        atol = ACTIVE_REL * fref
+        atol = tol.active_rel * fref
         return NearestEquilibrium(
             forces=f,
             distance=float(np.linalg.norm(f - tgt)),

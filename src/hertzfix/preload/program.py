@@ -36,10 +36,11 @@ from ..errors import InvalidInput
 from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
 from ..hertz.point import point_stiffness_of_force
 from ..stiffness import stiffness_matrix
+from ..tol import tol
 from .feasibility import raise_infeasible
 from .nearest import nearest_equilibrium
 from .solver import clarabel_solve
-from .wrench import ACTIVE_REL, equilibrium_residual, force_bounds
+from .wrench import equilibrium_residual, force_bounds
 
 __all__ = [
     "PreloadResult",
@@ -50,13 +51,7 @@ __all__ = [
 ]
 
 
-#: Ψ fixed point: stop when no force moves by more than this fraction of the largest bound between
-#: two solves. The conic solves are accurate to ~1e-8 of that scale; 1e-6 is well above the noise.
-FIXED_POINT_RTOL = 1e-6
-#: Ψ fixed point: or when the optimum λ_min changes by less than this relative amount (the optimal
-#: forces need not be unique — λ_min can be flat along a face of the polytope — so the forces may
-#: keep wandering at solver accuracy while λ_min has converged).
-FIXED_POINT_TTOL = 1e-8
+#: Ψ fixed point: solves at the most (it converges in 2–4; tol.fixed_point_rtol/ttol end it).
 FIXED_POINT_MAXITER = 20
 
 
@@ -332,8 +327,8 @@ class StiffestPreloadProgram:
             moved = np.max(np.abs(f_new - f)) / fref
             f = f_new
             Psi = psi_of(f)
-            if moved <= FIXED_POINT_RTOL or (
-                    t_prev is not None and abs(t - t_prev) <= FIXED_POINT_TTOL * abs(t)):
+            if moved <= tol.fixed_point_rtol or (
+                    t_prev is not None and abs(t - t_prev) <= tol.fixed_point_ttol * abs(t)):
                 converged = True
                 break
             t_prev = t
@@ -350,7 +345,7 @@ class StiffestPreloadProgram:
         K = stiffness_of_forces(G, f, c, psi_of(f) if iterate else Psi, law=laws)
         lam = _lambda_min(K, W)
         bound = _lagrangian_bound(G, c, hertz, Psi_solved, Z, nu, mu, lo, hi, total)
-        atol = ACTIVE_REL * fref
+        atol = tol.active_rel * fref
         return PreloadResult(
             forces=f, overlaps=_overlaps(f, c, hertz), t=t, lambda_min=lam,
             frequency=float(np.sqrt(max(lam, 0.0)) / (2 * np.pi)), K=K, status=status,
@@ -518,8 +513,8 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
         if not callable(hessian):
             break
         Psi_new = psi_of(f)
-        if moved <= FIXED_POINT_RTOL and it > 1 or it >= FIXED_POINT_MAXITER:
-            converged = moved <= FIXED_POINT_RTOL
+        if moved <= tol.fixed_point_rtol and it > 1 or it >= FIXED_POINT_MAXITER:
+            converged = moved <= tol.fixed_point_rtol
             break
         Psi = Psi_new
     if not res.success:
@@ -528,7 +523,7 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
     K = K_of(f, Psi)
     K = 0.5 * (K + K.T)
     lam = _lambda_min(K, W)
-    atol = ACTIVE_REL * fref * 1e2  # SLSQP meets active bounds to ~1e-8..1e-6 of the scale
+    atol = tol.active_rel * fref * 1e2  # SLSQP meets active bounds to ~1e-8..1e-6 of the scale
     delta = overlap(f) if overlap is not None else np.full(m, np.nan)
     return PreloadResult(
         forces=f, overlaps=np.asarray(delta, float), t=float(res.x[-1] * kscale), lambda_min=lam,

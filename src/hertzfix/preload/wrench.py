@@ -12,12 +12,8 @@ import numpy as np
 from ..errors import InvalidInput
 from ..frames import as_gradients, inverse_scale_diagonal, length_scale
 
-__all__ = ["ACTIVE_REL", "grasp_matrix", "equilibrium_residual", "force_bounds"]
+__all__ = ["grasp_matrix", "equilibrium_residual", "force_bounds"]
 
-#: A force counts as "at its bound" when within this fraction of the reference force. Clarabel
-#: returns interior-point solutions whose active bounds are met to ~1e-8 of the scale; 1e-6 leaves
-#: two decades of margin and is still far below any physically meaningful force difference.
-ACTIVE_REL = 1e-6
 
 def grasp_matrix(gradients) -> np.ndarray:
     """Grasp (wrench) matrix of frictionless contacts.
