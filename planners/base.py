@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hertzfix.errors import PlanningError
+
 from .evaluate import INFEASIBLE, screen, screen_swaps
 
 __all__ = ["Plan", "Trace", "Planner", "PLANNERS", "register", "get_planner", "Evaluator"]
@@ -155,8 +157,6 @@ def register(cls):
 
 
 def get_planner(name: str) -> Planner:
-    from hertzfix.errors import PlanningError
-
     if name not in PLANNERS:
         raise PlanningError(f"unknown planner {name!r}; known: {', '.join(sorted(PLANNERS))}")
     return PLANNERS[name]()

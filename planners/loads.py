@@ -49,6 +49,7 @@ from hertzfix.locating import locating_report, locating_to_dict
 from hertzfix.quality import generalized_eigenvalues
 from hertzfix.surface import skew
 
+from .evaluate import INFEASIBLE
 from .finish import finish
 
 __all__ = ["hold_loads", "deflection_weight", "load_box", "check_margins", "load_screen",
@@ -277,7 +278,7 @@ def load_screen(problem, sets, wrenches, margin):
     q = np.asarray(problem.quality(lam), dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         short = np.where(ok_all, np.log(np.maximum(s_need / s_top, 1.0)), 50.0)
-    score = np.where(feasible, q, -1e9 - short)
+    score = np.where(feasible, q, INFEASIBLE - short)
     return np.where(positive, score, -np.inf)
 
 
@@ -300,4 +301,4 @@ def repair_layout(problem, indices, loads, margin, max_rounds=20):
         if not q[b] > q_cur:
             break
         cur, q_cur = np.sort(sets[b]), float(q[b])
-    return cur if q_cur > -1e9 else None
+    return cur if q_cur > INFEASIBLE else None

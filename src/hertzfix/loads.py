@@ -32,6 +32,7 @@ from scipy.spatial.transform import Rotation
 from .errors import InvalidInput
 from .frames import scaled_wrench
 from .grasp import Analysis, Grasp, hessians_at
+from .limits import force_limits
 from .surface import skew
 from .tol import tol
 
@@ -860,8 +861,6 @@ def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor:
     the safety factor, or Hertz validity (a <= 0.1 r) where that is lower (docs/theory.md §6b),
     via :func:`hertzfix.limits.force_limits`.
     """
-    from .limits import force_limits
-
     f_max, *_, lim = force_limits(grasp, criterion, safety_factor, need_stress=False)
     if not np.all(np.isfinite(lim.force_limit)):
         return None

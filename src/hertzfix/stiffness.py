@@ -13,6 +13,7 @@ import numpy as np
 
 from .frames import inverse_scale_diagonal
 from .surface import skew
+from .tol import tol
 
 __all__ = [
     "overlap_gradient",
@@ -192,8 +193,6 @@ def min_eigenvalue(K):
 def is_positive_definite(K, rel=None):
     """λ_min(K) > rel · ‖K‖₂ (default tol.stable_rel). K should be scaled (K̄) so that the
     translation and rotation blocks are commensurate.  K : (..., d, d)  ->  (...) bool."""
-    from .tol import tol
-
     rel = tol.stable_rel if rel is None else rel
     w = np.linalg.eigvalsh(K)
     return w[..., 0] > rel * np.abs(w).max(axis=-1)

@@ -22,7 +22,7 @@ from functools import lru_cache
 from importlib import resources
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
+from scipy.interpolate import CubicSpline, RegularGridInterpolator
 
 from .errors import InvalidInput
 
@@ -220,6 +220,8 @@ def equivalent_stress(stresses, criterion):
 
 def _maximize(func, lo=0.05, hi=3.0, n=120):
     """Maximum of a smooth one-peaked function of ζ: a grid, then a bounded scalar search."""
+    # scipy.optimize (~1 s): only the exact maximization (building or checking the table) needs
+    # it; `hertzfix analyze` reads the table, and its start-up should not pay for this import
     from scipy.optimize import minimize_scalar
 
     grid = np.linspace(lo, hi, n)
@@ -269,8 +271,6 @@ def make_table(ratios=TABLE_RATIOS, nus=TABLE_NUS):
     The quadrature is affine in ν, so it runs once per b/a on a depth grid; the maximum over
     depth is then found per ν on a cubic spline of the stress components (smooth in ζ).
     """
-    from scipy.interpolate import CubicSpline
-
     zg = np.linspace(0.05, 3.0, 119)
     out = {"format": "hertzfix.subsurface/1", "ratios": list(ratios), "nus": list(nus),
            "depth_unit": "minor semi-axis b", "source": "hertzfix.subsurface.make_table"}

@@ -24,6 +24,7 @@ analysis, and ``analysis.loads``. Absent keys drop their column or panel.
 from __future__ import annotations
 
 import base64
+import hashlib
 import html as _html
 import json
 import math
@@ -34,6 +35,9 @@ import numpy as np
 
 from hertzfix.errors import HertzfixError, InvalidInput
 from hertzfix.files import write_bytes_atomic
+from hertzfix.surface import tangent_basis
+
+from .render import display_mesh
 
 __all__ = [
     "MAX_DISPLAY_FACES",
@@ -138,7 +142,7 @@ def arrow_segments(points, normals, forces, standoff, longest):
 
 def sphere_mesh(centre, radius, subdivisions=2):
     """Vertices (v, 3) and faces (f, 3) of an icosphere of ``radius`` m about ``centre`` (3,) m."""
-    import trimesh
+    import trimesh  # ~1 s: a page without a part mesh does not need it
 
     s = trimesh.creation.icosphere(subdivisions=subdivisions, radius=float(radius))
     return np.asarray(s.vertices) + np.asarray(centre, float), np.asarray(s.faces, np.int64)
@@ -149,8 +153,6 @@ def cone_mesh(apex, direction, length, radius, segments=16):
 
     apex : (3,) m; direction : (3,) unit vector from the base towards the apex; length, radius m.
     """
-    from hertzfix.surface import tangent_basis
-
     d = np.asarray(direction, float)
     d = d / np.linalg.norm(d)
     u, v = tangent_basis(d)
@@ -386,8 +388,6 @@ def _scene(plan, mesh, max_faces):
     notes = [str(n) for n in plan.get("notes", []) or []]
     scene = {}
     if mesh is not None:
-        from .render import display_mesh
-
         faces_total = int(len(mesh.faces))
         v, f = display_mesh(mesh, max_faces)
         if len(f) < faces_total:
@@ -706,9 +706,7 @@ def plan_mesh(grasp_file):
     ``grasp_file`` is a ``hertzfix.plan/1`` file whose part file is found (as recorded, or next
     to the plan) with the recorded sha256; otherwise None and a note saying why.
     """
-    import hashlib
-
-    from hertzfix.part import load_part
+    from hertzfix.part import load_part  # trimesh (~1 s): only analyze --html of a plan needs it
 
     try:
         plan = json.loads(Path(grasp_file).read_text(encoding="utf-8"))

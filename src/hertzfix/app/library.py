@@ -33,20 +33,29 @@ import hashlib
 import io
 import json
 import math
+import multiprocessing as mp
 import operator
 import os
 import re
 import time
 import warnings
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from hertzfix.errors import HertzfixError, InvalidInput, InvalidPart
+from hertzfix.errors import HertzfixError, InvalidInput, InvalidPart, PlanningError
 from hertzfix.files import check_output_folder, write_bytes_atomic, write_json_atomic
+from hertzfix.part import load_part
 from hertzfix.planners.api import FINISH_SHARE, PLAN_FORMAT, PlanResult, plan_part, settings_hash
-from hertzfix.planners.problem import PlanSettings
+from hertzfix.planners.base import Evaluator, Trace, get_planner
+from hertzfix.planners.evaluate import INFEASIBLE
+from hertzfix.planners.finish import finish
+from hertzfix.planners.problem import PlanSettings, build_problem
+from hertzfix.planners.refine import refine_contacts
+from hertzfix.planners.verify import describe_failures, verify_plan
 
 from .plan_files import write_plan
 
@@ -92,7 +101,7 @@ class PartRecord:
 
 def require_distributed():
     """``dask.distributed``, or a HertzfixError naming the extra to install."""
-    try:
+    try:   # an optional extra ([dask]): imported only when the Dask path is asked for
         import distributed
     except ImportError:
         raise HertzfixError(f"running on Dask needs dask.distributed, which is not installed; "
@@ -335,10 +344,6 @@ def _run_local(todo, n_workers, paths, names, done, task):
     A worker that dies breaks the whole pool, so every part not finished then is suspect: each
     is run again alone in a fresh one-process pool, and only a part whose own process dies
     there too is recorded failed (as the Dask path's KilledWorker retry)."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
-
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
 
     def failed(i, exc):
@@ -430,9 +435,6 @@ def _run_on(client, todo, paths, names, done, task):
 
 
 def _build_task(path, settings, units):
-    from hertzfix.part import load_part
-    from hertzfix.planners.problem import build_problem
-
     t0 = time.perf_counter()
     part = load_part(path, units=units)
     t_load = time.perf_counter() - t0
@@ -452,8 +454,6 @@ def _search_task(built, k, restarts, deadline):
     """Task k of the search: the configured planner with ``restarts`` restarts and task k's
     random stream. Returns (indices, quality, restart qualities, trace events, evaluations,
     cut by the time limit)."""
-    from hertzfix.planners.base import Evaluator, Trace, get_planner
-
     problem, _ = built
     s = problem.settings
     problem = replace(problem, settings=replace(s, restarts=restarts))
@@ -466,11 +466,6 @@ def _search_task(built, k, restarts, deadline):
 
 
 def _finish_task(built, indices, deadline):
-    from hertzfix.planners.base import Evaluator, Trace
-    from hertzfix.planners.finish import finish
-    from hertzfix.planners.refine import refine_contacts
-    from hertzfix.planners.verify import verify_plan
-
     problem, _ = built
     # A pickled trimesh keeps its cached rtree of triangles but rtree indexes unpickle empty
     # (closest_point then fails): drop the caches, they are rebuilt on first use.
@@ -531,10 +526,7 @@ def plan_part_distributed(path, settings: PlanSettings, client, units: str = "mm
     timings["search"] = time.perf_counter() - t
     best_k = max(range(len(outcomes)), key=lambda k: (outcomes[k][1], -k))
     indices, q_search = outcomes[best_k][0], outcomes[best_k][1]
-    from hertzfix.errors import PlanningError
-    from hertzfix.planners.base import Trace
-
-    if indices is None or not np.isfinite(q_search) or q_search <= -1e9:
+    if indices is None or not np.isfinite(q_search) or q_search <= INFEASIBLE:
         raise PlanningError(f"no set of {settings.contacts} candidate contacts admits an "
                             "equilibrium preload on this part; try more contacts or candidates")
     # refinement may use what the search left of the plan's budget (as in plan_part)
@@ -542,8 +534,6 @@ def plan_part_distributed(path, settings: PlanSettings, client, units: str = "mm
     problem, fin, q_ref, events, evals, t_fin, ver = client.submit(
         _finish_task, built, indices, deadline, pure=False).result()
     if not fin.analysis.stable or not ver["passed"]:
-        from hertzfix.planners.verify import describe_failures
-
         raise PlanningError("the best plan found "
                             + ("does not hold the part stably" if not fin.analysis.stable
                                else f"fails its verification ({describe_failures(ver)})")

@@ -2,7 +2,8 @@
 
 Headless and free of global state: figures are built with the object-oriented API
 (:class:`matplotlib.figure.Figure` on an Agg canvas, never ``pyplot``), matplotlib is imported
-inside the functions, and every file is written atomically (rendered to memory first, then
+inside the functions (it takes ~1 s: a plan without pictures does not pay for it), and every
+file is written atomically (rendered to memory first, then
 :func:`hertzfix.files.write_bytes_atomic`), so a failed render never leaves a partial PNG behind.
 
 Array convention as everywhere in hertzfix: rows, SI units. ``points`` and ``normals`` are (n, 3)
@@ -139,7 +140,7 @@ def _feature_edges(mesh):
     Taken from the full mesh rather than the display mesh, whose decimation creates spurious
     folds.
     """
-    import trimesh
+    import trimesh  # ~1 s: the pictures of a grasp file without a mesh do not need it
 
     try:
         if not isinstance(mesh, trimesh.Trimesh):

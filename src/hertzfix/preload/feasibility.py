@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linprog
 
 from ..errors import InfeasiblePreload, SolverFailed
 from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
@@ -60,8 +61,6 @@ class Feasibility:
 
 
 def _linprog(c, A_ub=None, b_ub=None, A_eq=None, b_eq=None, bounds=None):
-    from scipy.optimize import linprog
-
     res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
     if res.status not in (0, 2):  # 0 optimal, 2 infeasible
         raise SolverFailed(f"HiGHS LP failed in the preload feasibility check: {res.message}")

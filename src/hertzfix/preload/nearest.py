@@ -64,7 +64,7 @@ class NearestEquilibriumQP:
     """
 
     def __init__(self, m: int, dim: int, budget: bool = False, bounded: bool = True):
-        import cvxpy as cp
+        import cvxpy as cp  # ~2 s to import: only building the QP needs it (not the LP check)
 
         n_translation(dim)
         self.m, self.dim, self.budget, self.bounded = int(m), int(dim), bool(budget), bool(bounded)

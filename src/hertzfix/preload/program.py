@@ -31,6 +31,8 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import eigh, null_space
+from scipy.optimize import minimize
 
 from ..errors import InvalidInput
 from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
@@ -98,8 +100,6 @@ def stiffness_of_forces(G, f, c, hessians=None, law="hertz") -> np.ndarray:
 
 
 def _lambda_min(K, W) -> float:
-    from scipy.linalg import eigh
-
     return float(eigh(K, W, eigvals_only=True)[0])
 
 
@@ -199,7 +199,7 @@ class StiffestPreloadProgram:
     """
 
     def __init__(self, m: int, dim: int, budget: bool = False):
-        import cvxpy as cp
+        import cvxpy as cp  # ~2 s to import: only building a conic program needs it
 
         n_translation(dim)
         t0 = time.perf_counter()
@@ -432,8 +432,6 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
     -------
     PreloadResult
     """
-    from scipy.linalg import eigh, null_space
-    from scipy.optimize import minimize
 
     t_start = time.perf_counter()
     G = as_gradients(G)

@@ -20,7 +20,7 @@ def clarabel_solve(prob, what: str):
     equilibration, the standard gaps) on a failure or an inaccurate ("almost solved") result.
     Returns the status; an inaccurate status that survives the retry is left to the caller to
     report (it keeps the better of the two solutions: the retry's)."""
-    import cvxpy as cp
+    import cvxpy as cp  # ~2 s to import; hertzfix.preload's LP check does not need it
 
     attempts = [CLARABEL_SETTINGS, CLARABEL_RETRY]
     last = None
