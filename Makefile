@@ -18,6 +18,7 @@ install: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check src planners tests benchmarks examples
+	$(BIN)/mypy src/hertzfix
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)

@@ -32,6 +32,7 @@ from scipy.spatial.transform import Rotation
 from .errors import InvalidInput
 from .frames import scaled_wrench
 from .grasp import Analysis, Grasp, hessians_at
+from .hertz import PointContact
 from .limits import force_limits
 from .surface import skew
 from .tol import tol
@@ -209,7 +210,8 @@ def loads_from_dict(data) -> Loads:
     cases = data.get("cases")
     if not isinstance(cases, list) or not cases:
         raise InvalidInput(f"'cases' must be a non-empty list, got {_fmt(cases)}")
-    out, names = [], set()
+    out: list[LoadCase] = []
+    names: set[str] = set()
     for i, c in enumerate(cases):
         case = _case(c, i, names)
         names.add(case.name)
@@ -389,7 +391,7 @@ class ContactModel:
     centres: np.ndarray
     radii: np.ndarray
     delta0: np.ndarray
-    law: object
+    law: PointContact
     psi0: np.ndarray
     length: float
     noise: float
@@ -433,10 +435,23 @@ def overlaps(model: ContactModel, t, R, tip_shift=None):
     return model.radii - s, grad
 
 
-def slide(model: ContactModel, sol) -> float:
-    """Largest tangential shift of a tip centre relative to the part, over its tip radius."""
+def slide(model: ContactModel, t, R) -> float:
+    """Largest tangential shift of a tip centre relative to the part, over its tip radius.
+
+    Parameters
+    ----------
+    model : ContactModel
+    t : (3,) float, m
+        Translation of the part's pose.
+    R : (3, 3) float
+        Rotation of the part's pose.
+
+    Returns
+    -------
+    float, 1
+    """
     g = model.grasp
-    y = g.origin + (model.centres - g.origin - sol.t) @ sol.R
+    y = g.origin + (model.centres - g.origin - t) @ R
     e = y - model.centres
     e = e - _dot(e, g.normals)[:, None] * g.normals
     return float(np.max(np.sqrt(_dot(e, e)) / model.radii))
@@ -535,12 +550,12 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
             break
         slow = slow + 1 if n1 > (1 - STAGNATION) * norm or lam < SHORT_STEP else 0
         t, R, st, norm = t1, R1, st1, n1
-        if slow >= 5 or slide(model, Solution(t, R, None, None, 0.0, 0, False)) \
+        if slow >= 5 or slide(model, t, R) \
                 > 10 * SLIDE_LIMIT:
             break                          # creeping, or escaping along a free motion
     rel = norm / load_norm if load_norm > 0 else norm
     sol = Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= target))
-    if sol.converged and slide(model, sol) > SLIDE_LIMIT:   # escaped: not held
+    if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:   # escaped: not held
         sol = Solution(t, R, st[1], st[3], float(rel), it, False)
     return sol
 
@@ -610,7 +625,7 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
     f = model.law.force(st[1])
     res = float(np.linalg.norm(scaled_wrench(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
     sol = Solution(t, R, st[1], f, res, it, ok and lam > 0)
-    if sol.converged and slide(model, sol) > SLIDE_LIMIT:
+    if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:
         sol = Solution(t, R, st[1], f, res, it, False)
     return sol, lam
 
@@ -731,6 +746,7 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
             else:
                 hi = lam
     start = s_lo
+    assert hi is not None      # the bracketing loop ends only with the bracket closed
     if lo == 0.0 and value(solve(tol.tiny_multiplier * hi, ref)) <= 0:
         return 0.0          # not even a millionth of the load is held (a free motion)
     return float(brentq(lambda lam: value(solve(lam, start) if lam > 0 else ref), lo, hi,

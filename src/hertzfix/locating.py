@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .frames import inverse_scale_diagonal
 from .surface import skew
+from .tol import tol
 
 __all__ = ["pose_sensitivity", "point_sensitivity", "rss_error", "worst_error",
            "LocatingReport", "locating_report", "locating_to_dict", "MICRON", "EXACT_WORST_MAX"]
@@ -25,9 +27,6 @@ MICRON = 1e-6
 #: enumerating its 2^(m−1) vertex pairs (a convex function's maximum over a box is at a vertex);
 #: beyond, the triangle-inequality bound Σ_i |B_i| is reported (and flagged).
 EXACT_WORST_MAX = 20
-#: Relative singular-value threshold for the rank of the scaled wrench matrix: below 1e-9 σ_max
-#: a direction is unrestrained to first order (the inputs carry ~1e-12 relative round-off).
-RANK_REL = 1e-9
 
 
 def pose_sensitivity(K, gradients, stiffness):
@@ -80,12 +79,13 @@ def worst_error(B, eps=MICRON):
 @dataclass(frozen=True)
 class LocatingReport:
     """points: name -> (rss m, worst m, worst exact) for 1 µm errors; sensitivity (6, m) dq/dε;
-    rank and condition number of the scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ]."""
+    rank and condition number of the scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ] (None when it
+    is rank-deficient)."""
 
     points: dict
     sensitivity: np.ndarray
     rank: int
-    condition_number: float
+    condition_number: float | None
 
 
 def locating_report(grasp, analysis, points: dict) -> LocatingReport:
@@ -101,10 +101,10 @@ def locating_report(grasp, analysis, points: dict) -> LocatingReport:
         B = point_sensitivity(S, grasp.origin, x)
         worst, exact = worst_error(B)
         out[name] = (rss_error(B), worst, exact)
-    Gs = np.concatenate([G[:, :3], G[:, 3:] / analysis.length], axis=1)
+    Gs = G * inverse_scale_diagonal(analysis.length, G.shape[1])
     sv = np.linalg.svd(Gs, compute_uv=False)
-    rank = int(np.sum(sv > RANK_REL * sv[0])) if len(sv) else 0
-    cond = float(sv[0] / sv[-1]) if len(sv) == 6 and sv[-1] > RANK_REL * sv[0] else None
+    rank = int(np.sum(sv > tol.rank_rel * sv[0])) if len(sv) else 0
+    cond = float(sv[0] / sv[-1]) if len(sv) == 6 and sv[-1] > tol.rank_rel * sv[0] else None
     return LocatingReport(out, S, rank, cond)
 
 

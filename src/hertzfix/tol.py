@@ -76,6 +76,9 @@ class Tolerances:
     #: extent (JSON keeps ~16 digits; CAD ~1e-6), and an inertia matrix is symmetric within this
     #: relative tolerance.
     same_point_rel: float = 1e-9
+    #: Relative singular-value threshold for the rank of the scaled wrench matrix (locating): below
+    #: 1e-9 σ_max a direction is unrestrained to first order (inputs carry ~1e-12 round-off).
+    rank_rel: float = 1e-9
 
 
 tol = Tolerances()

@@ -130,13 +130,13 @@ class _Pipe:
                 return ev
         until = time.monotonic() + timeout
         while True:
-            ev = self._read_message(until)
-            if ev is None:
+            msg = self._read_message(until)
+            if msg is None:
                 return None
-            if "method" in ev:
-                self.events.append(ev)
-                if ev["method"] == name:
-                    return ev
+            if "method" in msg:
+                self.events.append(msg)
+                if msg["method"] == name:
+                    return msg
 
 
 def _errors(events) -> tuple[list, list]:

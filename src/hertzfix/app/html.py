@@ -226,8 +226,10 @@ def best_so_far(trace) -> dict:
     is more than one label (the same curves as convergence.png). Entries without a finite
     quality are skipped.
     """
-    out, best = {}, {}
-    overall, top = ([], []), -math.inf
+    out: dict[str, tuple[list[float], list[float]]] = {}
+    best: dict[str, float] = {}
+    overall: tuple[list[float], list[float]] = ([], [])
+    top = -math.inf
     for ev in trace or []:
         q, t, label = ev.get("quality"), ev.get("t"), str(ev.get("label", ""))
         if q is None or t is None or not math.isfinite(q) or not math.isfinite(t):
@@ -304,7 +306,8 @@ def _contacts(plan) -> list[dict]:
         v = _get(plan, "verification", "contacts", i, default={}) or {}
         finger = c.get("finger", {})
         radius = _num(finger.get("radius")) if finger.get("shape") == "sphere" else None
-        ratios = a.get("stress_ratios") if isinstance(a.get("stress_ratios"), dict) else {}
+        sr = a.get("stress_ratios")
+        ratios = sr if isinstance(sr, dict) else {}
         rows.append({
             "point": np.asarray(c["point"], float), "normal": np.asarray(c["normal"], float),
             "radius": radius, "finger_shape": finger.get("shape", "?"),
@@ -467,7 +470,8 @@ def _load_cases(plan, display_vertices, diag) -> list[dict]:
                            ("stress_multiplier", "stress limit at × ")):
             if _num(case.get(key)) is not None:
                 text.append(f"{label}{case[key]:.3g} of the load")
-        pts = case.get("points") if isinstance(case.get("points"), dict) else {}
+        cp = case.get("points")
+        pts = cp if isinstance(cp, dict) else {}
         for name, d in pts.items():
             if isinstance(d, list) and len(d) == 3 and all(_num(x) is not None for x in d):
                 text.append(f"{name}: {np.linalg.norm(d) * 1e6:.4g} µm")

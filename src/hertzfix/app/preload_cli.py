@@ -80,12 +80,12 @@ def choose_preload(grasp: Grasp, args):
                 np.minimum(f_max, args.total_force / grasp.m)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            res = nearest_equilibrium(G, target, f_max=f_max, f_min=f_min,
-                                      total=args.total_force, length=length)
-        forces = np.asarray(res.forces, dtype=float)
-        extra.update(status=res.status, distance=res.distance, target=target.tolist())
-        at_max, at_min, budget = res.at_max, res.at_min, res.budget_active
-        note = f"nearest equilibrium ({res.status}, ‖f − target‖ = {res.distance:.4g} N)"
+            near = nearest_equilibrium(G, target, f_max=f_max, f_min=f_min,
+                                       total=args.total_force, length=length)
+        forces = np.asarray(near.forces, dtype=float)
+        extra.update(status=near.status, distance=near.distance, target=target.tolist())
+        at_max, at_min, budget = near.at_max, near.at_min, near.budget_active
+        note = f"nearest equilibrium ({near.status}, ‖f − target‖ = {near.distance:.4g} N)"
     extra.update(forces=forces.tolist(), at_stress_limit=np.asarray(at_max).tolist(),
                  at_min_force=np.asarray(at_min).tolist(), budget_active=bool(budget),
                  warnings=[str(w.message) for w in caught])

@@ -188,7 +188,13 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
     contacts = _require(data, "contacts", "grasp")
     if not isinstance(contacts, list) or not contacts:
         raise InvalidGrasp("contacts must be a non-empty list")
-    pts, nrm, ks, ds, fingers, ovl, frc = [], [], [], [], [], [], []
+    pts: list[np.ndarray] = []      # (3,) m each
+    nrm: list[np.ndarray] = []      # (3,) unit each
+    ks: list[np.ndarray] = []       # (2,) 1/m each
+    ds: list[np.ndarray] = []       # (2, 3) each
+    ovl: list[float] = []           # m, NaN where the force is given
+    frc: list[float] = []           # N, NaN where the overlap is given
+    fingers = []
     for i, c in enumerate(contacts):
         where = f"contact {i}"
         if not isinstance(c, dict):
@@ -213,10 +219,15 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
         if has_f and f <= 0:
             raise InvalidGrasp(f"{where}: force must be > 0 N, got {f} (an unloaded Hertz "
                                "contact has zero stiffness; leave the contact out instead)")
-        pts.append(p), nrm.append(n), ks.append(k), ds.append(d), ovl.append(o), frc.append(f)
-    pts, nrm = np.array(pts), np.array(nrm)
-    _check_pinched(pts, nrm)
-    return Grasp(pts, nrm, np.array(ks), np.array(ds), tuple(fingers),
+        pts.append(p)
+        nrm.append(n)
+        ks.append(k)
+        ds.append(d)
+        ovl.append(o)
+        frc.append(f)
+    points, normals = np.array(pts), np.array(nrm)
+    _check_pinched(points, normals)
+    return Grasp(points, normals, np.array(ks), np.array(ds), tuple(fingers),
                  part_material, np.array(ovl), np.array(frc), origin, mp)
 
 
@@ -264,12 +275,12 @@ def grasp_to_dict(grasp: Grasp) -> dict:
     contacts = []
     for i in range(grasp.m):
         f = grasp.fingers[i]
-        fd = {"shape": f.shape, "material": f.material.to_dict()}
+        fd: dict[str, object] = {"shape": f.shape, "material": f.material.to_dict()}
         if f.shape in ("sphere", "cylinder"):
             fd["radius"] = f.radius
-        if f.shape == "cylinder":
+        if f.shape == "cylinder" and f.axis is not None:
             fd["axis"] = list(f.axis)
-        if f.shape == "general":
+        if f.shape == "general" and f.curvatures is not None and f.directions is not None:
             fd["principal"] = list(f.curvatures)
             fd["directions"] = [list(d) for d in f.directions]
         for key in ("length", "depth_finger", "depth_part"):

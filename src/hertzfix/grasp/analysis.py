@@ -224,7 +224,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     ecc, r1, r2 = np.ones(m), np.full(m, np.inf), np.zeros(m)
     factor, depth, p0_lim = np.zeros((m, 2)), np.zeros((m, 2)), np.zeros((m, 2))
     f_stress, f_valid = np.zeros(m), np.zeros(m)
-    line_info = [None] * m
+    line_info: list[dict | None] = [None] * m
     if len(P):
         law = hertz.point_contact(1.0 / kr[P, 0], 1.0 / kr[P, 1], E_star[P])
         nP = need[P]
@@ -263,8 +263,8 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         F_crit, _ = hertz.line_overlap_limit(*args)
         f_valid[Q] = np.minimum(limits.line_validity_limited_load(r_valid[Q], r2[Q], E_star[Q]),
                                 F_crit) * Lc
-        for j, i in enumerate(Q):
-            line_info[i] = info[j]
+        for j, q in enumerate(Q):
+            line_info[q] = info[j]
     if np.any(delta <= 0):
         i = int(np.flatnonzero(delta <= 0)[0])
         raise InvalidGrasp(f"contact {i}: overlap must be > 0 for a loaded contact, got "
@@ -282,9 +282,9 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         L_inv[Q] = tangent_pseudo_inverse(L_At[Q] + L_B[Q], grasp.normals[Q])
     psi = overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
     K, K1, K2 = stiffness_matrix(fp, f, grads, psi)
-    for i in Q:            # tilt resistance of the distributed line load: f' ∫ s² ds / ℓ
-        h = np.concatenate([np.zeros(3), np.cross(line_dirs[i], grasp.normals[i])])
-        tilt = fp[i] * line_info[i]["contact_length"] ** 2 / 12.0 * np.outer(h, h)
+    for j, q in enumerate(Q):  # tilt resistance of the distributed line load: f' ∫ s² ds / ℓ
+        h = np.concatenate([np.zeros(3), np.cross(line_dirs[q], grasp.normals[q])])
+        tilt = fp[q] * Lc[j] ** 2 / 12.0 * np.outer(h, h)
         K1, K = K1 + tilt, K + tilt
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(f))):
         raise InvalidGrasp(

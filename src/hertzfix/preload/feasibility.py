@@ -7,6 +7,7 @@ docs/theory.md §2 (Gordan/Stiemke alternative): either a strictly positive equi
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NoReturn
 
 import numpy as np
 from scipy.optimize import linprog
@@ -125,8 +126,8 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
     # homogeneous LP over (f, τ): max τ  s.t.  Gsᵀ f = 0, Σ f = m, f_i − τ >= 0
     A_eq = np.vstack([np.hstack([Gs.T, np.zeros((d, 1))]), np.r_[np.ones(m), 0.0]])
     b_eq = np.r_[np.zeros(d), float(m)]
-    A_ub = np.hstack([-np.eye(m), np.ones((m, 1))])
-    res = _linprog(np.r_[np.zeros(m), -1.0], A_ub=A_ub, b_ub=np.zeros(m), A_eq=A_eq, b_eq=b_eq,
+    A_tau = np.hstack([-np.eye(m), np.ones((m, 1))])
+    res = _linprog(np.r_[np.zeros(m), -1.0], A_ub=A_tau, b_ub=np.zeros(m), A_eq=A_eq, b_eq=b_eq,
                    bounds=[(0, None)] * m + [(None, 1.0)])
     margin = float(res.x[m]) if res.status == 0 else 0.0
     if margin <= tol.margin_eps:
@@ -154,7 +155,7 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
     # bounded LP in units of a reference force
     fref = float(np.max(np.where(np.isfinite(hi), hi, lo)))
     bnds = [(a / fref, (b / fref if np.isfinite(b) else None)) for a, b in zip(lo, hi, strict=True)]
-    A_ub = np.ones((1, m)) if total is not None else None
+    A_ub: np.ndarray | None = np.ones((1, m)) if total is not None else None
     b_ub = [total / fref] if total is not None else None
     res = _linprog(np.zeros(m), A_ub=A_ub, b_ub=b_ub, A_eq=Gs.T, b_eq=np.zeros(d), bounds=bnds)
     if res.status == 0:
@@ -191,7 +192,7 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
     msg = "no admissible preload: " + "; ".join(reasons)
     return Feasibility(False, reason, msg, None, margin, None, None, ell)
 
-def raise_infeasible(G, lo, hi, total, ell, what: str):
+def raise_infeasible(G, lo, hi, total, ell, what: str) -> NoReturn:
     """Raise InfeasiblePreload for a program the solver found infeasible: with the LP check's
     reason and escape twist, or — if the LP finds a preload after all — saying the bounds are
     nearly incompatible with equilibrium."""

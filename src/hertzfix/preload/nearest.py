@@ -124,9 +124,9 @@ class NearestEquilibriumQP:
         self.G.value = Gs
         self.target.value = tgt / fref
         self.lo.value = lo / fref
-        if self.bounded:
+        if self.hi is not None:
             self.hi.value = hi / fref
-        if self.budget:
+        if self.total is not None and total is not None:
             if total <= 0:
                 raise InvalidInput(f"total must be positive (N), got {total}")
             self.total.value = total / fref
