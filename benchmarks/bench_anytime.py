@@ -7,7 +7,9 @@ frequency in Hz) against time. "swap" gets an unlimited number of restarts so th
 whole budget; "greedy" is one deterministic pass (its curve is flat once it stops; when the
 greedy log-det set admits no equilibrium preload it has no curve and its quality is null).
 
-The ratio planner / random at equal time is read off the curves at a few checkpoints.
+The ratio planner / random at equal time is read off the curves at a few checkpoints; the
+ratio at equal numbers of evaluations (random sampling given exactly as many screened sets as
+the planner used, independent of the machine's load) is ``ratio_at_equal_evaluations``.
 
 The exhaustive optimum over the full candidate set is out of reach (C(1500, 7) ~ 1e18 sets), so
 it is computed on a small subset: ``--subset`` candidates (default 20, C(20, 7) = 77,520 sets)
@@ -80,6 +82,15 @@ def run_planner(problem, name, seed, seconds):
             "evaluations": int(trace.evaluations), "times": ts, "best": qs}
 
 
+def random_at_evaluations(problem, seed, evaluations) -> float | None:
+    """Best quality random sampling finds in exactly ``evaluations`` screened sets (None: none
+    feasible)."""
+    ev = Evaluator(problem, Trace(), max_evaluations=max(int(evaluations), 1))
+    plan = get_planner("random").plan(problem, ev, np.random.default_rng(seed))
+    ok = plan.indices is not None and plan.quality > INFEASIBLE
+    return float(plan.quality) if ok else None
+
+
 def part_run(name, seconds, seed, candidates, subset, subset_seconds):
     t = time.perf_counter()
     problem = build_problem(load_part(PARTS / f"{name}.stl"),
@@ -95,6 +106,12 @@ def part_run(name, seconds, seed, candidates, subset, subset_seconds):
             r = value_at(curves["random"]["times"], curves["random"]["best"], c)
             row[str(c)] = a / r if a is not None and r is not None and r > 0 else None
         ratios[p] = row
+    equal = {}
+    for p in ("swap", "greedy"):
+        q, n = curves[p]["quality"], curves[p]["evaluations"]
+        r = random_at_evaluations(problem, seed, n) if q is not None else None
+        equal[p] = {"evaluations": n, "random_quality": r,
+                    "ratio": q / r if q is not None and r is not None and r > 0 else None}
     ex = {"size": subset}
     small = small_instances(problem, subset, 1, seed=NAMES.index(name) + 1)
     if small:
@@ -110,7 +127,8 @@ def part_run(name, seconds, seed, candidates, subset, subset_seconds):
             ex[f"{p}_over_optimum"] = (r["quality"] / opt.quality
                                        if r["quality"] is not None and opt.quality > 0 else None)
     return {"part": name, "candidates": int(len(problem.terms)), "build_seconds": build_s,
-            "curves": curves, "ratio_to_random": ratios, "exhaustive_subset": ex}
+            "curves": curves, "ratio_to_random": ratios, "ratio_at_equal_evaluations": equal,
+            "exhaustive_subset": ex}
 
 
 def fine_bracket(faces_target, folder):
@@ -222,6 +240,9 @@ def main(argv=None):
         for p, row in r["ratio_to_random"].items():
             cells = "  ".join(f"{k}s {v:.3f}" if v else f"{k}s -" for k, v in row.items())
             print(f"  {p}/random: {cells}")
+        for p, e in r["ratio_at_equal_evaluations"].items():
+            ratio = f"{e['ratio']:.3f}" if e["ratio"] else "-"
+            print(f"  {p}/random at {e['evaluations']} sets each: {ratio}")
         ex = r["exhaustive_subset"]
         if "optimum" in ex:
             print(f"  exhaustive on {ex['size']} candidates: {ex['optimum']:.5g} Hz; "

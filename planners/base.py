@@ -61,14 +61,20 @@ class Trace:
 
 
 class Evaluator:
-    """Screens contact sets of a problem, counts evaluations and keeps the trace."""
+    """Screens contact sets of a problem, counts evaluations and keeps the trace.
+
+    The search budget is a ``deadline`` (s since ``trace.t0``) and/or ``max_evaluations`` (sets
+    screened): planners stop when :meth:`out_of_time` says either is spent. A budget in
+    evaluations makes a comparison of planners independent of the machine's load.
+    """
 
     def __init__(self, problem, trace: Trace | None = None, deadline: float | None = None,
-                 counter=None):
+                 counter=None, max_evaluations: int | None = None):
         self.problem = problem
         self.trace = trace or Trace()
         self.deadline = deadline           # seconds since trace.t0
         self.counter = counter             # a shared multiprocessing.Value summing evaluations
+        self.max_evaluations = max_evaluations
 
     def _count(self, k: int):
         self.trace.evaluations += k
@@ -117,7 +123,21 @@ class Evaluator:
         return sets, self(sets)
 
     def out_of_time(self) -> bool:
+        """Whether the budget is spent: the deadline has passed or ``max_evaluations`` sets have
+        been screened."""
+        if self.max_evaluations is not None and self.trace.evaluations >= self.max_evaluations:
+            return True
         return self.deadline is not None and self.trace.elapsed() >= self.deadline
+
+    def evaluations_left(self) -> int | None:
+        """Sets that may still be screened under ``max_evaluations`` (None: no such limit)."""
+        if self.max_evaluations is None:
+            return None
+        return max(self.max_evaluations - self.trace.evaluations, 0)
+
+    def bounded(self) -> bool:
+        """Whether a budget (deadline or evaluations) is set, so a planner may run until it."""
+        return self.deadline is not None or self.max_evaluations is not None
 
 
 @dataclass

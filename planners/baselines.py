@@ -19,7 +19,8 @@ EXHAUSTIVE_LIMIT = 3_000_000
 
 @register
 class RandomPlanner(Planner):
-    """Uniformly random m-subsets of the candidates, in batches, until the deadline."""
+    """Uniformly random m-subsets of the candidates, in batches, until the budget is spent (one
+    batch without a budget); never more sets than ``max_evaluations``."""
 
     name = "random"
     batch = 2048
@@ -30,12 +31,17 @@ class RandomPlanner(Planner):
         while True:
             keys = rng.random((self.batch, n))
             sets = np.sort(np.argpartition(keys, m, axis=1)[:, :m], axis=1)
+            left = evaluator.evaluations_left()
+            if left is not None:
+                sets = sets[:left]
+            if len(sets) == 0:
+                break
             qs = evaluator(sets)
             j = int(np.argmax(qs))
             if qs[j] > best_q:
                 best, best_q = sets[j], float(qs[j])
             evaluator.trace.record(self.name, best_q)
-            if evaluator.out_of_time() or evaluator.deadline is None:
+            if evaluator.out_of_time() or not evaluator.bounded():
                 break
         return Plan(best, best_q, self.name, evaluator.trace, [best_q],
                     evaluator.trace.evaluations, evaluator.trace.elapsed())

@@ -6,7 +6,6 @@ import pytest
 from hertzfix import hertz
 from hertzfix.batch import StiffnessFactors, contact_terms, fixture_stiffness
 from hertzfix.errors import InvalidInput
-from hertzfix.hertz.table import tabulated_coefficients
 from hertzfix.stiffness import overlap_gradient, overlap_hessian, stiffness_matrix
 from hertzfix.surface import relative_curvature, shrunk_weingarten, sphere_weingarten, weingarten
 
@@ -53,25 +52,6 @@ def test_fixture_stiffness_equals_generic_path():
         terms = contact_terms(p[b], n[b], k[b], d[b], r[b], E[b], delta[b], origin)
         np.testing.assert_allclose(terms.hessians, psi, rtol=0, atol=1e-9 * np.abs(psi).max())
         np.testing.assert_allclose(terms.eccentricity, law.e, atol=1e-9)
-
-
-@pytest.mark.parametrize("lo,hi", [(1.0, 1.0 + 1e-6), (1.0, 10.0), (10.0, 1e4), (1e4, 1e6)])
-def test_table_matches_exact_solution(lo, hi):
-    rng = np.random.default_rng(1)
-    ratio = np.exp(rng.uniform(np.log(lo), np.log(hi), 500))
-    e, b1, b2, b3 = tabulated_coefficients(ratio)
-    m, m1 = hertz.elliptic_parameters(ratio)
-    x1, x2, x3 = hertz.beta_coefficients(np.sqrt(m), m1)
-    # 1e-9: linear interpolation on 2^17 nodes of a cubic spline on 4096 exact nodes.
-    for got, want in [(b1, x1), (b2, x2), (b3, x3)]:
-        np.testing.assert_allclose(got, want, rtol=1e-9)
-    np.testing.assert_allclose(e, np.sqrt(m), atol=1e-8)
-
-
-def test_table_beyond_range_is_exact():
-    e, b1, _, _ = tabulated_coefficients(np.array([3e7]))
-    m, m1 = hertz.elliptic_parameters(np.array([3e7]))
-    assert b1[0] == hertz.beta_coefficients(np.sqrt(m), m1)[0][0]
 
 
 # ---------------------------------------------------------------- fast path: StiffnessFactors

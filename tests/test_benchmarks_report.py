@@ -109,7 +109,12 @@ def test_bench_anytime_quick(capsys):
         assert c["evaluations"] >= 1 and len(c["times"]) == len(c["best"])
         assert c["best"] == sorted(c["best"])                     # best so far: non-decreasing
     assert part["curves"]["swap"]["quality"] > 0 and part["curves"]["random"]["quality"] > 0
-    assert part["ratio_to_random"]["swap"]["1.0"] >= 1.0
+    # planners compared at equal numbers of screened sets, not equal wall time (machine load)
+    # (random sampling may find no feasible set at all in that many: then swap is ahead too)
+    eq = part["ratio_at_equal_evaluations"]["swap"]
+    assert eq["evaluations"] == part["curves"]["swap"]["evaluations"] > 0
+    assert eq["random_quality"] is None or eq["ratio"] >= 1.0
+    assert "1.0" in part["ratio_to_random"]["swap"]      # the anytime ratios are still reported
     ex = part["exhaustive_subset"]
     # the exhaustive optimum bounds every planner on the subset (1e-9: same screening numbers)
     assert ex["optimum"] > 0 and ex["swap"] <= ex["optimum"] * (1 + 1e-9)

@@ -4,12 +4,15 @@ input (with no output written), and the guard against overwriting another part's
 from __future__ import annotations
 
 import json
+import math
+import re
 import shutil
 from pathlib import Path
 
 import pytest
 
-from hertzfix.app.cli import main
+from hertzfix.app.cli import build_parser, main, plan_settings
+from hertzfix.errors import PlanningError
 
 PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"
 #: Small and quick: 150 candidates, two restarts, a 10 s limit (the search ends well before).
@@ -105,3 +108,46 @@ def test_another_parts_plan_is_not_overwritten_without_force(planned, tmp_path, 
                  *FAST]) == 0
     data = json.loads((out / "plan.json").read_text())
     assert data["part"]["file"].endswith("l_bracket.stl")
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_contacts_below_seven_are_refused_by_the_parser(tmp_path, capsys):
+    out = tmp_path / "out"
+    part = ROOT / "examples" / "parts" / "shaft_flat.stl"
+    assert main(["plan", str(part), "--contacts", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "argument --contacts: a part held by frictionless contacts needs at least 7" in err
+    assert "got 1" in err and "Traceback" not in err and not out.exists()
+    assert main(["plan", str(part), "--contacts", "seven", "--out", str(out)]) == 2
+    assert "argument --contacts: expected an integer, got 'seven'" in capsys.readouterr().err
+    # the same words when the settings are made in Python
+    from hertzfix.planners.problem import contacts_problem
+
+    with pytest.raises(PlanningError, match=re.escape(f"contacts: {contacts_problem(1)}")):
+        _settings("--contacts", "7", contacts=1)
+
+
+def _settings(*argv, **changes):
+    from dataclasses import replace
+
+    args = build_parser().parse_args(["plan", "p.stl", "--out", "o", *argv])
+    return replace(plan_settings(args), **changes)
+
+
+def test_keep_out_angle_is_degrees_on_the_cli_and_radians_in_the_core():
+    s = _settings("--keep-out-normal", "0,0,-1,45", "--keep-out-normal", "1,0,0")
+    (d1, a1), (d2, a2) = s.keep_out_normals
+    assert d1 == (0.0, 0.0, -1.0) and a1 == pytest.approx(math.pi / 4, rel=1e-15)
+    assert a2 == pytest.approx(math.radians(30), rel=1e-15)      # the documented default
+    assert s.to_dict()["keep_out_normals"][0][1] == pytest.approx(math.pi / 4)
+
+
+@pytest.mark.parametrize("angle", ["0", "-5", "181"])
+def test_keep_out_angle_out_of_range_is_refused(angle, tmp_path, capsys):
+    part = ROOT / "examples" / "parts" / "shaft_flat.stl"
+    code = main(["plan", str(part), "--keep-out-normal", f"0,0,1,{angle}", "--out",
+                 str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--keep-out-normal: ANGLE must be in (0, 180] degrees" in err

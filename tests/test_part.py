@@ -3,6 +3,7 @@ meshes, sign conventions, loading errors and repairs, units, mass properties and
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import manifold3d as m3
@@ -12,6 +13,7 @@ import trimesh
 
 from hertzfix.curvature import igl_vertex_curvatures, principal_curvatures, segment_surface
 from hertzfix.errors import InvalidPart
+from hertzfix.materials import get_material
 from hertzfix.part import (
     Candidates,
     keep_out_box,
@@ -314,3 +316,40 @@ def test_reachable_on_a_tessellated_curved_part():
     ok = reachable(part, c, 0.1, 5.0)  # the hole is 4 wide: inner equator points are blocked
     inner = (rho < 2.05) & (np.abs(c.points[:, 2]) < 0.1)
     assert inner.sum() >= 3 and ok[rho > 3.5].all() and not ok[inner].any()
+
+
+STEEL = get_material("steel")
+
+
+@pytest.mark.parametrize("size_m", [0.002, 2.0])
+def test_unit_scales_consistent(size_m, tmp_path):
+    """A 2 mm and a 2 m cube written in mm, m and in load to the same SI part."""
+    results = []
+    for unit, factor in [("mm", 1e3), ("m", 1.0), ("in", 1 / 0.0254)]:
+        box = trimesh.creation.box(extents=[size_m * factor] * 3)
+        f = tmp_path / f"cube_{unit}.stl"
+        box.export(f)
+        p = load_part(f, units=unit)
+        mass, com, inertia = p.mass_properties(STEEL)
+        cands = sample_candidates(p, n=200, seed=1)
+        results.append((p.mesh.extents, mass, inertia, cands))
+    ref = results[0]
+    for ext, mass, inertia, cands in results[1:]:
+        # STL stores float32: ~1e-7 relative
+        np.testing.assert_allclose(ext, ref[0], rtol=1e-6)
+        assert mass == pytest.approx(ref[1], rel=1e-6)
+        assert mass == pytest.approx(7850 * size_m**3, rel=1e-6)
+        np.testing.assert_allclose(inertia, ref[2], rtol=1e-5, atol=1e-9 * np.abs(ref[2]).max())
+        assert np.all(cands.k1 == 0) and np.all(cands.k2 == 0)   # flat faces: exactly zero
+
+
+def test_keep_out_normal_takes_radians():
+    # outward normals at 0°, 29°, 31° and 90° from +z (candidate normals point INTO the part)
+    angles = np.radians([0.0, 29.0, 31.0, 90.0])
+    out = np.stack([np.sin(angles), np.zeros(4), np.cos(angles)], axis=1)
+    n = len(out)
+    c = Candidates(points=np.zeros((n, 3)), normals=-out, k1=np.zeros(n), k2=np.zeros(n),
+                   d1=np.tile([0.0, 1, 0], (n, 1)), d2=np.tile([0.0, 1, 0], (n, 1)),
+                   face=np.zeros(n, int), edge_distance=np.full(n, np.inf),
+                   region=np.zeros(n, int), flat=np.ones(n, bool))
+    assert keep_out_normal(c, (0, 0, 2), math.radians(30)).tolist() == [True, True, False, False]

@@ -11,9 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hertzfix import subsurface
 from hertzfix import subsurface as ss
 from hertzfix.app.cli import main
 from hertzfix.errors import InvalidInput
+from hertzfix.formats import grasp_from_dict
+from hertzfix.grasp import analyze
 from hertzfix.materials import get_material
 
 
@@ -145,3 +148,20 @@ def test_stiffest_preload_reaches_first_yield(tip, elliptical, criterion, body, 
     factor, _ = ss.max_over_depth(b / a if elliptical else 1.0, mat.nu, criterion)
     stress = (2 if criterion == "tresca" else 1) * factor * c["p_max"]
     assert stress == pytest.approx(mat.yield_strength, rel=0.01)
+
+
+def test_line_factor_is_the_limit_of_the_table():
+    """The table's b/a = 0 row is the plane-strain closed form (ν-independent for Tresca)."""
+    for nu in (0.25, 0.3, 0.35):
+        c, depth = subsurface.stress_factor(0.0, nu)
+        assert float(c) == pytest.approx(0.3003, abs=1e-4)
+        assert float(depth) == pytest.approx(0.786, abs=1e-3)
+
+
+def test_poisson_ratio_outside_the_table_leaves_the_limit_unknown(line_grasp):
+    """An auxetic part (ν < 0) is analysed; its stress limit is unknown, not invented."""
+    d = line_grasp(force=50.0)
+    d["part"] = {"E": 7e10, "nu": -0.2, "yield_strength": 3e8}
+    c = analyze(grasp_from_dict(d)).contacts[0]
+    assert np.isnan(c.stress_ratio) and np.isnan(c.stress_ratios[0]) and c.governing is None
+    assert np.isfinite(c.stress_ratios[1]) and c.limit is None
