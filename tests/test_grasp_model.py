@@ -44,3 +44,12 @@ def test_a_grasp_built_in_python_is_validated_where_it_is_made(block_grasp, chan
     change(fields)
     with pytest.raises(InvalidGrasp, match=match):
         Grasp(**fields)
+
+
+def test_effective_moduli_are_the_pairs_e_star(block_grasp):
+    """E* of finger i on the part: 1/E* = (1 − ν_A²)/E_A + (1 − ν_B²)/E_B (docs/theory.md §6)."""
+    g = grasp_from_dict(block_grasp)
+    part = g.part_material
+    want = [1.0 / ((1 - f.material.nu**2) / f.material.E + (1 - part.nu**2) / part.E)
+            for f in g.fingers]
+    np.testing.assert_allclose(g.effective_moduli(), want, rtol=1e-15)

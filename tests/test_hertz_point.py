@@ -123,3 +123,17 @@ def test_boussinesq_displacement_and_load(ratio):
         assert u == pytest.approx(expected, rel=1e-12)
     # Gauss–Legendre with 40 nodes integrates the smooth radial factor to rounding
     assert _load(a, b, p0) == pytest.approx(float(pc.force(delta)), rel=1e-12)
+
+
+def test_stiffness_of_force_is_the_stiffness_at_the_overlap_of_that_force():
+    """f'(F) = (3/2) c^(2/3) F^(1/3) equals F'(δ) at δ = (F/c)^(2/3) (Eq. 3), and is the slope
+    dF/dδ by central differences of the exact law."""
+    c = hertz.point_contact(0.02, 0.01, 1.1e11).c
+    F = np.array([1e-3, 1.0, 250.0, 4e4])
+    k = hertz.point_stiffness_of_force(F, c)
+    np.testing.assert_allclose(k, hertz.point_stiffness(hertz.point_overlap(F, c), c),
+                               rtol=1e-14)
+    d = hertz.point_overlap(F, c)
+    h = 1e-6 * d          # truncation (h/δ)² ~ 1e-12, rounding 1e-16 δ/h ~ 1e-10
+    fd = (hertz.point_force(d + h, c) - hertz.point_force(d - h, c)) / (2 * h)
+    np.testing.assert_allclose(k, fd, rtol=1e-8)

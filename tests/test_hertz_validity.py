@@ -20,3 +20,14 @@ def test_validity_limited_overlap_gives_a_equal_tenth_of_radius():
     np.testing.assert_allclose(a, 0.1 * pc.r_rel2, rtol=1e-13)
     with pytest.raises(InvalidInput, match="radius"):
         hertz.validity_limited_overlap(0.0, 1.0, 1.0, 1.0)
+
+
+def test_valid_radius_is_the_smallest_relevant_radius():
+    """min(r_rel2, each body's smallest radius of curvature); flat bodies do not limit."""
+    n = np.array([0.0, 0.0, 1.0])
+    P = np.eye(3) - np.outer(n, n)
+    L_A = np.stack([P / 0.005, P / 0.005, np.zeros((3, 3))])     # a 5 mm sphere; a flat tip
+    L_B = np.stack([np.zeros((3, 3)), np.diag([1 / 0.002, 0.0, 0.0]), np.zeros((3, 3))])
+    r = hertz.valid_radius(np.array([0.01, 0.01, np.inf]), L_A, L_B)
+    np.testing.assert_allclose(r[:2], [0.005, 0.002], rtol=1e-15)
+    assert r[2] == np.inf

@@ -1,5 +1,8 @@
 """Materials: the named table, case-insensitive names, custom specs, and E*."""
 
+import json
+import math
+
 import pytest
 
 from hertzfix.errors import InvalidMaterial
@@ -66,3 +69,18 @@ def test_hardened_tips_and_the_structural_steel():
         assert 3.0e9 < p0 < 4.2e9
     assert get_material("52100") is tip and get_material("D2") is MATERIALS["tool-steel"]
     assert get_material("WC-Co") is MATERIALS["carbide"]
+
+
+@pytest.mark.parametrize("material", [get_material("bearing-steel"),
+                                      Material(70e9, 0.33, name="custom"),
+                                      Material(70e9, 0.33, 2700.0, 270e6, "custom")])
+def test_to_dict_round_trips_through_parse_material(material):
+    d = material.to_dict()
+    assert json.loads(json.dumps(d)) == d                  # JSON-ready: no NaN written
+    back = parse_material(d)
+    assert back == material or (back.name == material.name == "custom" and all(
+        getattr(back, k) == getattr(material, k) or (
+            math.isnan(getattr(back, k)) and math.isnan(getattr(material, k)))
+        for k in ("E", "nu", "density", "yield_strength")))
+    if material.name != "custom":
+        assert d == {"material": material.name}

@@ -343,3 +343,13 @@ def test_plan_analysis_uses_the_plan_s_criterion_and_safety_factor():
     a = plan_part(PART, s).finished.analysis
     assert all(c.safety_factor == 2.5 and c.criterion == "von-mises" for c in a.contacts)
     assert max(c.stress_ratio for c in a.contacts) <= 1 + 1e-6     # solver accuracy ~1e-8
+
+
+def test_an_evaluation_budget_is_met_exactly_by_random_sampling(bracket):
+    """Evaluator(max_evaluations=N): random sampling screens exactly N sets (its last batch is
+    cut), whatever the wall time; the swap search stops within one swap round of N."""
+    problem = build_problem(bracket, settings(candidates=120))
+    rand = search(problem, "random", max_evaluations=5000)
+    assert rand.evaluations == 5000
+    swap = search(problem, "swap", max_evaluations=5000)
+    assert 5000 <= swap.evaluations <= 5000 + 7 * (len(problem.terms) - 7) + 2048
