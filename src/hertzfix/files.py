@@ -17,7 +17,18 @@ __all__ = ["write_bytes_atomic", "write_json_atomic", "check_output_folder"]
 
 
 def write_bytes_atomic(path, data: bytes) -> None:
-    """Write a file atomically: a temporary file in the same folder, fsync, then rename."""
+    """Write a file atomically: a temporary file in the same folder, fsync, then rename.
+
+    The folder is created if needed; the file gets the mode a plain ``open()`` would give it.
+    On any failure the temporary file is removed and an existing file at ``path`` is untouched.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    data : bytes
+        Its whole content.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -40,7 +51,16 @@ def write_bytes_atomic(path, data: bytes) -> None:
 
 
 def write_json_atomic(path, obj) -> None:
-    """Write JSON atomically (NaN/inf are refused: a result with NaN in it is a bug)."""
+    """Write JSON atomically (indented, UTF-8, a final newline) with :func:`write_bytes_atomic`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    obj : object
+        Anything :func:`json.dumps` takes. NaN and infinities are refused (``ValueError``): a
+        result with NaN in it is a bug, and JSON has no such numbers.
+    """
     text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
     write_bytes_atomic(path, text.encode("utf-8"))
 

@@ -120,12 +120,35 @@ def scale_diagonal(length: float, dim: int = 6) -> np.ndarray:
 
 
 def scaling_matrix(length: float, dim: int = 6) -> np.ndarray:
-    """``S = diag(I, ℓ I)`` (docs/theory.md §8) as a (dim, dim) float matrix (ℓ in m)."""
+    """``S = diag(I, ℓ I)`` (docs/theory.md §8).
+
+    Parameters
+    ----------
+    length : float, m
+    dim : int
+        3 (planar) or 6 (spatial).
+
+    Returns
+    -------
+    (dim, dim) float
+    """
     return np.diag(scale_diagonal(length, dim))
 
 
 def inverse_scale_diagonal(length: float, dim: int = 6) -> np.ndarray:
-    """Diagonal of ``S⁻¹``: ones on translations, ``1/ℓ`` (1/m) on rotations, (dim,) float."""
+    """Diagonal of ``S⁻¹`` (docs/theory.md §8).
+
+    Parameters
+    ----------
+    length : float, m
+    dim : int
+        3 (planar) or 6 (spatial).
+
+    Returns
+    -------
+    (dim,) float
+        Ones on translations, 1/ℓ (1/m) on rotations.
+    """
     return 1.0 / scale_diagonal(length, dim)
 
 

@@ -145,7 +145,18 @@ def point_limits(law: hertz.PointContact, yl: YieldLimit, valid_radius):
 def line_half_width(load, r_rel, E_star):
     """Half-width of a Hertz line contact, b = (4 F r_rel / (π E*))^(1/2) (docs/theory.md §7).
 
-    load (n,) N/m; r_rel (n,) m; E_star (n,) Pa  ->  b (n,) m.
+    Parameters
+    ----------
+    load : (n,) float, N/m
+        Line load F.
+    r_rel : (n,) float, m
+        Relative radius of the two cylinders.
+    E_star : (n,) float, Pa
+        Effective modulus.
+
+    Returns
+    -------
+    b : (n,) float, m
     """
     return np.sqrt(4.0 * np.maximum(np.asarray(load, float), 0.0) * np.asarray(r_rel)
                    / (np.pi * np.asarray(E_star)))
@@ -154,7 +165,18 @@ def line_half_width(load, r_rel, E_star):
 def line_max_pressure(load, r_rel, E_star):
     """Peak pressure of a line contact, p0 = 2F/(π b) = (F E* / (π r_rel))^(1/2) (§7, §6b).
 
-    load (n,) N/m; r_rel (n,) m; E_star (n,) Pa  ->  p0 (n,) Pa.
+    Parameters
+    ----------
+    load : (n,) float, N/m
+        Line load F.
+    r_rel : (n,) float, m
+        Relative radius of the two cylinders.
+    E_star : (n,) float, Pa
+        Effective modulus.
+
+    Returns
+    -------
+    p0 : (n,) float, Pa
     """
     return np.sqrt(np.maximum(np.asarray(load, float), 0.0) * np.asarray(E_star)
                    / (np.pi * np.asarray(r_rel)))
@@ -163,7 +185,15 @@ def line_max_pressure(load, r_rel, E_star):
 def line_stress_limited_load(p0_limit, r_rel, E_star):
     """Largest load per length with p0 ≤ p0_limit: F = π r_rel p0² / E* (§7 inverted).
 
-    p0_limit (n,) Pa; r_rel (n,) m; E_star (n,) Pa  ->  F (n,) N/m.
+    Parameters
+    ----------
+    p0_limit : (n,) float, Pa
+    r_rel : (n,) float, m
+    E_star : (n,) float, Pa
+
+    Returns
+    -------
+    F : (n,) float, N/m
     """
     return np.pi * np.asarray(r_rel) * np.asarray(p0_limit, float) ** 2 / np.asarray(E_star)
 
@@ -171,7 +201,16 @@ def line_stress_limited_load(p0_limit, r_rel, E_star):
 def line_validity_limited_load(radius, r_rel, E_star):
     """Largest load per length with b ≤ 0.1 r: F = π E* (0.1 r)² / (4 r_rel) (§6, §7).
 
-    radius (n,) m (the smaller relevant radius); r_rel (n,) m; E_star (n,) Pa -> F (n,) N/m.
+    Parameters
+    ----------
+    radius : (n,) float, m
+        The smaller relevant radius r.
+    r_rel : (n,) float, m
+    E_star : (n,) float, Pa
+
+    Returns
+    -------
+    F : (n,) float, N/m
     """
     b = hertz.HERTZ_VALID_RATIO * np.asarray(radius, float)
     return np.pi * np.asarray(E_star) * b * b / (4.0 * np.asarray(r_rel))
@@ -198,9 +237,25 @@ def require_known(yl: YieldLimit, force_limit, what="the preload program"):
 
 
 def force_limits(grasp, criterion="tresca", safety_factor=1.5, need_stress=True):
-    """Largest force of every contact (m,) N (docs/theory.md §6, §6b), with the gradients, the
-    Hertz laws, E* and the limits.PointLimits. ``need_stress``: refuse (naming the body and the
-    field) if a yield strength is unknown; else fall back to the validity limit there."""
+    """Largest force of every contact (docs/theory.md §6, §6b): first yield / SF or validity.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    criterion : {"tresca", "von-mises"}
+    safety_factor : float
+    need_stress : bool
+        True: refuse (naming the body and the field) if a yield strength is unknown; False: fall
+        back to the validity limit there.
+
+    Returns
+    -------
+    f_max : (m,) float, N
+    gradients : (m, 6) float
+    law : hertz.PointContact
+    E_star : (m,) float, Pa
+    limits : PointLimits
+    """
     lim, law, yl, grads, E_star = grasp.force_limits(criterion, safety_factor)
     f_max = lim.force_limit
     if need_stress:

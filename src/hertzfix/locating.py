@@ -30,33 +30,82 @@ EXACT_WORST_MAX = 20
 
 
 def pose_sensitivity(K, gradients, stiffness):
-    """dq/dε = −K⁻¹ Gᵀ diag(f′) (docs/theory.md §11): (6, m), (m, rad) per m of tip error.
+    """Pose sensitivity to tip position errors, dq/dε = −K⁻¹ Gᵀ diag(f′) (docs/theory.md §11).
 
-    K : (6, 6) N/m | N | N·m/rad (Eq. 10);  gradients : (m, 6) ∇δ_i (Eq. 9);
-    stiffness : (m,) f′_i N/m.
+    Parameters
+    ----------
+    K : (6, 6) float
+        Stiffness, N/m | N | N·m/rad blocks (Eq. 10).
+    gradients : (m, 6) float
+        ∇δ_i (Eq. 9).
+    stiffness : (m,) float, N/m
+        f′_i.
+
+    Returns
+    -------
+    S : (6, m) float
+        (m, rad) of pose per m of tip error.
     """
     G = np.asarray(gradients, float)
     return -np.linalg.solve(np.asarray(K, float), G.T * np.asarray(stiffness, float))
 
 
 def point_sensitivity(S, origin, x):
-    """du/dε at material point x (3,) m for the pose sensitivity S (6, m): (3, m), m per m.
+    """Sensitivity du/dε of the displacement of a material point (docs/theory.md §11).
 
-    u = t + θ × (x − o) = [I, −(x − o)^] q (docs/theory.md §11).
+    u = t + θ × (x − o) = [I, −(x − o)^] q.
+
+    Parameters
+    ----------
+    S : (6, m) float
+        From :func:`pose_sensitivity`.
+    origin : (3,) float, m
+        The twists' reference point o.
+    x : (3,) float, m
+        The material point.
+
+    Returns
+    -------
+    B : (3, m) float
+        m per m of tip error.
     """
     A = np.hstack([np.eye(3), -skew(np.asarray(x, float) - origin)])
     return A @ S
 
 
 def rss_error(B, eps=MICRON):
-    """RSS displacement sqrt(E|u|²) for independent errors of standard size eps on every contact:
-    ‖B‖_F eps, m. B : (3, m)."""
+    """RSS displacement sqrt(E|u|²) = ‖B‖_F eps for independent tip errors of standard size eps.
+
+    Parameters
+    ----------
+    B : (3, m) float
+        From :func:`point_sensitivity`.
+    eps : float, m
+        Standard size of each contact's error (default 1 µm).
+
+    Returns
+    -------
+    float, m
+    """
     return float(np.linalg.norm(B) * eps)
 
 
 def worst_error(B, eps=MICRON):
-    """max |B ε| over |ε_i| <= eps: (value m, exact flag). Exact by vertex enumeration up to
-    EXACT_WORST_MAX contacts, else the bound eps Σ_i |B_i|."""
+    """Worst displacement max |B ε| over |ε_i| <= eps.
+
+    Exact by vertex enumeration up to EXACT_WORST_MAX contacts, else the bound eps Σ_i |B_i|.
+
+    Parameters
+    ----------
+    B : (3, m) float
+    eps : float, m
+
+    Returns
+    -------
+    value : float, m
+    exact : bool
+        Whether ``value`` is the maximum (else an upper bound).
+    """
     B = np.asarray(B, float)
     m = B.shape[1]
     if m == 0:
@@ -89,7 +138,20 @@ class LocatingReport:
 
 
 def locating_report(grasp, analysis, points: dict) -> LocatingReport:
-    """Locating errors at the named points (and the centre of mass when known)."""
+    """Locating errors at the named points and the centre of mass when known (§11).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    analysis : Analysis
+        Of ``grasp``.
+    points : dict
+        name -> (3,) m material points.
+
+    Returns
+    -------
+    LocatingReport
+    """
     G = np.array([c.gradient for c in analysis.contacts])
     fp = np.array([c.stiffness for c in analysis.contacts])
     S = pose_sensitivity(analysis.K, G, fp)
@@ -109,7 +171,16 @@ def locating_report(grasp, analysis, points: dict) -> LocatingReport:
 
 
 def locating_to_dict(rep: LocatingReport) -> dict:
-    """The analysis JSON's ``locating`` object (interfaces section D)."""
+    """The analysis JSON's ``locating`` object (docs/formats.md).
+
+    Parameters
+    ----------
+    rep : LocatingReport
+
+    Returns
+    -------
+    dict
+    """
     return {"points": {k: {"rss_per_um": r, "worst_per_um": w, "worst_exact": e}
                        for k, (r, w, e) in rep.points.items()},
             "rank": rep.rank, "condition_number": rep.condition_number,

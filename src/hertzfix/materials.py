@@ -174,7 +174,22 @@ _OLD_MESSAGE = ("'{key}' (an allowable stress) is no longer used: give the mater
 
 
 def get_material(name: str) -> Material:
-    """Look a named material up, case-insensitively (spaces and underscores count as '-')."""
+    """Look a named material up, case-insensitively (spaces and underscores count as '-').
+
+    Parameters
+    ----------
+    name : str
+        A name of :data:`MATERIALS` or an alias (e.g. "aluminium", "52100").
+
+    Returns
+    -------
+    Material
+
+    Raises
+    ------
+    InvalidMaterial
+        Unknown name, listing the known ones.
+    """
     if not isinstance(name, str):
         raise InvalidMaterial(f"material name must be a string, got {name!r}")
     key = re.sub(r"[\s_]+", "-", name.strip().lower())
@@ -186,10 +201,23 @@ def get_material(name: str) -> Material:
 
 
 def parse_material(spec) -> Material:
-    """A Material from a name, a ``E=..,nu=..,density=..,yield=..`` spec, a dict or a Material.
+    """A Material from a name, an ``E=..,nu=..,density=..,yield=..`` spec, a dict or a Material.
 
-    Dict keys follow the grasp format: ``material`` (a name) or ``E``, ``nu``, ``density``,
-    ``yield_strength``. The old ``allowable``/``allowable_stress`` are refused with a message.
+    Parameters
+    ----------
+    spec : str, dict or Material
+        Dict keys follow the grasp format: ``material`` (a name) or ``E`` (Pa), ``nu``,
+        ``density`` (kg/m^3), ``yield_strength`` (Pa). The old ``allowable``/``allowable_stress``
+        are refused with a message saying what to give instead.
+
+    Returns
+    -------
+    Material
+
+    Raises
+    ------
+    InvalidMaterial
+        One line naming the field or spec part that is wrong.
     """
     if isinstance(spec, Material):
         return spec

@@ -26,8 +26,18 @@ __all__ = [
 def spatial_inertia(mass, center_of_mass, inertia_com):
     """M = [[m I, −m c^], [m c^, I_o]], I_o = I_c + m(|c|² I − c cᵀ) (docs/theory.md §10).
 
-    mass : float, kg;  center_of_mass : (3,) m, relative to the reference origin;
-    inertia_com : (3, 3) kg·m² about the centre of mass  ->  (6, 6), translation first.
+    Parameters
+    ----------
+    mass : float, kg
+    center_of_mass : (3,) float, m
+        Relative to the reference origin.
+    inertia_com : (3, 3) float, kg·m²
+        About the centre of mass.
+
+    Returns
+    -------
+    (6, 6) float
+        Translation first.
     """
     c = np.asarray(center_of_mass, dtype=float)
     m = float(mass)
@@ -39,7 +49,16 @@ def spatial_inertia(mass, center_of_mass, inertia_com):
 def generalized_eigenvalues(K, M):
     """Eigenvalues λ of K x = λ M x, ascending, via the Cholesky factor of M (docs/theory.md §10).
 
-    K : (..., d, d) symmetric, N/m etc.;  M : (d, d) or (..., d, d) SPD  ->  (..., d), 1/s².
+    Parameters
+    ----------
+    K : (..., d, d) float
+        Symmetric, N/m etc.
+    M : (d, d) or (..., d, d) float
+        SPD.
+
+    Returns
+    -------
+    (..., d) float, 1/s²
     """
     L = np.linalg.cholesky(np.asarray(M, dtype=float))
     Li = np.linalg.inv(L)
@@ -48,25 +67,46 @@ def generalized_eigenvalues(K, M):
 
 
 def natural_frequencies(K, M):
-    """Natural frequencies f_i = sqrt(λ_i)/2π in Hz, ascending (docs/theory.md §10).
+    """Natural frequencies f_i = sqrt(λ_i)/2π of ``K x = λ M x``, ascending (docs/theory.md §10).
 
     An unstable mode (λ < 0) is reported as −sqrt(−λ)/2π so that the sign survives.
-    K, M as in :func:`generalized_eigenvalues`  ->  (..., d), Hz.
+
+    Parameters
+    ----------
+    K : (..., d, d) float
+        Stiffness (N/m, N, N·m blocks).
+    M : (..., d, d) float
+        Spatial inertia (kg, kg·m, kg·m² blocks), SPD.
+
+    Returns
+    -------
+    (..., d) float, Hz
     """
     lam = generalized_eigenvalues(K, M)
     return np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
 
 
 def natural_frequencies_about_com(K, mass, com_offset, inertia_com):
-    """Natural frequencies (Hz) with K x = λ M x solved in the centre-of-mass frame.
+    """Natural frequencies (Hz) with K x = λ M x solved in the centre-of-mass frame (§10).
 
     The eigenvalues do not depend on the reference point (K and M transform by the same
     congruence, docs/theory.md §10), but M about a far-away origin is badly conditioned; about the
     centre of mass it is block diagonal, diag(m I, I_c). K is moved there with
     K_c = Adᵀ K Ad, Ad = adjoint(I, c − o) (exact at equilibrium, where K is a tensor).
 
-    K : (..., 6, 6) about the origin o; mass kg; com_offset (3,) m = c − o; inertia_com (3, 3)
-    returns (..., 6) Hz, ascending (unstable modes negative, as in :func:`natural_frequencies`).
+    Parameters
+    ----------
+    K : (..., 6, 6) float
+        About the origin o.
+    mass : float, kg
+    com_offset : (3,) float, m
+        c − o.
+    inertia_com : (3, 3) float, kg·m²
+
+    Returns
+    -------
+    (..., 6) float, Hz
+        Ascending (unstable modes negative, as in :func:`natural_frequencies`).
     """
     Ad = adjoint(np.eye(3), np.asarray(com_offset, dtype=float))
     Kc = Ad.T @ np.asarray(K, dtype=float) @ Ad
@@ -75,14 +115,36 @@ def natural_frequencies_about_com(K, mass, com_offset, inertia_com):
 
 
 def radius_of_gyration(mass, inertia_com):
-    """sqrt(tr(I_c) / (2 m)), m: the RMS distance of the mass from its centre."""
+    """The radius of gyration sqrt(tr(I_c) / (2 m)): the RMS distance of the mass from its centre.
+
+    Parameters
+    ----------
+    mass : float, kg
+    inertia_com : (3, 3) float, kg·m²
+        Inertia about the centre of mass.
+
+    Returns
+    -------
+    float, m
+    """
     return float(np.sqrt(np.trace(np.asarray(inertia_com, dtype=float)) / (2.0 * mass)))
 
 
 def characteristic_length(points, mass_properties=None):
-    """ℓ for the scaled K̄ (docs/theory.md §8): the radius of gyration when mass properties are
-    known,
-    else the RMS distance of the contact points (m, 3) from their centroid. Returns m."""
+    """The length ℓ of the scaled K̄ (docs/theory.md §8).
+
+    Parameters
+    ----------
+    points : (m, 3) float, m
+        Contact points.
+    mass_properties : MassProperties or None
+
+    Returns
+    -------
+    float, m
+        The radius of gyration when mass properties are known, else the RMS distance of the
+        contact points from their centroid.
+    """
     if mass_properties is not None:
         return radius_of_gyration(mass_properties.mass, mass_properties.inertia)
     p = np.asarray(points, dtype=float)
@@ -93,7 +155,7 @@ def characteristic_length(points, mass_properties=None):
 
 
 def adjoint(R, t):
-    """Twist transformation for a change of reference frame, so that K' = Adᵀ K Ad.
+    """Twist transformation for a change of reference frame, so that K' = Adᵀ K Ad (§10).
 
     The new frame has its origin at o' = o + t (t in the old axes) and axes rotated so that new
     components = R · old components. A twist (v', ω') about o' in the new axes is, about o in the
@@ -101,7 +163,15 @@ def adjoint(R, t):
     Ad = [[Rᵀ, t^ Rᵀ], [0, Rᵀ]]. Stiffness (a quadratic form on twists) and spatial inertia both
     transform as X' = Adᵀ X Ad, which leaves the eigenvalues of K x = λ M x unchanged.
 
-    R : (3, 3) rotation;  t : (3,) m  ->  (6, 6)
+    Parameters
+    ----------
+    R : (3, 3) float
+        Rotation.
+    t : (3,) float, m
+
+    Returns
+    -------
+    (6, 6) float
     """
     R = np.asarray(R, dtype=float)
     Rt = R.T

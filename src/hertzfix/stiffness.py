@@ -33,9 +33,17 @@ __all__ = [
 def overlap_gradient(rho, n):
     """∇δ = −(n; ρ × n) (docs/theory.md §2, Eq. 9).
 
-    rho : (..., 3) float, m   lever arm ρ = x − d0 from the part's reference origin
-    n   : (..., 3) unit       contact normal into the part
-    returns (..., 6): units (1, m) — δ changes by ∇δ·(v, ω) for a twist (m, rad)
+    Parameters
+    ----------
+    rho : (..., 3) float, m
+        Lever arm ρ = x − d0 from the part's reference origin.
+    n : (..., 3) float
+        Unit contact normal into the part.
+
+    Returns
+    -------
+    (..., 6) float
+        Units (1, m): δ changes by ∇δ·(v, ω) for a twist (m, rad).
     """
     rho = np.asarray(rho, dtype=float)
     n = np.asarray(n, dtype=float)
@@ -48,11 +56,23 @@ def overlap_hessian(L_finger_tilde, L_part, L_rel_inv, n, rho):
     Ψ_vv = −L_Ã L⁻¹ L_B,  Ψ_vω = L_Ã L⁻¹ (L_B P + N),
     Ψ_ωω = Nᵀ L⁻¹ N − Pᵀ L_Ã L⁻¹ L_B P + sym(N L⁻¹ (L_Ã − L_B) P),  N = n^, P = ρ^.
 
-    L_finger_tilde : (..., 3, 3) float, 1/m   Weingarten map of the imaginary finger Ã
-    L_part         : (..., 3, 3) float, 1/m   Weingarten map of the part at the contact
-    L_rel_inv      : (..., 3, 3) float, m     (L_Ã + L_B)⁻¹ on T (``surface.tangent_inverse``)
-    n              : (..., 3) unit into the part;  rho : (..., 3) m
-    returns        : (..., 6, 6) symmetric; blocks in 1/m, 1 and m
+    Parameters
+    ----------
+    L_finger_tilde : (..., 3, 3) float, 1/m
+        Weingarten map of the imaginary finger Ã.
+    L_part : (..., 3, 3) float, 1/m
+        Weingarten map of the part at the contact.
+    L_rel_inv : (..., 3, 3) float, m
+        (L_Ã + L_B)⁻¹ on T (``surface.tangent_inverse``).
+    n : (..., 3) float
+        Unit normal into the part.
+    rho : (..., 3) float, m
+        Lever arm.
+
+    Returns
+    -------
+    (..., 6, 6) float
+        Symmetric; blocks in 1/m, 1 and m.
     """
     La, Lb, Li = (np.asarray(x, dtype=float) for x in (L_finger_tilde, L_part, L_rel_inv))
     N, P = skew(n), skew(rho)
@@ -69,13 +89,19 @@ def overlap_hessian(L_finger_tilde, L_part, L_rel_inv, n, rho):
 
 
 def overlap_hessian_split(L_finger_tilde, L_part, L_rel_inv, n, rho):
-    """The split Ψ = Ψ_a + Ψ_b of docs/theory.md §4 / Sec. 5 (Ψ_a PSD, Ψ_b holds what can
-    destabilize).
+    """The split Ψ = Ψ_a + Ψ_b of docs/theory.md §4 / Sec. 5 (Ψ_a PSD, Ψ_b what can destabilize).
 
     𝓛_B = L_B P + N;  Ψ_a = [[L_Ã L⁻¹ L_Ã, L_Ã L⁻¹ 𝓛_B], [𝓛_Bᵀ L⁻¹ L_Ã, 𝓛_Bᵀ L⁻¹ 𝓛_B]];
     Ψ_b = diag(−L_Ã, −Pᵀ L_B P + sym(N P)).
 
-    Same arguments and shapes as :func:`overlap_hessian`; returns (Ψ_a, Ψ_b), each (..., 6, 6).
+    Parameters
+    ----------
+    L_finger_tilde, L_part, L_rel_inv, n, rho
+        As in :func:`overlap_hessian`.
+
+    Returns
+    -------
+    psi_a, psi_b : (..., 6, 6) float
     """
     La, Lb, Li = (np.asarray(x, dtype=float) for x in (L_finger_tilde, L_part, L_rel_inv))
     N, P = skew(n), skew(rho)
@@ -98,7 +124,16 @@ def overlap_hessian_split(L_finger_tilde, L_part, L_rel_inv, n, rho):
 def planar_overlap_gradient(rho, n):
     """Planar ∇δ = −(n; ρ × n) on (vx, vy, ω) (docs/theory.md §5 with Eq. 9).
 
-    rho : (..., 2) m;  n : (..., 2) unit into the part  ->  (..., 3)
+    Parameters
+    ----------
+    rho : (..., 2) float, m
+    n : (..., 2) float
+        Unit normal into the part.
+
+    Returns
+    -------
+    (..., 3) float
+        Units (1, 1, m).
     """
     rho = np.asarray(rho, dtype=float)
     n = np.asarray(n, dtype=float)
@@ -113,11 +148,20 @@ def planar_overlap_hessian(r_finger_tilde, r_part, n, rho):
     ρ = −(ρ_vec · n), n̄ = R(−π/2) n. Written with κ_B = 1/r_B so that a flat face (r_B = ±inf)
     gives the limit [[0, n̄], [n̄ᵀ, r_Ã + ρ]] exactly.
 
-    r_finger_tilde : (...) float, m   signed radius of the imaginary finger, r_A − δ0 (+ convex)
-    r_part         : (...) float, m   signed radius of the part's curve (+ convex, − concave,
-                                      inf flat)
-    n              : (..., 2) unit into the part;  rho : (..., 2) m lever arm
-    returns        : (..., 3, 3)
+    Parameters
+    ----------
+    r_finger_tilde : (...) float, m
+        Signed radius of the imaginary finger, r_A − δ0 (+ convex).
+    r_part : (...) float, m
+        Signed radius of the part's curve (+ convex, − concave, inf flat).
+    n : (..., 2) float
+        Unit normal into the part.
+    rho : (..., 2) float, m
+        Lever arm.
+
+    Returns
+    -------
+    (..., 3, 3) float
     """
     ra = np.asarray(r_finger_tilde, dtype=float)
     kb = 1.0 / np.asarray(r_part, dtype=float)
@@ -139,11 +183,20 @@ def planar_overlap_hessian(r_finger_tilde, r_part, n, rho):
 def stiffness_matrix(stiffness, force, gradients, hessians=None):
     """K = Σ_i [ f'_i ∇δ_i ∇δ_iᵀ + f_i Ψ_i ] and its two parts (docs/theory.md §2, Eq. 10).
 
-    stiffness : (..., m) float, N/m    f'_i(δ_i0)
-    force     : (..., m) float, N      f_i(δ_i0)
-    gradients : (..., m, d) float      ∇δ_i (d = 6, or 3 in the plane)
-    hessians  : (..., m, d, d) float   Ψ_i, or None for the first-order part alone (K2 = 0)
-    returns   : (K, K_first_order, K_second_order), each (..., d, d)
+    Parameters
+    ----------
+    stiffness : (..., m) float, N/m
+        f'_i(δ_i0).
+    force : (..., m) float, N
+        f_i(δ_i0).
+    gradients : (..., m, d) float
+        ∇δ_i (d = 6, or 3 in the plane).
+    hessians : (..., m, d, d) float, optional
+        Ψ_i; None for the first-order part alone (K_second_order = 0).
+
+    Returns
+    -------
+    K, K_first_order, K_second_order : (..., d, d) float
     """
     G = np.asarray(gradients, dtype=float)
     kp = np.asarray(stiffness, dtype=float)
@@ -159,7 +212,15 @@ def stiffness_matrix(stiffness, force, gradients, hessians=None):
 def equilibrium_residual(force, gradients):
     """Σ_i f_i ∇δ_i (docs/theory.md §2): zero at an equilibrium grasp.
 
-    force : (..., m) N;  gradients : (..., m, d)  ->  (..., d), units (N, N·m)
+    Parameters
+    ----------
+    force : (..., m) float, N
+    gradients : (..., m, d) float
+
+    Returns
+    -------
+    (..., d) float
+        Units (N, N·m).
     """
     return np.einsum("...i,...ij->...j", np.asarray(force, dtype=float),
                      np.asarray(gradients, dtype=float))
@@ -168,7 +229,17 @@ def equilibrium_residual(force, gradients):
 def scaled_stiffness(K, length, k0):
     """K̄ = S⁻¹ K S⁻¹ / k0, dimensionless (docs/theory.md §8).
 
-    K : (..., d, d) with d = 6 or 3;  length : m;  k0 : N/m
+    Parameters
+    ----------
+    K : (..., d, d) float
+        d = 6 or 3.
+    length : float, m
+        ℓ of S = diag(I, ℓ I) (:mod:`hertzfix.frames`).
+    k0 : float, N/m
+
+    Returns
+    -------
+    (..., d, d) float, 1
     """
     K = np.asarray(K, dtype=float)
     s_inv = inverse_scale_diagonal(length, K.shape[-1])
@@ -178,7 +249,16 @@ def scaled_stiffness(K, length, k0):
 def scaled_hessian(hessian, length, delta_bar):
     """Ψ̄ = δ̄0 S⁻¹ Ψ S⁻¹ (docs/theory.md §8), dimensionless.
 
-    hessian : (..., d, d);  length : m;  delta_bar : (...) dimensionless δ̄0 = f_T / k0
+    Parameters
+    ----------
+    hessian : (..., d, d) float
+    length : float, m
+    delta_bar : (...) float, 1
+        δ̄0 = f_T / k0.
+
+    Returns
+    -------
+    (..., d, d) float, 1
     """
     psi = np.asarray(hessian, dtype=float)
     s_inv = inverse_scale_diagonal(length, psi.shape[-1])
@@ -186,13 +266,33 @@ def scaled_hessian(hessian, length, delta_bar):
 
 
 def min_eigenvalue(K):
-    """λ_min of symmetric matrices, batched.  K : (..., d, d)  ->  (...)."""
+    """λ_min of symmetric matrices, batched.
+
+    Parameters
+    ----------
+    K : (..., d, d) float
+
+    Returns
+    -------
+    (...) float
+    """
     return np.linalg.eigvalsh(K)[..., 0]
 
 
 def is_positive_definite(K, rel=None):
-    """λ_min(K) > rel · ‖K‖₂ (default tol.stable_rel). K should be scaled (K̄) so that the
-    translation and rotation blocks are commensurate.  K : (..., d, d)  ->  (...) bool."""
+    """λ_min(K) > rel · ‖K‖₂: positive definite beyond round-off.
+
+    Parameters
+    ----------
+    K : (..., d, d) float
+        Should be scaled (K̄) so that the translation and rotation blocks are commensurate.
+    rel : float, optional
+        Default tol.stable_rel.
+
+    Returns
+    -------
+    (...) bool
+    """
     rel = tol.stable_rel if rel is None else rel
     w = np.linalg.eigvalsh(K)
     return w[..., 0] > rel * np.abs(w).max(axis=-1)

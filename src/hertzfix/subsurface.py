@@ -197,20 +197,50 @@ def elliptic_axis_stresses(ratio, zeta, nu):
 
 
 def tresca_stress(stresses):
-    """Largest principal shear τ1 = (σ_max − σ_min)/2 (§6b). stresses (..., 3) -> (...)."""
+    """Largest principal shear τ1 = (σ_max − σ_min)/2 (docs/theory.md §6b).
+
+    Parameters
+    ----------
+    stresses : (..., 3) float
+        Principal stresses (any unit).
+
+    Returns
+    -------
+    (...) float, the same unit
+    """
     s = np.asarray(stresses, dtype=float)
     return 0.5 * (s.max(axis=-1) - s.min(axis=-1))
 
 
 def von_mises_stress(stresses):
-    """σ_vM = sqrt(((σ1 − σ2)² + (σ2 − σ3)² + (σ3 − σ1)²)/2) (§6b). (..., 3) -> (...)."""
+    """σ_vM = sqrt(((σ1 − σ2)² + (σ2 − σ3)² + (σ3 − σ1)²)/2) (docs/theory.md §6b).
+
+    Parameters
+    ----------
+    stresses : (..., 3) float
+        Principal stresses (any unit).
+
+    Returns
+    -------
+    (...) float, the same unit
+    """
     s = np.asarray(stresses, dtype=float)
     d = s - np.roll(s, 1, axis=-1)
     return np.sqrt(0.5 * np.sum(d * d, axis=-1))
 
 
 def equivalent_stress(stresses, criterion):
-    """τ1 ("tresca") or σ_vM ("von-mises") of principal stresses (..., 3)."""
+    """τ1 ("tresca") or σ_vM ("von-mises") of principal stresses (docs/theory.md §6b).
+
+    Parameters
+    ----------
+    stresses : (..., 3) float
+    criterion : {"tresca", "von-mises"}
+
+    Returns
+    -------
+    (...) float, the unit of ``stresses``
+    """
     if criterion == "tresca":
         return tresca_stress(stresses)
     if criterion == "von-mises":
@@ -236,8 +266,14 @@ def _maximize(func, lo=0.05, hi=3.0, n=120):
 def max_over_depth(ratio, nu, criterion="tresca"):
     """c(b/a, ν) and the depth of the maximum on the axis (docs/theory.md §6b).
 
-    ratio = b/a in [0, 1]; 0 is the line contact (:func:`line_axis_stresses`), 1 uses the
-    circular closed form, anything between the quadrature.
+    Parameters
+    ----------
+    ratio : float
+        b/a in [0, 1]; 0 is the line contact (:func:`line_axis_stresses`), 1 uses the circular
+        closed form, anything between the quadrature.
+    nu : float
+        Poisson's ratio of the body.
+    criterion : {"tresca", "von-mises"}
 
     Returns
     -------
@@ -266,10 +302,22 @@ TABLE_NUS = tuple(float(x) for x in np.round(np.arange(0.0, 0.50001, 0.025), 4))
 
 
 def make_table(ratios=TABLE_RATIOS, nus=TABLE_NUS):
-    """The factor table: c and depth for every (b/a, ν) and criterion (a JSON-ready dict).
+    """The factor table: c and depth for every (b/a, ν) and criterion (docs/theory.md §6b).
 
     The quadrature is affine in ν, so it runs once per b/a on a depth grid; the maximum over
     depth is then found per ν on a cubic spline of the stress components (smooth in ζ).
+
+    Parameters
+    ----------
+    ratios : sequence of float
+        b/a nodes in [0, 1].
+    nus : sequence of float
+        Poisson's ratio nodes.
+
+    Returns
+    -------
+    dict
+        JSON-ready ``hertzfix.subsurface/1`` table (data/subsurface_table.json).
     """
     zg = np.linspace(0.05, 3.0, 119)
     out = {"format": "hertzfix.subsurface/1", "ratios": list(ratios), "nus": list(nus),
@@ -348,7 +396,18 @@ def stress_factor(ratio, nu, criterion="tresca", depth=True):
 
 
 def yield_factor(c, criterion):
-    """k with first yield at k p0 = σY: 2 c (Tresca, τ1 = σY/2) or c (von Mises) (§6b)."""
+    """k with first yield at k p0 = σY: 2 c (Tresca, τ1 = σY/2) or c (von Mises) (§6b).
+
+    Parameters
+    ----------
+    c : float or array, 1
+        From :func:`max_over_depth`.
+    criterion : {"tresca", "von-mises"}
+
+    Returns
+    -------
+    k : float or array, 1
+    """
     return 2.0 * np.asarray(c, dtype=float) if criterion == "tresca" else np.asarray(c, float)
 
 
@@ -375,6 +434,21 @@ def first_yield_pressure(yield_strength, c, criterion="tresca", safety_factor=1.
 
 
 def stress_ratio(p0, yield_strength, c, criterion="tresca", safety_factor=1.0):
-    """p0 over the body's :func:`first_yield_pressure`: 1 at first yield / SF (§6b)."""
+    """p0 over the body's :func:`first_yield_pressure`: 1 at first yield / SF (§6b).
+
+    Parameters
+    ----------
+    p0 : float or array, Pa
+        Peak contact pressure.
+    yield_strength : float or array, Pa
+        σY (NaN: unknown, gives NaN).
+    c : float or array, 1
+    criterion : {"tresca", "von-mises"}
+    safety_factor : float
+
+    Returns
+    -------
+    float or array, 1
+    """
     return np.asarray(p0, dtype=float) / first_yield_pressure(yield_strength, c, criterion,
                                                               safety_factor)

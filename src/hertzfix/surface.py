@@ -33,7 +33,13 @@ __all__ = [
 def skew(x):
     """The skew matrix x^ with x^ y = x × y (docs/theory.md §1).
 
-    x : (..., 3) float  ->  (..., 3, 3) float
+    Parameters
+    ----------
+    x : (..., 3) float
+
+    Returns
+    -------
+    (..., 3, 3) float
     """
     x = np.asarray(x, dtype=float)
     out = np.zeros(x.shape[:-1] + (3, 3))
@@ -46,7 +52,15 @@ def skew(x):
 def tangent_basis(n):
     """An orthonormal basis (t1, t2) of the tangent plane n⊥, right-handed with n.
 
-    n : (..., 3) unit  ->  (..., 2, 3): rows t1, t2 with t1 × t2 = n.
+    Parameters
+    ----------
+    n : (..., 3) float
+        Unit normals.
+
+    Returns
+    -------
+    (..., 2, 3) float
+        Rows t1, t2 with t1 × t2 = n.
     """
     n = np.asarray(n, dtype=float)
     # Cross with the coordinate axis least aligned with n: |n × e| >= sqrt(2/3), never degenerate.
@@ -62,9 +76,16 @@ def tangent_basis(n):
 def weingarten(curvatures, directions):
     """Weingarten map L = Σ_k κ_k d_k d_kᵀ (docs/theory.md §3).
 
-    curvatures : (..., 2) float, 1/m   principal curvatures, + where the body is convex
-    directions : (..., 2, 3) float     unit principal directions, ⟂ n and to each other
-    returns    : (..., 3, 3) float, 1/m
+    Parameters
+    ----------
+    curvatures : (..., 2) float, 1/m
+        Principal curvatures, + where the body is convex.
+    directions : (..., 2, 3) float
+        Unit principal directions, ⟂ n and to each other.
+
+    Returns
+    -------
+    (..., 3, 3) float, 1/m
     """
     k = np.asarray(curvatures, dtype=float)
     d = np.asarray(directions, dtype=float)
@@ -72,11 +93,18 @@ def weingarten(curvatures, directions):
 
 
 def sphere_weingarten(radius, n):
-    """Weingarten map of a sphere of radius r at a point with normal n: (1/r)(I − n nᵀ).
+    """Weingarten map of a sphere of radius r at a point with normal n: (1/r)(I − n nᵀ) (§3).
 
-    radius : (...) float, m (> 0; ``inf`` gives a flat tip)
-    n      : (..., 3) unit
-    returns: (..., 3, 3) float, 1/m
+    Parameters
+    ----------
+    radius : (...) float, m
+        > 0; ``inf`` gives a flat tip.
+    n : (..., 3) float
+        Unit normal.
+
+    Returns
+    -------
+    (..., 3, 3) float, 1/m
     """
     n = np.asarray(n, dtype=float)
     kappa = 1.0 / np.asarray(radius, dtype=float)
@@ -85,12 +113,21 @@ def sphere_weingarten(radius, n):
 
 
 def cylinder_weingarten(radius, axis, n):
-    """Weingarten map of a cylinder of radius r with unit axis t at a point with normal n ⟂ t.
+    """Weingarten map of a cylinder of radius r with unit axis t at a point with normal n ⟂ t (§3).
 
     L = (1/r) u uᵀ with u = n × t, the direction across the cylinder (curvature 0 along t).
 
-    radius : (...) float, m;  axis : (..., 3) unit, ⟂ n;  n : (..., 3) unit
-    returns: (..., 3, 3) float, 1/m
+    Parameters
+    ----------
+    radius : (...) float, m
+    axis : (..., 3) float
+        Unit, ⟂ n.
+    n : (..., 3) float
+        Unit normal.
+
+    Returns
+    -------
+    (..., 3, 3) float, 1/m
     """
     u = np.cross(np.asarray(n, dtype=float), np.asarray(axis, dtype=float))
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
@@ -99,15 +136,21 @@ def cylinder_weingarten(radius, axis, n):
 
 
 def shrunk_weingarten(L, delta0):
-    """Weingarten map of the imaginary finger Ã: the finger shrunk uniformly by δ0 (docs/theory.md
-    §3).
+    """Weingarten map of the imaginary finger Ã: the finger shrunk uniformly by δ0 (§3).
 
     Each principal curvature κ becomes κ / (1 − δ0 κ), i.e. L_Ã = L (I − δ0 L)⁻¹ (L and
-    (I − δ0 L)⁻¹ commute; along n, L is zero and the factor is 1).
+    (I − δ0 L)⁻¹ commute; along n, L is zero and the factor is 1). docs/theory.md §3.
 
-    L      : (..., 3, 3) float, 1/m   the finger's map
-    delta0 : (...) float, m           preload overlap, with δ0 κ < 1 for every curvature
-    returns: (..., 3, 3) float, 1/m
+    Parameters
+    ----------
+    L : (..., 3, 3) float, 1/m
+        The finger's map.
+    delta0 : (...) float, m
+        Preload overlap, with δ0 κ < 1 for every curvature.
+
+    Returns
+    -------
+    L_tilde : (..., 3, 3) float, 1/m
     """
     L = np.asarray(L, dtype=float)
     d = np.asarray(delta0, dtype=float)[..., None, None]
@@ -119,7 +162,16 @@ def tangent_inverse(L, n):
 
     Since L n = 0 and L is symmetric, (L + n nᵀ)⁻¹ = L_T⁻¹ + n nᵀ.
 
-    L : (..., 3, 3) float;  n : (..., 3) unit  ->  (..., 3, 3)
+    Parameters
+    ----------
+    L : (..., 3, 3) float
+        Symmetric, zero along n, invertible on T.
+    n : (..., 3) float
+        Unit normal.
+
+    Returns
+    -------
+    (..., 3, 3) float
     """
     n = np.asarray(n, dtype=float)
     nn = n[..., :, None] * n[..., None, :]
@@ -129,10 +181,21 @@ def tangent_inverse(L, n):
 def tangent_pseudo_inverse(L, n, rel=None):
     """Pseudo-inverse on T of a map singular along one tangent direction (a line contact, §7).
 
-    Σ_k 1/κ_k d_k d_kᵀ over the eigenvalues κ_k of L on T above ``rel`` (default tol.pd_rel)
-    times the largest; the singular direction is dropped.
+    Σ_k 1/κ_k d_k d_kᵀ over the eigenvalues κ_k of L on T above ``rel`` times the largest; the
+    singular direction is dropped.
 
-    L : (..., 3, 3) symmetric, zero along n;  n : (..., 3) unit  ->  (..., 3, 3)
+    Parameters
+    ----------
+    L : (..., 3, 3) float
+        Symmetric, zero along n.
+    n : (..., 3) float
+        Unit normal.
+    rel : float, optional
+        Default tol.pd_rel.
+
+    Returns
+    -------
+    (..., 3, 3) float
     """
     rel = tol.pd_rel if rel is None else rel
     w, d = tangent_eigen(L, n)
@@ -151,9 +214,27 @@ def classify_contacts(L_finger, L_part, n, labels=None):
     - one < 0: the finger is flatter than a concave face: the bodies touch away from this point
       (at the rim), neither a point nor a line contact here, ConformingContact with that message.
 
-    L_finger, L_part : (m, 3, 3) 1/m;  n : (m, 3);  labels : optional m names
-    returns : kinds (m,) str "point" | "line"; line directions (m, 3) unit along the line (zero
-              rows for point contacts); relative curvatures (m, 2) ascending.
+    Parameters
+    ----------
+    L_finger, L_part : (m, 3, 3) float, 1/m
+    n : (m, 3) float
+        Unit normals into the part.
+    labels : sequence of str, optional
+        m names for the messages ("contact 3").
+
+    Returns
+    -------
+    kinds : (m,) str
+        "point" or "line".
+    line_directions : (m, 3) float
+        Unit, along the line (zero rows for point contacts).
+    curvatures : (m, 2) float, 1/m
+        Principal relative curvatures, ascending.
+
+    Raises
+    ------
+    ConformingContact
+        Naming the contact.
     """
     L_rel = np.asarray(L_finger, dtype=float) + np.asarray(L_part, dtype=float)
     values, directions = tangent_eigen(L_rel, n)
@@ -187,8 +268,19 @@ def classify_contacts(L_finger, L_part, n, labels=None):
 def tangent_eigen(L, n):
     """Eigen-decomposition of a tangent-plane map on T.
 
-    L : (..., 3, 3) symmetric, zero along n;  n : (..., 3) unit
-    returns (values (..., 2) ascending, directions (..., 2, 3) rows, unit, in T)
+    Parameters
+    ----------
+    L : (..., 3, 3) float
+        Symmetric, zero along n.
+    n : (..., 3) float
+        Unit normal.
+
+    Returns
+    -------
+    values : (..., 2) float
+        Ascending.
+    directions : (..., 2, 3) float
+        Rows, unit, in T.
     """
     basis = tangent_basis(n)                                # (..., 2, 3)
     L2 = basis @ np.asarray(L, dtype=float) @ np.swapaxes(basis, -1, -2)
@@ -198,17 +290,33 @@ def tangent_eigen(L, n):
 
 
 def relative_curvature(L_finger, L_part, n, labels=None):
-    """Relative curvature L_rel = L_finger + L_part on T, checked positive definite (docs/theory.md
-    §3).
+    """Relative curvature L_rel = L_finger + L_part on T, checked positive definite (§3).
 
+    docs/theory.md §3. An eigenvalue of L_rel on T not positive beyond tol.pd_rel times the
+    largest curvature involved is a conforming or interpenetrating contact.
+
+    Parameters
+    ----------
     L_finger, L_part : (m, 3, 3) float, 1/m
-    n                : (m, 3) unit normals into the part
-    labels           : optional list of m names used in the error message ("contact 3")
-    returns          : (L_rel (m, 3, 3), L_rel⁻¹ on T (m, 3, 3), curvatures (m, 2) ascending,
-                        directions (m, 2, 3))
+    n : (m, 3) float
+        Unit normals into the part.
+    labels : sequence of str, optional
+        m names used in the error message ("contact 3").
 
-    Raises ConformingContact naming the contact if an eigenvalue of L_rel on T is not positive
-    beyond tol.pd_rel times the largest curvature involved (conforming or interpenetrating).
+    Returns
+    -------
+    L_rel : (m, 3, 3) float, 1/m
+    L_rel_inv : (m, 3, 3) float, m
+        Its inverse on T.
+    curvatures : (m, 2) float, 1/m
+        Ascending.
+    directions : (m, 2, 3) float
+        Unit principal directions.
+
+    Raises
+    ------
+    ConformingContact
+        Naming the contact.
     """
     L_rel = np.asarray(L_finger, dtype=float) + np.asarray(L_part, dtype=float)
     values, directions = tangent_eigen(L_rel, n)

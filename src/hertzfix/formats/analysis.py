@@ -14,7 +14,18 @@ __all__ = ["ANALYSIS_FORMAT", "analysis_to_dict"]
 ANALYSIS_FORMAT = "hertzfix.analysis/1"
 
 def analysis_to_dict(a: Analysis) -> dict:
-    """The ``hertzfix.analysis/1`` object (every field DESIGN.md lists)."""
+    """The ``hertzfix.analysis/1`` object of an analysis (every field docs/formats.md lists).
+
+    Parameters
+    ----------
+    a : Analysis
+        From :func:`hertzfix.grasp.analyze`.
+
+    Returns
+    -------
+    dict
+        JSON-ready: lists of floats, None where a number is unknown or infinite.
+    """
     quality = {"scaled_lambda_min": a.scaled_lambda_min, "length": a.length, "k0": a.k0}
     if a.natural_frequencies is not None:
         quality["natural_frequencies_hz"] = a.natural_frequencies.tolist()

@@ -170,10 +170,25 @@ def _mass_properties(obj, where="mass_properties"):
 
 
 def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
-    """Validate a ``hertzfix.grasp/1`` object and build a :class:`Grasp`.
+    """Validate a ``hertzfix.grasp/1`` object and build a :class:`~hertzfix.grasp.Grasp`.
 
-    require_preload : every contact must carry exactly one of ``overlap`` (m) / ``force`` (N);
-    when False (a preload program will choose the forces) they may be omitted.
+    Parameters
+    ----------
+    data : dict
+        The parsed JSON object (docs/formats.md), SI units.
+    require_preload : bool
+        True: every contact must carry exactly one of ``overlap`` (m) / ``force`` (N). False (a
+        preload program will choose the forces): they may be omitted.
+
+    Returns
+    -------
+    Grasp
+
+    Raises
+    ------
+    InvalidGrasp
+        One line naming the contact and the field, e.g. ``contact 3: normal must be a unit
+        3-vector, got [0, 0, 0]``.
     """
     if not isinstance(data, dict):
         raise InvalidGrasp(f"the grasp must be a JSON object, got {type(data).__name__}")
@@ -247,8 +262,25 @@ def _check_pinched(points, normals):
 
 
 def load_grasp(path, require_preload: bool = True) -> Grasp:
-    """Read and validate a grasp file (or the grasp inside a ``hertzfix.plan/1`` file); errors
-    are prefixed with the file name."""
+    """Read and validate a grasp file, or the grasp inside a ``hertzfix.plan/1`` file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+    require_preload : bool
+        As in :func:`grasp_from_dict`.
+
+    Returns
+    -------
+    Grasp
+
+    Raises
+    ------
+    InvalidGrasp
+        The file is missing, unreadable, not JSON or not a valid grasp; the message starts with
+        the file name.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -271,7 +303,18 @@ def load_grasp(path, require_preload: bool = True) -> Grasp:
 
 
 def grasp_to_dict(grasp: Grasp) -> dict:
-    """The ``hertzfix.grasp/1`` object of a grasp (round-trips through grasp_from_dict)."""
+    """The ``hertzfix.grasp/1`` object of a grasp; it round-trips through :func:`grasp_from_dict`.
+
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    dict
+        JSON-ready, SI units; a contact carries its ``force`` (N) if set, else its ``overlap``
+        (m), else neither.
+    """
     contacts = []
     for i in range(grasp.m):
         f = grasp.fingers[i]

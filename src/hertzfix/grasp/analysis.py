@@ -124,8 +124,18 @@ class Analysis:
 def contact_type(L_finger, L_part, n):
     """Contact-type reading of docs/theory.md §8 from the definiteness of the two maps on T.
 
-    L_finger, L_part : (3, 3) 1/m;  n : (3,)  ->  one of "convex-convex", "convex-concave",
-    "convex-saddle", "saddle-saddle", "convex-flat", "other".
+    Parameters
+    ----------
+    L_finger, L_part : (3, 3) float, 1/m
+        Weingarten maps of the finger and of the part at the contact.
+    n : (3,) float
+        Unit contact normal (its tangent plane T is where the maps are read).
+
+    Returns
+    -------
+    str
+        One of "convex-convex", "convex-concave", "convex-saddle", "saddle-saddle",
+        "convex-flat", "other".
     """
     def kind(L):
         w, _ = tangent_eigen(L, n)
@@ -193,10 +203,31 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     on a flat) are line contacts (Eq. 6) of the finger's length, whose first-order stiffness
     includes the tilt resistance f' ℓ²/12 of the distributed load and whose Ψ uses the inverse
     of L_rel across the line only. The Hessian Ψ uses the imaginary finger Ã shrunk by the
-    preload overlap (§3, §4). Stresses and force limits per body with ``criterion`` ("tresca" |
-    "von-mises") and ``safety_factor`` (§6b). ``length`` ℓ for the scaled K̄ defaults to the
-    part's radius of gyration when mass properties are given, else to the RMS distance of the
-    contacts from their centroid; k0 = mean E* · ℓ.
+    preload overlap (§3, §4).
+
+    Parameters
+    ----------
+    grasp : Grasp
+        Its contacts with their overlaps (m) or forces (N).
+    length : float, m, optional
+        ℓ of the scaled K̄ (§8). Default: the part's radius of gyration when mass properties are
+        given, else the RMS distance of the contacts from their centroid; k0 = mean E* · ℓ.
+    criterion : {"tresca", "von-mises"}
+        First-yield criterion of the stresses and force limits (§6b).
+    safety_factor : float
+        Divides the first-yield stress (§6b).
+
+    Returns
+    -------
+    Analysis
+        K (6, 6) and its parts, the scaled K̄, stability flags, natural frequencies (with mass
+        properties), the second-order indicators and one ContactReport per contact.
+
+    Raises
+    ------
+    InvalidGrasp
+        A contact without overlap or force, a non-positive overlap, a line contact without its
+        length, or an input out of range (non-finite stiffness).
     """
     m = grasp.m
     labels = [f"contact {i}" for i in range(m)]
@@ -356,7 +387,21 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
 
 
 def hessians_at(grasp: Grasp, delta):
-    """Ψ_i at overlaps ``delta`` (m,) m: (m, 6, 6). For preload programs that iterate Ψ(δ)."""
+    """The Hessians Ψ_i of the overlaps at given overlaps (docs/theory.md §3, §4, Prop. 4.1).
+
+    For preload programs that iterate Ψ(δ): the imaginary finger is shrunk by ``delta``.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    delta : (m,) float, m
+        Overlaps of the contacts.
+
+    Returns
+    -------
+    psi : (m, 6, 6) float
+        Blocks in 1/m, 1 and m (translation first).
+    """
     rho = grasp.points - grasp.origin
     L_B = weingarten(grasp.part_curvatures, grasp.part_directions)
     L_A = np.stack([f.weingarten(n) for f, n in zip(grasp.fingers, grasp.normals, strict=True)])

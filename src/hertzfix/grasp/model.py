@@ -44,7 +44,17 @@ class Finger:
     depth_part: float | None = None
 
     def weingarten(self, normal):
-        """The tip's Weingarten map at a contact with normal ``normal`` (3,): (3, 3), 1/m."""
+        """The tip's Weingarten map at a contact (docs/theory.md §3).
+
+        Parameters
+        ----------
+        normal : (3,) float
+            Unit contact normal, into the part.
+
+        Returns
+        -------
+        L : (3, 3) float, 1/m
+        """
         if self.shape == "sphere":
             return sphere_weingarten(self.radius, normal)
         if self.shape == "cylinder":
@@ -125,17 +135,48 @@ class Grasp:
         return np.array([effective_modulus(self.part_material, f.material) for f in self.fingers])
 
     def with_forces(self, forces) -> Grasp:
-        """The same grasp preloaded with the given forces (m,) N."""
+        """The same grasp preloaded with the given forces (the overlaps become unset).
+
+        Parameters
+        ----------
+        forces : (m,) float, N
+
+        Returns
+        -------
+        Grasp
+        """
         forces = np.asarray(forces, dtype=float)
         return Grasp(self.points, self.normals, self.part_curvatures, self.part_directions,
                      self.fingers, self.part_material, np.full(self.m, np.nan), forces,
                      self.origin, self.mass_properties)
 
     def contact_geometry(self, criterion="tresca", safety_factor=1.5):
-        """Per-contact arrays independent of the preload, for the preload programs: lever arms
-        (m, 3), gradients (m, 6), part and finger Weingarten maps (m, 3, 3), E* (m,), the Hertz
-        law ``hertz.PointContact`` (from the real bodies, L_A + L_B) and the bodies' first-yield
-        data ``limits.YieldLimit``. Line contacts have no power law: InvalidGrasp names them."""
+        """Per-contact data independent of the preload, for the preload programs (§3, §6, §6b).
+
+        Parameters
+        ----------
+        criterion : {"tresca", "von-mises"}
+        safety_factor : float
+
+        Returns
+        -------
+        rho : (m, 3) float, m
+            Lever arms from the origin.
+        gradients : (m, 6) float
+            Overlap gradients (Eq. 9).
+        L_A, L_B : (m, 3, 3) float, 1/m
+            Finger and part Weingarten maps.
+        E_star : (m,) float, Pa
+        law : hertz.PointContact
+            From the real bodies (L_A + L_B).
+        yield_limit : limits.YieldLimit
+            The bodies' first-yield data.
+
+        Raises
+        ------
+        InvalidGrasp
+            A line contact (no power law for the preload programs), naming it.
+        """
         labels = [f"contact {i}" for i in range(self.m)]
         rho = self.points - self.origin
         grads = overlap_gradient(rho, self.normals)
@@ -153,9 +194,24 @@ class Grasp:
         return rho, grads, L_A, L_B, E_star, law, yl
 
     def force_limits(self, criterion="tresca", safety_factor=1.5):
-        """Largest force of every point contact (m,) N — first yield / SF or Hertz validity,
-        whichever is smaller (docs/theory.md §6, §6b) — with its limits.PointLimits, the law and
-        the YieldLimit. NaN where a body's yield strength is unknown."""
+        """Largest force of every point contact (docs/theory.md §6, §6b).
+
+        First yield over the safety factor or Hertz validity (a ≤ 0.1 r), whichever is smaller.
+
+        Parameters
+        ----------
+        criterion : {"tresca", "von-mises"}
+        safety_factor : float
+
+        Returns
+        -------
+        limits : limits.PointLimits
+            ``force_limit`` (m,) N (NaN where a body's yield strength is unknown) and its parts.
+        law : hertz.PointContact
+        yield_limit : limits.YieldLimit
+        gradients : (m, 6) float
+        E_star : (m,) float, Pa
+        """
         rho, grads, L_A, L_B, E_star, law, yl = self.contact_geometry(criterion, safety_factor)
         lim = limits.point_limits(law, yl, valid_radius(law.r_rel2, L_A, L_B))
         return lim, law, yl, grads, E_star

@@ -13,7 +13,23 @@ __all__ = ["as_finite", "as_positive", "as_nonnegative"]
 
 
 def as_finite(x, name: str) -> np.ndarray:
-    """``x`` as a float array, refusing non-finite entries (boundary validation)."""
+    """``x`` as a float array, every entry finite (boundary validation).
+
+    Parameters
+    ----------
+    x : array_like
+    name : str
+        How the message names the argument.
+
+    Returns
+    -------
+    numpy.ndarray of float
+
+    Raises
+    ------
+    InvalidInput
+        ``"<name> must be ..., got <x>"``.
+    """
     a = np.asarray(x, dtype=float)
     if not np.all(np.isfinite(a)):
         raise InvalidInput(f"{name} must be finite, got {x!r}")
@@ -21,7 +37,23 @@ def as_finite(x, name: str) -> np.ndarray:
 
 
 def as_positive(x, name: str) -> np.ndarray:
-    """``x`` as a finite float array with every entry > 0."""
+    """``x`` as a float array, every entry finite and > 0 (boundary validation).
+
+    Parameters
+    ----------
+    x : array_like
+    name : str
+        How the message names the argument.
+
+    Returns
+    -------
+    numpy.ndarray of float
+
+    Raises
+    ------
+    InvalidInput
+        ``"<name> must be ..., got <x>"``.
+    """
     a = as_finite(x, name)
     if np.any(a <= 0):
         raise InvalidInput(f"{name} must be > 0, got {x!r}")
@@ -29,7 +61,23 @@ def as_positive(x, name: str) -> np.ndarray:
 
 
 def as_nonnegative(x, name: str) -> np.ndarray:
-    """``x`` as a finite float array with every entry >= 0."""
+    """``x`` as a float array, every entry finite and >= 0 (boundary validation).
+
+    Parameters
+    ----------
+    x : array_like
+    name : str
+        How the message names the argument.
+
+    Returns
+    -------
+    numpy.ndarray of float
+
+    Raises
+    ------
+    InvalidInput
+        ``"<name> must be ..., got <x>"``.
+    """
     a = as_finite(x, name)
     if np.any(a < 0):
         raise InvalidInput(f"{name} must be >= 0, got {x!r}")

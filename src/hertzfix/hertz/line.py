@@ -76,6 +76,11 @@ def line_overlap_limit(E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B):
 
     F_crit = exp(L̄ − 1) N/m and δ_crit = C F_crit; see :func:`line_overlap`.
 
+    Parameters
+    ----------
+    E_A, nu_A, E_B, nu_B, r_rel, depth_A, depth_B
+        As in :func:`line_overlap`.
+
     Returns
     -------
     F_crit : (n,) float, N/m

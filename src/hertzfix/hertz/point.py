@@ -232,35 +232,107 @@ class PointContact:
     E_star: np.ndarray
 
     def force(self, delta):
-        """F(δ), N (Eq. 3)."""
+        """F(δ) of these contacts (Eq. 3).
+
+        Parameters
+        ----------
+        delta : (n,) float, m
+
+        Returns
+        -------
+        F : (n,) float, N
+        """
         return point_force(delta, self.c)
 
     def stiffness(self, delta):
-        """F'(δ), N/m."""
+        """F'(δ) of these contacts (Eq. 3).
+
+        Parameters
+        ----------
+        delta : (n,) float, m
+
+        Returns
+        -------
+        k : (n,) float, N/m
+        """
         return point_stiffness(delta, self.c)
 
     def overlap(self, force):
-        """δ(F), m (Eq. 3 inverted)."""
+        """δ(F) of these contacts (Eq. 3 inverted).
+
+        Parameters
+        ----------
+        force : (n,) float, N
+
+        Returns
+        -------
+        delta : (n,) float, m
+        """
         return point_overlap(force, self.c)
 
     def p_max(self, delta):
-        """Peak pressure, Pa (Eq. 4)."""
+        """Peak pressure of these contacts (Eq. 4).
+
+        Parameters
+        ----------
+        delta : (n,) float, m
+
+        Returns
+        -------
+        p_max : (n,) float, Pa
+        """
         return max_pressure(delta, self.E_star, self.r_rel, self.beta2)
 
     def semi_axes(self, delta):
-        """(a, b), m (Eq. 5)."""
+        """Semi-axes (a, b) of the contact ellipse of these contacts (Eq. 5).
+
+        Parameters
+        ----------
+        delta : (n,) float, m
+
+        Returns
+        -------
+        a, b : (n,) float, m
+        """
         return semi_axes(delta, self.r_rel, self.e, self.beta3, m1=self.m1)
 
     def validity_ratio(self, delta):
-        """a / r_rel2, 1: Hertz theory needs it ≪ 1 (docs/theory.md §6)."""
+        """a / r_rel2: Hertz theory needs it ≪ 1 of these contacts (docs/theory.md §6).
+
+        Parameters
+        ----------
+        delta : (n,) float, m
+
+        Returns
+        -------
+        ratio : (n,) float, 1
+        """
         return self.semi_axes(delta)[0] / self.r_rel2
 
     def overlap_limit(self, p_allow):
-        """δ_max with p_max ≤ p_allow, m."""
+        """δ_max with p_max ≤ p_allow of these contacts (Eq. 4 inverted).
+
+        Parameters
+        ----------
+        p_allow : (n,) float, Pa
+
+        Returns
+        -------
+        delta_max : (n,) float, m
+        """
         return stress_limited_overlap(p_allow, self.E_star, self.r_rel, self.beta2)
 
     def force_limit(self, p_allow):
-        """F_max with p_max ≤ p_allow, N."""
+        """F_max with p_max ≤ p_allow of these contacts (Eq. 3 at Eq. 4's limit).
+
+        Parameters
+        ----------
+        p_allow : (n,) float, Pa
+
+        Returns
+        -------
+        F_max : (n,) float, N
+        """
         return stress_limited_force(p_allow, self.E_star, self.r_rel, self.beta1, self.beta2)
 
 

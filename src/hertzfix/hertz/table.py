@@ -51,16 +51,32 @@ def _interp(ratio, columns):
 
 
 def tabulated_beta1(ratio):
-    """β1 alone (the only coefficient the stiffness needs, Eq. 3) for ratio (...) >= 1, within
-    the table (ratio <= RATIO_TABLE_MAX; larger ratios are clipped — use
-    :func:`tabulated_coefficients` when they can occur)."""
+    """β1 alone (the only coefficient the stiffness needs, Eq. 3), interpolated (§6).
+
+    Parameters
+    ----------
+    ratio : (...) float
+        r_rel1/r_rel2 >= 1, within the table (<= RATIO_TABLE_MAX; larger ratios are clipped —
+        use :func:`tabulated_coefficients` when they can occur).
+
+    Returns
+    -------
+    beta1 : (...) float, 1
+    """
     return _interp(np.asarray(ratio, dtype=float), [1])[..., 0]
 
 
 def tabulated_coefficients(ratio):
     """(e, β1, β2, β3) for r_rel1/r_rel2 = ratio, interpolated (docs/theory.md §6, Eq. 2).
 
-    ratio : (...) float >= 1  ->  four (...) arrays. Exact values outside the table.
+    Parameters
+    ----------
+    ratio : (...) float
+        r_rel1/r_rel2 >= 1; beyond RATIO_TABLE_MAX the exact solution is used.
+
+    Returns
+    -------
+    e, beta1, beta2, beta3 : (...) float, 1
     """
     ratio = np.asarray(ratio, dtype=float)
     vals = _interp(ratio, [0, 1, 2, 3])

@@ -193,9 +193,27 @@ def check_feasible(G, f_min=1.0, f_max=None, total=None, scale=None) -> Feasibil
     return Feasibility(False, reason, msg, None, margin, None, None, ell)
 
 def raise_infeasible(G, lo, hi, total, ell, what: str) -> NoReturn:
-    """Raise InfeasiblePreload for a program the solver found infeasible: with the LP check's
-    reason and escape twist, or — if the LP finds a preload after all — saying the bounds are
-    nearly incompatible with equilibrium."""
+    """Raise InfeasiblePreload for a program the solver found infeasible.
+
+    With the LP check's reason and escape twist, or — if the LP finds a preload after all —
+    saying the bounds are nearly incompatible with equilibrium.
+
+    Parameters
+    ----------
+    G : (m, d) float
+    lo, hi : (m,) float, N
+        The force bounds (hi may be None or inf).
+    total : float, N, optional
+    ell : float, m
+        Length scale of the torque rows.
+    what : str
+        The program's name for the message.
+
+    Raises
+    ------
+    InfeasiblePreload
+        Always.
+    """
     check_feasible(G, lo, hi, total, scale=ell).raise_if_infeasible()
     raise InfeasiblePreload(f"the {what} is infeasible although the LP check found a preload; "
                             "the bounds are nearly incompatible with equilibrium", None)

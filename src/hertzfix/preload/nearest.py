@@ -157,12 +157,37 @@ def _cached_qp(m: int, dim: int, budget: bool, bounded: bool) -> NearestEquilibr
 
 def nearest_equilibrium(G, f_target, f_max=None, f_min=1.0, total=None, length=None,
                         ) -> NearestEquilibrium:
-    """Preload nearest to ``f_target`` that holds the part: the cheap screening QP.
+    """Preload nearest to ``f_target`` that holds the part: the cheap screening QP (§2, §8).
 
     ``min ‖f − f_target‖²`` s.t. ``Gᵀ f = 0``, ``f_min <= f <= f_max``, ``Σ f <= total``; the
     problem for each ``(m, dim, budget, bounded)`` is built once and cached
-    (:class:`NearestEquilibriumQP`). See :meth:`NearestEquilibriumQP.solve` for the arguments.
-    The result's ``residual`` is below ``tol.equilibrium_rel`` for an optimal solve.
+    (:class:`NearestEquilibriumQP`).
+
+    Parameters
+    ----------
+    G : (m, d) float
+        Overlap gradients, d = 6 (or 3 in the plane).
+    f_target : (m,) float, N
+    f_max : float or (m,) float, N, optional
+        Upper bounds (stress limits).
+    f_min : float or (m,) float, N
+        Lower bounds, > 0.
+    total : float, N, optional
+        Budget on Σ f.
+    length : float, m, optional
+        Length scale of the torque rows (default :func:`hertzfix.frames.length_scale`).
+
+    Returns
+    -------
+    NearestEquilibrium
+        Its ``residual`` is below ``tol.equilibrium_rel`` for an optimal solve (else a warning).
+
+    Raises
+    ------
+    InfeasiblePreload
+        With the escape twist, or the reason the bounds or the budget exclude equilibrium.
+    SolverFailed
+        When Clarabel fails twice.
     """
     G = as_gradients(G)
     qp = _cached_qp(G.shape[0], G.shape[1], total is not None, f_max is not None)

@@ -16,10 +16,28 @@ CLARABEL_RETRY = dict(max_iter=1000, tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_fea
                       equilibrate_max_iter=50)
 
 def clarabel_solve(prob, what: str):
-    """Solve with Clarabel; retry once with CLARABEL_RETRY (more iterations, more
-    equilibration, the standard gaps) on a failure or an inaccurate ("almost solved") result.
-    Returns the status; an inaccurate status that survives the retry is left to the caller to
-    report (it keeps the better of the two solutions: the retry's)."""
+    """Solve a cvxpy problem with Clarabel: CLARABEL_SETTINGS, then once CLARABEL_RETRY.
+
+    The retry (more iterations, more equilibration, the standard gaps) follows a failure or an
+    inaccurate ("almost solved") result; an inaccurate status that survives it is left to the
+    caller to report (it keeps the better of the two solutions: the retry's).
+
+    Parameters
+    ----------
+    prob : cvxpy.Problem
+    what : str
+        The program's name for the error message.
+
+    Returns
+    -------
+    str
+        The cvxpy status: optimal, optimal_inaccurate, infeasible or infeasible_inaccurate.
+
+    Raises
+    ------
+    SolverFailed
+        Both attempts failed, with a hint on units and scaling.
+    """
     import cvxpy as cp  # ~2 s to import; hertzfix.preload's LP check does not need it
 
     attempts = [CLARABEL_SETTINGS, CLARABEL_RETRY]

@@ -38,8 +38,20 @@ def grasp_matrix(gradients) -> np.ndarray:
 def equilibrium_residual(G, f, length=None) -> float:
     """Relative equilibrium residual ``‖S⁻¹ Gᵀ f‖ / Σ f`` (dimensionless, cf. tol.equilibrium_rel).
 
-    Torque rows are divided by the length scale :func:`length_scale` so that force and torque
-    residuals are comparable.
+    Torque rows are divided by the length scale so that force and torque residuals are comparable
+    (docs/theory.md §2, §8).
+
+    Parameters
+    ----------
+    G : (m, d) float
+        Overlap gradients.
+    f : (m,) float, N
+    length : float, m, optional
+        Default :func:`hertzfix.frames.length_scale` of ``G``.
+
+    Returns
+    -------
+    float
     """
     G = as_gradients(G)
     f = np.asarray(f, dtype=float)
@@ -48,8 +60,27 @@ def equilibrium_residual(G, f, length=None) -> float:
     return float(np.linalg.norm(r) / max(np.sum(np.abs(f)), np.finfo(float).tiny))
 
 def force_bounds(m, f_min, f_max):
-    """Per-contact bounds ``(lo, hi)``, (m,) float N, from scalars or arrays; ``hi`` is inf
-    without ``f_max``. Refuses a non-positive f_min, a non-positive f_max and f_max < f_min."""
+    """Per-contact force bounds from scalars or arrays.
+
+    Parameters
+    ----------
+    m : int
+        Number of contacts.
+    f_min : float or (m,) float, N
+        Positive and finite.
+    f_max : float or (m,) float, N, optional
+        Positive, not below f_min; None: no upper bound.
+
+    Returns
+    -------
+    lo, hi : (m,) float, N
+        ``hi`` is inf without ``f_max``.
+
+    Raises
+    ------
+    InvalidInput
+        A non-positive f_min or f_max, or f_max < f_min (naming the contact).
+    """
     lo = np.broadcast_to(np.asarray(f_min, dtype=float), (m,)).copy()
     if np.any(~np.isfinite(lo)) or np.any(lo <= 0):
         raise InvalidInput(f"f_min must be positive and finite (N), got {f_min}")
