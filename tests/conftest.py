@@ -77,25 +77,25 @@ def _line_grasp(finger=None, principal=(0.0, 0.0), **load) -> dict:
             "contacts": [c]}
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")   # a pure function: safe to share
 def point_contact():
     """Builder of one point contact of a grasp/1 file (see :func:`_point_contact`)."""
     return _point_contact
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")   # a pure function: safe to share
 def grasp_of():
     """Builder of a grasp/1 object of a steel part from contacts (see :func:`_grasp_of`)."""
     return _grasp_of
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")   # a pure function: safe to share
 def line_grasp():
     """Builder of a one-line-contact grasp/1 object (see :func:`_line_grasp`)."""
     return _line_grasp
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")   # a pure function: safe to share
 def examples():
     """``examples(name)``: a fresh copy of examples/grasps/<name> as a dict."""
     return example_grasp

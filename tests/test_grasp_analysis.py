@@ -113,7 +113,7 @@ def transformed(data, Q, s):
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.sampled_from(["block_321.json", "shaft_vblock.json"]))
-def test_frame_invariance(seed, name, examples):
+def test_frame_invariance(examples, seed, name):
     """Rigid change of frame: K' = Adᵀ K Ad (at equilibrium K is a tensor, docs/theory.md §2) and
     the
     natural frequencies do not change; moving the reference origin alone likewise."""

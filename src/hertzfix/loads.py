@@ -194,7 +194,22 @@ def _case(obj, i, names):
 
 
 def loads_from_dict(data) -> Loads:
-    """Validate a ``hertzfix.loads/1`` object; errors name the case and field."""
+    """Validate a ``hertzfix.loads/1`` object (docs/formats.md).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed JSON object, SI units.
+
+    Returns
+    -------
+    Loads
+
+    Raises
+    ------
+    InvalidInput
+        One line naming the case and the field.
+    """
     if not isinstance(data, dict):
         raise InvalidInput(f"the loads must be a JSON object, got {_fmt(data)}")
     if data.get("format") != LOADS_FORMAT:
@@ -220,12 +235,35 @@ def loads_from_dict(data) -> Loads:
 
 
 def load_loads(path) -> Loads:
-    """Read a ``hertzfix.loads/1`` file; errors are prefixed with the file name."""
+    """Read and validate a ``hertzfix.loads/1`` file.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Loads
+
+    Raises
+    ------
+    InvalidInput
+        Prefixed with the file name.
+    """
     return loads_from_dict(load_loads_dict(path))
 
 
 def load_loads_dict(path) -> dict:
-    """The validated JSON object of a ``hertzfix.loads/1`` file (for plan settings)."""
+    """The validated JSON object of a ``hertzfix.loads/1`` file (for plan settings).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    dict
+    """
     path = Path(path)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -257,8 +295,19 @@ def _point_loads(case: LoadCase, grasp: Grasp):
 
 
 def case_wrench(case: LoadCase, grasp: Grasp):
-    """The wrench w = [Σ F_k; Σ (p_k − o) × F_k + T] of a case at the undisplaced part
-    (docs/theory.md §11): (6,) N, N·m, about the grasp's origin o."""
+    """The wrench w = [Σ F_k; Σ (p_k − o) × F_k + T] of a case at the undisplaced part (§11).
+
+    Parameters
+    ----------
+    case : LoadCase
+    grasp : Grasp
+        Its origin o is the reference point.
+
+    Returns
+    -------
+    (6,) float
+        N, N·m, about o.
+    """
     F, p = _point_loads(case, grasp)
     tau = np.cross(p - grasp.origin, F).sum(axis=0) + case.torque
     return np.concatenate([F.sum(axis=0), tau])
@@ -292,16 +341,31 @@ class Osculating:
 
 
 def osculating(x, n, k, d, scale) -> Osculating:
-    """An exact surface through each contact point with the part's normal and principal
-    curvatures there: a plane (κ1 = κ2 = 0), a sphere (κ1 = κ2), a cylinder (one κ zero), else a
-    torus — tube radius 1/κ_m along the direction of larger |κ| (the meridian, parallel to the
-    torus axis at x) and the axis at x + n/κ_p, κ_p the other curvature (the parallel circle's
-    normal curvature 1/distance-to-axis). All four have a closed-form distance and agree with
-    the part's surface to second order, which is what the overlap's Hessian Ψ sees (docs/theory.md
-    §4; the tests check Ψ by finite differences on each kind).
+    """An exact surface through each contact point with the part's normal and principal curvatures.
 
-    x : (m, 3) m;  n : (m, 3) unit into the part;  k : (m, 2) 1/m, + convex;  d : (m, 2, 3);
-    scale : (m,) m, the tip radius (a curvature is zero when |κ| r_tip < ``tol.curvature_zero``).
+    A plane (κ1 = κ2 = 0), a sphere (κ1 = κ2), a cylinder (one κ zero), else a torus — tube
+    radius 1/κ_m along the direction of larger |κ| (the meridian, parallel to the torus axis at
+    x) and the axis at x + n/κ_p, κ_p the other curvature (the parallel circle's normal curvature
+    1/distance-to-axis). All four have a closed-form distance and agree with the part's surface
+    to second order, which is what the overlap's Hessian Ψ sees (docs/theory.md §4; the tests
+    check Ψ by finite differences on each kind).
+
+    Parameters
+    ----------
+    x : (m, 3) float, m
+        Contact points.
+    n : (m, 3) float
+        Unit normals into the part.
+    k : (m, 2) float, 1/m
+        Principal curvatures, + convex.
+    d : (m, 2, 3) float
+        Unit principal directions.
+    scale : (m,) float, m
+        The tip radius (a curvature is zero when |κ| r_tip < ``tol.curvature_zero``).
+
+    Returns
+    -------
+    Osculating
     """
     x, n, k, d = (np.asarray(a, dtype=float) for a in (x, n, k, d))
     scale = np.asarray(scale, float)
@@ -338,7 +402,7 @@ def _cross(a, b):
 
 
 def surface_distance(y, surf: Osculating):
-    """Signed distance from points y (m, 3) m to the osculating surfaces ``surf`` (exact).
+    """Signed distance from points to the osculating surfaces (exact).
 
     With z = y − T0: the closest spine point is P = T0 for a sphere, T0 + (z·a) a for a
     cylinder, and for a torus (circle of radius ρ = |u| about the axis, through T0)
@@ -346,8 +410,17 @@ def surface_distance(y, surf: Osculating):
     a form without the cancellation of the spine's large coordinates (a nearly flat direction
     puts the axis metres away). D = |y − P| and s = sign(κ_m)(D − 1/|κ_m|).
 
-    returns (s (m,) m, positive outside the part; n_c (m, 3) unit inward normal at the closest
-    point, = −∇s).
+    Parameters
+    ----------
+    y : (m, 3) float, m
+    surf : Osculating
+
+    Returns
+    -------
+    s : (m,) float, m
+        Positive outside the part.
+    n_c : (m, 3) float
+        Unit inward normal at the closest point, = −∇s.
     """
     y = np.asarray(y, dtype=float)
     s = np.empty(len(y))
@@ -398,7 +471,18 @@ class ContactModel:
 
 
 def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
-    """Build the load model of a preloaded grasp (spherical tips only: their exact overlap)."""
+    """Build the load model of a preloaded grasp (spherical tips only: their exact overlap).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    analysis : Analysis
+        Of ``grasp`` (its preload overlaps and length scale).
+
+    Returns
+    -------
+    ContactModel
+    """
     for i, f in enumerate(grasp.fingers):
         if f.shape != "sphere":
             raise InvalidInput(f"contact {i}: the load solve needs spherical tips (the exact "
@@ -417,11 +501,21 @@ def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
 
 
 def overlaps(model: ContactModel, t, R, tip_shift=None):
-    """Exact overlaps of the tips with the part displaced by (t, R), and the gradients.
+    """Exact overlaps of the tips with the part displaced by (t, R), and their gradients.
 
-    t : (3,) m; R : (3, 3); tip_shift : (m,) m, optional tip displacement along its normal
-    (into the part; the locating error of docs/theory.md §11).
-    returns (δ (m,) m, ∇δ (m, 6) about the displaced origin o + t, Eq. 9 at q).
+    Parameters
+    ----------
+    model : ContactModel
+    t : (3,) float, m
+    R : (3, 3) float
+    tip_shift : (m,) float, m, optional
+        Tip displacement along its normal, into the part (the locating error of §11).
+
+    Returns
+    -------
+    delta : (m,) float, m
+    gradients : (m, 6) float
+        ∇δ about the displaced origin o + t (Eq. 9 at q).
     """
     g = model.grasp
     c = model.centres
@@ -472,8 +566,19 @@ class Solution:
 
 
 def rotation_matrix(theta):
-    """exp(θ^) by Rodrigues' formula (docs/theory.md §1): θ (3,) rad -> (3, 3); series below 1e-8
-    rad, where the closed form's 1 − cos θ loses all digits."""
+    """exp(θ^) by Rodrigues' formula (docs/theory.md §1).
+
+    A series is used below 1e-8 rad, where the closed form's 1 − cos θ loses all digits.
+
+    Parameters
+    ----------
+    theta : (3,) float, rad
+        Rotation vector.
+
+    Returns
+    -------
+    (3, 3) float
+    """
     theta = np.asarray(theta, dtype=float)
     a2 = float(theta @ theta)
     K = skew(theta)
@@ -510,13 +615,32 @@ def _step_pose(t, R, step):
 
 def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=None,
                       atol=None) -> Solution:
-    """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) for forces F (k, 3) N at material points p (k, 3) m and a
-    torque (3,) N·m (docs/theory.md §11), by Newton with backtracking on ‖residual‖.
+    """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) under a load, by Newton with backtracking (§11).
 
     The Jacobian is the tangent stiffness (:func:`_tangent`; exact at q = 0, so convergence is
     quadratic near the preload and fast beyond). Converged when the residual, with torques over
     the length ℓ, is at most ``tol.load_rtol`` of the load's norm (or ``atol``, N, for no load),
     and never below the round-off floor ``model.noise``.
+
+    Parameters
+    ----------
+    model : ContactModel
+    F : (k, 3) float, N
+        Forces ...
+    p : (k, 3) float, m
+        ... at these material points.
+    torque : (3,) float, N·m
+    start : Solution, optional
+        Warm start (default the preload pose).
+    tip_shift : (m,) float, m, optional
+        Tip position errors along the normals.
+    atol : float, N, optional
+        Absolute residual target when there is no load.
+
+    Returns
+    -------
+    Solution
+        ``converged`` False when the part escapes or the solve stagnates.
     """
     ell = model.length
     t, R = (np.zeros(3), np.eye(3)) if start is None else (start.t.copy(), start.R.copy())
@@ -561,14 +685,32 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
 
 
 def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solution, lam0):
-    """The load multiplier λ at which contact j's overlap is ``delta_target`` (0: it lifts
-    off; δ_lim: it reaches its stress limit) in equilibrium under λ·(F, torque).
+    """The load multiplier λ at which contact j's overlap is ``delta_target`` (§11).
 
+    (0: it lifts off; δ_lim: it reaches its stress limit) in equilibrium under λ·(F, torque).
     Newton on the bordered system [Σ f ∇δ − λ w(q) = 0, δ_j(q) = δ_target] (unknowns q, λ)
     with backtracking; the bordered Jacobian [[J − λ L, −w], [∇δ_jᵀ, 0]] stays regular where
     the contact's own stiffness vanishes (f′ → 0 at lift-off), unlike a bracket on δ_j(λ),
-    whose value is ill-determined there. Returns (Solution, λ), Solution.converged False when
-    it fails.
+    whose value is ill-determined there.
+
+    Parameters
+    ----------
+    model : ContactModel
+    F, p, torque
+        The unit load, as in :func:`solve_equilibrium`.
+    j : int
+        The contact.
+    delta_target : float, m
+    start : Solution
+        Warm start.
+    lam0 : float
+        Initial multiplier.
+
+    Returns
+    -------
+    solution : Solution
+        ``converged`` False when it fails.
+    lam : float
     """
     ell = model.length
     F = np.asarray(F, float).reshape(-1, 3)
@@ -635,26 +777,59 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
 # --------------------------------------------------------------------------------------------
 
 def point_displacement(sol: Solution, ref: Solution, origin, x):
-    """Exact displacement of material points x (k, 3) m from pose ``ref`` to ``sol``: (k, 3) m."""
+    """Exact displacement of material points from pose ``ref`` to ``sol``.
+
+    Parameters
+    ----------
+    sol, ref : Solution
+    origin : (3,) float, m
+    x : (k, 3) float, m
+
+    Returns
+    -------
+    (k, 3) float, m
+    """
     x = np.asarray(x, float).reshape(-1, 3) - origin
     return (sol.t - ref.t) + x @ (sol.R - ref.R).T
 
 
 def twist_between(sol: Solution, ref: Solution):
-    """The displacement from ``ref`` to ``sol`` as (t, θ): translation of the origin m and
-    rotation vector rad (6,)."""
+    """The displacement from ``ref`` to ``sol`` as (t, θ).
+
+    Parameters
+    ----------
+    sol, ref : Solution
+
+    Returns
+    -------
+    (6,) float
+        Translation of the origin (m) and rotation vector (rad).
+    """
     rot = Rotation.from_matrix(sol.R @ ref.R.T).as_rotvec()
     return np.concatenate([sol.t - ref.t, rot])
 
 
 def linear_displacement(K, w, origin, x, stable=True):
-    """The linear model (docs/theory.md §11): q = K⁻¹ w (6,), and point displacements
-    u = t + θ × (x − o) (k, 3) m at points x (k, 3).
+    """The linear model (docs/theory.md §11): q = K⁻¹ w and u = t + θ × (x − o).
 
     For a singular K (``stable`` False: a motion without stiffness) the least-squares q
     restricted to the stiff motions is returned when the load does not push along the free
     motion (‖K q − w‖ <= tol.load_rtol ‖w‖); otherwise (None, None): the linear model has no
     answer.
+
+    Parameters
+    ----------
+    K : (6, 6) float
+    w : (6,) float, N, N·m
+    origin : (3,) float, m
+    x : (k, 3) float, m
+    stable : bool
+
+    Returns
+    -------
+    q : (6,) float or None
+        m, rad.
+    u : (k, 3) float, m, or None
     """
     K = np.asarray(K, float)
     w = np.asarray(w, float)
@@ -764,16 +939,32 @@ def _predict_each(model, sol: Solution, lam, which, d_limit):
 
 def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None,
                     load=None):
-    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` ("lift": some overlap
-    reaches 0, or the part escapes; "stress": some force reaches its limit, i.e. its overlap
-    reaches δ_lim, while the part is held) happens, or None (not below 1e3; for "stress" also
-    when the part is not held at the full load or escapes first).
+    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` happens, or None.
 
-    The contact predicted first by linear extrapolation of the overlaps at λ = 1 is solved for
-    with the bordered Newton system of :func:`solve_event`; if another contact is past its
-    event there, it becomes the candidate (at most m switches). Where that fails (no
-    equilibrium on the way, or no contact approaching its event) the bracketing search of
-    :func:`_bracket_multiplier` decides. ``load`` = (F, p, torque) of the unit case.
+    "lift": some overlap reaches 0, or the part escapes; "stress": some force reaches its limit,
+    i.e. its overlap reaches δ_lim, while the part is held. None: not below 1e3; for "stress"
+    also when the part is not held at the full load or escapes first. The contact predicted
+    first by linear extrapolation of the overlaps at λ = 1 is solved for with the bordered
+    Newton system of :func:`solve_event`; if another contact is past its event there, it becomes
+    the candidate (at most m switches). Where that fails (no equilibrium on the way, or no
+    contact approaching its event) the bracketing search of :func:`_bracket_multiplier` decides.
+
+    Parameters
+    ----------
+    model : ContactModel
+    solve : callable
+        ``solve(lam, start) -> Solution`` under λ times the case.
+    ref, one : Solution
+        The unloaded pose and the solution at λ = 1.
+    which : {"lift", "stress"}
+    d_limit : (m,) float, m, optional
+        Stress-limited overlaps (for "stress").
+    load : tuple, optional
+        (F, p, torque) of the unit case.
+
+    Returns
+    -------
+    float or None
     """
     def value(s):
         return _margin_value(model, s, which, d_limit)
@@ -811,10 +1002,29 @@ def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_li
 
 def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solution,
                  f_limit=None, stable=True) -> CaseResult:
-    """Solve one case at multiplier 1 and find its lift-off and stress multipliers
-    (:func:`find_multiplier`; p_max grows monotonically with f at fixed geometry, Eq. 3–4, so
-    "some f_i reaches its force limit" is the stress event). ``stable``: K is positive definite
-    (else the linear model has no answer and its fields are None).
+    """Solve one case at multiplier 1 and find its lift-off and stress multipliers.
+
+    p_max grows monotonically with f at fixed geometry (Eq. 3–4), so "some f_i reaches its force
+    limit" is the stress event (:func:`find_multiplier`).
+
+    Parameters
+    ----------
+    model : ContactModel
+    K : (6, 6) float
+        The stiffness at the preload.
+    case : LoadCase
+    points : dict
+        name -> (3,) m points whose displacements are reported.
+    ref : Solution
+        The unloaded pose.
+    f_limit : (m,) float, N, optional
+        Stress-limited forces (without: no stress multiplier or ratios).
+    stable : bool
+        K is positive definite (else the linear model has no answer and its fields are None).
+
+    Returns
+    -------
+    CaseResult
     """
     g = model.grasp
     F, p = _point_loads(case, g)
@@ -863,19 +1073,39 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
 
 
 def reference_pose(model: ContactModel) -> Solution:
-    """The unloaded equilibrium (the preload may be off equilibrium by the preload solver's
-    ~1e-8): displacements are reported from it."""
+    """The unloaded equilibrium, from which displacements are reported.
+
+    The preload may be off equilibrium by the preload solver's ~1e-8.
+
+    Parameters
+    ----------
+    model : ContactModel
+
+    Returns
+    -------
+    Solution
+    """
     f0 = model.law.force(model.delta0)
     return solve_equilibrium(model, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(3),
                              atol=1e-10 * float(np.sum(f0)))
 
 
 def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor: float = 1.5):
-    """Each contact's force limit (m,) N, or None when a body's yield strength is unknown.
+    """Each contact's force limit, the ONE place the load analysis gets its force limits.
 
-    The ONE place the load analysis gets its force limits: first yield of either body divided by
-    the safety factor, or Hertz validity (a <= 0.1 r) where that is lower (docs/theory.md §6b),
-    via :func:`hertzfix.limits.force_limits`.
+    First yield of either body divided by the safety factor, or Hertz validity (a <= 0.1 r) where
+    that is lower (docs/theory.md §6b), via :func:`hertzfix.limits.force_limits`.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    criterion : {"tresca", "von-mises"}
+    safety_factor : float
+
+    Returns
+    -------
+    (m,) float, N, or None
+        None when a body's yield strength is unknown.
     """
     f_max, *_, lim = force_limits(grasp, criterion, safety_factor, need_stress=False)
     if not np.all(np.isfinite(lim.force_limit)):
@@ -884,10 +1114,21 @@ def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor:
 
 
 def analyze_loads(grasp: Grasp, analysis: Analysis, loads: Loads, f_limit=None):
-    """Every case of ``loads`` on the preloaded grasp: list of :class:`CaseResult`.
+    """Every case of ``loads`` on the preloaded grasp (docs/theory.md §11).
 
-    f_limit : (m,) N or None — each contact's stress-limited force (the stress multiplier and
-    ratios are None without it).
+    Parameters
+    ----------
+    grasp : Grasp
+    analysis : Analysis
+        Of ``grasp``.
+    loads : Loads
+    f_limit : (m,) float, N, optional
+        Each contact's stress-limited force (without it the stress multiplier and ratios are
+        None).
+
+    Returns
+    -------
+    list of CaseResult
     """
     model = contact_model(grasp, analysis)
     ref = reference_pose(model)
@@ -900,7 +1141,16 @@ def _lst(x):
 
 
 def loads_to_dict(results) -> list:
-    """The analysis JSON's ``loads`` list (interfaces section D)."""
+    """The analysis JSON's ``loads`` list (docs/formats.md).
+
+    Parameters
+    ----------
+    results : list of CaseResult
+
+    Returns
+    -------
+    list of dict
+    """
     return [{
         "name": r.name, "wrench": _lst(r.wrench), "displacement": _lst(r.displacement),
         "points": {k: _lst(v) for k, v in r.points.items()},
