@@ -53,19 +53,54 @@ class YieldLimit:
 
     @classmethod
     def of(cls, part_material, finger_materials, criterion="tresca", safety_factor=1.5):
-        """From a part Material and a sequence of n finger Materials."""
+        """The first-yield data of n contacts of one part (docs/theory.md §6b).
+
+        Parameters
+        ----------
+        part_material : Material
+        finger_materials : sequence of Material
+            One per contact.
+        criterion : {"tresca", "von-mises"}
+        safety_factor : float
+
+        Returns
+        -------
+        YieldLimit
+        """
         ys = np.array([[part_material.yield_strength, f.yield_strength] for f in finger_materials])
         nu = np.array([[part_material.nu, f.nu] for f in finger_materials])
         return cls(ys.reshape(-1, 2), nu.reshape(-1, 2), criterion, float(safety_factor))
 
     def take(self, idx) -> YieldLimit:
-        """The limit of the contacts ``idx``."""
+        """The limit of some of the contacts.
+
+        Parameters
+        ----------
+        idx : int array or bool mask
+
+        Returns
+        -------
+        YieldLimit
+        """
         return YieldLimit(self.yield_strength[idx], self.nu[idx], self.criterion,
                           self.safety_factor)
 
     def factors(self, b_over_a, depth=True):
-        """c and depth z/b of both bodies for contacts of aspect b/a (n,): two (n, 2) arrays
-        (depth None when ``depth`` is False: half the interpolation work)."""
+        """c(b/a, ν) and the depth z/b of the maximum for both bodies (docs/theory.md §6b).
+
+        Parameters
+        ----------
+        b_over_a : (n,) float, 1
+            Aspect of each contact ellipse.
+        depth : bool
+            False: skip the depths (half the interpolation work).
+
+        Returns
+        -------
+        c : (n, 2) float, 1
+            (part, finger); NaN where ν is outside the table.
+        z : (n, 2) float, 1, or None
+        """
         r, nu = np.broadcast_arrays(np.asarray(b_over_a, dtype=float)[..., None], self.nu)
         # the table covers ν in [0, 0.5]; a body outside it has an unknown limit (NaN)
         ok = (nu >= subsurface.NU_RANGE[0]) & (nu <= subsurface.NU_RANGE[1])
@@ -73,7 +108,17 @@ class YieldLimit:
         return np.where(ok, c, np.nan), (np.where(ok, z, np.nan) if depth else None)
 
     def pressures(self, b_over_a):
-        """First-yield peak pressure / SF of both bodies, (n, 2) Pa (NaN: yield unknown)."""
+        """First-yield peak pressure over the safety factor of both bodies (docs/theory.md §6b).
+
+        Parameters
+        ----------
+        b_over_a : (n,) float, 1
+
+        Returns
+        -------
+        (n, 2) float, Pa
+            (part, finger); NaN where a yield strength is unknown.
+        """
         c, _ = self.factors(b_over_a, depth=False)
         return subsurface.first_yield_pressure(self.yield_strength, c, self.criterion,
                                                self.safety_factor)
@@ -100,7 +145,17 @@ class PointLimits:
     limit: tuple
 
     def stress_ratios(self, p0):
-        """p0 / p0_limit per body (n, 2): 1 at first yield / SF; NaN where unknown."""
+        """p0 / p0_limit per body: 1 at first yield / SF (docs/theory.md §6b).
+
+        Parameters
+        ----------
+        p0 : (n,) float, Pa
+
+        Returns
+        -------
+        (n, 2) float, 1
+            (part, finger); NaN where unknown.
+        """
         return np.asarray(p0, dtype=float)[:, None] / self.p0_limit
 
 
@@ -217,9 +272,20 @@ def line_validity_limited_load(radius, r_rel, E_star):
 
 
 def require_known(yl: YieldLimit, force_limit, what="the preload program"):
-    """Refuse (InvalidInput) if a force limit is unknown, naming the contact, body and field.
+    """Refuse an unknown force limit, naming the contact, the body and the field.
 
-    yl : YieldLimit of the n contacts; force_limit (n,) N.
+    Parameters
+    ----------
+    yl : YieldLimit
+        Of the n contacts.
+    force_limit : (n,) float, N
+    what : str
+        What needs the limit (for the message).
+
+    Raises
+    ------
+    InvalidInput
+        Where ``force_limit`` is NaN (a body's yield strength is unknown).
     """
     bad = np.flatnonzero(~np.isfinite(np.asarray(force_limit, dtype=float)))
     if len(bad):

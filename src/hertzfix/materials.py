@@ -265,7 +265,16 @@ def parse_material(spec) -> Material:
 
 
 def effective_modulus(a: Material, b: Material) -> float:
-    """E* of a pair, Pa: 1/E* = (1 − ν_A²)/E_A + (1 − ν_B²)/E_B (docs/theory.md §6)."""
+    """E* of a pair: 1/E* = (1 − ν_A²)/E_A + (1 − ν_B²)/E_B (docs/theory.md §6).
+
+    Parameters
+    ----------
+    a, b : Material
+
+    Returns
+    -------
+    float, Pa
+    """
     return 1.0 / (a.compliance + b.compliance)
 
 

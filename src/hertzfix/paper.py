@@ -79,7 +79,17 @@ TABLE1_EPSILONS = (0.01, 0.02, 0.03, 0.04, 0.05)
 
 
 def effective_modulus_same_material(E, nu):
-    """E* = E / (2 (1 − ν²)) for two bodies of one material (docs/theory.md §6, §9), Pa."""
+    """E* = E / (2 (1 − ν²)) for two bodies of one material (docs/theory.md §6, §9).
+
+    Parameters
+    ----------
+    E : float, Pa
+    nu : float
+
+    Returns
+    -------
+    float, Pa
+    """
     return E / (2.0 * (1.0 - nu**2))
 
 
@@ -88,6 +98,15 @@ def rho_bar_curved_triangle(r_bar):
 
     Distance from the centre to the middle of a concave circular face of radius r̄ through two
     vertices at unit distance, 120° apart.
+
+    Parameters
+    ----------
+    r_bar : float or array, 1
+        r̄ = r/ℓ ≥ sqrt(3)/2.
+
+    Returns
+    -------
+    float or array, 1
     """
     return 0.5 * (np.sqrt(4.0 * r_bar**2 - 3.0) - 2.0 * r_bar + 1.0)
 
@@ -198,6 +217,17 @@ def example62_row(eps, simplified: bool, setup: Setup = PAPER_SETUP) -> dict:
     Simplified: closed forms with the paper's three simplifications. Exact: k̄, ξ_T, ξ_R read off
     the assembled K̄ of :func:`example62_matrices`; ``*_closed`` entries hold the exact closed
     forms for comparison.
+
+    Parameters
+    ----------
+    eps : float, 1
+        ε = Δr/r.
+    simplified : bool
+    setup : Setup
+
+    Returns
+    -------
+    dict
     """
     ell = setup.length
     r_bar = setup.r_bar
@@ -236,7 +266,19 @@ def example62_row(eps, simplified: bool, setup: Setup = PAPER_SETUP) -> dict:
 
 
 def table1_rows(simplified: bool, epsilons=TABLE1_EPSILONS, setup: Setup = PAPER_SETUP):
-    """Table 1 of the paper, as a list of :func:`example62_row` dicts (docs/theory.md §9)."""
+    """Table 1 of the paper (docs/theory.md §9).
+
+    Parameters
+    ----------
+    simplified : bool
+    epsilons : sequence of float
+    setup : Setup
+
+    Returns
+    -------
+    list of dict
+        :func:`example62_row` of each ε.
+    """
     return [example62_row(float(eps), simplified, setup) for eps in epsilons]
 
 

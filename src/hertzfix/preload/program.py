@@ -268,7 +268,22 @@ class StiffestPreloadProgram:
 
     def solve(self, G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, law="hertz",
               length=None) -> PreloadResult:
-        """Stiffest preload for one placement (see :func:`stiffest_preload` for the arguments)."""
+        """Stiffest preload for one placement, re-using the program built for this shape.
+
+        Parameters
+        ----------
+        G, c, W, f_max, f_min, total, hessian, law, length
+            As in :func:`stiffest_preload`.
+
+        Returns
+        -------
+        PreloadResult
+
+        Raises
+        ------
+        InfeasiblePreload, SolverFailed
+            As in :func:`stiffest_preload`.
+        """
         t_start = time.perf_counter()
         G = as_gradients(G)
         m, d = self.m, self.dim
@@ -378,7 +393,7 @@ def stiffest_preload(G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, l
     G : (m, d) float, overlap gradients ``∇δ_i`` (Eq. 9), d = 6 or 3 (planar)
     c : (m,) float, N/m^{3/2}, Hertz coefficients ``F = c δ^{3/2}`` (N/m for linear springs)
     W : (d, d) float, SPD, the mass matrix M (kg, kg·m, kg·m²) or ``k0 S²``
-        (:func:`~hertzfix.preload.frames.scaled_weight`)
+        (:func:`~hertzfix.frames.scaled_weight`)
     f_max : float or (m,) float, N, stress limits (docs/theory.md §6); required unless ``total``
     given
     f_min : float or (m,) float, N, > 0
