@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hertzfix.errors import InfeasiblePreload, PlanningError
-from hertzfix.io import analysis_to_dict, grasp_to_dict
+from hertzfix.formats import analysis_to_dict, grasp_to_dict
 from hertzfix.part import Part, load_part
 
 from .base import Evaluator, Trace
@@ -356,7 +356,7 @@ def _public(ver: dict) -> dict:
 
 def _no_equilibrium_message(problem) -> str:
     """Why no contact set holds the part, in terms a user can act on."""
-    from hertzfix.equilibrium import check_feasible
+    from hertzfix.preload import check_feasible
 
     s = problem.settings
     feas = check_feasible(problem.terms.G, f_min=1.0, scale=problem.length)

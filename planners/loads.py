@@ -36,6 +36,8 @@ from dataclasses import replace
 import numpy as np
 
 from hertzfix.errors import InfeasiblePreload, PlanningError
+from hertzfix.frames import scaled_weight
+from hertzfix.hertz import point_stiffness_of_force
 from hertzfix.loads import (
     analyze_loads,
     case_wrench,
@@ -47,6 +49,7 @@ from hertzfix.locating import locating_report, locating_to_dict
 from hertzfix.quality import generalized_eigenvalues
 from hertzfix.surface import skew
 
+from .evaluate import INFEASIBLE
 from .finish import finish
 
 __all__ = ["hold_loads", "deflection_weight", "load_box", "check_margins", "load_screen",
@@ -69,8 +72,7 @@ def deflection_weight(origin, point, length):
     """
     T = np.eye(6)
     T[:3, 3:] = -skew(np.asarray(point, float) - np.asarray(origin, float))
-    D = np.diag([1.0, 1.0, 1.0, length**2, length**2, length**2])
-    return T.T @ D @ T
+    return T.T @ scaled_weight(1.0, length) @ T
 
 
 def load_box(fin, wrenches, f_limit, margin, safety, f_floor):
@@ -254,7 +256,7 @@ def load_screen(problem, sets, wrenches, margin):
     s_hi = np.min(fmax / v, axis=1)
     f_floor = problem.settings.min_force_fraction * fmax.min(axis=1)
     s_lo = np.max(f_floor[:, None] / v, axis=1)
-    k1 = 1.5 * np.cbrt(c**2 * v)                            # f′ at s = 1 (Eq. 3)
+    k1 = point_stiffness_of_force(v, c)                     # f′ at s = 1 (Eq. 3)
     K1 = np.einsum("bi,bij,bik->bjk", k1, G, G)
     K1 = K1 + 1e-12 * np.trace(K1, axis1=1, axis2=2)[:, None, None] * np.eye(6)
     dd = np.einsum("bij,bjc->bic", G, np.linalg.solve(K1, wrenches.T[None, :, :]))
@@ -276,7 +278,7 @@ def load_screen(problem, sets, wrenches, margin):
     q = np.asarray(problem.quality(lam), dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         short = np.where(ok_all, np.log(np.maximum(s_need / s_top, 1.0)), 50.0)
-    score = np.where(feasible, q, -1e9 - short)
+    score = np.where(feasible, q, INFEASIBLE - short)
     return np.where(positive, score, -np.inf)
 
 
@@ -299,4 +301,4 @@ def repair_layout(problem, indices, loads, margin, max_rounds=20):
         if not q[b] > q_cur:
             break
         cur, q_cur = np.sort(sets[b]), float(q[b])
-    return cur if q_cur > -1e9 else None
+    return cur if q_cur > INFEASIBLE else None

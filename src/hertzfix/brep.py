@@ -190,7 +190,12 @@ class BrepGeometry:
         diag_model = float(np.linalg.norm(mesh.extents)) / self.scale
         self._tol = 1e-7 * diag_model          # model units: projection / classification
         self.edges, self._face_edges = self._build_edges(diag_model)
-        self._regions = None
+        self._regions: list[RegionInfo] | None = None
+        # set by hertzfix.step.load_step: the unit used, the file's declared units, which solid
+        self.file_unit: str | None = None
+        self.declared_units: tuple = ()
+        self.solid_index: int = 0
+        self.solid_count: int = 1
 
     # -- evaluation at (u, v) ------------------------------------------------------------------
 
@@ -478,7 +483,7 @@ class BrepGeometry:
         face a plane perpendicular to one axis or a cylinder, cone, torus, sphere or surface of
         revolution about it — else None. Frictionless contacts on such a part all push through
         the axis, so none can stop it turning about it (a zero mode of K; docs/theory.md §2)."""
-        axis = None
+        axis: tuple[np.ndarray, np.ndarray] | None = None
         size = float(np.linalg.norm(self.mesh.extents))
         for r in self.regions():
             if r.surface == "plane":
@@ -491,9 +496,10 @@ class BrepGeometry:
                     continue
                 if abs(abs(float(r.axis_direction @ axis[1])) - 1) > angle_tol:
                     return None
-            q = np.asarray(r.axis_point) - axis[0] if axis is not None else None
-            if q is not None and np.linalg.norm(q - (q @ axis[1]) * axis[1]) > dist_rel * size:
-                return None
+            if axis is not None:
+                q = np.asarray(r.axis_point) - axis[0]
+                if np.linalg.norm(q - (q @ axis[1]) * axis[1]) > dist_rel * size:
+                    return None
         if axis is None:
             return None
         for r in self.regions():

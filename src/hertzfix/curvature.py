@@ -170,7 +170,7 @@ def segment_surface(mesh: trimesh.Trimesh, sharp_angle: float = SHARP_ANGLE) -> 
     patch_area = np.bincount(patch, weights=area, minlength=n_patch)
     mean = np.stack([np.bincount(patch, weights=area * normals[:, i], minlength=n_patch)
                      for i in range(3)], axis=1)
-    mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-300)
+    mean = mean / np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-300)
     cos_dev = np.einsum("ij,ij->i", normals, mean[patch])
     patch_min_cos = np.ones(n_patch)
     np.minimum.at(patch_min_cos, patch, cos_dev)

@@ -7,7 +7,7 @@ finite rigid motion: a point x goes to X = o + t + R (x − o) (o the grasp's or
 overlap is the exact overlap of the fixed tip sphere with the displaced part's osculating
 surface, δ_i = r_i − dist(y_i, ∂B) (docs/theory.md §4, §11), and it carries f_i = F_i(max(δ_i, 0))
 (Eq. 3). Equilibrium Σ f_i ∇δ_i(q) = w(q) (§11) is solved by Newton's method with a
-backtracking line search on the residual, to a residual of ``RTOL`` of the load.
+backtracking line search on the residual, to a residual of ``tol.load_rtol`` of the load.
 
 Load model: forces keep their direction in the world and act at material points (they move
 with the part: a dead load, as gravity and a tool's feed force are); the torque is constant in
@@ -30,8 +30,12 @@ from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
 from .errors import InvalidInput
+from .frames import scaled_wrench
 from .grasp import Analysis, Grasp, hessians_at
+from .hertz import PointContact
+from .limits import force_limits
 from .surface import skew
+from .tol import tol
 
 __all__ = [
     "LOADS_FORMAT",
@@ -58,21 +62,14 @@ __all__ = [
     "linear_displacement",
     "point_displacement",
     "loads_to_dict",
-    "RTOL",
     "rotation_matrix",
     "MULTIPLIER_MAX",
 ]
 
 LOADS_FORMAT = "hertzfix.loads/1"
-#: Equilibrium residual accepted, relative to the load (the issue asks for a millionth). Newton
-#: converges quadratically, so the solves end well below it (~1e-10 typically).
-RTOL = 1e-6
 #: Multipliers are searched on (0, MULTIPLIER_MAX]: beyond a thousand times the load the
 #: question "at what load does it lift off" has no engineering meaning (the issue's 1e3).
 MULTIPLIER_MAX = 1e3
-#: Relative accuracy of the lift-off and stress multipliers found by bracketing (brentq): three
-#: digits are more than the load data (a cutting force known to ~10%) carries.
-MULTIPLIER_RTOL = 1e-3
 #: Backtracking halvings per Newton step (down to 1/4096 of it): a step that must be cut more
 #: means the tangent model is wrong there — the part is escaping along an unrestrained motion.
 LINE_SEARCH_HALVINGS = 12
@@ -89,19 +86,12 @@ OVERSHOOT = 1.03
 #: a motion the contacts do not restrain (e.g. a shaft spinning in a frictionless V-block), and
 #: the local surface model (exact near the contact only; faces end at edges) no longer holds.
 SLIDE_LIMIT = 0.1
-#: Multipliers below this fraction of the bracket are reported as 0 (the grasp does not resist
-#: the load's direction at all).
-TINY_MULTIPLIER = 1e-6
 #: Newton iterations per solve; a converging solve needs 2–6 (quadratic convergence from a
 #: warm start), so 40 only stops a solve that has no equilibrium to find (the part escapes).
 MAX_ITERATIONS = 40
 #: Round-off of the residual per unit of f′·length: distances are differences of coordinates of
 #: size L, accurate to a few ulps (2.2e-16 each).
 ROUNDOFF = 8 * 2.2e-16
-#: A principal curvature is treated as zero when |κ| r_tip is below this (exact CAD planes and
-#: cylinders carry exact zeros; mesh estimates are never this small unless flat), and the two
-#: curvatures as equal (a sphere) when |κ1 − κ2| r_tip is below it.
-CURVATURE_ZERO = 1e-9
 
 
 # --------------------------------------------------------------------------------------------
@@ -204,7 +194,22 @@ def _case(obj, i, names):
 
 
 def loads_from_dict(data) -> Loads:
-    """Validate a ``hertzfix.loads/1`` object; errors name the case and field."""
+    """Validate a ``hertzfix.loads/1`` object (docs/formats.md).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed JSON object, SI units.
+
+    Returns
+    -------
+    Loads
+
+    Raises
+    ------
+    InvalidInput
+        One line naming the case and the field.
+    """
     if not isinstance(data, dict):
         raise InvalidInput(f"the loads must be a JSON object, got {_fmt(data)}")
     if data.get("format") != LOADS_FORMAT:
@@ -220,7 +225,8 @@ def loads_from_dict(data) -> Loads:
     cases = data.get("cases")
     if not isinstance(cases, list) or not cases:
         raise InvalidInput(f"'cases' must be a non-empty list, got {_fmt(cases)}")
-    out, names = [], set()
+    out: list[LoadCase] = []
+    names: set[str] = set()
     for i, c in enumerate(cases):
         case = _case(c, i, names)
         names.add(case.name)
@@ -229,12 +235,35 @@ def loads_from_dict(data) -> Loads:
 
 
 def load_loads(path) -> Loads:
-    """Read a ``hertzfix.loads/1`` file; errors are prefixed with the file name."""
+    """Read and validate a ``hertzfix.loads/1`` file.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Loads
+
+    Raises
+    ------
+    InvalidInput
+        Prefixed with the file name.
+    """
     return loads_from_dict(load_loads_dict(path))
 
 
 def load_loads_dict(path) -> dict:
-    """The validated JSON object of a ``hertzfix.loads/1`` file (for plan settings)."""
+    """The validated JSON object of a ``hertzfix.loads/1`` file (for plan settings).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    dict
+    """
     path = Path(path)
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -266,8 +295,19 @@ def _point_loads(case: LoadCase, grasp: Grasp):
 
 
 def case_wrench(case: LoadCase, grasp: Grasp):
-    """The wrench w = [Σ F_k; Σ (p_k − o) × F_k + T] of a case at the undisplaced part
-    (docs/theory.md §11): (6,) N, N·m, about the grasp's origin o."""
+    """The wrench w = [Σ F_k; Σ (p_k − o) × F_k + T] of a case at the undisplaced part (§11).
+
+    Parameters
+    ----------
+    case : LoadCase
+    grasp : Grasp
+        Its origin o is the reference point.
+
+    Returns
+    -------
+    (6,) float
+        N, N·m, about o.
+    """
     F, p = _point_loads(case, grasp)
     tau = np.cross(p - grasp.origin, F).sum(axis=0) + case.torque
     return np.concatenate([F.sum(axis=0), tau])
@@ -301,23 +341,38 @@ class Osculating:
 
 
 def osculating(x, n, k, d, scale) -> Osculating:
-    """An exact surface through each contact point with the part's normal and principal
-    curvatures there: a plane (κ1 = κ2 = 0), a sphere (κ1 = κ2), a cylinder (one κ zero), else a
-    torus — tube radius 1/κ_m along the direction of larger |κ| (the meridian, parallel to the
-    torus axis at x) and the axis at x + n/κ_p, κ_p the other curvature (the parallel circle's
-    normal curvature 1/distance-to-axis). All four have a closed-form distance and agree with
-    the part's surface to second order, which is what the overlap's Hessian Ψ sees (docs/theory.md
-    §4; the tests check Ψ by finite differences on each kind).
+    """An exact surface through each contact point with the part's normal and principal curvatures.
 
-    x : (m, 3) m;  n : (m, 3) unit into the part;  k : (m, 2) 1/m, + convex;  d : (m, 2, 3);
-    scale : (m,) m, the tip radius (a curvature is zero when |κ| r_tip < ``CURVATURE_ZERO``).
+    A plane (κ1 = κ2 = 0), a sphere (κ1 = κ2), a cylinder (one κ zero), else a torus — tube
+    radius 1/κ_m along the direction of larger |κ| (the meridian, parallel to the torus axis at
+    x) and the axis at x + n/κ_p, κ_p the other curvature (the parallel circle's normal curvature
+    1/distance-to-axis). All four have a closed-form distance and agree with the part's surface
+    to second order, which is what the overlap's Hessian Ψ sees (docs/theory.md §4; the tests
+    check Ψ by finite differences on each kind).
+
+    Parameters
+    ----------
+    x : (m, 3) float, m
+        Contact points.
+    n : (m, 3) float
+        Unit normals into the part.
+    k : (m, 2) float, 1/m
+        Principal curvatures, + convex.
+    d : (m, 2, 3) float
+        Unit principal directions.
+    scale : (m,) float, m
+        The tip radius (a curvature is zero when |κ| r_tip < ``tol.curvature_zero``).
+
+    Returns
+    -------
+    Osculating
     """
     x, n, k, d = (np.asarray(a, dtype=float) for a in (x, n, k, d))
     scale = np.asarray(scale, float)
-    kz = np.abs(k) * scale[:, None] < CURVATURE_ZERO
+    kz = np.abs(k) * scale[:, None] < tol.curvature_zero
     flat = kz.all(axis=1)
     cyl = kz.any(axis=1) & ~flat
-    sph = ~kz.any(axis=1) & (np.abs(k[:, 0] - k[:, 1]) * scale < CURVATURE_ZERO)
+    sph = ~kz.any(axis=1) & (np.abs(k[:, 0] - k[:, 1]) * scale < tol.curvature_zero)
     cur = np.flatnonzero(~flat)
     kc, dc, xc, nc = k[cur], d[cur], x[cur], n[cur]
     jm = np.argmax(np.abs(kc), axis=1)                      # meridian: the larger |κ|
@@ -347,7 +402,7 @@ def _cross(a, b):
 
 
 def surface_distance(y, surf: Osculating):
-    """Signed distance from points y (m, 3) m to the osculating surfaces ``surf`` (exact).
+    """Signed distance from points to the osculating surfaces (exact).
 
     With z = y − T0: the closest spine point is P = T0 for a sphere, T0 + (z·a) a for a
     cylinder, and for a torus (circle of radius ρ = |u| about the axis, through T0)
@@ -355,8 +410,17 @@ def surface_distance(y, surf: Osculating):
     a form without the cancellation of the spine's large coordinates (a nearly flat direction
     puts the axis metres away). D = |y − P| and s = sign(κ_m)(D − 1/|κ_m|).
 
-    returns (s (m,) m, positive outside the part; n_c (m, 3) unit inward normal at the closest
-    point, = −∇s).
+    Parameters
+    ----------
+    y : (m, 3) float, m
+    surf : Osculating
+
+    Returns
+    -------
+    s : (m,) float, m
+        Positive outside the part.
+    n_c : (m, 3) float
+        Unit inward normal at the closest point, = −∇s.
     """
     y = np.asarray(y, dtype=float)
     s = np.empty(len(y))
@@ -400,14 +464,25 @@ class ContactModel:
     centres: np.ndarray
     radii: np.ndarray
     delta0: np.ndarray
-    law: object
+    law: PointContact
     psi0: np.ndarray
     length: float
     noise: float
 
 
 def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
-    """Build the load model of a preloaded grasp (spherical tips only: their exact overlap)."""
+    """Build the load model of a preloaded grasp (spherical tips only: their exact overlap).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    analysis : Analysis
+        Of ``grasp`` (its preload overlaps and length scale).
+
+    Returns
+    -------
+    ContactModel
+    """
     for i, f in enumerate(grasp.fingers):
         if f.shape != "sphere":
             raise InvalidInput(f"contact {i}: the load solve needs spherical tips (the exact "
@@ -426,11 +501,21 @@ def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
 
 
 def overlaps(model: ContactModel, t, R, tip_shift=None):
-    """Exact overlaps of the tips with the part displaced by (t, R), and the gradients.
+    """Exact overlaps of the tips with the part displaced by (t, R), and their gradients.
 
-    t : (3,) m; R : (3, 3); tip_shift : (m,) m, optional tip displacement along its normal
-    (into the part; the locating error of docs/theory.md §11).
-    returns (δ (m,) m, ∇δ (m, 6) about the displaced origin o + t, Eq. 9 at q).
+    Parameters
+    ----------
+    model : ContactModel
+    t : (3,) float, m
+    R : (3, 3) float
+    tip_shift : (m,) float, m, optional
+        Tip displacement along its normal, into the part (the locating error of §11).
+
+    Returns
+    -------
+    delta : (m,) float, m
+    gradients : (m, 6) float
+        ∇δ about the displaced origin o + t (Eq. 9 at q).
     """
     g = model.grasp
     c = model.centres
@@ -444,10 +529,23 @@ def overlaps(model: ContactModel, t, R, tip_shift=None):
     return model.radii - s, grad
 
 
-def slide(model: ContactModel, sol) -> float:
-    """Largest tangential shift of a tip centre relative to the part, over its tip radius."""
+def slide(model: ContactModel, t, R) -> float:
+    """Largest tangential shift of a tip centre relative to the part, over its tip radius.
+
+    Parameters
+    ----------
+    model : ContactModel
+    t : (3,) float, m
+        Translation of the part's pose.
+    R : (3, 3) float
+        Rotation of the part's pose.
+
+    Returns
+    -------
+    float, 1
+    """
     g = model.grasp
-    y = g.origin + (model.centres - g.origin - sol.t) @ sol.R
+    y = g.origin + (model.centres - g.origin - t) @ R
     e = y - model.centres
     e = e - _dot(e, g.normals)[:, None] * g.normals
     return float(np.max(np.sqrt(_dot(e, e)) / model.radii))
@@ -468,8 +566,19 @@ class Solution:
 
 
 def rotation_matrix(theta):
-    """exp(θ^) by Rodrigues' formula (docs/theory.md §1): θ (3,) rad -> (3, 3); series below 1e-8
-    rad, where the closed form's 1 − cos θ loses all digits."""
+    """exp(θ^) by Rodrigues' formula (docs/theory.md §1).
+
+    A series is used below 1e-8 rad, where the closed form's 1 − cos θ loses all digits.
+
+    Parameters
+    ----------
+    theta : (3,) float, rad
+        Rotation vector.
+
+    Returns
+    -------
+    (3, 3) float
+    """
     theta = np.asarray(theta, dtype=float)
     a2 = float(theta @ theta)
     K = skew(theta)
@@ -477,10 +586,6 @@ def rotation_matrix(theta):
         return np.eye(3) + K + 0.5 * K @ K
     a = math.sqrt(a2)
     return np.eye(3) + (math.sin(a) / a) * K + ((1 - math.cos(a)) / a2) * (K @ K)
-
-
-def _scale(v, length):
-    return np.concatenate([v[..., :3], v[..., 3:] / length], axis=-1)
 
 
 def _state(model, t, R, F, p, torque, tip_shift=None):
@@ -510,23 +615,42 @@ def _step_pose(t, R, step):
 
 def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=None,
                       atol=None) -> Solution:
-    """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) for forces F (k, 3) N at material points p (k, 3) m and a
-    torque (3,) N·m (docs/theory.md §11), by Newton with backtracking on ‖residual‖.
+    """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) under a load, by Newton with backtracking (§11).
 
     The Jacobian is the tangent stiffness (:func:`_tangent`; exact at q = 0, so convergence is
     quadratic near the preload and fast beyond). Converged when the residual, with torques over
-    the length ℓ, is at most RTOL of the load's norm (or ``atol``, N, for no load), and never
-    below the round-off floor ``model.noise``.
+    the length ℓ, is at most ``tol.load_rtol`` of the load's norm (or ``atol``, N, for no load),
+    and never below the round-off floor ``model.noise``.
+
+    Parameters
+    ----------
+    model : ContactModel
+    F : (k, 3) float, N
+        Forces ...
+    p : (k, 3) float, m
+        ... at these material points.
+    torque : (3,) float, N·m
+    start : Solution, optional
+        Warm start (default the preload pose).
+    tip_shift : (m,) float, m, optional
+        Tip position errors along the normals.
+    atol : float, N, optional
+        Absolute residual target when there is no load.
+
+    Returns
+    -------
+    Solution
+        ``converged`` False when the part escapes or the solve stagnates.
     """
     ell = model.length
     t, R = (np.zeros(3), np.eye(3)) if start is None else (start.t.copy(), start.R.copy())
     F = np.asarray(F, float).reshape(-1, 3)
     p = np.asarray(p, float).reshape(-1, 3)
     torque = np.asarray(torque, float)
-    load_norm = np.linalg.norm(_scale(np.concatenate([F.sum(0), torque]), ell))
-    target = max(RTOL * load_norm, atol or 0.0, model.noise)
+    load_norm = np.linalg.norm(scaled_wrench(np.concatenate([F.sum(0), torque]), ell))
+    target = max(tol.load_rtol * load_norm, atol or 0.0, model.noise)
     st = _state(model, t, R, F, p, torque, tip_shift)
-    norm = np.linalg.norm(_scale(st[0], ell))
+    norm = np.linalg.norm(scaled_wrench(st[0], ell))
     it = slow = 0
     while norm > target and it < MAX_ITERATIONS:
         it += 1
@@ -541,7 +665,7 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
         for _ in range(LINE_SEARCH_HALVINGS):
             t1, R1 = _step_pose(t, R, lam * step)
             st1 = _state(model, t1, R1, F, p, torque, tip_shift)
-            n1 = np.linalg.norm(_scale(st1[0], ell))
+            n1 = np.linalg.norm(scaled_wrench(st1[0], ell))
             if n1 < norm:
                 accepted = True
                 break
@@ -550,37 +674,55 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
             break
         slow = slow + 1 if n1 > (1 - STAGNATION) * norm or lam < SHORT_STEP else 0
         t, R, st, norm = t1, R1, st1, n1
-        if slow >= 5 or slide(model, Solution(t, R, None, None, 0.0, 0, False)) \
+        if slow >= 5 or slide(model, t, R) \
                 > 10 * SLIDE_LIMIT:
             break                          # creeping, or escaping along a free motion
     rel = norm / load_norm if load_norm > 0 else norm
     sol = Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= target))
-    if sol.converged and slide(model, sol) > SLIDE_LIMIT:   # escaped: not held
+    if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:   # escaped: not held
         sol = Solution(t, R, st[1], st[3], float(rel), it, False)
     return sol
 
 
 def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solution, lam0):
-    """The load multiplier λ at which contact j's overlap is ``delta_target`` (0: it lifts
-    off; δ_lim: it reaches its stress limit) in equilibrium under λ·(F, torque).
+    """The load multiplier λ at which contact j's overlap is ``delta_target`` (§11).
 
+    (0: it lifts off; δ_lim: it reaches its stress limit) in equilibrium under λ·(F, torque).
     Newton on the bordered system [Σ f ∇δ − λ w(q) = 0, δ_j(q) = δ_target] (unknowns q, λ)
     with backtracking; the bordered Jacobian [[J − λ L, −w], [∇δ_jᵀ, 0]] stays regular where
     the contact's own stiffness vanishes (f′ → 0 at lift-off), unlike a bracket on δ_j(λ),
-    whose value is ill-determined there. Returns (Solution, λ), Solution.converged False when
-    it fails.
+    whose value is ill-determined there.
+
+    Parameters
+    ----------
+    model : ContactModel
+    F, p, torque
+        The unit load, as in :func:`solve_equilibrium`.
+    j : int
+        The contact.
+    delta_target : float, m
+    start : Solution
+        Warm start.
+    lam0 : float
+        Initial multiplier.
+
+    Returns
+    -------
+    solution : Solution
+        ``converged`` False when it fails.
+    lam : float
     """
     ell = model.length
     F = np.asarray(F, float).reshape(-1, 3)
     p = np.asarray(p, float).reshape(-1, 3)
     torque = np.asarray(torque, float)
-    unit = np.linalg.norm(_scale(np.concatenate([F.sum(0), torque]), ell))
+    unit = np.linalg.norm(scaled_wrench(np.concatenate([F.sum(0), torque]), ell))
     ds = float(np.max(model.delta0))                        # overlap scale of the constraint
     t, R, lam = start.t.copy(), start.R.copy(), float(lam0)
 
     def merit(st, lam):
         r, delta = st[0] + (1 - lam) * st[5], st[1]        # st at unit load: r = Σfg − w
-        e = _scale(r, ell) / unit
+        e = scaled_wrench(r, ell) / unit
         c = (delta[j] - delta_target) / ds
         return float(np.sqrt(e @ e + c * c)), r
 
@@ -588,9 +730,9 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
     norm, r = merit(st, lam)
     it, ok, slow = 0, False, 0
     while it < MAX_ITERATIONS:
-        rn = np.linalg.norm(_scale(r, ell))
-        if rn <= max(RTOL * lam * unit, model.noise) \
-                and abs(st[1][j] - delta_target) <= RTOL * ds:
+        rn = np.linalg.norm(scaled_wrench(r, ell))
+        if rn <= max(tol.load_rtol * lam * unit, model.noise) \
+                and abs(st[1][j] - delta_target) <= tol.load_rtol * ds:
             ok = True
             break
         it += 1
@@ -623,9 +765,9 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
         if slow >= 5:
             break
     f = model.law.force(st[1])
-    res = float(np.linalg.norm(_scale(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
+    res = float(np.linalg.norm(scaled_wrench(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
     sol = Solution(t, R, st[1], f, res, it, ok and lam > 0)
-    if sol.converged and slide(model, sol) > SLIDE_LIMIT:
+    if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:
         sol = Solution(t, R, st[1], f, res, it, False)
     return sol, lam
 
@@ -635,25 +777,59 @@ def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solut
 # --------------------------------------------------------------------------------------------
 
 def point_displacement(sol: Solution, ref: Solution, origin, x):
-    """Exact displacement of material points x (k, 3) m from pose ``ref`` to ``sol``: (k, 3) m."""
+    """Exact displacement of material points from pose ``ref`` to ``sol``.
+
+    Parameters
+    ----------
+    sol, ref : Solution
+    origin : (3,) float, m
+    x : (k, 3) float, m
+
+    Returns
+    -------
+    (k, 3) float, m
+    """
     x = np.asarray(x, float).reshape(-1, 3) - origin
     return (sol.t - ref.t) + x @ (sol.R - ref.R).T
 
 
 def twist_between(sol: Solution, ref: Solution):
-    """The displacement from ``ref`` to ``sol`` as (t, θ): translation of the origin m and
-    rotation vector rad (6,)."""
+    """The displacement from ``ref`` to ``sol`` as (t, θ).
+
+    Parameters
+    ----------
+    sol, ref : Solution
+
+    Returns
+    -------
+    (6,) float
+        Translation of the origin (m) and rotation vector (rad).
+    """
     rot = Rotation.from_matrix(sol.R @ ref.R.T).as_rotvec()
     return np.concatenate([sol.t - ref.t, rot])
 
 
 def linear_displacement(K, w, origin, x, stable=True):
-    """The linear model (docs/theory.md §11): q = K⁻¹ w (6,), and point displacements
-    u = t + θ × (x − o) (k, 3) m at points x (k, 3).
+    """The linear model (docs/theory.md §11): q = K⁻¹ w and u = t + θ × (x − o).
 
     For a singular K (``stable`` False: a motion without stiffness) the least-squares q
     restricted to the stiff motions is returned when the load does not push along the free
-    motion (‖K q − w‖ <= RTOL ‖w‖); otherwise (None, None): the linear model has no answer.
+    motion (‖K q − w‖ <= tol.load_rtol ‖w‖); otherwise (None, None): the linear model has no
+    answer.
+
+    Parameters
+    ----------
+    K : (6, 6) float
+    w : (6,) float, N, N·m
+    origin : (3,) float, m
+    x : (k, 3) float, m
+    stable : bool
+
+    Returns
+    -------
+    q : (6,) float or None
+        m, rad.
+    u : (k, 3) float, m, or None
     """
     K = np.asarray(K, float)
     w = np.asarray(w, float)
@@ -663,7 +839,7 @@ def linear_displacement(K, w, origin, x, stable=True):
         # 1e-12 of the largest eigenvalue: the free motion's eigenvalue is round-off (~1e-17
         # relative); a real stiffness is far above
         q = np.linalg.lstsq(K, w, rcond=1e-12)[0]
-        if np.linalg.norm(K @ q - w) > RTOL * np.linalg.norm(w):
+        if np.linalg.norm(K @ q - w) > tol.load_rtol * np.linalg.norm(w):
             return None, None
     x = np.asarray(x, float).reshape(-1, 3) - origin
     return q, q[:3] + np.cross(q[3:], x)
@@ -719,7 +895,7 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
 
     Bracketed from the solution at λ = 1 by linear extrapolation of the overlaps, aimed
     ``OVERSHOOT`` past the predicted event (re-predicted after every safe solve), each solve
-    warm-started from the last safe one; then brentq to MULTIPLIER_RTOL in the narrow bracket.
+    warm-started from the last safe one; then brentq to tol.multiplier_rtol in the narrow bracket.
     ``solve(lam, start) -> Solution``.
     """
     def value(s):
@@ -735,7 +911,7 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
         while hi is None:
             if lo >= MULTIPLIER_MAX:
                 return None
-            lam = float(np.clip(lam, (1 + 10 * MULTIPLIER_RTOL) * lo, MULTIPLIER_MAX))
+            lam = float(np.clip(lam, (1 + 10 * tol.multiplier_rtol) * lo, MULTIPLIER_MAX))
             s = solve(lam, s_lo)
             if which == "stress" and not s.converged:
                 return None        # the part escapes before any contact reaches its limit
@@ -745,10 +921,11 @@ def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, 
             else:
                 hi = lam
     start = s_lo
-    if lo == 0.0 and value(solve(TINY_MULTIPLIER * hi, ref)) <= 0:
+    assert hi is not None      # the bracketing loop ends only with the bracket closed
+    if lo == 0.0 and value(solve(tol.tiny_multiplier * hi, ref)) <= 0:
         return 0.0          # not even a millionth of the load is held (a free motion)
     return float(brentq(lambda lam: value(solve(lam, start) if lam > 0 else ref), lo, hi,
-                        rtol=MULTIPLIER_RTOL, xtol=TINY_MULTIPLIER * hi))
+                        rtol=tol.multiplier_rtol, xtol=tol.tiny_multiplier * hi))
 
 
 def _predict_each(model, sol: Solution, lam, which, d_limit):
@@ -762,16 +939,32 @@ def _predict_each(model, sol: Solution, lam, which, d_limit):
 
 def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None,
                     load=None):
-    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` ("lift": some overlap
-    reaches 0, or the part escapes; "stress": some force reaches its limit, i.e. its overlap
-    reaches δ_lim, while the part is held) happens, or None (not below 1e3; for "stress" also
-    when the part is not held at the full load or escapes first).
+    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` happens, or None.
 
-    The contact predicted first by linear extrapolation of the overlaps at λ = 1 is solved for
-    with the bordered Newton system of :func:`solve_event`; if another contact is past its
-    event there, it becomes the candidate (at most m switches). Where that fails (no
-    equilibrium on the way, or no contact approaching its event) the bracketing search of
-    :func:`_bracket_multiplier` decides. ``load`` = (F, p, torque) of the unit case.
+    "lift": some overlap reaches 0, or the part escapes; "stress": some force reaches its limit,
+    i.e. its overlap reaches δ_lim, while the part is held. None: not below 1e3; for "stress"
+    also when the part is not held at the full load or escapes first. The contact predicted
+    first by linear extrapolation of the overlaps at λ = 1 is solved for with the bordered
+    Newton system of :func:`solve_event`; if another contact is past its event there, it becomes
+    the candidate (at most m switches). Where that fails (no equilibrium on the way, or no
+    contact approaching its event) the bracketing search of :func:`_bracket_multiplier` decides.
+
+    Parameters
+    ----------
+    model : ContactModel
+    solve : callable
+        ``solve(lam, start) -> Solution`` under λ times the case.
+    ref, one : Solution
+        The unloaded pose and the solution at λ = 1.
+    which : {"lift", "stress"}
+    d_limit : (m,) float, m, optional
+        Stress-limited overlaps (for "stress").
+    load : tuple, optional
+        (F, p, torque) of the unit case.
+
+    Returns
+    -------
+    float or None
     """
     def value(s):
         return _margin_value(model, s, which, d_limit)
@@ -799,7 +992,7 @@ def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_li
             else:
                 over = (sol.delta - d_limit) / d_limit
             over[j] = -np.inf
-            if np.max(over) <= 10 * RTOL:           # no other contact is past its event
+            if np.max(over) <= 10 * tol.load_rtol:           # no other contact is past its event
                 if start[1] == 1.0 and lam < 1.0 or start[1] == 0.0 and lam > 1.0:
                     break                            # inconsistent with λ = 1: let brackets decide
                 return None if lam > MULTIPLIER_MAX else float(lam)
@@ -809,10 +1002,29 @@ def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_li
 
 def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solution,
                  f_limit=None, stable=True) -> CaseResult:
-    """Solve one case at multiplier 1 and find its lift-off and stress multipliers
-    (:func:`find_multiplier`; p_max grows monotonically with f at fixed geometry, Eq. 3–4, so
-    "some f_i reaches its force limit" is the stress event). ``stable``: K is positive definite
-    (else the linear model has no answer and its fields are None).
+    """Solve one case at multiplier 1 and find its lift-off and stress multipliers.
+
+    p_max grows monotonically with f at fixed geometry (Eq. 3–4), so "some f_i reaches its force
+    limit" is the stress event (:func:`find_multiplier`).
+
+    Parameters
+    ----------
+    model : ContactModel
+    K : (6, 6) float
+        The stiffness at the preload.
+    case : LoadCase
+    points : dict
+        name -> (3,) m points whose displacements are reported.
+    ref : Solution
+        The unloaded pose.
+    f_limit : (m,) float, N, optional
+        Stress-limited forces (without: no stress multiplier or ratios).
+    stable : bool
+        K is positive definite (else the linear model has no answer and its fields are None).
+
+    Returns
+    -------
+    CaseResult
     """
     g = model.grasp
     F, p = _point_loads(case, g)
@@ -861,22 +1073,40 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
 
 
 def reference_pose(model: ContactModel) -> Solution:
-    """The unloaded equilibrium (the preload may be off equilibrium by the preload solver's
-    ~1e-8): displacements are reported from it."""
+    """The unloaded equilibrium, from which displacements are reported.
+
+    The preload may be off equilibrium by the preload solver's ~1e-8.
+
+    Parameters
+    ----------
+    model : ContactModel
+
+    Returns
+    -------
+    Solution
+    """
     f0 = model.law.force(model.delta0)
     return solve_equilibrium(model, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(3),
                              atol=1e-10 * float(np.sum(f0)))
 
 
 def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor: float = 1.5):
-    """Each contact's force limit (m,) N, or None when a body's yield strength is unknown.
+    """Each contact's force limit, the ONE place the load analysis gets its force limits.
 
-    The ONE place the load analysis gets its force limits: first yield of either body divided by
-    the safety factor, or Hertz validity (a <= 0.1 r) where that is lower (docs/theory.md §6b),
-    via :func:`hertzfix.limits.force_limits`.
+    First yield of either body divided by the safety factor, or Hertz validity (a <= 0.1 r) where
+    that is lower (docs/theory.md §6b), via :func:`hertzfix.limits.force_limits`.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    criterion : {"tresca", "von-mises"}
+    safety_factor : float
+
+    Returns
+    -------
+    (m,) float, N, or None
+        None when a body's yield strength is unknown.
     """
-    from .limits import force_limits
-
     f_max, *_, lim = force_limits(grasp, criterion, safety_factor, need_stress=False)
     if not np.all(np.isfinite(lim.force_limit)):
         return None
@@ -884,10 +1114,21 @@ def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor:
 
 
 def analyze_loads(grasp: Grasp, analysis: Analysis, loads: Loads, f_limit=None):
-    """Every case of ``loads`` on the preloaded grasp: list of :class:`CaseResult`.
+    """Every case of ``loads`` on the preloaded grasp (docs/theory.md §11).
 
-    f_limit : (m,) N or None — each contact's stress-limited force (the stress multiplier and
-    ratios are None without it).
+    Parameters
+    ----------
+    grasp : Grasp
+    analysis : Analysis
+        Of ``grasp``.
+    loads : Loads
+    f_limit : (m,) float, N, optional
+        Each contact's stress-limited force (without it the stress multiplier and ratios are
+        None).
+
+    Returns
+    -------
+    list of CaseResult
     """
     model = contact_model(grasp, analysis)
     ref = reference_pose(model)
@@ -900,7 +1141,16 @@ def _lst(x):
 
 
 def loads_to_dict(results) -> list:
-    """The analysis JSON's ``loads`` list (interfaces section D)."""
+    """The analysis JSON's ``loads`` list (docs/formats.md).
+
+    Parameters
+    ----------
+    results : list of CaseResult
+
+    Returns
+    -------
+    list of dict
+    """
     return [{
         "name": r.name, "wrench": _lst(r.wrench), "displacement": _lst(r.displacement),
         "points": {k: _lst(v) for k, v in r.points.items()},

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .frames import inverse_scale_diagonal
 from .surface import skew
+from .tol import tol
 
 __all__ = ["pose_sensitivity", "point_sensitivity", "rss_error", "worst_error",
            "LocatingReport", "locating_report", "locating_to_dict", "MICRON", "EXACT_WORST_MAX"]
@@ -25,39 +27,85 @@ MICRON = 1e-6
 #: enumerating its 2^(m−1) vertex pairs (a convex function's maximum over a box is at a vertex);
 #: beyond, the triangle-inequality bound Σ_i |B_i| is reported (and flagged).
 EXACT_WORST_MAX = 20
-#: Relative singular-value threshold for the rank of the scaled wrench matrix: below 1e-9 σ_max
-#: a direction is unrestrained to first order (the inputs carry ~1e-12 relative round-off).
-RANK_REL = 1e-9
 
 
 def pose_sensitivity(K, gradients, stiffness):
-    """dq/dε = −K⁻¹ Gᵀ diag(f′) (docs/theory.md §11): (6, m), (m, rad) per m of tip error.
+    """Pose sensitivity to tip position errors, dq/dε = −K⁻¹ Gᵀ diag(f′) (docs/theory.md §11).
 
-    K : (6, 6) N/m | N | N·m/rad (Eq. 10);  gradients : (m, 6) ∇δ_i (Eq. 9);
-    stiffness : (m,) f′_i N/m.
+    Parameters
+    ----------
+    K : (6, 6) float
+        Stiffness, N/m | N | N·m/rad blocks (Eq. 10).
+    gradients : (m, 6) float
+        ∇δ_i (Eq. 9).
+    stiffness : (m,) float, N/m
+        f′_i.
+
+    Returns
+    -------
+    S : (6, m) float
+        (m, rad) of pose per m of tip error.
     """
     G = np.asarray(gradients, float)
     return -np.linalg.solve(np.asarray(K, float), G.T * np.asarray(stiffness, float))
 
 
 def point_sensitivity(S, origin, x):
-    """du/dε at material point x (3,) m for the pose sensitivity S (6, m): (3, m), m per m.
+    """Sensitivity du/dε of the displacement of a material point (docs/theory.md §11).
 
-    u = t + θ × (x − o) = [I, −(x − o)^] q (docs/theory.md §11).
+    u = t + θ × (x − o) = [I, −(x − o)^] q.
+
+    Parameters
+    ----------
+    S : (6, m) float
+        From :func:`pose_sensitivity`.
+    origin : (3,) float, m
+        The twists' reference point o.
+    x : (3,) float, m
+        The material point.
+
+    Returns
+    -------
+    B : (3, m) float
+        m per m of tip error.
     """
     A = np.hstack([np.eye(3), -skew(np.asarray(x, float) - origin)])
     return A @ S
 
 
 def rss_error(B, eps=MICRON):
-    """RSS displacement sqrt(E|u|²) for independent errors of standard size eps on every contact:
-    ‖B‖_F eps, m. B : (3, m)."""
+    """RSS displacement sqrt(E|u|²) = ‖B‖_F eps for independent tip errors of standard size eps.
+
+    Parameters
+    ----------
+    B : (3, m) float
+        From :func:`point_sensitivity`.
+    eps : float, m
+        Standard size of each contact's error (default 1 µm).
+
+    Returns
+    -------
+    float, m
+    """
     return float(np.linalg.norm(B) * eps)
 
 
 def worst_error(B, eps=MICRON):
-    """max |B ε| over |ε_i| <= eps: (value m, exact flag). Exact by vertex enumeration up to
-    EXACT_WORST_MAX contacts, else the bound eps Σ_i |B_i|."""
+    """Worst displacement max |B ε| over |ε_i| <= eps.
+
+    Exact by vertex enumeration up to EXACT_WORST_MAX contacts, else the bound eps Σ_i |B_i|.
+
+    Parameters
+    ----------
+    B : (3, m) float
+    eps : float, m
+
+    Returns
+    -------
+    value : float, m
+    exact : bool
+        Whether ``value`` is the maximum (else an upper bound).
+    """
     B = np.asarray(B, float)
     m = B.shape[1]
     if m == 0:
@@ -80,16 +128,30 @@ def worst_error(B, eps=MICRON):
 @dataclass(frozen=True)
 class LocatingReport:
     """points: name -> (rss m, worst m, worst exact) for 1 µm errors; sensitivity (6, m) dq/dε;
-    rank and condition number of the scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ]."""
+    rank and condition number of the scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ] (None when it
+    is rank-deficient)."""
 
     points: dict
     sensitivity: np.ndarray
     rank: int
-    condition_number: float
+    condition_number: float | None
 
 
 def locating_report(grasp, analysis, points: dict) -> LocatingReport:
-    """Locating errors at the named points (and the centre of mass when known)."""
+    """Locating errors at the named points and the centre of mass when known (§11).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    analysis : Analysis
+        Of ``grasp``.
+    points : dict
+        name -> (3,) m material points.
+
+    Returns
+    -------
+    LocatingReport
+    """
     G = np.array([c.gradient for c in analysis.contacts])
     fp = np.array([c.stiffness for c in analysis.contacts])
     S = pose_sensitivity(analysis.K, G, fp)
@@ -101,15 +163,24 @@ def locating_report(grasp, analysis, points: dict) -> LocatingReport:
         B = point_sensitivity(S, grasp.origin, x)
         worst, exact = worst_error(B)
         out[name] = (rss_error(B), worst, exact)
-    Gs = np.concatenate([G[:, :3], G[:, 3:] / analysis.length], axis=1)
+    Gs = G * inverse_scale_diagonal(analysis.length, G.shape[1])
     sv = np.linalg.svd(Gs, compute_uv=False)
-    rank = int(np.sum(sv > RANK_REL * sv[0])) if len(sv) else 0
-    cond = float(sv[0] / sv[-1]) if len(sv) == 6 and sv[-1] > RANK_REL * sv[0] else None
+    rank = int(np.sum(sv > tol.rank_rel * sv[0])) if len(sv) else 0
+    cond = float(sv[0] / sv[-1]) if len(sv) == 6 and sv[-1] > tol.rank_rel * sv[0] else None
     return LocatingReport(out, S, rank, cond)
 
 
 def locating_to_dict(rep: LocatingReport) -> dict:
-    """The analysis JSON's ``locating`` object (interfaces section D)."""
+    """The analysis JSON's ``locating`` object (docs/formats.md).
+
+    Parameters
+    ----------
+    rep : LocatingReport
+
+    Returns
+    -------
+    dict
+    """
     return {"points": {k: {"rss_per_um": r, "worst_per_um": w, "worst_exact": e}
                        for k, (r, w, e) in rep.points.items()},
             "rank": rep.rank, "condition_number": rep.condition_number,

@@ -60,6 +60,24 @@ class Material:
                 raise InvalidMaterial(f"material {self.name!r}: {field} must be a positive number, "
                                       f"got {value!r}")
 
+    def to_dict(self) -> dict:
+        """The material as the grasp format writes it (read back by :func:`parse_material`).
+
+        Returns
+        -------
+        dict
+            ``{"material": name}`` for a named material; else ``E`` (Pa) and ``nu`` with
+            ``density`` (kg/m^3) and ``yield_strength`` (Pa) where they are known.
+        """
+        if self.name != "custom":
+            return {"material": self.name}
+        out = {"E": self.E, "nu": self.nu}
+        if math.isfinite(self.density):
+            out["density"] = self.density
+        if math.isfinite(self.yield_strength):
+            out["yield_strength"] = self.yield_strength
+        return out
+
     @property
     def compliance(self) -> float:
         """(1 − ν²)/E, 1/Pa: one body's share of 1/E* (docs/theory.md §6)."""
@@ -156,7 +174,22 @@ _OLD_MESSAGE = ("'{key}' (an allowable stress) is no longer used: give the mater
 
 
 def get_material(name: str) -> Material:
-    """Look a named material up, case-insensitively (spaces and underscores count as '-')."""
+    """Look a named material up, case-insensitively (spaces and underscores count as '-').
+
+    Parameters
+    ----------
+    name : str
+        A name of :data:`MATERIALS` or an alias (e.g. "aluminium", "52100").
+
+    Returns
+    -------
+    Material
+
+    Raises
+    ------
+    InvalidMaterial
+        Unknown name, listing the known ones.
+    """
     if not isinstance(name, str):
         raise InvalidMaterial(f"material name must be a string, got {name!r}")
     key = re.sub(r"[\s_]+", "-", name.strip().lower())
@@ -168,10 +201,23 @@ def get_material(name: str) -> Material:
 
 
 def parse_material(spec) -> Material:
-    """A Material from a name, a ``E=..,nu=..,density=..,yield=..`` spec, a dict or a Material.
+    """A Material from a name, an ``E=..,nu=..,density=..,yield=..`` spec, a dict or a Material.
 
-    Dict keys follow the grasp format: ``material`` (a name) or ``E``, ``nu``, ``density``,
-    ``yield_strength``. The old ``allowable``/``allowable_stress`` are refused with a message.
+    Parameters
+    ----------
+    spec : str, dict or Material
+        Dict keys follow the grasp format: ``material`` (a name) or ``E`` (Pa), ``nu``,
+        ``density`` (kg/m^3), ``yield_strength`` (Pa). The old ``allowable``/``allowable_stress``
+        are refused with a message saying what to give instead.
+
+    Returns
+    -------
+    Material
+
+    Raises
+    ------
+    InvalidMaterial
+        One line naming the field or spec part that is wrong.
     """
     if isinstance(spec, Material):
         return spec
@@ -219,7 +265,16 @@ def parse_material(spec) -> Material:
 
 
 def effective_modulus(a: Material, b: Material) -> float:
-    """E* of a pair, Pa: 1/E* = (1 − ν_A²)/E_A + (1 − ν_B²)/E_B (docs/theory.md §6)."""
+    """E* of a pair: 1/E* = (1 − ν_A²)/E_A + (1 − ν_B²)/E_B (docs/theory.md §6).
+
+    Parameters
+    ----------
+    a, b : Material
+
+    Returns
+    -------
+    float, Pa
+    """
     return 1.0 / (a.compliance + b.compliance)
 
 

@@ -17,6 +17,7 @@ import struct
 import weakref
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -162,8 +163,9 @@ class Candidates:
 
     def select(self, mask) -> Candidates:
         """The candidates where ``mask`` (n,) bool is True (or at integer indices ``mask``)."""
-        return Candidates(**{f.name: None if getattr(self, f.name) is None
-                             else getattr(self, f.name)[mask] for f in fields(self)})
+        picked: dict[str, Any] = {f.name: None if getattr(self, f.name) is None
+                                  else getattr(self, f.name)[mask] for f in fields(self)}
+        return Candidates(**picked)
 
 
 @dataclass(frozen=True)
@@ -564,7 +566,8 @@ def _fill_small_holes(mesh: trimesh.Trimesh, max_edges: int = 4) -> None:
     nxt = dict(zip(boundary[:, 1].tolist(), boundary[:, 0].tolist(), strict=True))
     if len(nxt) != len(boundary):
         return  # a vertex with two boundary loops through it: not a simple hole
-    new, seen = [], set()
+    new: list[list[int]] = []
+    seen: set[int] = set()
     for start in nxt:
         if start in seen:
             continue
@@ -590,7 +593,7 @@ def part_geometry(part: Part, sharp_angle: float | None = None):
 
     geo = part.geometry
     want = SHARP_ANGLE if sharp_angle is None else float(sharp_angle)
-    if geo is not None and (getattr(geo, "kind", None) != "mesh" or sharp_angle is None
+    if geo is not None and (not isinstance(geo, MeshGeometry) or sharp_angle is None
                             or abs(geo.sharp_angle - want) < 1e-12):
         return geo
     geo = MeshGeometry(part.mesh, want)

@@ -214,13 +214,13 @@ def fit_torus(x: np.ndarray, face_normals: np.ndarray, face_areas: np.ndarray) -
     zc = 1.0 - (i + 0.5) / 30.0
     rc = np.sqrt(1.0 - zc * zc)
     dirs += list(np.column_stack([rc * np.cos(golden * i), rc * np.sin(golden * i), zc]))
-    best = None
+    best_err, row = math.inf, None
     for a in dirs:
-        row = _torus_given_axis(y, np.asarray(a) / np.linalg.norm(a))
-        err = float(np.sqrt(np.mean(_torus_distance(y, row) ** 2)))
-        if best is None or err < best[0]:
-            best = (err, row)
-    row = best[1]
+        trial = _torus_given_axis(y, np.asarray(a) / np.linalg.norm(a))
+        err = float(np.sqrt(np.mean(_torus_distance(y, trial) ** 2)))
+        if row is None or err < best_err:
+            best_err, row = err, trial
+    assert row is not None
     q0 = np.concatenate([row[1:7], row[7:8], row[9:11]])
 
     def unpack(q):
@@ -317,13 +317,14 @@ def fit_surface(x: np.ndarray, face_normals: np.ndarray, face_areas: np.ndarray,
         if res is not None:
             return (orient(row, centroids, face_normals, face_areas) if centroids is not None
                     else row), res
-    passing = []
+    rows: list[np.ndarray] = []
     if SPHERE in kinds and len(x) >= 7:
-        passing.append(fit_sphere(x))
+        rows.append(fit_sphere(x))
     if (CYLINDER in kinds or CONE in kinds) and len(x) >= 8:
-        passing += [r for r in fit_cone(x, face_normals, face_areas, tolerance, polish)
-                    if int(r[0]) in kinds]
-    passing = [(r, res) for r in passing if (res := ok(r)) is not None]
+        rows += [r for r in fit_cone(x, face_normals, face_areas, tolerance, polish)
+                 if int(r[0]) in kinds]
+    passing: list[tuple[np.ndarray, float]] = [(r, res) for r in rows
+                                               if (res := ok(r)) is not None]
     if not passing and TORUS in kinds and len(x) >= _TORUS_MIN_POINTS:
         row = fit_torus(x, face_normals, face_areas)
         res = ok(row)
@@ -333,7 +334,7 @@ def fit_surface(x: np.ndarray, face_normals: np.ndarray, face_areas: np.ndarray,
         return None, float("inf")
     if centroids is None:
         return passing[0]
-    best = None
+    best: tuple[float, np.ndarray, float] | None = None
     if len(centroids) > _FIT_POINTS:     # the normal test on evenly spread facets
         pick = np.linspace(0, len(centroids) - 1, _FIT_POINTS).astype(np.int64)
         centroids, face_normals, face_areas = centroids[pick], face_normals[pick], face_areas[pick]
@@ -345,6 +346,7 @@ def fit_surface(x: np.ndarray, face_normals: np.ndarray, face_areas: np.ndarray,
         dev = float(np.sum(face_areas * np.arccos(cos)) / max(face_areas.sum(), 1e-300))
         if best is None or dev < best[0] - 1e-9:
             best = (dev, row, res)
+    assert best is not None
     return best[1], best[2]
 
 

@@ -198,7 +198,7 @@ class MeshGeometry:
         count = np.bincount(g, minlength=n_groups).astype(float)
         x = self._vertices[v]
         c = np.stack([np.bincount(g, x[:, i], n_groups) for i in range(3)], axis=1)
-        c /= np.maximum(count, 1.0)[:, None]
+        c = c / np.maximum(count, 1.0)[:, None]
         d = x - c[g]
         cov = np.empty((n_groups, 3, 3))
         for i in range(3):

@@ -24,6 +24,7 @@ analysis, and ``analysis.loads``. Absent keys drop their column or panel.
 from __future__ import annotations
 
 import base64
+import hashlib
 import html as _html
 import json
 import math
@@ -33,7 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from hertzfix.errors import HertzfixError, InvalidInput
-from hertzfix.io import write_bytes_atomic
+from hertzfix.files import write_bytes_atomic
+from hertzfix.surface import tangent_basis
+
+from .render import display_mesh
 
 __all__ = [
     "MAX_DISPLAY_FACES",
@@ -138,7 +142,7 @@ def arrow_segments(points, normals, forces, standoff, longest):
 
 def sphere_mesh(centre, radius, subdivisions=2):
     """Vertices (v, 3) and faces (f, 3) of an icosphere of ``radius`` m about ``centre`` (3,) m."""
-    import trimesh
+    import trimesh  # ~1 s: a page without a part mesh does not need it
 
     s = trimesh.creation.icosphere(subdivisions=subdivisions, radius=float(radius))
     return np.asarray(s.vertices) + np.asarray(centre, float), np.asarray(s.faces, np.int64)
@@ -149,8 +153,6 @@ def cone_mesh(apex, direction, length, radius, segments=16):
 
     apex : (3,) m; direction : (3,) unit vector from the base towards the apex; length, radius m.
     """
-    from hertzfix.surface import tangent_basis
-
     d = np.asarray(direction, float)
     d = d / np.linalg.norm(d)
     u, v = tangent_basis(d)
@@ -224,8 +226,10 @@ def best_so_far(trace) -> dict:
     is more than one label (the same curves as convergence.png). Entries without a finite
     quality are skipped.
     """
-    out, best = {}, {}
-    overall, top = ([], []), -math.inf
+    out: dict[str, tuple[list[float], list[float]]] = {}
+    best: dict[str, float] = {}
+    overall: tuple[list[float], list[float]] = ([], [])
+    top = -math.inf
     for ev in trace or []:
         q, t, label = ev.get("quality"), ev.get("t"), str(ev.get("label", ""))
         if q is None or t is None or not math.isfinite(q) or not math.isfinite(t):
@@ -302,7 +306,8 @@ def _contacts(plan) -> list[dict]:
         v = _get(plan, "verification", "contacts", i, default={}) or {}
         finger = c.get("finger", {})
         radius = _num(finger.get("radius")) if finger.get("shape") == "sphere" else None
-        ratios = a.get("stress_ratios") if isinstance(a.get("stress_ratios"), dict) else {}
+        sr = a.get("stress_ratios")
+        ratios = sr if isinstance(sr, dict) else {}
         rows.append({
             "point": np.asarray(c["point"], float), "normal": np.asarray(c["normal"], float),
             "radius": radius, "finger_shape": finger.get("shape", "?"),
@@ -386,8 +391,6 @@ def _scene(plan, mesh, max_faces):
     notes = [str(n) for n in plan.get("notes", []) or []]
     scene = {}
     if mesh is not None:
-        from .render import display_mesh
-
         faces_total = int(len(mesh.faces))
         v, f = display_mesh(mesh, max_faces)
         if len(f) < faces_total:
@@ -467,7 +470,8 @@ def _load_cases(plan, display_vertices, diag) -> list[dict]:
                            ("stress_multiplier", "stress limit at × ")):
             if _num(case.get(key)) is not None:
                 text.append(f"{label}{case[key]:.3g} of the load")
-        pts = case.get("points") if isinstance(case.get("points"), dict) else {}
+        cp = case.get("points")
+        pts = cp if isinstance(cp, dict) else {}
         for name, d in pts.items():
             if isinstance(d, list) and len(d) == 3 and all(_num(x) is not None for x in d):
                 text.append(f"{name}: {np.linalg.norm(d) * 1e6:.4g} µm")
@@ -706,9 +710,7 @@ def plan_mesh(grasp_file):
     ``grasp_file`` is a ``hertzfix.plan/1`` file whose part file is found (as recorded, or next
     to the plan) with the recorded sha256; otherwise None and a note saying why.
     """
-    import hashlib
-
-    from hertzfix.part import load_part
+    from hertzfix.part import load_part  # trimesh (~1 s): only analyze --html of a plan needs it
 
     try:
         plan = json.loads(Path(grasp_file).read_text(encoding="utf-8"))

@@ -1,42 +1,27 @@
-"""The JSON interchange formats (DESIGN.md) and atomic file writes.
-
-- ``hertzfix.grasp/1``: a grasp or fixture (input of ``hertzfix analyze``), SI units.
-- ``hertzfix.analysis/1``: its analysis (output of ``hertzfix analyze --json``).
+"""The ``hertzfix.grasp/1`` format: a grasp or fixture (input of ``hertzfix analyze``), SI units.
 
 Input is validated once here, at the boundary; every problem raises :class:`InvalidGrasp` with a
 message that names the contact and field, e.g. ``contact 3: normal must be a unit 3-vector, got
-[0, 0, 0]``.
+[0, 0, 0]``. The fields are described in docs/formats.md.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidGrasp, InvalidMaterial
-from .grasp import Analysis, Finger, Grasp, MassProperties
-from .materials import Material, parse_material
-from .surface import tangent_basis
-from .tol import tol
+from ..errors import InvalidGrasp, InvalidMaterial
+from ..grasp import Finger, Grasp, MassProperties
+from ..materials import parse_material
+from ..surface import tangent_basis
+from ..tol import tol
 
-__all__ = [
-    "GRASP_FORMAT",
-    "ANALYSIS_FORMAT",
-    "grasp_from_dict",
-    "grasp_to_dict",
-    "load_grasp",
-    "analysis_to_dict",
-    "write_json_atomic",
-    "write_bytes_atomic",
-]
+__all__ = ["GRASP_FORMAT", "grasp_from_dict", "grasp_to_dict", "load_grasp"]
 
 GRASP_FORMAT = "hertzfix.grasp/1"
-ANALYSIS_FORMAT = "hertzfix.analysis/1"
 
 
 def _fmt(value):
@@ -176,7 +161,8 @@ def _mass_properties(obj, where="mass_properties"):
     if not isinstance(rows, list) or len(rows) != 3:
         raise InvalidGrasp(f"{where}.inertia must be a 3x3 list, got {_fmt(rows)}")
     inertia = np.stack([_vector(r, 3, f"{where}.inertia[{i}]") for i, r in enumerate(rows)])
-    if not np.allclose(inertia, inertia.T, rtol=1e-9, atol=1e-12 * np.abs(inertia).max()):
+    if not np.allclose(inertia, inertia.T, rtol=tol.same_point_rel,
+                       atol=tol.same_point_rel * np.abs(inertia).max()):
         raise InvalidGrasp(f"{where}.inertia must be symmetric")
     if np.linalg.eigvalsh(inertia)[0] <= 0:
         raise InvalidGrasp(f"{where}.inertia must be positive definite")
@@ -184,10 +170,25 @@ def _mass_properties(obj, where="mass_properties"):
 
 
 def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
-    """Validate a ``hertzfix.grasp/1`` object and build a :class:`Grasp`.
+    """Validate a ``hertzfix.grasp/1`` object and build a :class:`~hertzfix.grasp.Grasp`.
 
-    require_preload : every contact must carry exactly one of ``overlap`` (m) / ``force`` (N);
-    when False (a preload program will choose the forces) they may be omitted.
+    Parameters
+    ----------
+    data : dict
+        The parsed JSON object (docs/formats.md), SI units.
+    require_preload : bool
+        True: every contact must carry exactly one of ``overlap`` (m) / ``force`` (N). False (a
+        preload program will choose the forces): they may be omitted.
+
+    Returns
+    -------
+    Grasp
+
+    Raises
+    ------
+    InvalidGrasp
+        One line naming the contact and the field, e.g. ``contact 3: normal must be a unit
+        3-vector, got [0, 0, 0]``.
     """
     if not isinstance(data, dict):
         raise InvalidGrasp(f"the grasp must be a JSON object, got {type(data).__name__}")
@@ -202,7 +203,13 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
     contacts = _require(data, "contacts", "grasp")
     if not isinstance(contacts, list) or not contacts:
         raise InvalidGrasp("contacts must be a non-empty list")
-    pts, nrm, ks, ds, fingers, ovl, frc = [], [], [], [], [], [], []
+    pts: list[np.ndarray] = []      # (3,) m each
+    nrm: list[np.ndarray] = []      # (3,) unit each
+    ks: list[np.ndarray] = []       # (2,) 1/m each
+    ds: list[np.ndarray] = []       # (2, 3) each
+    ovl: list[float] = []           # m, NaN where the force is given
+    frc: list[float] = []           # N, NaN where the overlap is given
+    fingers = []
     for i, c in enumerate(contacts):
         where = f"contact {i}"
         if not isinstance(c, dict):
@@ -227,10 +234,15 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
         if has_f and f <= 0:
             raise InvalidGrasp(f"{where}: force must be > 0 N, got {f} (an unloaded Hertz "
                                "contact has zero stiffness; leave the contact out instead)")
-        pts.append(p), nrm.append(n), ks.append(k), ds.append(d), ovl.append(o), frc.append(f)
-    pts, nrm = np.array(pts), np.array(nrm)
-    _check_pinched(pts, nrm)
-    return Grasp(pts, nrm, np.array(ks), np.array(ds), tuple(fingers),
+        pts.append(p)
+        nrm.append(n)
+        ks.append(k)
+        ds.append(d)
+        ovl.append(o)
+        frc.append(f)
+    points, normals = np.array(pts), np.array(nrm)
+    _check_pinched(points, normals)
+    return Grasp(points, normals, np.array(ks), np.array(ds), tuple(fingers),
                  part_material, np.array(ovl), np.array(frc), origin, mp)
 
 
@@ -240,10 +252,9 @@ def _check_pinched(points, normals):
     if len(points) < 2:
         return
     scale = max(float(np.ptp(points, axis=0).max()), 1e-3)
-    # same point within 1e-9 of the grasp's extent (JSON keeps ~16 digits; CAD ~1e-6)
     d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
     c = normals @ normals.T
-    bad = np.argwhere(np.triu((d < 1e-9 * scale) & (c < -0.5), 1))
+    bad = np.argwhere(np.triu((d < tol.same_point_rel * scale) & (c < -0.5), 1))
     if len(bad):
         i, j = bad[0]
         raise InvalidGrasp(f"contacts {i} and {j} are at the same point with opposite normals: "
@@ -251,8 +262,25 @@ def _check_pinched(points, normals):
 
 
 def load_grasp(path, require_preload: bool = True) -> Grasp:
-    """Read and validate a grasp file (or the grasp inside a ``hertzfix.plan/1`` file); errors
-    are prefixed with the file name."""
+    """Read and validate a grasp file, or the grasp inside a ``hertzfix.plan/1`` file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+    require_preload : bool
+        As in :func:`grasp_from_dict`.
+
+    Returns
+    -------
+    Grasp
+
+    Raises
+    ------
+    InvalidGrasp
+        The file is missing, unreadable, not JSON or not a valid grasp; the message starts with
+        the file name.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -273,28 +301,29 @@ def load_grasp(path, require_preload: bool = True) -> Grasp:
         raise InvalidGrasp(f"{path}: {exc}") from None
 
 
-def _material_dict(m: Material):
-    if m.name != "custom":
-        return {"material": m.name}
-    out = {"E": m.E, "nu": m.nu}
-    if math.isfinite(m.density):
-        out["density"] = m.density
-    if math.isfinite(m.yield_strength):
-        out["yield_strength"] = m.yield_strength
-    return out
-
 
 def grasp_to_dict(grasp: Grasp) -> dict:
-    """The ``hertzfix.grasp/1`` object of a grasp (round-trips through grasp_from_dict)."""
+    """The ``hertzfix.grasp/1`` object of a grasp; it round-trips through :func:`grasp_from_dict`.
+
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    dict
+        JSON-ready, SI units; a contact carries its ``force`` (N) if set, else its ``overlap``
+        (m), else neither.
+    """
     contacts = []
     for i in range(grasp.m):
         f = grasp.fingers[i]
-        fd = {"shape": f.shape, "material": _material_dict(f.material)}
+        fd: dict[str, object] = {"shape": f.shape, "material": f.material.to_dict()}
         if f.shape in ("sphere", "cylinder"):
             fd["radius"] = f.radius
-        if f.shape == "cylinder":
+        if f.shape == "cylinder" and f.axis is not None:
             fd["axis"] = list(f.axis)
-        if f.shape == "general":
+        if f.shape == "general" and f.curvatures is not None and f.directions is not None:
             fd["principal"] = list(f.curvatures)
             fd["directions"] = [list(d) for d in f.directions]
         for key in ("length", "depth_finger", "depth_part"):
@@ -310,89 +339,10 @@ def grasp_to_dict(grasp: Grasp) -> dict:
             c["overlap"] = float(grasp.overlaps[i])
         contacts.append(c)
     out = {"format": GRASP_FORMAT, "origin": grasp.origin.tolist(),
-           "part": _material_dict(grasp.part_material)}
+           "part": grasp.part_material.to_dict()}
     if grasp.mass_properties is not None:
         mp = grasp.mass_properties
         out["mass_properties"] = {"mass": mp.mass, "center_of_mass": mp.center_of_mass.tolist(),
                                   "inertia": mp.inertia.tolist()}
     out["contacts"] = contacts
     return out
-
-
-def analysis_to_dict(a: Analysis) -> dict:
-    """The ``hertzfix.analysis/1`` object (every field DESIGN.md lists)."""
-    quality = {"scaled_lambda_min": a.scaled_lambda_min, "length": a.length, "k0": a.k0}
-    if a.natural_frequencies is not None:
-        quality["natural_frequencies_hz"] = a.natural_frequencies.tolist()
-        quality["lowest_frequency_hz"] = float(a.natural_frequencies[0])
-    return {
-        "format": ANALYSIS_FORMAT,
-        "K": a.K.tolist(), "K_first_order": a.K_first_order.tolist(),
-        "K_second_order": a.K_second_order.tolist(), "K_scaled": a.K_scaled.tolist(),
-        "eigenvalues": a.eigenvalues.tolist(),
-        "stable_first_order": a.stable_first_order, "stable": a.stable,
-        "equilibrium_residual": a.equilibrium_residual.tolist(),
-        "equilibrium_relative": a.equilibrium_relative,
-        "quality": quality,
-        "second_order_indicators": {"psi_bar_norm": a.psi_bar_norm,
-                                    "destabilizing_lambda": a.destabilizing_lambda},
-        "contacts": [_contact_dict(c) for c in a.contacts],
-    }
-
-
-def _num(x):
-    """A float for JSON, None where it is unknown or infinite (e.g. r_rel1 of a line contact)."""
-    return float(x) if x is not None and math.isfinite(x) else None
-
-
-def _contact_dict(c) -> dict:
-    out = {
-        "overlap": c.overlap, "force": c.force, "stiffness": c.stiffness,
-        "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
-        "law": c.law, "r_rel": [_num(r) for r in c.r_rel], "eccentricity": c.eccentricity,
-        "semi_axes": list(c.semi_axes), "p_max": c.p_max,
-        # interfaces C: stress ratio to first yield / SF, null where a body's yield is unknown
-        "stress_ratio": _num(c.stress_ratio),
-        "stress_ratios": {"part": _num(c.stress_ratios[0]), "finger": _num(c.stress_ratios[1])},
-        "governing": c.governing, "criterion": c.criterion, "safety_factor": c.safety_factor,
-        "stress_factor": _num(c.stress_factor), "depth_of_max_m": _num(c.depth_of_max),
-        "force_limit": _num(c.force_limit), "force_limit_stress": _num(c.force_limit_stress),
-        "force_limit_validity": _num(c.force_limit_validity), "limit": c.limit,
-        "a_over_r": c.a_over_r, "valid": c.valid,
-        "a_over_r_rel2": c.a_over_r_rel2, "a_over_r_body": c.a_over_r_body,
-        "hertz_valid": c.hertz_valid,
-        "contact_type": c.contact_type,
-        "delta_L_finger": c.delta_L_finger, "delta_L_part": c.delta_L_part,
-    }
-    if c.line is not None:
-        out["line"] = dict(c.line)
-    return out
-
-
-def write_bytes_atomic(path, data: bytes) -> None:
-    """Write a file atomically: a temporary file in the same folder, fsync, then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        # mkstemp creates the file 0600; give it the mode a plain open() would (0666 & ~umask)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def write_json_atomic(path, obj) -> None:
-    """Write JSON atomically (NaN/inf are refused: a result with NaN in it is a bug)."""
-    text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
-    write_bytes_atomic(path, text.encode("utf-8"))

@@ -1,23 +1,22 @@
-"""Grasps and fixtures: contacts on a part, finger tips, materials, preloads — and their analysis.
+"""Analysis of a preloaded grasp: stiffness, contact mechanics, stability (docs/theory.md §2–10).
 
-A :class:`Grasp` holds row arrays for its m contacts (points (m, 3), normals (m, 3), ...), SI
-units, normals into the part, curvatures + where that body is convex (docs/theory.md §1, §3).
 :func:`analyze` evaluates the Hertzian stiffness matrix with its first- and second-order parts
 (Eq. 10), the contact mechanics of every contact (docs/theory.md §6) and the stability diagnostics
-(§8, §10).
+(§8, §10); :func:`hessians_at` gives the Hessians Ψ_i at given overlaps for the preload programs.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from . import hertz, limits
-from .errors import InvalidGrasp
-from .materials import Material
-from .quality import characteristic_length, natural_frequencies_about_com
-from .stiffness import (
+from .. import hertz, limits
+from ..errors import InvalidGrasp
+from ..frames import scaled_wrench
+from ..hertz.validity import HERTZ_VALID_RATIO, valid_radius
+from ..quality import characteristic_length, natural_frequencies_about_com
+from ..stiffness import (
     equilibrium_residual,
     is_positive_definite,
     overlap_gradient,
@@ -27,163 +26,18 @@ from .stiffness import (
     scaled_stiffness,
     stiffness_matrix,
 )
-from .surface import (
+from ..surface import (
     classify_contacts,
-    cylinder_weingarten,
     relative_curvature,
     shrunk_weingarten,
-    sphere_weingarten,
+    tangent_eigen,
     tangent_pseudo_inverse,
     weingarten,
 )
-from .tol import tol
+from ..tol import tol
+from .model import Grasp
 
-__all__ = ["Finger", "MassProperties", "Grasp", "ContactReport", "Analysis", "analyze",
-           "contact_type", "valid_radius"]
-
-#: Largest contact-ellipse semi-axis over the smaller relevant radius for which a contact is
-#: reported as Hertz-valid (docs/theory.md §6); see hertz.HERTZ_VALID_RATIO.
-HERTZ_VALID_RATIO = hertz.HERTZ_VALID_RATIO
-
-
-@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
-class Finger:
-    """A finger tip (or fixture locator) as a surface patch at its contact.
-
-    shape : "sphere" (``radius``, m), "cylinder" (``radius`` m, ``length`` m, ``axis`` (3,) unit
-    ⟂ the contact normal: a line contact on a flat or parallel cylindrical face) or "general"
-    (``curvatures`` (2,) 1/m, + convex, and ``directions`` (2, 3) unit, in the contact's tangent
-    plane; ``length`` m if it makes a line contact); ``material``. ``depth_finger``,
-    ``depth_part`` (m, optional): the reference depths ℓ_A, ℓ_B of the line law (Eq. 6).
-    """
-
-    shape: str
-    material: Material
-    radius: float | None = None
-    curvatures: tuple[float, float] | None = None
-    directions: tuple[tuple[float, ...], ...] | None = None
-    length: float | None = None
-    axis: tuple[float, float, float] | None = None
-    depth_finger: float | None = None
-    depth_part: float | None = None
-
-    def weingarten(self, normal):
-        """The tip's Weingarten map at a contact with normal ``normal`` (3,): (3, 3), 1/m."""
-        if self.shape == "sphere":
-            return sphere_weingarten(self.radius, normal)
-        if self.shape == "cylinder":
-            return cylinder_weingarten(self.radius, np.asarray(self.axis, float), normal)
-        return weingarten(np.asarray(self.curvatures, float), np.asarray(self.directions, float))
-
-
-@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
-class MassProperties:
-    """mass kg; center_of_mass (3,) m in the grasp frame; inertia (3, 3) kg·m² about the COM."""
-
-    mass: float
-    center_of_mass: np.ndarray
-    inertia: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
-class Grasp:
-    """m contacts on a part. Exactly one of ``overlaps`` / ``forces`` per contact is set (NaN in
-    the other), or neither when a preload program is to choose the forces.
-
-    points (m, 3) m; normals (m, 3) unit into the part; part_curvatures (m, 2) 1/m;
-    part_directions (m, 2, 3); fingers: m Finger; overlaps (m,) m; forces (m,) N;
-    origin (3,) m: reference point of twists and torques.
-    """
-
-    points: np.ndarray
-    normals: np.ndarray
-    part_curvatures: np.ndarray
-    part_directions: np.ndarray
-    fingers: tuple[Finger, ...]
-    part_material: Material
-    overlaps: np.ndarray
-    forces: np.ndarray
-    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    mass_properties: MassProperties | None = None
-
-    def __post_init__(self):
-        """Refuse a malformed grasp where it is made (one line naming the field): shapes, finite
-        geometry, unit normals, one finger per contact. Preload signs are checked by the file
-        reader (io); NaN marks an unset overlap or force."""
-        m = len(self.points) if np.ndim(self.points) == 2 else -1
-        if m == 0:
-            raise InvalidGrasp("a grasp needs at least one contact, got none")
-        shapes = {"points": (m, 3), "normals": (m, 3), "part_curvatures": (m, 2),
-                  "part_directions": (m, 2, 3), "overlaps": (m,), "forces": (m,), "origin": (3,)}
-        for name, shape in shapes.items():
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != shape:
-                raise InvalidGrasp(f"grasp.{name} must have shape {shape} for m = {m} contacts, "
-                                   f"got {value.shape}")
-            if name not in ("overlaps", "forces") and not np.all(np.isfinite(value)):
-                raise InvalidGrasp(f"grasp.{name} must be finite, got {value.tolist()}")
-        norms = np.linalg.norm(np.asarray(self.normals, dtype=float), axis=1)
-        bad = np.flatnonzero(np.abs(norms - 1.0) > tol.unit_norm)
-        if len(bad):
-            raise InvalidGrasp(f"contact {bad[0]}: normal must be a unit 3-vector, got "
-                               f"{np.asarray(self.normals)[bad[0]].tolist()} (norm "
-                               f"{norms[bad[0]]:.6g})")
-        if len(self.fingers) != m or not all(isinstance(f, Finger) for f in self.fingers):
-            raise InvalidGrasp(f"grasp.fingers must be {m} Finger objects, one per contact, got "
-                               f"{len(self.fingers)}")
-        if not isinstance(self.part_material, Material):
-            raise InvalidGrasp(f"grasp.part_material must be a Material, got "
-                               f"{type(self.part_material).__name__}")
-
-    @property
-    def m(self) -> int:
-        return len(self.points)
-
-    def with_forces(self, forces) -> Grasp:
-        """The same grasp preloaded with the given forces (m,) N."""
-        forces = np.asarray(forces, dtype=float)
-        return Grasp(self.points, self.normals, self.part_curvatures, self.part_directions,
-                     self.fingers, self.part_material, np.full(self.m, np.nan), forces,
-                     self.origin, self.mass_properties)
-
-    def contact_geometry(self, criterion="tresca", safety_factor=1.5):
-        """Per-contact arrays independent of the preload, for the preload programs: lever arms
-        (m, 3), gradients (m, 6), part and finger Weingarten maps (m, 3, 3), E* (m,), the Hertz
-        law ``hertz.PointContact`` (from the real bodies, L_A + L_B) and the bodies' first-yield
-        data ``limits.YieldLimit``. Line contacts have no power law: InvalidGrasp names them."""
-        labels = [f"contact {i}" for i in range(self.m)]
-        rho = self.points - self.origin
-        grads = overlap_gradient(rho, self.normals)
-        L_B = weingarten(self.part_curvatures, self.part_directions)
-        L_A = np.stack([f.weingarten(n) for f, n in zip(self.fingers, self.normals, strict=True)])
-        kinds, _, kr = classify_contacts(L_A, L_B, self.normals, labels)
-        if np.any(kinds == "line"):
-            i = int(np.flatnonzero(kinds == "line")[0])
-            raise InvalidGrasp(f"contact {i} is a line contact (Eq. 6): the preload programs need "
-                               "Hertz point contacts; give its force and analyze without --preload")
-        E_star = np.array([1.0 / (self.part_material.compliance + f.material.compliance)
-                           for f in self.fingers])
-        law = hertz.point_contact(1.0 / kr[:, 0], 1.0 / kr[:, 1], E_star)
-        yl = limits.YieldLimit.of(self.part_material, [f.material for f in self.fingers],
-                                  criterion, safety_factor)
-        return rho, grads, L_A, L_B, E_star, law, yl
-
-    def force_limits(self, criterion="tresca", safety_factor=1.5):
-        """Largest force of every point contact (m,) N — first yield / SF or Hertz validity,
-        whichever is smaller (docs/theory.md §6, §6b) — with its limits.PointLimits, the law and
-        the YieldLimit. NaN where a body's yield strength is unknown."""
-        rho, grads, L_A, L_B, E_star, law, yl = self.contact_geometry(criterion, safety_factor)
-        lim = limits.point_limits(law, yl, valid_radius(law.r_rel2, L_A, L_B))
-        return lim, law, yl, grads, E_star
-
-
-def valid_radius(r_rel_min, L_A, L_B):
-    """The smaller relevant radius for Hertz validity (docs/theory.md §6), (m,) m: the smaller
-    relative radius and each body's own smallest radius at the contact (inf when flat)."""
-    kappa = np.maximum(np.abs(np.linalg.eigvalsh(L_A)).max(axis=-1),
-                       np.abs(np.linalg.eigvalsh(L_B)).max(axis=-1))
-    with np.errstate(divide="ignore"):
-        return np.minimum(np.asarray(r_rel_min, float), np.where(kappa > 0, 1.0 / kappa, np.inf))
+__all__ = ["ContactReport", "Analysis", "analyze", "contact_type", "hessians_at"]
 
 
 @dataclass(frozen=True)
@@ -270,17 +124,23 @@ class Analysis:
 def contact_type(L_finger, L_part, n):
     """Contact-type reading of docs/theory.md §8 from the definiteness of the two maps on T.
 
-    L_finger, L_part : (3, 3) 1/m;  n : (3,)  ->  one of "convex-convex", "convex-concave",
-    "convex-saddle", "saddle-saddle", "convex-flat", "other".
-    """
-    from .surface import tangent_eigen
+    Parameters
+    ----------
+    L_finger, L_part : (3, 3) float, 1/m
+        Weingarten maps of the finger and of the part at the contact.
+    n : (3,) float
+        Unit contact normal (its tangent plane T is where the maps are read).
 
+    Returns
+    -------
+    str
+        One of "convex-convex", "convex-concave", "convex-saddle", "saddle-saddle",
+        "convex-flat", "other".
+    """
     def kind(L):
         w, _ = tangent_eigen(L, n)
         scale = max(np.abs(w).max(), 1e-300)
-        # 1e-9 relative: curvatures of CAD faces are exact zeros or O(1/size); this only
-        # separates true zeros from round-off.
-        w = np.where(np.abs(w) < 1e-9 * scale, 0.0, w)
+        w = np.where(np.abs(w) < tol.flat_rel * scale, 0.0, w)
         if np.all(w == 0):
             return "flat"
         if np.all(w >= 0):
@@ -343,10 +203,31 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     on a flat) are line contacts (Eq. 6) of the finger's length, whose first-order stiffness
     includes the tilt resistance f' ℓ²/12 of the distributed load and whose Ψ uses the inverse
     of L_rel across the line only. The Hessian Ψ uses the imaginary finger Ã shrunk by the
-    preload overlap (§3, §4). Stresses and force limits per body with ``criterion`` ("tresca" |
-    "von-mises") and ``safety_factor`` (§6b). ``length`` ℓ for the scaled K̄ defaults to the
-    part's radius of gyration when mass properties are given, else to the RMS distance of the
-    contacts from their centroid; k0 = mean E* · ℓ.
+    preload overlap (§3, §4).
+
+    Parameters
+    ----------
+    grasp : Grasp
+        Its contacts with their overlaps (m) or forces (N).
+    length : float, m, optional
+        ℓ of the scaled K̄ (§8). Default: the part's radius of gyration when mass properties are
+        given, else the RMS distance of the contacts from their centroid; k0 = mean E* · ℓ.
+    criterion : {"tresca", "von-mises"}
+        First-yield criterion of the stresses and force limits (§6b).
+    safety_factor : float
+        Divides the first-yield stress (§6b).
+
+    Returns
+    -------
+    Analysis
+        K (6, 6) and its parts, the scaled K̄, stability flags, natural frequencies (with mass
+        properties), the second-order indicators and one ContactReport per contact.
+
+    Raises
+    ------
+    InvalidGrasp
+        A contact without overlap or force, a non-positive overlap, a line contact without its
+        length, or an input out of range (non-finite stiffness).
     """
     m = grasp.m
     labels = [f"contact {i}" for i in range(m)]
@@ -355,8 +236,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     L_B = weingarten(grasp.part_curvatures, grasp.part_directions)
     L_A = np.stack([f.weingarten(n) for f, n in zip(grasp.fingers, grasp.normals, strict=True)])
     kinds, line_dirs, kr = classify_contacts(L_A, L_B, grasp.normals, labels)
-    E_star = np.array([1.0 / (grasp.part_material.compliance + f.material.compliance)
-                       for f in grasp.fingers])
+    E_star = grasp.effective_moduli()
     yl = limits.YieldLimit.of(grasp.part_material, [f.material for f in grasp.fingers],
                               criterion, safety_factor)
     P = np.flatnonzero(kinds == "point")
@@ -375,7 +255,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     ecc, r1, r2 = np.ones(m), np.full(m, np.inf), np.zeros(m)
     factor, depth, p0_lim = np.zeros((m, 2)), np.zeros((m, 2)), np.zeros((m, 2))
     f_stress, f_valid = np.zeros(m), np.zeros(m)
-    line_info = [None] * m
+    line_info: list[dict | None] = [None] * m
     if len(P):
         law = hertz.point_contact(1.0 / kr[P, 0], 1.0 / kr[P, 1], E_star[P])
         nP = need[P]
@@ -414,8 +294,8 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         F_crit, _ = hertz.line_overlap_limit(*args)
         f_valid[Q] = np.minimum(limits.line_validity_limited_load(r_valid[Q], r2[Q], E_star[Q]),
                                 F_crit) * Lc
-        for j, i in enumerate(Q):
-            line_info[i] = info[j]
+        for j, q in enumerate(Q):
+            line_info[q] = info[j]
     if np.any(delta <= 0):
         i = int(np.flatnonzero(delta <= 0)[0])
         raise InvalidGrasp(f"contact {i}: overlap must be > 0 for a loaded contact, got "
@@ -433,9 +313,9 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         L_inv[Q] = tangent_pseudo_inverse(L_At[Q] + L_B[Q], grasp.normals[Q])
     psi = overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
     K, K1, K2 = stiffness_matrix(fp, f, grads, psi)
-    for i in Q:            # tilt resistance of the distributed line load: f' ∫ s² ds / ℓ
-        h = np.concatenate([np.zeros(3), np.cross(line_dirs[i], grasp.normals[i])])
-        tilt = fp[i] * line_info[i]["contact_length"] ** 2 / 12.0 * np.outer(h, h)
+    for j, q in enumerate(Q):  # tilt resistance of the distributed line load: f' ∫ s² ds / ℓ
+        h = np.concatenate([np.zeros(3), np.cross(line_dirs[q], grasp.normals[q])])
+        tilt = fp[q] * Lc[j] ** 2 / 12.0 * np.outer(h, h)
         K1, K = K1 + tilt, K + tilt
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(f))):
         raise InvalidGrasp(
@@ -449,8 +329,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     k0 = float(np.mean(E_star)) * length
     Ks, K1s = scaled_stiffness(K, length, k0), scaled_stiffness(K1, length, k0)
     residual = equilibrium_residual(f, grads)
-    res_rel = float(np.linalg.norm(np.concatenate([residual[:3], residual[3:] / length]))
-                    / np.sum(f))
+    res_rel = float(np.linalg.norm(scaled_wrench(residual, length)) / np.sum(f))
     freqs = None
     if mp is not None:
         freqs = natural_frequencies_about_com(K, mp.mass, mp.center_of_mass - grasp.origin,
@@ -508,11 +387,24 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
 
 
 def hessians_at(grasp: Grasp, delta):
-    """Ψ_i at overlaps ``delta`` (m,) m: (m, 6, 6). For preload programs that iterate Ψ(δ)."""
+    """The Hessians Ψ_i of the overlaps at given overlaps (docs/theory.md §3, §4, Prop. 4.1).
+
+    For preload programs that iterate Ψ(δ): the imaginary finger is shrunk by ``delta``.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    delta : (m,) float, m
+        Overlaps of the contacts.
+
+    Returns
+    -------
+    psi : (m, 6, 6) float
+        Blocks in 1/m, 1 and m (translation first).
+    """
     rho = grasp.points - grasp.origin
     L_B = weingarten(grasp.part_curvatures, grasp.part_directions)
     L_A = np.stack([f.weingarten(n) for f, n in zip(grasp.fingers, grasp.normals, strict=True)])
     L_At = shrunk_weingarten(L_A, np.asarray(delta, dtype=float))
     _, L_inv, _, _ = relative_curvature(L_At, L_B, grasp.normals)
     return overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
-

@@ -31,20 +31,18 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import eigh, null_space
+from scipy.optimize import minimize
 
-from .equilibrium import (
-    ACTIVE_REL,
-    _as_gradients,
-    _bounds,
-    _clarabel_solve,
-    _n_translation,
-    _scale_vector,
-    equilibrium_residual,
-    length_scale,
-    nearest_equilibrium,
-    raise_infeasible,
-)
-from .errors import InvalidInput
+from ..errors import InvalidInput
+from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
+from ..hertz.point import point_stiffness_of_force
+from ..stiffness import stiffness_matrix
+from ..tol import tol
+from .feasibility import raise_infeasible
+from .nearest import nearest_equilibrium
+from .solver import clarabel_solve
+from .wrench import equilibrium_residual, force_bounds
 
 __all__ = [
     "PreloadResult",
@@ -52,36 +50,11 @@ __all__ = [
     "stiffest_preload",
     "local_preload",
     "stiffness_of_forces",
-    "scaled_weight",
 ]
 
-#: Ψ fixed point: stop when no force moves by more than this fraction of the largest bound between
-#: two solves. The conic solves are accurate to ~1e-8 of that scale; 1e-6 is well above the noise.
-FIXED_POINT_RTOL = 1e-6
-#: Ψ fixed point: or when the optimum λ_min changes by less than this relative amount (the optimal
-#: forces need not be unique — λ_min can be flat along a face of the polytope — so the forces may
-#: keep wandering at solver accuracy while λ_min has converged).
-FIXED_POINT_TTOL = 1e-8
+
+#: Ψ fixed point: solves at the most (it converges in 2–4; tol.fixed_point_rtol/ttol end it).
 FIXED_POINT_MAXITER = 20
-
-
-def scaled_weight(k0: float, length: float, dim: int = 6) -> np.ndarray:
-    """``W = k0 S²`` with ``S = diag(I, ℓ I)`` (docs/theory.md §8): λ_min(K, W) = λ_min(K̄).
-
-    Parameters
-    ----------
-    k0 : float, N/m, characteristic contact stiffness (e.g. ``E* ℓ``)
-    length : float, m, characteristic length ℓ
-    dim : int, 3 (planar) or 6 (spatial)
-
-    Returns
-    -------
-    (dim, dim) float, diagonal, N/m on translations and N·m on rotations.
-    """
-    nt = _n_translation(dim)
-    d = np.ones(dim)
-    d[nt:] = length**2
-    return float(k0) * np.diag(d)
 
 
 def _law_mask(law, m: int) -> np.ndarray:
@@ -100,7 +73,7 @@ def _overlaps(f, c, hertz):
 
 def _fprime(f, c, hertz):
     """f'_i = dF/dδ: ``(3/2) c^{2/3} f^{1/3}`` (Hertz) or ``k`` (linear), N/m."""
-    return np.where(hertz, 1.5 * np.cbrt(c) ** 2 * np.cbrt(f), c)
+    return np.where(hertz, point_stiffness_of_force(f, c), c)
 
 
 def stiffness_of_forces(G, f, c, hessians=None, law="hertz") -> np.ndarray:
@@ -122,15 +95,11 @@ def stiffness_of_forces(G, f, c, hessians=None, law="hertz") -> np.ndarray:
     f = np.asarray(f, dtype=float)
     hertz = _law_mask(law, G.shape[0])
     fp = _fprime(f, np.asarray(c, dtype=float), hertz)
-    K = np.einsum("i,ij,ik->jk", fp, G, G)
-    if hessians is not None:
-        K = K + np.einsum("i,ijk->jk", f, np.asarray(hessians, dtype=float))
+    K, _, _ = stiffness_matrix(fp, f, G, hessians)
     return 0.5 * (K + K.T)
 
 
 def _lambda_min(K, W) -> float:
-    from scipy.linalg import eigh
-
     return float(eigh(K, W, eigvals_only=True)[0])
 
 
@@ -197,7 +166,7 @@ def _lagrangian_bound(G, c, hertz, Psi, Z, nu, mu, lo, hi, total):
     ``⟨Z, K⟩ >= λ_min(K, W)``; tight at the optimum with the solver's multipliers.
     """
     q = np.einsum("ij,jk,ik->i", G, Z, G)
-    a = np.where(hertz, 1.5 * np.cbrt(c) ** 2 * q, 0.0)
+    a = np.where(hertz, point_stiffness_of_force(1.0, c) * q, 0.0)   # ⟨Z, f'_i g gᵀ⟩ = a f^(1/3)
     const = float(np.sum(np.where(hertz, 0.0, c * q)))
     b = np.einsum("ijk,jk->i", Psi, Z)
     best = np.inf
@@ -230,9 +199,9 @@ class StiffestPreloadProgram:
     """
 
     def __init__(self, m: int, dim: int, budget: bool = False):
-        import cvxpy as cp
+        import cvxpy as cp  # ~2 s to import: only building a conic program needs it
 
-        _n_translation(dim)
+        n_translation(dim)
         t0 = time.perf_counter()
         self.m, self.dim, self.budget = int(m), int(dim), bool(budget)
         d2 = dim * dim
@@ -265,11 +234,11 @@ class StiffestPreloadProgram:
     # one conic solve with a fixed Ψ
     def _solve_once(self, G, c, hertz, Psi, W, lo, hi, total, ell):
         m, d = self.m, self.dim
-        sv = _scale_vector(d, ell)
+        sv = inverse_scale_diagonal(ell, d)
         Gs = G * sv
         fref = float(np.max(hi))
         outer = np.einsum("ij,ik->ijk", Gs, Gs)
-        At = np.where(hertz, 1.5 * np.cbrt(c) ** 2 * np.cbrt(fref), 0.0)[:, None, None] * outer
+        At = np.where(hertz, point_stiffness_of_force(fref, c), 0.0)[:, None, None] * outer
         K0 = np.einsum("i,ijk->jk", np.where(hertz, 0.0, c), outer)
         Pt = fref * Psi * sv[None, :, None] * sv[None, None, :]
         k_ref = max(np.linalg.norm(At.sum(0) + K0, 2), np.linalg.norm(Pt.sum(0), 2),
@@ -285,7 +254,7 @@ class StiffestPreloadProgram:
         self.hi.value = hi / fref
         if self.budget:
             self.total.value = total / fref
-        status = _clarabel_solve(self.problem, "stiffest-preload program")
+        status = clarabel_solve(self.problem, "stiffest-preload program")
         if status in ("infeasible", "infeasible_inaccurate") or self.phi.value is None:
             raise_infeasible(G, lo, hi, total, ell, "stiffest-preload program")
         f = np.clip(self.phi.value * fref, lo, hi)
@@ -299,9 +268,24 @@ class StiffestPreloadProgram:
 
     def solve(self, G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, law="hertz",
               length=None) -> PreloadResult:
-        """Stiffest preload for one placement (see :func:`stiffest_preload` for the arguments)."""
+        """Stiffest preload for one placement, re-using the program built for this shape.
+
+        Parameters
+        ----------
+        G, c, W, f_max, f_min, total, hessian, law, length
+            As in :func:`stiffest_preload`.
+
+        Returns
+        -------
+        PreloadResult
+
+        Raises
+        ------
+        InfeasiblePreload, SolverFailed
+            As in :func:`stiffest_preload`.
+        """
         t_start = time.perf_counter()
-        G = _as_gradients(G)
+        G = as_gradients(G)
         m, d = self.m, self.dim
         if G.shape != (m, d):
             raise InvalidInput(f"G must have shape {(m, d)}, got {G.shape}")
@@ -311,7 +295,7 @@ class StiffestPreloadProgram:
         if f_max is None and total is None:
             raise InvalidInput("the stiffest preload needs f_max (stress limits) or a total "
                                "budget: K grows without bound with the forces")
-        lo, hi = _bounds(m, f_min, f_max)
+        lo, hi = force_bounds(m, f_min, f_max)
         if total is not None:
             if not total > 0:
                 raise InvalidInput(f"total must be positive (N), got {total}")
@@ -358,8 +342,8 @@ class StiffestPreloadProgram:
             moved = np.max(np.abs(f_new - f)) / fref
             f = f_new
             Psi = psi_of(f)
-            if moved <= FIXED_POINT_RTOL or (
-                    t_prev is not None and abs(t - t_prev) <= FIXED_POINT_TTOL * abs(t)):
+            if moved <= tol.fixed_point_rtol or (
+                    t_prev is not None and abs(t - t_prev) <= tol.fixed_point_ttol * abs(t)):
                 converged = True
                 break
             t_prev = t
@@ -376,7 +360,7 @@ class StiffestPreloadProgram:
         K = stiffness_of_forces(G, f, c, psi_of(f) if iterate else Psi, law=laws)
         lam = _lambda_min(K, W)
         bound = _lagrangian_bound(G, c, hertz, Psi_solved, Z, nu, mu, lo, hi, total)
-        atol = ACTIVE_REL * fref
+        atol = tol.active_rel * fref
         return PreloadResult(
             forces=f, overlaps=_overlaps(f, c, hertz), t=t, lambda_min=lam,
             frequency=float(np.sqrt(max(lam, 0.0)) / (2 * np.pi)), K=K, status=status,
@@ -409,7 +393,7 @@ def stiffest_preload(G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, l
     G : (m, d) float, overlap gradients ``∇δ_i`` (Eq. 9), d = 6 or 3 (planar)
     c : (m,) float, N/m^{3/2}, Hertz coefficients ``F = c δ^{3/2}`` (N/m for linear springs)
     W : (d, d) float, SPD, the mass matrix M (kg, kg·m, kg·m²) or ``k0 S²``
-        (:func:`scaled_weight`)
+        (:func:`~hertzfix.frames.scaled_weight`)
     f_max : float or (m,) float, N, stress limits (docs/theory.md §6); required unless ``total``
     given
     f_min : float or (m,) float, N, > 0
@@ -430,7 +414,7 @@ def stiffest_preload(G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, l
     SolverFailed
         Clarabel failed twice (the second time with more iterations).
     """
-    G = _as_gradients(G)
+    G = as_gradients(G)
     prog = _cached_program(G.shape[0], G.shape[1], total is not None)
     return prog.solve(G, c, W, f_max=f_max, f_min=f_min, total=total, hessian=hessian, law=law,
                       length=length)
@@ -463,15 +447,13 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
     -------
     PreloadResult
     """
-    from scipy.linalg import eigh, null_space
-    from scipy.optimize import minimize
 
     t_start = time.perf_counter()
-    G = _as_gradients(G)
+    G = as_gradients(G)
     m, d = G.shape
     if f_max is None and total is None:
         raise InvalidInput("local_preload needs f_max or a total budget")
-    lo, hi = _bounds(m, f_min, f_max)
+    lo, hi = force_bounds(m, f_min, f_max)
     if total is not None:
         hi = np.minimum(hi, float(total))
     W = 0.5 * (np.asarray(W, float) + np.asarray(W, float).T)
@@ -544,8 +526,8 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
         if not callable(hessian):
             break
         Psi_new = psi_of(f)
-        if moved <= FIXED_POINT_RTOL and it > 1 or it >= FIXED_POINT_MAXITER:
-            converged = moved <= FIXED_POINT_RTOL
+        if moved <= tol.fixed_point_rtol and it > 1 or it >= FIXED_POINT_MAXITER:
+            converged = moved <= tol.fixed_point_rtol
             break
         Psi = Psi_new
     if not res.success:
@@ -554,7 +536,7 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
     K = K_of(f, Psi)
     K = 0.5 * (K + K.T)
     lam = _lambda_min(K, W)
-    atol = ACTIVE_REL * fref * 1e2  # SLSQP meets active bounds to ~1e-8..1e-6 of the scale
+    atol = tol.active_rel * fref * 1e2  # SLSQP meets active bounds to ~1e-8..1e-6 of the scale
     delta = overlap(f) if overlap is not None else np.full(m, np.nan)
     return PreloadResult(
         forces=f, overlaps=np.asarray(delta, float), t=float(res.x[-1] * kscale), lambda_min=lam,
@@ -566,4 +548,3 @@ def local_preload(G, W, fprime, f_max=None, f_min=1.0, total=None, hessian=None,
         iterations=it, converged=converged, residual=equilibrium_residual(G, f, ell),
         dual_psd=None, dual_equilibrium=None, dual_budget=0.0,
         solve_time=time.perf_counter() - t_start)
-

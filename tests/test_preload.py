@@ -17,18 +17,16 @@ import pytest
 from scipy.linalg import eigh, null_space
 from scipy.spatial.transform import Rotation
 
-from hertzfix.equilibrium import (
+from hertzfix.errors import InfeasiblePreload, InvalidInput
+from hertzfix.frames import scaled_weight
+from hertzfix.preload import (
     NearestEquilibriumQP,
+    StiffestPreloadProgram,
     check_feasible,
     equilibrium_residual,
     grasp_matrix,
-    nearest_equilibrium,
-)
-from hertzfix.errors import InfeasiblePreload, InvalidInput
-from hertzfix.preload import (
-    StiffestPreloadProgram,
     local_preload,
-    scaled_weight,
+    nearest_equilibrium,
     stiffest_preload,
     stiffness_of_forces,
 )
