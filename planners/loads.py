@@ -47,6 +47,7 @@ from hertzfix.loads import (
 )
 from hertzfix.locating import locating_report, locating_to_dict
 from hertzfix.quality import generalized_eigenvalues
+from hertzfix.stiffness import stiffness_matrix
 from hertzfix.surface import skew
 
 from .evaluate import INFEASIBLE
@@ -234,7 +235,7 @@ def _cubic_roots(a, b, d):
 
 def load_screen(problem, sets, wrenches, margin):
     """Load-aware scores of 7-contact sets (B, 7): the screened quality at the largest preload
-    scale that holds every case in the linear box of the module docstring; below −1e9 (by how
+    scale that holds every case in the linear box of the module docstring; below INFEASIBLE (by how
     far the scale window is empty) where no scale does; −inf without an equilibrium.
 
     For m = 7 the equilibrium preloads are f = s v (v the positive null vector of Gᵀ); the
@@ -257,7 +258,7 @@ def load_screen(problem, sets, wrenches, margin):
     f_floor = problem.settings.min_force_fraction * fmax.min(axis=1)
     s_lo = np.max(f_floor[:, None] / v, axis=1)
     k1 = point_stiffness_of_force(v, c)                     # f′ at s = 1 (Eq. 3)
-    K1 = np.einsum("bi,bij,bik->bjk", k1, G, G)
+    K1 = stiffness_matrix(k1, np.zeros_like(k1), G)[1]       # first-order K at s = 1 (Eq. 10)
     K1 = K1 + 1e-12 * np.trace(K1, axis1=1, axis2=2)[:, None, None] * np.eye(6)
     dd = np.einsum("bij,bjc->bic", G, np.linalg.solve(K1, wrenches.T[None, :, :]))
     down = margin * np.maximum(-dd, 0).max(axis=2)          # (B, 7) at s = 1
@@ -272,8 +273,7 @@ def load_screen(problem, sets, wrenches, margin):
     feasible = positive & ok_all & (s_need <= s_top)
     s_best = np.where(feasible, s_top, s_hi)
     Gw, Psiw = t.Gw[sets], t.Psiw[sets]
-    Kw = np.einsum("bi,bij,bik->bjk", k1 * np.cbrt(s_best)[:, None], Gw, Gw) \
-        + np.einsum("bi,bijk->bjk", v * s_best[:, None], Psiw)
+    Kw, _, _ = stiffness_matrix(k1 * np.cbrt(s_best)[:, None], v * s_best[:, None], Gw, Psiw)
     lam = np.linalg.eigvalsh(Kw)[:, 0]
     q = np.asarray(problem.quality(lam), dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
