@@ -26,6 +26,7 @@ from hertzfix.batch import StiffnessFactors, contact_terms
 from hertzfix.curvature import Segmentation
 from hertzfix.errors import PlanningError
 from hertzfix.frames import scaling_matrix
+from hertzfix.hertz.point import point_stiffness_of_force
 from hertzfix.limits import BODIES, YieldLimit
 from hertzfix.materials import Material, effective_modulus
 from hertzfix.part import (
@@ -37,7 +38,7 @@ from hertzfix.part import (
     reachable,
     sample_candidates,
 )
-from hertzfix.quality import spatial_inertia
+from hertzfix.quality import radius_of_gyration, spatial_inertia
 from hertzfix.regions import SHARP_ANGLE
 from hertzfix.spin import NEAR_ANGLE, nearly_unresisted, unresisted_motions
 
@@ -57,7 +58,7 @@ def apply_model(terms, model):
     if model == "hertz":
         return terms
     zero = np.zeros_like(terms.Psi)
-    k_lin = 1.5 * np.cbrt(terms.c**2 * terms.f_max) if model == "linear" else None
+    k_lin = point_stiffness_of_force(terms.f_max, terms.c) if model == "linear" else None
     return replace(terms, Psi=zero, Psiw=np.zeros_like(terms.Psiw), k_linear=k_lin)
 
 #: A candidate is refused if its contact ellipse (semi-axis a at the stress-limited force, times
@@ -240,7 +241,7 @@ class ContactSet:
         """Contact stiffness f'_i (N/m) at forces f of the contacts idx: Hertz
         (3/2) c^{2/3} f^{1/3} (Eq. 3), or the constant springs k_linear of the classic model."""
         if self.k_linear is None:
-            return 1.5 * np.cbrt(self.c[idx] ** 2 * f)
+            return point_stiffness_of_force(f, self.c[idx])
         return np.broadcast_to(self.k_linear[idx], np.shape(f))
 
 
@@ -347,7 +348,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         raise PlanningError(f"the tip (radius {s.tip_radius * 1e3:.4g} mm) is larger than the part "
                             f"(bounding diagonal {extent * 1e3:.4g} mm)")
     mass, com, inertia = part.mass_properties(s.part_material)
-    length = s.length if s.length is not None else float(np.sqrt(np.trace(inertia) / (2 * mass)))
+    length = s.length if s.length is not None else radius_of_gyration(mass, inertia)
     E_star = effective_modulus(s.part_material, s.tip_material)
     p_allow = YieldLimit.of(s.part_material, [s.tip_material], s.criterion, s.safety_factor)
     if not np.all(np.isfinite(p_allow.yield_strength)):

@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import ConformingContact, InvalidInput
+from .hertz.point import point_stiffness_of_force
 from .hertz.table import RATIO_TABLE_MAX, tabulated_beta1, tabulated_coefficients
 
 __all__ = ["ContactTerms", "contact_terms", "fixture_stiffness", "assemble_stiffness",
@@ -214,7 +215,7 @@ def hertz_stiffness(c, force):
     docs/theory.md §6 (Eq. 3): δ = (F / c)^(2/3), f' = (3/2) c δ^(1/2) = (3/2) c^(2/3) F^(1/3).
     c (...) N/m^1.5 and force (...) N broadcast; returns N/m with their broadcast shape.
     """
-    return 1.5 * np.cbrt(np.asarray(c) ** 2 * np.asarray(force))
+    return point_stiffness_of_force(force, c)
 
 
 @dataclass(frozen=True, eq=False)

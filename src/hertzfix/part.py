@@ -26,6 +26,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from .errors import InvalidInput, InvalidPart
+from .quality import radius_of_gyration
 
 __all__ = [
     "UNITS",
@@ -114,7 +115,7 @@ class Part:
         """Characteristic length ℓ = sqrt(tr(I_c) / (2 m)), m: the RMS distance of the mass from
         the centre of mass (independent of the density; docs/theory.md §8 needs some ℓ)."""
         mass, _, inertia = self.mass_properties(material)
-        return float(np.sqrt(np.trace(inertia) / (2.0 * mass)))
+        return radius_of_gyration(mass, inertia)
 
 
 @dataclass(frozen=True, eq=False)
@@ -335,6 +336,9 @@ def _repair(mesh: trimesh.Trimesh, path: Path, fmt: str,
                                boundary=open_edges)
         if closed:
             repairs.append(closed)
+        if len(mesh.faces) == 0:
+            raise InvalidPart(f"{path}: no faces left after closing cracks (every face was "
+                              "narrower than the crack tolerance)")
     body, nonmanifold = _bodies_and_nonmanifold(mesh)
     n_bodies = int(body.max()) + 1
     if n_bodies > 1 and largest_body:

@@ -421,13 +421,10 @@ def cmd_faces(args) -> int:
 
 def _check_out_dir(out, part_sha, force):
     """Refuse to overwrite another part's plan without --force (inputs and results are kept)."""
-    from pathlib import Path
-
     from hertzfix.errors import InvalidInput
+    from hertzfix.files import check_output_folder
 
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InvalidInput(f"--out {out}: exists and is not a folder")
+    out = check_output_folder(out)
     existing = out / "plan.json"
     if existing.exists() and not force:
         try:
