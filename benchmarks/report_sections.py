@@ -542,6 +542,12 @@ def sec_realparts(results, out, figs):
         text.append(f"Time limit {d['time_limit']:g} s, load average "
                     f"{', '.join(f'{x:.2f}' for x in d['load_average'])}.\n")
         text.append(mod.table(d["parts"]))
+        text.append("\nHow to read the refusals: a part whose reachable surfaces are all, within "
+                    "the mesh's faceting, surfaces of revolution about one axis (the pulley, the "
+                    "retainer ring, the shaft once its bolt holes are out of the tip's reach) "
+                    "cannot be held against spinning about that axis by frictionless contacts; "
+                    "the message names the axis. A refusal is the answer, not a failure: hold "
+                    "such a part on a non-round feature, or with friction.\n")
     text.append(failures(results, ["realparts"]))
     return "\n".join(text)
 
