@@ -207,9 +207,12 @@ def sec_anytime(results, out, figs):
 def sec_scaling(results, out, figs):
     d = data_of(results, "part_scaling")
     text = ["## 4. Scaling of part preparation\n",
-            "Load + validation + candidate sampling with curvature for subdivided meshes of "
-            "increasing size, each in a fresh process (`bench_part_scaling.py`); peak memory is "
-            "the process's VmHWM. Aim: 1M faces in <= 60 s and <= 2 GiB.\n"]
+            "Load, repair, regions and surface recognition, and candidate sampling with "
+            "normals, curvatures and edge distances, for meshes of increasing size, each in a "
+            "fresh process (`bench_part_scaling.py`; default `--source cad`: a perforated plate "
+            "built with manifold3d whose vertices lie on the true surfaces, as in a CAD export, "
+            "its holes long sliver strips); peak memory is the process's VmHWM. Aim (issue 10): "
+            "1M faces in <= 20 s and <= 2 GiB.\n"]
     if d:
         rows = d["rows"]
         text.append(table(["target faces", "faces", "file MiB", "load s", "sample s", "total s",
@@ -224,7 +227,7 @@ def sec_scaling(results, out, figs):
         big = [r for r in rows if r["faces"] >= 500_000]
         if big:
             r = big[-1]
-            ok = r["total_s"] <= 60 and r["maxrss_mib"] <= 2048
+            ok = r["total_s"] <= 20 and r["maxrss_mib"] <= 2048
             text.append(f"\nAt {r['faces']:,} faces: {r['total_s']:.1f} s, "
                         f"{r['maxrss_mib'] / 1024:.2f} GiB — aim {'met' if ok else 'NOT met'}.")
         fig, (ax,) = new_fig(height=3.8)
