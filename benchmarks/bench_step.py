@@ -78,7 +78,8 @@ def curvature_comparison(step_part, mesh_part, n=1500) -> dict:
     """Mesh-path curvature (and normals) at the mesh's candidates against the exact values."""
     import trimesh
 
-    from hertzfix.part import closest_points, sample_candidates
+    from hertzfix.mesh.distance import closest_points
+    from hertzfix.part import sample_candidates
 
     lo_s, hi_s = step_part.mesh.bounds
     lo_m, hi_m = mesh_part.mesh.bounds

@@ -35,10 +35,10 @@ from hertzfix.part import (
     keep_out_box,
     keep_out_normal,
     part_geometry,
-    reachable,
     sample_candidates,
 )
 from hertzfix.quality import radius_of_gyration, spatial_inertia
+from hertzfix.reach import reachable
 from hertzfix.regions import SHARP_ANGLE
 from hertzfix.spin import NEAR_ANGLE, nearly_unresisted, unresisted_motions
 

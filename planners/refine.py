@@ -16,7 +16,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from hertzfix.errors import ConformingContact
-from hertzfix.part import closest_points, reachable
+from hertzfix.mesh.distance import closest_points
+from hertzfix.reach import reachable
 
 from .evaluate import INFEASIBLE, screen
 from .problem import apply_model, candidate_terms, edge_violation

@@ -7,7 +7,7 @@ For every final contact (docs/theory.md §3, §6):
   curvatures must agree with those the plan used (NORMAL_TOL_DEG, CURVATURE_TOL_REL).
 - ``clearance``: the tip sphere touching the recognized surface at the point, and swept back
   along the approach, keeps at least −1 µm of clearance to the part (the exact distance to the
-  tessellation corrected by the facets' chord error; hertzfix.part.tip_clearance).
+  tessellation corrected by the facets' chord error; hertzfix.reach.tip_clearance).
 - ``edge_margin``: the point keeps the edge margin from every sharp edge and the contact
   ellipse (at the final force) does not reach any region boundary.
 - ``hertz_validity``: a / r <= 0.1 at the final force (a the ellipse's semi-major axis, r the
@@ -24,14 +24,9 @@ from __future__ import annotations
 import numpy as np
 
 from hertzfix.hertz import HERTZ_VALID_RATIO
-from hertzfix.part import (
-    CLEARANCE_TOLERANCE,
-    Candidates,
-    closest_points,
-    reachable,
-    surface_points,
-    tip_clearance,
-)
+from hertzfix.mesh.distance import closest_points
+from hertzfix.part import Candidates
+from hertzfix.reach import CLEARANCE_TOLERANCE, reachable, surface_points, tip_clearance
 
 from .problem import ContactSet, candidate_terms, edge_violation
 

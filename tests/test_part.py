@@ -20,9 +20,9 @@ from hertzfix.part import (
     keep_out_normal,
     load_part,
     near_edge,
-    reachable,
     sample_candidates,
 )
+from hertzfix.reach import reachable
 
 PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"
 

@@ -25,7 +25,8 @@ import numpy as np
 import trimesh
 
 from .errors import InvalidPart
-from .part import Candidates, RegionInfo, closest_points
+from .mesh.distance import closest_points
+from .part import Candidates, RegionInfo
 from .surface import tangent_basis
 
 __all__ = [

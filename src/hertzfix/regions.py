@@ -618,7 +618,7 @@ class MeshGeometry:
         x = np.asarray(points, dtype=float).reshape(-1, 3)
         region = np.asarray(region, dtype=np.int64).reshape(-1)
         if face is None:
-            from .part import closest_points
+            from .mesh.distance import closest_points
             face = closest_points(self.mesh, x)[2]
         face = np.asarray(face, dtype=np.int64).reshape(-1)
         proj, n_out, k1, k2, d1, d2 = rc.evaluate_surfaces(self.params, x, region)

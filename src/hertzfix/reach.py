@@ -1,0 +1,120 @@
+"""Can a spherical tip reach a candidate, and how far is a tip sphere from the part?
+
+The tip comes in along the contact's inward normal; it must touch the part at the contact only
+and collide with nothing on its way in (docs/theory.md §12). Distances are exact to the
+tessellation (:mod:`hertzfix.mesh.distance`), corrected by the chord error of the facet faced
+(how far the facet lies inside the recognized surface it tessellates): no slack that grows with
+facet size.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .errors import InvalidInput
+from .mesh.distance import closest_points
+from .part import part_geometry
+
+if TYPE_CHECKING:
+    from .part import Candidates, Part
+
+__all__ = ["reachable", "surface_points", "tip_clearance", "CLEARANCE_TOLERANCE"]
+
+
+def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length: float,
+              stations: int | None = None) -> np.ndarray:
+    """True where a spherical tip can come in along the inward normal and touch only there.
+
+    Two checks, both vectorized:
+
+    1. A ray from each point outward (along −normal) hits nothing within ``approach_length``.
+    2. The tip sphere, centred at ``p − tip_radius · normal`` (touching at p) and at stations up
+       to ``approach_length`` further out along the approach, has a clearance of at least
+       −:data:`CLEARANCE_TOLERANCE` (1 µm) to the part (:func:`tip_clearance`: the exact distance
+       to the tessellation corrected by the chord error of the facet it faces): it touches the
+       part at p only and the swept tip collides with nothing on the way in.
+
+    Parameters
+    ----------
+    part : Part
+    cands : Candidates
+    tip_radius : float, m
+    approach_length : float, m   free travel needed along the approach.
+    stations : int, optional     sphere positions along the approach (default: spacing ≤ r/2,
+                                 at most 64).
+
+    Returns
+    -------
+    (n,) bool
+    """
+    r, length = float(tip_radius), float(approach_length)
+    if not (r > 0 and math.isfinite(r)) or not (length >= 0 and math.isfinite(length)):
+        raise InvalidInput(f"tip_radius must be > 0 and approach_length >= 0 (m), got {r!r}, "
+                           f"{length!r}")
+    mesh = part.mesh
+    p = np.asarray(cands.points, dtype=float)
+    out = -np.asarray(cands.normals, dtype=float)
+    n = len(p)
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    ok = np.ones(n, dtype=bool)
+    scale = float(mesh.scale)
+    if length > 0:
+        eps = 1e-9 * scale  # step off the surface so the ray does not hit its own facet
+        loc, ray_idx, _ = mesh.ray.intersects_location(p + eps * out, out, multiple_hits=True)
+        if len(ray_idx):
+            dist = np.einsum("ij,ij->i", loc - p[ray_idx], out[ray_idx])
+            # hits within 1e-7 of the part's scale are the point's own facet (seen at ~1e-16)
+            blocked = (dist > 1e-7 * scale) & (dist < length)
+            ok[np.unique(ray_idx[blocked])] = False
+    if stations is None:
+        stations = int(min(64, max(1, math.ceil(length / (0.5 * r))) + 1)) if length > 0 else 1
+    s = np.linspace(0.0, length, stations) if stations > 1 else np.zeros(1)
+    # the tip touches the recognized surface: start from the point's projection onto it (a
+    # point on a facet lies up to the facet's chord error off the surface)
+    q = surface_points(part, p)
+    centres = (q[:, None, :] + (r + s)[None, :, None] * out[:, None, :]).reshape(-1, 3)
+    margin = tip_clearance(part, centres, r).reshape(n, len(s))
+    ok &= (margin >= -CLEARANCE_TOLERANCE).all(axis=1)
+    return ok
+
+
+#: Tip clearance tolerance, m: the tip sphere may come this close beyond the part's surface
+#: (after the facets' own chord error is allowed for): 1 µm, far below any locator's tolerance
+#: and above the float32 rounding of CAD coordinates (~0.01 µm on a 100 mm part).
+CLEARANCE_TOLERANCE: float = 1e-6
+
+
+def surface_points(part: Part, points) -> np.ndarray:
+    """Points (n, 3) m projected onto the recognized surface of the region of the facet
+    nearest to each (freeform regions: onto their local fit)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(p) == 0:
+        return p.copy()
+    geo = part_geometry(part)
+    if getattr(geo, "kind", None) != "mesh":
+        return p.copy()                      # other surface models place points on it already
+    face = closest_points(part.mesh, p)[2]
+    return geo.evaluate(p, geo.face_region[face], project=True, face=face).points
+
+
+def tip_clearance(part: Part, centres, tip_radius: float) -> np.ndarray:
+    """Clearance (m) of tip spheres of radius ``tip_radius`` centred at ``centres`` (n, 3).
+
+    The exact distance from each centre to the tessellation (libigl AABB tree), minus the tip
+    radius, plus the chord error of the facet it comes closest to (how far that facet lies
+    inside the recognized surface it tessellates; see :mod:`hertzfix.regions`): the clearance
+    to the part's true surface, with no slack that grows with facet size. Negative: the tip
+    enters the part.
+
+    Returns
+    -------
+    (n,) float, m
+    """
+    _, dist, face = closest_points(part.mesh, centres)
+    chord = getattr(part_geometry(part), "chord_error", None)
+    extra = np.asarray(chord)[face] if chord is not None else 0.0
+    return dist - float(tip_radius) + extra
