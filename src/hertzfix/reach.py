@@ -30,7 +30,11 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
 
     Two checks, both vectorized:
 
-    1. A ray from each point outward (along −normal) hits nothing within ``approach_length``.
+    1. A ray from each point outward (along −normal) hits nothing within ``approach_length``
+       — needed only when the stations of check 2 are more than a tip radius apart: closer,
+       any surface crossing the ray lies within half a spacing, less than r, of a station's
+       centre, and check 2 finds it (the ray test's bounding-volume tree cost more than all
+       the rest on a 100k-face mesh).
     2. The tip sphere, centred at ``p − tip_radius · normal`` (touching at p) and at stations up
        to ``approach_length`` further out along the approach, has a clearance of at least
        −:data:`CLEARANCE_TOLERANCE` (1 µm) to the part (:func:`tip_clearance`: the exact distance
@@ -62,7 +66,10 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
         return np.zeros(0, dtype=bool)
     ok = np.ones(n, dtype=bool)
     scale = float(mesh.scale)
-    if length > 0:
+    if stations is None:
+        stations = int(min(64, max(1, math.ceil(length / (0.5 * r))) + 1)) if length > 0 else 1
+    spacing = length / (stations - 1) if stations > 1 else length
+    if length > 0 and spacing > r:
         eps = 1e-9 * scale  # step off the surface so the ray does not hit its own facet
         loc, ray_idx, _ = mesh.ray.intersects_location(p + eps * out, out, multiple_hits=True)
         if len(ray_idx):
@@ -70,8 +77,6 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
             # hits within 1e-7 of the part's scale are the point's own facet (seen at ~1e-16)
             blocked = (dist > 1e-7 * scale) & (dist < length)
             ok[np.unique(ray_idx[blocked])] = False
-    if stations is None:
-        stations = int(min(64, max(1, math.ceil(length / (0.5 * r))) + 1)) if length > 0 else 1
     s = np.linspace(0.0, length, stations) if stations > 1 else np.zeros(1)
     # the tip touches the recognized surface: start from the point's projection onto it (a
     # point on a facet lies up to the facet's chord error off the surface)
