@@ -80,8 +80,18 @@ def test_find_parts_and_names(library, tmp_path):
     with pytest.raises(batch.InvalidInput, match="no such file"):
         batch.find_parts([tmp_path / "nope"])
     (tmp_path / "empty").mkdir()
-    with pytest.raises(batch.InvalidInput, match="no STL, OBJ or PLY"):
+    with pytest.raises(batch.InvalidInput, match="no STL, OBJ, PLY or STEP"):
         batch.find_parts([tmp_path / "empty"])
+    # STEP files are parts too (planned with their exact B-rep geometry)
+    mixed = tmp_path / "mixed"
+    mixed.mkdir()
+    data = Path(__file__).resolve().parent / "data"
+    shutil.copy(data / "wristmount_fusion.step", mixed / "mount.STEP")
+    shutil.copy(data / "wristmount_fusion_pair.stl", mixed / "mount.stl")
+    (mixed / "notes.txt").write_text("not a part")
+    found = batch.find_parts([mixed])
+    assert [p.name for p in found] == ["mount.STEP", "mount.stl"]
+    assert len(set(batch.output_names(found))) == 2              # one stem, two folders
 
 
 def test_cluster_batch_isolates_a_broken_part(client, library, tmp_path):

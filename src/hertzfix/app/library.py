@@ -64,7 +64,7 @@ __all__ = ["PartRecord", "SUMMARY_FORMAT", "PART_SUFFIXES", "DASK_HINT", "find_p
            "require_distributed"]
 
 SUMMARY_FORMAT = "hertzfix.batch/1"
-PART_SUFFIXES = (".stl", ".obj", ".ply")
+PART_SUFFIXES = (".stl", ".obj", ".ply", ".step", ".stp")   # STEP: exact B-rep geometry
 DASK_HINT = "install the Dask extra: pip install hertzfix[dask]"
 #: Columns of summary.csv (the fields of PartRecord, warnings joined by " | ").
 FIELDS = ("file", "name", "sha256", "status", "message", "contacts", "quality", "quality_unit",
@@ -120,7 +120,7 @@ def connect(address: str, timeout: float = 20.0):
 
 
 def find_parts(paths) -> list[Path]:
-    """Part files from files and folders (folders searched recursively for STL/OBJ/PLY, sorted;
+    """Part files from files and folders (folders searched recursively for STL/OBJ/PLY/STEP, sorted;
     hidden files skipped). Order: as given, each folder's files sorted; duplicates dropped."""
     found, seen = [], set()
     for p in map(Path, paths):
@@ -129,7 +129,7 @@ def find_parts(paths) -> list[Path]:
                            and f.is_file()
                            and not any(s.startswith(".") for s in f.relative_to(p).parts))
             if not files:
-                raise InvalidInput(f"{p}: no STL, OBJ or PLY files in this folder")
+                raise InvalidInput(f"{p}: no STL, OBJ, PLY or STEP files in this folder")
         elif p.is_file():
             files = [p]
         else:
