@@ -134,6 +134,7 @@ class MeshGeometry:
         self._centroids = np.asarray(mesh.triangles_center, dtype=float)
         self._trees: dict = {}
         self._segment_index: tuple | None = None
+        self._longest: np.ndarray | None = None
         self._build()
 
     # ------------------------------------------------------------------------- segmentation
@@ -225,6 +226,16 @@ class MeshGeometry:
         altitude = 2.0 * self._area[faces] / np.maximum(longest, 1e-300)
         return altitude >= RELIABLE_ALTITUDE * self.fit_tolerance
 
+    def _longest_edge(self) -> np.ndarray:
+        """(V,) float, m: the longest mesh edge at each vertex (built once per mesh)."""
+        if self._longest is None:
+            edges = np.asarray(self.mesh.edges_unique)
+            length = self.mesh.edges_unique_length
+            self._longest = np.zeros(len(self._vertices))
+            np.maximum.at(self._longest, edges[:, 0], length)
+            np.maximum.at(self._longest, edges[:, 1], length)
+        return self._longest
+
     def _facets_agree(self, row: np.ndarray, faces: np.ndarray) -> bool:
         """The fitted surface's normals at each reliable facet's vertices are within
         :data:`MERGE_ANGLE` of the facet's normal: a CAD facet is a chord spanning less than that.
@@ -259,7 +270,6 @@ class MeshGeometry:
                        if kinds is None or k in kinds)
         if not curved or len(verts) < 2 * _MIN_SEED_VERTICES:
             return None
-        mesh = self.mesh
         x = self._vertices[verts]
         sub = faces[np.linspace(0, len(faces) - 1, min(len(faces), 2000)).astype(np.int64)]
         fn, fa = self._face_normals[sub], self._area[sub]
@@ -267,11 +277,7 @@ class MeshGeometry:
         zero = np.zeros(len(x), dtype=np.int64)
         keep = np.ones(len(x), dtype=bool)
         row = None
-        edges = np.asarray(mesh.edges_unique)
-        length = mesh.edges_unique_length
-        longest = np.zeros(len(mesh.vertices))
-        np.maximum.at(longest, edges[:, 0], length)
-        np.maximum.at(longest, edges[:, 1], length)
+        longest = self._longest_edge()
         for it in range(4):
             row, _ = rc.fit_surface(x[keep], fn, fa, self.scale, kinds=curved, centroids=cen,
                                     polish=True)
@@ -525,8 +531,12 @@ class MeshGeometry:
                                        minlength=len(self.params))
         # chord error per face: its centroid and edge midpoints against its region's surface
         tri = mesh.triangles
-        probes = np.stack([tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
-                           0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])], axis=1)
+
+        def probes(f):                # (len(f), 4, 3): centroid and edge midpoints
+            t = tri[f]
+            return np.stack([t.mean(axis=1), 0.5 * (t[:, 0] + t[:, 1]),
+                             0.5 * (t[:, 1] + t[:, 2]), 0.5 * (t[:, 2] + t[:, 0])], axis=1)
+
         chord = np.zeros(len(tri))
         face_kind = kinds[region]
         # a facet of a plane deviates from it most at a vertex (distance is affine on it)
@@ -543,13 +553,14 @@ class MeshGeometry:
                 row = self.params[region[fq[0]]][None]
                 for lo in range(0, len(fq), _CHUNK):
                     f = fq[lo:lo + _CHUNK]
-                    d = rc.surface_distance(row, probes[f].reshape(-1, 3),
+                    d = rc.surface_distance(row, probes(f).reshape(-1, 3),
                                             np.zeros(4 * len(f), dtype=np.int64))
                     chord[f] = d.reshape(-1, 4).max(axis=1)
         free = np.flatnonzero(face_kind == rc.FREEFORM)
         if len(free):
-            fit = self._freeform(probes[free, 0], region[free], mesh.face_normals[free])
-            chord[free] = np.linalg.norm(fit[0] - probes[free, 0], axis=1)
+            centroid = tri[free].mean(axis=1)
+            fit = self._freeform(centroid, region[free], mesh.face_normals[free])
+            chord[free] = np.linalg.norm(fit[0] - centroid, axis=1)
         self.chord_error = chord
         # boundaries: edges between regions; sharp where the surfaces' normals jump
         ra, rb = region[adj[:, 0]], region[adj[:, 1]]

@@ -36,21 +36,26 @@ CRACK_TOLERANCE_REL = 2e-6
 MAX_CRACK_EDGES = 200_000
 
 
+def _edge_keys(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The directed edges (3F, 2) of faces (F, 3), in face order, and one int64 key per
+    undirected edge (3F,): sorting the keys groups a mesh's edges in a 1-D sort."""
+    directed = np.asarray(faces, dtype=np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    lo, hi = directed.min(axis=1), directed.max(axis=1)
+    return directed, lo * (int(hi.max()) + 1) + hi
+
+
 def _bodies_and_nonmanifold(mesh: trimesh.Trimesh) -> tuple[np.ndarray, int]:
     """Body label (F,) of each face (faces joined across shared edges) and the number of
     non-manifold edges (shared by more than two faces)."""
-    edges = np.sort(mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1).astype(np.int64)
-    key = edges[:, 0] * (int(edges.max()) + 1) + edges[:, 1]   # one int per edge: a 1-D sort
+    _, key = _edge_keys(mesh.faces)
     order = np.argsort(key, kind="stable")
     sk = key[order]
     first = np.r_[True, sk[1:] != sk[:-1]]
-    counts = np.diff(np.r_[np.flatnonzero(first), len(sk)])
+    start = np.flatnonzero(first)
+    counts = np.diff(np.r_[start, len(sk)])
     nonmanifold = int((counts > 2).sum())
     face_of_edge = np.repeat(np.arange(len(mesh.faces)), 3)
-    inv = np.cumsum(first) - 1
-    first = np.r_[True, inv[1:] != inv[:-1]]
-    start = np.flatnonzero(first)
-    root = np.repeat(face_of_edge[order][start], np.diff(np.r_[start, len(inv)]))
+    root = np.repeat(face_of_edge[order][start], counts)
     pairs = np.stack([root, face_of_edge[order]], axis=1)
     n = len(mesh.faces)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
@@ -169,9 +174,7 @@ def _boundary(mesh: trimesh.Trimesh, subset: np.ndarray | None = None) -> np.nda
     ids = np.arange(len(faces)) if subset is None else np.asarray(subset, dtype=np.int64)
     if len(ids) == 0:
         return np.zeros((0, 3), dtype=np.int64)
-    directed = faces[ids][:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    lo, hi = directed.min(axis=1), directed.max(axis=1)
-    key = lo * (int(hi.max()) + 1) + hi                  # one int per undirected edge
+    directed, key = _edge_keys(faces[ids])
     order = np.argsort(key)
     sk = key[order]
     single = np.ones(len(sk), dtype=bool)
