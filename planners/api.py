@@ -19,6 +19,7 @@ import numpy as np
 from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.formats import analysis_to_dict, grasp_to_dict
 from hertzfix.part import Part, load_part
+from hertzfix.preload import prepare_program
 
 from .base import Evaluator, Trace
 from .evaluate import INFEASIBLE
@@ -198,26 +199,39 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     say(f"searching ({settings.planner})", 0.2)
     t = time.perf_counter()
     ahead: dict = {}
+    # work that is never wasted first: the caller's (e.g. importing what draws the pictures),
+    # then cvxpy's import and the preload program for these contacts (~1.3 s)
+    warm_ups = [] if while_idle is None else [while_idle]
+    warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
 
-    def refine_ahead(indices):
-        """While a core is free near the end of a parallel search: refine the best set so far
-        (kept if it stays the best, so the plan is the one a serial run makes)."""
-        nonlocal while_idle
-        if while_idle is not None:
-            while_idle()
-            while_idle = None
-            return False                  # refine at the next poll, if a core is still free
+    def work_ahead(indices):
+        """While a core is free near the end of a parallel search, one step per call: the
+        warm-ups, then refine the best set so far, then its stiffest preload and analysis (each
+        kept only if that set stays the best, so the plan is the one a serial run makes)."""
+        if warm_ups:
+            warm_ups.pop(0)()
+            return True
         key = tuple(np.sort(indices).tolist())
+        t_side = time.perf_counter()
+        if key in ahead and "finished" in ahead[key]:
+            return False                  # all done for this set
         if key not in ahead:
             side = Evaluator(problem, Trace(t0=trace.t0), deadline=max(budget, evaluator.deadline))
-            t_side = time.perf_counter()
-            ahead[key] = (refine_contacts(problem, indices, side), side.trace,
-                          time.perf_counter() - t_side)
-        return False
+            ahead[key] = {"refined": refine_contacts(problem, indices, side),
+                          "trace": side.trace, "spent": time.perf_counter() - t_side}
+        elif "finished" not in ahead[key]:
+            refined = ahead[key]["refined"][0]
+            contacts = refined if refined is not None else problem.terms.take(indices)
+            try:
+                ahead[key]["finished"] = (contacts, finish(problem, contacts))
+            except InfeasiblePreload:     # the final stage falls back as it would have
+                ahead[key]["finished"] = None
+            ahead[key]["spent"] += time.perf_counter() - t_side
+        return True
 
     plan = plan_search(problem, evaluator, rng,
                        progress=lambda stage, f: say(stage, 0.2 + 0.55 * f),
-                       idle=refine_ahead if settings.planner == "swap" else None)
+                       idle=work_ahead if settings.planner == "swap" else None)
     timings["search"] = time.perf_counter() - t
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
@@ -228,12 +242,13 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         t = time.perf_counter()
         evaluator.deadline = max(budget, evaluator.deadline)
         key = tuple(np.sort(plan.indices).tolist())
-        if attempt == 0 and key in ahead:            # refined while the search finished
-            (refined, q_ref), side_trace, spent = ahead[key]
-            trace.events.extend(side_trace.events)
+        early = ahead.get(key) if attempt == 0 else None
+        if early is not None:                        # refined while the search finished
+            refined, q_ref = early["refined"]
+            trace.events.extend(early["trace"].events)
             trace.events.sort(key=lambda e: e[0])
-            trace.evaluations += side_trace.evaluations
-            timings["refine_during_search"] = spent
+            trace.evaluations += early["trace"].evaluations
+            timings["ahead_during_search"] = early["spent"]
         else:
             refined, q_ref = refine_contacts(problem, plan.indices, evaluator)
         timings["refine"] = timings.get("refine", 0.0) + time.perf_counter() - t
@@ -241,7 +256,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         say("stiffest preload", 0.9)
         t = time.perf_counter()
         try:
-            fin = finish(problem, contacts)
+            done = early.get("finished") if early is not None else None
+            fin = done[1] if done is not None else finish(problem, contacts)
         except InfeasiblePreload:
             # the screening's equilibrium is approximate (Dykstra, docs/theory.md §15); a set it
             # passed, or its refinement, may have no exact one: fall back to the searched set

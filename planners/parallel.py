@@ -130,9 +130,10 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     module docstring); events and evaluations land in ``evaluator.trace``.
     ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far.
     ``idle(best_indices)``: called in this process while a core is free (every restart handed
-    out, fewer running than workers) with the best set found so far, to do work that would
-    otherwise wait for the search (plan_part refines that set ahead of time); it returns True
-    when it has nothing more to do."""
+    out, fewer running than workers) with the best set found so far, to do one step of work
+    that would otherwise wait for the search (plan_part refines that set ahead of time); it
+    returns True when it did a step (it is called again at once) and False when it has nothing
+    to do for that set (it is called again at the next poll, in case the best set changed)."""
     restarts = max(1, problem.settings.restarts)
     seeds = restart_seeds(rng, restarts)
     n_jobs = resolve_jobs(jobs, restarts)
@@ -165,8 +166,10 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
             nxt = min(restarts, 2 * n_jobs)
             pending = {submit(r) for r in range(nxt)}
             done = 0
+            busy = False           # idle() did a step: poll again at once, it may have more
             while pending:
-                finished, pending = wait(pending, timeout=POLL, return_when=FIRST_COMPLETED)
+                finished, pending = wait(pending, timeout=0 if busy else POLL,
+                                         return_when=FIRST_COMPLETED)
                 for fut in finished:
                     r, idx, q, events, evals = fut.result()
                     done += 1
@@ -180,8 +183,9 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                 if (idle is not None and pending and results and len(pending) < n_jobs
                         and nxt >= restarts):
                     best_so_far = max(sorted(results), key=lambda k: results[k][1])
-                    if idle(np.asarray(results[best_so_far][0])):
-                        idle = None
+                    busy = bool(idle(np.asarray(results[best_so_far][0])))
+                else:
+                    busy = False
                 if progress:
                     progress(f"searching: {done}/{restarts} restarts, "
                              f"{base + counter.value:,} sets", done / restarts)

@@ -133,3 +133,83 @@ def test_a_dying_local_process_fails_only_its_part():
                      lambda i, rec: got.__setitem__(i, rec), lambda i: (_die_on_one, i))
     assert {i: r.status for i, r in got.items()} == {0: "ok", 1: "failed", 2: "ok"}
     assert "died" in got[1].message
+
+
+# ------------------------------------------------- work done while a core is free (plan_part)
+
+
+def test_idle_steps_run_at_once_and_see_the_best_set_so_far(problem):
+    """run_restarts calls idle() again at once while it does steps (True) and with the best
+    set found so far; the restarts and the best plan do not change."""
+    calls = []
+
+    def idle(best):
+        calls.append(np.array(best))
+        return len(calls) < 3                    # three steps, then nothing to do
+
+    ev = Evaluator(problem, Trace())
+    plan = run_restarts(get_planner("swap"), problem, ev, np.random.default_rng(0), jobs=2,
+                        idle=idle)
+    one, _ = run(problem, 1)
+    assert plan.restarts == one.restarts
+    np.testing.assert_array_equal(plan.indices, one.indices)
+    # called only after a restart finished, with the set of a finished restart
+    assert calls, "with 3 restarts on 2 workers a core is free while the last one runs"
+    assert all(len(c) == 7 for c in calls)
+    found = list(one.restarts)
+    for best in calls:                # each is a restart's final set, its quality among them
+        q = Evaluator(problem, Trace())(np.sort(best)[None])[0]
+        assert any(q == pytest.approx(x, rel=1e-9) for x in found)
+
+
+def test_work_ahead_while_a_core_is_free_gives_the_serial_plan(monkeypatch, tmp_path):
+    """plan_part --jobs 2: while the last restart runs, the main process does the warm-ups,
+    then refines the best set so far and solves its stiffest preload. Made deterministic here:
+    a restart that is not the best one waits (in its worker) until that preload was solved.
+    The plan is the serial one, and the final stage does not solve the preload again."""
+    import time
+
+    from hertzfix.planners import api, swap
+
+    real_finish = api.finish
+    finishes = []
+
+    def finish(problem, contacts, *a, **k):
+        out = real_finish(problem, contacts, *a, **k)
+        finishes.append(contacts.points.copy())
+        marker.touch()
+        return out
+
+    monkeypatch.setattr(api, "finish", finish)
+    marker = tmp_path / "finished-ahead"
+    part = load_part(PARTS / "l_bracket.stl")
+    serial = api.plan_part(part, settings(jobs=1))
+    serial_finishes, finishes[:] = len(finishes), []
+    marker.unlink()
+    slow_r = next(r for r in range(3) if serial.restarts[r] < max(serial.restarts))
+    real_restart = swap.run_restart
+
+    def run_restart(problem, ev, r, rng):
+        out = real_restart(problem, ev, r, rng)
+        if r == slow_r:
+            t = time.monotonic()
+            while not marker.exists() and time.monotonic() - t < 120:
+                time.sleep(0.02)
+        return out
+
+    monkeypatch.setattr(swap.SwapPlanner, "run_restart", staticmethod(run_restart))
+    warmed = []
+    ahead = api.plan_part(part, settings(jobs=2), while_idle=lambda: warmed.append(True))
+    assert warmed == [True]                        # the caller's warm-up ran, once
+    assert "ahead_during_search" in ahead.timings and ahead.timings["refine"] < 0.05
+    # the slow restart returned only after the first preload was solved, so that one was
+    # solved during the search; the final stage did not solve it again (the verification's
+    # own solves are the serial run's)
+    assert len(finishes) == serial_finishes
+    assert ahead.restarts == serial.restarts
+    a, b = serial.finished.grasp, ahead.finished.grasp
+    np.testing.assert_array_equal(a.points, b.points)
+    np.testing.assert_array_equal(finishes[0], b.points)
+    np.testing.assert_allclose(a.forces, b.forces, rtol=1e-7)
+    assert ahead.quality == pytest.approx(serial.quality, rel=1e-9)
+    assert ahead.verification["passed"] == serial.verification["passed"]

@@ -354,3 +354,28 @@ def test_an_evaluation_budget_is_met_exactly_by_random_sampling(bracket):
     assert rand.evaluations == 5000
     swap = search(problem, "swap", max_evaluations=5000)
     assert 5000 <= swap.evaluations <= 5000 + 7 * (len(problem.terms) - 7) + 2048
+
+
+def test_plan_files_drawn_in_two_processes_are_the_serial_ones(bracket_plan, tmp_path):
+    """write_plan(jobs=2) draws plan.png in a forked child: the same bytes as a serial run,
+    and all four files are written."""
+    one = tmp_path / "one"
+    two = tmp_path / "two"
+    write_plan(bracket_plan, one, html=False)
+    write_plan(bracket_plan, two, html=False, jobs=2)
+    for name in ("plan.png", "convergence.png", "plan.json"):
+        assert (one / name).read_bytes() == (two / name).read_bytes(), name
+
+
+def test_a_failing_picture_child_raises_its_error_and_writes_no_plan(bracket_plan, tmp_path,
+                                                                     monkeypatch):
+    import hertzfix.app.plan_files as plan_files
+    from hertzfix.errors import InvalidInput
+
+    def broken(path, *a, **k):
+        raise InvalidInput("render: broken on purpose")
+
+    monkeypatch.setattr(plan_files, "render_plan", broken)
+    with pytest.raises(InvalidInput, match="broken on purpose"):
+        write_plan(bracket_plan, tmp_path / "p", html=False, jobs=2)
+    assert not (tmp_path / "p" / "plan.json").exists()

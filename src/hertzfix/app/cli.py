@@ -473,7 +473,10 @@ def cmd_plan(args) -> int:
     if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
         result.timings["load"] = t_load
         result.timings["total"] += t_load
-    write_plan(result, args.out, html=not args.no_html)
+    from hertzfix.planners.parallel import resolve_jobs
+
+    # the pictures are drawn in two processes when the command was given two cores or more
+    write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2))
     a = result.finished.analysis
     if not args.quiet:
         unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"

@@ -6,6 +6,8 @@ The application layer's writer of what ``hertzfix plan`` and ``hf.Plan.save`` le
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -34,10 +36,19 @@ def _load_subtitle(result: PlanResult) -> str:
     return text
 
 
-def write_plan(result: PlanResult, out_dir, render=True, html=None) -> dict:
+def _fork_available() -> bool:
+    """Whether a child process can be forked here (not on Windows/macOS-spawn, not inside a
+    daemonic process such as a Dask worker, which may not have children)."""
+    return "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
+
+
+def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> dict:
     """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html and then DIR/plan.json, each
     atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
-    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). Returns the
+    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). With ``jobs``
+    >= 2 (the cores ``hertzfix plan --jobs`` was given), plan.png is drawn in a forked child
+    process while this one draws convergence.png and writes the page; if the child fails,
+    plan.png is drawn again here, so that its error is raised as in a serial run. Returns the
     plan dict."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -45,18 +56,35 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None) -> dict:
     p = result.problem
     g = result.finished.grasp
     a = result.finished.analysis
+    child = None
     if render:
         unit = "Hz" if p.settings.objective == "frequency" else ""
-        render_plan(out / "plan.png", p.part.mesh, g.points, g.normals, g.forces,
-                    title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
-                          f"{p.settings.tip_radius * 1e3:.3g} mm",
-                    subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
-                             f"(stable: {'yes' if a.stable else 'no'})" + _load_subtitle(result),
-                    stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
-                    units="mm",
-                    face_labels=[f"{c.get('face', c.get('region'))} {c['surface']}"
-                                 for c in data["geometry"]["contacts"]]
-                    if "geometry" in data else None)        # [issue 13] label the faces
+
+        def draw_plan():
+            render_plan(out / "plan.png", p.part.mesh, g.points, g.normals, g.forces,
+                        title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
+                              f"{p.settings.tip_radius * 1e3:.3g} mm",
+                        subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
+                                 f"(stable: {'yes' if a.stable else 'no'})"
+                                 + _load_subtitle(result),
+                        stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
+                        units="mm",
+                        face_labels=[f"{c.get('face', c.get('region'))} {c['surface']}"
+                                     for c in data["geometry"]["contacts"]]
+                        if "geometry" in data else None)    # [issue 13] label the faces
+
+        def draw_plan_quietly():            # in the child: its error is raised by the parent
+            try:
+                draw_plan()
+            except BaseException:
+                sys.exit(1)
+
+        if jobs >= 2 and _fork_available():
+            child = mp.get_context("fork").Process(target=draw_plan_quietly,
+                                                   name="hertzfix-plan.png")
+            child.start()
+        else:
+            draw_plan()
         curves = result.trace.curves()
         if curves:
             render_convergence(out / "convergence.png", curves,
@@ -65,5 +93,9 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None) -> dict:
                                if p.settings.objective == "frequency" else "λ_min of K̄")
     if render if html is None else html:
         write_page(out / "plan.html", data, p.part.mesh)
+    if child is not None:
+        child.join()
+        if child.exitcode != 0:      # draw it here: the same error a serial run raises
+            draw_plan()
     write_json_atomic(out / "plan.json", data)
     return data

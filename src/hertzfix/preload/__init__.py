@@ -23,6 +23,7 @@ from .program import (
     PreloadResult,
     StiffestPreloadProgram,
     local_preload,
+    prepare_program,
     stiffest_preload,
     stiffness_of_forces,
 )
@@ -39,6 +40,7 @@ __all__ = [
     "PreloadResult",
     "StiffestPreloadProgram",
     "stiffest_preload",
+    "prepare_program",
     "local_preload",
     "stiffness_of_forces",
 ]

@@ -48,6 +48,7 @@ __all__ = [
     "PreloadResult",
     "StiffestPreloadProgram",
     "stiffest_preload",
+    "prepare_program",
     "local_preload",
     "stiffness_of_forces",
 ]
@@ -376,6 +377,14 @@ class StiffestPreloadProgram:
 @functools.lru_cache(maxsize=64)
 def _cached_program(m: int, dim: int, budget: bool) -> StiffestPreloadProgram:
     return StiffestPreloadProgram(m, dim, budget=budget)
+
+
+def prepare_program(m: int, dim: int = 6, budget: bool = False) -> None:
+    """Import cvxpy and build the parametrized program :func:`stiffest_preload` will use for
+    ``m`` contacts in ``dim`` dimensions (with the force budget if ``budget``) — ~1.3 s, most of
+    it cvxpy's import (it imports scipy.stats): ``hertzfix plan`` does it while a core is free
+    near the end of a parallel search, so that the final preload does not wait for it."""
+    _cached_program(int(m), int(dim), bool(budget))
 
 
 def stiffest_preload(G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, law="hertz",
