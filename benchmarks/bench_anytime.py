@@ -147,8 +147,8 @@ def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
     import os
     import tempfile
 
-    from hertzfix.app.cli import RENDER_RESERVE
-    from hertzfix.planners.api import FINISH_RESERVE, plan_part
+    from hertzfix.app.cli import DRAW_IMPORT_RESERVE, RENDER_RESERVE
+    from hertzfix.planners.api import plan_part
     from hertzfix.planners.parallel import resolve_jobs
 
     runs = []
@@ -157,7 +157,8 @@ def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
         for limit in limits:
             t0 = time.perf_counter()
             res = plan_part(path, settings(time_limit=limit, seed=seed, jobs=jobs), started=t0,
-                            reserve=FINISH_RESERVE + RENDER_RESERVE)
+                            reserve=RENDER_RESERVE + (DRAW_IMPORT_RESERVE
+                                                      if resolve_jobs(jobs, 4) == 1 else 0.0))
             offset = res.timings["load"] + res.timings["candidates"]
             ts, qs = best_so_far(res.trace)
             runs.append({"time_limit": limit, "search_quality": res.search_quality,

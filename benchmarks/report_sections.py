@@ -555,7 +555,62 @@ def sec_realparts(results, out, figs):
     return "\n".join(text)
 
 
+def sec_speed(results, out, figs):
+    """§12: every core (bench_parallel.py) and the anytime curve of the whole pipeline on the
+    96k-face bracket (bench_anytime.py --large)."""
+    text = ["## 12. Speed: every core, and quality against time on a large part\n"]
+    par = data_of(results, "parallel")
+    if par:
+        c, p = par["ceiling"], par["plan"]
+        text.append(f"`hertzfix plan --jobs {p['jobs']}` against `--jobs 1` on "
+                    f"{Path(p['part']).name}, {p['restarts']} restarts, {p['candidates']} "
+                    f"candidates, median of {p['repeats']} alternating runs "
+                    f"(`bench_parallel.py`); the same plan: {'yes' if p['same_plan'] else 'NO'}. "
+                    f"The machine's own ceiling, measured in the same run (two copies of a numpy "
+                    f"workload at once against one after the other): {c['median']:.2f}x.\n")
+        rows = [[f"--jobs {n}", fmt(v["wall_s"], ".2f"), fmt(v["search_s"], ".2f")]
+                for n, v in p["median"].items()]
+        rows.append(["speed-up", fmt(p["speedup_wall"], ".2f") + "x",
+                     fmt(p["speedup_search"], ".2f") + "x"])
+        text.append(table(["", "whole command s", "search stage s"], rows))
+    big = data_of(results, "anytime_large")
+    if big:
+        ref = big["reference_quality"]
+        text.append(f"\nThe whole `plan` pipeline (plan_part with the command's time reserves, "
+                    f"{big['jobs']} jobs) on the {big['faces']:,}-face bracket "
+                    f"({big['candidates']} candidates) at each time limit, against a "
+                    f"{big['factor']}x multistart on the same candidates "
+                    f"({big['reference_restarts']} restarts, {big['reference_seconds']:.0f} s): "
+                    f"{ref:.5g} Hz. Times count from the start of plan_part (the command's "
+                    "imports, ~1.5 s, come before).\n")
+        rows = [[fmt(r["time_limit"], "g"), fmt(r["timings"]["load"] + r["timings"]["candidates"],
+                                                 ".2f"),
+                 fmt(r["timings"]["search"], ".2f"), fmt(r["timings"]["total"], ".2f"),
+                 r["restarts_run"], fmt(r["search_quality"], ".5g"), fmt(r["ratio"], ".4f")]
+                for r in big["runs"]]
+        text.append(table(["limit s", "preparation s", "search s", "total s", "restarts",
+                           "search Hz", "x reference"], rows))
+        fig, axes = new_fig(ncols=1, width=7.0, height=4.0)
+        ax = axes[0]
+        for r in big["runs"]:
+            if r["times_since_start"]:
+                t = np.r_[r["times_since_start"], r["timings"]["total"]]
+                q = np.r_[r["best"], r["best"][-1]] / ref
+                ax.step(t, q, where="post", lw=1.6, label=f"--time-limit {r['time_limit']:g}")
+        ax.axhline(0.99, color="0.4", ls="--", lw=0.8, label="0.99 of the reference")
+        ax.set_xlabel("time since plan_part started, s")
+        ax.set_ylabel("best screened quality / reference")
+        ax.set_ylim(0, 1.05)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+        save_fig(fig, out / "anytime_large.png")
+        figs.append("anytime_large.png")
+        text.append("\n![anytime curve on the 96k-face bracket](anytime_large.png)")
+    text.append(failures(results, ["parallel", "anytime_large"]))
+    return "\n".join(text)
+
+
 RENDER = {"stiffness": sec_stiffness, "preload": sec_preload, "anytime": sec_anytime,
           "part_scaling": sec_scaling, "accuracy": sec_accuracy, "classic": sec_classic,
           "planner": sec_planner, "batch": sec_batch, "stress": sec_stress,
-          "step": sec_step, "realparts": sec_realparts}
+          "step": sec_step, "realparts": sec_realparts, "speed": sec_speed}

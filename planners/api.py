@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -34,9 +35,18 @@ __all__ = ["PlanResult", "plan_part", "PLAN_FORMAT", "settings_hash"]
 PLAN_FORMAT = "hertzfix.plan/1"
 #: Share of the search-and-refine time given to the refinement on the surface.
 FINISH_SHARE = 0.25
-#: Seconds kept from the time limit for the final preload program and the analysis (measured:
-#: 0.3–1 s on the example parts and a 100k-face part); the CLI adds its own for the pictures.
-FINISH_RESERVE = 1.0
+#: Seconds kept from the time limit for the final preload program, the analysis and the
+#: verification once cvxpy is imported (measured 0.1–0.9 s on the example parts and a
+#: 100k-face part); the caller adds its own (the CLI: the pictures).
+FINISH_RESERVE = 0.8
+#: Seconds kept as well when the search runs in this process only (one job, or a planner
+#: without parallel restarts): importing cvxpy and building the preload program (measured
+#: 1.3 s). With two jobs or more it is done in this process before the search's deadline.
+PRELOAD_IMPORT_RESERVE = 1.3
+#: With two jobs or more, the warm-ups (cvxpy, and the caller's, e.g. matplotlib: ~2 s of one
+#: core) are done no later than this many seconds before the search's deadline even when no
+#: core is free: beside two busy workers they take about half as long again.
+WARM_UP_LEAD = 3.0
 #: Smallest search time, s, even when loading the part used up the time limit.
 MIN_SEARCH = 0.2
 #: Rounds of "replace the contacts that failed verification and search again" before a plan
@@ -157,16 +167,18 @@ class PlanResult:
 
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
-              reserve: float = FINISH_RESERVE, largest_body: bool = False,
+              reserve: float = 0.0, largest_body: bool = False,
               while_idle=None) -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
     The time limit counts from ``started`` (a time.perf_counter() value; default: now) and keeps
-    ``reserve`` seconds for the final preload, the analysis and whatever the caller does after
-    (the CLI adds the time to draw the pictures): search and refinement stop in time, with the
-    best plan found so far. ``while_idle()``: work of the caller's (e.g. importing what draws
-    the pictures) done once while a core is free near the end of a parallel search.
+    FINISH_RESERVE (+ PRELOAD_IMPORT_RESERVE in one process) seconds for the final preload, the
+    analysis and the verification, and ``reserve`` seconds more for what the caller does after
+    (the CLI: the pictures): search and refinement stop in time, with the best plan found so
+    far. ``while_idle()``: work of the caller's (e.g. importing what draws the pictures) done
+    once in this process during a parallel search: while a core is free near its end, or
+    WARM_UP_LEAD seconds before its deadline.
     Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
@@ -175,7 +187,10 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             progress(stage, frac)
 
     t0 = time.perf_counter()
-    end = (t0 if started is None else started) + settings.time_limit - reserve
+    parallel = settings.planner == "swap" and resolve_jobs(settings.jobs,
+                                                           max(1, settings.restarts)) > 1
+    own = FINISH_RESERVE + (0.0 if parallel or "cvxpy" in sys.modules else PRELOAD_IMPORT_RESERVE)
+    end = (t0 if started is None else started) + settings.time_limit - own - reserve
     timings = {}
     say("loading part", 0.0)
     if not isinstance(part, Part):
@@ -229,9 +244,19 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             ahead[key]["spent"] += time.perf_counter() - t_side
         return True
 
+    def warm_up_in_time(left):
+        """With ``left`` seconds to the search's deadline: the warm-ups not yet done, if it is
+        WARM_UP_LEAD or less (True: nothing remains)."""
+        if left > WARM_UP_LEAD:
+            return False
+        while warm_ups:
+            warm_ups.pop(0)()
+        return True
+
     plan = plan_search(problem, evaluator, rng,
                        progress=lambda stage, f: say(stage, 0.2 + 0.55 * f),
-                       idle=work_ahead if settings.planner == "swap" else None)
+                       idle=work_ahead if settings.planner == "swap" else None,
+                       urgent=warm_up_in_time if settings.planner == "swap" else None)
     timings["search"] = time.perf_counter() - t
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:

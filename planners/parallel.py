@@ -125,7 +125,7 @@ def _context():
 
 
 def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=None,
-                 idle=None) -> Plan:
+                 idle=None, urgent=None) -> Plan:
     """The planner's ``problem.settings.restarts`` restarts on ``jobs`` processes (see the
     module docstring); events and evaluations land in ``evaluator.trace``.
     ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far.
@@ -133,7 +133,10 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     out, fewer running than workers) with the best set found so far, to do one step of work
     that would otherwise wait for the search (plan_part refines that set ahead of time); it
     returns True when it did a step (it is called again at once) and False when it has nothing
-    to do for that set (it is called again at the next poll, in case the best set changed)."""
+    to do for that set (it is called again at the next poll, in case the best set changed).
+    ``urgent(seconds_left)``: called in this process at every poll of a parallel search with a
+    deadline, with the seconds left to it, for work that must be done before it (plan_part's
+    warm-ups); it returns True when nothing remains."""
     restarts = max(1, problem.settings.restarts)
     seeds = restart_seeds(rng, restarts)
     n_jobs = resolve_jobs(jobs, restarts)
@@ -186,6 +189,9 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                     busy = bool(idle(np.asarray(results[best_so_far][0])))
                 else:
                     busy = False
+                if urgent is not None and evaluator.deadline is not None:
+                    if urgent(evaluator.deadline - trace.elapsed()):
+                        urgent = None
                 if progress:
                     progress(f"searching: {done}/{restarts} restarts, "
                              f"{base + counter.value:,} sets", done / restarts)
@@ -200,12 +206,14 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     return Plan(best, best_q, planner.name, trace, qualities, trace.evaluations, trace.elapsed())
 
 
-def plan_search(problem, evaluator: Evaluator, rng, progress=None, idle=None) -> Plan:
+def plan_search(problem, evaluator: Evaluator, rng, progress=None, idle=None,
+                urgent=None) -> Plan:
     """Run the problem's planner: restarts on ``problem.settings.jobs`` processes when the
-    planner has ``run_restart``, else its own ``plan`` in-process (``idle``: see
+    planner has ``run_restart``, else its own ``plan`` in-process (``idle``, ``urgent``: see
     :func:`run_restarts`)."""
     planner = get_planner(problem.settings.planner)
     if getattr(planner, "run_restart", None) is None:
         return planner.plan(problem, evaluator, rng)
     return run_restarts(planner, problem, evaluator, rng,
-                        jobs=getattr(problem.settings, "jobs", 1), progress=progress, idle=idle)
+                        jobs=getattr(problem.settings, "jobs", 1), progress=progress, idle=idle,
+                        urgent=urgent)

@@ -24,3 +24,27 @@ def test_time_limit_cuts_a_long_multistart():
     assert elapsed <= limit * 1.3
     assert res.finished.analysis.stable and res.quality > 0
     assert len(res.restarts) < 1000
+
+
+def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(tmp_path,
+                                                                               capsys):
+    """``hertzfix plan --time-limit`` bounds the whole command: with a limit of 12 s and 1000
+    restarts it ends within it (pictures included; 1.3x margin for this shared machine); with
+    0.3 s, which loading and preparing the part alone exceed, it still plans (the search gets
+    its minimum) and warns, in one line, that it ran over and why."""
+    from hertzfix.app.cli import main
+
+    bracket = PART.with_name("l_bracket.stl")
+    t0 = time.perf_counter()
+    code = main(["plan", str(bracket), "--out", str(tmp_path / "a"), "--restarts", "1000",
+                 "--candidates", "300", "--time-limit", "12", "--quiet"])
+    took = time.perf_counter() - t0
+    err = capsys.readouterr().err
+    assert code == 0 and (tmp_path / "a" / "plan.png").exists()
+    assert took <= 12 * 1.3, err
+    code = main(["plan", str(bracket), "--out", str(tmp_path / "b"), "--candidates", "300",
+                 "--time-limit", "0.3", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 0 and (tmp_path / "b" / "plan.json").exists()
+    lines = [x for x in err.splitlines() if "over --time-limit 0.3 s" in x]
+    assert len(lines) == 1 and "preparing the part took" in lines[0]

@@ -22,9 +22,13 @@ __all__ = ["main", "build_parser"]
 
 EXIT_USAGE = 2
 #: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png (measured
-#: ~1.5–2 s on the example parts, decimated above 20k faces) and to write plan.html (0.2–0.6 s
-#: for 1k–100k faces, benchmarks/bench_html.py).
-RENDER_RESERVE = 2.5
+#: 1.5–2.2 s on the example parts and a 96k-face part, decimated above 20k faces; plan.png
+#: drawn beside the others with two jobs or more) and to write plan.html (0.1–0.6 s for
+#: 1k–100k faces, benchmarks/bench_html.py).
+RENDER_RESERVE = 2.0
+#: Seconds kept as well when the search runs in one process: importing matplotlib (measured
+#: 0.5–0.7 s). With two jobs or more it is imported during the search.
+DRAW_IMPORT_RESERVE = 0.7
 
 
 def _fmt_vec(v, spec="{:+.4g}"):
@@ -443,7 +447,8 @@ def cmd_plan(args) -> int:
     from pathlib import Path
 
     from hertzfix.errors import InvalidPart
-    from hertzfix.planners.api import FINISH_RESERVE, plan_part
+    from hertzfix.planners.api import plan_part
+    from hertzfix.planners.parallel import resolve_jobs
 
     from .plan_files import write_plan
     from .progress import Progress
@@ -458,6 +463,8 @@ def cmd_plan(args) -> int:
     _check_out_dir(args.out, sha, args.force)
     from hertzfix.step import is_step
 
+    parallel = settings.planner == "swap" and resolve_jobs(settings.jobs,
+                                                           max(1, settings.restarts)) > 1
     t_load = time.perf_counter()
     part = _load_step_part(args) if is_step(path) else path      # [issue 13]
     t_load = time.perf_counter() - t_load
@@ -465,7 +472,7 @@ def cmd_plan(args) -> int:
     try:
         result = plan_part(part, settings, units=args.units, progress=bar,
                            max_faces=args.max_faces, started=args.started,
-                           reserve=FINISH_RESERVE + RENDER_RESERVE,
+                           reserve=RENDER_RESERVE + (0.0 if parallel else DRAW_IMPORT_RESERVE),
                            largest_body=getattr(args, "largest_body", False),
                            while_idle=warm_up)
     finally:
@@ -473,10 +480,14 @@ def cmd_plan(args) -> int:
     if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
         result.timings["load"] = t_load
         result.timings["total"] += t_load
-    from hertzfix.planners.parallel import resolve_jobs
-
     # the pictures are drawn in two processes when the command was given two cores or more
     write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2))
+    took = time.perf_counter() - args.started
+    if took > settings.time_limit:
+        prep = result.timings["load"] + result.timings["candidates"]
+        print(f"hertzfix: warning: plan took {took:.1f} s, over --time-limit "
+              f"{settings.time_limit:g} s: loading and preparing the part took {prep:.1f} s, "
+              f"the search {result.timings['search']:.1f} s", file=sys.stderr)
     a = result.finished.analysis
     if not args.quiet:
         unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"

@@ -37,6 +37,9 @@ _AMBIENT = 0.45  # Lambert shading: intensity = ambient + (1 - ambient) |n . lig
 _LIGHT = np.array([0.35, -0.55, 0.76])  # world direction towards the light (from front-right-top)
 _PLAIN_ARROW = "#1f4e9c"  # arrow colour when no stress ratio is given
 _DPI = 110
+#: zlib level 1 instead of PIL's 6: encoding a 1760 x 1056 plan.png took 0.12 s instead of
+#: 0.32 s, for a file 8 % larger (measured on a 96k-face part's picture)
+_PNG = {"compress_level": 1}
 
 
 # --------------------------------------------------------------------------- input checks
@@ -458,7 +461,7 @@ def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", s
         fig.text(0.5, 0.925, subtitle, ha="center", va="center", fontsize=11, color="0.25")
 
     buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI)
+    fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs=_PNG)
     write_bytes_atomic(path, buf.getvalue())
 
 
@@ -538,5 +541,5 @@ def render_convergence(path, traces, *, title="", ylabel="lowest natural frequen
     fig.tight_layout()
 
     buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI)
+    fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs=_PNG)
     write_bytes_atomic(path, buf.getvalue())
