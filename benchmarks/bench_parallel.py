@@ -7,6 +7,9 @@
     and whether the two plans are the same.
 (b) plan-batch: ``--batch-parts`` copies of the example parts planned with ``--workers 1`` and
     ``--workers N`` (local processes, no Dask): wall time and speed-up.
+(c) the quality reached at a fixed ``--time-limit`` (default 10 s) with ``--jobs 1`` and
+    ``--jobs N``, 1000 restarts asked (the limit cuts them): restarts run, search and final
+    quality (medians of ``--repeats``).
 
 The load average is printed with the figures: on a shared machine the speed-up is capped by the
 cores the other processes leave free, so the machine's own ceiling is measured first, beside
@@ -14,7 +17,8 @@ them: N copies of a fixed numpy workload at once in N processes against one afte
 
     python benchmarks/bench_parallel.py [--part PATH] [--restarts 4] [--jobs 2] [--repeats 2]
                                         [--candidates 1500] [--batch-parts 4]
-                                        [--batch-candidates 500] [--json] [--quick]
+                                        [--batch-candidates 500] [--time-limit 10]
+                                        [--skip-batch] [--skip-limit] [--json] [--quick]
 """
 
 from __future__ import annotations
@@ -110,6 +114,25 @@ def plan_speedup(part, restarts, jobs, repeats, candidates, tmp):
             "same_plan": same, "search_quality": plans[1]["quality"]["search_screened"]}
 
 
+def quality_at_limit(part, limit, jobs, candidates, tmp, repeats):
+    """(c): see the module docstring."""
+    runs = {1: [], jobs: []}
+    for _ in range(repeats):
+        for n in (1, jobs):
+            out = Path(tmp) / f"limit_jobs{n}"
+            wall = cli("plan", part, "--out", out, "--jobs", n, "--restarts", 1000,
+                       "--candidates", candidates, "--time-limit", limit, "--quiet", "--force")
+            data = json.loads((out / "plan.json").read_text())
+            runs[n].append({"wall_s": wall, "search_quality": data["quality"]["search_screened"],
+                            "final_quality": data["quality"]["value"],
+                            "restarts_run": len(data["search"]["spread"]["restarts"])})
+    med = {str(n): {k: statistics.median(r[k] for r in v)
+                    for k in ("wall_s", "search_quality", "final_quality", "restarts_run")}
+           for n, v in runs.items()}
+    return {"part": str(part), "time_limit": limit, "candidates": candidates, "jobs": jobs,
+            "repeats": repeats, "runs": {str(n): r for n, r in runs.items()}, "median": med}
+
+
 def batch_speedup(copies, jobs, candidates, tmp):
     """(b): see the module docstring."""
     lib = Path(tmp) / "lib"
@@ -136,16 +159,22 @@ def main(argv=None):
     ap.add_argument("--candidates", type=int, default=1500)
     ap.add_argument("--batch-parts", type=int, default=4)
     ap.add_argument("--batch-candidates", type=int, default=500)
-    ap.add_argument("--skip-batch", action="store_true", help="only (a)")
+    ap.add_argument("--skip-batch", action="store_true", help="no (b)")
+    ap.add_argument("--time-limit", type=float, default=10.0, help="(c): the limit, s")
+    ap.add_argument("--skip-limit", action="store_true", help="no (c)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="tiny run for smoke tests")
     a = ap.parse_args(argv)
     if a.quick:
         a.restarts, a.repeats, a.candidates, a.batch_parts, a.batch_candidates = 2, 1, 150, 2, 150
+        a.time_limit = 4.0
     res = {"cpus": os.cpu_count(), "load_average_start": load()}
     with tempfile.TemporaryDirectory() as tmp:
         res["ceiling"] = ceiling(a.jobs, a.repeats, 2000 if a.quick else 20000)
         res["plan"] = plan_speedup(a.part, a.restarts, a.jobs, a.repeats, a.candidates, tmp)
+        if not a.skip_limit:
+            res["limit"] = quality_at_limit(a.part, a.time_limit, a.jobs, a.candidates, tmp,
+                                            a.repeats)
         if not a.skip_batch:
             res["batch"] = batch_speedup(a.batch_parts, a.jobs, a.batch_candidates, tmp)
     res["load_average_end"] = load()
@@ -165,6 +194,14 @@ def main(argv=None):
         print(f"    --jobs {n}: wall {v['wall_s']:7.2f} s, search {v['search_s']:7.2f} s")
     print(f"    speed-up: search {p['speedup_search']:.2f}x, whole command "
           f"{p['speedup_wall']:.2f}x; same plan: {'yes' if p['same_plan'] else 'NO'}")
+    lim = res.get("limit")
+    if lim is not None:
+        print(f"(c) hertzfix plan {Path(lim['part']).name} --time-limit {lim['time_limit']:g} "
+              f"(1000 restarts asked, {lim['candidates']} candidates), median of "
+              f"{lim['repeats']}:")
+        for n, v in lim["median"].items():
+            print(f"    --jobs {n}: wall {v['wall_s']:6.2f} s, {v['restarts_run']:g} restarts, "
+                  f"search {v['search_quality']:.5g} Hz, final {v['final_quality']:.5g} Hz")
     if b is None:
         return res
     print(f"(b) hertzfix plan-batch, {b['parts']} parts: --workers 1 {b['wall_s']['1']:.1f} s, "

@@ -573,6 +573,16 @@ def sec_speed(results, out, figs):
         rows.append(["speed-up", fmt(p["speedup_wall"], ".2f") + "x",
                      fmt(p["speedup_search"], ".2f") + "x"])
         text.append(table(["", "whole command s", "search stage s"], rows))
+        lim = par.get("limit")
+        if lim:
+            text.append(f"\nThe quality reached at `--time-limit {lim['time_limit']:g}` (1000 "
+                        "restarts asked, so that the limit cuts them), medians of "
+                        f"{lim['repeats']}:\n")
+            text.append(table(["", "wall s", "restarts run", "search Hz", "final Hz"],
+                              [[f"--jobs {n}", fmt(v["wall_s"], ".2f"),
+                                fmt(v["restarts_run"], "g"), fmt(v["search_quality"], ".5g"),
+                                fmt(v["final_quality"], ".5g")]
+                               for n, v in lim["median"].items()]))
     big = data_of(results, "anytime_large")
     if big:
         ref = big["reference_quality"]

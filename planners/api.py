@@ -25,7 +25,7 @@ from hertzfix.preload import prepare_program
 from .base import Evaluator, Trace
 from .evaluate import INFEASIBLE
 from .finish import Finished, finish
-from .parallel import plan_search, resolve_jobs
+from .parallel import plan_search, refine_task, resolve_jobs
 from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
@@ -165,6 +165,13 @@ class PlanResult:
         return out
 
 
+def _collect(entry):
+    """Take a refinement done ahead in a worker (planners.parallel.refine_task) into ``entry``:
+    "refined" (ContactSet or None, quality), its "trace", and the seconds it took ("spent")."""
+    refined, side_trace = entry.pop("future").result()
+    entry.update(refined=refined, trace=side_trace, spent=time.perf_counter() - entry.pop("t"))
+
+
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
               reserve: float = 0.0, largest_body: bool = False,
@@ -219,30 +226,37 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     warm_ups = [] if while_idle is None else [while_idle]
     warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
 
-    def work_ahead(indices):
-        """While a core is free near the end of a parallel search, one step per call: the
-        warm-ups, then refine the best set so far, then its stiffest preload and analysis (each
-        kept only if that set stays the best, so the plan is the one a serial run makes)."""
+    def work_ahead(indices, submit):
+        """While a core is free near the end of a parallel search, one step per call: hand the
+        refinement of the best set so far to the free worker (``submit``), do the warm-ups here
+        meanwhile, then solve the refined set's stiffest preload here (each kept only if that
+        set stays the best, so the plan is the one a serial run makes). True: a step was done."""
+        key = tuple(np.sort(indices).tolist())
+        entry = ahead.get(key)
+        if entry is None:
+            ahead[key] = {"future": submit(refine_task, np.sort(indices), trace.t0,
+                                           max(budget, evaluator.deadline)),
+                          "t": time.perf_counter()}
+            return True
         if warm_ups:
             warm_ups.pop(0)()
             return True
-        key = tuple(np.sort(indices).tolist())
-        t_side = time.perf_counter()
-        if key in ahead and "finished" in ahead[key]:
-            return False                  # all done for this set
-        if key not in ahead:
-            side = Evaluator(problem, Trace(t0=trace.t0), deadline=max(budget, evaluator.deadline))
-            ahead[key] = {"refined": refine_contacts(problem, indices, side),
-                          "trace": side.trace, "spent": time.perf_counter() - t_side}
-        elif "finished" not in ahead[key]:
-            refined = ahead[key]["refined"][0]
+        if "refined" not in entry:
+            if not entry["future"].done():
+                return False
+            _collect(entry)
+            return True
+        if "finished" not in entry:
+            t_side = time.perf_counter()
+            refined = entry["refined"][0]
             contacts = refined if refined is not None else problem.terms.take(indices)
             try:
-                ahead[key]["finished"] = (contacts, finish(problem, contacts))
+                entry["finished"] = (contacts, finish(problem, contacts))
             except InfeasiblePreload:     # the final stage falls back as it would have
-                ahead[key]["finished"] = None
-            ahead[key]["spent"] += time.perf_counter() - t_side
-        return True
+                entry["finished"] = None
+            entry["spent"] += time.perf_counter() - t_side
+            return True
+        return False
 
     def warm_up_in_time(left):
         """With ``left`` seconds to the search's deadline: the warm-ups not yet done, if it is
@@ -268,6 +282,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         evaluator.deadline = max(budget, evaluator.deadline)
         key = tuple(np.sort(plan.indices).tolist())
         early = ahead.get(key) if attempt == 0 else None
+        if early is not None and "refined" not in early:
+            _collect(early)                          # the worker finished it with the search
         if early is not None:                        # refined while the search finished
             refined, q_ref = early["refined"]
             trace.events.extend(early["trace"].events)

@@ -33,10 +33,12 @@ import numpy as np
 from .base import Evaluator, Plan, Trace, get_planner
 
 __all__ = ["restart_seeds", "run_restarts", "plan_search", "default_jobs", "resolve_jobs",
-           "one_blas_thread"]
+           "one_blas_thread", "refine_task"]
 
 #: Seconds between redraws of the progress line while workers search.
 POLL = 0.25
+#: Seconds between polls while a core is free near the end (idle() waits on a worker's task).
+IDLE_POLL = 0.02
 
 
 def default_jobs() -> int:
@@ -116,6 +118,16 @@ def _restart_task(r, seed, t0, deadline):
     return r, idx, q, trace.events, trace.evaluations
 
 
+def refine_task(indices, t0, deadline):
+    """Refine a set in a worker (planners.refine.refine_contacts, deterministic: the result a
+    serial run gets): ((ContactSet or None, quality), its trace)."""
+    from .refine import refine_contacts
+
+    trace = Trace(t0=t0)
+    ev = Evaluator(_WORKER["problem"], trace, deadline=deadline)
+    return refine_contacts(_WORKER["problem"], np.asarray(indices), ev), trace
+
+
 # --- caller side --------------------------------------------------------------------------------
 
 
@@ -129,11 +141,13 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     """The planner's ``problem.settings.restarts`` restarts on ``jobs`` processes (see the
     module docstring); events and evaluations land in ``evaluator.trace``.
     ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far.
-    ``idle(best_indices)``: called in this process while a core is free (every restart handed
-    out, fewer running than workers) with the best set found so far, to do one step of work
-    that would otherwise wait for the search (plan_part refines that set ahead of time); it
-    returns True when it did a step (it is called again at once) and False when it has nothing
-    to do for that set (it is called again at the next poll, in case the best set changed).
+    ``idle(best_indices, submit)``: called in this process while a core is free (every restart
+    handed out, fewer running than workers) with the best set found so far, to do one step of
+    work that would otherwise wait for the search; ``submit(fn, *args)`` runs a task on the
+    free worker (plan_part refines that set there, with :func:`refine_task`, while it imports
+    what the last stages need here). It returns True when it did a step (it is called again at
+    once) and False when it has nothing to do now (it is called again after IDLE_POLL s, in
+    case the best set changed or a task ended).
     ``urgent(seconds_left)``: called in this process at every poll of a parallel search with a
     deadline, with the seconds left to it, for work that must be done before it (plan_part's
     warm-ups); it returns True when nothing remains."""
@@ -170,8 +184,10 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
             pending = {submit(r) for r in range(nxt)}
             done = 0
             busy = False           # idle() did a step: poll again at once, it may have more
+            tail = False           # a core is free: poll idle() often
             while pending:
-                finished, pending = wait(pending, timeout=0 if busy else POLL,
+                finished, pending = wait(pending, timeout=0 if busy else
+                                         IDLE_POLL if tail else POLL,
                                          return_when=FIRST_COMPLETED)
                 for fut in finished:
                     r, idx, q, events, evals = fut.result()
@@ -183,10 +199,11 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                     if nxt < restarts and not evaluator.out_of_time():
                         pending.add(submit(nxt))
                         nxt += 1
-                if (idle is not None and pending and results and len(pending) < n_jobs
-                        and nxt >= restarts):
+                tail = (idle is not None and pending and results and len(pending) < n_jobs
+                        and nxt >= restarts)
+                if tail:
                     best_so_far = max(sorted(results), key=lambda k: results[k][1])
-                    busy = bool(idle(np.asarray(results[best_so_far][0])))
+                    busy = bool(idle(np.asarray(results[best_so_far][0]), pool.submit))
                 else:
                     busy = False
                 if urgent is not None and evaluator.deadline is not None:

@@ -139,12 +139,14 @@ def test_a_dying_local_process_fails_only_its_part():
 
 
 def test_idle_steps_run_at_once_and_see_the_best_set_so_far(problem):
-    """run_restarts calls idle() again at once while it does steps (True) and with the best
-    set found so far; the restarts and the best plan do not change."""
-    calls = []
+    """run_restarts calls idle() with the best set found so far and a way to run a task on the
+    free worker; the restarts and the best plan do not change."""
+    calls, tasks = [], []
 
-    def idle(best):
+    def idle(best, submit):
         calls.append(np.array(best))
+        if len(calls) == 1:                      # a task on the free worker
+            tasks.append(submit(sum, [1, 2, 3]))
         return len(calls) < 3                    # three steps, then nothing to do
 
     ev = Evaluator(problem, Trace())
@@ -155,6 +157,7 @@ def test_idle_steps_run_at_once_and_see_the_best_set_so_far(problem):
     np.testing.assert_array_equal(plan.indices, one.indices)
     # called only after a restart finished, with the set of a finished restart
     assert calls, "with 3 restarts on 2 workers a core is free while the last one runs"
+    assert [t.result() for t in tasks] == [6]
     assert all(len(c) == 7 for c in calls)
     found = list(one.restarts)
     for best in calls:                # each is a restart's final set, its quality among them
@@ -163,8 +166,9 @@ def test_idle_steps_run_at_once_and_see_the_best_set_so_far(problem):
 
 
 def test_work_ahead_while_a_core_is_free_gives_the_serial_plan(monkeypatch, tmp_path):
-    """plan_part --jobs 2: while the last restart runs, the main process does the warm-ups,
-    then refines the best set so far and solves its stiffest preload. Made deterministic here:
+    """plan_part --jobs 2: while the last restart runs, the free worker refines the best set so
+    far while the main process does the warm-ups, then the main process solves the refined
+    set's stiffest preload. Made deterministic here:
     a restart that is not the best one waits (in its worker) until that preload was solved.
     The plan is the serial one, and the final stage does not solve the preload again."""
     import time
