@@ -67,7 +67,7 @@ def jobs(quick: bool):
         ("step", "step", "bench_step.py", [], True, 1800),                      # [issue 13]
         ("realparts", "realparts", "bench_realparts.py", ["--quick"] if quick else [], True,
          2400),
-        ("parallel", "speed", "bench_parallel.py", ["--repeats", "3", "--skip-batch"], True, 900),
+        ("parallel", "speed", "bench_parallel.py", ["--repeats", "5", "--skip-batch"], True, 1200),
         ("anytime_large", "speed", "bench_anytime.py", ["--large", "--limits", "3,5,10"], True,
          900),
     ]

@@ -217,3 +217,23 @@ def test_work_ahead_while_a_core_is_free_gives_the_serial_plan(monkeypatch, tmp_
     np.testing.assert_allclose(a.forces, b.forces, rtol=1e-7)
     assert ahead.quality == pytest.approx(serial.quality, rel=1e-9)
     assert ahead.verification["passed"] == serial.verification["passed"]
+
+
+def test_urgent_work_is_done_before_the_deadline_even_when_no_core_is_free(problem):
+    """With a deadline, run_restarts tells urgent() the seconds left at every poll until it
+    says it is done; the restarts cut by the deadline still give a plan."""
+    seen = []
+
+    def urgent(left):
+        seen.append(left)
+        return left <= 0.6                  # "done" once within 0.6 s of the deadline
+
+    from dataclasses import replace
+
+    many = replace(problem, settings=replace(problem.settings, restarts=200))  # cut for sure
+    ev = Evaluator(many, Trace(), deadline=1.0)
+    plan = run_restarts(get_planner("swap"), many, ev, np.random.default_rng(0), jobs=2,
+                        urgent=urgent)
+    assert plan.indices is not None
+    assert seen and seen == sorted(seen, reverse=True)      # the time left only shrinks
+    assert seen[-1] <= 0.6 and all(x > 0.6 for x in seen[:-1])   # not called once done
