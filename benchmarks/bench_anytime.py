@@ -23,7 +23,9 @@ subset with a short budget and is compared to the exact optimum there.
 bracket of bench_planner.py (l_bracket.stl subdivided): plan_part with the CLI's time reserves at
 each of ``--limits`` (default 2, 3, 5, 10 s; restarts on all cores, ``--jobs``), its screened
 search quality against a 10x multistart on the same candidates (10x the restarts, no time
-limit), and the best-so-far curve of each run against the time since the command started.
+limit), and the best-so-far curve of each run against the time since plan_part started; then
+the command itself at each limit (a subprocess: its wall time from process start to exit, with
+the imports and the pictures, its quality, and whether it warned that it ran over).
 
     python benchmarks/bench_anytime.py --large [--limits 2,3,5,10] [--jobs N] [--json]
 """
@@ -142,12 +144,34 @@ def fine_bracket(faces_target, folder):
     return path
 
 
+def command_run(path, limit, seed, jobs, tmp):
+    """``hertzfix plan PATH --time-limit LIMIT`` as a subprocess: its wall time (process start
+    to exit: imports, preparation, search, final stages, pictures), the search quality, and
+    whether it warned that it ran over the limit."""
+    import subprocess
+
+    out = Path(tmp) / f"cmd_{limit:g}"
+    cmd = [str(Path(sys.executable).with_name("hertzfix")), "plan", str(path), "--out", str(out),
+           "--time-limit", str(limit), "--seed", str(seed), "--quiet", "--force"]
+    if jobs is not None:
+        cmd += ["--jobs", str(jobs)]
+    t = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)}: exit {proc.returncode}: {proc.stderr.strip()}")
+    data = json.loads((out / "plan.json").read_text())
+    return {"wall_s": wall, "search_quality": data["quality"]["search_screened"],
+            "final_quality": data["quality"]["value"],
+            "warned_over_limit": "over --time-limit" in proc.stderr}
+
+
 def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
     """--large: see the module docstring."""
     import os
     import tempfile
 
-    from hertzfix.app.cli import DRAW_IMPORT_RESERVE, RENDER_RESERVE
+    from hertzfix.app.cli import render_reserve
     from hertzfix.planners.api import plan_part
     from hertzfix.planners.parallel import resolve_jobs
 
@@ -157,8 +181,8 @@ def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
         for limit in limits:
             t0 = time.perf_counter()
             res = plan_part(path, settings(time_limit=limit, seed=seed, jobs=jobs), started=t0,
-                            reserve=RENDER_RESERVE + (DRAW_IMPORT_RESERVE
-                                                      if resolve_jobs(jobs, 4) == 1 else 0.0))
+                            reserve=lambda p: render_reserve(len(p.mesh.faces),
+                                                             resolve_jobs(jobs, 4) > 1))
             offset = res.timings["load"] + res.timings["candidates"]
             ts, qs = best_so_far(res.trace)
             runs.append({"time_limit": limit, "search_quality": res.search_quality,
@@ -166,6 +190,8 @@ def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
                          "cut_by_time_limit": res.cut_by_time_limit,
                          "restarts_run": len(res.restarts),
                          "times_since_start": [offset + t for t in ts], "best": qs})
+        for r in runs:                # the same limits through the command (imports, pictures)
+            r["command"] = command_run(path, r["time_limit"], seed, jobs, tmp)
         problem = res.problem
     s = problem.settings
     longer = replace(problem, settings=replace(s, restarts=factor * s.restarts, jobs=jobs))
@@ -177,6 +203,7 @@ def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
     ref_s = time.perf_counter() - t
     for r in runs:
         r["ratio"] = r["search_quality"] / ref.quality
+        r["command"]["ratio"] = r["command"]["search_quality"] / ref.quality
     return {"faces": int(len(problem.part.mesh.faces)), "candidates": int(len(problem.terms)),
             "jobs": resolve_jobs(jobs, s.restarts), "factor": factor,
             "reference_quality": float(ref.quality), "reference_seconds": ref_s,
@@ -195,6 +222,11 @@ def print_large(r):
         print(f"  {x['time_limit']:7.3g} {x['timings']['total']:7.2f} "
               f"{x['timings']['search']:8.2f} {x['restarts_run']:8d} "
               f"{x['search_quality']:10.5g} {x['ratio']:11.4f}")
+    for x in r["runs"]:
+        c = x["command"]
+        print(f"  hertzfix plan --time-limit {x['time_limit']:g}: {c['wall_s']:.2f} s wall, "
+              f"search {c['search_quality']:.5g} Hz ({c['ratio']:.4f} of the reference)"
+              + ("; warned it ran over the limit" if c["warned_over_limit"] else ""))
     for x in r["runs"]:
         pts = ", ".join(f"{t:.2f} s {q:.5g}" for t, q in
                         zip(x["times_since_start"], x["best"], strict=True))

@@ -597,9 +597,18 @@ def sec_speed(results, out, figs):
                                                  ".2f"),
                  fmt(r["timings"]["search"], ".2f"), fmt(r["timings"]["total"], ".2f"),
                  r["restarts_run"], fmt(r["search_quality"], ".5g"), fmt(r["ratio"], ".4f")]
+                + ([fmt(r["command"]["wall_s"], ".2f"), fmt(r["command"]["ratio"], ".4f"),
+                    "yes" if r["command"]["warned_over_limit"] else "no"]
+                   if "command" in r else [])
                 for r in big["runs"]]
-        text.append(table(["limit s", "preparation s", "search s", "total s", "restarts",
-                           "search Hz", "x reference"], rows))
+        cmd = ["command wall s", "command x reference", "warned: over the limit"] \
+            if big["runs"] and "command" in big["runs"][0] else []
+        text.append(table(["limit s", "preparation s", "search s", "plan_part s", "restarts",
+                           "search Hz", "x reference"] + cmd, rows))
+        if cmd:
+            text.append("\nThe command columns: `hertzfix plan` itself at each limit, its wall "
+                        "time from process start to exit (imports, pictures and plan.html "
+                        "included).\n")
         fig, axes = new_fig(ncols=1, width=7.0, height=4.0)
         ax = axes[0]
         for r in big["runs"]:

@@ -174,7 +174,7 @@ def _collect(entry):
 
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
-              reserve: float = 0.0, largest_body: bool = False,
+              reserve=0.0, largest_body: bool = False,
               while_idle=None) -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
@@ -182,7 +182,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     The time limit counts from ``started`` (a time.perf_counter() value; default: now) and keeps
     FINISH_RESERVE (+ PRELOAD_IMPORT_RESERVE in one process) seconds for the final preload, the
     analysis and the verification, and ``reserve`` seconds more for what the caller does after
-    (the CLI: the pictures): search and refinement stop in time, with the best plan found so
+    (the CLI: the pictures; a number, or a function of the loaded Part giving one): search and
+    refinement stop in time, with the best plan found so
     far. ``while_idle()``: work of the caller's (e.g. importing what draws the pictures) done
     once in this process during a parallel search: while a core is free near its end, or
     WARM_UP_LEAD seconds before its deadline.
@@ -197,7 +198,6 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     parallel = settings.planner == "swap" and resolve_jobs(settings.jobs,
                                                            max(1, settings.restarts)) > 1
     own = FINISH_RESERVE + (0.0 if parallel or "cvxpy" in sys.modules else PRELOAD_IMPORT_RESERVE)
-    end = (t0 if started is None else started) + settings.time_limit - own - reserve
     timings = {}
     say("loading part", 0.0)
     if not isinstance(part, Part):
@@ -209,6 +209,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             part = load_part(part, units=units, max_faces=max_faces,
                              largest_body=largest_body)
     timings["load"] = time.perf_counter() - t0
+    end = ((t0 if started is None else started) + settings.time_limit - own
+           - (reserve(part) if callable(reserve) else reserve))
     _refuse_solid_of_revolution(part)
     say("candidates", 0.05)
     t = time.perf_counter()

@@ -224,3 +224,28 @@ def test_criterion_and_safety_factor_reach_every_contact(tmp_path, capsys):
     assert vm["stress_factor"] == pytest.approx(2 * t["stress_factor"], rel=2e-4)
     assert vm["stress_ratio"] == pytest.approx(t["stress_ratio"], rel=2e-4)   # table interp.
     assert main(["analyze", str(EXAMPLES / "block_321.json"), "--safety-factor", "0"]) == 2
+
+
+def test_the_console_entry_exits_with_mains_status_and_flushes_its_output(tmp_path):
+    """`hertzfix` (cli.entry) skips the interpreter's teardown after main: the exit status, the
+    printed summary and the written file are those of main; a bad input exits 2 with one line."""
+    out = tmp_path / "a.json"
+    cmd = [sys.executable, "-m", "hertzfix.app.cli", "analyze", str(EXAMPLES / "block_321.json")]
+    p = subprocess.run([*cmd, "--json", str(out)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "natural frequencies" in p.stdout and p.stdout.rstrip().endswith(str(out))
+    assert json.loads(out.read_text())["format"] == "hertzfix.analysis/1"
+    p = subprocess.run([*cmd[:-1], str(tmp_path / "missing.json")], capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "missing.json" in p.stderr
+
+
+def test_process_age_counts_from_the_start_of_the_process():
+    from hertzfix.app.cli import _process_age
+
+    code = ("import time; t = time.perf_counter(); from hertzfix.app.cli import _process_age; "
+            "a = _process_age(); time.sleep(0.3); b = _process_age(); print(a, b)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    a, b = map(float, p.stdout.split())
+    assert 0.0 <= a < 5.0 and 0.28 <= b - a < 2.0       # 10 ms clock ticks
+    assert _process_age() >= 0.0

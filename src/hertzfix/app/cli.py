@@ -18,17 +18,38 @@ import numpy as np
 
 from hertzfix.errors import HertzfixError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "entry", "build_parser", "render_reserve"]
 
 EXIT_USAGE = 2
-#: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png (measured
-#: 1.5–2.2 s on the example parts and a 96k-face part, decimated above 20k faces; plan.png
-#: drawn beside the others with two jobs or more) and to write plan.html (0.1–0.6 s for
-#: 1k–100k faces, benchmarks/bench_html.py).
-RENDER_RESERVE = 2.0
+#: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png and to
+#: write plan.html (plan.png drawn beside the others with two jobs or more; the part is
+#: decimated to 20k faces for the pictures): RENDER_RESERVE + RENDER_PER_FACE × min(faces,
+#: 20k). Measured 1.5 s for 1.5k faces, 2.2 s for 18k and 2.6 s for 96k (one figure each).
+RENDER_RESERVE = 1.4
+RENDER_PER_FACE = 1.2 / 20_000
 #: Seconds kept as well when the search runs in one process: importing matplotlib (measured
 #: 0.5–0.7 s). With two jobs or more it is imported during the search.
 DRAW_IMPORT_RESERVE = 0.7
+
+
+def render_reserve(faces: int, parallel: bool) -> float:
+    """Seconds ``plan`` keeps for the pictures of a part with ``faces`` faces (see
+    RENDER_RESERVE), with matplotlib's import when the search runs in one process."""
+    return (RENDER_RESERVE + RENDER_PER_FACE * min(int(faces), 20_000)
+            + (0.0 if parallel else DRAW_IMPORT_RESERVE))
+
+
+def _process_age() -> float:
+    """Seconds since this process started (from /proc on Linux; 0 where that is not there)."""
+    try:
+        with open("/proc/self/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        age = uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return 0.0
+    return max(age, 0.0)
 
 
 def _fmt_vec(v, spec="{:+.4g}"):
@@ -472,7 +493,7 @@ def cmd_plan(args) -> int:
     try:
         result = plan_part(part, settings, units=args.units, progress=bar,
                            max_faces=args.max_faces, started=args.started,
-                           reserve=RENDER_RESERVE + (0.0 if parallel else DRAW_IMPORT_RESERVE),
+                           reserve=lambda p: render_reserve(len(p.mesh.faces), parallel),
                            largest_body=getattr(args, "largest_body", False),
                            while_idle=warm_up)
     finally:
@@ -757,9 +778,13 @@ def _print_warnings(caught):
         print(f"hertzfix: warning: {msg}", file=sys.stderr)
 
 
-def main(argv=None) -> int:
-    started = time.perf_counter()   # ``plan --time-limit`` counts from here (each call: main may
-    parser = build_parser()         # run many times in one process, as in the tests)
+def main(argv=None, started: float | None = None) -> int:
+    """Run one command; ``plan --time-limit`` counts from ``started`` (a time.perf_counter()
+    value; default: now, as for each call when main runs many times in one process, as in the
+    tests). Returns the exit status."""
+    if started is None:
+        started = time.perf_counter()
+    parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse already printed a one-line usage error
@@ -787,5 +812,22 @@ def main(argv=None) -> int:
         return 0
 
 
+def entry() -> None:
+    """The ``hertzfix`` console command: :func:`main` with ``plan --time-limit`` counted from
+    the start of the process (the interpreter's start and the first imports included), then an
+    exit without the interpreter's teardown — freeing every imported module took ~0.5 s after
+    each plan, once every output file was written and closed. The exit handlers still run."""
+    import atexit
+
+    code = main(started=time.perf_counter() - _process_age())
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    atexit._run_exitfuncs()     # multiprocessing's and logging's clean-ups, as at a normal exit
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
