@@ -25,7 +25,7 @@ from hertzfix.preload import prepare_program
 from .base import Evaluator, Trace
 from .evaluate import INFEASIBLE
 from .finish import Finished, finish
-from .parallel import plan_search, refine_task, resolve_jobs
+from .parallel import plan_search, refine_task, resolve_jobs, searches_in_parallel
 from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
@@ -195,9 +195,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             progress(stage, frac)
 
     t0 = time.perf_counter()
-    parallel = settings.planner == "swap" and resolve_jobs(settings.jobs,
-                                                           max(1, settings.restarts)) > 1
-    own = FINISH_RESERVE + (0.0 if parallel or "cvxpy" in sys.modules else PRELOAD_IMPORT_RESERVE)
+    own = FINISH_RESERVE + (0.0 if searches_in_parallel(settings) or "cvxpy" in sys.modules
+                            else PRELOAD_IMPORT_RESERVE)
     timings = {}
     say("loading part", 0.0)
     if not isinstance(part, Part):
@@ -253,7 +252,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             refined = entry["refined"][0]
             contacts = refined if refined is not None else problem.terms.take(indices)
             try:
-                entry["finished"] = (contacts, finish(problem, contacts))
+                entry["finished"] = finish(problem, contacts)
             except InfeasiblePreload:     # the final stage falls back as it would have
                 entry["finished"] = None
             entry["spent"] += time.perf_counter() - t_side
@@ -271,8 +270,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
 
     plan = plan_search(problem, evaluator, rng,
                        progress=lambda stage, f: say(stage, 0.2 + 0.55 * f),
-                       idle=work_ahead if settings.planner == "swap" else None,
-                       urgent=warm_up_in_time if settings.planner == "swap" else None)
+                       idle=work_ahead, urgent=warm_up_in_time)
     timings["search"] = time.perf_counter() - t
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
@@ -300,7 +298,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         t = time.perf_counter()
         try:
             done = early.get("finished") if early is not None else None
-            fin = done[1] if done is not None else finish(problem, contacts)
+            fin = done if done is not None else finish(problem, contacts)
         except InfeasiblePreload:
             # the screening's equilibrium is approximate (Dykstra, docs/theory.md §15); a set it
             # passed, or its refinement, may have no exact one: fall back to the searched set

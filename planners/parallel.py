@@ -33,7 +33,7 @@ import numpy as np
 from .base import Evaluator, Plan, Trace, get_planner
 
 __all__ = ["restart_seeds", "run_restarts", "plan_search", "default_jobs", "resolve_jobs",
-           "one_blas_thread", "refine_task"]
+           "one_blas_thread", "refine_task", "searches_in_parallel"]
 
 #: Seconds between redraws of the progress line while workers search.
 POLL = 0.25
@@ -60,6 +60,13 @@ def resolve_jobs(jobs, restarts: int) -> int:
     if mp.current_process().daemon:
         return 1
     return max(1, min(n, restarts))
+
+
+def searches_in_parallel(settings) -> bool:
+    """Whether :func:`plan_search` runs these settings' restarts in worker processes: the
+    planner runs restarts on their own (``run_restart``) and more than one job is given to them."""
+    return (getattr(get_planner(settings.planner), "run_restart", None) is not None
+            and resolve_jobs(settings.jobs, max(1, settings.restarts)) > 1)
 
 
 def restart_seeds(rng: np.random.Generator, restarts: int) -> list[np.random.SeedSequence]:

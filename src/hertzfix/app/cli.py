@@ -469,7 +469,7 @@ def cmd_plan(args) -> int:
 
     from hertzfix.errors import InvalidPart
     from hertzfix.planners.api import plan_part
-    from hertzfix.planners.parallel import resolve_jobs
+    from hertzfix.planners.parallel import resolve_jobs, searches_in_parallel
 
     from .plan_files import write_plan
     from .progress import Progress
@@ -484,8 +484,7 @@ def cmd_plan(args) -> int:
     _check_out_dir(args.out, sha, args.force)
     from hertzfix.step import is_step
 
-    parallel = settings.planner == "swap" and resolve_jobs(settings.jobs,
-                                                           max(1, settings.restarts)) > 1
+    parallel = searches_in_parallel(settings)
     t_load = time.perf_counter()
     part = _load_step_part(args) if is_step(path) else path      # [issue 13]
     t_load = time.perf_counter() - t_load
