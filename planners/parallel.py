@@ -33,7 +33,7 @@ import numpy as np
 from .base import Evaluator, Plan, Trace, get_planner
 
 __all__ = ["restart_seeds", "run_restarts", "plan_search", "default_jobs", "resolve_jobs",
-           "one_blas_thread", "refine_task", "searches_in_parallel"]
+           "one_blas_thread", "refine_task", "searches_in_parallel", "fork_available"]
 
 #: Seconds between redraws of the progress line while workers search.
 POLL = 0.25
@@ -136,6 +136,12 @@ def refine_task(indices, t0, deadline):
 
 
 # --- caller side --------------------------------------------------------------------------------
+
+
+def fork_available() -> bool:
+    """Whether a child process can be forked here (not on Windows/macOS-spawn, not inside a
+    daemonic process such as a Dask worker, which may not have children)."""
+    return "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
 
 
 def _context():

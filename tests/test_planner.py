@@ -356,26 +356,45 @@ def test_an_evaluation_budget_is_met_exactly_by_random_sampling(bracket):
     assert 5000 <= swap.evaluations <= 5000 + 7 * (len(problem.terms) - 7) + 2048
 
 
-def test_plan_files_drawn_in_two_processes_are_the_serial_ones(bracket_plan, tmp_path):
-    """write_plan(jobs=2) draws plan.png in a forked child: the same bytes as a serial run,
-    and all four files are written."""
+def test_plan_files_drawn_in_two_processes_are_the_serial_ones(bracket_plan, tmp_path,
+                                                               monkeypatch):
+    """write_plan(jobs=2) draws plan.png's orthographic half in a forked child (this process
+    draws only the other half: the child's pixels were used, not redrawn): the same bytes as a
+    serial run, and all four files are written."""
+    import hertzfix.app.plan_files as plan_files
+
     one = tmp_path / "one"
     two = tmp_path / "two"
-    write_plan(bracket_plan, one, html=False)
-    write_plan(bracket_plan, two, html=False, jobs=2)
-    for name in ("plan.png", "convergence.png", "plan.json"):
+    write_plan(bracket_plan, one)
+    draw = plan_files.draw_plan_half
+    calls = []
+    monkeypatch.setattr(plan_files, "draw_plan_half",
+                        lambda scene, half: (calls.append(half), draw(scene, half))[1])
+    write_plan(bracket_plan, two, jobs=2)
+    assert calls == ["iso"]
+    for name in ("plan.png", "convergence.png", "plan.json", "plan.html"):
         assert (one / name).read_bytes() == (two / name).read_bytes(), name
 
 
 def test_a_failing_picture_child_raises_its_error_and_writes_no_plan(bracket_plan, tmp_path,
                                                                      monkeypatch):
+    """The child's half fails (as the parent's redraw of it then does): its error is raised in
+    the parent, and neither plan.png nor plan.json is written."""
     import hertzfix.app.plan_files as plan_files
     from hertzfix.errors import InvalidInput
 
-    def broken(path, *a, **k):
-        raise InvalidInput("render: broken on purpose")
+    draw = plan_files.draw_plan_half
+    calls = []
 
-    monkeypatch.setattr(plan_files, "render_plan", broken)
+    def broken(scene, half):
+        calls.append(half)
+        if half == "views":
+            raise InvalidInput("render: broken on purpose")
+        return draw(scene, half)
+
+    monkeypatch.setattr(plan_files, "draw_plan_half", broken)
     with pytest.raises(InvalidInput, match="broken on purpose"):
         write_plan(bracket_plan, tmp_path / "p", html=False, jobs=2)
+    assert calls == ["iso", "views"]       # the parent's own calls: its half, then the redraw
+    assert not (tmp_path / "p" / "plan.png").exists()
     assert not (tmp_path / "p" / "plan.json").exists()

@@ -92,8 +92,26 @@ def test_failed_render_leaves_no_partial_file(tmp_path):
     assert _no_leftovers(tmp_path) == ["file"]
 
 
+def test_the_two_halves_of_the_plan_picture_do_not_overlap():
+    """plan.png is composed of two figures drawn apart (the darker pixel of the two): exact only
+    if no pixel carries ink from both, which holds here for a part with contacts on every side,
+    a stress-ratio colour bar, long titles and the table."""
+    from hertzfix.app.render import PLAN_HALVES, draw_plan_half, plan_scene
+
+    box = trimesh.creation.box(extents=[0.08, 0.05, 0.03])
+    points, normals, forces = _box_contacts()
+    scene = plan_scene(box, points, normals, forces, title="a long title " * 6,
+                       subtitle="a subtitle " * 10, stress_ratio=[0.3, 0.55, 0.9, 1.2, 0.1, 0.75],
+                       face_labels=[f"{i} plane" for i in range(6)])
+    iso, views = (draw_plan_half(scene, h) for h in PLAN_HALVES)
+    assert iso.shape == views.shape and iso.dtype == np.uint8
+    ink = [h[..., :3].min(axis=2) < 250 for h in (iso, views)]
+    assert ink[0].sum() > 10_000 and ink[1].sum() > 10_000       # both drew something
+    assert not np.any(ink[0] & ink[1])
+
+
 def test_failure_while_drawing_keeps_the_old_picture(tmp_path, monkeypatch):
-    from matplotlib.figure import Figure
+    from PIL import Image
 
     out = tmp_path / "plan.png"
     out.write_bytes(b"old picture")
@@ -101,7 +119,7 @@ def test_failure_while_drawing_keeps_the_old_picture(tmp_path, monkeypatch):
     def broken(self, *args, **kwargs):
         raise RuntimeError("disk full while encoding")
 
-    monkeypatch.setattr(Figure, "savefig", broken)
+    monkeypatch.setattr(Image.Image, "save", broken)
     points, normals, forces = _box_contacts()
     with pytest.raises(RuntimeError, match="disk full"):
         render_plan(out, trimesh.creation.box(extents=[0.08, 0.05, 0.03]), points, normals,

@@ -12,11 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzfix.files import write_json_atomic
+from hertzfix.files import write_bytes_atomic, write_json_atomic
 from hertzfix.planners.api import PlanResult
+from hertzfix.planners.parallel import fork_available
 
 from .html import write_page
-from .render import render_convergence, render_plan
+from .render import PLAN_HALVES, compose_plan, draw_plan_half, plan_scene, render_convergence
 
 __all__ = ["write_plan"]
 
@@ -36,66 +37,97 @@ def _load_subtitle(result: PlanResult) -> str:
     return text
 
 
-def _fork_available() -> bool:
-    """Whether a child process can be forked here (not on Windows/macOS-spawn, not inside a
-    daemonic process such as a Dask worker, which may not have children)."""
-    return "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
+class _HalfInChild:
+    """One half of plan.png (:func:`draw_plan_half`) drawn in a forked child process; its
+    pixels come back through a pipe."""
+
+    def __init__(self, scene, half):
+        ctx = mp.get_context("fork")
+        self._recv, send = ctx.Pipe(duplex=False)
+        self._process = ctx.Process(target=_draw_half_into, args=(scene, half, send),
+                                    name=f"hertzfix-plan.png-{half}")
+        self._process.start()
+        send.close()          # this end belongs to the child: EOF here when it ends
+
+    def result(self, shape):
+        """The half's (H, W, 4) uint8 pixels, or None if the child failed."""
+        try:
+            raw = self._recv.recv_bytes()
+        except (EOFError, OSError):
+            return None
+        if len(raw) != int(np.prod(shape)):
+            return None
+        return np.frombuffer(raw, dtype=np.uint8).reshape(shape)
+
+    def close(self):
+        self._recv.close()
+        self._process.join(timeout=5.0)
+        if self._process.is_alive():          # this process failed first: do not wait
+            self._process.terminate()
+            self._process.join()
+
+
+def _draw_half_into(scene, half, conn):
+    """In the child: draw the half and send its pixels; on any error exit quietly (the parent
+    draws it again and raises)."""
+    try:
+        conn.send_bytes(draw_plan_half(scene, half).reshape(-1))   # 1-D: all its bytes
+        conn.close()
+    except BaseException:
+        sys.exit(1)
 
 
 def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> dict:
     """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html and then DIR/plan.json, each
     atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
     ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). With ``jobs``
-    >= 2 (the cores ``hertzfix plan --jobs`` was given), plan.png is drawn in a forked child
-    process while this one draws convergence.png and writes the page; if the child fails,
-    plan.png is drawn again here, so that its error is raised as in a serial run. Returns the
-    plan dict."""
+    >= 2 (the cores ``hertzfix plan --jobs`` was given), plan.png's orthographic half is drawn
+    in a forked child process while this one draws its isometric half, convergence.png and the
+    page (the same bytes as a serial run); if the child fails, that half is drawn again here, so
+    that its error is raised as in a serial run. Returns the plan dict."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     data = result.to_dict()
     p = result.problem
     g = result.finished.grasp
     a = result.finished.analysis
+    halves = {}
     child = None
     if render:
         unit = "Hz" if p.settings.objective == "frequency" else ""
-
-        def draw_plan():
-            render_plan(out / "plan.png", p.part.mesh, g.points, g.normals, g.forces,
-                        title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
-                              f"{p.settings.tip_radius * 1e3:.3g} mm",
-                        subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
-                                 f"(stable: {'yes' if a.stable else 'no'})"
-                                 + _load_subtitle(result),
-                        stress_ratio=np.array([c.stress_ratio for c in a.contacts]),
-                        units="mm",
-                        face_labels=[f"{c.get('face', c.get('region'))} {c['surface']}"
-                                     for c in data["geometry"]["contacts"]]
-                        if "geometry" in data else None)    # [issue 13] label the faces
-
-        def draw_plan_quietly():            # in the child: its error is raised by the parent
-            try:
-                draw_plan()
-            except BaseException:
-                sys.exit(1)
-
-        if jobs >= 2 and _fork_available():
-            child = mp.get_context("fork").Process(target=draw_plan_quietly,
-                                                   name="hertzfix-plan.png")
-            child.start()
-        else:
-            draw_plan()
-        curves = result.trace.curves()
-        if curves:
-            render_convergence(out / "convergence.png", curves,
-                               title=f"{p.settings.planner}: best quality against time",
-                               ylabel="lowest natural frequency (Hz)"
-                               if p.settings.objective == "frequency" else "λ_min of K̄")
-    if render if html is None else html:
+        scene = plan_scene(
+            p.part.mesh, g.points, g.normals, g.forces,
+            title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
+                  f"{p.settings.tip_radius * 1e3:.3g} mm",
+            subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
+                     f"(stable: {'yes' if a.stable else 'no'})" + _load_subtitle(result),
+            stress_ratio=np.array([c.stress_ratio for c in a.contacts]), units="mm",
+            face_labels=[f"{c.get('face', c.get('region'))} {c['surface']}"
+                         for c in data["geometry"]["contacts"]]
+            if "geometry" in data else None)    # [issue 13] label the faces
+        if jobs >= 2 and fork_available():
+            child = _HalfInChild(scene, PLAN_HALVES[1])
+        try:
+            for half in PLAN_HALVES[:1] if child else PLAN_HALVES:
+                halves[half] = draw_plan_half(scene, half)
+            curves = result.trace.curves()
+            if curves:
+                render_convergence(out / "convergence.png", curves,
+                                   title=f"{p.settings.planner}: best quality against time",
+                                   ylabel="lowest natural frequency (Hz)"
+                                   if p.settings.objective == "frequency" else "λ_min of K̄")
+            if html is None or html:
+                write_page(out / "plan.html", data, p.part.mesh)
+            if child is not None:
+                got = child.result(halves[PLAN_HALVES[0]].shape)
+                # its error, if it failed, is raised here as in a serial run
+                halves[PLAN_HALVES[1]] = (got if got is not None
+                                          else draw_plan_half(scene, PLAN_HALVES[1]))
+        finally:
+            if child is not None:
+                child.close()
+        write_bytes_atomic(out / "plan.png", compose_plan([halves[h] for h in PLAN_HALVES]))
+    elif html:
         write_page(out / "plan.html", data, p.part.mesh)
-    if child is not None:
-        child.join()
-        if child.exitcode != 0:      # draw it here: the same error a serial run raises
-            draw_plan()
     write_json_atomic(out / "plan.json", data)
     return data

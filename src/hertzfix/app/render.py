@@ -22,7 +22,8 @@ from hertzfix.errors import InvalidInput
 from hertzfix.files import write_bytes_atomic
 
 __all__ = [
-    "DISPLAY_UNITS", "display_mesh", "render_plan", "render_convergence", "warm_up"]
+    "DISPLAY_UNITS", "PLAN_HALVES", "compose_plan", "display_mesh", "draw_plan_half",
+    "plan_scene", "render_convergence", "render_plan", "warm_up"]
 
 #: Display unit name -> factor from metres.
 DISPLAY_UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0, "um": 1e6, "µm": 1e6, "in": 1 / 0.0254}
@@ -374,10 +375,26 @@ def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", s
     OSError
         If the file cannot be written; no partial file is left behind.
     """
+    scene = plan_scene(mesh, points, normals, forces, title=title, subtitle=subtitle,
+                       stress_ratio=stress_ratio, units=units, max_faces=max_faces,
+                       face_labels=face_labels)
+    write_bytes_atomic(path, compose_plan([draw_plan_half(scene, h) for h in PLAN_HALVES]))
+
+
+#: The two halves of plan.png, drawn as two figures (in two processes by ``hertzfix plan
+#: --jobs 2``) whose inks do not overlap: "iso" is the isometric view, the colour bar and the
+#: titles; "views" the three orthographic views, the contact table and the caption.
+PLAN_HALVES = ("iso", "views")
+_PLAN_SIZE = (16, 9.6)  # inches
+
+
+def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
+               units="mm", max_faces=20000, face_labels=None) -> dict:
+    """Check :func:`render_plan`'s inputs (same parameters and errors) and compute what both
+    halves of the picture draw: the display mesh and its shading, the feature edges, the arrows
+    and the common limits, in display units. Returns a dict for :func:`draw_plan_half`."""
     from matplotlib import colormaps
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import ListedColormap, Normalize
-    from matplotlib.figure import Figure
 
     scale = _unit_scale(units)
     points = _as_rows(points, None, "points")
@@ -424,45 +441,78 @@ def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", s
     span = np.maximum(hi - lo, 0.02 * size)  # a flat part still gets a visible thickness
     mid = 0.5 * (lo + hi)
     lo, hi = mid - 0.54 * span, mid + 0.54 * span  # 4 % margin each side for badges
+    return dict(tri=tri, rgb=rgb, edges=edges, p=p, normals=normals, tails=tails,
+                normals_end=normals_end, colors=colors, lo=lo, hi=hi, units=units,
+                forces=forces, stress_ratio=stress_ratio, cmap=cmap, norm=norm,
+                face_labels=face_labels, title=title, subtitle=subtitle)
 
-    fig = Figure(figsize=(16, 9.6), dpi=_DPI)
-    FigureCanvasAgg(fig)
+
+def draw_plan_half(scene, half) -> np.ndarray:
+    """Draw one of :data:`PLAN_HALVES` of the plan picture of ``scene`` (:func:`plan_scene`) on
+    a white figure; returns its pixels, (H, W, 4) uint8 RGBA (the same H, W for both halves)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    if half not in PLAN_HALVES:
+        raise InvalidInput(f"render: half must be one of {PLAN_HALVES}, got {half!r}")
+    s = scene
+    fig = Figure(figsize=_PLAN_SIZE, dpi=_DPI)
+    canvas = FigureCanvasAgg(fig)
     # Left: the isometric view. Right, in third-angle projection: top over front, side to the
     # right of front; the contact table in the free corner.
     grid = fig.add_gridspec(2, 3, width_ratios=[1.55, 1.0, 1.0], left=0.02, right=0.98,
                             bottom=0.1, top=0.87, wspace=0.22, hspace=0.25)
-    # Fixed draw order: the translucent part first, contacts always on top of it.
-    ax3 = fig.add_subplot(grid[:, 0], projection="3d", computed_zorder=False)
-    _draw_iso(ax3, tri, rgb, edges, p, tails, normals_end, colors, lo, hi, units)
-    # One scale for the three orthographic views, so that they line up like a drawing.
-    axes = [fig.add_subplot(slot) for slot in (grid[0, 1], grid[1, 1], grid[1, 2])]
-    ortho = _ortho_scale(fig, axes, _VIEWS, lo, hi)
-    for ax, view in zip(axes, _VIEWS, strict=True):
-        _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, colors, lo, hi,
-                    units, ortho)
-    _draw_table(fig.add_subplot(grid[0, 2]), forces, stress_ratio, colors, face_labels)
+    if half == "iso":
+        # Fixed draw order: the translucent part first, contacts always on top of it.
+        ax3 = fig.add_subplot(grid[:, 0], projection="3d", computed_zorder=False)
+        _draw_iso(ax3, s["tri"], s["rgb"], s["edges"], s["p"], s["tails"], s["normals_end"],
+                  s["colors"], s["lo"], s["hi"], s["units"])
+        if s["cmap"] is not None:
+            from matplotlib.cm import ScalarMappable
 
-    if cmap is not None:
-        from matplotlib.cm import ScalarMappable
+            mappable = ScalarMappable(norm=s["norm"], cmap=s["cmap"])
+            cax = fig.add_axes([0.06, 0.05, 0.3, 0.016])
+            bar = fig.colorbar(mappable, cax=cax, orientation="horizontal",
+                               extend="max" if np.any(s["stress_ratio"] > 1) else "neither")
+            bar.set_label("stress ratio p_max / (first yield / SF) (red: above the limit)",
+                          fontsize=8)
+            bar.ax.tick_params(labelsize=7)
+        if s["title"]:
+            fig.suptitle(s["title"], fontsize=15, fontweight="bold", y=0.975)
+        if s["subtitle"]:
+            fig.text(0.5, 0.925, s["subtitle"], ha="center", va="center", fontsize=11,
+                     color="0.25")
+    else:
+        # One scale for the three orthographic views, so that they line up like a drawing.
+        axes = [fig.add_subplot(slot) for slot in (grid[0, 1], grid[1, 1], grid[1, 2])]
+        ortho = _ortho_scale(fig, axes, _VIEWS, s["lo"], s["hi"])
+        for ax, view in zip(axes, _VIEWS, strict=True):
+            _draw_ortho(ax, view, s["tri"], s["rgb"], s["edges"], s["p"], s["normals"],
+                        s["tails"], s["normals_end"], s["colors"], s["lo"], s["hi"], s["units"],
+                        ortho)
+        forces = s["forces"]
+        _draw_table(fig.add_subplot(grid[0, 2]), forces, s["stress_ratio"], s["colors"],
+                    s["face_labels"])
+        caption = (f"arrows: preload on the part, length ∝ force (longest = {forces.max():.4g} "
+                   "N)" if len(forces) else "no contacts")
+        caption += "   ·   dashed: inward normal   ·   numbers at the arrow tails"
+        fig.text(0.98, 0.02, caption, ha="right", va="bottom", fontsize=8, color="0.3")
+    canvas.draw()
+    return np.array(canvas.buffer_rgba(), dtype=np.uint8)
 
-        mappable = ScalarMappable(norm=norm, cmap=cmap)
-        cax = fig.add_axes([0.06, 0.05, 0.3, 0.016])
-        bar = fig.colorbar(mappable, cax=cax, orientation="horizontal",
-                           extend="max" if np.any(stress_ratio > 1) else "neither")
-        bar.set_label("stress ratio p_max / (first yield / SF) (red: above the limit)", fontsize=8)
-        bar.ax.tick_params(labelsize=7)
-    caption = (f"arrows: preload on the part, length ∝ force (longest = {forces.max():.4g} N)"
-               if n else "no contacts")
-    caption += "   ·   dashed: inward normal   ·   numbers at the arrow tails"
-    fig.text(0.98, 0.02, caption, ha="right", va="bottom", fontsize=8, color="0.3")
-    if title:
-        fig.suptitle(title, fontsize=15, fontweight="bold", y=0.975)
-    if subtitle:
-        fig.text(0.5, 0.925, subtitle, ha="center", va="center", fontsize=11, color="0.25")
 
+def compose_plan(halves) -> bytes:
+    """The plan picture's PNG bytes from its halves' pixels ((H, W, 4) uint8 each, on white):
+    the darker of the halves at each pixel, which is each half's own ink where the other is
+    blank (their inks do not overlap), RGB, zlib level 1."""
+    from PIL import Image
+
+    rgb = np.array(halves[0][..., :3])
+    for h in halves[1:]:
+        np.minimum(rgb, h[..., :3], out=rgb)
     buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs=_PNG)
-    write_bytes_atomic(path, buf.getvalue())
+    Image.fromarray(rgb).save(buf, format="png", **_PNG)
+    return buf.getvalue()
 
 
 # --------------------------------------------------------------------------- convergence
