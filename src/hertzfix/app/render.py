@@ -394,7 +394,7 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
     halves of the picture draw: the display mesh and its shading, the feature edges, the arrows
     and the common limits, in display units. Returns a dict for :func:`draw_plan_half`."""
     from matplotlib import colormaps
-    from matplotlib.colors import ListedColormap, Normalize
+    from matplotlib.colors import Colormap, ListedColormap, Normalize
 
     scale = _unit_scale(units)
     points = _as_rows(points, None, "points")
@@ -426,15 +426,15 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
     tails = p - lengths[:, None] * normals
     normals_end = p + _NORMAL_FRACTION * size * normals
 
+    cmap: Colormap | None = None
+    norm: Normalize | None = None
+    colors: list = [_PLAIN_ARROW] * n
     if stress_ratio is not None:
         # viridis without its palest yellow (unreadable on white); red is reserved for > 1.
         cmap = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.9, 256)))
         cmap = cmap.with_extremes(over="#e31a1c")
         norm = Normalize(0.0, 1.0)
         colors = [cmap(norm(s)) for s in stress_ratio]
-    else:
-        cmap = norm = None
-        colors = [_PLAIN_ARROW] * n
 
     allpts = np.vstack([part_lo, part_hi, tails, p]) if n else np.vstack([part_lo, part_hi])
     lo, hi = allpts.min(axis=0), allpts.max(axis=0)
@@ -471,7 +471,7 @@ def draw_plan_half(scene, half) -> np.ndarray:
             from matplotlib.cm import ScalarMappable
 
             mappable = ScalarMappable(norm=s["norm"], cmap=s["cmap"])
-            cax = fig.add_axes([0.06, 0.05, 0.3, 0.016])
+            cax = fig.add_axes((0.06, 0.05, 0.3, 0.016))
             bar = fig.colorbar(mappable, cax=cax, orientation="horizontal",
                                extend="max" if np.any(s["stress_ratio"] > 1) else "neither")
             bar.set_label("stress ratio p_max / (first yield / SF) (red: above the limit)",
