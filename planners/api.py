@@ -25,7 +25,14 @@ from hertzfix.preload import prepare_program
 from .base import Evaluator, Trace
 from .evaluate import INFEASIBLE
 from .finish import Finished, finish
-from .parallel import plan_search, refine_task, resolve_jobs, searches_in_parallel
+from .parallel import (
+    ForkedCall,
+    fork_available,
+    plan_search,
+    refine_task,
+    resolve_jobs,
+    searches_in_parallel,
+)
 from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
@@ -41,12 +48,9 @@ FINISH_SHARE = 0.25
 FINISH_RESERVE = 0.8
 #: Seconds kept as well when the search runs in this process only (one job, or a planner
 #: without parallel restarts): importing cvxpy and building the preload program (measured
-#: 1.3 s). With two jobs or more it is done in this process before the search's deadline.
+#: 1.3 s). With two jobs or more it is done in this process while the part is prepared or as
+#: the search starts.
 PRELOAD_IMPORT_RESERVE = 1.3
-#: With two jobs or more, the warm-ups (cvxpy, and the caller's, e.g. matplotlib: ~2 s of one
-#: core) are done no later than this many seconds before the search's deadline even when no
-#: core is free: beside two busy workers they take about half as long again.
-WARM_UP_LEAD = 3.0
 #: Smallest search time, s, even when loading the part used up the time limit.
 MIN_SEARCH = 0.2
 #: Rounds of "replace the contacts that failed verification and search again" before a plan
@@ -165,6 +169,22 @@ class PlanResult:
         return out
 
 
+#: Seconds plan_part waits for the part prepared in a child process before it starts another
+#: warm-up (of ~0.7–1.1 s) that would delay the search if the child were about to end.
+PREPARE_GRACE = 0.3
+
+
+def _mesh_file(path) -> bool:
+    """Whether ``path`` names an existing mesh file (not a STEP file, whose loaded B-rep does not
+    pickle): one that a child process may load and prepare."""
+    from hertzfix.step import is_step
+
+    try:
+        return Path(path).is_file() and not is_step(path)
+    except (TypeError, OSError):
+        return False
+
+
 def _collect(entry):
     """Take a refinement done ahead in a worker (planners.parallel.refine_task) into ``entry``:
     "refined" (ContactSet or None, quality), its "trace", and the seconds it took ("spent")."""
@@ -185,8 +205,10 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     (the CLI: the pictures; a number, or a function of the loaded Part giving one): search and
     refinement stop in time, with the best plan found so
     far. ``while_idle()``: work of the caller's (e.g. importing what draws the pictures) done
-    once in this process during a parallel search: while a core is free near its end, or
-    WARM_UP_LEAD seconds before its deadline.
+    once in this process when the restarts run in parallel: while a child process prepares the
+    part (a mesh file), or else as the search starts; so is importing cvxpy and building the
+    preload program. Near the search's end, a free worker refines the best set so far and this
+    process solves its preload (kept if that set stays the best: the plan a serial run makes).
     Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
@@ -198,23 +220,49 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     own = FINISH_RESERVE + (0.0 if searches_in_parallel(settings) or "cvxpy" in sys.modules
                             else PRELOAD_IMPORT_RESERVE)
     timings = {}
-    say("loading part", 0.0)
-    if not isinstance(part, Part):
-        from hertzfix.step import is_step, load_step
+    # work that is never wasted first: the caller's (e.g. importing what draws the pictures),
+    # then cvxpy's import and the preload program for these contacts (~1.3 s)
+    warm_ups = [] if while_idle is None else [while_idle]
+    warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
 
-        if is_step(part):             # [issue 13] STEP: exact B-rep geometry, the file's unit
-            part = load_step(part)
-        else:
-            part = load_part(part, units=units, max_faces=max_faces,
-                             largest_body=largest_body)
-    timings["load"] = time.perf_counter() - t0
+    def prepare():
+        """Load the part and build the problem: (part, problem, load s, candidates s)."""
+        t = time.perf_counter()
+        say("loading part", 0.0)
+        loaded = part
+        if not isinstance(loaded, Part):
+            from hertzfix.step import is_step, load_step
+
+            if is_step(loaded):       # [issue 13] STEP: exact B-rep geometry, the file's unit
+                loaded = load_step(loaded)
+            else:
+                loaded = load_part(loaded, units=units, max_faces=max_faces,
+                                   largest_body=largest_body)
+        t_load = time.perf_counter() - t
+        _refuse_solid_of_revolution(loaded)
+        say("candidates", 0.05)
+        t = time.perf_counter()
+        built = build_problem(loaded, settings, progress=lambda msg: say(msg, 0.1))
+        return loaded, built, t_load, time.perf_counter() - t
+
+    prepared = None
+    if (searches_in_parallel(settings) and not isinstance(part, Part) and _mesh_file(part)
+            and fork_available()):
+        # the other core is idle while the part is prepared: prepare it in a child process
+        # (the result comes back pickled: 16 ms for l_bracket, 0.12 s at 96k faces) and do the
+        # warm-ups here meanwhile, as many as end before it does
+        with ForkedCall(prepare, name="hertzfix-prepare") as child:
+            t = time.perf_counter()
+            grace = 0.0
+            while warm_ups and not child.ready(grace):
+                warm_ups.pop(0)()
+                grace = PREPARE_GRACE
+            timings["warm_up_while_preparing"] = time.perf_counter() - t
+            prepared = child.result()
+    part, problem, timings["load"], timings["candidates"] = (
+        prepared if prepared is not None else prepare())
     end = ((t0 if started is None else started) + settings.time_limit - own
            - (reserve(part) if callable(reserve) else reserve))
-    _refuse_solid_of_revolution(part)
-    say("candidates", 0.05)
-    t = time.perf_counter()
-    problem = build_problem(part, settings, progress=lambda msg: say(msg, 0.1))
-    timings["candidates"] = time.perf_counter() - t
     trace = Trace()
     budget = max(end - trace.t0, MIN_SEARCH)
     evaluator = Evaluator(problem, trace, deadline=max(budget * (1 - FINISH_SHARE), MIN_SEARCH))
@@ -222,19 +270,17 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     say(f"searching ({settings.planner})", 0.2)
     t = time.perf_counter()
     ahead: dict = {}
-    # work that is never wasted first: the caller's (e.g. importing what draws the pictures),
-    # then cvxpy's import and the preload program for these contacts (~1.3 s)
-    warm_ups = [] if while_idle is None else [while_idle]
-    warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
-
-    def work_ahead(indices, submit):
+    def work_ahead(indices, submit, free):
         """While a core is free near the end of a parallel search, one step per call: hand the
-        refinement of the best set so far to the free worker (``submit``), do the warm-ups here
-        meanwhile, then solve the refined set's stiffest preload here (each kept only if that
-        set stays the best, so the plan is the one a serial run makes). True: a step was done."""
+        refinement of the best set so far to a free worker (``submit``, when ``free`` >= 1),
+        do any warm-ups left here, then solve the refined set's stiffest preload here (each
+        kept only if that set stays the best, so the plan is the one a serial run makes).
+        True: a step was done."""
         key = tuple(np.sort(indices).tolist())
         entry = ahead.get(key)
         if entry is None:
+            if free < 1:
+                return False
             ahead[key] = {"future": submit(refine_task, np.sort(indices), trace.t0,
                                            max(budget, evaluator.deadline)),
                           "t": time.perf_counter()}
@@ -259,18 +305,18 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             return True
         return False
 
-    def warm_up_in_time(left):
-        """With ``left`` seconds to the search's deadline: the warm-ups not yet done, if it is
-        WARM_UP_LEAD or less (True: nothing remains)."""
-        if left > WARM_UP_LEAD:
-            return False
+    def warm_up_now(left):
+        """At the parallel search's first poll (the restarts have started on every worker): the
+        warm-ups the preparation did not hide. They take this process's share of the cores for
+        ~1 s, which costs the search as much now as in its tail, where a warm-up left to the
+        last free core would delay the end instead (True: nothing remains)."""
         while warm_ups:
             warm_ups.pop(0)()
         return True
 
     plan = plan_search(problem, evaluator, rng,
                        progress=lambda stage, f: say(stage, 0.2 + 0.55 * f),
-                       idle=work_ahead, urgent=warm_up_in_time)
+                       idle=work_ahead, urgent=warm_up_now)
     timings["search"] = time.perf_counter() - t
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:

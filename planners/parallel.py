@@ -26,6 +26,8 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import os
+import pickle
+import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 import numpy as np
@@ -33,7 +35,8 @@ import numpy as np
 from .base import Evaluator, Plan, Trace, get_planner
 
 __all__ = ["restart_seeds", "run_restarts", "plan_search", "default_jobs", "resolve_jobs",
-           "one_blas_thread", "refine_task", "searches_in_parallel", "fork_available"]
+           "one_blas_thread", "refine_task", "searches_in_parallel", "fork_available",
+           "ForkedCall"]
 
 #: Seconds between redraws of the progress line while workers search.
 POLL = 0.25
@@ -144,6 +147,55 @@ def fork_available() -> bool:
     return "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
 
 
+class ForkedCall:
+    """``fn()`` run in a forked child process (check :func:`fork_available` first) while this one
+    goes on; its result comes back pickled through a pipe. ``result()`` is None if the child
+    failed or ``fn`` raised: the caller then calls ``fn()`` itself, which raises its error as a
+    serial run does (the child exits quietly). ``fn`` must not return None; ``close()`` always
+    (a ``with`` block does)."""
+
+    def __init__(self, fn, name="hertzfix-child"):
+        ctx = mp.get_context("fork")
+        self._recv, send = ctx.Pipe(duplex=False)
+        self._process = ctx.Process(target=_call_into, args=(fn, send), name=name)
+        self._process.start()
+        send.close()          # the child's end: EOF here once it has ended
+
+    def ready(self, timeout=0.0) -> bool:
+        """Whether the result (or the child's end) has arrived, waiting up to ``timeout`` s:
+        result() will not wait."""
+        return self._recv.poll(timeout)
+
+    def result(self):
+        """Wait for fn's result; None if the child failed."""
+        try:
+            return pickle.loads(self._recv.recv_bytes())
+        except (EOFError, OSError):
+            return None
+
+    def close(self):
+        self._recv.close()
+        self._process.join(timeout=5.0)
+        if self._process.is_alive():          # this process failed first: do not wait
+            self._process.terminate()
+            self._process.join()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _call_into(fn, conn):
+    """In a ForkedCall's child: send fn()'s result pickled; on any error exit quietly."""
+    try:
+        conn.send_bytes(pickle.dumps(fn(), protocol=pickle.HIGHEST_PROTOCOL))
+        conn.close()
+    except BaseException:
+        sys.exit(1)
+
+
 def _context():
     methods = mp.get_all_start_methods()
     return mp.get_context("fork" if "fork" in methods else "spawn")
@@ -154,13 +206,15 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     """The planner's ``problem.settings.restarts`` restarts on ``jobs`` processes (see the
     module docstring); events and evaluations land in ``evaluator.trace``.
     ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far.
-    ``idle(best_indices, submit)``: called in this process while a core is free (every restart
-    handed out, fewer running than workers) with the best set found so far, to do one step of
-    work that would otherwise wait for the search; ``submit(fn, *args)`` runs a task on the
-    free worker (plan_part refines that set there, with :func:`refine_task`, while it imports
-    what the last stages need here). It returns True when it did a step (it is called again at
-    once) and False when it has nothing to do now (it is called again after IDLE_POLL s, in
-    case the best set changed or a task ended).
+    ``idle(best_indices, submit, free)``: called in this process once every restart is handed
+    out and fewer run than there are workers, until the last restart and the last task it
+    submitted have ended, with the best set found so far, to do one step of work that would
+    otherwise wait for the search; ``submit(fn, *args)`` runs a task on a free worker (plan_part
+    refines that set there, with :func:`refine_task`); ``free`` is the number of workers
+    neither restarts nor those tasks occupy (plan_part does its own warm-ups only when one is,
+    so that they take no core from the search). It returns True when it did a step (it is
+    called again at once) and False when it has nothing to do now (it is called again after
+    IDLE_POLL s, in case the best set changed or a task ended).
     ``urgent(seconds_left)``: called in this process at every poll of a parallel search with a
     deadline, with the seconds left to it, for work that must be done before it (plan_part's
     warm-ups); it returns True when nothing remains."""
@@ -195,14 +249,24 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
 
             nxt = min(restarts, 2 * n_jobs)
             pending = {submit(r) for r in range(nxt)}
+            extra: list = []       # tasks idle() handed to a free worker
+
+            def submit_extra(fn, *args):
+                fut = pool.submit(fn, *args)
+                extra.append(fut)
+                return fut
+
             done = 0
             busy = False           # idle() did a step: poll again at once, it may have more
             tail = False           # a core is free: poll idle() often
-            while pending:
-                finished, pending = wait(pending, timeout=0 if busy else
-                                         IDLE_POLL if tail else POLL,
-                                         return_when=FIRST_COMPLETED)
-                for fut in finished:
+            # after the last restart, go on while a task idle() handed out runs: its core is
+            # taken, the other is this process's (idle() does its own work there)
+            while pending or (tail and any(not f.done() for f in extra)):
+                running = {f for f in extra if not f.done()}
+                finished, _ = wait(pending | running, timeout=0 if busy else
+                                   IDLE_POLL if tail else POLL, return_when=FIRST_COMPLETED)
+                for fut in finished & pending:
+                    pending.discard(fut)
                     r, idx, q, events, evals = fut.result()
                     done += 1
                     evals_total += evals
@@ -212,11 +276,13 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                     if nxt < restarts and not evaluator.out_of_time():
                         pending.add(submit(nxt))
                         nxt += 1
-                tail = (idle is not None and pending and results and len(pending) < n_jobs
+                tail = (idle is not None and bool(results) and len(pending) < n_jobs
                         and nxt >= restarts)
                 if tail:
                     best_so_far = max(sorted(results), key=lambda k: results[k][1])
-                    busy = bool(idle(np.asarray(results[best_so_far][0]), pool.submit))
+                    free = n_jobs - len(pending) - sum(not f.done() for f in extra)
+                    busy = bool(idle(np.asarray(results[best_so_far][0]), submit_extra,
+                                     max(free, 0)))
                 else:
                     busy = False
                 if urgent is not None and evaluator.deadline is not None:

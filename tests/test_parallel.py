@@ -143,7 +143,7 @@ def test_idle_steps_run_at_once_and_see_the_best_set_so_far(problem):
     free worker; the restarts and the best plan do not change."""
     calls, tasks = [], []
 
-    def idle(best, submit):
+    def idle(best, submit, free):
         calls.append(np.array(best))
         if len(calls) == 1:                      # a task on the free worker
             tasks.append(submit(sum, [1, 2, 3]))
@@ -237,3 +237,59 @@ def test_urgent_work_is_done_before_the_deadline_even_when_no_core_is_free(probl
     assert plan.indices is not None
     assert seen and seen == sorted(seen, reverse=True)      # the time left only shrinks
     assert seen[-1] <= 0.6 and all(x > 0.6 for x in seen[:-1])   # not called once done
+
+
+# ------------------------------------------------- the part prepared in a child process
+
+
+def _twice(x):
+    return {"twice": 2 * x}
+
+
+def _fails():
+    raise ValueError("no")
+
+
+def test_a_forked_call_returns_its_result_or_none_when_it_fails():
+    from hertzfix.planners.parallel import ForkedCall
+
+    with ForkedCall(lambda: _twice(np.arange(3))) as call:
+        got = call.result()
+        assert call.ready()                       # the result has arrived: no wait
+    np.testing.assert_array_equal(got["twice"], [0, 2, 4])
+    with ForkedCall(_fails) as call:
+        assert call.ready(30.0) and call.result() is None     # ended without a result
+
+
+def test_a_part_prepared_in_a_child_gives_the_serial_plan_and_warms_up_here():
+    """plan_part on a mesh file with --jobs 2: a child process loads the part and builds the
+    problem while this process does the warm-ups (the caller's ran once, here); the candidates
+    and the plan are the serial ones."""
+    from hertzfix.planners import api
+
+    path = PARTS / "l_bracket.stl"
+    serial = api.plan_part(path, settings(jobs=1))
+    warmed = []
+    two = api.plan_part(path, settings(jobs=2), while_idle=lambda: warmed.append(True))
+    assert warmed == [True]
+    assert "warm_up_while_preparing" in two.timings
+    assert "warm_up_while_preparing" not in serial.timings
+    np.testing.assert_array_equal(two.problem.candidates.points, serial.problem.candidates.points)
+    assert two.problem.part.sha256 == serial.problem.part.sha256
+    assert two.restarts == serial.restarts
+    np.testing.assert_array_equal(two.finished.grasp.points, serial.finished.grasp.points)
+    assert two.quality == pytest.approx(serial.quality, rel=1e-9)
+
+
+def test_a_part_that_fails_to_prepare_in_the_child_raises_the_serial_error(tmp_path):
+    from hertzfix.errors import InvalidPart
+    from hertzfix.planners import api
+
+    bad = tmp_path / "broken.stl"
+    bad.write_text("solid nothing\nendsolid nothing\n")
+    errors = []
+    for jobs in (1, 2):
+        with pytest.raises(InvalidPart) as info:
+            api.plan_part(bad, settings(jobs=jobs))
+        errors.append(str(info.value))
+    assert errors[0] == errors[1] and "broken.stl" in errors[0]

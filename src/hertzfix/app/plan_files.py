@@ -6,15 +6,13 @@ The application layer's writer of what ``hertzfix plan`` and ``hf.Plan.save`` le
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from hertzfix.files import write_bytes_atomic, write_json_atomic
 from hertzfix.planners.api import PlanResult
-from hertzfix.planners.parallel import fork_available
+from hertzfix.planners.parallel import ForkedCall, fork_available
 
 from .html import write_page
 from .render import PLAN_HALVES, compose_plan, draw_plan_half, plan_scene, render_convergence
@@ -35,46 +33,6 @@ def _load_subtitle(result: PlanResult) -> str:
     if d and d["worst_m"] is not None:
         text += f"; worst |u_{d['point']}| {d['worst_m'] * 1e6:.3g} µm"
     return text
-
-
-class _HalfInChild:
-    """One half of plan.png (:func:`draw_plan_half`) drawn in a forked child process; its
-    pixels come back through a pipe."""
-
-    def __init__(self, scene, half):
-        ctx = mp.get_context("fork")
-        self._recv, send = ctx.Pipe(duplex=False)
-        self._process = ctx.Process(target=_draw_half_into, args=(scene, half, send),
-                                    name=f"hertzfix-plan.png-{half}")
-        self._process.start()
-        send.close()          # this end belongs to the child: EOF here when it ends
-
-    def result(self, shape):
-        """The half's (H, W, 4) uint8 pixels, or None if the child failed."""
-        try:
-            raw = self._recv.recv_bytes()
-        except (EOFError, OSError):
-            return None
-        if len(raw) != int(np.prod(shape)):
-            return None
-        return np.frombuffer(raw, dtype=np.uint8).reshape(shape)
-
-    def close(self):
-        self._recv.close()
-        self._process.join(timeout=5.0)
-        if self._process.is_alive():          # this process failed first: do not wait
-            self._process.terminate()
-            self._process.join()
-
-
-def _draw_half_into(scene, half, conn):
-    """In the child: draw the half and send its pixels; on any error exit quietly (the parent
-    draws it again and raises)."""
-    try:
-        conn.send_bytes(draw_plan_half(scene, half).reshape(-1))   # 1-D: all its bytes
-        conn.close()
-    except BaseException:
-        sys.exit(1)
 
 
 def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> dict:
@@ -106,7 +64,8 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> d
                          for c in data["geometry"]["contacts"]]
             if "geometry" in data else None)    # [issue 13] label the faces
         if jobs >= 2 and fork_available():
-            child = _HalfInChild(scene, PLAN_HALVES[1])
+            child = ForkedCall(lambda: draw_plan_half(scene, PLAN_HALVES[1]),
+                               name="hertzfix-plan.png")
         try:
             for half in PLAN_HALVES[:1] if child else PLAN_HALVES:
                 halves[half] = draw_plan_half(scene, half)
@@ -119,7 +78,7 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> d
             if html is None or html:
                 write_page(out / "plan.html", data, p.part.mesh)
             if child is not None:
-                got = child.result(halves[PLAN_HALVES[0]].shape)
+                got = child.result()
                 # its error, if it failed, is raised here as in a serial run
                 halves[PLAN_HALVES[1]] = (got if got is not None
                                           else draw_plan_half(scene, PLAN_HALVES[1]))
