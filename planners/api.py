@@ -21,13 +21,12 @@ from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.formats import analysis_to_dict, grasp_to_dict
 from hertzfix.part import Part, load_part
 from hertzfix.preload import prepare_program
+from hertzfix.processes import ForkedCall, fork_available
 
 from .base import Evaluator, Trace
 from .evaluate import INFEASIBLE
 from .finish import Finished, finish
 from .parallel import (
-    ForkedCall,
-    fork_available,
     plan_search,
     refine_task,
     resolve_jobs,
@@ -37,7 +36,7 @@ from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
 
-__all__ = ["PlanResult", "plan_part", "PLAN_FORMAT", "settings_hash"]
+__all__ = ["PlanResult", "plan_part", "prepare_part", "PLAN_FORMAT", "settings_hash"]
 
 PLAN_FORMAT = "hertzfix.plan/1"
 #: Share of the search-and-refine time given to the refinement on the surface.
@@ -169,6 +168,32 @@ class PlanResult:
         return out
 
 
+def prepare_part(part, settings: PlanSettings, units: str = "mm", max_faces: int = 5_000_000,
+                 largest_body: bool = False, progress=None):
+    """Load the part (a path to STL/OBJ/PLY/STEP, or a loaded :class:`Part`) and build its
+    planning problem, as plan_part does first: (part, problem, load s, candidates s). Raises
+    InvalidPart for a part that cannot be loaded or planned on (a solid of revolution)."""
+    def say(stage, frac):
+        if progress:
+            progress(stage, frac)
+
+    t = time.perf_counter()
+    say("loading part", 0.0)
+    if not isinstance(part, Part):
+        from hertzfix.step import is_step, load_step
+
+        if is_step(part):             # [issue 13] STEP: exact B-rep geometry, the file's unit
+            part = load_step(part)
+        else:
+            part = load_part(part, units=units, max_faces=max_faces, largest_body=largest_body)
+    t_load = time.perf_counter() - t
+    _refuse_solid_of_revolution(part)
+    say("candidates", 0.05)
+    t = time.perf_counter()
+    problem = build_problem(part, settings, progress=lambda msg: say(msg, 0.1))
+    return part, problem, t_load, time.perf_counter() - t
+
+
 #: Seconds plan_part waits for the part prepared in a child process before it starts another
 #: warm-up (of ~0.7–1.1 s) that would delay the search if the child were about to end.
 PREPARE_GRACE = 0.3
@@ -226,24 +251,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
 
     def prepare():
-        """Load the part and build the problem: (part, problem, load s, candidates s)."""
-        t = time.perf_counter()
-        say("loading part", 0.0)
-        loaded = part
-        if not isinstance(loaded, Part):
-            from hertzfix.step import is_step, load_step
-
-            if is_step(loaded):       # [issue 13] STEP: exact B-rep geometry, the file's unit
-                loaded = load_step(loaded)
-            else:
-                loaded = load_part(loaded, units=units, max_faces=max_faces,
-                                   largest_body=largest_body)
-        t_load = time.perf_counter() - t
-        _refuse_solid_of_revolution(loaded)
-        say("candidates", 0.05)
-        t = time.perf_counter()
-        built = build_problem(loaded, settings, progress=lambda msg: say(msg, 0.1))
-        return loaded, built, t_load, time.perf_counter() - t
+        return prepare_part(part, settings, units=units, max_faces=max_faces,
+                            largest_body=largest_body, progress=progress)
 
     prepared = None
     if (searches_in_parallel(settings) and not isinstance(part, Part) and _mesh_file(part)
@@ -270,6 +279,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     say(f"searching ({settings.planner})", 0.2)
     t = time.perf_counter()
     ahead: dict = {}
+
     def work_ahead(indices, submit, free):
         """While a core is free near the end of a parallel search, one step per call: hand the
         refinement of the best set so far to a free worker (``submit``, when ``free`` >= 1),

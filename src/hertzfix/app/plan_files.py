@@ -12,7 +12,7 @@ import numpy as np
 
 from hertzfix.files import write_bytes_atomic, write_json_atomic
 from hertzfix.planners.api import PlanResult
-from hertzfix.planners.parallel import ForkedCall, fork_available
+from hertzfix.processes import ForkedCall, fork_available
 
 from .html import write_page
 from .render import PLAN_HALVES, compose_plan, draw_plan_half, plan_scene, render_convergence

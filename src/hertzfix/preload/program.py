@@ -382,8 +382,9 @@ def _cached_program(m: int, dim: int, budget: bool) -> StiffestPreloadProgram:
 def prepare_program(m: int, dim: int = 6, budget: bool = False) -> None:
     """Import cvxpy and build the parametrized program :func:`stiffest_preload` will use for
     ``m`` contacts in ``dim`` dimensions (with the force budget if ``budget``) — ~1.3 s, most of
-    it cvxpy's import (it imports scipy.stats): ``hertzfix plan`` does it while a core is free
-    near the end of a parallel search, so that the final preload does not wait for it."""
+    it cvxpy's import (it imports scipy.stats): ``hertzfix plan --jobs N`` does it while a child
+    process prepares the part, or as the search starts, so that the final preload does not wait
+    for it."""
     _cached_program(int(m), int(dim), bool(budget))
 
 
