@@ -22,11 +22,14 @@ __all__ = ["main", "entry", "build_parser", "render_reserve"]
 
 EXIT_USAGE = 2
 #: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png and to
-#: write plan.html (plan.png drawn beside the others with two jobs or more; the part is
-#: decimated to 20k faces for the pictures): RENDER_RESERVE + RENDER_PER_FACE × min(faces,
-#: 20k). Measured 1.5 s for 1.5k faces, 2.2 s for 18k and 2.6 s for 96k (one figure each).
+#: write plan.html (the part is decimated to 20k faces for the pictures): RENDER_RESERVE +
+#: RENDER_PER_FACE × min(faces, 20k) in one process. Measured 1.5 s for 1.5k faces, 2.2 s for
+#: 18k and 2.6–2.9 s for 96k. With two jobs or more, half of plan.png is drawn in a second
+#: process beside the rest, and RENDER_PER_FACE_PARALLEL applies: 1.1–1.5 s for 1.5k faces,
+#: 1.7–2.0 s for 96k.
 RENDER_RESERVE = 1.4
 RENDER_PER_FACE = 1.2 / 20_000
+RENDER_PER_FACE_PARALLEL = 0.6 / 20_000
 #: Seconds kept as well when the search runs in one process: importing matplotlib (measured
 #: 0.5–0.7 s). With two jobs or more it is imported during the search.
 DRAW_IMPORT_RESERVE = 0.7
@@ -34,9 +37,11 @@ DRAW_IMPORT_RESERVE = 0.7
 
 def render_reserve(faces: int, parallel: bool) -> float:
     """Seconds ``plan`` keeps for the pictures of a part with ``faces`` faces (see
-    RENDER_RESERVE), with matplotlib's import when the search runs in one process."""
-    return (RENDER_RESERVE + RENDER_PER_FACE * min(int(faces), 20_000)
-            + (0.0 if parallel else DRAW_IMPORT_RESERVE))
+    RENDER_RESERVE), drawn in two processes when the search runs in parallel (with
+    matplotlib's import when it does not)."""
+    if parallel:
+        return RENDER_RESERVE + RENDER_PER_FACE_PARALLEL * min(int(faces), 20_000)
+    return RENDER_RESERVE + RENDER_PER_FACE * min(int(faces), 20_000) + DRAW_IMPORT_RESERVE
 
 
 def _process_age() -> float:
