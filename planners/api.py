@@ -12,6 +12,7 @@ import hashlib
 import json
 import sys
 import time
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -26,12 +27,7 @@ from hertzfix.processes import ForkedCall, fork_available
 from .base import Evaluator, Trace
 from .evaluate import INFEASIBLE
 from .finish import Finished, finish
-from .parallel import (
-    plan_search,
-    refine_task,
-    resolve_jobs,
-    searches_in_parallel,
-)
+from .parallel import plan_search, refine_task, resolve_jobs, searches_in_parallel
 from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
@@ -254,20 +250,30 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         return prepare_part(part, settings, units=units, max_faces=max_faces,
                             largest_body=largest_body, progress=progress)
 
+    def prepare_in_child():
+        """prepare() and the warnings it raised (issued again here: the caller sees them)."""
+        with warnings.catch_warnings(record=True) as caught:
+            out = prepare()
+        return out, [(str(w.message), w.category, w.filename, w.lineno) for w in caught]
+
     prepared = None
     if (searches_in_parallel(settings) and not isinstance(part, Part) and _mesh_file(part)
             and fork_available()):
         # the other core is idle while the part is prepared: prepare it in a child process
         # (the result comes back pickled: 16 ms for l_bracket, 0.12 s at 96k faces) and do the
         # warm-ups here meanwhile, as many as end before it does
-        with ForkedCall(prepare, name="hertzfix-prepare") as child:
+        with ForkedCall(prepare_in_child, name="hertzfix-prepare") as child:
             t = time.perf_counter()
             grace = 0.0
             while warm_ups and not child.ready(grace):
                 warm_ups.pop(0)()
                 grace = PREPARE_GRACE
             timings["warm_up_while_preparing"] = time.perf_counter() - t
-            prepared = child.result()
+            got = child.result()
+        if got is not None:
+            prepared, raised = got
+            for message, category, filename, lineno in raised:
+                warnings.warn_explicit(message, category, filename, lineno)
     part, problem, timings["load"], timings["candidates"] = (
         prepared if prepared is not None else prepare())
     end = ((t0 if started is None else started) + settings.time_limit - own

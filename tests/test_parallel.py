@@ -254,8 +254,8 @@ def test_a_forked_call_returns_its_result_or_none_when_it_fails():
     from hertzfix.planners.parallel import ForkedCall
 
     with ForkedCall(lambda: _twice(np.arange(3))) as call:
+        assert call.ready(30.0)                   # the result has arrived: result() is ready
         got = call.result()
-        assert call.ready()                       # the result has arrived: no wait
     np.testing.assert_array_equal(got["twice"], [0, 2, 4])
     with ForkedCall(_fails) as call:
         assert call.ready(30.0) and call.result() is None     # ended without a result
@@ -293,3 +293,23 @@ def test_a_part_that_fails_to_prepare_in_the_child_raises_the_serial_error(tmp_p
             api.plan_part(bad, settings(jobs=jobs))
         errors.append(str(info.value))
     assert errors[0] == errors[1] and "broken.stl" in errors[0]
+
+
+def test_warnings_raised_while_the_child_prepares_the_part_reach_the_caller(monkeypatch):
+    """A warning raised while the part is prepared (in the child process with --jobs 2) is
+    issued again in this process, once, as a serial run issues it."""
+    from hertzfix.planners import api
+
+    real = api.build_problem
+
+    def build_problem(part, s, **kw):
+        import warnings
+
+        warnings.warn("a warning from the preparation", UserWarning, stacklevel=1)
+        return real(part, s, **kw)
+
+    monkeypatch.setattr(api, "build_problem", build_problem)
+    for jobs in (1, 2):
+        with pytest.warns(UserWarning, match="a warning from the preparation") as got:
+            api.plan_part(PARTS / "l_bracket.stl", settings(jobs=jobs, restarts=2))
+        assert sum("from the preparation" in str(w.message) for w in got) == 1
