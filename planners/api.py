@@ -287,11 +287,11 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     ahead: dict = {}
 
     def work_ahead(indices, submit, free):
-        """While a core is free near the end of a parallel search, one step per call: hand the
-        refinement of the best set so far to a free worker (``submit``, when ``free`` >= 1),
-        do any warm-ups left here, then solve the refined set's stiffest preload here (each
-        kept only if that set stays the best, so the plan is the one a serial run makes).
-        True: a step was done."""
+        """While a core is free near the end of a parallel search (the warm-ups are done by
+        then: warm_up_now), one step per call: hand the refinement of the best set so far to a
+        free worker (``submit``, when ``free`` >= 1), then solve the refined set's stiffest
+        preload here (each kept only if that set stays the best, so the plan is the one a
+        serial run makes). True: a step was done."""
         key = tuple(np.sort(indices).tolist())
         entry = ahead.get(key)
         if entry is None:
@@ -300,9 +300,6 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             ahead[key] = {"future": submit(refine_task, np.sort(indices), trace.t0,
                                            max(budget, evaluator.deadline)),
                           "t": time.perf_counter()}
-            return True
-        if warm_ups:
-            warm_ups.pop(0)()
             return True
         if "refined" not in entry:
             if not entry["future"].done():

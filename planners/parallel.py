@@ -133,14 +133,13 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     out and fewer run than there are workers, until the last restart and the last task it
     submitted have ended, with the best set found so far, to do one step of work that would
     otherwise wait for the search; ``submit(fn, *args)`` runs a task on a free worker (plan_part
-    refines that set there, with :func:`refine_task`); ``free`` is the number of workers
-    neither restarts nor those tasks occupy (plan_part does its own warm-ups only when one is,
-    so that they take no core from the search). It returns True when it did a step (it is
-    called again at once) and False when it has nothing to do now (it is called again after
-    IDLE_POLL s, in case the best set changed or a task ended).
+    refines that set there, with :func:`refine_task`, when ``free``, the number of workers
+    neither restarts nor those tasks occupy, is at least 1). It returns True when it did a step
+    (it is called again at once) and False when it has nothing to do now (it is called again
+    after IDLE_POLL s, in case the best set changed or a task ended).
     ``urgent(seconds_left)``: called in this process at every poll of a parallel search with a
-    deadline, with the seconds left to it, for work that must be done before it (plan_part's
-    warm-ups); it returns True when nothing remains."""
+    deadline (before ``idle``), with the seconds left to it, for work that must be done before
+    it (plan_part does its warm-ups at the first call); it returns True when nothing remains."""
     restarts = max(1, problem.settings.restarts)
     seeds = restart_seeds(rng, restarts)
     n_jobs = resolve_jobs(jobs, restarts)
@@ -199,6 +198,9 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                     if nxt < restarts and not evaluator.out_of_time():
                         pending.add(submit(nxt))
                         nxt += 1
+                if urgent is not None and evaluator.deadline is not None:
+                    if urgent(evaluator.deadline - trace.elapsed()):
+                        urgent = None
                 tail = (idle is not None and bool(results) and len(pending) < n_jobs
                         and nxt >= restarts)
                 if tail:
@@ -208,9 +210,6 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                                      max(free, 0)))
                 else:
                     busy = False
-                if urgent is not None and evaluator.deadline is not None:
-                    if urgent(evaluator.deadline - trace.elapsed()):
-                        urgent = None
                 if progress:
                     progress(f"searching: {done}/{restarts} restarts, "
                              f"{base + counter.value:,} sets", done / restarts)

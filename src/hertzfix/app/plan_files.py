@@ -49,7 +49,7 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> d
     p = result.problem
     g = result.finished.grasp
     a = result.finished.analysis
-    halves = {}
+    page = render if html is None else html
     child = None
     if render:
         unit = "Hz" if p.settings.objective == "frequency" else ""
@@ -63,30 +63,30 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> d
             face_labels=[f"{c.get('face', c.get('region'))} {c['surface']}"
                          for c in data["geometry"]["contacts"]]
             if "geometry" in data else None)    # [issue 13] label the faces
+        iso, views = PLAN_HALVES
         if jobs >= 2 and fork_available():
-            child = ForkedCall(lambda: draw_plan_half(scene, PLAN_HALVES[1]),
-                               name="hertzfix-plan.png")
-        try:
-            for half in PLAN_HALVES[:1] if child else PLAN_HALVES:
-                halves[half] = draw_plan_half(scene, half)
+            child = ForkedCall(lambda: draw_plan_half(scene, views), name="hertzfix-plan.png")
+    try:
+        if render:
+            pixels = {iso: draw_plan_half(scene, iso)}
+            if child is None:
+                pixels[views] = draw_plan_half(scene, views)
             curves = result.trace.curves()
             if curves:
                 render_convergence(out / "convergence.png", curves,
                                    title=f"{p.settings.planner}: best quality against time",
                                    ylabel="lowest natural frequency (Hz)"
                                    if p.settings.objective == "frequency" else "λ_min of K̄")
-            if html is None or html:
-                write_page(out / "plan.html", data, p.part.mesh)
-            if child is not None:
-                got = child.result()
-                # its error, if it failed, is raised here as in a serial run
-                halves[PLAN_HALVES[1]] = (got if got is not None
-                                          else draw_plan_half(scene, PLAN_HALVES[1]))
-        finally:
-            if child is not None:
-                child.close()
-        write_bytes_atomic(out / "plan.png", compose_plan([halves[h] for h in PLAN_HALVES]))
-    elif html:
-        write_page(out / "plan.html", data, p.part.mesh)
+        if page:
+            write_page(out / "plan.html", data, p.part.mesh)
+        if child is not None:
+            got = child.result()
+            # its error, if it failed, is raised here as in a serial run
+            pixels[views] = got if got is not None else draw_plan_half(scene, views)
+    finally:
+        if child is not None:
+            child.close()
+    if render:
+        write_bytes_atomic(out / "plan.png", compose_plan([pixels[h] for h in PLAN_HALVES]))
     write_json_atomic(out / "plan.json", data)
     return data
