@@ -248,31 +248,38 @@ def _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, color
     ax.add_collection(PolyCollection(tri[order][:, :, [h, v]], facecolors=rgba, edgecolors="none"))
     if len(edges):
         ax.add_collection(LineCollection(edges[:, :, [h, v]], colors="0.3", linewidths=0.6))
+    # A contact faces the viewer when its outward normal (-n) points back along -d; contacts on
+    # the far side are drawn faint (exact for convex parts, a hint otherwise). Normals and
+    # points: one collection per kind (faint or not), not one artist per contact.
+    hidden = np.asarray(normals, dtype=float).reshape(-1, 3) @ d < -0.05
+    for faint in (False, True):
+        sel = np.flatnonzero(hidden == faint)
+        if len(sel) == 0:
+            continue
+        alpha = 0.35 if faint else 1.0
+        ax.add_collection(LineCollection(
+            np.stack([p[sel], normals_end[sel]], axis=1)[:, :, [h, v]], colors="0.15",
+            linewidths=0.9, linestyles=[(0, (2, 1.5))], alpha=alpha))
+        ax.scatter(p[sel, h], p[sel, v], s=18, c=[colors[i] for i in sel], edgecolors="black",
+                   linewidths=0.6, zorder=16 - faint, alpha=alpha)
     for i in range(len(p)):
-        # A contact faces the viewer when its outward normal (-n) points back along -d; contacts
-        # on the far side are drawn faint (exact for convex parts, a hint otherwise).
-        hidden = float(normals[i] @ d) < -0.05
-        alpha = 0.35 if hidden else 1.0
-        ax.plot(*np.stack([p[i], normals_end[i]])[:, [h, v]].T, color="0.15", lw=0.9,
-                ls=(0, (2, 1.5)), alpha=alpha)
+        alpha = 0.35 if hidden[i] else 1.0
         a, b = tails[i][[h, v]], p[i][[h, v]]
         full = np.linalg.norm(p[i] - tails[i])
         seen = np.linalg.norm(b - a)
         if full > 0 and seen > 0.05 * full:
-            ann = ax.annotate("", xy=b, xytext=a, zorder=15 - hidden,
+            ann = ax.annotate("", xy=b, xytext=a, zorder=15 - hidden[i],
                               arrowprops=dict(arrowstyle="-|>,head_length=0.6,head_width=0.3",
                                               color=colors[i], lw=2.0, shrinkA=0, shrinkB=0,
                                               alpha=alpha))
-            if not hidden:
+            if not hidden[i]:
                 ann.arrow_patch.set_path_effects(_outline(2.0))
-        ax.scatter(*b, s=18, color=colors[i], edgecolors="black", linewidths=0.6,
-                   zorder=16 - hidden, alpha=alpha)
         if full > 0 and seen > 0.5 * full:
-            ax.text(*a, str(i + 1), **_badge_style(colors[i], hidden))
+            ax.text(*a, str(i + 1), **_badge_style(colors[i], hidden[i]))
         else:
             # The arrow points (nearly) at the viewer: put the number beside the point.
             ax.annotate(str(i + 1), xy=b, xytext=(9, 9), textcoords="offset points",
-                        **_badge_style(colors[i], hidden))
+                        **_badge_style(colors[i], hidden[i]))
     _fit_limits(ax, lo[[h, v]], hi[[h, v]], scale)
     ax.set_xlabel(f"{_AXIS[h]} ({units})", fontsize=8, labelpad=1)
     ax.set_ylabel(f"{_AXIS[v]} ({units})", fontsize=8, labelpad=1)
