@@ -32,7 +32,8 @@ from .problem import PlanSettings, Problem, build_problem
 from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
 
-__all__ = ["PlanResult", "plan_part", "prepare_part", "PLAN_FORMAT", "settings_hash"]
+__all__ = ["PlanResult", "plan_part", "prepare_part", "PLAN_FORMAT", "settings_hash",
+           "contact_geometry"]
 
 PLAN_FORMAT = "hertzfix.plan/1"
 #: Share of the search-and-refine time given to the refinement on the surface.
@@ -142,14 +143,9 @@ class PlanResult:
         grasp contact as "face" and "surface"), and the exact model's tessellation."""
         p = self.problem
         geometry = getattr(p.part, "geometry", None)
-        if geometry is None or self.contact_rows is None:
+        contacts = contact_geometry(p, self.contact_rows)
+        if contacts is None:
             return {}
-        c = p.candidates
-        rows = self.contact_rows
-        key = "face" if geometry.kind == "brep" else "region"
-        contacts = [{key: int(c.region[i]),
-                     "surface": None if c.surface is None else str(c.surface[i])}
-                    for i in rows]
         out = {"geometry": {"kind": geometry.kind, "contacts": contacts}}
         if geometry.kind == "brep":
             out["geometry"].update(
@@ -216,7 +212,7 @@ def _collect(entry):
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
               reserve=0.0, largest_body: bool = False,
-              while_idle=None) -> PlanResult:
+              while_idle=None, ahead=None) -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
@@ -230,7 +226,12 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     part (a mesh file), or else as the search starts; so is importing cvxpy and building the
     preload program. Near the search's end, a free worker refines the best set so far and this
     process solves its preload (kept if that set stays the best: the plan a serial run makes).
-    Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
+    ``ahead(problem, finished, rows, submit, free)``: the caller's work on that finished set
+    (rows (m,) of the problem's candidates) while the last restarts still run (the CLI draws
+    plan.png, which it keeps if the plan's picture turns out the same), one step per call, as
+    :func:`planners.parallel.run_restarts`' ``idle``; not called with load cases (they change
+    the finished plan) or when the search runs in one process. Raises the core's errors
+    (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
     def say(stage, frac):
@@ -276,28 +277,28 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                 warnings.warn_explicit(message, category, filename, lineno)
     part, problem, timings["load"], timings["candidates"] = (
         prepared if prepared is not None else prepare())
-    end = ((t0 if started is None else started) + settings.time_limit - own
-           - (reserve(part) if callable(reserve) else reserve))
+    kept = reserve(part) if callable(reserve) else reserve
+    end = (t0 if started is None else started) + settings.time_limit - own - kept
     trace = Trace()
     budget = max(end - trace.t0, MIN_SEARCH)
     evaluator = Evaluator(problem, trace, deadline=max(budget * (1 - FINISH_SHARE), MIN_SEARCH))
     rng = np.random.default_rng(settings.seed)
     say(f"searching ({settings.planner})", 0.2)
     t = time.perf_counter()
-    ahead: dict = {}
+    sets_ahead: dict = {}
 
     def work_ahead(indices, submit, free):
         """While a core is free near the end of a parallel search (the warm-ups are done by
         then: warm_up_now), one step per call: hand the refinement of the best set so far to a
         free worker (``submit``, when ``free`` >= 1), then solve the refined set's stiffest
         preload here (each kept only if that set stays the best, so the plan is the one a
-        serial run makes). True: a step was done."""
+        serial run makes), then the caller's ``ahead`` steps on it. True: a step was done."""
         key = tuple(np.sort(indices).tolist())
-        entry = ahead.get(key)
+        entry = sets_ahead.get(key)
         if entry is None:
             if free < 1:
                 return False
-            ahead[key] = {"future": submit(refine_task, np.sort(indices), trace.t0,
+            sets_ahead[key] = {"future": submit(refine_task, np.sort(indices), trace.t0,
                                            max(budget, evaluator.deadline)),
                           "t": time.perf_counter()}
             return True
@@ -316,6 +317,10 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                 entry["finished"] = None
             entry["spent"] += time.perf_counter() - t_side
             return True
+        # the caller's work on it, while the time left exceeds what the caller keeps for it
+        if (ahead is not None and entry["finished"] is not None and settings.loads is None
+                and budget - trace.elapsed() > kept):
+            return bool(ahead(problem, entry["finished"], np.asarray(key), submit, free))
         return False
 
     def warm_up_now(left):
@@ -340,7 +345,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         t = time.perf_counter()
         evaluator.deadline = max(budget, evaluator.deadline)
         key = tuple(np.sort(plan.indices).tolist())
-        early = ahead.get(key) if attempt == 0 else None
+        early = sets_ahead.get(key) if attempt == 0 else None
         if early is not None and "refined" not in early:
             _collect(early)                          # the worker finished it with the search
         if early is not None:                        # refined while the search finished
@@ -423,6 +428,19 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
                       plan.restarts, trace.evaluations, timings, cut, loads=load_report,
                       contact_rows=np.asarray(plan.indices), verification=ver)
+
+
+def contact_geometry(problem, rows) -> list[dict] | None:
+    """[issue 13] For the candidates ``rows`` (m,) of a problem, each contact's region (a mesh)
+    or B-rep face and its surface type: [{"region" or "face": int, "surface": str}], or None
+    without a recognized geometry (or without rows)."""
+    geometry = getattr(problem.part, "geometry", None)
+    if geometry is None or rows is None:
+        return None
+    c = problem.candidates
+    key = "face" if geometry.kind == "brep" else "region"
+    return [{key: int(c.region[i]), "surface": None if c.surface is None else str(c.surface[i])}
+            for i in rows]
 
 
 def _free_mode_text(K, problem) -> str:

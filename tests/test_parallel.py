@@ -313,3 +313,81 @@ def test_warnings_raised_while_the_child_prepares_the_part_reach_the_caller(monk
         with pytest.warns(UserWarning, match="a warning from the preparation") as got:
             api.plan_part(PARTS / "l_bracket.stl", settings(jobs=jobs, restarts=2))
         assert sum("from the preparation" in str(w.message) for w in got) == 1
+
+
+def test_plan_png_drawn_ahead_is_the_serial_picture_and_is_used(monkeypatch, tmp_path):
+    """hertzfix plan --jobs 2 draws plan.png for the best set so far while the last restart
+    runs (PicturesAhead, its orthographic half in the free worker). Made deterministic here: a
+    restart that is not the best one waits until that picture was composed. write_plan then
+    draws no half itself, and its plan.png is the serial run's, byte for byte; a picture drawn
+    ahead for another plan is not used."""
+    import time
+
+    from hertzfix.app import plan_files
+    from hertzfix.planners import api, swap
+
+    part = load_part(PARTS / "l_bracket.stl")
+    serial = api.plan_part(part, settings(jobs=1))
+    plan_files.write_plan(serial, tmp_path / "serial")
+    marker = tmp_path / "drawn-ahead"
+    real_call = plan_files.PicturesAhead.__call__
+
+    def call(self, *a):
+        out = real_call(self, *a)
+        if self.png:
+            marker.touch()
+        return out
+
+    monkeypatch.setattr(plan_files.PicturesAhead, "__call__", call)
+    slow_r = next(r for r in range(3) if serial.restarts[r] < max(serial.restarts))
+    real_restart = swap.run_restart
+
+    def run_restart(problem, ev, r, rng):
+        out = real_restart(problem, ev, r, rng)
+        if r == slow_r:
+            t = time.monotonic()
+            while not marker.exists() and time.monotonic() - t < 120:
+                time.sleep(0.02)
+        return out
+
+    monkeypatch.setattr(swap.SwapPlanner, "run_restart", staticmethod(run_restart))
+    pictures = plan_files.PicturesAhead()
+    result = api.plan_part(part, settings(jobs=2), ahead=pictures)
+    assert marker.exists() and len(pictures.png) == 1
+    drawn = []
+    real_draw = plan_files.draw_plan_half
+
+    def draw(scene, half):
+        drawn.append(half)
+        return real_draw(scene, half)
+
+    monkeypatch.setattr(plan_files, "draw_plan_half", draw)
+    plan_files.write_plan(result, tmp_path / "ahead", jobs=2, ahead=pictures)
+    assert drawn == []
+    assert ((tmp_path / "ahead" / "plan.png").read_bytes()
+            == (tmp_path / "serial" / "plan.png").read_bytes())
+    # drawn ahead for other contacts (its key differs): not used, the picture is drawn here
+    other = plan_files.PicturesAhead()
+    other.png = {"0" * 64: b"not this plan's picture"}
+    plan_files.write_plan(result, tmp_path / "other", jobs=1, ahead=other)
+    assert sorted(drawn) == ["iso", "views"]
+    assert ((tmp_path / "other" / "plan.png").read_bytes()
+            == (tmp_path / "serial" / "plan.png").read_bytes())
+
+
+def test_the_picture_key_changes_with_anything_the_picture_shows():
+    from hertzfix.app.plan_files import picture_inputs, picture_key
+    from hertzfix.planners import api
+
+    r = api.plan_part(load_part(PARTS / "l_bracket.stl"), settings(jobs=1, restarts=1))
+    inputs = picture_inputs(r.problem, r.finished, r.contact_rows)
+    key = picture_key(inputs)
+    assert picture_key(picture_inputs(r.problem, r.finished, r.contact_rows)) == key
+    forces = inputs["forces"].copy()
+    forces[0] = np.nextafter(forces[0], np.inf)
+    assert picture_key({**inputs, "forces": forces}) != key
+    assert picture_key({**inputs, "subtitle": inputs["subtitle"] + "; 2 load cases"}) != key
+    assert picture_key({**inputs, "face_labels": inputs["face_labels"][::-1]}) != key
+    moved = r.problem.part.mesh.copy()
+    moved.vertices[0, 0] += 1e-9
+    assert picture_key({**inputs, "mesh": moved}) != key

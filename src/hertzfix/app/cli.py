@@ -476,7 +476,7 @@ def cmd_plan(args) -> int:
     from hertzfix.planners.api import plan_part
     from hertzfix.planners.parallel import resolve_jobs, searches_in_parallel
 
-    from .plan_files import write_plan
+    from .plan_files import PicturesAhead, write_plan
     from .progress import Progress
     from .render import warm_up
 
@@ -494,19 +494,22 @@ def cmd_plan(args) -> int:
     part = _load_step_part(args) if is_step(path) else path      # [issue 13]
     t_load = time.perf_counter() - t_load
     bar = Progress(enabled=False if args.quiet else None)
+    # with parallel restarts, plan.png is drawn for the best set so far while the last run
+    pictures = PicturesAhead() if parallel else None
     try:
         result = plan_part(part, settings, units=args.units, progress=bar,
                            max_faces=args.max_faces, started=args.started,
                            reserve=lambda p: render_reserve(len(p.mesh.faces), parallel),
                            largest_body=getattr(args, "largest_body", False),
-                           while_idle=warm_up)
+                           while_idle=warm_up, ahead=pictures)
     finally:
         bar.close()
     if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
         result.timings["load"] = t_load
         result.timings["total"] += t_load
     # the pictures are drawn in two processes when the command was given two cores or more
-    write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2))
+    write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2),
+               ahead=pictures)
     took = time.perf_counter() - args.started
     if took > settings.time_limit:
         prep = result.timings["load"] + result.timings["candidates"]

@@ -6,18 +6,20 @@ The application layer's writer of what ``hertzfix plan`` and ``hf.Plan.save`` le
 
 from __future__ import annotations
 
+import hashlib
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
 
 from hertzfix.files import write_bytes_atomic, write_json_atomic
-from hertzfix.planners.api import PlanResult
+from hertzfix.planners.api import PlanResult, contact_geometry
 from hertzfix.processes import ForkedCall, fork_available
 
 from .html import write_page
 from .render import PLAN_HALVES, compose_plan, draw_plan_half, plan_scene, render_convergence
 
-__all__ = ["write_plan"]
+__all__ = ["write_plan", "PicturesAhead", "picture_inputs", "picture_key"]
 
 
 def _load_subtitle(result: PlanResult) -> str:
@@ -35,11 +37,96 @@ def _load_subtitle(result: PlanResult) -> str:
     return text
 
 
-def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> dict:
+def picture_inputs(problem, finished, rows, loads_text="") -> dict:
+    """The arguments of :func:`render.plan_scene` for plan.png of a finished plan: the part, the
+    grasp's points, normals and forces, the stress ratios, the title and subtitle (``loads_text``
+    from :func:`_load_subtitle`) and the contacts' face labels (rows (m,) of the problem's
+    candidates the contacts came from)."""
+    g, a = finished.grasp, finished.analysis
+    unit = "Hz" if problem.settings.objective == "frequency" else ""
+    faces = contact_geometry(problem, rows)
+    return dict(
+        mesh=problem.part.mesh, points=g.points, normals=g.normals, forces=g.forces,
+        title=f"{Path(problem.part.path).name}: {g.m} contacts, tip r = "
+              f"{problem.settings.tip_radius * 1e3:.3g} mm",
+        subtitle=f"{problem.settings.objective}: {finished.quality:.4g} {unit}  "
+                 f"(stable: {'yes' if a.stable else 'no'})" + loads_text,
+        stress_ratio=np.array([c.stress_ratio for c in a.contacts]), units="mm",
+        face_labels=None if faces is None else [f"{c.get('face', c.get('region'))} "
+                                                f"{c['surface']}" for c in faces])
+
+
+def picture_key(inputs: dict) -> str:
+    """sha256 of everything plan.png is drawn from (:func:`picture_inputs`): two plans with the
+    same key have the same picture, byte for byte (drawing is deterministic)."""
+    h = hashlib.sha256()
+    for name in sorted(inputs):
+        value = inputs[name]
+        if name == "mesh":
+            value = (value.vertices, value.faces)
+        for part in value if isinstance(value, tuple) else (value,):
+            if isinstance(part, np.ndarray):
+                h.update(f"{name}:{part.dtype}{part.shape}".encode())
+                h.update(np.ascontiguousarray(part).tobytes())
+            else:
+                h.update(f"{name}={part!r}".encode())
+    return h.hexdigest()
+
+
+class PicturesAhead:
+    """plan.png drawn while the last restarts of a parallel search run (``plan_part``'s
+    ``ahead`` hook, called with the best set so far once it is refined and finished): one step
+    per call — its orthographic half handed to a free worker (or drawn here if none is free) and
+    its isometric half drawn here, then the two composed. :func:`write_plan` uses the bytes when
+    the plan's own picture has the same :func:`picture_key` (the same picture: typically unless
+    the last restart to end found a better set), and draws it otherwise."""
+
+    def __init__(self):
+        self.png: dict[str, bytes] = {}
+        self._work: dict | None = None
+
+    def __call__(self, problem, finished, rows, submit, free) -> bool:
+        work = self._work
+        if work is None or not np.array_equal(work["rows"], rows):
+            inputs = picture_inputs(problem, finished, rows)
+            key = picture_key(inputs)
+            if key in self.png:
+                return False
+            scene = plan_scene(**inputs)
+            iso, views = PLAN_HALVES
+            work = self._work = {"rows": np.array(rows), "key": key, "scene": scene,
+                                 "views": submit(draw_plan_half, scene, views) if free else None}
+            work["iso"] = draw_plan_half(scene, iso)
+            return True
+        if work["views"] is None:
+            work["views"] = _done(draw_plan_half(work["scene"], PLAN_HALVES[1]))
+            return True
+        if not work["views"].done():
+            return False
+        try:
+            views = work["views"].result()
+        except Exception:           # noqa: BLE001 - the picture is drawn again, raising there
+            self._work = None
+            return False
+        self.png[work["key"]] = compose_plan([work["iso"], views])
+        self._work = None
+        return True
+
+
+def _done(value) -> Future:
+    """A finished concurrent.futures.Future holding ``value``."""
+    fut: Future = Future()
+    fut.set_result(value)
+    return fut
+
+
+def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
+               ahead: PicturesAhead | None = None) -> dict:
     """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html and then DIR/plan.json, each
     atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
-    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). With ``jobs``
-    >= 2 (the cores ``hertzfix plan --jobs`` was given), plan.png's orthographic half is drawn
+    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). plan.png is
+    taken from ``ahead`` when it was drawn there for the same picture; else, with ``jobs``
+    >= 2 (the cores ``hertzfix plan --jobs`` was given), its orthographic half is drawn
     in a forked child process while this one draws its isometric half, convergence.png and the
     page (the same bytes as a serial run); if the child fails, that half is drawn again here, so
     that its error is raised as in a serial run. Returns the plan dict."""
@@ -47,30 +134,23 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> d
     out.mkdir(parents=True, exist_ok=True)
     data = result.to_dict()
     p = result.problem
-    g = result.finished.grasp
-    a = result.finished.analysis
     page = render if html is None else html
     child = None
+    png = None
     if render:
-        unit = "Hz" if p.settings.objective == "frequency" else ""
-        scene = plan_scene(
-            p.part.mesh, g.points, g.normals, g.forces,
-            title=f"{Path(p.part.path).name}: {g.m} contacts, tip r = "
-                  f"{p.settings.tip_radius * 1e3:.3g} mm",
-            subtitle=f"{p.settings.objective}: {result.quality:.4g} {unit}  "
-                     f"(stable: {'yes' if a.stable else 'no'})" + _load_subtitle(result),
-            stress_ratio=np.array([c.stress_ratio for c in a.contacts]), units="mm",
-            face_labels=[f"{c.get('face', c.get('region'))} {c['surface']}"
-                         for c in data["geometry"]["contacts"]]
-            if "geometry" in data else None)    # [issue 13] label the faces
+        inputs = picture_inputs(p, result.finished, result.contact_rows, _load_subtitle(result))
+        png = None if ahead is None else ahead.png.get(picture_key(inputs))
         iso, views = PLAN_HALVES
-        if jobs >= 2 and fork_available():
-            child = ForkedCall(lambda: draw_plan_half(scene, views), name="hertzfix-plan.png")
+        if png is None:
+            scene = plan_scene(**inputs)
+            if jobs >= 2 and fork_available():
+                child = ForkedCall(lambda: draw_plan_half(scene, views), name="hertzfix-plan.png")
     try:
         if render:
-            pixels = {iso: draw_plan_half(scene, iso)}
-            if child is None:
-                pixels[views] = draw_plan_half(scene, views)
+            if png is None:
+                pixels = {iso: draw_plan_half(scene, iso)}
+                if child is None:
+                    pixels[views] = draw_plan_half(scene, views)
             curves = result.trace.curves()
             if curves:
                 render_convergence(out / "convergence.png", curves,
@@ -87,6 +167,8 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1) -> d
         if child is not None:
             child.close()
     if render:
-        write_bytes_atomic(out / "plan.png", compose_plan([pixels[h] for h in PLAN_HALVES]))
+        if png is None:
+            png = compose_plan([pixels[h] for h in PLAN_HALVES])
+        write_bytes_atomic(out / "plan.png", png)
     write_json_atomic(out / "plan.json", data)
     return data
