@@ -16,8 +16,13 @@ from hertzfix.planners import PlanSettings, build_problem
 from hertzfix.planners.base import Evaluator, Trace
 from hertzfix.planners.evaluate import screen
 from hertzfix.planners.parallel import plan_search
-from hertzfix.planners.refine import (LAST_STEP, MAX_EVALUATIONS, MIN_GAIN, SurfaceMoves,
-                                      refine_contacts)
+from hertzfix.planners.refine import (
+    LAST_STEP,
+    MAX_EVALUATIONS,
+    MIN_GAIN,
+    SurfaceMoves,
+    refine_contacts,
+)
 from hertzfix.reach import reachable
 
 PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"

@@ -81,7 +81,7 @@ class PicturesAhead:
     the plan's own picture has the same :func:`picture_key` (the same picture: typically unless
     the last restart to end found a better set), and draws it otherwise."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.png: dict[str, bytes] = {}
         self._work: dict | None = None
 
