@@ -165,15 +165,36 @@ def test_idle_steps_run_at_once_and_see_the_best_set_so_far(problem):
         assert any(q == pytest.approx(x, rel=1e-9) for x in found)
 
 
+def _hold_a_restart_until(monkeypatch, serial, marker):
+    """Make a restart that is not the best one of ``serial`` (a PlanResult) return only once
+    ``marker`` exists (or after 120 s): its worker then runs it last, and the work done while
+    it waits is done on the best set (the serial plan's)."""
+    import time
+
+    from hertzfix.planners import swap
+
+    slow_r = next(r for r in range(3) if serial.restarts[r] < max(serial.restarts))
+    real_restart = swap.run_restart
+
+    def run_restart(problem, ev, r, rng):
+        out = real_restart(problem, ev, r, rng)
+        if r == slow_r:
+            t = time.monotonic()
+            while not marker.exists() and time.monotonic() - t < 120:
+                time.sleep(0.02)
+        return out
+
+    monkeypatch.setattr(swap.SwapPlanner, "run_restart", staticmethod(run_restart))
+
+
 def test_work_ahead_while_a_core_is_free_gives_the_serial_plan(monkeypatch, tmp_path):
     """plan_part --jobs 2: while the last restart runs, the free worker refines the best set so
     far while the main process does the warm-ups, then the main process solves the refined
     set's stiffest preload. Made deterministic here:
     a restart that is not the best one waits (in its worker) until that preload was solved.
     The plan is the serial one, and the final stage does not solve the preload again."""
-    import time
 
-    from hertzfix.planners import api, swap
+    from hertzfix.planners import api
 
     real_finish = api.finish
     finishes = []
@@ -190,18 +211,7 @@ def test_work_ahead_while_a_core_is_free_gives_the_serial_plan(monkeypatch, tmp_
     serial = api.plan_part(part, settings(jobs=1))
     serial_finishes, finishes[:] = len(finishes), []
     marker.unlink()
-    slow_r = next(r for r in range(3) if serial.restarts[r] < max(serial.restarts))
-    real_restart = swap.run_restart
-
-    def run_restart(problem, ev, r, rng):
-        out = real_restart(problem, ev, r, rng)
-        if r == slow_r:
-            t = time.monotonic()
-            while not marker.exists() and time.monotonic() - t < 120:
-                time.sleep(0.02)
-        return out
-
-    monkeypatch.setattr(swap.SwapPlanner, "run_restart", staticmethod(run_restart))
+    _hold_a_restart_until(monkeypatch, serial, marker)
     warmed = []
     ahead = api.plan_part(part, settings(jobs=2), while_idle=lambda: warmed.append(True))
     assert warmed == [True]                        # the caller's warm-up ran, once
@@ -321,10 +331,9 @@ def test_plan_png_drawn_ahead_is_the_serial_picture_and_is_used(monkeypatch, tmp
     restart that is not the best one waits until that picture was composed. write_plan then
     draws no half itself, and its plan.png is the serial run's, byte for byte; a picture drawn
     ahead for another plan is not used."""
-    import time
 
     from hertzfix.app import plan_files
-    from hertzfix.planners import api, swap
+    from hertzfix.planners import api
 
     part = load_part(PARTS / "l_bracket.stl")
     serial = api.plan_part(part, settings(jobs=1))
@@ -339,18 +348,7 @@ def test_plan_png_drawn_ahead_is_the_serial_picture_and_is_used(monkeypatch, tmp
         return out
 
     monkeypatch.setattr(plan_files.PicturesAhead, "__call__", call)
-    slow_r = next(r for r in range(3) if serial.restarts[r] < max(serial.restarts))
-    real_restart = swap.run_restart
-
-    def run_restart(problem, ev, r, rng):
-        out = real_restart(problem, ev, r, rng)
-        if r == slow_r:
-            t = time.monotonic()
-            while not marker.exists() and time.monotonic() - t < 120:
-                time.sleep(0.02)
-        return out
-
-    monkeypatch.setattr(swap.SwapPlanner, "run_restart", staticmethod(run_restart))
+    _hold_a_restart_until(monkeypatch, serial, marker)
     pictures = plan_files.PicturesAhead()
     result = api.plan_part(part, settings(jobs=2), ahead=pictures)
     assert marker.exists() and len(pictures.png) == 1
