@@ -230,8 +230,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     (rows (m,) of the problem's candidates) while the last restarts still run (the CLI draws
     plan.png, which it keeps if the plan's picture turns out the same), one step per call, as
     :func:`planners.parallel.run_restarts`' ``idle``; not called with load cases (they change
-    the finished plan) or when the search runs in one process. Raises the core's errors
-    (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
+    the finished plan) or when the search runs in one process.
+    Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
     def say(stage, frac):
@@ -299,8 +299,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             if free < 1:
                 return False
             sets_ahead[key] = {"future": submit(refine_task, np.sort(indices), trace.t0,
-                                           max(budget, evaluator.deadline)),
-                          "t": time.perf_counter()}
+                                                max(budget, evaluator.deadline)),
+                               "t": time.perf_counter()}
             return True
         if "refined" not in entry:
             if not entry["future"].done():

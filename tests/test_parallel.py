@@ -389,3 +389,46 @@ def test_the_picture_key_changes_with_anything_the_picture_shows():
     moved = r.problem.part.mesh.copy()
     moved.vertices[0, 0] += 1e-9
     assert picture_key({**inputs, "mesh": moved}) != key
+
+
+def test_pictures_ahead_step_by_step_give_up_on_failure_and_stay_idle_when_done(monkeypatch):
+    """PicturesAhead's steps, driven by hand: the isometric half here and the orthographic one
+    handed to ``submit``, then composed into the picture write_plan would draw; once done (or
+    given up after a drawing error) further calls for the same set do nothing — not even its
+    key is computed again."""
+    from concurrent.futures import Future
+
+    from hertzfix.app import plan_files
+    from hertzfix.planners import api
+
+    r = api.plan_part(load_part(PARTS / "l_bracket.stl"), settings(jobs=1, restarts=1))
+    submitted = []
+
+    def submit(fn, *args):
+        submitted.append(args[1])
+        fut: Future = Future()
+        fut.set_result(fn(*args))
+        return fut
+
+    ahead = plan_files.PicturesAhead()
+    assert ahead(r.problem, r.finished, r.contact_rows, submit, 1) is True     # iso + submit
+    assert submitted == ["views"] and not ahead.png
+    assert ahead(r.problem, r.finished, r.contact_rows, submit, 1) is True     # composed
+    key = plan_files.picture_key(plan_files.picture_inputs(r.problem, r.finished,
+                                                           r.contact_rows))
+    assert list(ahead.png) == [key]
+    calls = []
+    real_inputs = plan_files.picture_inputs
+    monkeypatch.setattr(plan_files, "picture_inputs",
+                        lambda *a, **k: calls.append(1) or real_inputs(*a, **k))
+    assert ahead(r.problem, r.finished, r.contact_rows, submit, 1) is False
+    assert calls == []
+    # a drawing error gives the picture up (write_plan draws it and raises there, as serially)
+    def broken(scene, half):
+        raise RuntimeError("no drawing today")
+
+    monkeypatch.setattr(plan_files, "draw_plan_half", broken)
+    failing = plan_files.PicturesAhead()
+    assert failing(r.problem, r.finished, r.contact_rows, submit, 0) is True
+    assert failing(r.problem, r.finished, r.contact_rows, submit, 0) is False
+    assert not failing.png

@@ -494,7 +494,8 @@ def cmd_plan(args) -> int:
     part = _load_step_part(args) if is_step(path) else path      # [issue 13]
     t_load = time.perf_counter() - t_load
     bar = Progress(enabled=False if args.quiet else None)
-    # with parallel restarts, plan.png is drawn for the best set so far while the last run
+    # with parallel restarts, plan.png is drawn for the best set so far while the last
+    # restarts run (and kept if the plan's picture is the same)
     pictures = PicturesAhead() if parallel else None
     try:
         result = plan_part(part, settings, units=args.units, progress=bar,

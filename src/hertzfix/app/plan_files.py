@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 from concurrent.futures import Future
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -83,32 +84,43 @@ class PicturesAhead:
 
     def __init__(self) -> None:
         self.png: dict[str, bytes] = {}
-        self._work: dict | None = None
+        self._work: dict[str, Any] | None = None
+        self._rows: np.ndarray | None = None     # the set last drawn (or being drawn)
 
     def __call__(self, problem, finished, rows, submit, free) -> bool:
-        work = self._work
-        if work is None or not np.array_equal(work["rows"], rows):
+        if self._rows is None or not np.array_equal(self._rows, rows):
+            self._rows = np.array(rows)
             inputs = picture_inputs(problem, finished, rows)
             key = picture_key(inputs)
             if key in self.png:
+                self._work = None
                 return False
-            scene = plan_scene(**inputs)
-            iso, views = PLAN_HALVES
-            work = self._work = {"rows": np.array(rows), "key": key, "scene": scene,
-                                 "views": submit(draw_plan_half, scene, views) if free else None}
-            work["iso"] = draw_plan_half(scene, iso)
+            # a failure here gives the picture up: write_plan draws it, raising as serially
+            self._work = None
+            try:
+                scene = plan_scene(**inputs)
+                iso, views = PLAN_HALVES
+                new: dict[str, Any] = {
+                    "key": key, "scene": scene,
+                    "views": submit(draw_plan_half, scene, views) if free else None}
+                new["iso"] = draw_plan_half(scene, iso)
+            except Exception:       # noqa: BLE001
+                return True
+            self._work = new
             return True
-        if work["views"] is None:
-            work["views"] = _done(draw_plan_half(work["scene"], PLAN_HALVES[1]))
-            return True
-        if not work["views"].done():
+        work = self._work
+        if work is None:                          # drawn, or given up, for this set
             return False
         try:
+            if work["views"] is None:
+                work["views"] = _done(draw_plan_half(work["scene"], PLAN_HALVES[1]))
+                return True
+            if not work["views"].done():
+                return False
             views = work["views"].result()
-        except Exception:           # noqa: BLE001 - the picture is drawn again, raising there
-            self._work = None
-            return False
-        self.png[work["key"]] = compose_plan([work["iso"], views])
+            self.png[work["key"]] = compose_plan([work["iso"], views])
+        except Exception:           # noqa: BLE001
+            pass
         self._work = None
         return True
 
