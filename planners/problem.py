@@ -386,9 +386,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         region_ok &= ~bad
     if not region_ok.all():
         cands = cands.select(region_ok)
-    # Hertz needs a tip more curved than any concave face it touches
-    ok = (1.0 / s.tip_radius + np.minimum(cands.k1, cands.k2)) > 1e-9 / s.tip_radius
-    ok &= np.isfinite(cands.k1) & np.isfinite(cands.k2)
+    ok = hertzian(cands, s.tip_radius)
     excluded["conforming"] = int((~ok).sum())
     for direction, angle in s.keep_out_normals:
         bad = keep_out_normal(cands, direction, angle)
@@ -426,6 +424,15 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     excluded["kept"] = len(idx)
     return Problem(part, s, cands.select(idx), terms.take(idx), com, mass, inertia, W, L_inv,
                    length, k0, E_star, allowable, p_allow, approach, None, excluded, geometry)
+
+
+def hertzian(cands: Candidates, tip_radius: float) -> np.ndarray:
+    """(n,) bool: where a spherical tip of radius ``tip_radius`` (m) is more curved than the
+    part (finite curvatures, 1/R + min(k1, k2) > 1e-9/R), so that a Hertz contact exists: Hertz
+    needs a tip more curved than any concave face it touches."""
+    k1, k2 = np.asarray(cands.k1), np.asarray(cands.k2)
+    return (np.isfinite(k1) & np.isfinite(k2)
+            & (1.0 / tip_radius + np.minimum(k1, k2) > 1e-9 / tip_radius))
 
 
 def edge_violation(cands: Candidates, a_max, edge_margin: float) -> np.ndarray:

@@ -28,7 +28,7 @@ from hertzfix.mesh.distance import closest_points
 from hertzfix.reach import reachable
 
 from .evaluate import INFEASIBLE, screen
-from .problem import apply_model, candidate_terms, edge_violation
+from .problem import apply_model, candidate_terms, edge_violation, hertzian
 
 __all__ = ["refine_contacts", "SurfaceMoves", "MAX_EVALUATIONS", "FIRST_STEP", "LAST_STEP",
            "MIN_GAIN"]
@@ -79,9 +79,9 @@ class SurfaceMoves:
         try:
             cands = p.geometry.evaluate(points[pick], regions[pick], project=False,
                                         face=faces[pick])
-            hertzian = _hertzian(s.tip_radius, cands).reshape(-1, m).all(axis=1)
-            cands = cands.select(np.repeat(hertzian, m))
-            rows = rows[hertzian]
+            held = hertzian(cands, s.tip_radius).reshape(-1, m).all(axis=1)
+            cands = cands.select(np.repeat(held, m))
+            rows = rows[held]
             if len(rows) == 0:
                 return score, made
             terms = apply_model(candidate_terms(
@@ -110,14 +110,6 @@ class SurfaceMoves:
         """(ContactSet, Candidates) of one accepted set from its entry of ``made``."""
         terms, cands, rows = made
         return terms.take(rows), cands.select(rows)
-
-
-def _hertzian(tip_radius, cands):
-    """(n,) bool: where the tip is more curved than the part, so that a Hertz contact exists
-    (the same check build_problem applies to the candidates)."""
-    k1, k2 = cands.k1, cands.k2
-    return (np.isfinite(k1) & np.isfinite(k2)
-            & (1.0 / tip_radius + np.minimum(k1, k2) > 1e-9 / tip_radius))
 
 
 def refine_contacts(problem, indices, evaluator, max_evaluations=MAX_EVALUATIONS, report=None):
