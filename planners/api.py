@@ -43,10 +43,12 @@ FINISH_SHARE = 0.25
 #: 100k-face part); the caller adds its own (the CLI: the pictures).
 FINISH_RESERVE = 0.8
 #: Seconds kept as well when the search runs in this process only (one job, or a planner
-#: without parallel restarts): importing cvxpy and building the preload program (measured
-#: 1.3 s). With two jobs or more it is done in this process while the part is prepared or as
-#: the search starts.
-PRELOAD_IMPORT_RESERVE = 1.3
+#: without parallel restarts): importing cvxpy and building the preload program, measured
+#: 0.18–0.25 s with scipy.stats deferred (hertzfix.preload.solver.import_cvxpy), and 0.8–1.2 s
+#: when scipy.stats was imported already (then cvxpy's import is the plain one). With two jobs
+#: or more it is done in this process while the part is prepared or as the search starts.
+PRELOAD_IMPORT_RESERVE = 0.5
+PRELOAD_IMPORT_RESERVE_WITH_STATS = 1.3
 #: Smallest search time, s, even when loading the part used up the time limit.
 MIN_SEARCH = 0.2
 #: Rounds of "replace the contacts that failed verification and search again" before a plan
@@ -217,15 +219,15 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
     The time limit counts from ``started`` (a time.perf_counter() value; default: now) and keeps
-    FINISH_RESERVE (+ PRELOAD_IMPORT_RESERVE in one process) seconds for the final preload, the
-    analysis and the verification, and ``reserve`` seconds more for what the caller does after
-    (the CLI: the pictures; a number, or a function of the loaded Part giving one): search and
-    refinement stop in time, with the best plan found so
-    far. ``while_idle()``: work of the caller's (e.g. importing what draws the pictures) done
-    once in this process when the restarts run in parallel: while a child process prepares the
-    part (a mesh file), or else as the search starts; so is importing cvxpy and building the
-    preload program. Near the search's end, a free worker refines the best set so far and this
-    process solves its preload (kept if that set stays the best: the plan a serial run makes).
+    FINISH_RESERVE (+ PRELOAD_IMPORT_RESERVE[_WITH_STATS] in one process) seconds for the final
+    preload, the analysis and the verification, and ``reserve`` seconds more for what the caller
+    does after (the CLI: the pictures; a number, or a function of the loaded Part giving one):
+    search and refinement stop in time, with the best plan found so far. ``while_idle()``: work
+    of the caller's (e.g. importing what draws the pictures) done once in this process when the
+    restarts run in parallel: while a child process prepares the part (a mesh file), or else as
+    the search starts; so is importing cvxpy and building the preload program. Near the
+    search's end, a free worker refines the best set so far and this process solves its preload
+    (kept if that set stays the best: the plan a serial run makes).
     ``ahead(problem, finished, rows, submit, free)``: the caller's work on that finished set
     (rows (m,) of the problem's candidates) while the last restarts still run (the CLI draws
     plan.png, which it keeps if the plan's picture turns out the same), one step per call, as
@@ -239,11 +241,14 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             progress(stage, frac)
 
     t0 = time.perf_counter()
-    own = FINISH_RESERVE + (0.0 if searches_in_parallel(settings) or "cvxpy" in sys.modules
-                            else PRELOAD_IMPORT_RESERVE)
+    own = FINISH_RESERVE
+    if not (searches_in_parallel(settings) or "cvxpy" in sys.modules):
+        own += (PRELOAD_IMPORT_RESERVE_WITH_STATS if "scipy.stats" in sys.modules
+                else PRELOAD_IMPORT_RESERVE)
     timings = {}
     # work that is never wasted first: the caller's (e.g. importing what draws the pictures),
-    # then cvxpy's import and the preload program for these contacts (~1.3 s)
+    # then cvxpy's import and the preload program for these contacts (~0.2 s, ~1 s when
+    # scipy.stats was imported already)
     warm_ups = [] if while_idle is None else [while_idle]
     warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
 

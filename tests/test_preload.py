@@ -457,3 +457,34 @@ def test_benchmark_smoke(capsys):
         assert set(row) >= {"qp_build_s", "qp_median_ms", "conic_build_s", "conic_median_ms",
                             "conic_first_solve_s", "conic_max_rel_gap"}
         assert all(np.isfinite(v) for v in row.values())
+
+
+def test_cvxpy_imported_with_scipy_stats_deferred():
+    """import_cvxpy leaves scipy.stats unimported, keeps the one cvxpy function that uses it
+    (quantum_rel_entr's entropy) equal to scipy's, and leaves the real module to later imports;
+    cvxpy then solves. Run in a fresh interpreter: this one may have imported scipy.stats."""
+    import subprocess
+    import sys
+
+    code = """
+import sys, json
+from hertzfix.preload.solver import import_cvxpy
+cp = import_cvxpy()
+out = {"stats_after_import": "scipy.stats" in sys.modules}
+out["entropy"] = float(sys.modules["cvxpy.atoms.quantum_rel_entr"].entropy([0.25, 0.75]))
+import scipy.stats
+out["real"] = type(sys.modules["scipy.stats"]).__name__ == "module" and hasattr(scipy.stats, "norm")
+x = cp.Variable()
+cp.Problem(cp.Minimize((x - 2) ** 2)).solve(solver=cp.CLARABEL)
+out["x"] = float(x.value)
+print(json.dumps(out))
+"""
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout.strip().splitlines()[-1])
+    assert out["stats_after_import"] is False
+    assert out["entropy"] == pytest.approx(-(0.25 * np.log(0.25) + 0.75 * np.log(0.75)),
+                                           rel=1e-14)
+    assert out["real"] is True
+    assert out["x"] == pytest.approx(2.0, abs=1e-6)

@@ -17,7 +17,7 @@ from ..errors import InvalidInput
 from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
 from ..tol import tol
 from .feasibility import raise_infeasible
-from .solver import clarabel_solve
+from .solver import clarabel_solve, import_cvxpy
 from .wrench import equilibrium_residual, force_bounds
 
 __all__ = ["NearestEquilibrium", "NearestEquilibriumQP", "nearest_equilibrium"]
@@ -64,7 +64,7 @@ class NearestEquilibriumQP:
     """
 
     def __init__(self, m: int, dim: int, budget: bool = False, bounded: bool = True):
-        import cvxpy as cp  # ~2 s to import: only building the QP needs it (not the LP check)
+        cp = import_cvxpy()   # only building the program needs it (not the LP check)
 
         n_translation(dim)
         self.m, self.dim, self.budget, self.bounded = int(m), int(dim), bool(budget), bool(bounded)

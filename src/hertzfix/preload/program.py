@@ -41,7 +41,7 @@ from ..stiffness import stiffness_matrix
 from ..tol import tol
 from .feasibility import raise_infeasible
 from .nearest import nearest_equilibrium
-from .solver import clarabel_solve
+from .solver import clarabel_solve, import_cvxpy
 from .wrench import equilibrium_residual, force_bounds
 
 __all__ = [
@@ -200,7 +200,7 @@ class StiffestPreloadProgram:
     """
 
     def __init__(self, m: int, dim: int, budget: bool = False):
-        import cvxpy as cp  # ~2 s to import: only building a conic program needs it
+        cp = import_cvxpy()   # only building the program needs it (not the LP check)
 
         n_translation(dim)
         t0 = time.perf_counter()
@@ -381,10 +381,11 @@ def _cached_program(m: int, dim: int, budget: bool) -> StiffestPreloadProgram:
 
 def prepare_program(m: int, dim: int = 6, budget: bool = False) -> None:
     """Import cvxpy and build the parametrized program :func:`stiffest_preload` will use for
-    ``m`` contacts in ``dim`` dimensions (with the force budget if ``budget``) — ~1.3 s, most of
-    it cvxpy's import (it imports scipy.stats): ``hertzfix plan --jobs N`` does it while a child
-    process prepares the part, or as the search starts, so that the final preload does not wait
-    for it."""
+    ``m`` contacts in ``dim`` dimensions (with the force budget if ``budget``) — ~0.2 s, most of
+    it cvxpy's import (~1 s when scipy.stats was imported before: see
+    :func:`hertzfix.preload.solver.import_cvxpy`): ``hertzfix plan --jobs N`` does it while a
+    child process prepares the part, or as the search starts, so that the final preload does not
+    wait for it."""
     _cached_program(int(m), int(dim), bool(budget))
 
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import importlib
+import sys
+import types
 import warnings
 
 from ..errors import SolverFailed
 
-__all__ = ["CLARABEL_SETTINGS", "CLARABEL_RETRY", "clarabel_solve"]
+__all__ = ["CLARABEL_SETTINGS", "CLARABEL_RETRY", "clarabel_solve", "import_cvxpy"]
 
 #: Clarabel settings of the first attempt. The default gaps (1e-8) leave forces accurate to only
 #: ~1e-6 of the scale on these small, O(1)-scaled problems; 1e-10 costs one or two iterations.
@@ -14,6 +17,53 @@ CLARABEL_SETTINGS = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
 #: Second attempt after a failure: more iterations, the default (looser) gaps, more equilibration.
 CLARABEL_RETRY = dict(max_iter=1000, tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8,
                       equilibrate_max_iter=50)
+
+
+def import_cvxpy():
+    """The cvxpy module, imported with ``scipy.stats`` deferred: ~0.8–1.2 s of cvxpy's ~1.2–2 s
+    import (cvxpy 1.9), paid by every command that solves a preload.
+
+    cvxpy imports ``scipy.stats.entropy`` at module level, for the numeric value of one atom
+    (quantum_rel_entr) that hertzfix never builds, and nothing else of scipy.stats; importing
+    scipy.stats builds its ~130 distribution objects. While cvxpy's modules run, ``scipy.stats``
+    is a stand-in (:class:`_DeferredStats`) whose ``entropy`` imports the real module when
+    called; asked for any other name, it imports the real module and answers from it. It is
+    removed from ``sys.modules`` afterwards, so any later ``import scipy.stats`` is the real
+    module. Where scipy.stats or cvxpy is already imported, this is a plain ``import cvxpy``."""
+    if "cvxpy" in sys.modules or "scipy.stats" in sys.modules:
+        import cvxpy
+
+        return cvxpy
+    stand_in = _DeferredStats("scipy.stats")
+    sys.modules["scipy.stats"] = stand_in
+    try:
+        import cvxpy
+    finally:
+        if sys.modules.get("scipy.stats") is stand_in:
+            del sys.modules["scipy.stats"]
+    return cvxpy
+
+
+def _real_stats():
+    """The real scipy.stats, imported now if it was not (the stand-in taken out first)."""
+    if isinstance(sys.modules.get("scipy.stats"), _DeferredStats):
+        del sys.modules["scipy.stats"]
+    return importlib.import_module("scipy.stats")
+
+
+class _DeferredStats(types.ModuleType):
+    """``scipy.stats`` while cvxpy is imported (:func:`import_cvxpy`): ``entropy`` and every
+    other name are the real module's, which is imported at the first use."""
+
+    @staticmethod
+    def entropy(*args, **kwargs):
+        return _real_stats().entropy(*args, **kwargs)
+
+    def __getattr__(self, name):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(_real_stats(), name)
+
 
 def clarabel_solve(prob, what: str):
     """Solve a cvxpy problem with Clarabel: CLARABEL_SETTINGS, then once CLARABEL_RETRY.
@@ -38,7 +88,7 @@ def clarabel_solve(prob, what: str):
     SolverFailed
         Both attempts failed, with a hint on units and scaling.
     """
-    import cvxpy as cp  # ~2 s to import; hertzfix.preload's LP check does not need it
+    cp = import_cvxpy()   # hertzfix.preload's LP check does not need it
 
     attempts = [CLARABEL_SETTINGS, CLARABEL_RETRY]
     last = None
