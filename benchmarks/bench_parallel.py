@@ -13,7 +13,10 @@
 
 The load average is printed with the figures: on a shared machine the speed-up is capped by the
 cores the other processes leave free, so the machine's own ceiling is measured first, beside
-them: N copies of a fixed numpy workload at once in N processes against one after the other.
+them: N copies of a fixed numpy workload at once in N processes against one after the other;
+in (a) once more before each pair of runs. (a) also gives what that ceiling allows the whole
+command (Amdahl): the interpreter's start and the imports (timed alone) run in one process
+whatever --jobs, the rest at best at the ceiling.
 
     python benchmarks/bench_parallel.py [--part PATH] [--restarts 4] [--jobs 2] [--repeats 2]
                                         [--candidates 1500] [--batch-parts 4]
@@ -86,13 +89,35 @@ def ceiling(jobs, repeats, n=20000):
             "median": statistics.median(ratios)}
 
 
-def plan_speedup(part, restarts, jobs, repeats, candidates, tmp):
-    """(a): see the module docstring."""
+def serial_start(repeats):
+    """Seconds a fresh interpreter takes to import the command and the planners (median of
+    ``repeats`` subprocesses): the start of ``hertzfix plan``, before any second process
+    exists, the same with any ``--jobs``."""
+    code = "import hertzfix.app.cli, hertzfix.planners.api"
+    walls = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True)
+        walls.append(time.perf_counter() - t)
+    return statistics.median(walls)
+
+
+def allowed_speedup(serial_wall, start, ceiling_x):
+    """The whole command's speed-up that a machine ceiling allows (Amdahl): its first ``start``
+    seconds run in one process, the rest of the serial wall ``serial_wall`` at ``ceiling_x``."""
+    return serial_wall / (start + (serial_wall - start) / ceiling_x)
+
+
+def plan_speedup(part, restarts, jobs, repeats, candidates, tmp, quick=False):
+    """(a): see the module docstring. Each pair of runs follows a measurement of the machine's
+    ceiling (:func:`ceiling`, once): the load on a shared machine moves within minutes."""
     common = ["--restarts", restarts, "--candidates", candidates, "--time-limit", 3600,
               "--quiet", "--force"]
     runs = {1: [], jobs: []}
     plans = {}
+    pairs = []
     for _ in range(repeats):
+        pair_ceiling = ceiling(jobs, 1, 2000 if quick else 20000)["median"]
         for n in (1, jobs):
             out = Path(tmp) / f"plan_jobs{n}"
             wall = cli("plan", part, "--out", out, "--jobs", n, *common)
@@ -100,8 +125,12 @@ def plan_speedup(part, restarts, jobs, repeats, candidates, tmp):
             runs[n].append({"wall_s": wall, "search_s": data["timings"]["search"],
                             "jobs": data["search"]["jobs"]})
             plans[n] = data
+        pairs.append({"ceiling": pair_ceiling,
+                      "speedup_wall": runs[1][-1]["wall_s"] / runs[jobs][-1]["wall_s"]})
     med = {n: {k: statistics.median(r[k] for r in runs[n]) for k in ("wall_s", "search_s")}
            for n in runs}
+    start = serial_start(1 if quick else 5)
+    pair_ceilings = statistics.median(p["ceiling"] for p in pairs)
     same = ([c["point"] for c in plans[1]["grasp"]["contacts"]]
             == [c["point"] for c in plans[jobs]["grasp"]["contacts"]]
             and plans[1]["search"]["spread"]["restarts"]
@@ -111,6 +140,8 @@ def plan_speedup(part, restarts, jobs, repeats, candidates, tmp):
             "median": {str(n): v for n, v in med.items()},
             "speedup_wall": med[1]["wall_s"] / med[jobs]["wall_s"],
             "speedup_search": med[1]["search_s"] / med[jobs]["search_s"],
+            "pairs": pairs, "pair_ceiling_median": pair_ceilings, "start_s": start,
+            "allowed_speedup_wall": allowed_speedup(med[1]["wall_s"], start, pair_ceilings),
             "same_plan": same, "search_quality": plans[1]["quality"]["search_screened"]}
 
 
@@ -171,7 +202,8 @@ def main(argv=None):
     res = {"cpus": os.cpu_count(), "load_average_start": load()}
     with tempfile.TemporaryDirectory() as tmp:
         res["ceiling"] = ceiling(a.jobs, a.repeats, 2000 if a.quick else 20000)
-        res["plan"] = plan_speedup(a.part, a.restarts, a.jobs, a.repeats, a.candidates, tmp)
+        res["plan"] = plan_speedup(a.part, a.restarts, a.jobs, a.repeats, a.candidates, tmp,
+                                   a.quick)
         if not a.skip_limit:
             res["limit"] = quality_at_limit(a.part, a.time_limit, a.jobs, a.candidates, tmp,
                                             a.repeats)
@@ -194,6 +226,11 @@ def main(argv=None):
         print(f"    --jobs {n}: wall {v['wall_s']:7.2f} s, search {v['search_s']:7.2f} s")
     print(f"    speed-up: search {p['speedup_search']:.2f}x, whole command "
           f"{p['speedup_wall']:.2f}x; same plan: {'yes' if p['same_plan'] else 'NO'}")
+    print("    pairs (whole command, and the machine's ceiling measured just before): "
+          + ", ".join(f"{q['speedup_wall']:.2f}x/{q['ceiling']:.2f}x" for q in p["pairs"]))
+    print(f"    what the ceiling allows: {p['allowed_speedup_wall']:.2f}x (the pairs' median "
+          f"ceiling {p['pair_ceiling_median']:.2f}x; the command's first {p['start_s']:.2f} s, "
+          "the interpreter and the imports, run in one process whatever --jobs)")
     lim = res.get("limit")
     if lim is not None:
         print(f"(c) hertzfix plan {Path(lim['part']).name} --time-limit {lim['time_limit']:g} "

@@ -573,6 +573,15 @@ def sec_speed(results, out, figs):
         rows.append(["speed-up", fmt(p["speedup_wall"], ".2f") + "x",
                      fmt(p["speedup_search"], ".2f") + "x"])
         text.append(table(["", "whole command s", "search stage s"], rows))
+        if "allowed_speedup_wall" in p:
+            text.append("\nPair by pair (whole command, and the ceiling measured just before "
+                        "the pair): " + ", ".join(f"{q['speedup_wall']:.2f}x/{q['ceiling']:.2f}x"
+                                                  for q in p["pairs"])
+                        + f". What the pairs' median ceiling ({p['pair_ceiling_median']:.2f}x) "
+                        f"allows the whole command: {p['allowed_speedup_wall']:.2f}x (Amdahl: "
+                        f"its first {p['start_s']:.2f} s, the interpreter's start and the "
+                        "imports, run in one process whatever `--jobs`; the rest at best at the "
+                        "ceiling).\n")
         lim = par.get("limit")
         if lim:
             text.append(f"\nThe quality reached at `--time-limit {lim['time_limit']:g}` (1000 "
