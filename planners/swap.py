@@ -69,19 +69,40 @@ KICK_PATIENCE = 30
 KICK_KEEP = 0.5
 
 
+def distinct_draws(rng, n, k, rows):
+    """``rows`` draws of k distinct integers in [0, n), each uniform among the ordered k-tuples
+    of distinct values (rows with a repeat are drawn again): (rows, k) int. Needs n >= k."""
+    out = rng.integers(n, size=(rows, k))
+    while k > 1:
+        s = np.sort(out, axis=1)
+        again = np.flatnonzero((s[:, 1:] == s[:, :-1]).any(axis=1))
+        if len(again) == 0:
+            break
+        out[again] = rng.integers(n, size=(len(again), k))
+    return out
+
+
+def kick_sets(current, outside, rng, batch=KICK_BATCH, size=KICK_SIZE):
+    """``batch`` random kicks of the sorted set ``current`` (m,): in each, ``size`` distinct
+    positions get ``size`` distinct candidates of ``outside`` (those not in ``current``), all
+    uniform; (batch, m) sorted rows."""
+    pos = np.argsort(rng.random((batch, len(current))), axis=1)[:, :size]
+    sets = np.repeat(current[None], batch, axis=0)
+    np.put_along_axis(sets, pos, outside[distinct_draws(rng, len(outside), size, batch)],
+                      axis=1)
+    return np.sort(sets, axis=1)
+
+
 def _kick(evaluator, current, q_current, rng, tries=4):
     """A random perturbation of ``current`` (see KICK_SIZE) that keeps at least KICK_KEEP of its
     quality ``q_current`` (> 0): (sorted set (m,), its score), or None if ``tries`` batches of
     kicks found none. (Descents from infeasible or rank-deficient sets — feasible, with a tiny
     quality from the curvature terms alone — climb through sets only Dykstra can screen.)"""
-    n, m = len(evaluator.problem.terms), len(current)
-    outside = outside_of(current, n)
+    outside = outside_of(current, len(evaluator.problem.terms))
+    if len(outside) < KICK_SIZE:
+        return None
     for _ in range(tries):
-        sets = np.repeat(current[None], KICK_BATCH, axis=0)
-        for b in range(KICK_BATCH):
-            pos = rng.choice(m, KICK_SIZE, replace=False)
-            sets[b, pos] = rng.choice(outside, KICK_SIZE, replace=False)
-        sets = np.sort(sets, axis=1)
+        sets = kick_sets(current, outside, rng)
         sets = sets[well_posed(evaluator.problem.terms.G[sets])]   # full rank only
         qs = evaluator(sets)
         good = np.flatnonzero(qs >= KICK_KEEP * q_current)

@@ -28,7 +28,7 @@ from hertzfix.planners.api import plan_part
 from hertzfix.planners.base import Evaluator, Trace
 from hertzfix.planners.evaluate import screen, screen_swaps
 from hertzfix.planners.problem import candidate_terms
-from hertzfix.planners.swap import _neighbours
+from hertzfix.planners.swap import _neighbours, distinct_draws, kick_sets
 from hertzfix.reach import reachable
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -398,3 +398,43 @@ def test_a_failing_picture_child_raises_its_error_and_writes_no_plan(bracket_pla
     assert calls == ["iso", "views"]       # the parent's own calls: its half, then the redraw
     assert not (tmp_path / "p" / "plan.png").exists()
     assert not (tmp_path / "p" / "plan.json").exists()
+
+
+def test_distinct_draws_are_distinct_and_uniform():
+    """Each row holds k distinct values of [0, n); over many rows every ordered k-tuple of
+    distinct values is equally frequent (n = 5, k = 2: 20 tuples, 10,000 expected each, within
+    5 standard deviations), and k = 1 is a plain uniform draw."""
+    rng = np.random.default_rng(3)
+    n, k, rows = 5, 2, 200_000
+    d = distinct_draws(rng, n, k, rows)
+    assert d.shape == (rows, k) and d.min() >= 0 and d.max() < n
+    assert np.all(d[:, 0] != d[:, 1])
+    counts = np.bincount(d[:, 0] * n + d[:, 1], minlength=n * n).reshape(n, n)
+    assert np.all(np.diag(counts) == 0)
+    off = counts[~np.eye(n, dtype=bool)]
+    expected = rows / (n * (n - 1))
+    sd = math.sqrt(expected * (1 - 1 / (n * (n - 1))))
+    assert np.all(np.abs(off - expected) < 5 * sd), off
+    one = distinct_draws(rng, 7, 1, 70_000)[:, 0]
+    assert np.all(np.abs(np.bincount(one, minlength=7) - 10_000) < 5 * math.sqrt(10_000 * 6 / 7))
+
+
+def test_kick_sets_swap_exactly_kick_size_members():
+    """A kick replaces ``size`` members of the set by as many candidates from outside it: each
+    sorted row shares m − size members with the set, and every position and outside candidate
+    is kicked about equally often."""
+    rng = np.random.default_rng(4)
+    current = np.array([2, 5, 9, 11, 20, 31, 40])
+    outside = np.setdiff1d(np.arange(50), current)
+    sets = kick_sets(current, outside, rng, batch=20_000, size=2)
+    assert np.all(np.diff(sets, axis=1) > 0)                       # sorted, distinct
+    kept = np.isin(sets, current).sum(axis=1)
+    assert np.all(kept == len(current) - 2)
+    new = sets[~np.isin(sets, current)]
+    assert np.all(np.isin(new, outside))
+    left = np.array([np.setdiff1d(current, row) for row in sets[:2000]])
+    out_counts = np.bincount(np.searchsorted(current, left.ravel()), minlength=7)
+    assert np.all(np.abs(out_counts - 4000 / 7) < 5 * math.sqrt(4000 / 7))
+    in_counts = np.bincount(np.searchsorted(outside, new), minlength=len(outside))
+    per = 2 * 20_000 / len(outside)
+    assert np.all(np.abs(in_counts - per) < 5 * math.sqrt(per))
