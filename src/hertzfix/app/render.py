@@ -389,8 +389,10 @@ def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", s
 
 
 #: The two halves of plan.png, drawn as two figures (in two processes by ``hertzfix plan
-#: --jobs 2``) whose inks do not overlap: "iso" is the isometric view, the colour bar and the
-#: titles; "views" the three orthographic views, the contact table and the caption.
+#: --jobs 2``) whose inks do not overlap: "iso" is the isometric view, the colour bar, the
+#: titles, the contact table and the caption; "views" the three orthographic views (the halves
+#: took ~0.4 and ~0.8 s with the table and caption among the views; composed, the bytes are the
+#: same).
 PLAN_HALVES = ("iso", "views")
 _PLAN_SIZE = (16, 9.6)  # inches
 
@@ -489,6 +491,14 @@ def draw_plan_half(scene, half) -> np.ndarray:
         if s["subtitle"]:
             fig.text(0.5, 0.925, s["subtitle"], ha="center", va="center", fontsize=11,
                      color="0.25")
+        # the contact table and the caption go with this half: the three views take longer
+        forces = s["forces"]
+        _draw_table(fig.add_subplot(grid[0, 2]), forces, s["stress_ratio"], s["colors"],
+                    s["face_labels"])
+        caption = (f"arrows: preload on the part, length ∝ force (longest = {forces.max():.4g} "
+                   "N)" if len(forces) else "no contacts")
+        caption += "   ·   dashed: inward normal   ·   numbers at the arrow tails"
+        fig.text(0.98, 0.02, caption, ha="right", va="bottom", fontsize=8, color="0.3")
     else:
         # One scale for the three orthographic views, so that they line up like a drawing.
         axes = [fig.add_subplot(slot) for slot in (grid[0, 1], grid[1, 1], grid[1, 2])]
@@ -497,13 +507,6 @@ def draw_plan_half(scene, half) -> np.ndarray:
             _draw_ortho(ax, view, s["tri"], s["rgb"], s["edges"], s["p"], s["normals"],
                         s["tails"], s["normals_end"], s["colors"], s["lo"], s["hi"], s["units"],
                         ortho)
-        forces = s["forces"]
-        _draw_table(fig.add_subplot(grid[0, 2]), forces, s["stress_ratio"], s["colors"],
-                    s["face_labels"])
-        caption = (f"arrows: preload on the part, length ∝ force (longest = {forces.max():.4g} "
-                   "N)" if len(forces) else "no contacts")
-        caption += "   ·   dashed: inward normal   ·   numbers at the arrow tails"
-        fig.text(0.98, 0.02, caption, ha="right", va="bottom", fontsize=8, color="0.3")
     canvas.draw()
     return np.array(canvas.buffer_rgba(), dtype=np.uint8)
 
