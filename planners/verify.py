@@ -4,7 +4,9 @@ For every final contact (docs/theory.md §3, §6):
 
 - ``geometry``: the contact point is projected onto the tessellation again, its region found from
   the facet it lands on, and the recognized surface evaluated afresh there; the normal and the
-  curvatures must agree with those the plan used (NORMAL_TOL_DEG, CURVATURE_TOL_REL).
+  curvatures must agree with those the plan used (NORMAL_TOL_DEG, CURVATURE_TOL_REL), and on a
+  freeform region the local fit must pass within the facet's sagitta bound of the facet
+  (docs/theory.md Eq. 12.8; else the geometry there is unknown).
 - ``clearance``: the tip sphere touching the recognized surface at the point, and swept back
   along the approach, keeps at least −1 µm of clearance to the part (the exact distance to the
   tessellation corrected by the facets' chord error; hertzfix.reach.tip_clearance).
@@ -75,6 +77,9 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     dk = np.where(np.isfinite(k_new).all(axis=1),
                   np.abs(k_new - k_old).max(axis=1) / kscale, np.inf)
     geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL)
+    unknown = getattr(geo, "geometry_unknown", None)   # a freeform fit that misses its facet
+    if unknown is not None:
+        geometry_ok &= ~unknown(points, face)
     # clearance: the tip on the recognized surface, at the contact and along the approach
     q = surface_points(part, points)
     clearance = tip_clearance(part, q - s.tip_radius * normals, s.tip_radius)

@@ -253,3 +253,34 @@ def test_a_rim_with_vertices_on_its_chords_is_still_the_cylinder():
     radial = c.points[side, :2] / np.linalg.norm(c.points[side, :2], axis=1, keepdims=True)
     np.testing.assert_allclose(c.normals[side, :2], -radial, atol=1e-9)   # inward, exact
     assert np.abs(c.normals[side, 2]).max() < 1e-9
+
+
+def test_facet_sagitta_bound_is_the_arc_sagitta():
+    """(ℓ/2)·tan(θ/4) is the sagitta R(1 − cos(θ/2)) of an arc of radius R turning θ over the
+    chord ℓ = 2R sin(θ/2) (docs/theory.md Eq. 12.8), for any R and θ."""
+    from hertzfix.regions import facet_sagitta_bound
+
+    for R, theta in ((0.01, math.radians(40)), (0.003, math.radians(10)), (1.0, 1.0)):
+        chord = 2 * R * math.sin(theta / 2)
+        assert facet_sagitta_bound([chord], theta)[0] == pytest.approx(
+            R * (1 - math.cos(theta / 2)), rel=1e-12)
+
+
+def test_geometry_unknown_where_the_local_fit_misses_the_facet():
+    """On an ellipsoid (freeform) the local fit passes through every sampled point's facet:
+    the geometry is known there. A point lifted off its facet by more than the facet's sagitta
+    bound is one the fit misses by that much: unknown. Planes are always known."""
+    from hertzfix.regions import facet_sagitta_bound
+
+    m = trimesh.creation.uv_sphere(radius=1.0, count=[25, 25])
+    m.vertices *= [0.02, 0.016, 0.012]
+    geo = MeshGeometry(m)
+    pts, face = trimesh.sample.sample_surface_even(m, 300, seed=1)
+    assert not geo.geometry_unknown(pts, face).any()
+    f = np.asarray(face[:20])
+    edge = np.linalg.norm(m.triangles[f] - np.roll(m.triangles[f], 1, axis=1), axis=2).max(1)
+    lift = 3 * facet_sagitta_bound(edge)[:, None] * m.face_normals[f]
+    assert geo.geometry_unknown(pts[:20] + lift, f).all()
+    assert geo.geometry_unknown(pts[:20] + 0.3 * lift, f).sum() == 0
+    box = MeshGeometry(trimesh.creation.box((0.01, 0.02, 0.03)))
+    assert not box.geometry_unknown(box.mesh.triangles_center + 0.01, np.arange(12)).any()

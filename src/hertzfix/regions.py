@@ -50,6 +50,7 @@ __all__ = [
     "RegionInfo",
     "MeshGeometry",
     "local_quadric",
+    "facet_sagitta_bound",
 ]
 
 #: Default sharp angle (rad): a normal jump above 20° between regions is an edge (the issue's
@@ -112,10 +113,20 @@ def _coplanar_distance(mesh: trimesh.Trimesh, adj: np.ndarray) -> np.ndarray:
     return vol6 / np.maximum(areas.max(axis=0), 1e-300)
 
 
+def facet_sagitta_bound(longest_edge, angle: float = MERGE_ANGLE):
+    """Largest distance (m) between a facet and the smooth surface it tessellates when the
+    surface's normal turns by at most ``angle`` (rad) across it (docs/theory.md Eq. 12.8): the
+    sagitta of a circular arc of chord ℓ turning that angle, (ℓ/2)·tan(angle/4).
+
+    longest_edge : (n,) float, m, the facets' longest edges ℓ. Returns (n,) float, m."""
+    return 0.5 * np.asarray(longest_edge, dtype=float) * math.tan(0.25 * float(angle))
+
+
 class MeshGeometry:
     """Regions and recognized surfaces of a watertight, outward mesh (in m); see the module
     docstring. Duck-typed ``part.geometry`` API: ``kind``, ``sample``, ``evaluate``,
-    ``regions``; plus ``face_region``, ``params``, ``chord_error``, ``sharp_segments``,
+    ``regions``; plus ``face_region``, ``params``, ``chord_error``, ``geometry_unknown``
+    (freeform points whose local fit misses their facet, Eq. 12.8), ``sharp_segments``,
     ``boundary_segments`` and the distances to them.
     """
 
@@ -560,7 +571,10 @@ class MeshGeometry:
         if len(free):
             centroid = tri[free].mean(axis=1)
             fit = self._freeform(centroid, region[free], mesh.face_normals[free])
-            chord[free] = np.linalg.norm(fit[0] - centroid, axis=1)
+            # at most the sagitta bound: a fit that misses its facet by more is not a chord
+            # error (it drew on another sheet, Eq. 12.8; see geometry_unknown)
+            chord[free] = np.minimum(np.linalg.norm(fit[0] - centroid, axis=1),
+                                     facet_sagitta_bound(self._facet_longest_edge(free)))
         self.chord_error = chord
         # boundaries: edges between regions; sharp where the surfaces' normals jump
         ra, rb = region[adj[:, 0]], region[adj[:, 1]]
@@ -575,6 +589,28 @@ class MeshGeometry:
         self.boundary_segments = seg.reshape(-1, 2, 3)
         self.sharp_segments = seg[sharp].reshape(-1, 2, 3)
         self.boundary_angle = jump
+
+    def _facet_longest_edge(self, face) -> np.ndarray:
+        """(len(face),) m: each facet's longest edge."""
+        t = self.mesh.triangles[np.asarray(face, dtype=np.int64)]
+        return np.linalg.norm(t - np.roll(t, 1, axis=1), axis=2).max(axis=1)
+
+    def geometry_unknown(self, points, face) -> np.ndarray:
+        """(n,) bool: where the surface at points (n, 3) m on facets ``face`` (n,) is unknown: a
+        freeform facet whose local fit at the point passes farther from it than any smooth
+        surface the facet could tessellate (facet_sagitta_bound, docs/theory.md Eq. 12.8) —
+        the fit drew its neighbours from another sheet (the far side of a thin wall, a face
+        across an edge). No candidate is placed there, and a contact there fails verification."""
+        x = np.asarray(points, dtype=float).reshape(-1, 3)
+        face = np.asarray(face, dtype=np.int64).reshape(-1)
+        region = self.face_region[face]
+        out = np.zeros(len(x), dtype=bool)
+        free = np.flatnonzero(self.params[region, 0] == rc.FREEFORM)
+        if len(free):
+            proj = self._freeform(x[free], region[free], self.mesh.face_normals[face[free]])[0]
+            out[free] = (np.linalg.norm(proj - x[free], axis=1)
+                         > facet_sagitta_bound(self._facet_longest_edge(face[free])))
+        return out
 
     def _normals_at(self, x, region, face):
         """Outward unit normals of the regions' surfaces at points x (facet normals where
@@ -655,10 +691,12 @@ class MeshGeometry:
         """Evenly spaced points on the tessellation (``trimesh.sample.sample_surface_even``,
         uniform in area, deterministic for a seed), evaluated on their regions' surfaces; the
         points stay on the facets (the tessellation the user sees), within the chord error of
-        the surface."""
+        the surface. Points where :meth:`geometry_unknown` are dropped (fewer than ``n`` return)."""
         points, face = trimesh.sample.sample_surface_even(self.mesh, int(n), radius=radius,
                                                           seed=seed)
         face = np.asarray(face, dtype=np.int64)
+        known = ~self.geometry_unknown(points, face)     # no candidate where it is unknown
+        points, face = np.asarray(points)[known], face[known]
         return self.evaluate(np.asarray(points, dtype=float), self.face_region[face],
                              project=False, face=face)
 
