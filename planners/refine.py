@@ -3,8 +3,9 @@
 The discrete search picks m of N sampled points; refinement then moves each contact within its
 tangent plane by (u, v), projects it back onto the mesh (closest point), evaluates the part's
 recognized surface there (``part.geometry.evaluate``: exact normal and curvatures on analytic
-regions) and re-evaluates the screened quality. Moves that leave the contact's region, come
-nearer than the edge margin to a sharp edge, let the contact ellipse reach a region boundary or
+regions) and re-evaluates the screened quality. Moves that leave the contact's region, land
+where its surface is unknown (a freeform fit that misses the facet, docs/theory.md Eq. 12.8),
+come nearer than the edge margin to a sharp edge, let the contact ellipse reach a region boundary or
 lose equilibrium are rejected, and so is a move that takes a contact where the tip cannot reach.
 
 The quality is a λ_min, not smooth where eigenvalues cross, so the search uses no gradients: a
@@ -71,8 +72,11 @@ class SurfaceMoves:
         regions = np.tile(self.cand.region, B)
         score = np.full(B, -np.inf)
         made: list = [None] * B
-        rows = np.flatnonzero((p.geometry.face_region[faces] == regions).reshape(B, m)
-                              .all(axis=1))
+        stay = p.geometry.face_region[faces] == regions
+        unknown = getattr(p.geometry, "geometry_unknown", None)
+        if unknown is not None:               # no move onto a facet whose surface is unknown
+            stay &= ~unknown(points, faces)
+        rows = np.flatnonzero(stay.reshape(B, m).all(axis=1))
         if len(rows) == 0:
             return score, made
         pick = (rows[:, None] * m + np.arange(m)).reshape(-1)
