@@ -268,9 +268,16 @@ def test_facet_sagitta_bound_is_the_arc_sagitta():
 
 def test_geometry_unknown_where_the_local_fit_misses_the_facet():
     """On an ellipsoid (freeform) the local fit passes through every sampled point's facet:
-    the geometry is known there. A point lifted off its facet by more than the facet's sagitta
-    bound is one the fit misses by that much: unknown. Planes are always known."""
-    from hertzfix.regions import facet_sagitta_bound
+    the geometry is known there (a 2,496-facet UV mesh and a 1,280-facet icosphere). A point
+    lifted off its facet by 3 sagitta bounds (more than FIT_MISS_FACTOR) is one the fit misses
+    by that much: unknown; by 0.3 bounds: known. Planes are always known."""
+    from hertzfix.regions import FIT_MISS_FACTOR, facet_sagitta_bound
+
+    assert 0.4 < FIT_MISS_FACTOR < 2.7        # the lifts below sit on either side of it
+    ico = trimesh.creation.icosphere(subdivisions=3)
+    ico.vertices *= [0.02, 0.016, 0.012]
+    ipts, iface = trimesh.sample.sample_surface_even(ico, 500, seed=2)
+    assert not MeshGeometry(ico).geometry_unknown(ipts, iface).any()
 
     m = trimesh.creation.uv_sphere(radius=1.0, count=[25, 25])
     m.vertices *= [0.02, 0.016, 0.012]
@@ -281,6 +288,6 @@ def test_geometry_unknown_where_the_local_fit_misses_the_facet():
     edge = np.linalg.norm(m.triangles[f] - np.roll(m.triangles[f], 1, axis=1), axis=2).max(1)
     lift = 3 * facet_sagitta_bound(edge)[:, None] * m.face_normals[f]
     assert geo.geometry_unknown(pts[:20] + lift, f).all()
-    assert geo.geometry_unknown(pts[:20] + 0.3 * lift, f).sum() == 0
+    assert geo.geometry_unknown(pts[:20] + 0.1 * lift, f).sum() == 0
     box = MeshGeometry(trimesh.creation.box((0.01, 0.02, 0.03)))
     assert not box.geometry_unknown(box.mesh.triangles_center + 0.01, np.arange(12)).any()

@@ -60,6 +60,12 @@ SHARP_ANGLE: float = math.radians(20.0)
 #: cylinders tessellated with 9 or more segments per turn (CAD exporters write 12+), and keeps
 #: 45° chamfers and 90° corners out.
 MERGE_ANGLE: float = math.radians(40.0)
+#: A freeform point's geometry is unknown where its local fit misses the facet by more than this
+#: many facet sagitta bounds (facet_sagitta_bound, docs/theory.md Eq. 12.8): 1, the bound itself.
+#: Fits that drew on another sheet miss by many times it (median 31x on a real screw export); a
+#: quadric's own error passes it only on coarse tessellations (5 % of the points of a 320-facet
+#: ellipsoid, up to 1.5x; none at 1280 facets), where its normals and curvatures err as well.
+FIT_MISS_FACTOR: float = 1.0
 #: Residual tolerance of a fit, relative to the part's bounding diagonal: 2e-6 is 0.2 µm on a
 #: 100 mm part, 30x the float32 rounding of its coordinates (6e-8 relative) and 2x the rounding
 #: of a 6-digit ASCII STL, and 10–1000x below the chord error of any curved CAD face.
@@ -597,8 +603,9 @@ class MeshGeometry:
 
     def geometry_unknown(self, points, face) -> np.ndarray:
         """(n,) bool: where the surface at points (n, 3) m on facets ``face`` (n,) is unknown: a
-        freeform facet whose local fit at the point passes farther from it than any smooth
-        surface the facet could tessellate (facet_sagitta_bound, docs/theory.md Eq. 12.8) —
+        freeform facet whose local fit at the point passes farther from it than FIT_MISS_FACTOR
+        times the farthest smooth surface the facet could tessellate (facet_sagitta_bound,
+        docs/theory.md Eq. 12.8) —
         the fit drew its neighbours from another sheet (the far side of a thin wall, a face
         across an edge). No candidate is placed there, and a contact there fails verification."""
         x = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -608,8 +615,8 @@ class MeshGeometry:
         free = np.flatnonzero(self.params[region, 0] == rc.FREEFORM)
         if len(free):
             proj = self._freeform(x[free], region[free], self.mesh.face_normals[face[free]])[0]
-            out[free] = (np.linalg.norm(proj - x[free], axis=1)
-                         > facet_sagitta_bound(self._facet_longest_edge(face[free])))
+            out[free] = (np.linalg.norm(proj - x[free], axis=1) > FIT_MISS_FACTOR
+                         * facet_sagitta_bound(self._facet_longest_edge(face[free])))
         return out
 
     def _normals_at(self, x, region, face):
