@@ -605,9 +605,9 @@ class MeshGeometry:
         """(n,) bool: where the surface at points (n, 3) m on facets ``face`` (n,) is unknown: a
         freeform facet whose local fit at the point passes farther from it than FIT_MISS_FACTOR
         times the farthest smooth surface the facet could tessellate (facet_sagitta_bound,
-        docs/theory.md Eq. 12.8) —
-        the fit drew its neighbours from another sheet (the far side of a thin wall, a face
-        across an edge). No candidate is placed there, and a contact there fails verification."""
+        docs/theory.md Eq. 12.8); such a fit drew its neighbours from another sheet (the far
+        side of a thin wall, a face across an edge). No candidate is placed there, no
+        refinement moves there, and a contact there fails verification."""
         x = np.asarray(points, dtype=float).reshape(-1, 3)
         face = np.asarray(face, dtype=np.int64).reshape(-1)
         region = self.face_region[face]
