@@ -291,3 +291,33 @@ def test_geometry_unknown_where_the_local_fit_misses_the_facet():
     assert geo.geometry_unknown(pts[:20] + 0.1 * lift, f).sum() == 0
     box = MeshGeometry(trimesh.creation.box((0.01, 0.02, 0.03)))
     assert not box.geometry_unknown(box.mesh.triangles_center + 0.01, np.arange(12)).any()
+
+
+def test_geometry_unknown_where_the_fit_turns_more_than_a_facet_can_span():
+    """Eq. 12.9: a fit through the point itself (no miss) whose normal, κ times the offset to
+    the facet's farthest vertex, turns by more than the merge angle across the facet cannot be
+    the surface the facet is a chord of: unknown; turning half that: known. The fit is set by
+    hand on a freeform ellipsoid's facets."""
+    from hertzfix.regions import MERGE_ANGLE
+
+    m = trimesh.creation.uv_sphere(radius=1.0, count=[25, 25])
+    m.vertices *= [0.02, 0.016, 0.012]
+    geo = MeshGeometry(m)
+    face = np.arange(0, len(m.faces), 97)
+    x = m.triangles_center[face]
+    reach = np.linalg.norm(m.triangles[face] - x[:, None], axis=2).max(axis=1)
+    t1 = m.triangles[face, 0] - x
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    n = m.face_normals[face]
+    t2 = np.cross(n, t1)
+
+    def fit(turn):
+        def fake(points, region, normals):
+            k1 = turn / reach          # the farthest vertex lies along d1 or within the plane
+            return points, normals, k1, np.zeros_like(k1), t1, t2
+        return fake
+
+    geo._freeform = fit(2.0 * MERGE_ANGLE)
+    assert geo.geometry_unknown(x, face).all()
+    geo._freeform = fit(0.5 * MERGE_ANGLE)
+    assert not geo.geometry_unknown(x, face).any()

@@ -605,8 +605,10 @@ class MeshGeometry:
         """(n,) bool: where the surface at points (n, 3) m on facets ``face`` (n,) is unknown: a
         freeform facet whose local fit at the point passes farther from it than FIT_MISS_FACTOR
         times the farthest smooth surface the facet could tessellate (facet_sagitta_bound,
-        docs/theory.md Eq. 12.8); such a fit drew its neighbours from another sheet (the far
-        side of a thin wall, a face across an edge). No candidate is placed there, no
+        docs/theory.md Eq. 12.8), or whose normal turns by more than MERGE_ANGLE between the
+        point and the facet's vertices (κ1 u, κ2 v along its principal directions; Eq. 12.9);
+        such a fit drew its neighbours from another sheet (the far side of a thin wall, a face
+        across an edge). No candidate is placed there, no
         refinement moves there, and a contact there fails verification."""
         x = np.asarray(points, dtype=float).reshape(-1, 3)
         face = np.asarray(face, dtype=np.int64).reshape(-1)
@@ -614,9 +616,18 @@ class MeshGeometry:
         out = np.zeros(len(x), dtype=bool)
         free = np.flatnonzero(self.params[region, 0] == rc.FREEFORM)
         if len(free):
-            proj = self._freeform(x[free], region[free], self.mesh.face_normals[face[free]])[0]
-            out[free] = (np.linalg.norm(proj - x[free], axis=1) > FIT_MISS_FACTOR
-                         * facet_sagitta_bound(self._facet_longest_edge(face[free])))
+            f = face[free]
+            proj, _, k1, k2, d1, d2 = self._freeform(x[free], region[free],
+                                                     self.mesh.face_normals[f])
+            miss = (np.linalg.norm(proj - x[free], axis=1)
+                    > FIT_MISS_FACTOR * facet_sagitta_bound(self._facet_longest_edge(f)))
+            # the fitted surface's normal turn from the point to the facet's vertices (its
+            # curvatures times the offsets along their directions): a facet is a chord spanning
+            # less than MERGE_ANGLE, so a fit turning more across it is not its surface
+            w = self.mesh.triangles[f] - proj[:, None]
+            turn = np.hypot(k1[:, None] * np.einsum("nkj,nj->nk", w, d1),
+                            k2[:, None] * np.einsum("nkj,nj->nk", w, d2)).max(axis=1)
+            out[free] = miss | (turn > MERGE_ANGLE)
         return out
 
     def _normals_at(self, x, region, face):
