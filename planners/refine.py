@@ -72,18 +72,21 @@ class SurfaceMoves:
         regions = np.tile(self.cand.region, B)
         score = np.full(B, -np.inf)
         made: list = [None] * B
-        stay = p.geometry.face_region[faces] == regions
-        unknown = getattr(p.geometry, "geometry_unknown", None)
-        if unknown is not None:               # no move onto a facet whose surface is unknown
-            stay &= ~unknown(points, faces)
-        rows = np.flatnonzero(stay.reshape(B, m).all(axis=1))
+        rows = np.flatnonzero((p.geometry.face_region[faces] == regions).reshape(B, m)
+                              .all(axis=1))
         if len(rows) == 0:
             return score, made
         pick = (rows[:, None] * m + np.arange(m)).reshape(-1)
         try:
-            cands = p.geometry.evaluate(points[pick], regions[pick], project=False,
-                                        face=faces[pick])
-            held = hertzian(cands, s.tip_radius).reshape(-1, m).all(axis=1)
+            known = getattr(p.geometry, "evaluate_known", None)
+            if known is not None:       # no move onto a facet whose surface is unknown
+                cands, unknown = known(points[pick], regions[pick], project=False,
+                                       face=faces[pick])
+            else:
+                cands = p.geometry.evaluate(points[pick], regions[pick], project=False,
+                                            face=faces[pick])
+                unknown = np.zeros(len(pick), dtype=bool)
+            held = (hertzian(cands, s.tip_radius) & ~unknown).reshape(-1, m).all(axis=1)
             cands = cands.select(np.repeat(held, m))
             rows = rows[held]
             if len(rows) == 0:

@@ -69,17 +69,18 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     k_old = np.asarray(g.part_curvatures, dtype=float)
     _, _, face = closest_points(part.mesh, points)
     region = geo.face_region[face]
-    fresh = geo.evaluate(points, region, project=True, face=face)
+    known = getattr(geo, "evaluate_known", None)     # also: a freeform fit missing its facet
+    if known is not None:
+        fresh, unknown = known(points, region, project=True, face=face)
+    else:
+        fresh, unknown = geo.evaluate(points, region, project=True, face=face), np.zeros(m, bool)
     # geometry
     dn = _angle_deg(normals, fresh.normals)
     k_new = np.stack([fresh.k1, fresh.k2], axis=1)
     kscale = np.maximum(np.abs(k_old).max(axis=1), 1.0 / s.tip_radius)
     dk = np.where(np.isfinite(k_new).all(axis=1),
                   np.abs(k_new - k_old).max(axis=1) / kscale, np.inf)
-    geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL)
-    unknown = getattr(geo, "geometry_unknown", None)   # a freeform fit that misses its facet
-    if unknown is not None:
-        geometry_ok &= ~unknown(points, face)
+    geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL) & ~unknown
     # clearance: the tip on the recognized surface, at the contact and along the approach
     q = surface_points(part, points)
     clearance = tip_clearance(part, q - s.tip_radius * normals, s.tip_radius)

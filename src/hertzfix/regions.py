@@ -617,18 +617,23 @@ class MeshGeometry:
         free = np.flatnonzero(self.params[region, 0] == rc.FREEFORM)
         if len(free):
             f = face[free]
-            proj, _, k1, k2, d1, d2 = self._freeform(x[free], region[free],
-                                                     self.mesh.face_normals[f])
-            miss = (np.linalg.norm(proj - x[free], axis=1)
-                    > FIT_MISS_FACTOR * facet_sagitta_bound(self._facet_longest_edge(f)))
-            # the fitted surface's normal turn from the point to the facet's vertices (its
-            # curvatures times the offsets along their directions): a facet is a chord spanning
-            # less than MERGE_ANGLE, so a fit turning more across it is not its surface
-            w = self.mesh.triangles[f] - proj[:, None]
-            turn = np.hypot(k1[:, None] * np.einsum("nkj,nj->nk", w, d1),
-                            k2[:, None] * np.einsum("nkj,nj->nk", w, d2)).max(axis=1)
-            out[free] = miss | (turn > MERGE_ANGLE)
+            out[free] = self._misses(x[free], f, self._freeform(x[free], region[free],
+                                                                 self.mesh.face_normals[f]))
         return out
+
+    def _misses(self, x, face, fit) -> np.ndarray:
+        """geometry_unknown at freeform points x (n, 3) on facets ``face`` (n,), from their local
+        fit ``fit`` (local_quadric's proj, normal, k1, k2, d1, d2)."""
+        proj, _, k1, k2, d1, d2 = fit
+        miss = (np.linalg.norm(proj - x, axis=1)
+                > FIT_MISS_FACTOR * facet_sagitta_bound(self._facet_longest_edge(face)))
+        # the fitted surface's normal turn from the point to the facet's vertices (its
+        # curvatures times the offsets along their directions): a facet is a chord spanning
+        # less than MERGE_ANGLE, so a fit turning more across it is not its surface
+        w = self.mesh.triangles[face] - proj[:, None]
+        turn = np.hypot(k1[:, None] * np.einsum("nkj,nj->nk", w, d1),
+                        k2[:, None] * np.einsum("nkj,nj->nk", w, d2)).max(axis=1)
+        return miss | (turn > MERGE_ANGLE)
 
     def _normals_at(self, x, region, face):
         """Outward unit normals of the regions' surfaces at points x (facet normals where
@@ -678,6 +683,11 @@ class MeshGeometry:
         -------
         Candidates   normals INTO the part (docs/theory.md §1), curvatures + where convex (§3).
         """
+        return self.evaluate_known(points, region, project, face)[0]
+
+    def evaluate_known(self, points, region, project: bool = True, face=None):
+        """:meth:`evaluate` and :meth:`geometry_unknown` of the same points, from one local fit
+        of the freeform ones: (Candidates, (n,) bool unknown)."""
         from .part import Candidates
 
         x = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -688,11 +698,11 @@ class MeshGeometry:
         face = np.asarray(face, dtype=np.int64).reshape(-1)
         proj, n_out, k1, k2, d1, d2 = rc.evaluate_surfaces(self.params, x, region)
         free = self.params[region, 0] == rc.FREEFORM
+        unknown = np.zeros(len(x), dtype=bool)
         if free.any():
-            fp, fn, fk1, fk2, fd1, fd2 = self._freeform(x[free], region[free],
-                                                        self.mesh.face_normals[face[free]])
-            proj[free], n_out[free], k1[free], k2[free], d1[free], d2[free] = \
-                fp, fn, fk1, fk2, fd1, fd2
+            fit = self._freeform(x[free], region[free], self.mesh.face_normals[face[free]])
+            proj[free], n_out[free], k1[free], k2[free], d1[free], d2[free] = fit
+            unknown[free] = self._misses(x[free], face[free], fit)
         kinds = self.params[region, 0].astype(np.int64)
         if self._segment_index is None:
             self._segment_index = (SegmentIndex(self.sharp_segments),
@@ -703,7 +713,7 @@ class MeshGeometry:
                           d2=d2, face=face, edge_distance=edist, region=region,
                           flat=kinds == rc.PLANE,
                           surface=np.array([rc.SURFACES[k] for k in kinds], dtype=object),
-                          boundary_distance=bdist)
+                          boundary_distance=bdist), unknown
 
     def sample(self, n: int, seed: int = 0, radius: float | None = None):
         """Evenly spaced points on the tessellation (``trimesh.sample.sample_surface_even``,
@@ -713,10 +723,9 @@ class MeshGeometry:
         points, face = trimesh.sample.sample_surface_even(self.mesh, int(n), radius=radius,
                                                           seed=seed)
         face = np.asarray(face, dtype=np.int64)
-        known = ~self.geometry_unknown(points, face)     # no candidate where it is unknown
-        points, face = np.asarray(points)[known], face[known]
-        return self.evaluate(np.asarray(points, dtype=float), self.face_region[face],
-                             project=False, face=face)
+        cands, unknown = self.evaluate_known(np.asarray(points, dtype=float),
+                                             self.face_region[face], project=False, face=face)
+        return cands.select(~unknown)                   # no candidate where it is unknown
 
     def regions(self) -> list[RegionInfo]:
         """One :class:`RegionInfo` per region, in region order."""
