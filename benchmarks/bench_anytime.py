@@ -181,8 +181,8 @@ def large_anytime(faces, limits, factor=10, seed=0, jobs=None):
         for limit in limits:
             t0 = time.perf_counter()
             res = plan_part(path, settings(time_limit=limit, seed=seed, jobs=jobs), started=t0,
-                            reserve=lambda p: render_reserve(len(p.mesh.faces),
-                                                             resolve_jobs(jobs, 4) > 1))
+                            reserve=lambda p, slow: render_reserve(
+                                len(p.mesh.faces), resolve_jobs(jobs, 4) > 1, slow))
             offset = res.timings["load"] + res.timings["candidates"]
             ts, qs = best_so_far(res.trace)
             runs.append({"time_limit": limit, "search_quality": res.search_quality,

@@ -22,7 +22,7 @@ from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.formats import analysis_to_dict, grasp_to_dict
 from hertzfix.part import Part, load_part
 from hertzfix.preload import prepare_program
-from hertzfix.processes import ForkedCall, fork_available
+from hertzfix.processes import ForkedCall, fork_available, machine_pace, machine_slowdown
 
 from .base import Evaluator, Trace
 from .evaluate import INFEASIBLE
@@ -39,16 +39,19 @@ PLAN_FORMAT = "hertzfix.plan/1"
 #: Share of the search-and-refine time given to the refinement on the surface.
 FINISH_SHARE = 0.25
 #: Seconds kept from the time limit for the final preload program, the analysis and the
-#: verification once cvxpy is imported (measured 0.1–0.9 s on the example parts and a
-#: 100k-face part); the caller adds its own (the CLI: the pictures).
-FINISH_RESERVE = 0.8
+#: verification once cvxpy is imported, on the reference machine (hertzfix.processes.
+#: PACE_REFERENCE; a slower one keeps more, machine_slowdown): measured 0.10–0.32 s (median
+#: 0.18) on the example parts and on 20k- and 96k-face brackets, 24 runs; the caller adds its
+#: own (the CLI: the pictures).
+FINISH_RESERVE = 0.45
 #: Seconds kept as well when the search runs in this process only (one job, or a planner
 #: without parallel restarts): importing cvxpy and building the preload program, measured
-#: 0.18–0.25 s with scipy.stats deferred (hertzfix.preload.solver.import_cvxpy), and 0.8–1.2 s
-#: when scipy.stats was imported already (then cvxpy's import is the plain one). With two jobs
-#: or more it is done in this process while the part is prepared or as the search starts.
-PRELOAD_IMPORT_RESERVE = 0.5
-PRELOAD_IMPORT_RESERVE_WITH_STATS = 1.3
+#: 0.18–0.25 s on a machine ~2x slower than the reference with scipy.stats deferred
+#: (hertzfix.preload.solver.import_cvxpy), and 0.8–1.2 s there when scipy.stats was imported
+#: already (then cvxpy's import is the plain one). With two jobs or more it is done in this
+#: process while the part is prepared or as the search starts.
+PRELOAD_IMPORT_RESERVE = 0.3
+PRELOAD_IMPORT_RESERVE_WITH_STATS = 0.8
 #: Smallest search time, s, even when loading the part used up the time limit.
 MIN_SEARCH = 0.2
 #: Rounds of "replace the contacts that failed verification and search again" before a plan
@@ -220,8 +223,11 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
     The time limit counts from ``started`` (a time.perf_counter() value; default: now) and keeps
     FINISH_RESERVE (+ PRELOAD_IMPORT_RESERVE[_WITH_STATS] in one process) seconds for the final
-    preload, the analysis and the verification, and ``reserve`` seconds more for what the caller
-    does after (the CLI: the pictures; a number, or a function of the loaded Part giving one):
+    preload, the analysis and the verification, times the machine's slowdown against the machine
+    they were measured on (hertzfix.processes.machine_slowdown, measured here in ~10 ms: at
+    least 1), and ``reserve`` seconds more for what the caller does after (the CLI: the
+    pictures; a number, or a function ``reserve(part, slowdown)`` of the loaded Part and that
+    slowdown giving one):
     search and refinement stop in time, with the best plan found so far. ``while_idle()``: work
     of the caller's (e.g. importing what draws the pictures) done once in this process when the
     restarts run in parallel: while a child process prepares the part (a mesh file), or else as
@@ -246,10 +252,17 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         own += (PRELOAD_IMPORT_RESERVE_WITH_STATS if "scipy.stats" in sys.modules
                 else PRELOAD_IMPORT_RESERVE)
     timings = {}
-    # work that is never wasted first: the caller's (e.g. importing what draws the pictures),
-    # then cvxpy's import and the preload program for these contacts (~0.2 s, ~1 s when
-    # scipy.stats was imported already)
-    warm_ups = [] if while_idle is None else [while_idle]
+    pace: list[float] = []
+
+    def measure_pace():
+        if not pace:
+            pace.append(machine_pace())
+
+    # the machine's pace first (~10 ms: the time reserves follow it), then work that
+    # is never wasted: the caller's (e.g. importing what draws the pictures), then cvxpy's
+    # import and the preload program for these contacts (~0.2 s, ~1 s when scipy.stats was
+    # imported already)
+    warm_ups = [measure_pace] + ([] if while_idle is None else [while_idle])
     warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
 
     def prepare():
@@ -282,8 +295,11 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                 warnings.warn_explicit(message, category, filename, lineno)
     part, problem, timings["load"], timings["candidates"] = (
         prepared if prepared is not None else prepare())
-    kept = reserve(part) if callable(reserve) else reserve
-    end = (t0 if started is None else started) + settings.time_limit - own - kept
+    measure_pace()
+    slow = machine_slowdown(pace[0])
+    timings["pace"], timings["slowdown"] = pace[0], slow
+    kept = reserve(part, slow) if callable(reserve) else reserve
+    end = (t0 if started is None else started) + settings.time_limit - own * slow - kept
     trace = Trace()
     budget = max(end - trace.t0, MIN_SEARCH)
     evaluator = Evaluator(problem, trace, deadline=max(budget * (1 - FINISH_SHARE), MIN_SEARCH))

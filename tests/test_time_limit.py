@@ -48,3 +48,42 @@ def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(t
     assert code == 0 and (tmp_path / "b" / "plan.json").exists()
     lines = [x for x in err.splitlines() if "over --time-limit 0.3 s" in x]
     assert len(lines) == 1 and "preparing the part took" in lines[0]
+
+
+def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
+    """The reserves for the stages after the search are seconds measured on a reference machine
+    times its slowdown here (hertzfix.processes.machine_slowdown: the pace of a fixed workload
+    over the reference's, at least 1). A machine measured 10x slower keeps 10x as much, which
+    leaves a 6 s search its minimum; one measured faster than the reference keeps the reference's
+    seconds, and its search runs until ~5 s."""
+    import hertzfix.planners.api as api
+    from hertzfix.app.cli import DRAW_IMPORT_RESERVE, render_reserve
+    from hertzfix.processes import PACE_REFERENCE, machine_pace, machine_slowdown
+
+    assert machine_slowdown(PACE_REFERENCE / 2) == 1.0
+    assert machine_slowdown(2 * PACE_REFERENCE) == 2.0
+    assert 0 < machine_pace(3) < 1.0
+    for parallel in (True, False):
+        assert render_reserve(96_000, parallel, 2.0) == 2 * render_reserve(96_000, parallel, 1.0)
+        assert render_reserve(96_000, parallel) == render_reserve(20_000, parallel)
+        assert render_reserve(20_000, parallel) > render_reserve(1_000, parallel)
+    import sys
+    if "matplotlib.figure" not in sys.modules:   # one process: the import is kept for too
+        assert render_reserve(1_000, False) > DRAW_IMPORT_RESERVE
+
+    s = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("bearing-steel"),
+                     part_material=get_material("aluminium-6061"), candidates=300,
+                     restarts=1000, time_limit=6.0, jobs=1)
+    searched, given = {}, {}
+    for factor in (10.0, 0.5):
+        monkeypatch.setattr(api, "machine_pace", lambda f=factor: f * PACE_REFERENCE)
+        t0 = time.perf_counter()
+        res = api.plan_part(PART.with_name("l_bracket.stl"), s, started=t0,
+                            reserve=lambda part, slow, f=factor: given.setdefault(f, slow) * 0.2)
+        assert res.timings["slowdown"] == given[factor] == max(1.0, factor)
+        searched[factor] = res.timings["search"]
+        assert time.perf_counter() - t0 <= 6.0 * 1.3
+    # slow: 6 s - (0.45 + 0.3 + 0.2) x 10 leaves nothing: the minimum search (0.2 s, x 0.75)
+    assert searched[10.0] < 0.6
+    # fast: 6 s - 0.95 s kept - the preparation (~0.3 s): the search gets 3/4 of ~4.7 s
+    assert searched[0.5] > 2.5

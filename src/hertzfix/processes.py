@@ -1,6 +1,7 @@
-"""Processes on the local machine: how many cores this process may use, and one call run in a
-forked child process while this one goes on (``hertzfix plan --jobs N`` prepares the part and
-draws half of plan.png that way).
+"""Processes on the local machine: how many cores this process may use, how fast it runs now
+(:func:`machine_slowdown`: ``hertzfix plan --time-limit`` scales its time reserves by it), and
+one call run in a forked child process while this one goes on (``hertzfix plan --jobs N``
+prepares the part and draws half of plan.png that way).
 
 Light on purpose (the standard library and numpy only): the command imports it before the
 planners, so that the child can start before their ~1.5 s of imports.
@@ -11,9 +12,53 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import pickle
+import statistics
 import sys
+import time
 
-__all__ = ["ForkedCall", "default_jobs", "fork_available", "resolve_jobs"]
+import numpy as np
+
+__all__ = ["ForkedCall", "default_jobs", "fork_available", "resolve_jobs", "machine_pace",
+           "machine_slowdown", "PACE_REPEATS", "PACE_REFERENCE"]
+
+#: Runs of the pace workload whose median :func:`machine_pace` gives.
+PACE_REPEATS = 5
+#: Seconds of the pace workload on the machine where the time reserves of ``hertzfix plan``
+#: were measured (a shared 2-core AMD EPYC, 2026-12-19): its slow end. 40 measurements there
+#: within an hour ranged 1.8–3.4 ms, and did not predict how long the stages measured next in
+#: the same process took (those varied as much at either end), so a pace below this one is not
+#: taken as a faster machine; a pace above it is (:func:`machine_slowdown`).
+PACE_REFERENCE = 3.0e-3
+
+
+def _pace_work() -> float:
+    """Seconds one run of a fixed workload takes here now: 300 rounds of an eigenvalue solve of a
+    6x6 matrix and a short Python loop — small numpy calls between interpreted code, the mix of
+    the stages that follow a search (the preload program, the analysis, the pictures)."""
+    a = np.arange(36.0).reshape(6, 6)
+    a = a + a.T
+    t = time.perf_counter()
+    for _ in range(300):
+        np.linalg.eigvalsh(a)
+        sum(range(100))
+    return time.perf_counter() - t
+
+
+def machine_pace(repeats: int = PACE_REPEATS) -> float:
+    """How fast this process runs now: the median seconds of ``repeats`` runs of a fixed workload
+    (:func:`_pace_work`); ~10 ms in all."""
+    _pace_work()                               # first run: caches, the eigensolver's set-up
+    return statistics.median(_pace_work() for _ in range(max(1, int(repeats))))
+
+
+def machine_slowdown(pace: float | None = None) -> float:
+    """How many times slower than the reference machine this one runs now (at least 1):
+    ``pace`` (default: :func:`machine_pace` now) over PACE_REFERENCE. ``hertzfix plan
+    --time-limit`` multiplies the time it keeps for the stages after the search (measured on the
+    reference machine) by it, so that a slower or busier machine keeps more."""
+    if pace is None:
+        pace = machine_pace()
+    return max(1.0, float(pace) / PACE_REFERENCE)
 
 
 def default_jobs() -> int:

@@ -21,27 +21,38 @@ from hertzfix.errors import HertzfixError
 __all__ = ["main", "entry", "build_parser", "render_reserve"]
 
 EXIT_USAGE = 2
-#: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png and to
-#: write plan.html (the part is decimated to 20k faces for the pictures): RENDER_RESERVE +
-#: RENDER_PER_FACE × min(faces, 20k) in one process. Measured 1.5 s for 1.5k faces, 2.2 s for
-#: 18k and 2.6–2.9 s for 96k. With two jobs or more, half of plan.png is drawn in a second
-#: process beside the rest, and RENDER_PER_FACE_PARALLEL applies: 1.1–1.5 s for 1.5k faces,
-#: 1.7–2.0 s for 96k.
-RENDER_RESERVE = 1.4
-RENDER_PER_FACE = 1.2 / 20_000
-RENDER_PER_FACE_PARALLEL = 0.6 / 20_000
-#: Seconds kept as well when the search runs in one process: importing matplotlib (measured
-#: 0.5–0.7 s). With two jobs or more it is imported during the search.
-DRAW_IMPORT_RESERVE = 0.7
+#: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png and to write
+#: plan.html and plan.json (the part is decimated to 20k faces for the pictures), on the
+#: reference machine (hertzfix.processes.PACE_REFERENCE; a slower one keeps more,
+#: machine_slowdown): RENDER_RESERVE + RENDER_PER_FACE × min(faces, 20k) in one process, with
+#: matplotlib's import (DRAW_IMPORT_RESERVE) unless it is imported already. With two jobs or
+#: more, half of plan.png is drawn in a second process beside the rest, and the _PARALLEL
+#: constants apply. Measured there (3 to 5 runs each, the import included in one process):
+#: one process 0.97–1.42 s for 1k faces, 1.08–1.59 s for 2.8k, 1.08–1.81 s for 20k and
+#: 1.24–1.96 s for 96k; two jobs 0.49–0.71, 0.53–0.77, 0.66–0.76 and 0.84–1.01 s. The
+#: constants bound the slowest of each by ~15 %.
+RENDER_RESERVE = 1.7
+RENDER_PER_FACE = 0.55 / 20_000
+RENDER_RESERVE_PARALLEL = 0.85
+RENDER_PER_FACE_PARALLEL = 0.3 / 20_000
+#: Seconds kept as well when the search runs in one process and matplotlib is not imported yet:
+#: its import (measured 0.32–0.33 s, included in the one-process figures above). With two jobs
+#: or more it is imported while the part is prepared or during the search.
+DRAW_IMPORT_RESERVE = 0.35
 
 
-def render_reserve(faces: int, parallel: bool) -> float:
+def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0) -> float:
     """Seconds ``plan`` keeps for the pictures of a part with ``faces`` faces (see
-    RENDER_RESERVE), drawn in two processes when the search runs in parallel (with
-    matplotlib's import when it does not)."""
+    RENDER_RESERVE) on a machine ``slowdown`` times slower than the one they were measured on
+    (hertzfix.processes.machine_slowdown), drawn in two processes when the search runs in
+    parallel (with matplotlib's import when it does not and it is not imported yet)."""
+    n = min(int(faces), 20_000)
     if parallel:
-        return RENDER_RESERVE + RENDER_PER_FACE_PARALLEL * min(int(faces), 20_000)
-    return RENDER_RESERVE + RENDER_PER_FACE * min(int(faces), 20_000) + DRAW_IMPORT_RESERVE
+        return slowdown * (RENDER_RESERVE_PARALLEL + RENDER_PER_FACE_PARALLEL * n)
+    seconds = RENDER_RESERVE - DRAW_IMPORT_RESERVE + RENDER_PER_FACE * n
+    if "matplotlib.figure" not in sys.modules:
+        seconds += DRAW_IMPORT_RESERVE
+    return slowdown * seconds
 
 
 def _process_age() -> float:
@@ -500,7 +511,8 @@ def cmd_plan(args) -> int:
     try:
         result = plan_part(part, settings, units=args.units, progress=bar,
                            max_faces=args.max_faces, started=args.started,
-                           reserve=lambda p: render_reserve(len(p.mesh.faces), parallel),
+                           reserve=lambda p, slow: render_reserve(len(p.mesh.faces), parallel,
+                                                                  slow),
                            largest_body=getattr(args, "largest_body", False),
                            while_idle=warm_up, ahead=pictures)
     finally:
