@@ -358,18 +358,21 @@ def test_an_evaluation_budget_is_met_exactly_by_random_sampling(bracket):
 
 def test_plan_files_drawn_in_two_processes_are_the_serial_ones(bracket_plan, tmp_path,
                                                                monkeypatch):
-    """write_plan(jobs=2) draws plan.png's orthographic half in a forked child (this process
-    draws only the other half: the child's pixels were used, not redrawn): the same bytes as a
-    serial run, and all four files are written."""
+    """write_plan(jobs=2) draws plan.png's orthographic half and convergence.png in two forked
+    children (this process draws only the isometric half: the children's work was used, not
+    redone here): the same bytes as a serial run, and all four files are written."""
     import hertzfix.app.plan_files as plan_files
 
     one = tmp_path / "one"
     two = tmp_path / "two"
     write_plan(bracket_plan, one)
     draw = plan_files.draw_plan_half
+    converge = plan_files.render_convergence
     calls = []
     monkeypatch.setattr(plan_files, "draw_plan_half",
                         lambda scene, half: (calls.append(half), draw(scene, half))[1])
+    monkeypatch.setattr(plan_files, "render_convergence",
+                        lambda *a, **k: (calls.append("convergence"), converge(*a, **k))[1])
     write_plan(bracket_plan, two, jobs=2)
     assert calls == ["iso"]
     for name in ("plan.png", "convergence.png", "plan.json", "plan.html"):
@@ -397,6 +400,26 @@ def test_a_failing_picture_child_raises_its_error_and_writes_no_plan(bracket_pla
         write_plan(bracket_plan, tmp_path / "p", html=False, jobs=2)
     assert calls == ["iso", "views"]       # the parent's own calls: its half, then the redraw
     assert not (tmp_path / "p" / "plan.png").exists()
+    assert not (tmp_path / "p" / "plan.json").exists()
+
+
+def test_a_failing_convergence_child_raises_its_error_and_writes_no_plan(bracket_plan,
+                                                                         tmp_path, monkeypatch):
+    """convergence.png's child fails (as the parent's redraw of it then does): its error is
+    raised in the parent, and plan.json is not written."""
+    import hertzfix.app.plan_files as plan_files
+    from hertzfix.errors import InvalidInput
+
+    calls = []
+
+    def broken(*args, **kwargs):
+        calls.append("convergence")
+        raise InvalidInput("render: convergence broken on purpose")
+
+    monkeypatch.setattr(plan_files, "render_convergence", broken)
+    with pytest.raises(InvalidInput, match="convergence broken on purpose"):
+        write_plan(bracket_plan, tmp_path / "p", html=False, jobs=2)
+    assert calls == ["convergence"]        # the parent's redraw only: the child's call failed
     assert not (tmp_path / "p" / "plan.json").exists()
 
 

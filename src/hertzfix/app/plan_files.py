@@ -138,46 +138,59 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
     atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
     ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). plan.png is
     taken from ``ahead`` when it was drawn there for the same picture; else, with ``jobs``
-    >= 2 (the cores ``hertzfix plan --jobs`` was given), its orthographic half is drawn
-    in a forked child process while this one draws its isometric half, convergence.png and the
-    page (the same bytes as a serial run); if the child fails, that half is drawn again here, so
-    that its error is raised as in a serial run. Returns the plan dict."""
+    >= 2 (the cores ``hertzfix plan --jobs`` was given), its orthographic half and
+    convergence.png are drawn in two forked child processes while this one draws its isometric
+    half and the page (the same bytes as a serial run); if a child fails, its picture is drawn
+    again here, so that its error is raised as in a serial run. Returns the plan dict."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     data = result.to_dict()
     p = result.problem
     page = render if html is None else html
-    child = None
+    child = None            # draws plan.png's orthographic half
+    curves_child = None     # draws convergence.png
     png = None
-    if render:
-        inputs = picture_inputs(p, result.finished, result.contact_rows, _load_subtitle(result))
-        png = None if ahead is None else ahead.png.get(picture_key(inputs))
-        iso, views = PLAN_HALVES
-        if png is None:
-            scene = plan_scene(**inputs)
-            if jobs >= 2 and fork_available():
-                child = ForkedCall(lambda: draw_plan_half(scene, views), name="hertzfix-plan.png")
+    forked = jobs >= 2 and fork_available()
+    curves = result.trace.curves() if render else {}
+
+    def convergence():
+        render_convergence(out / "convergence.png", curves,
+                           title=f"{p.settings.planner}: best quality against time",
+                           ylabel="lowest natural frequency (Hz)"
+                           if p.settings.objective == "frequency" else "λ_min of K̄")
+        return True
+
     try:
         if render:
+            inputs = picture_inputs(p, result.finished, result.contact_rows,
+                                    _load_subtitle(result))
+            png = None if ahead is None else ahead.png.get(picture_key(inputs))
+            iso, views = PLAN_HALVES
+            if png is None:
+                scene = plan_scene(**inputs)
+                if forked:
+                    child = ForkedCall(lambda: draw_plan_half(scene, views),
+                                       name="hertzfix-plan.png")
+            if curves and forked:
+                curves_child = ForkedCall(convergence, name="hertzfix-convergence.png")
             if png is None:
                 pixels = {iso: draw_plan_half(scene, iso)}
                 if child is None:
                     pixels[views] = draw_plan_half(scene, views)
-            curves = result.trace.curves()
-            if curves:
-                render_convergence(out / "convergence.png", curves,
-                                   title=f"{p.settings.planner}: best quality against time",
-                                   ylabel="lowest natural frequency (Hz)"
-                                   if p.settings.objective == "frequency" else "λ_min of K̄")
+            if curves and curves_child is None:
+                convergence()
         if page:
             write_page(out / "plan.html", data, p.part.mesh)
+        # a child's error, if it failed, is raised here as in a serial run
         if child is not None:
             got = child.result()
-            # its error, if it failed, is raised here as in a serial run
             pixels[views] = got if got is not None else draw_plan_half(scene, views)
+        if curves_child is not None and curves_child.result() is None:
+            convergence()
     finally:
-        if child is not None:
-            child.close()
+        for c in (child, curves_child):
+            if c is not None:
+                c.close()
     if render:
         if png is None:
             png = compose_plan([pixels[h] for h in PLAN_HALVES])
