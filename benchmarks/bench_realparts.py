@@ -5,8 +5,8 @@ its SOURCES.md describes them) is read from ``$HERTZFIX_REALPARTS`` or ``../shar
 relative to the repository root; if it is missing the benchmark says so and stops. Each part is
 planned with the default settings (7 contacts, 5 mm steel tips on aluminium, the default time
 limit) in a fresh process, and per part the table gives: faces, wall time, lowest natural
-frequency, the surface types of the contacts, the worst clearance / normal change / edge
-distance of the verification, and whether the part was refused and why. The machine's load
+frequency, the surface types of the contacts, the worst clearance / standoff / normal change /
+edge distance of the verification, and whether the part was refused and why. The machine's load
 average is printed with the table (the timings depend on it).
 
     python benchmarks/bench_realparts.py [--json] [--quick] [--time-limit S] [--parts A,B]
@@ -75,8 +75,8 @@ def run(paths, time_limit):
 
 def table(rows) -> str:
     lines = ["| part | faces | time s | lowest Hz | contacts on | worst clearance µm | worst "
-             "normal change ° | min edge distance mm | result |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "standoff µm | worst normal change ° | min edge distance mm | result |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["status"] == "planned":
             w = r["worst"]
@@ -86,13 +86,15 @@ def table(rows) -> str:
             lines.append(f"| {r['file']} | {r['faces']} | {r['time_s']:.1f} | "
                          f"{r['frequency_hz']:.4g} | "
                          + ", ".join(f"{v} {k}" for k, v in kinds.items())
-                         + f" | {w['clearance_m'] * 1e6:+.3g} | {w['normal_change_deg']:.2g} | "
+                         + f" | {w['clearance_m'] * 1e6:+.3g} | "
+                         f"{w.get('standoff_m', float('nan')) * 1e6:+.3g} | "
+                         f"{w['normal_change_deg']:.2g} | "
                          f"{w['edge_distance_m'] * 1e3:.3g} | verified"
                          + (f" ({r['replaced']} replacement rounds)" if r["replaced"] else "")
                          + " |")
         else:
             reason = r.get("reason", "").replace("|", "/")
-            lines.append(f"| {r['file']} | | {r.get('time_s', float('nan')):.1f} | | | | | | "
+            lines.append(f"| {r['file']} | | {r.get('time_s', float('nan')):.1f} | | | | | | | "
                          f"{r['status']}: {reason} |")
     return "\n".join(lines)
 

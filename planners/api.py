@@ -33,11 +33,18 @@ from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
 
 __all__ = ["PlanResult", "plan_part", "prepare_part", "PLAN_FORMAT", "settings_hash",
-           "contact_geometry"]
+           "contact_geometry", "search_time"]
 
 PLAN_FORMAT = "hertzfix.plan/1"
-#: Share of the search-and-refine time given to the refinement on the surface.
+#: Share of the search-and-refine time given to the refinement on the surface, up to
+#: REFINE_RESERVE seconds (times the machine's slowdown; see search_time).
 FINISH_SHARE = 0.25
+#: The most seconds the refinement is kept on the reference machine (hertzfix.processes.
+#: PACE_REFERENCE): it evaluates at most refine.MAX_EVALUATIONS sets, which took 0.19–0.33 s
+#: on l_bracket and on the 96k-face bracket, and more on freeform regions, where a poll fits
+#: a local quadric per moved point (~45 ms a poll on the screw of the realparts). Beyond this,
+#: a quarter of a long time limit went unused (7 s of the default 30).
+REFINE_RESERVE = 1.0
 #: Seconds kept from the time limit for the final preload program, the analysis and the
 #: verification once cvxpy is imported, on the reference machine (hertzfix.processes.
 #: PACE_REFERENCE; a slower one keeps more, machine_slowdown): measured 0.10–0.32 s (median
@@ -57,6 +64,13 @@ MIN_SEARCH = 0.2
 #: Rounds of "replace the contacts that failed verification and search again" before a plan
 #: that still fails is refused.
 MAX_REPLACEMENTS = 2
+
+
+def search_time(budget: float, slowdown: float = 1.0) -> float:
+    """Seconds of a search-and-refine ``budget`` (s) given to the search: all but the
+    refinement's share, FINISH_SHARE of it up to REFINE_RESERVE × ``slowdown`` s (the machine's
+    slowdown against the reference, hertzfix.processes.machine_slowdown)."""
+    return budget - min(FINISH_SHARE * budget, REFINE_RESERVE * slowdown)
 
 
 def settings_hash(settings: PlanSettings) -> str:
@@ -302,7 +316,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     end = (t0 if started is None else started) + settings.time_limit - own * slow - kept
     trace = Trace()
     budget = max(end - trace.t0, MIN_SEARCH)
-    evaluator = Evaluator(problem, trace, deadline=max(budget * (1 - FINISH_SHARE), MIN_SEARCH))
+    evaluator = Evaluator(problem, trace, deadline=max(search_time(budget, slow), MIN_SEARCH))
     rng = np.random.default_rng(settings.seed)
     say(f"searching ({settings.planner})", 0.2)
     t = time.perf_counter()
@@ -414,7 +428,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         say(f"replacing {len(bad)} contacts that failed verification", 0.7)
         remaining = max(end - time.perf_counter(), MIN_SEARCH)
         evaluator = Evaluator(problem, trace, deadline=max(
-            (time.perf_counter() - trace.t0) + remaining * (1 - FINISH_SHARE), MIN_SEARCH))
+            (time.perf_counter() - trace.t0) + search_time(remaining, slow), MIN_SEARCH))
         budget = (time.perf_counter() - trace.t0) + remaining
         t = time.perf_counter()
         plan = plan_search(problem, evaluator, rng)

@@ -9,7 +9,10 @@ For every final contact (docs/theory.md §3, §6):
   (docs/theory.md Eq. 12.8; else the geometry there is unknown).
 - ``clearance``: the tip sphere touching the recognized surface at the point, and swept back
   along the approach, keeps at least −1 µm of clearance to the part (the exact distance to the
-  tessellation corrected by the facets' chord error; hertzfix.reach.tip_clearance).
+  tessellation corrected by the facets' chord error; hertzfix.reach.tip_clearance); and it
+  touches the part: its centre is no farther from the tessellation than the tip radius plus
+  the chord error of the facet under the contact, within 1 µm (hertzfix.reach.tip_standoff;
+  else the surface the plan used is not where the facets are).
 - ``edge_margin``: the point keeps the edge margin from every sharp edge and the contact
   ellipse (at the final force) does not reach any region boundary.
 - ``hertz_validity``: a / r <= 0.1 at the final force (a the ellipse's semi-major axis, r the
@@ -28,7 +31,14 @@ import numpy as np
 from hertzfix.hertz import HERTZ_VALID_RATIO
 from hertzfix.mesh.distance import closest_points
 from hertzfix.part import Candidates
-from hertzfix.reach import CLEARANCE_TOLERANCE, reachable, surface_points, tip_clearance
+from hertzfix.reach import (
+    CLEARANCE_TOLERANCE,
+    STANDOFF_TOLERANCE,
+    reachable,
+    surface_points,
+    tip_clearance,
+    tip_standoff,
+)
 
 from .problem import ContactSet, candidate_terms, edge_violation
 
@@ -84,12 +94,14 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     # clearance: the tip on the recognized surface, at the contact and along the approach
     q = surface_points(part, points)
     clearance = tip_clearance(part, q - s.tip_radius * normals, s.tip_radius)
+    standoff = tip_standoff(part, q, q - s.tip_radius * normals, s.tip_radius)
     cands = Candidates(points=points, normals=normals, k1=k_old[:, 0], k2=k_old[:, 1],
                        d1=g.part_directions[:, 0], d2=g.part_directions[:, 1], face=face,
                        edge_distance=fresh.edge_distance, region=region, flat=fresh.flat,
                        surface=fresh.surface, boundary_distance=fresh.boundary_distance)
     approach_ok = reachable(part, cands, s.tip_radius, problem.approach_length)
-    clearance_ok = (clearance >= -CLEARANCE_TOLERANCE) & approach_ok
+    clearance_ok = ((clearance >= -CLEARANCE_TOLERANCE) & (standoff <= STANDOFF_TOLERANCE)
+                    & approach_ok)
     # edge margin and Hertz validity at the final force
     a_final = np.array([c.semi_axes[0] for c in a.contacts])
     edge_ok = ~edge_violation(fresh, a_final, s.edge_margin)
@@ -127,6 +139,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
         per.append({"region": int(region[i]), "face": None, "mesh_face": int(face[i]),
                     "surface": str(fresh.surface[i]),
                     "clearance_m": float(clearance[i]),
+                    "standoff_m": float(standoff[i]),
                     "approach_clear": bool(approach_ok[i]),
                     "normal_change_deg": float(dn[i]),
                     "curvature_change_rel": float(dk[i]),
@@ -142,6 +155,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
         nearly = bool(ratio < NEARLY_UNHELD_RATIO)
     finite = np.isfinite
     worst = {"clearance_m": float(clearance.min()),
+             "standoff_m": float(standoff.max()),
              "normal_change_deg": float(dn.max()),
              "curvature_change_rel": float(dk.max()) if finite(dk).all() else None,
              "edge_distance_m": float(fresh.edge_distance.min()),
@@ -153,6 +167,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
             "tolerances": {"normal_change_deg": NORMAL_TOL_DEG,
                            "curvature_change_rel": CURVATURE_TOL_REL,
                            "clearance_m": -CLEARANCE_TOLERANCE,
+                           "standoff_m": STANDOFF_TOLERANCE,
                            "edge_margin_m": s.edge_margin, "a_over_r": HERTZ_VALID_RATIO,
                            "preload_rel": PRELOAD_TOL_REL},
             "preload_resolved_quality": resolved, "preload_resolve_note": reason,

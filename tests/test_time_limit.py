@@ -87,3 +87,16 @@ def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
     assert searched[10.0] < 0.6
     # fast: 6 s - 0.95 s kept - the preparation (~0.3 s): the search gets 3/4 of ~4.7 s
     assert searched[0.5] > 2.5
+
+
+def test_the_refinement_keeps_a_quarter_of_the_budget_up_to_a_second():
+    """search_time: the refinement's share is FINISH_SHARE (1/4) of the search-and-refine
+    budget, at most REFINE_RESERVE (1 s) times the machine's slowdown, so that a long time limit
+    goes to the search rather than to a refinement that needs well under a second."""
+    from hertzfix.planners.api import FINISH_SHARE, REFINE_RESERVE, search_time
+
+    assert FINISH_SHARE == 0.25 and REFINE_RESERVE == 1.0
+    assert search_time(2.0) == 1.5               # a quarter: 0.5 s
+    assert search_time(8.0) == 7.0               # capped at 1 s
+    assert search_time(28.0) == 27.0
+    assert search_time(8.0, slowdown=3.0) == 6.0  # 3 s cap on a 3x slower machine: a quarter

@@ -84,9 +84,37 @@ def test_plan_on_a_block_is_verified_per_contact(tmp_path):
         assert c["edge_distance_m"] >= 1e-3 - 1e-12       # the default edge margin
         assert c["clearance_m"] >= -1e-6
         assert c["a_over_r"] <= 0.1
+        assert abs(c["standoff_m"]) <= 1e-6       # planes: the tip touches the facets
     d = r.to_dict()
     assert d["verification"]["worst"]["a_over_r"] == max(c["a_over_r"] for c in v["contacts"])
+    assert d["verification"]["worst"]["standoff_m"] == max(c["standoff_m"]
+                                                           for c in v["contacts"])
     assert isinstance(box, Part)
+
+
+def test_a_tip_that_would_not_touch_the_part_fails_its_clearance(tmp_path, monkeypatch):
+    """The clearance check bounds the tip from above too (hertzfix.reach.tip_standoff): were
+    the recognized surface 50 µm off the facets (outward), every tip would stand 50 µm off the
+    part. Its clearance is positive, which the lower bound alone let through; the standoff is
+    50 µm (to 1e-9 m: planes, exact distances), and every contact fails "clearance"."""
+    import hertzfix.planners.verify as verify
+    from hertzfix.planners.api import plan_part
+    from hertzfix.planners.finish import finish
+
+    box = as_part(trimesh.creation.box((0.04, 0.03, 0.02)), tmp_path, "block.stl")
+    r = plan_part(box, settings(candidates=300, time_limit=8.0))
+    contacts = r.problem.terms.take(r.contact_rows)
+    lift = 50e-6
+    real = verify.surface_points
+    normals = np.asarray(r.finished.grasp.normals)
+    monkeypatch.setattr(verify, "surface_points",
+                        lambda part, pts: real(part, pts) - lift * normals)
+    v = verify.verify_plan(r.problem, contacts, r.finished, finish)
+    assert not v["passed"]
+    for c in v["contacts"]:
+        assert "clearance" in c["failed"]
+        assert c["standoff_m"] == pytest.approx(lift, abs=1e-9)
+        assert c["clearance_m"] == pytest.approx(lift, abs=1e-9)
 
 
 def _ring_candidates(tilt_deg, seed=0, n=400):

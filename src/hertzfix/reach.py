@@ -21,7 +21,8 @@ from .part import part_geometry
 if TYPE_CHECKING:
     from .part import Candidates, Part
 
-__all__ = ["reachable", "surface_points", "tip_clearance", "CLEARANCE_TOLERANCE"]
+__all__ = ["reachable", "surface_points", "tip_clearance", "tip_standoff", "CLEARANCE_TOLERANCE",
+           "STANDOFF_TOLERANCE"]
 
 
 def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length: float,
@@ -91,6 +92,10 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
 #: (after the facets' own chord error is allowed for): 1 µm, far below any locator's tolerance
 #: and above the float32 rounding of CAD coordinates (~0.01 µm on a 100 mm part).
 CLEARANCE_TOLERANCE: float = 1e-6
+#: Largest standoff, m, of a tip from the tessellation beyond the chord error of the facet under
+#: its contact (:func:`tip_standoff`) for the tip to count as touching the part: 1 µm, as
+#: CLEARANCE_TOLERANCE; see that function for why a touching tip stays within it.
+STANDOFF_TOLERANCE: float = 1e-6
 
 
 def surface_points(part: Part, points) -> np.ndarray:
@@ -123,3 +128,28 @@ def tip_clearance(part: Part, centres, tip_radius: float) -> np.ndarray:
     chord = getattr(part_geometry(part), "chord_error", None)
     extra = np.asarray(chord)[face] if chord is not None else 0.0
     return dist - float(tip_radius) + extra
+
+
+def tip_standoff(part: Part, contact_points, centres, tip_radius: float) -> np.ndarray:
+    """How far tip spheres of radius ``tip_radius`` centred at ``centres`` (n, 3) stand off the
+    tessellation beyond the chord error of the facet nearest their contact points
+    ``contact_points`` (n, 3) on the recognized surface (docs/theory.md Eq. 12.10):
+    ``dist(centre, mesh) − r − chord(facet under the contact)``, m.
+
+    The bound from above that :func:`tip_clearance` does not give: a tip that touches the
+    recognized surface at x has its centre r from x, and x lies within the chord error of its
+    facet (the facet's deviation from the surface it tessellates), so the centre is at most
+    r + chord from the mesh, and the standoff is <= 0 (up to STANDOFF_TOLERANCE). A larger
+    standoff means the surface the plan used is not where the part's facets are: the tip would
+    not touch the part.
+
+    Returns
+    -------
+    (n,) float, m
+    """
+    _, dist, _ = closest_points(part.mesh, centres)
+    _, _, face = closest_points(part.mesh, contact_points)
+    chord = getattr(part_geometry(part), "chord_error", None)
+    extra = np.asarray(chord)[face] if chord is not None else 0.0
+    return dist - float(tip_radius) - extra
+

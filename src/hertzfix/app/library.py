@@ -49,7 +49,7 @@ import numpy as np
 from hertzfix.errors import HertzfixError, InvalidInput, InvalidPart, PlanningError
 from hertzfix.files import check_output_folder, write_bytes_atomic, write_json_atomic
 from hertzfix.part import load_part
-from hertzfix.planners.api import FINISH_SHARE, PLAN_FORMAT, PlanResult, plan_part, settings_hash
+from hertzfix.planners.api import PLAN_FORMAT, PlanResult, plan_part, search_time, settings_hash
 from hertzfix.planners.base import Evaluator, Trace, get_planner
 from hertzfix.planners.evaluate import INFEASIBLE
 from hertzfix.planners.finish import finish
@@ -520,7 +520,7 @@ def plan_part_distributed(path, settings: PlanSettings, client, units: str = "mm
     if settings.planner != "swap":     # only the swap planner's restarts are independent
         tasks = [n_restarts]
     t = time.perf_counter()
-    futures = [client.submit(_search_task, built, k, n, budget * (1 - FINISH_SHARE), pure=False)
+    futures = [client.submit(_search_task, built, k, n, search_time(budget), pure=False)
                for k, n in enumerate(tasks)]
     outcomes = client.gather(futures)
     timings["search"] = time.perf_counter() - t
