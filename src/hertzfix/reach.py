@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from .part import Candidates, Part
 
 __all__ = ["reachable", "surface_points", "tip_clearance", "tip_standoff", "CLEARANCE_TOLERANCE",
-           "STANDOFF_TOLERANCE"]
+           "STANDOFF_TOLERANCE", "STANDOFF_CHORD_FACTOR"]
 
 
 def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length: float,
@@ -96,6 +96,13 @@ CLEARANCE_TOLERANCE: float = 1e-6
 #: its contact (:func:`tip_standoff`) for the tip to count as touching the part: 1 µm, as
 #: CLEARANCE_TOLERANCE; see that function for why a touching tip stays within it.
 STANDOFF_TOLERANCE: float = 1e-6
+#: Factor on a facet's chord error in :func:`tip_standoff`: the chord error is probed at the
+#: facet's centroid and edge midpoints, which under-estimate its largest deviation from a
+#: curved surface: a quadratic deviation vanishing at the vertices peaks at the circumcentre
+#: (or on the longest edge), and over 200,000 random triangles the probes saw at least 93.8 % of
+#: the peak (a factor 1.066; tests/test_reach.py). 4.9 % was seen on a faceted cylinder of a
+#: real part (a SolidWorks flange).
+STANDOFF_CHORD_FACTOR: float = 1.15
 
 
 def surface_points(part: Part, points) -> np.ndarray:
@@ -134,7 +141,7 @@ def tip_standoff(part: Part, contact_points, centres, tip_radius: float) -> np.n
     """How far tip spheres of radius ``tip_radius`` centred at ``centres`` (n, 3) stand off the
     tessellation beyond the chord error of the facet nearest their contact points
     ``contact_points`` (n, 3) on the recognized surface (docs/theory.md Eq. 12.10):
-    ``dist(centre, mesh) − r − chord(facet under the contact)``, m.
+    ``dist(centre, mesh) − r − STANDOFF_CHORD_FACTOR × chord(facet under the contact)``, m.
 
     The bound from above that :func:`tip_clearance` does not give: a tip that touches the
     recognized surface at x has its centre r from x, and x lies within the chord error of its
@@ -151,5 +158,5 @@ def tip_standoff(part: Part, contact_points, centres, tip_radius: float) -> np.n
     _, _, face = closest_points(part.mesh, contact_points)
     chord = getattr(part_geometry(part), "chord_error", None)
     extra = np.asarray(chord)[face] if chord is not None else 0.0
-    return dist - float(tip_radius) - extra
+    return dist - float(tip_radius) - STANDOFF_CHORD_FACTOR * extra
 
