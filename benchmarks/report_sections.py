@@ -601,7 +601,7 @@ def sec_speed(results, out, figs):
                     f"{big['factor']}x multistart on the same candidates "
                     f"({big['reference_restarts']} restarts, {big['reference_seconds']:.0f} s): "
                     f"{ref:.5g} Hz. Times count from the start of plan_part (the command's "
-                    "imports, ~1.5 s, come before).\n")
+                    "imports come before: see the command columns).\n")
         rows = [[fmt(r["time_limit"], "g"), fmt(r["timings"]["load"] + r["timings"]["candidates"],
                                                  ".2f"),
                  fmt(r["timings"]["search"], ".2f"), fmt(r["timings"]["total"], ".2f"),
