@@ -48,7 +48,7 @@ REFINE_RESERVE = 1.0
 #: Seconds kept from the time limit for the final preload program, the analysis and the
 #: verification once cvxpy is imported, on the reference machine (hertzfix.processes.
 #: PACE_REFERENCE; a slower one keeps more, machine_slowdown): measured 0.10–0.32 s (median
-#: 0.18) on the example parts and on 20k- and 96k-face brackets, 24 runs; the caller adds its
+#: 0.18) on the example parts and on 20k- and 96k-face brackets, 40 runs; the caller adds its
 #: own (the CLI: the pictures).
 FINISH_RESERVE = 0.45
 #: Seconds kept as well when the search runs in this process only (one job, or a planner

@@ -27,10 +27,10 @@ EXIT_USAGE = 2
 #: machine_slowdown): RENDER_RESERVE + RENDER_PER_FACE × min(faces, 20k) in one process, with
 #: matplotlib's import (DRAW_IMPORT_RESERVE) unless it is imported already. With two jobs or
 #: more, half of plan.png is drawn in a second process beside the rest, and the _PARALLEL
-#: constants apply. Measured there (3 to 5 runs each, the import included in one process):
-#: one process 0.97–1.42 s for 1k faces, 1.08–1.59 s for 2.8k, 1.08–1.81 s for 20k and
-#: 1.24–1.96 s for 96k; two jobs 0.49–0.71, 0.53–0.77, 0.66–0.76 and 0.84–1.01 s. The
-#: constants bound the slowest of each by ~15 %.
+#: constants apply. Measured there (5 runs each, the import included in one process): one
+#: process 0.97–1.42 s for 1k faces, 1.08–1.59 s for 2.8k, 1.08–1.81 s for 20k and 1.24–1.96 s
+#: for 96k; two jobs 0.49–0.71, 0.53–0.77, 0.66–0.76 and 0.84–1.01 s. The constants exceed the
+#: slowest of each by 12–24 % in one process and by 14–51 % with two jobs.
 RENDER_RESERVE = 1.7
 RENDER_PER_FACE = 0.55 / 20_000
 RENDER_RESERVE_PARALLEL = 0.85
