@@ -69,12 +69,21 @@ class Evaluator:
     """
 
     def __init__(self, problem, trace: Trace | None = None, deadline: float | None = None,
-                 counter=None, max_evaluations: int | None = None):
+                 counter=None, max_evaluations: int | None = None, on_improved=None):
         self.problem = problem
         self.trace = trace or Trace()
         self.deadline = deadline           # seconds since trace.t0
         self.counter = counter             # a shared multiprocessing.Value summing evaluations
         self.max_evaluations = max_evaluations
+        self.on_improved = on_improved     # on_improved(indices, quality): see improved()
+
+    def improved(self, indices, quality: float) -> None:
+        """A planner's note that ``indices`` (m,) is its best set so far, of search quality
+        ``quality``: passed to ``on_improved`` (a parallel search's worker publishes it, so that
+        the main process can refine it on a free core before the restart ends:
+        planners.parallel)."""
+        if self.on_improved is not None:
+            self.on_improved(indices, quality)
 
     def _count(self, k: int):
         self.trace.evaluations += k

@@ -12,6 +12,13 @@ the trace's clock is time.perf_counter(), which is system-wide on Linux, macOS a
 restart other than restart 0 that would start after the deadline is not run. Progress: the
 workers add their evaluations to one shared counter, which the caller's progress line shows.
 
+Near the end, when fewer restarts run than there are workers, the caller's ``idle`` work (the
+refinement of the best set so far on the free worker, its preload and its pictures) follows the
+best set of the restarts done and of those still running: each worker publishes its restart's
+best set as it finds it (:class:`_Board`), and the last ~30–60 % of a restart is kicks that
+find nothing better, so that set is usually final well before its restart ends. Any such work is
+kept only for the set that turns out best, so the plan is the serial one.
+
 Workers are forked where the platform allows (the problem is inherited, not pickled), else
 spawned with the problem pickled once per worker. The search's linear algebra is on 6x6 and
 (k x 36) matrices, where BLAS threads only contend with the worker processes (and with each
@@ -89,16 +96,52 @@ def one_blas_thread():
 _WORKER: dict = {}
 
 
-def _init_worker(planner_name, problem, counter):
+def _init_worker(planner_name, problem, counter, board=None):
     one_blas_thread()                       # for the worker's lifetime
-    _WORKER.update(planner=get_planner(planner_name), problem=problem, counter=counter)
+    _WORKER.update(planner=get_planner(planner_name), problem=problem, counter=counter,
+                   board=board)
+
+
+class _Board:
+    """The best set so far of each running restart, shared between the workers and the main
+    process (a lock-guarded array of ``slots`` rows [r, quality, m indices]; restart r writes row
+    r mod slots, which no other live restart shares: at most ``slots`` are handed out at once).
+    The main process reads it near the end of the search, to refine a running restart's best on
+    a free core (its last ~30–60 % is kicks that bring nothing: planners.swap)."""
+
+    def __init__(self, ctx, slots: int, m: int):
+        self.slots, self.m = slots, m
+        self.array = ctx.Array("d", slots * (m + 2))
+        for k in range(slots):
+            self.array[k * (m + 2)] = -1.0
+
+    def publish(self, r: int, indices, quality: float) -> None:
+        row = (r % self.slots) * (self.m + 2)
+        values = [float(r), float(quality)] + [float(i) for i in np.asarray(indices)]
+        if len(values) != self.m + 2 or not np.isfinite(quality):
+            return
+        with self.array.get_lock():
+            self.array[row:row + self.m + 2] = values
+
+    def best_of(self, r: int):
+        """(indices (m,) int, quality) restart r published last, or None."""
+        row = (r % self.slots) * (self.m + 2)
+        with self.array.get_lock():
+            values = self.array[row:row + self.m + 2]
+        if int(values[0]) != r:
+            return None
+        return np.asarray(values[2:], dtype=np.int64), float(values[1])
 
 
 def _restart_task(r, seed, t0, deadline):
     """Run restart r in a worker: (r, indices, quality, trace events, evaluations), or
-    (r, None, None, [], 0) when it would start after the deadline (r > 0)."""
+    (r, None, None, [], 0) when it would start after the deadline (r > 0). Each new best set
+    of the restart is published on the board (_Board) as it is found."""
     trace = Trace(t0=t0)
-    ev = Evaluator(_WORKER["problem"], trace, deadline=deadline, counter=_WORKER["counter"])
+    board = _WORKER.get("board")
+    ev = Evaluator(_WORKER["problem"], trace, deadline=deadline, counter=_WORKER["counter"],
+                   on_improved=None if board is None else
+                   (lambda idx, q: board.publish(r, idx, q)))
     if r > 0 and ev.out_of_time():
         return r, None, None, [], 0
     idx, q = _WORKER["planner"].run_restart(_WORKER["problem"], ev, r,
@@ -131,7 +174,9 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far.
     ``idle(best_indices, submit, free)``: called in this process once every restart is handed
     out and fewer run than there are workers, until the last restart and the last task it
-    submitted have ended, with the best set found so far, to do one step of work that would
+    submitted have ended, with the best set found so far (of the restarts done, and the best
+    yet of those still running, which each worker publishes as it finds it), to do one step of
+    work that would
     otherwise wait for the search; ``submit(fn, *args)`` runs a task on a free worker (plan_part
     refines that set there, with :func:`refine_task`, when ``free``, the number of workers
     neither restarts nor those tasks occupy, is at least 1). It returns True when it did a step
@@ -161,13 +206,19 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                 say(len(results))
     else:
         counter = _context().Value("q", 0)
+        board = _Board(_context(), 2 * n_jobs, problem.settings.contacts)
         base = evals_total = trace.evaluations
         with ProcessPoolExecutor(n_jobs, mp_context=_context(), initializer=_init_worker,
-                                 initargs=(planner.name, problem, counter)) as pool:
-            # restarts are handed out as workers free up (at most 2 queued per worker), and
-            # none after the deadline: a search may ask for unlimited restarts
+                                 initargs=(planner.name, problem, counter, board)) as pool:
+            # restarts are handed out as workers free up (at most 2 queued per worker: the
+            # board's slots), and none after the deadline: a search may ask for unlimited
+            # restarts
+            restart_of: dict = {}  # future -> its restart
+
             def submit(r):
-                return pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline)
+                fut = pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline)
+                restart_of[fut] = r
+                return fut
 
             nxt = min(restarts, 2 * n_jobs)
             pending = {submit(r) for r in range(nxt)}
@@ -189,6 +240,7 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                                    IDLE_POLL if tail else POLL, return_when=FIRST_COMPLETED)
                 for fut in finished & pending:
                     pending.discard(fut)
+                    restart_of.pop(fut, None)
                     r, idx, q, events, evals = fut.result()
                     done += 1
                     evals_total += evals
@@ -204,9 +256,16 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                 tail = (idle is not None and bool(results) and len(pending) < n_jobs
                         and nxt >= restarts)
                 if tail:
-                    best_so_far = max(sorted(results), key=lambda k: results[k][1])
+                    # the best set so far: of the restarts done, and of those still running
+                    # (their best yet, from the board: typically final well before they end)
+                    known = dict(results)
+                    for fut in pending:
+                        got = board.best_of(restart_of[fut])
+                        if got is not None:
+                            known[restart_of[fut]] = got
+                    best_so_far = max(sorted(known), key=lambda k: known[k][1])
                     free = n_jobs - len(pending) - sum(not f.done() for f in extra)
-                    busy = bool(idle(np.asarray(results[best_so_far][0]), submit_extra,
+                    busy = bool(idle(np.asarray(known[best_so_far][0]), submit_extra,
                                      max(free, 0)))
                 else:
                     busy = False

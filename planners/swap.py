@@ -115,8 +115,11 @@ def _kick(evaluator, current, q_current, rng, tries=4):
 def iterated_swap_search(evaluator: Evaluator, start, rng, label="swap",
                          patience=KICK_PATIENCE):
     """Swap search from ``start``, then kicks and descents (see KICK_PATIENCE) until
-    ``patience`` kicks in a row bring nothing or time runs out. Returns (indices, quality)."""
+    ``patience`` kicks in a row bring nothing or time runs out (each new best is told to
+    ``evaluator.improved``: the last ~30–60 % of a restart is those kicks, in which a parallel
+    search refines that best on a free core). Returns (indices, quality)."""
     best, best_q = swap_search(evaluator, start, label=label)
+    evaluator.improved(best, best_q)
     fails = 0
     while fails < patience and best_q > 0 and not evaluator.out_of_time():
         kick = _kick(evaluator, best, best_q, rng)
@@ -126,6 +129,7 @@ def iterated_swap_search(evaluator: Evaluator, start, rng, label="swap",
         idx, q = swap_search(evaluator, kick[0], label=label, quality=kick[1])
         if q > best_q + MIN_GAIN * max(abs(best_q), 1e-300):
             best, best_q, fails = idx, q, 0
+            evaluator.improved(best, best_q)
         else:
             fails += 1
     return best, best_q

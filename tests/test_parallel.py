@@ -229,6 +229,84 @@ def test_work_ahead_while_a_core_is_free_gives_the_serial_plan(monkeypatch, tmp_
     assert ahead.verification["passed"] == serial.verification["passed"]
 
 
+def test_a_running_restarts_best_is_refined_and_solved_before_it_ends(monkeypatch, tmp_path):
+    """Each worker publishes its restart's best set as it finds it (planners.parallel._Board):
+    the best restart of the serial plan, made to wait after its search until the main process
+    has solved the preload of the serial plan's refined contacts, is released by that solve
+    (so the refinement and the preload were done while it still ran, from its published set),
+    and the plan is the serial one, without solving that preload again."""
+    import time
+
+    from hertzfix.planners import api, swap
+
+    real_finish = api.finish
+    finishes = []
+    marker = tmp_path / "solved-ahead"
+    target: list = []
+
+    def finish(problem, contacts, *a, **k):
+        out = real_finish(problem, contacts, *a, **k)
+        finishes.append(contacts.points.copy())
+        if target and np.array_equal(contacts.points, target[0]):
+            marker.touch()
+        return out
+
+    monkeypatch.setattr(api, "finish", finish)
+    part = load_part(PARTS / "l_bracket.stl")
+    serial = api.plan_part(part, settings(jobs=1))
+    target.append(np.asarray(serial.finished.grasp.points))
+    serial_solves = sum(np.array_equal(f, target[0]) for f in finishes)
+    finishes[:] = []
+    best_r = int(np.argmax(serial.restarts))
+    real_restart = swap.run_restart
+    released = tmp_path / "released-by-the-solve"
+
+    def run_restart(problem, ev, r, rng):
+        out = real_restart(problem, ev, r, rng)
+        if r == best_r:
+            t = time.monotonic()
+            while not marker.exists() and time.monotonic() - t < 60:
+                time.sleep(0.02)
+            if marker.exists():
+                released.touch()
+        return out
+
+    monkeypatch.setattr(swap.SwapPlanner, "run_restart", staticmethod(run_restart))
+    ahead = api.plan_part(part, settings(jobs=2))
+    assert released.exists()
+    assert "ahead_during_search" in ahead.timings and ahead.timings["refine"] < 0.05
+    # that preload was solved as often as serially (the plan's, then the verification's):
+    # the final stage took the one solved ahead instead of solving it again
+    assert serial_solves >= 1
+    assert sum(np.array_equal(f, target[0]) for f in finishes) == serial_solves
+    assert ahead.restarts == serial.restarts
+    a, b = serial.finished.grasp, ahead.finished.grasp
+    np.testing.assert_array_equal(a.points, b.points)
+    np.testing.assert_allclose(a.forces, b.forces, rtol=1e-7)
+    assert ahead.quality == pytest.approx(serial.quality, rel=1e-9)
+
+
+def test_the_board_keeps_each_running_restarts_last_best():
+    """_Board: restart r's row holds what it published last; a row reused by restart r + slots
+    is not read as restart r's; a set of the wrong size or a non-finite quality is ignored."""
+    import multiprocessing as mp
+
+    from hertzfix.planners.parallel import _Board
+
+    board = _Board(mp.get_context(), 4, 3)
+    assert board.best_of(1) is None
+    board.publish(1, [5, 7, 9], 12.5)
+    board.publish(1, [2, 7, 9], 13.0)
+    idx, q = board.best_of(1)
+    np.testing.assert_array_equal(idx, [2, 7, 9])
+    assert q == 13.0 and idx.dtype == np.int64
+    board.publish(5, [1, 2, 3], 1.0)               # the same row as restart 1
+    assert board.best_of(1) is None and board.best_of(5)[1] == 1.0
+    board.publish(2, [1, 2], 3.0)
+    board.publish(2, [1, 2, 3], float("nan"))
+    assert board.best_of(2) is None
+
+
 def test_urgent_work_is_done_before_the_deadline_even_when_no_core_is_free(problem):
     """With a deadline, run_restarts tells urgent() the seconds left at every poll until it
     says it is done; the restarts cut by the deadline still give a plan."""
