@@ -471,12 +471,15 @@ import sys, json
 from hertzfix.preload.solver import import_cvxpy
 cp = import_cvxpy()
 out = {"stats_after_import": "scipy.stats" in sys.modules}
-out["entropy"] = float(sys.modules["cvxpy.atoms.quantum_rel_entr"].entropy([0.25, 0.75]))
+atom = sys.modules.get("cvxpy.atoms.quantum_rel_entr")
+out["entropy"] = (float(atom.entropy([0.25, 0.75])) if hasattr(atom, "entropy") else None)
 import scipy.stats
 out["real"] = type(sys.modules["scipy.stats"]).__name__ == "module" and hasattr(scipy.stats, "norm")
 x = cp.Variable()
 cp.Problem(cp.Minimize((x - 2) ** 2)).solve(solver=cp.CLARABEL)
 out["x"] = float(x.value)
+from hertzfix.preload.solver import _DeferredStats
+out["stand_in_entropy"] = float(_DeferredStats("scipy.stats").entropy([0.25, 0.75]))
 print(json.dumps(out))
 """
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -484,7 +487,9 @@ print(json.dumps(out))
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout.strip().splitlines()[-1])
     assert out["stats_after_import"] is False
-    assert out["entropy"] == pytest.approx(-(0.25 * np.log(0.25) + 0.75 * np.log(0.75)),
-                                           rel=1e-14)
+    h = -(0.25 * np.log(0.25) + 0.75 * np.log(0.75))
+    assert out["stand_in_entropy"] == pytest.approx(h, rel=1e-14)
+    if out["entropy"] is not None:       # cvxpy <= 1.9.3 imports it (1.9.4 no longer does)
+        assert out["entropy"] == pytest.approx(h, rel=1e-14)
     assert out["real"] is True
     assert out["x"] == pytest.approx(2.0, abs=1e-6)

@@ -21,15 +21,16 @@ CLARABEL_RETRY = dict(max_iter=1000, tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_fea
 
 def import_cvxpy():
     """The cvxpy module, imported with ``scipy.stats`` deferred: ~0.8–1.2 s of cvxpy's ~1.2–2 s
-    import (cvxpy 1.9), paid by every command that solves a preload.
+    import (cvxpy 1.9.3), paid by every command that solves a preload.
 
-    cvxpy imports ``scipy.stats.entropy`` at module level, for the numeric value of one atom
+    cvxpy 1.9.3 imports ``scipy.stats.entropy`` at module level, for the numeric value of one atom
     (quantum_rel_entr) that hertzfix never builds, and nothing else of scipy.stats; importing
     scipy.stats builds its ~130 distribution objects. While cvxpy's modules run, ``scipy.stats``
     is a stand-in (:class:`_DeferredStats`) whose ``entropy`` imports the real module when
     called; asked for any other name, it imports the real module and answers from it. It is
     removed from ``sys.modules`` afterwards, so any later ``import scipy.stats`` is the real
-    module. Where scipy.stats or cvxpy is already imported, this is a plain ``import cvxpy``."""
+    module. Where scipy.stats or cvxpy is already imported, this is a plain ``import cvxpy``.
+    cvxpy 1.9.4 no longer imports scipy.stats: the stand-in then goes unused."""
     if "cvxpy" in sys.modules or "scipy.stats" in sys.modules:
         import cvxpy
 
