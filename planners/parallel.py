@@ -104,44 +104,56 @@ def _init_worker(planner_name, problem, counter, board=None):
 
 class _Board:
     """The best set so far of each running restart, shared between the workers and the main
-    process (a lock-guarded array of ``slots`` rows [r, quality, m indices]; restart r writes row
-    r mod slots, which no other live restart shares: at most ``slots`` are handed out at once).
-    The main process reads it near the end of the search, to refine a running restart's best on
-    a free core (its last ~30–60 % is kicks that bring nothing: planners.swap)."""
+    process: a lock-guarded array of ``slots`` rows [r, quality, m indices]. The main process
+    gives each restart it hands out a row no other handed-out restart holds (:meth:`take`; at
+    most ``slots`` are out at once), and reads it near the end of the search, to refine a
+    running restart's best on a free core (its last ~30–60 % is kicks that bring nothing:
+    planners.swap). A row is tagged with its restart, so a reused row is never read as another
+    restart's."""
 
     def __init__(self, ctx, slots: int, m: int):
         self.slots, self.m = slots, m
         self.array = ctx.Array("d", slots * (m + 2))
         for k in range(slots):
             self.array[k * (m + 2)] = -1.0
+        self._free = list(range(slots))
 
-    def publish(self, r: int, indices, quality: float) -> None:
-        row = (r % self.slots) * (self.m + 2)
+    def take(self) -> int:
+        """A free row for a restart being handed out (main process)."""
+        return self._free.pop(0)
+
+    def give_back(self, row: int) -> None:
+        """The row of a restart that has ended (main process)."""
+        self._free.append(row)
+
+    def publish(self, row: int, r: int, indices, quality: float) -> None:
+        """Restart r's best set so far (worker), in its row."""
         values = [float(r), float(quality)] + [float(i) for i in np.asarray(indices)]
         if len(values) != self.m + 2 or not np.isfinite(quality):
             return
+        at = row * (self.m + 2)
         with self.array.get_lock():
-            self.array[row:row + self.m + 2] = values
+            self.array[at:at + self.m + 2] = values
 
-    def best_of(self, r: int):
-        """(indices (m,) int, quality) restart r published last, or None."""
-        row = (r % self.slots) * (self.m + 2)
+    def best_of(self, row: int, r: int):
+        """(indices (m,) int, quality) restart r published last in its row, or None."""
+        at = row * (self.m + 2)
         with self.array.get_lock():
-            values = self.array[row:row + self.m + 2]
+            values = self.array[at:at + self.m + 2]
         if int(values[0]) != r:
             return None
         return np.asarray(values[2:], dtype=np.int64), float(values[1])
 
 
-def _restart_task(r, seed, t0, deadline):
+def _restart_task(r, seed, t0, deadline, row=None):
     """Run restart r in a worker: (r, indices, quality, trace events, evaluations), or
     (r, None, None, [], 0) when it would start after the deadline (r > 0). Each new best set
-    of the restart is published on the board (_Board) as it is found."""
+    of the restart is published in row ``row`` of the board (_Board) as it is found."""
     trace = Trace(t0=t0)
     board = _WORKER.get("board")
     ev = Evaluator(_WORKER["problem"], trace, deadline=deadline, counter=_WORKER["counter"],
-                   on_improved=None if board is None else
-                   (lambda idx, q: board.publish(r, idx, q)))
+                   on_improved=None if board is None or row is None else
+                   (lambda idx, q: board.publish(row, r, idx, q)))
     if r > 0 and ev.out_of_time():
         return r, None, None, [], 0
     idx, q = _WORKER["planner"].run_restart(_WORKER["problem"], ev, r,
@@ -213,11 +225,12 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
             # restarts are handed out as workers free up (at most 2 queued per worker: the
             # board's slots), and none after the deadline: a search may ask for unlimited
             # restarts
-            restart_of: dict = {}  # future -> its restart
+            restart_of: dict = {}  # future -> (its restart, its row of the board)
 
             def submit(r):
-                fut = pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline)
-                restart_of[fut] = r
+                row = board.take()
+                fut = pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline, row)
+                restart_of[fut] = (r, row)
                 return fut
 
             nxt = min(restarts, 2 * n_jobs)
@@ -240,7 +253,7 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                                    IDLE_POLL if tail else POLL, return_when=FIRST_COMPLETED)
                 for fut in finished & pending:
                     pending.discard(fut)
-                    restart_of.pop(fut, None)
+                    board.give_back(restart_of.pop(fut)[1])
                     r, idx, q, events, evals = fut.result()
                     done += 1
                     evals_total += evals
@@ -260,9 +273,10 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                     # (their best yet, from the board: typically final well before they end)
                     known = dict(results)
                     for fut in pending:
-                        got = board.best_of(restart_of[fut])
+                        r_running, row = restart_of[fut]
+                        got = board.best_of(row, r_running)
                         if got is not None:
-                            known[restart_of[fut]] = got
+                            known[r_running] = got
                     best_so_far = max(sorted(known), key=lambda k: known[k][1])
                     free = n_jobs - len(pending) - sum(not f.done() for f in extra)
                     busy = bool(idle(np.asarray(known[best_so_far][0]), submit_extra,

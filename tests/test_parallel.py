@@ -287,24 +287,31 @@ def test_a_running_restarts_best_is_refined_and_solved_before_it_ends(monkeypatc
 
 
 def test_the_board_keeps_each_running_restarts_last_best():
-    """_Board: restart r's row holds what it published last; a row reused by restart r + slots
-    is not read as restart r's; a set of the wrong size or a non-finite quality is ignored."""
+    """_Board: each restart handed out gets a row no other holds; the row holds what its
+    restart published last; a row given back and reused by another restart is not read as the
+    first one's; a set of the wrong size or a non-finite quality is ignored."""
     import multiprocessing as mp
 
     from hertzfix.planners.parallel import _Board
 
-    board = _Board(mp.get_context(), 4, 3)
-    assert board.best_of(1) is None
-    board.publish(1, [5, 7, 9], 12.5)
-    board.publish(1, [2, 7, 9], 13.0)
-    idx, q = board.best_of(1)
+    board = _Board(mp.get_context(), 2, 3)
+    a, b = board.take(), board.take()
+    assert a != b
+    assert board.best_of(a, 1) is None
+    board.publish(a, 1, [5, 7, 9], 12.5)
+    board.publish(a, 1, [2, 7, 9], 13.0)
+    idx, q = board.best_of(a, 1)
     np.testing.assert_array_equal(idx, [2, 7, 9])
     assert q == 13.0 and idx.dtype == np.int64
-    board.publish(5, [1, 2, 3], 1.0)               # the same row as restart 1
-    assert board.best_of(1) is None and board.best_of(5)[1] == 1.0
-    board.publish(2, [1, 2], 3.0)
-    board.publish(2, [1, 2, 3], float("nan"))
-    assert board.best_of(2) is None
+    assert board.best_of(b, 1) is None
+    board.give_back(a)
+    c = board.take()                               # restart 5 gets restart 1's row
+    assert c == a
+    board.publish(c, 5, [1, 2, 3], 1.0)
+    assert board.best_of(c, 1) is None and board.best_of(c, 5)[1] == 1.0
+    board.publish(b, 2, [1, 2], 3.0)
+    board.publish(b, 2, [1, 2, 3], float("nan"))
+    assert board.best_of(b, 2) is None
 
 
 def test_urgent_work_is_done_before_the_deadline_even_when_no_core_is_free(problem):
