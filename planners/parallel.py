@@ -245,9 +245,12 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
             done = 0
             busy = False           # idle() did a step: poll again at once, it may have more
             tail = False           # a core is free: poll idle() often
-            # after the last restart, go on while a task idle() handed out runs: its core is
-            # taken, the other is this process's (idle() does its own work there)
-            while pending or (tail and any(not f.done() for f in extra)):
+            seen = 0               # tasks of idle()'s that had ended when it was last called
+            # after the last restart, go on while idle() has work: a step just done, a task it
+            # handed out still running (its core is taken, the other is this process's), or one
+            # that has ended since it was last called (it has yet to take what that made)
+            while pending or (tail and (busy or any(not f.done() for f in extra)
+                                        or sum(f.done() for f in extra) > seen)):
                 running = {f for f in extra if not f.done()}
                 finished, _ = wait(pending | running, timeout=0 if busy else
                                    IDLE_POLL if tail else POLL, return_when=FIRST_COMPLETED)
@@ -278,7 +281,8 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                         if got is not None:
                             known[r_running] = got
                     best_so_far = max(sorted(known), key=lambda k: known[k][1])
-                    free = n_jobs - len(pending) - sum(not f.done() for f in extra)
+                    seen = sum(f.done() for f in extra)
+                    free = n_jobs - len(pending) - (len(extra) - seen)
                     busy = bool(idle(np.asarray(known[best_so_far][0]), submit_extra,
                                      max(free, 0)))
                 else:
