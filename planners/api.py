@@ -272,11 +272,11 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         if not pace:
             pace.append(machine_pace())
 
-    # the machine's pace first (~10 ms: the time reserves follow it), then work that
-    # is never wasted: the caller's (e.g. importing what draws the pictures), then cvxpy's
-    # import and the preload program for these contacts (~0.2 s, ~1 s when scipy.stats was
-    # imported already)
-    warm_ups = [measure_pace] + ([] if while_idle is None else [while_idle])
+    # work that is never wasted first: the caller's (e.g. importing what draws the pictures),
+    # then cvxpy's import and the preload program for these contacts (~0.2 s, ~1 s when
+    # scipy.stats was imported already); the machine's pace (~10–20 ms: the time reserves
+    # follow it) is measured before them, or after the preparation in one process
+    warm_ups = [] if while_idle is None else [while_idle]
     warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
 
     def prepare():
@@ -297,6 +297,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         # warm-ups here meanwhile, as many as end before it does
         with ForkedCall(prepare_in_child, name="hertzfix-prepare") as child:
             t = time.perf_counter()
+            measure_pace()
             grace = 0.0
             while warm_ups and not child.ready(grace):
                 warm_ups.pop(0)()
