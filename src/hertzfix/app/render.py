@@ -598,7 +598,9 @@ def render_convergence(path, traces, *, title="", ylabel="lowest natural frequen
     if clean:
         ax.legend(fontsize=9, loc="lower right", frameon=True)
     ax.set_title(title or "best so far", fontsize=12)
-    fig.tight_layout()
+    # fixed margins (room for 6-digit tick labels and the axis labels): tight_layout drew the
+    # figure once more only to measure them, ~half of this picture's time
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.1, top=0.93)
 
     buf = _io.BytesIO()
     fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs=_PNG)
