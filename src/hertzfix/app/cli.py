@@ -572,8 +572,11 @@ def _verification_lines(ver):
         return ["  verification: not run"]
     w = ver["worst"]
     curv = w.get("curvature_change_rel")
+    standoff = w.get("standoff_m")        # plan.json files of earlier versions lack it
     lines = [f"  verified ({', '.join(ver['checks'])}): worst clearance "
-             f"{w['clearance_m'] * 1e6:+.3g} µm, normal change {w['normal_change_deg']:.3g}°, "
+             f"{w['clearance_m'] * 1e6:+.3g} µm"
+             + (f", standoff {standoff * 1e6:+.3g} µm" if standoff is not None else "")
+             + f", normal change {w['normal_change_deg']:.3g}°, "
              + (f"curvature change {curv * 100:.3g} %, " if curv is not None else "")
              + f"edge distance {w['edge_distance_m'] * 1e3:.4g} mm, a/r {w['a_over_r']:.3g}"]
     surfaces = [c["surface"] for c in ver["contacts"]]
