@@ -169,19 +169,27 @@ def _hold_a_restart_until(monkeypatch, serial, marker):
     """Make a restart that is not the best one of ``serial`` (a PlanResult) return only once
     ``marker`` exists (or after 120 s): its worker then runs it last, and the work done while
     it waits is done on the best set (the serial plan's)."""
+    slow_r = next(r for r in range(3) if serial.restarts[r] < max(serial.restarts))
+    _hold_restart(monkeypatch, slow_r, marker)
+
+
+def _hold_restart(monkeypatch, held, marker, released=None, timeout=120.0):
+    """Make restart ``held`` return only once ``marker`` exists (or after ``timeout`` s), its
+    search done; ``released`` (a path) is created if the marker, not the timeout, let it go."""
     import time
 
     from hertzfix.planners import swap
 
-    slow_r = next(r for r in range(3) if serial.restarts[r] < max(serial.restarts))
     real_restart = swap.run_restart
 
     def run_restart(problem, ev, r, rng):
         out = real_restart(problem, ev, r, rng)
-        if r == slow_r:
+        if r == held:
             t = time.monotonic()
-            while not marker.exists() and time.monotonic() - t < 120:
+            while not marker.exists() and time.monotonic() - t < timeout:
                 time.sleep(0.02)
+            if released is not None and marker.exists():
+                released.touch()
         return out
 
     monkeypatch.setattr(swap.SwapPlanner, "run_restart", staticmethod(run_restart))
@@ -235,9 +243,7 @@ def test_a_running_restarts_best_is_refined_and_solved_before_it_ends(monkeypatc
     has solved the preload of the serial plan's refined contacts, is released by that solve
     (so the refinement and the preload were done while it still ran, from its published set),
     and the plan is the serial one, without solving that preload again."""
-    import time
-
-    from hertzfix.planners import api, swap
+    from hertzfix.planners import api
 
     real_finish = api.finish
     finishes = []
@@ -257,21 +263,8 @@ def test_a_running_restarts_best_is_refined_and_solved_before_it_ends(monkeypatc
     target.append(np.asarray(serial.finished.grasp.points))
     serial_solves = sum(np.array_equal(f, target[0]) for f in finishes)
     finishes[:] = []
-    best_r = int(np.argmax(serial.restarts))
-    real_restart = swap.run_restart
     released = tmp_path / "released-by-the-solve"
-
-    def run_restart(problem, ev, r, rng):
-        out = real_restart(problem, ev, r, rng)
-        if r == best_r:
-            t = time.monotonic()
-            while not marker.exists() and time.monotonic() - t < 60:
-                time.sleep(0.02)
-            if marker.exists():
-                released.touch()
-        return out
-
-    monkeypatch.setattr(swap.SwapPlanner, "run_restart", staticmethod(run_restart))
+    _hold_restart(monkeypatch, int(np.argmax(serial.restarts)), marker, released, timeout=60.0)
     ahead = api.plan_part(part, settings(jobs=2))
     assert released.exists()
     assert "ahead_during_search" in ahead.timings and ahead.timings["refine"] < 0.05
