@@ -186,14 +186,14 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far.
     ``idle(best_indices, submit, free)``: called in this process once every restart is handed
     out and fewer run than there are workers, until the last restart and the last task it
-    submitted have ended, with the best set found so far (of the restarts done, and the best
-    yet of those still running, which each worker publishes as it finds it), to do one step of
-    work that would
-    otherwise wait for the search; ``submit(fn, *args)`` runs a task on a free worker (plan_part
-    refines that set there, with :func:`refine_task`, when ``free``, the number of workers
-    neither restarts nor those tasks occupy, is at least 1). It returns True when it did a step
-    (it is called again at once) and False when it has nothing to do now (it is called again
-    after IDLE_POLL s, in case the best set changed or a task ended).
+    submitted have ended and it has had a call after that, with the best set found so far (of
+    the restarts done, and the best yet of those still running, which each worker publishes as
+    it finds it), to do one step of work that would otherwise wait for the search;
+    ``submit(fn, *args)`` runs a task on a free worker (plan_part refines that set there, with
+    :func:`refine_task`, when ``free``, the number of workers neither restarts nor those tasks
+    occupy, is at least 1). It returns True when it did a step (it is called again at once) and
+    False when it has nothing to do now (it is called again after IDLE_POLL s, in case the best
+    set changed or a task ended).
     ``urgent(seconds_left)``: called in this process at every poll of a parallel search with a
     deadline (before ``idle``), with the seconds left to it, for work that must be done before
     it (plan_part does its warm-ups at the first call); it returns True when nothing remains."""
