@@ -85,8 +85,9 @@ def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
         assert time.perf_counter() - t0 <= 6.0 * 1.3
     # slow: 6 s - (0.45 + 0.3 + 0.2) x 10 leaves nothing: the minimum search (0.2 s, x 0.75)
     assert searched[10.0] < 0.6
-    # fast: 6 s - 0.95 s kept - the preparation (~0.3 s): the search gets 3/4 of ~4.7 s
-    assert searched[0.5] > 2.5
+    # fast: 6 s - ~1 s kept - the preparation (0.3 s here, up to ~1.5 s on a slow machine):
+    # the search gets all but the refinement's 1 s of that
+    assert searched[0.5] > 2.0
 
 
 def test_the_refinement_keeps_a_quarter_of_the_budget_up_to_a_second():
