@@ -266,12 +266,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         own += (PRELOAD_IMPORT_RESERVE_WITH_STATS if "scipy.stats" in sys.modules
                 else PRELOAD_IMPORT_RESERVE)
     timings = {}
-    pace: list[float] = []
-
-    def measure_pace():
-        if not pace:
-            pace.append(machine_pace())
-
+    pace = None
     # work that is never wasted first: the caller's (e.g. importing what draws the pictures),
     # then cvxpy's import and the preload program for these contacts (~0.2 s, ~1 s when
     # scipy.stats was imported already); the machine's pace (~10–20 ms: the time reserves
@@ -297,7 +292,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         # warm-ups here meanwhile, as many as end before it does
         with ForkedCall(prepare_in_child, name="hertzfix-prepare") as child:
             t = time.perf_counter()
-            measure_pace()
+            pace = machine_pace()
             grace = 0.0
             while warm_ups and not child.ready(grace):
                 warm_ups.pop(0)()
@@ -310,9 +305,10 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                 warnings.warn_explicit(message, category, filename, lineno)
     part, problem, timings["load"], timings["candidates"] = (
         prepared if prepared is not None else prepare())
-    measure_pace()
-    slow = machine_slowdown(pace[0])
-    timings["pace"], timings["slowdown"] = pace[0], slow
+    if pace is None:
+        pace = machine_pace()
+    slow = machine_slowdown(pace)
+    timings["pace"], timings["slowdown"] = pace, slow
     kept = reserve(part, slow) if callable(reserve) else reserve
     end = (t0 if started is None else started) + settings.time_limit - own * slow - kept
     trace = Trace()

@@ -93,8 +93,9 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL) & ~unknown
     # clearance: the tip on the recognized surface, at the contact and along the approach
     q = surface_points(part, points)
-    clearance = tip_clearance(part, q - s.tip_radius * normals, s.tip_radius)
-    standoff = tip_standoff(part, q, q - s.tip_radius * normals, s.tip_radius)
+    centres = q - s.tip_radius * normals
+    clearance = tip_clearance(part, centres, s.tip_radius)
+    standoff = tip_standoff(part, q, centres, s.tip_radius)
     cands = Candidates(points=points, normals=normals, k1=k_old[:, 0], k2=k_old[:, 1],
                        d1=g.part_directions[:, 0], d2=g.part_directions[:, 1], face=face,
                        edge_distance=fresh.edge_distance, region=region, flat=fresh.flat,

@@ -132,9 +132,14 @@ def tip_clearance(part: Part, centres, tip_radius: float) -> np.ndarray:
     (n,) float, m
     """
     _, dist, face = closest_points(part.mesh, centres)
+    return dist - float(tip_radius) + _chord_error(part, face)
+
+
+def _chord_error(part: Part, face) -> np.ndarray | float:
+    """The chord error (m) of the part's facets ``face`` (see :mod:`hertzfix.regions`); 0 for
+    surface models that have none."""
     chord = getattr(part_geometry(part), "chord_error", None)
-    extra = np.asarray(chord)[face] if chord is not None else 0.0
-    return dist - float(tip_radius) + extra
+    return np.asarray(chord)[face] if chord is not None else 0.0
 
 
 def tip_standoff(part: Part, contact_points, centres, tip_radius: float) -> np.ndarray:
@@ -156,7 +161,5 @@ def tip_standoff(part: Part, contact_points, centres, tip_radius: float) -> np.n
     """
     _, dist, _ = closest_points(part.mesh, centres)
     _, _, face = closest_points(part.mesh, contact_points)
-    chord = getattr(part_geometry(part), "chord_error", None)
-    extra = np.asarray(chord)[face] if chord is not None else 0.0
-    return dist - float(tip_radius) - STANDOFF_CHORD_FACTOR * extra
+    return dist - float(tip_radius) - STANDOFF_CHORD_FACTOR * _chord_error(part, face)
 
