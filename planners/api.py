@@ -224,8 +224,9 @@ def _mesh_file(path) -> bool:
 def _collect(entry):
     """Take a refinement done ahead in a worker (planners.parallel.refine_task) into ``entry``:
     "refined" (ContactSet or None, quality), its "trace", and the seconds it took ("spent")."""
-    refined, side_trace = entry.pop("future").result()
-    entry.update(refined=refined, trace=side_trace, spent=time.perf_counter() - entry.pop("t"))
+    refined, side_trace, called_off = entry.pop("future").result()
+    entry.update(refined=refined, trace=side_trace, called_off=called_off,
+                 spent=time.perf_counter() - entry.pop("t"))
 
 
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
@@ -322,22 +323,32 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     def work_ahead(indices, submit, free):
         """While a core is free near the end of a parallel search (the warm-ups are done by
         then: warm_up_now), one step per call: hand the refinement of the best set so far to a
-        free worker (``submit``, when ``free`` >= 1), then solve the refined set's stiffest
-        preload here (each kept only if that set stays the best, so the plan is the one a
-        serial run makes), then the caller's ``ahead`` steps on it. True: a step was done."""
+        free worker (``submit``, when ``free`` >= 1; a refinement still running for a set that
+        is no longer the best is called off, which frees its core at its next poll), then solve
+        the refined set's stiffest preload here (each kept only if that set stays the best, so
+        the plan is the one a serial run makes), then the caller's ``ahead`` steps on it.
+        True: a step was done."""
         key = tuple(np.sort(indices).tolist())
         entry = sets_ahead.get(key)
         if entry is None:
             if free < 1:
+                stale = [k for k, e in sets_ahead.items()
+                         if "future" in e and not e["future"].done()]
+                if stale:
+                    submit.call_off()
+                    for k in stale:
+                        del sets_ahead[k]
                 return False
             sets_ahead[key] = {"future": submit(refine_task, np.sort(indices), trace.t0,
-                                                max(budget, evaluator.deadline)),
+                                                max(budget, evaluator.deadline), submit.ticket),
                                "t": time.perf_counter()}
             return True
         if "refined" not in entry:
             if not entry["future"].done():
                 return False
             _collect(entry)
+            if entry["called_off"]:         # cut short: not the serial refinement
+                del sets_ahead[key]
             return True
         if "finished" not in entry:
             t_side = time.perf_counter()
@@ -380,6 +391,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         early = sets_ahead.get(key) if attempt == 0 else None
         if early is not None and "refined" not in early:
             _collect(early)                          # the worker finished it with the search
+        if early is not None and early["called_off"]:
+            early = None                             # cut short: refined here instead
         if early is not None:                        # refined while the search finished
             refined, q_ref = early["refined"]
             trace.events.extend(early["trace"].events)

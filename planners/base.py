@@ -69,13 +69,15 @@ class Evaluator:
     """
 
     def __init__(self, problem, trace: Trace | None = None, deadline: float | None = None,
-                 counter=None, max_evaluations: int | None = None, on_improved=None):
+                 counter=None, max_evaluations: int | None = None, on_improved=None,
+                 stop=None):
         self.problem = problem
         self.trace = trace or Trace()
         self.deadline = deadline           # seconds since trace.t0
         self.counter = counter             # a shared multiprocessing.Value summing evaluations
         self.max_evaluations = max_evaluations
         self.on_improved = on_improved     # on_improved(indices, quality): see improved()
+        self.stop = stop                   # stop() -> bool: the caller called the search off
 
     def improved(self, indices, quality: float) -> None:
         """A planner's note that ``indices`` (m,) is its best set so far, of search quality
@@ -133,7 +135,9 @@ class Evaluator:
 
     def out_of_time(self) -> bool:
         """Whether the budget is spent: the deadline has passed or ``max_evaluations`` sets have
-        been screened."""
+        been screened (or the caller's ``stop()`` says the search is called off)."""
+        if self.stop is not None and self.stop():
+            return True
         if self.max_evaluations is not None and self.trace.evaluations >= self.max_evaluations:
             return True
         return self.deadline is not None and self.trace.elapsed() >= self.deadline

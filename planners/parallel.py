@@ -41,7 +41,7 @@ from hertzfix.processes import ForkedCall, default_jobs, fork_available, resolve
 from .base import Evaluator, Plan, Trace, get_planner
 
 __all__ = ["restart_seeds", "run_restarts", "plan_search", "default_jobs", "resolve_jobs",
-           "one_blas_thread", "refine_task", "searches_in_parallel", "fork_available",
+           "one_blas_thread", "refine_task", "Extras", "searches_in_parallel", "fork_available",
            "ForkedCall"]
 
 #: Seconds between redraws of the progress line while workers search.
@@ -96,10 +96,10 @@ def one_blas_thread():
 _WORKER: dict = {}
 
 
-def _init_worker(planner_name, problem, counter, board=None):
+def _init_worker(planner_name, problem, counter, board=None, wanted=None):
     one_blas_thread()                       # for the worker's lifetime
     _WORKER.update(planner=get_planner(planner_name), problem=problem, counter=counter,
-                   board=board)
+                   board=board, wanted=wanted)
 
 
 class _Board:
@@ -161,14 +161,48 @@ def _restart_task(r, seed, t0, deadline, row=None):
     return r, idx, q, trace.events, trace.evaluations
 
 
-def refine_task(indices, t0, deadline):
+def refine_task(indices, t0, deadline, ticket=None):
     """Refine a set in a worker (planners.refine.refine_contacts, deterministic: the result a
-    serial run gets): ((ContactSet or None, quality), its trace)."""
+    serial run gets): ((ContactSet or None, quality), its trace, whether it was called off).
+    ``ticket``: the refinement stops at its next poll once the caller wants another one
+    (:meth:`Extras.call_off`; ``ticket`` is :attr:`Extras.ticket` when it was handed out), and
+    its result, cut short, is then not the serial one: the third item is True."""
     from .refine import refine_contacts
 
     trace = Trace(t0=t0)
-    ev = Evaluator(_WORKER["problem"], trace, deadline=deadline)
-    return refine_contacts(_WORKER["problem"], np.asarray(indices), ev), trace
+    wanted = _WORKER.get("wanted")
+
+    def called_off():
+        return ticket is not None and wanted is not None and wanted.value != ticket
+
+    ev = Evaluator(_WORKER["problem"], trace, deadline=deadline, stop=called_off)
+    out = refine_contacts(_WORKER["problem"], np.asarray(indices), ev)
+    return out, trace, called_off()
+
+
+class Extras:
+    """``submit`` of :func:`run_restarts`' ``idle``: ``submit(fn, *args)`` runs a task on a free
+    worker (a concurrent.futures.Future); :attr:`ticket` and :meth:`call_off` let the caller
+    stop a :func:`refine_task` it no longer wants (the best set changed while it ran): the
+    task, handed out with the ticket current then, stops at its next poll once call_off()
+    has been called, and frees its core for the refinement that is wanted."""
+
+    def __init__(self, pool, wanted):
+        self.pool, self.wanted, self.futures = pool, wanted, []
+
+    def __call__(self, fn, *args):
+        fut = self.pool.submit(fn, *args)
+        self.futures.append(fut)
+        return fut
+
+    @property
+    def ticket(self) -> int:
+        return int(self.wanted.value)
+
+    def call_off(self) -> None:
+        """Stop every refine_task handed out with a ticket before this call."""
+        with self.wanted.get_lock():
+            self.wanted.value += 1
 
 
 # --- caller side --------------------------------------------------------------------------------
@@ -189,9 +223,10 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     submitted have ended and it has had a call after that, with the best set found so far (of
     the restarts done, and the best yet of those still running, which each worker publishes as
     it finds it), to do one step of work that would otherwise wait for the search;
-    ``submit(fn, *args)`` runs a task on a free worker (plan_part refines that set there, with
-    :func:`refine_task`, when ``free``, the number of workers neither restarts nor those tasks
-    occupy, is at least 1). It returns True when it did a step (it is called again at once) and
+    ``submit(fn, *args)`` (an :class:`Extras`) runs a task on a free worker (plan_part refines
+    that set there, with :func:`refine_task`, when ``free``, the number of workers neither
+    restarts nor those tasks occupy, is at least 1, and calls off a refinement of a set that
+    is no longer the best, which frees its core). It returns True when it did a step (it is called again at once) and
     False when it has nothing to do now (it is called again after IDLE_POLL s, in case the best
     set changed or a task ended).
     ``urgent(seconds_left)``: called in this process at every poll of a parallel search with a
@@ -218,10 +253,12 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                 say(len(results))
     else:
         counter = _context().Value("q", 0)
+        wanted = _context().Value("q", 0)
         board = _Board(_context(), 2 * n_jobs, problem.settings.contacts)
         base = evals_total = trace.evaluations
         with ProcessPoolExecutor(n_jobs, mp_context=_context(), initializer=_init_worker,
-                                 initargs=(planner.name, problem, counter, board)) as pool:
+                                 initargs=(planner.name, problem, counter, board,
+                                           wanted)) as pool:
             # restarts are handed out as workers free up (at most 2 queued per worker: the
             # board's slots), and none after the deadline: a search may ask for unlimited
             # restarts
@@ -235,12 +272,8 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
 
             nxt = min(restarts, 2 * n_jobs)
             pending = {submit(r) for r in range(nxt)}
-            extra: list = []       # tasks idle() handed to a free worker
-
-            def submit_extra(fn, *args):
-                fut = pool.submit(fn, *args)
-                extra.append(fut)
-                return fut
+            submit_extra = Extras(pool, wanted)
+            extra = submit_extra.futures       # tasks idle() handed to a free worker
 
             done = 0
             busy = False           # idle() did a step: poll again at once, it may have more

@@ -307,6 +307,40 @@ def test_the_board_keeps_each_running_restarts_last_best():
     assert board.best_of(b, 2) is None
 
 
+def test_a_refinement_called_off_stops_and_says_so_and_one_wanted_is_the_serial_one(problem):
+    """Extras: a refine_task handed out with a ticket that call_off() has since made stale stops
+    at its first poll and returns called_off True (no sets evaluated); one handed out with the
+    current ticket runs to the end and gives what refine_contacts gives in this process."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hertzfix.planners.parallel import Extras, _init_worker, refine_task
+    from hertzfix.planners.refine import refine_contacts
+
+    one, _ = run(problem, 1)
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    wanted = ctx.Value("q", 0)
+    trace = Trace()
+    with ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker,
+                             initargs=("swap", problem, ctx.Value("q", 0), None,
+                                       wanted)) as pool:
+        extras = Extras(pool, wanted)
+        stale = extras.ticket
+        extras.call_off()
+        assert extras.ticket == stale + 1
+        (refined, q), side, called_off = extras(refine_task, one.indices, trace.t0, None,
+                                                stale).result()
+        assert called_off and side.evaluations == 0
+        (refined, q), side, called_off = extras(refine_task, one.indices, trace.t0, None,
+                                                extras.ticket).result()
+        assert len(extras.futures) == 2
+    assert not called_off and side.evaluations > 0
+    here = Trace()
+    refined_here, q_here = refine_contacts(problem, one.indices, Evaluator(problem, here))
+    assert q == q_here and side.evaluations == here.evaluations
+    np.testing.assert_array_equal(refined.points, refined_here.points)
+
+
 def test_urgent_work_is_done_before_the_deadline_even_when_no_core_is_free(problem):
     """With a deadline, run_restarts tells urgent() the seconds left at every poll until it
     says it is done; the restarts cut by the deadline still give a plan."""
