@@ -349,6 +349,16 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             _collect(entry)
             if entry["called_off"]:         # cut short: not the serial refinement
                 del sets_ahead[key]
+            elif submit.running == 0 and ahead is not None and settings.loads is None \
+                    and hasattr(ahead, "convergence"):
+                # the search is over: with this set's refinement the trace is the plan's if
+                # this set is the best (as the final stage merges it), for the caller's
+                # convergence picture
+                merged = Trace(t0=trace.t0)
+                merged.events = sorted(trace.events, key=lambda e: e[0])
+                merged.events.extend(entry["trace"].events)
+                merged.events.sort(key=lambda e: e[0])
+                ahead.convergence(problem, merged.curves(), submit, free)
             return True
         if "finished" not in entry:
             t_side = time.perf_counter()

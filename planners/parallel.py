@@ -185,10 +185,12 @@ class Extras:
     worker (a concurrent.futures.Future); :attr:`ticket` and :meth:`call_off` let the caller
     stop a :func:`refine_task` it no longer wants (the best set changed while it ran): the
     task, handed out with the ticket current then, stops at its next poll once call_off()
-    has been called, and frees its core for the refinement that is wanted."""
+    has been called, and frees its core for the refinement that is wanted. :attr:`running`:
+    the restarts still running when idle() was called (0: the search is over)."""
 
     def __init__(self, pool, wanted):
         self.pool, self.wanted, self.futures = pool, wanted, []
+        self.running = 0        # restarts still running (0: the search is over)
 
     def __call__(self, fn, *args):
         fut = self.pool.submit(fn, *args)
@@ -316,6 +318,7 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                     best_so_far = max(sorted(known), key=lambda k: known[k][1])
                     seen = sum(f.done() for f in extra)
                     free = n_jobs - len(pending) - (len(extra) - seen)
+                    submit_extra.running = len(pending)
                     busy = bool(idle(np.asarray(known[best_so_far][0]), submit_extra,
                                      max(free, 0)))
                 else:

@@ -4,6 +4,7 @@ deadline stops every worker; --jobs is validated. Kept fast: 150 candidates, 3 r
 
 from __future__ import annotations
 
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -483,6 +484,64 @@ def test_plan_png_drawn_ahead_is_the_serial_picture_and_is_used(monkeypatch, tmp
     assert sorted(drawn) == ["iso", "views"]
     assert ((tmp_path / "other" / "plan.png").read_bytes()
             == (tmp_path / "serial" / "plan.png").read_bytes())
+
+
+def test_convergence_png_drawn_once_the_search_is_over_is_the_plans_and_is_used(monkeypatch,
+                                                                               tmp_path):
+    """Once no restart runs, the refinement's trace completes the plan's: PicturesAhead draws
+    convergence.png from it on the free worker. Made deterministic here: the refinement done
+    ahead waits (in its worker) until the main process saw every restart end. write_plan then
+    draws no convergence picture itself, and the bytes it writes are those the plan's own
+    trace gives; bytes drawn for another trace are not used."""
+    import time
+
+    from hertzfix.app import plan_files, render
+    from hertzfix.planners import api, parallel, refine
+
+    over = tmp_path / "search-over"
+
+    class Extras(parallel.Extras):
+        @property
+        def running(self):
+            return self._running
+
+        @running.setter
+        def running(self, n):
+            if n == 0 and getattr(self, "_running", 0) > 0:     # not the initial 0
+                over.touch()
+            self._running = n
+
+    real_refine = refine.refine_contacts
+
+    def refine_contacts(*a, **k):
+        t = time.monotonic()
+        while not over.exists() and time.monotonic() - t < 60.0:
+            time.sleep(0.02)
+        return real_refine(*a, **k)
+
+    monkeypatch.setattr(parallel, "Extras", Extras)
+    monkeypatch.setattr(refine, "refine_contacts", refine_contacts)
+    pictures = plan_files.PicturesAhead()
+    result = api.plan_part(load_part(PARTS / "l_bracket.stl"), settings(jobs=2),
+                           ahead=pictures)
+    assert over.exists() and len(pictures.curves_png) == 1
+    drawn = []
+    monkeypatch.setattr(plan_files, "render_convergence", lambda *a, **k: drawn.append(a))
+    plan_files.write_plan(result, tmp_path / "ahead", jobs=2, ahead=pictures)
+    assert drawn == []
+    inputs = plan_files.convergence_inputs(result.problem, result.trace.curves())
+    assert inputs["traces"].keys() >= {"restart 0", "restart 1", "restart 2", "refine"}
+    assert ((tmp_path / "ahead" / "convergence.png").read_bytes()
+            == render.convergence_png(**inputs))
+    # drawn ahead for another trace (its key differs): not used, the picture is drawn here
+    monkeypatch.undo()
+    other = plan_files.PicturesAhead()
+    fake: Future = Future()
+    fake.set_result(b"not this plan's picture")
+    other.curves_png = {"0" * 64: fake}
+    plan_files.write_plan(result, tmp_path / "other", jobs=1, ahead=other)
+    assert ((tmp_path / "other" / "convergence.png").read_bytes()
+            == render.convergence_png(**inputs))
 
 
 def test_the_picture_key_changes_with_anything_the_picture_shows():

@@ -18,7 +18,8 @@ from hertzfix.planners.api import PlanResult, contact_geometry
 from hertzfix.processes import ForkedCall, fork_available
 
 from .html import write_page
-from .render import PLAN_HALVES, compose_plan, draw_plan_half, plan_scene, render_convergence
+from .render import (PLAN_HALVES, compose_plan, convergence_png, draw_plan_half, plan_scene,
+                     render_convergence)
 
 __all__ = ["write_plan", "PicturesAhead", "picture_inputs", "picture_key"]
 
@@ -74,6 +75,20 @@ def picture_key(inputs: dict) -> str:
     return h.hexdigest()
 
 
+def convergence_inputs(problem, curves) -> dict:
+    """The arguments of :func:`render.convergence_png` for a plan's convergence.png: its
+    ``curves`` (Trace.curves()), the title and the quality axis' label."""
+    s = problem.settings
+    return dict(traces=curves, title=f"{s.planner}: best quality against time",
+                ylabel="lowest natural frequency (Hz)" if s.objective == "frequency"
+                else "λ_min of K̄")
+
+
+def _convergence_task(inputs):
+    """convergence.png's bytes in a worker (:func:`render.convergence_png`)."""
+    return convergence_png(inputs["traces"], title=inputs["title"], ylabel=inputs["ylabel"])
+
+
 class PicturesAhead:
     """plan.png drawn while the last restarts of a parallel search run (``plan_part``'s
     ``ahead`` hook, called with the best set so far once it is refined and finished): one step
@@ -84,8 +99,23 @@ class PicturesAhead:
 
     def __init__(self) -> None:
         self.png: dict[str, bytes] = {}
+        self.curves_png: dict[str, Future] = {}  # convergence.png: picture_key -> its bytes
         self._work: dict[str, Any] | None = None
         self._rows: np.ndarray | None = None     # the set last drawn (or being drawn)
+
+    def convergence(self, problem, curves, submit, free) -> bool:
+        """``plan_part``'s hook once the search is over and a set's refinement is done: the
+        trace (``curves``, Trace.curves()) is the plan's if that set is the best, so
+        convergence.png is drawn on a free worker (``submit``, when ``free`` >= 1) while
+        this process goes on; :func:`write_plan` uses the bytes when its picture has the same
+        key. True: a task was handed out."""
+        inputs = convergence_inputs(problem, curves)
+        key = picture_key(inputs["traces"] | {"title": inputs["title"],
+                                              "ylabel": inputs["ylabel"]})
+        if free < 1 or key in self.curves_png:
+            return False
+        self.curves_png[key] = submit(_convergence_task, inputs)
+        return True
 
     def __call__(self, problem, finished, rows, submit, free) -> bool:
         if self._rows is None or not np.array_equal(self._rows, rows):
@@ -152,13 +182,23 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
     png = None
     forked = jobs >= 2 and fork_available()
     curves = result.trace.curves() if render else {}
+    labels = convergence_inputs(p, curves)
 
     def convergence():
-        render_convergence(out / "convergence.png", curves,
-                           title=f"{p.settings.planner}: best quality against time",
-                           ylabel="lowest natural frequency (Hz)"
-                           if p.settings.objective == "frequency" else "λ_min of K̄")
+        render_convergence(out / "convergence.png", curves, title=labels["title"],
+                           ylabel=labels["ylabel"])
         return True
+
+    if curves and ahead is not None:    # drawn on a worker once the search was over
+        drawn = ahead.curves_png.get(picture_key(
+            curves | {"title": labels["title"], "ylabel": labels["ylabel"]}))
+        try:
+            got = None if drawn is None else drawn.result()
+        except Exception:       # noqa: BLE001 - drawn again below, raising as serially
+            got = None
+        if got is not None:
+            write_bytes_atomic(out / "convergence.png", got)
+            curves = {}
 
     try:
         if render:

@@ -23,7 +23,7 @@ from hertzfix.files import write_bytes_atomic
 
 __all__ = [
     "DISPLAY_UNITS", "PLAN_HALVES", "compose_plan", "display_mesh", "draw_plan_half",
-    "plan_scene", "render_convergence", "render_plan", "warm_up"]
+    "plan_scene", "render_convergence", "convergence_png", "render_plan", "warm_up"]
 
 #: Display unit name -> factor from metres.
 DISPLAY_UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0, "um": 1e6, "µm": 1e6, "in": 1 / 0.0254}
@@ -529,12 +529,17 @@ def compose_plan(halves) -> bytes:
 
 
 def render_convergence(path, traces, *, title="", ylabel="lowest natural frequency (Hz)"):
-    """Write a PNG step plot of the best quality so far against wall time, one line per trace.
+    """Write a PNG step plot of the best quality so far against wall time, one line per trace:
+    :func:`convergence_png`'s bytes, written atomically to ``path`` (str or path-like)."""
+    write_bytes_atomic(path, convergence_png(traces, title=title, ylabel=ylabel))
+
+
+def convergence_png(traces, *, title="", ylabel="lowest natural frequency (Hz)") -> bytes:
+    """The PNG bytes of a step plot of the best quality so far against wall time, one line per
+    trace.
 
     Parameters
     ----------
-    path : str or path-like
-        PNG file to write (atomically).
     traces : dict of str -> ((k,) float, (k,) float)
         Planner or restart name -> (wall times in s since its start, best quality so far, in the
         unit named by ``ylabel``). ``k`` may differ between traces; times must be non-decreasing.
@@ -604,4 +609,4 @@ def render_convergence(path, traces, *, title="", ylabel="lowest natural frequen
 
     buf = _io.BytesIO()
     fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs=_PNG)
-    write_bytes_atomic(path, buf.getvalue())
+    return buf.getvalue()
