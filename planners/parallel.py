@@ -228,9 +228,9 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     ``submit(fn, *args)`` (an :class:`Extras`) runs a task on a free worker (plan_part refines
     that set there, with :func:`refine_task`, when ``free``, the number of workers neither
     restarts nor those tasks occupy, is at least 1, and calls off a refinement of a set that
-    is no longer the best, which frees its core). It returns True when it did a step (it is called again at once) and
-    False when it has nothing to do now (it is called again after IDLE_POLL s, in case the best
-    set changed or a task ended).
+    is no longer the best, which frees its core). It returns True when it did a step (it is
+    called again at once) and False when it has nothing to do now (it is called again after
+    IDLE_POLL s, in case the best set changed or a task ended).
     ``urgent(seconds_left)``: called in this process at every poll of a parallel search with a
     deadline (before ``idle``), with the seconds left to it, for work that must be done before
     it (plan_part does its warm-ups at the first call); it returns True when nothing remains."""

@@ -18,8 +18,14 @@ from hertzfix.planners.api import PlanResult, contact_geometry
 from hertzfix.processes import ForkedCall, fork_available
 
 from .html import write_page
-from .render import (PLAN_HALVES, compose_plan, convergence_png, draw_plan_half, plan_scene,
-                     render_convergence)
+from .render import (
+    PLAN_HALVES,
+    compose_plan,
+    convergence_png,
+    draw_plan_half,
+    plan_scene,
+    render_convergence,
+)
 
 __all__ = ["write_plan", "PicturesAhead", "picture_inputs", "picture_key"]
 
