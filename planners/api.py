@@ -20,6 +20,7 @@ import numpy as np
 
 from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.formats import analysis_to_dict, grasp_to_dict
+from hertzfix.hertz.table import install_table, table_state
 from hertzfix.part import Part, load_part
 from hertzfix.preload import prepare_program
 from hertzfix.processes import ForkedCall, fork_available, machine_pace, machine_slowdown
@@ -205,8 +206,8 @@ def prepare_part(part, settings: PlanSettings, units: str = "mm", max_faces: int
     return part, problem, t_load, time.perf_counter() - t
 
 
-#: Seconds plan_part waits for the part prepared in a child process before it starts another
-#: warm-up (of ~0.7–1.1 s) that would delay the search if the child were about to end.
+#: Seconds plan_part waits for the part prepared in a child process before it starts cvxpy's
+#: warm-up (of ~0.2–1 s), which would delay the search if the child were about to end.
 PREPARE_GRACE = 0.3
 
 
@@ -219,6 +220,18 @@ def _mesh_file(path) -> bool:
         return Path(path).is_file() and not is_step(path)
     except (TypeError, OSError):
         return False
+
+
+def warm_tables() -> None:
+    """Compute, in this process, the tables the finish builds at its first use (~0.07 s): the
+    Hertz coefficients' spline (hertz.table; a part prepared in a child process brings the
+    child's back) and the subsurface stress table (hertzfix.subsurface). A parallel search does
+    it with cvxpy's warm-up, so that the final preload does not wait for them."""
+    from hertzfix.hertz.table import tabulated_beta1
+    from hertzfix.subsurface import load_table
+
+    tabulated_beta1(np.ones(1))
+    load_table()
 
 
 def _collect(entry):
@@ -268,22 +281,28 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                 else PRELOAD_IMPORT_RESERVE)
     timings = {}
     pace = None
-    # work that is never wasted first: the caller's (e.g. importing what draws the pictures),
-    # then cvxpy's import and the preload program for these contacts (~0.2 s, ~1 s when
-    # scipy.stats was imported already); the machine's pace (~10–20 ms: the time reserves
+    # work that is never wasted, as (step, seconds to wait for the child before it): the
+    # caller's (e.g. importing what draws the pictures, which the workers forked after it then
+    # have too), then cvxpy's import and the preload programs for these contacts (~0.2–0.3 s,
+    # ~1 s when scipy.stats was imported already; this process alone needs them), which waits
+    # PREPARE_GRACE for a child about to end; the machine's pace (~10–20 ms: the time reserves
     # follow it) is measured before them, or after the preparation in one process
-    warm_ups = [] if while_idle is None else [while_idle]
-    warm_ups.append(lambda: prepare_program(settings.contacts, 6, settings.total_force is not None))
+    warm_ups = [] if while_idle is None else [(while_idle, 0.0)]
+    warm_ups.append((lambda: (prepare_program(settings.contacts, 6,
+                                              settings.total_force is not None),
+                              warm_tables()), PREPARE_GRACE))
 
     def prepare():
         return prepare_part(part, settings, units=units, max_faces=max_faces,
                             largest_body=largest_body, progress=progress)
 
     def prepare_in_child():
-        """prepare() and the warnings it raised (issued again here: the caller sees them)."""
+        """prepare(), the warnings it raised (issued again here: the caller sees them) and the
+        Hertz table it built (installed here: hertz.table.install_table)."""
         with warnings.catch_warnings(record=True) as caught:
             out = prepare()
-        return out, [(str(w.message), w.category, w.filename, w.lineno) for w in caught]
+        return (out, [(str(w.message), w.category, w.filename, w.lineno) for w in caught],
+                table_state())
 
     prepared = None
     if (searches_in_parallel(settings) and not isinstance(part, Part) and _mesh_file(part)
@@ -294,14 +313,13 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         with ForkedCall(prepare_in_child, name="hertzfix-prepare") as child:
             t = time.perf_counter()
             pace = machine_pace()
-            grace = 0.0
-            while warm_ups and not child.ready(grace):
-                warm_ups.pop(0)()
-                grace = PREPARE_GRACE
+            while warm_ups and not child.ready(warm_ups[0][1]):
+                warm_ups.pop(0)[0]()
             timings["warm_up_while_preparing"] = time.perf_counter() - t
             got = child.result()
         if got is not None:
-            prepared, raised = got
+            prepared, raised, table = got
+            install_table(table)         # the workers forked next inherit it
             for message, category, filename, lineno in raised:
                 warnings.warn_explicit(message, category, filename, lineno)
     part, problem, timings["load"], timings["candidates"] = (
@@ -382,7 +400,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         ~1 s, which costs the search as much now as in its tail, where a warm-up left to the
         last free core would delay the end instead (True: nothing remains)."""
         while warm_ups:
-            warm_ups.pop(0)()
+            warm_ups.pop(0)[0]()
         return True
 
     plan = plan_search(problem, evaluator, rng,

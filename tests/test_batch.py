@@ -114,3 +114,32 @@ def test_fast_path_properties():
 def test_fast_path_refuses_misshapen_terms():
     with pytest.raises(InvalidInput, match="gradients must be"):
         StiffnessFactors.from_terms(np.zeros((3, 5)), np.zeros((3, 6, 6)), np.ones(3))
+
+
+def test_a_table_handed_over_from_another_process_is_the_one_built_here():
+    """hertz.table: the table a child process built and handed back (table_state) is installed
+    where none was built (install_table) and gives the same coefficients, bit for bit; one of
+    the wrong shape, or None, is ignored, and an installed table is not replaced."""
+    from hertzfix.hertz import table
+    from hertzfix.processes import ForkedCall
+
+    with ForkedCall(lambda: (table.tabulated_beta1(np.ones(1)), table.table_state())[1]) as c:
+        state = c.result()
+    ratios = np.geomspace(1.0, 1e5, 50)
+    saved = table.table_state()
+    try:
+        table._TABLE = None
+        table.install_table(None)
+        table.install_table((state[0][:10], state[1][:10]))
+        assert table.table_state() is None
+        table.install_table(state)
+        assert all(a is b for a, b in zip(table.table_state(), state, strict=True))
+        handed = table.tabulated_coefficients(ratios)
+        table.install_table((state[0].copy(), state[1] + 1.0))     # not replaced
+        assert table.table_state()[1] is state[1]
+        table._TABLE = None
+        built = table.tabulated_coefficients(ratios)
+    finally:
+        table._TABLE = saved
+    for a, b in zip(handed, built, strict=True):
+        np.testing.assert_array_equal(a, b)

@@ -251,8 +251,9 @@ def test_qp_resolve_equals_fresh_problem(grasp3d):
     qp.solve(G, f_max, f_max=f_max, f_min=1.0)  # first placement, then re-solve a new one
     again = qp.solve(G2, 0.5 * f_max2, f_max=f_max2, f_min=1.0)
     fresh = NearestEquilibriumQP(7, 6).solve(G2, 0.5 * f_max2, f_max=f_max2, f_min=1.0)
-    # both solves run Clarabel to gaps of 1e-10 on O(1) data: forces agree to ~1e-7 of f_max
-    np.testing.assert_allclose(again.forces, fresh.forces, atol=1e-6 * f_max2.max())
+    # the answer depends on the problem alone, not on what the QP solved before: bit for bit
+    # (canonicalized when built, a new Clarabel solver each solve: no warm start)
+    np.testing.assert_array_equal(again.forces, fresh.forces)
 
 
 # --------------------------------------------------------------------------- stiffest preload
@@ -430,7 +431,9 @@ def test_program_is_dpp_and_resolve_matches_fresh(grasp3d):
     prog.solve(G, c, M, f_max=f_max, hessian=Psi)
     again = prog.solve(G2, c2, M2, f_max=f2, hessian=P2)
     fresh = StiffestPreloadProgram(7, 6).solve(G2, c2, M2, f_max=f2, hessian=P2)
-    assert again.lambda_min == pytest.approx(fresh.lambda_min, rel=1e-7)  # solver accuracy
+    # bit for bit: the answer does not depend on what the program solved before
+    assert again.lambda_min == fresh.lambda_min
+    np.testing.assert_array_equal(again.forces, fresh.forces)
 
 
 def test_needs_bounds():

@@ -9,14 +9,13 @@ the exact solver is used. Accuracy (tests/test_batch.py): relative error below 1
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .ellipse import beta_coefficients, elliptic_parameters
 
-__all__ = ["RATIO_TABLE_MAX", "tabulated_coefficients", "tabulated_beta1"]
+__all__ = ["RATIO_TABLE_MAX", "tabulated_coefficients", "tabulated_beta1", "table_state",
+           "install_table"]
 
 #: Largest r_rel1/r_rel2 in the table (covers the eccentricities met in practice, e > 0.99999).
 RATIO_TABLE_MAX = 1e6
@@ -25,8 +24,33 @@ _NODES = 4096
 _FINE = 2**17
 
 
-@lru_cache(maxsize=1)
+_TABLE: tuple | None = None     # (grid (_FINE,), table (_FINE, 4)), built at the first use
+
+
 def _splines():
+    global _TABLE
+    if _TABLE is None:
+        _TABLE = _build()
+    return _TABLE
+
+
+def table_state():
+    """The table as built in this process ((grid, values) arrays), or None if it was not: for
+    a process that prepared a part to hand it back with it (:func:`install_table`)."""
+    return _TABLE
+
+
+def install_table(state) -> None:
+    """Use a table :func:`table_state` gave in another process of this same code (where none
+    was built here yet): the same arrays the build would give, without the ~0.05 s build."""
+    global _TABLE
+    if _TABLE is None and state is not None:
+        grid, values = state
+        if grid.shape == (_FINE,) and values.shape == (_FINE, 4):
+            _TABLE = (grid, values)
+
+
+def _build():
     s = np.linspace(0.0, np.log(RATIO_TABLE_MAX), _NODES)
     m, m1 = elliptic_parameters(np.exp(s))
     b1, b2, b3 = beta_coefficients(np.sqrt(m), m1)

@@ -17,7 +17,7 @@ from ..errors import InvalidInput
 from ..frames import as_gradients, inverse_scale_diagonal, length_scale, n_translation
 from ..tol import tol
 from .feasibility import raise_infeasible
-from .solver import clarabel_solve, import_cvxpy
+from .solver import clarabel_solve, compile_for_clarabel, import_cvxpy
 from .wrench import equilibrium_residual, force_bounds
 
 __all__ = ["NearestEquilibrium", "NearestEquilibriumQP", "nearest_equilibrium"]
@@ -83,7 +83,8 @@ class NearestEquilibriumQP:
             cons.append(cp.sum(self.f) <= self.total)
         self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.f - self.target)), cons)
         assert self.problem.is_dpp()
-        self._compiled = False
+        # canonicalized now: every solve, the first too, takes cvxpy's cached path
+        compile_for_clarabel(self.problem)
         self.build_time = time.perf_counter() - t0
 
     def solve(self, G, f_target, f_max=None, f_min=1.0, total=None, length=None,

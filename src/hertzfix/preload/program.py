@@ -40,8 +40,8 @@ from ..hertz.point import point_stiffness_of_force
 from ..stiffness import stiffness_matrix
 from ..tol import tol
 from .feasibility import raise_infeasible
-from .nearest import nearest_equilibrium
-from .solver import clarabel_solve, import_cvxpy
+from .nearest import _cached_qp, nearest_equilibrium
+from .solver import clarabel_solve, compile_for_clarabel, import_cvxpy
 from .wrench import equilibrium_residual, force_bounds
 
 __all__ = [
@@ -189,7 +189,8 @@ class StiffestPreloadProgram:
     (m, d),
     ``A`` (d², m) with columns ``vec((3/2) c_i^{2/3} f_ref^{1/3} g̃_i g̃_iᵀ)``, ``Psi`` (d², m)
     with columns ``vec(f_ref Ψ̃_i)``, ``K0`` (d, d) the linear springs' constant term, ``W``,
-    bounds and budget. ``problem.is_dpp()`` is true, so re-solves skip canonicalization.
+    bounds and budget. ``problem.is_dpp()`` is true: it is canonicalized once, when built, and
+    solves skip it.
     Not safe to share between threads.
 
     Parameters
@@ -230,6 +231,9 @@ class StiffestPreloadProgram:
         self.problem = cp.Problem(cp.Maximize(self.t), cons)
         if not self.problem.is_dpp():  # pragma: no cover - a programming error
             raise AssertionError("stiffest-preload program is not DPP")
+        # canonicalized now, so that every solve, the first too, takes cvxpy's cached path
+        # (the same arithmetic whichever solve comes first or which process built it)
+        compile_for_clarabel(self.problem)
         self.build_time = time.perf_counter() - t0
 
     # one conic solve with a fixed Ψ
@@ -385,8 +389,9 @@ def prepare_program(m: int, dim: int = 6, budget: bool = False) -> None:
     it cvxpy's import (~1 s when scipy.stats was imported before: see
     :func:`hertzfix.preload.solver.import_cvxpy`): ``hertzfix plan --jobs N`` does it while a
     child process prepares the part, or as the search starts, so that the final preload does not
-    wait for it."""
+    wait for it; and the nearest-equilibrium QP its solve starts from."""
     _cached_program(int(m), int(dim), bool(budget))
+    _cached_qp(int(m), int(dim), bool(budget), True)
 
 
 def stiffest_preload(G, c, W, f_max=None, f_min=1.0, total=None, hessian=None, law="hertz",

@@ -9,7 +9,8 @@ import warnings
 
 from ..errors import SolverFailed
 
-__all__ = ["CLARABEL_SETTINGS", "CLARABEL_RETRY", "clarabel_solve", "import_cvxpy"]
+__all__ = ["CLARABEL_SETTINGS", "CLARABEL_RETRY", "clarabel_solve", "compile_for_clarabel",
+           "import_cvxpy"]
 
 #: Clarabel settings of the first attempt. The default gaps (1e-8) leave forces accurate to only
 #: ~1e-6 of the scale on these small, O(1)-scaled problems; 1e-10 costs one or two iterations.
@@ -66,8 +67,27 @@ class _DeferredStats(types.ModuleType):
         return getattr(_real_stats(), name)
 
 
+def compile_for_clarabel(prob) -> None:
+    """Canonicalize a DPP cvxpy problem for Clarabel now (cvxpy caches the map from its
+    Parameters to the solver's data on the problem: its first solve then skips the ~0.05 s this
+    takes for the preload programs). Parameters without a value get a placeholder of their
+    declared kind (identity if PSD, ones if nonneg, else zeros): the canonical form does not
+    depend on the values, which every solve sets. No solve is done."""
+    import numpy as np
+
+    cp = import_cvxpy()
+    for p in prob.parameters():
+        if p.value is None:
+            p.value = (np.eye(p.shape[0]) if p.attributes.get("PSD")
+                       else np.ones(p.shape) if p.attributes.get("nonneg")
+                       else np.zeros(p.shape))
+    prob.get_problem_data(solver=cp.CLARABEL)
+
+
 def clarabel_solve(prob, what: str):
-    """Solve a cvxpy problem with Clarabel: CLARABEL_SETTINGS, then once CLARABEL_RETRY.
+    """Solve a cvxpy problem with Clarabel: CLARABEL_SETTINGS, then once CLARABEL_RETRY; each
+    time with a new solver (no warm start), so the answer depends on the problem alone, not on
+    what this process solved before.
 
     The retry (more iterations, more equilibration, the standard gaps) follows a failure or an
     inaccurate ("almost solved") result; an inaccurate status that survives it is left to the
@@ -95,9 +115,13 @@ def clarabel_solve(prob, what: str):
     last = None
     for k, opts in enumerate(attempts):
         try:
-            with warnings.catch_warnings():   # cvxpy's generic "may be inaccurate" warning:
-                warnings.simplefilter("ignore", UserWarning)   # the callers report it with
-                prob.solve(solver=cp.CLARABEL, **opts)         # the duality gap instead
+            # cvxpy's generic "may be inaccurate" warning is ignored: the callers report the
+            # duality gap instead. warm_start=False: a new Clarabel solver each time (cvxpy's
+            # default updates the last one's, whose answer then depends, at ~1e-10, on what
+            # it solved before)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=cp.CLARABEL, warm_start=False, **opts)
         except cp.SolverError as exc:
             last = str(exc)
             continue
