@@ -233,8 +233,9 @@ def test_work_ahead_while_a_core_is_free_gives_the_serial_plan(monkeypatch, tmp_
     a, b = serial.finished.grasp, ahead.finished.grasp
     np.testing.assert_array_equal(a.points, b.points)
     np.testing.assert_array_equal(finishes[0], b.points)
-    np.testing.assert_allclose(a.forces, b.forces, rtol=1e-7)
-    assert ahead.quality == pytest.approx(serial.quality, rel=1e-9)
+    # bit for bit: the preload program's answer does not depend on what was solved before
+    np.testing.assert_array_equal(a.forces, b.forces)
+    assert ahead.quality == serial.quality
     assert ahead.verification["passed"] == serial.verification["passed"]
 
 
@@ -276,8 +277,9 @@ def test_a_running_restarts_best_is_refined_and_solved_before_it_ends(monkeypatc
     assert ahead.restarts == serial.restarts
     a, b = serial.finished.grasp, ahead.finished.grasp
     np.testing.assert_array_equal(a.points, b.points)
-    np.testing.assert_allclose(a.forces, b.forces, rtol=1e-7)
-    assert ahead.quality == pytest.approx(serial.quality, rel=1e-9)
+    # bit for bit: the preload program's answer does not depend on what was solved before
+    np.testing.assert_array_equal(a.forces, b.forces)
+    assert ahead.quality == serial.quality
 
 
 def test_the_board_keeps_each_running_restarts_last_best():
@@ -401,7 +403,7 @@ def test_a_part_prepared_in_a_child_gives_the_serial_plan_and_warms_up_here():
     assert two.problem.part.sha256 == serial.problem.part.sha256
     assert two.restarts == serial.restarts
     np.testing.assert_array_equal(two.finished.grasp.points, serial.finished.grasp.points)
-    assert two.quality == pytest.approx(serial.quality, rel=1e-9)
+    assert two.quality == serial.quality
 
 
 def test_a_part_that_fails_to_prepare_in_the_child_raises_the_serial_error(tmp_path):
