@@ -266,7 +266,10 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     (rows (m,) of the problem's candidates) while the last restarts still run (the CLI draws
     plan.png, which it keeps if the plan's picture turns out the same), one step per call, as
     :func:`planners.parallel.run_restarts`' ``idle``; not called with load cases (they change
-    the finished plan) or when the search runs in one process.
+    the finished plan) or when the search runs in one process. ``ahead.convergence(problem,
+    curves, submit, free)``, if it has it: called once no restart runs and a set's refinement
+    is done, with the trace's curves (Trace.curves()) as the plan will have them if that set
+    is the best (the CLI draws convergence.png from them on a free worker).
     Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
@@ -287,10 +290,12 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     # ~1 s when scipy.stats was imported already; this process alone needs them), which waits
     # PREPARE_GRACE for a child about to end; the machine's pace (~10–20 ms: the time reserves
     # follow it) is measured before them, or after the preparation in one process
+    def warm_preload():
+        prepare_program(settings.contacts, 6, settings.total_force is not None)
+        warm_tables()
+
     warm_ups = [] if while_idle is None else [(while_idle, 0.0)]
-    warm_ups.append((lambda: (prepare_program(settings.contacts, 6,
-                                              settings.total_force is not None),
-                              warm_tables()), PREPARE_GRACE))
+    warm_ups.append((warm_preload, PREPARE_GRACE))
 
     def prepare():
         return prepare_part(part, settings, units=units, max_faces=max_faces,

@@ -27,7 +27,8 @@ from .render import (
     render_convergence,
 )
 
-__all__ = ["write_plan", "PicturesAhead", "picture_inputs", "picture_key"]
+__all__ = ["write_plan", "PicturesAhead", "picture_inputs", "picture_key", "convergence_inputs",
+           "convergence_key"]
 
 
 def _load_subtitle(result: PlanResult) -> str:
@@ -90,6 +91,11 @@ def convergence_inputs(problem, curves) -> dict:
                 else "λ_min of K̄")
 
 
+def convergence_key(inputs: dict) -> str:
+    """:func:`picture_key` of convergence.png's :func:`convergence_inputs`."""
+    return picture_key(inputs["traces"] | {"title": inputs["title"], "ylabel": inputs["ylabel"]})
+
+
 def _convergence_task(inputs):
     """convergence.png's bytes in a worker (:func:`render.convergence_png`)."""
     return convergence_png(inputs["traces"], title=inputs["title"], ylabel=inputs["ylabel"])
@@ -116,8 +122,7 @@ class PicturesAhead:
         this process goes on; :func:`write_plan` uses the bytes when its picture has the same
         key. True: a task was handed out."""
         inputs = convergence_inputs(problem, curves)
-        key = picture_key(inputs["traces"] | {"title": inputs["title"],
-                                              "ylabel": inputs["ylabel"]})
+        key = convergence_key(inputs)
         if free < 1 or key in self.curves_png:
             return False
         self.curves_png[key] = submit(_convergence_task, inputs)
@@ -196,8 +201,7 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
         return True
 
     if curves and ahead is not None:    # drawn on a worker once the search was over
-        drawn = ahead.curves_png.get(picture_key(
-            curves | {"title": labels["title"], "ylabel": labels["ylabel"]}))
+        drawn = ahead.curves_png.get(convergence_key(labels))
         try:
             got = None if drawn is None else drawn.result()
         except Exception:       # noqa: BLE001 - drawn again below, raising as serially
