@@ -378,9 +378,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                 # this set is the best (as the final stage merges it), for the caller's
                 # convergence picture
                 merged = Trace(t0=trace.t0)
-                merged.events = sorted(trace.events, key=lambda e: e[0])
-                merged.events.extend(entry["trace"].events)
-                merged.events.sort(key=lambda e: e[0])
+                merged.events = sorted(trace.events + entry["trace"].events, key=lambda e: e[0])
                 ahead.convergence(problem, merged.curves(), submit, free)
             return True
         if "finished" not in entry:

@@ -192,11 +192,11 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
     curves_child = None     # draws convergence.png
     png = None
     forked = jobs >= 2 and fork_available()
-    curves = result.trace.curves() if render else {}
-    labels = convergence_inputs(p, curves)
+    labels = convergence_inputs(p, result.trace.curves() if render else {})
+    curves = bool(labels["traces"])     # convergence.png still to draw
 
     def convergence():
-        render_convergence(out / "convergence.png", curves, title=labels["title"],
+        render_convergence(out / "convergence.png", labels["traces"], title=labels["title"],
                            ylabel=labels["ylabel"])
         return True
 
@@ -208,7 +208,7 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
             got = None
         if got is not None:
             write_bytes_atomic(out / "convergence.png", got)
-            curves = {}
+            curves = False
 
     try:
         if render:

@@ -83,7 +83,7 @@ class NearestEquilibriumQP:
             cons.append(cp.sum(self.f) <= self.total)
         self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.f - self.target)), cons)
         assert self.problem.is_dpp()
-        # canonicalized now: every solve, the first too, takes cvxpy's cached path
+        # canonicalized now, where the QP is built, rather than at its first solve
         compile_for_clarabel(self.problem)
         self.build_time = time.perf_counter() - t0
 

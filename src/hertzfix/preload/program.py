@@ -231,8 +231,8 @@ class StiffestPreloadProgram:
         self.problem = cp.Problem(cp.Maximize(self.t), cons)
         if not self.problem.is_dpp():  # pragma: no cover - a programming error
             raise AssertionError("stiffest-preload program is not DPP")
-        # canonicalized now, so that every solve, the first too, takes cvxpy's cached path
-        # (the same arithmetic whichever solve comes first or which process built it)
+        # canonicalized now (~0.05 s), where the program is built (a warm-up in hertzfix plan
+        # --jobs N), rather than at its first solve
         compile_for_clarabel(self.problem)
         self.build_time = time.perf_counter() - t0
 
@@ -389,7 +389,7 @@ def prepare_program(m: int, dim: int = 6, budget: bool = False) -> None:
     it cvxpy's import (~1 s when scipy.stats was imported before: see
     :func:`hertzfix.preload.solver.import_cvxpy`): ``hertzfix plan --jobs N`` does it while a
     child process prepares the part, or as the search starts, so that the final preload does not
-    wait for it; and the nearest-equilibrium QP its solve starts from."""
+    wait for it. The nearest-equilibrium QP its solve starts from is built too."""
     _cached_program(int(m), int(dim), bool(budget))
     _cached_qp(int(m), int(dim), bool(budget), True)
 
