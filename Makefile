@@ -30,7 +30,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/report.py --update-readme
 
 fuzz: $(STAMP)
-	HERTZFIX_FUZZ_EXAMPLES=$${HERTZFIX_FUZZ_EXAMPLES:-3000} $(BIN)/python -m pytest tests/test_fuzz.py -p no:warnings
+	HERTZFIX_FUZZ_EXAMPLES=$${HERTZFIX_FUZZ_EXAMPLES:-3000} $(BIN)/python -m pytest tests/test_fuzz.py tests/test_fuzz_inputs.py -p no:warnings
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info
