@@ -1,19 +1,111 @@
-"""Output files written atomically, and the check of an output folder.
+"""Output files written atomically, the one strict JSON writer, and the check of an output folder.
 
 Every file hertzfix writes goes through :func:`write_bytes_atomic` (a temporary file in the same
-folder, fsync, rename), so an interrupted run never leaves a partial file behind.
+folder, fsync, rename), so an interrupted run never leaves a partial file behind. Every JSON text
+hertzfix writes — files, stdout, the data inside a page — is made by :func:`dumps_strict`, which
+refuses NaN and infinities and names where one is: JSON has no such numbers, and one in a result
+is a bug. A quantity that legitimately has no finite value (the distance to the nearest sharp edge
+of a part that has none) is made ``None`` where it is produced, with :func:`finite_or_none`, and
+its meaning is documented in docs/formats.md; the writer never turns infinities into null itself.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
 
 from .errors import InvalidInput
 
-__all__ = ["write_bytes_atomic", "write_json_atomic", "check_output_folder"]
+__all__ = ["write_bytes_atomic", "write_json_atomic", "dumps_strict", "finite_or_none",
+           "non_finite_path", "NonFiniteOutput", "check_output_folder"]
+
+
+class NonFiniteOutput(ValueError):
+    """A NaN or an infinity reached a JSON writer (a bug: see :func:`dumps_strict`)."""
+
+
+def finite_or_none(x) -> float | None:
+    """``float(x)``, or None where ``x`` is None, NaN or infinite.
+
+    For a quantity whose missing finite value has a documented meaning (docs/formats.md), at the
+    place where the output field is made, e.g. the distance (m) to the nearest sharp edge: None
+    on a part that has no sharp edge.
+
+    Parameters
+    ----------
+    x : float, numpy scalar or None
+
+    Returns
+    -------
+    float or None
+    """
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def non_finite_path(obj, where: str = "") -> tuple[str, float] | None:
+    """Where the first NaN or infinity in a JSON-like object is: (key path, value), or None.
+
+    The path reads like ``verification.contacts[0].edge_distance_m``. Numpy scalars and arrays
+    are looked into too (they are not JSON, but a message naming the field helps more).
+    """
+    if isinstance(obj, float) or (hasattr(obj, "dtype") and getattr(obj, "ndim", 1) == 0):
+        try:
+            x = float(obj)
+        except (TypeError, ValueError):
+            return None
+        return None if math.isfinite(x) else (where or "(the value)", x)
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            hit = non_finite_path(v, f"{where}.{k}" if where else str(k))
+            if hit is not None:
+                return hit
+    elif isinstance(obj, (list, tuple)) or hasattr(obj, "tolist"):
+        items = obj.tolist() if hasattr(obj, "tolist") else obj
+        if isinstance(items, list):
+            for i, v in enumerate(items):
+                hit = non_finite_path(v, f"{where}[{i}]")
+                if hit is not None:
+                    return hit
+    return None
+
+
+def dumps_strict(obj, *, what: str = "JSON output", indent: int | None = 2, **kwargs) -> str:
+    """JSON text of ``obj`` with NaN and infinities refused: the one JSON writer of hertzfix.
+
+    Parameters
+    ----------
+    obj : object
+        Anything :func:`json.dumps` takes.
+    what : str
+        How the message names the output (a file name, "stdout").
+    indent : int or None
+        As :func:`json.dumps` (default 2; None: one line).
+    **kwargs
+        Passed to :func:`json.dumps` (``separators``, ``sort_keys``); ``allow_nan`` is always
+        False.
+
+    Raises
+    ------
+    NonFiniteOutput
+        (a ValueError) naming the first non-finite value's key path, e.g. ``plan.json:
+        verification.worst.edge_distance_m is inf``.
+    """
+    kwargs.pop("allow_nan", None)
+    try:
+        return json.dumps(obj, indent=indent, allow_nan=False, **kwargs)
+    except ValueError as exc:
+        hit = non_finite_path(obj)
+        if hit is None:
+            raise
+        raise NonFiniteOutput(f"{what}: {hit[0]} is {hit[1]}; JSON has no NaN or infinities "
+                              "(a value without a finite value must be made null where it is "
+                              "produced)") from exc
 
 
 def write_bytes_atomic(path, data: bytes) -> None:
@@ -58,10 +150,11 @@ def write_json_atomic(path, obj) -> None:
     path : str or Path
         The file to write.
     obj : object
-        Anything :func:`json.dumps` takes. NaN and infinities are refused (``ValueError``): a
+        Anything :func:`json.dumps` takes. NaN and infinities are refused
+        (:class:`NonFiniteOutput`, a ``ValueError`` naming the field; :func:`dumps_strict`): a
         result with NaN in it is a bug, and JSON has no such numbers.
     """
-    text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
+    text = dumps_strict(obj, what=Path(path).name) + "\n"
     write_bytes_atomic(path, text.encode("utf-8"))
 
 

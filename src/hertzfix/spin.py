@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Unresisted", "unresisted_motions", "nearly_unresisted", "screw_axis", "NULL_REL",
-           "NEAR_ANGLE"]
+__all__ = ["Unresisted", "unresisted_motions", "nearly_unresisted", "screw_axis", "common_centre",
+           "normal_lines_centre", "NULL_REL", "NEAR_ANGLE"]
 
 #: Singular value of the candidates' scaled wrench matrix, relative to the largest, below which
 #: a twist counts as unresisted: recognized surfaces give normals exact to ~1e-12, so 1e-7 is
@@ -39,18 +39,24 @@ CURVATURE_REL: float = 1e-6
 @dataclass(frozen=True)
 class Unresisted:
     """An unresisted twist: ``twist`` (6,) unit (v m/s-like, ω rad), and its screw axis:
-    ``point`` (3,) m on the axis, ``direction`` (3,) unit, ``pitch`` m/rad (inf: translation)."""
+    ``point`` (3,) m on the axis, ``direction`` (3,) unit, ``pitch`` m/rad (inf: translation).
+    ``every_axis``: the rotations about every axis through ``point`` are unresisted (a sphere
+    about its centre); ``twist`` and ``direction`` are then one of them."""
 
     twist: np.ndarray
     point: np.ndarray
     direction: np.ndarray
     pitch: float
+    every_axis: bool = False
 
     def describe(self, unit: float = 1e-3, unit_name: str = "mm") -> str:
         d = (np.round(self.direction, 4) + 0.0).tolist()      # + 0.0: no "-0.0"
         if not np.isfinite(self.pitch):
             return f"translation along {d}"
         p = (np.round(self.point / unit, 4) + 0.0).tolist()
+        if self.every_axis:
+            return (f"free rotations about every axis through the centre {p} {unit_name} "
+                    f"(rotation about the axis through {p} {unit_name} along any direction)")
         kind = "rotation" if abs(self.pitch) < 1e-9 else f"screw (pitch {self.pitch / unit:.4g} " \
                                                           f"{unit_name}/rad)"
         return f"{kind} about the axis through {p} {unit_name} along {d}"
@@ -70,6 +76,79 @@ def screw_axis(twist: np.ndarray, origin) -> tuple[np.ndarray, np.ndarray, float
             float(w @ v) / ww)
 
 
+def common_centre(twists, origin, rel: float = 1e-6) -> np.ndarray | None:
+    """The point every axis of ``twists`` passes through, when they are the rotations about
+    every axis through one point (a sphere's centre), else None.
+
+    Twists (v, ω) about ``origin`` are pure rotations about axes through c exactly when
+    v = (c − origin) × ω for each (docs/theory.md §2); with three independent ω they span every
+    rotation about c. c is solved by least squares from −[ω]× (c − origin) = v.
+
+    Parameters
+    ----------
+    twists : (k, 6) float   (v, ω) about ``origin`` (any scale).
+    origin : (3,) float, m
+    rel : float             largest residual ‖v − (c − origin) × ω‖ relative to
+                            ‖v‖ + ‖c − origin‖ ‖ω‖ (Frobenius norms over the k twists):
+                            recognized spheres give ~1e-12; a null space found at NULL_REL
+                            (1e-7) is exact to about that, so 1e-6 is above its noise.
+
+    Returns
+    -------
+    (3,) float, m, or None (fewer than three independent rotations, or no common point).
+    """
+    T = np.asarray(twists, float).reshape(-1, 6)
+    if len(T) != 3:
+        return None
+    v, w = T[:, :3], T[:, 3:]
+    sw = np.linalg.svd(w, compute_uv=False)
+    if sw[-1] <= 1e-6 * sw[0]:                        # the ω do not span every direction
+        return None
+    A = np.concatenate([_cross_matrix(-wj) for wj in w])      # (9, 3): v_j = −ω_j × c
+    b = v.reshape(-1)
+    c, *_ = np.linalg.lstsq(A, b, rcond=None)
+    resid = float(np.linalg.norm(A @ c - b))
+    if resid > rel * (float(np.linalg.norm(v)) + float(np.linalg.norm(c) * np.linalg.norm(w))
+                      + 1e-300):
+        return None
+    return np.asarray(origin, float) + c
+
+
+def normal_lines_centre(points, normals) -> np.ndarray | None:
+    """The point nearest to every normal line (x_i, n_i) in least squares, or None when the
+    normals do not spread over every direction (a rim, a band: their lines need not meet).
+
+    c minimizes Σ ‖(I − n_i n_iᵀ)(c − x_i)‖²: (Σ P_i) c = Σ P_i x_i with P_i = I − n_i n_iᵀ.
+    On a sphere every normal line passes through its centre.
+
+    Parameters
+    ----------
+    points : (n, 3) float, m
+    normals : (n, 3) float, unit
+
+    Returns
+    -------
+    (3,) float, m (in the points' frame), or None.
+    """
+    x = np.asarray(points, float)
+    n = np.asarray(normals, float)
+    if len(n) == 0:
+        return None
+    nn = n[:, :, None] * n[:, None, :]                                # (n, 3, 3)
+    # the normals' spread: Σ n nᵀ / n has trace 1; its smallest eigenvalue is the mean sin² of
+    # the normals' angle to the plane they come closest to: a band or a rim gives ~0 (a facet
+    # tilt of 2° gives 1e-3), a sphere's cap of half-angle 30° gives 0.06
+    if np.linalg.eigvalsh(nn.mean(axis=0))[0] < 1e-2:
+        return None
+    P = np.eye(3)[None, :, :] - nn
+    return np.linalg.solve(P.sum(axis=0), np.einsum("nij,nj->i", P, x))
+
+
+def _cross_matrix(w) -> np.ndarray:
+    """(3, 3) [w]×: [w]× x = w × x."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
 def unresisted_motions(points, normals, origin, length, hessians=None) -> list[Unresisted]:
     """Twists that no candidate contact resists (see the module docstring).
 
@@ -84,7 +163,9 @@ def unresisted_motions(points, normals, origin, length, hessians=None) -> list[U
 
     Returns
     -------
-    list of Unresisted (empty: every motion can be resisted by some contacts).
+    list of Unresisted (empty: every motion can be resisted by some contacts). A sphere gives
+    one, ``every_axis`` True, at its centre (:func:`common_centre`): its three rotations are
+    one motion to name, not three axes.
     """
     x = np.asarray(points, float) - np.asarray(origin, float)
     n = np.asarray(normals, float)
@@ -96,6 +177,23 @@ def unresisted_motions(points, normals, origin, length, hessians=None) -> list[U
     B = vt[sv <= NULL_REL * sv[0]]                        # (k, 6) null basis, scaled twists
     if len(B) == 0:
         return []
+    H = None if hessians is None else np.asarray(hessians, float)
+
+    def curvature_resists(t):
+        if H is None:
+            return False
+        q = np.einsum("i,nij,j->n", t, H, t)
+        norm = np.linalg.norm(H.reshape(len(H), -1), axis=1)
+        return bool(np.any(np.abs(q) > CURVATURE_REL * np.maximum(norm, 1e-300) * (t @ t)))
+
+    # a sphere: the rotations about every axis through its centre (one motion to name)
+    unscaled = B.copy()
+    unscaled[:, 3:] /= length
+    centre = common_centre(unscaled, origin)
+    if centre is not None and not any(curvature_resists(t) for t in unscaled):
+        t = unscaled[0] / np.linalg.norm(unscaled[0])
+        _, direction, _ = screw_axis(t, origin)
+        return [Unresisted(t, centre, direction, 0.0, every_axis=True)]
     # name pure motions: the translations in the null space (ω = 0), then what is orthogonal
     # to them (for a cylinder: the slide along the axis and the spin about it)
     _, s_w, vt_w = np.linalg.svd(B[:, 3:].T, full_matrices=True)   # (3, k)
@@ -113,12 +211,8 @@ def unresisted_motions(points, normals, origin, length, hessians=None) -> list[U
         t = t.copy()
         t[3:] /= length                                   # back to (v, ω)
         t /= np.linalg.norm(t)
-        if hessians is not None:
-            H = np.asarray(hessians, float)
-            q = np.einsum("i,nij,j->n", t, H, t)
-            norm = np.linalg.norm(H.reshape(len(H), -1), axis=1)
-            if np.any(np.abs(q) > CURVATURE_REL * np.maximum(norm, 1e-300) * (t @ t)):
-                continue
+        if curvature_resists(t):
+            continue
         point, direction, pitch = screw_axis(t, origin)
         out.append(Unresisted(t, point, direction, pitch))
     return out
@@ -146,7 +240,9 @@ def nearly_unresisted(points, normals, origin, length,
     Returns
     -------
     (Unresisted, largest deviation in rad), or None when some candidate resists every motion
-    by more than its ``angle``.
+    by more than its ``angle``. When the twist is a rotation and the rotations about the two
+    axes through the same point perpendicular to it are within ``angle`` too (a faceted
+    sphere), it has ``every_axis`` set and the deviation is the largest of the three.
     """
     x = np.asarray(points, float) - np.asarray(origin, float)
     n = np.asarray(normals, float)
@@ -171,6 +267,20 @@ def nearly_unresisted(points, normals, origin, length,
         r[:3] -= (float(t[3:] @ t[:3]) / w2) * t[3:]
         return r / np.linalg.norm(r)
 
+    # a sphere first: every normal line within its angle of one centre c leaves every rotation
+    # about c within it (n = cos θ r̂ + sin θ e with r = x − c, and the velocity ω × r ⟂ r, so
+    # |n · u| <= sin θ)
+    centre = normal_lines_centre(x, n)
+    if centre is not None:
+        r = x - centre
+        sin = np.linalg.norm(np.cross(r, n), axis=1) / np.maximum(np.linalg.norm(r, axis=1),
+                                                                  1e-300)
+        if np.all(sin <= tol):
+            c = centre + np.asarray(origin, float)
+            z = np.array([0.0, 0.0, 1.0])
+            twist = np.concatenate([np.cross(centre, z), z])
+            return (Unresisted(twist / np.linalg.norm(twist), c, z, 0.0, every_axis=True),
+                    float(np.arcsin(min(float(sin.max()), 1.0))))
     w = np.full(len(n), 1.0 / len(n))
     tried = []
     for _ in range(8):

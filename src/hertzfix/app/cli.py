@@ -156,7 +156,7 @@ def format_loads(results, locating) -> str:
 
 
 def cmd_analyze(args) -> int:
-    from hertzfix.files import write_json_atomic
+    from hertzfix.files import dumps_strict, write_json_atomic
     from hertzfix.formats import analysis_to_dict, load_grasp
     from hertzfix.grasp import analyze
 
@@ -200,7 +200,7 @@ def cmd_analyze(args) -> int:
     locating = locating_report(grasp, analysis, points)
     out["locating"] = locating_to_dict(locating)
     if args.json == "-":
-        sys.stdout.write(json.dumps(out, indent=2, allow_nan=False) + "\n")
+        sys.stdout.write(dumps_strict(out, what="stdout") + "\n")
     else:
         print(format_summary(grasp, analysis, preload_note))
         print()
@@ -438,7 +438,7 @@ def format_faces(part) -> str:
 
 def cmd_faces(args) -> int:
     """[issue 13] ``hertzfix faces part.step``: list the B-rep faces (optionally as JSON)."""
-    from hertzfix.files import write_json_atomic
+    from hertzfix.files import dumps_strict, write_json_atomic
 
     part = _load_step_part(args)
     if args.json:
@@ -453,7 +453,7 @@ def cmd_faces(args) -> int:
                            else np.asarray(r.axis_direction).tolist()}
                           for r in part.geometry.regions()]}
         if args.json == "-":
-            sys.stdout.write(json.dumps(data, indent=2) + "\n")
+            sys.stdout.write(dumps_strict(data, what="stdout") + "\n")
             return 0
         write_json_atomic(args.json, data)
     print(format_faces(part))
@@ -578,7 +578,9 @@ def _verification_lines(ver):
              + (f", standoff {standoff * 1e6:+.3g} µm" if standoff is not None else "")
              + f", normal change {w['normal_change_deg']:.3g}°, "
              + (f"curvature change {curv * 100:.3g} %, " if curv is not None else "")
-             + f"edge distance {w['edge_distance_m'] * 1e3:.4g} mm, a/r {w['a_over_r']:.3g}"]
+             + ("no sharp edge" if w["edge_distance_m"] is None     # null: the part has none
+                else f"edge distance {w['edge_distance_m'] * 1e3:.4g} mm")
+             + f", a/r {w['a_over_r']:.3g}"]
     surfaces = [c["surface"] for c in ver["contacts"]]
     lines.append("  contacts on: " + ", ".join(f"{surfaces.count(k)} {k}"
                                              for k in dict.fromkeys(surfaces)))

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from hertzfix.errors import HertzfixError, InvalidInput
-from hertzfix.files import write_bytes_atomic
+from hertzfix.files import dumps_strict, write_bytes_atomic
 from hertzfix.surface import tangent_basis
 
 from .render import display_mesh
@@ -331,6 +331,8 @@ def _contacts(plan) -> list[dict]:
             "law": a.get("law") if isinstance(a.get("law"), str) else None,
             "clearance": _num(v.get("clearance_m")),
             "edge_distance": _num(v.get("edge_distance_m")),
+            # null in plan.json: no sharp edge to measure to (docs/formats.md)
+            "no_sharp_edge": "edge_distance_m" in v and v["edge_distance_m"] is None,
             "verified": v.get("passed") if isinstance(v.get("passed"), bool) else None,
             "failed": [str(x) for x in v.get("failed", []) or []],
         })
@@ -374,6 +376,8 @@ def _hover(i, c) -> str:
     checks = [f"{label} {x * 1e3:.3g} mm" for label, x in
               (("clearance", c["clearance"]), ("edge distance", c["edge_distance"]))
               if x is not None]
+    if c.get("no_sharp_edge"):
+        checks.append("no sharp edge")
     if c["verified"] is not None:
         checks.append("checks passed" if c["verified"] else
                       "FAILED " + (", ".join(c["failed"]) or "checks"))
@@ -630,7 +634,8 @@ def _plotly_js() -> str:
 
 def _script_json(obj) -> str:
     """JSON safe inside a <script> element (no '</' sequence can close it)."""
-    return json.dumps(obj, allow_nan=False, separators=(",", ":")).replace("</", "<\\/")
+    return dumps_strict(obj, what="plan page", indent=None,
+                        separators=(",", ":")).replace("</", "<\\/")
 
 
 def build_page(plan: dict, mesh=None, *, max_faces: int = MAX_DISPLAY_FACES,

@@ -32,7 +32,6 @@ import csv
 import hashlib
 import io
 import json
-import math
 import multiprocessing as mp
 import operator
 import os
@@ -247,7 +246,9 @@ class _Summary:
         recs = [self.records[k] for k in sorted(self.records)]
         counts = {s: sum(r.status == s for r in recs) for s in ("ok", "skipped", "failed")}
         data = dict(self.head, finished=len(recs), complete=len(recs) == self.head["total"],
-                    counts=counts, parts=[_json_safe(r.to_dict()) for r in recs])
+                    counts=counts, parts=[r.to_dict() for r in recs])
+        # strict (files.dumps_strict) and first: a NaN or an infinity in a record is a bug that
+        # raises here, naming the field, before it could reach summary.csv as "inf"
         write_json_atomic(self.out / "summary.json", data)
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -257,10 +258,6 @@ class _Summary:
             d["warnings"] = " | ".join(r.warnings)
             w.writerow(["" if d[f] is None else d[f] for f in FIELDS])
         write_bytes_atomic(self.out / "summary.csv", buf.getvalue().encode("utf-8"))
-
-
-def _json_safe(d: dict) -> dict:
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
 
 
 def _default_workers() -> int:
