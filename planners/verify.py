@@ -94,7 +94,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     # clearance: the tip on the recognized surface, at the contact and along the approach
     q = surface_points(part, points)
     centres = q - s.tip_radius * normals
-    clearance = tip_clearance(part, centres, s.tip_radius)
+    clearance = tip_clearance(part, centres, s.tip_radius, face)
     standoff = tip_standoff(part, q, centres, s.tip_radius)
     cands = Candidates(points=points, normals=normals, k1=k_old[:, 0], k2=k_old[:, 1],
                        d1=g.part_directions[:, 0], d2=g.part_directions[:, 1], face=face,

@@ -192,6 +192,7 @@ class BrepGeometry:
         self._tol = 1e-7 * diag_model          # model units: projection / classification
         self.edges, self._face_edges = self._build_edges(diag_model)
         self._regions: list[RegionInfo] | None = None
+        self._boundary = None                  # compound of the faces (signed_distance)
         # set by hertzfix.step.load_step: the unit used, the file's declared units, which solid
         self.file_unit: str | None = None
         self.declared_units: tuple = ()
@@ -507,6 +508,44 @@ class BrepGeometry:
             if r.surface == "plane" and abs(abs(float(r.normal @ axis[1])) - 1) > angle_tol:
                 return None
         return axis
+
+    def signed_distance(self, points) -> np.ndarray:
+        """Exact signed distance (m) from points (n, 3) m to the solid's boundary: positive
+        outside, negative inside (``BRepExtrema_DistShapeShape`` from a vertex at each point to
+        the compound of the solid's faces, the side from ``BRepClass3d_SolidClassifier``).
+        Exact to the faces' own surfaces, not to the tessellation (~0.04–0.7 ms a point on
+        3–51 faces). NaN where Open CASCADE finds no distance."""
+        from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+        from OCP.BRepClass3d import BRepClass3d_SolidClassifier
+        from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+        from OCP.gp import gp_Pnt
+        from OCP.TopAbs import TopAbs_IN
+
+        P = np.asarray(points, dtype=float).reshape(-1, 3) / self.scale
+        out = np.empty(len(P))
+        if len(P) == 0:
+            return out
+        if self._boundary is None:
+            from OCP.BRep import BRep_Builder
+            from OCP.TopoDS import TopoDS_Compound
+
+            builder, comp = BRep_Builder(), TopoDS_Compound()
+            builder.MakeCompound(comp)
+            for f in self.faces:
+                builder.Add(comp, f)
+            self._boundary = comp
+        dss = BRepExtrema_DistShapeShape()
+        dss.LoadS2(self._boundary)
+        cls = BRepClass3d_SolidClassifier(self.solid)
+        for i, p in enumerate(P):
+            pnt = gp_Pnt(*map(float, p))
+            dss.LoadS1(BRepBuilderAPI_MakeVertex(pnt).Vertex())
+            if not dss.Perform() or not dss.IsDone():
+                out[i] = np.nan
+                continue
+            cls.Perform(pnt, self._tol)
+            out[i] = -dss.Value() if cls.State() == TopAbs_IN else dss.Value()
+        return out * self.scale
 
     def mass_properties(self, density: float) -> tuple[float, np.ndarray, np.ndarray]:
         """Mass (kg), centre of mass (3,) m and inertia (3, 3) kg m² about it, from the B-rep's

@@ -13,10 +13,12 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
+import trimesh
 
 from .errors import InvalidInput
 from .mesh.distance import closest_points
 from .part import part_geometry
+from .tol import tol
 
 if TYPE_CHECKING:
     from .part import Candidates, Part
@@ -83,7 +85,11 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
     # point on a facet lies up to the facet's chord error off the surface)
     q = surface_points(part, p)
     centres = (q[:, None, :] + (r + s)[None, :, None] * out[:, None, :]).reshape(-1, 3)
-    margin = tip_clearance(part, centres, r).reshape(n, len(s))
+    # the tip touches the part at its contact only: the first station (s = 0) is the touching
+    # tip, which may come within the chord error of its own surface's facets
+    own = np.full((n, len(s)), -1, dtype=np.int64)
+    own[:, 0] = np.asarray(cands.face, dtype=np.int64)
+    margin = tip_clearance(part, centres, r, own.reshape(-1)).reshape(n, len(s))
     ok &= (margin >= -CLEARANCE_TOLERANCE).all(axis=1)
     return ok
 
@@ -118,21 +124,122 @@ def surface_points(part: Part, points) -> np.ndarray:
     return geo.evaluate(p, geo.face_region[face], project=True, face=face).points
 
 
-def tip_clearance(part: Part, centres, tip_radius: float) -> np.ndarray:
-    """Clearance (m) of tip spheres of radius ``tip_radius`` centred at ``centres`` (n, 3).
+def tip_clearance(part: Part, centres, tip_radius: float, contact_faces=None) -> np.ndarray:
+    """Clearance (m) of tip spheres of radius ``tip_radius`` centred at ``centres`` (n, 3): the
+    exact distance from each centre to the part minus the tip radius (docs/theory.md §12).
+    Negative: the tip enters the part by that much.
 
-    The exact distance from each centre to the tessellation (libigl AABB tree), minus the tip
-    radius, plus the chord error of the facet it comes closest to (how far that facet lies
-    inside the recognized surface it tessellates; see :mod:`hertzfix.regions`): the clearance
-    to the part's true surface, with no slack that grows with facet size. Negative: the tip
-    enters the part.
+    - B-rep parts (``part.geometry.kind == "brep"``): the exact distance to the solid's faces
+      (:meth:`hertzfix.brep.BrepGeometry.signed_distance`, negative inside), wherever the
+      tessellation leaves the sign in doubt (within ``tol.brep_deflection_band`` deflections of
+      the tip radius); elsewhere the tessellation distance moved that band towards zero (a
+      bound with the same sign). No chord error enters: the faces are known exactly.
+    - Meshes: the exact distance to the whole tessellation (every facet, libigl AABB tree).
+      ``contact_faces`` (n,) int (mesh face under each tip's contact, −1 for none) lets a tip
+      that touches the recognized surface there come within the chord error of the facets of
+      that surface (concave faces: the facets lie in front of it by up to that much): facets of
+      the contact's own region — all of it on a recognized analytic surface, the facets around
+      the contact (sharing a vertex with its facet) on a freeform one. Nothing else gets any
+      allowance, and no vertex of the mesh (vertices lie on the part's true surface) may lie
+      inside the sphere: the teeth, flanges and bores beside a contact are judged by their own
+      facets, not by the chord error of the facet nearest the tip.
 
     Returns
     -------
     (n,) float, m
     """
-    _, dist, face = closest_points(part.mesh, centres)
-    return dist - float(tip_radius) + _chord_error(part, face)
+    c = np.asarray(centres, dtype=float).reshape(-1, 3)
+    r = float(tip_radius)
+    if len(c) == 0:
+        return np.zeros(0)
+    _, dist, face = closest_points(part.mesh, c)
+    clear = dist - r
+    geo = part_geometry(part)
+    if getattr(geo, "kind", None) == "brep":
+        return _brep_clearance(geo, c, r, clear)
+    if contact_faces is None:
+        return clear                          # the polyhedral distance: nothing is allowed
+    own = np.asarray(contact_faces, dtype=np.int64).reshape(-1)
+    region = np.asarray(geo.face_region)
+    # only where the nearest facet is the contact's own surface can an allowance matter
+    rows = np.flatnonzero((clear < -CLEARANCE_TOLERANCE) & (own >= 0))
+    rows = rows[region[face[rows]] == region[own[rows]]]
+    if len(rows):
+        clear[rows] = _allowed_clearance(part, geo, c[rows], r, own[rows])
+    return clear
+
+
+def _allowed_clearance(part: Part, geo, centres, r: float, own) -> np.ndarray:
+    """tip_clearance on a mesh for tips touching the facets ``own`` (k,): the smallest, over
+    every facet within r of a centre, of its distance − r (+ its chord error on the contact's
+    own surface), and over their vertices of the distance − r."""
+    mesh = part.mesh
+    ids, counts = mesh.triangles_tree.intersection_v(centres - r, centres + r)
+    ids = np.asarray(ids, dtype=np.int64)
+    row = np.repeat(np.arange(len(centres)), np.asarray(counts, dtype=np.int64))
+    tri = mesh.triangles[ids]
+    x = trimesh.triangles.closest_point(tri, centres[row])
+    d = np.linalg.norm(x - centres[row], axis=1) - r
+    region = np.asarray(geo.face_region)
+    same = region[ids] == region[own[row]]
+    kinds = np.asarray(geo.region_surface, dtype=object)[region[own[row]]]
+    ring_ok = np.zeros(len(ids), dtype=bool)
+    free = same & (kinds == "freeform")
+    if free.any():                      # freeform: the facets sharing a vertex with the contact's
+        vf = np.asarray(mesh.vertex_faces)[np.asarray(mesh.faces)[own]].reshape(len(own), -1)
+        ring_ok[free] = (vf[row[free]] == ids[free, None]).any(axis=1)
+    allowed = same & ((kinds != "freeform") | ring_ok)
+    value = d + np.where(allowed, np.asarray(geo.chord_error)[ids], 0.0)
+    vert = np.linalg.norm(tri - centres[row][:, None, :], axis=2).min(axis=1) - r
+    out = np.full(len(centres), np.inf)
+    np.minimum.at(out, row, np.minimum(value, vert))
+    return out
+
+
+def _brep_clearance(geo, centres, r: float, mesh_clear) -> np.ndarray:
+    """tip_clearance on a B-rep: exact where the tessellation (``mesh_clear``, its distance − r)
+    cannot tell the sign, else that distance moved by the band towards zero (a bound)."""
+    band = tol.brep_deflection_band * float(geo.deflection[0]) + CLEARANCE_TOLERANCE
+    out = np.where(mesh_clear > 0, mesh_clear - band, mesh_clear + band)
+    doubt = np.flatnonzero(np.abs(mesh_clear) < band)
+    if len(doubt):
+        exact = geo.signed_distance(centres[doubt]) - r
+        # no distance from Open CASCADE (NaN): the tessellation's lower bound
+        out[doubt] = np.where(np.isfinite(exact), exact, mesh_clear[doubt] - band)
+    return out
+
+
+def tip_standoff(part: Part, contact_points, centres, tip_radius: float) -> np.ndarray:
+    """How far tip spheres of radius ``tip_radius`` centred at ``centres`` (n, 3) stand off the
+    part when they touch it at ``contact_points`` (n, 3) on its surface (docs/theory.md
+    Eq. 12.10), m; at most STANDOFF_TOLERANCE for a tip that touches the part.
+
+    - B-rep: the exact distance from the centre to the solid's faces minus r (the tip touches
+      the exact face at the contact, so this is ~0; more means the point is not on the part).
+    - Mesh: ``dist(centre, mesh) − r − STANDOFF_CHORD_FACTOR × chord(facet under the
+      contact)``, the bound from above that :func:`tip_clearance` does not give: a tip that
+      touches the recognized surface at x has its centre r from x, and x lies within the chord
+      error of its facet, so the centre is at most r + chord from the mesh. A larger standoff
+      means the surface the plan used is not where the part's facets are.
+
+    Returns
+    -------
+    (n,) float, m
+    """
+    c = np.asarray(centres, dtype=float).reshape(-1, 3)
+    geo = part_geometry(part)
+    if getattr(geo, "kind", None) == "brep":
+        if len(c) == 0:
+            return np.zeros(0)
+        exact = geo.signed_distance(c)
+        dist = closest_points(part.mesh, c)[1]
+        # no distance from Open CASCADE (NaN): the tessellation's, which a touching tip
+        # exceeds by at most the band
+        band = tol.brep_deflection_band * float(geo.deflection[0])
+        return np.where(np.isfinite(exact), exact, dist - band) - float(tip_radius)
+    _, dist, _ = closest_points(part.mesh, c)
+    _, _, face = closest_points(part.mesh, contact_points)
+    return dist - float(tip_radius) - STANDOFF_CHORD_FACTOR * _chord_error(part, face)
 
 
 def _chord_error(part: Part, face) -> np.ndarray | float:
@@ -140,26 +247,3 @@ def _chord_error(part: Part, face) -> np.ndarray | float:
     surface models that have none."""
     chord = getattr(part_geometry(part), "chord_error", None)
     return np.asarray(chord)[face] if chord is not None else 0.0
-
-
-def tip_standoff(part: Part, contact_points, centres, tip_radius: float) -> np.ndarray:
-    """How far tip spheres of radius ``tip_radius`` centred at ``centres`` (n, 3) stand off the
-    tessellation beyond the chord error of the facet nearest their contact points
-    ``contact_points`` (n, 3) on the recognized surface (docs/theory.md Eq. 12.10):
-    ``dist(centre, mesh) − r − STANDOFF_CHORD_FACTOR × chord(facet under the contact)``, m.
-
-    The bound from above that :func:`tip_clearance` does not give: a tip that touches the
-    recognized surface at x has its centre r from x, and x lies within the chord error of its
-    facet (the facet's deviation from the surface it tessellates), so the centre is at most
-    r + chord from the mesh, and the standoff is <= 0 (up to STANDOFF_TOLERANCE). A larger
-    standoff means the surface the plan used is not where the part's facets are: the tip would
-    not touch the part.
-
-    Returns
-    -------
-    (n,) float, m
-    """
-    _, dist, _ = closest_points(part.mesh, centres)
-    _, _, face = closest_points(part.mesh, contact_points)
-    return dist - float(tip_radius) - STANDOFF_CHORD_FACTOR * _chord_error(part, face)
-
