@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hertzfix.files import finite_or_none
 from hertzfix.hertz import HERTZ_VALID_RATIO
 from hertzfix.mesh.distance import closest_points
 from hertzfix.part import Candidates
@@ -144,8 +145,9 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
                     "approach_clear": bool(approach_ok[i]),
                     "normal_change_deg": float(dn[i]),
                     "curvature_change_rel": float(dk[i]),
-                    "edge_distance_m": float(fresh.edge_distance[i]),
-                    "boundary_distance_m": float(fresh.boundary_distance[i]),
+                    # null: no sharp edge / no open boundary on the part (docs/formats.md)
+                    "edge_distance_m": finite_or_none(fresh.edge_distance[i]),
+                    "boundary_distance_m": finite_or_none(fresh.boundary_distance[i]),
                     "a_over_r": float(a_over_r[i]),
                     "passed": not failed, "failed": failed})
     freqs = a.natural_frequencies
@@ -159,7 +161,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
              "standoff_m": float(standoff.max()),
              "normal_change_deg": float(dn.max()),
              "curvature_change_rel": float(dk.max()) if finite(dk).all() else None,
-             "edge_distance_m": float(fresh.edge_distance.min()),
+             "edge_distance_m": finite_or_none(np.min(fresh.edge_distance)),
              "a_over_r": float(a_over_r.max())}
     failed_idx = [i for i, c in enumerate(per) if not c["passed"]
                   and c["failed"] != ["preload_resolve"]]

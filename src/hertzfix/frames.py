@@ -15,7 +15,13 @@ from .errors import InvalidInput
 from .tol import tol
 
 __all__ = ["n_translation", "as_gradients", "length_scale", "scale_diagonal",
-           "scaling_matrix", "inverse_scale_diagonal", "scaled_wrench", "scaled_weight"]
+           "scaling_matrix", "inverse_scale_diagonal", "scaled_wrench", "scaled_weight",
+           "readable_twists"]
+
+#: A direction (or ω block) counts as zero below this fraction of a unit basis vector when
+#: splitting a span of twists into translations and rotations: the spans come from
+#: eigenvectors accurate to ~1e-12 (tol.stable_rel leaves 1e-10); 1e-8 is far above both.
+_PURE_REL = 1e-8
 
 
 
@@ -187,3 +193,83 @@ def scaled_weight(k0: float, length: float, dim: int = 6) -> np.ndarray:
         Diagonal, N/m on translations and N·m on rotations.
     """
     return float(k0) * np.diag(scale_diagonal(length, dim) ** 2)
+
+
+def _aligned_basis(U):
+    """An orthonormal basis (k, 3) of the span of the rows of U (k, 3), as close to the
+    coordinate axes as the span allows: the projections of x, y, z onto the span, longest
+    first, Gram–Schmidt orthonormalized (a span containing z gives z exactly)."""
+    U = np.asarray(U, dtype=float)
+    k = len(U)
+    if k == 0:
+        return np.zeros((0, 3))
+    Q = np.linalg.svd(U, full_matrices=False)[2][:k]          # orthonormal rows, same span
+    P = Q.T @ Q                                                # projector onto the span
+    cand = sorted(np.eye(3), key=lambda e: -float(np.linalg.norm(P @ e)))
+    out: list[np.ndarray] = []
+    for e in cand:
+        v = P @ e
+        for b in out:
+            v = v - (b @ v) * b
+        nv = float(np.linalg.norm(v))
+        if nv > _PURE_REL:
+            out.append(v / nv)
+        if len(out) == k:
+            break
+    return np.array(out)
+
+
+def readable_twists(B, length: float) -> np.ndarray:
+    """A basis of a span of twists that a user can read: pure translations first, then
+    rotations about coordinate-aligned axes where the span allows (docs/theory.md §1, §8).
+
+    The translations in the span (ω = 0) are split off and aligned with the coordinate axes;
+    the rest is recombined so that the rotation vectors are aligned too (x, y, z when it holds
+    all three), with their components along the span's translations removed. For the free
+    motions of a box pinched between two opposite points this gives "translation along y",
+    "translation along z" and "rotation about x through the contacts".
+
+    Parameters
+    ----------
+    B : (k, d) float
+        Rows spanning the motions, as scaled twists (v, ℓω) (e.g. eigenvectors of K̄), d = 6.
+    length : float, m
+        ℓ of the scaling.
+
+    Returns
+    -------
+    (k, d) float
+        Physical twists (v, ω) (m, rad per unit), each of unit norm in the scaled metric,
+        signed so that a rotation's largest ω component (a translation's largest v component)
+        is positive (eigenvectors have no sign).
+    """
+    B = np.asarray(B, dtype=float).reshape(-1, 6)
+    k = len(B)
+    if k == 0:
+        return np.zeros((0, 6))
+    B = np.linalg.svd(B, full_matrices=False)[2][:k]           # orthonormal rows, same span
+    # c with Σ c_i ω_i = 0: the translations in the span
+    _, sv, vt = np.linalg.svd(B[:, 3:].T, full_matrices=True)  # (3, k)
+    sv = np.concatenate([sv, np.zeros(k - len(sv))])
+    trans = vt[sv <= _PURE_REL] @ B
+    rest = vt[sv > _PURE_REL] @ B
+    rows = []
+    if len(trans):
+        rows += [np.concatenate([a, np.zeros(3)]) for a in _aligned_basis(trans[:, :3])]
+    if len(rest):
+        W = rest[:, 3:]                                         # (j, 3), rank j
+        A = _aligned_basis(W)
+        # C W = A: the combinations whose ω are the aligned axes (W has full row rank)
+        C = np.linalg.lstsq(W.T, A.T, rcond=None)[0].T
+        rot = C @ rest
+        for t in trans:                                         # drop the free slides
+            rot = rot - np.outer(rot @ t, t)
+        rows += list(rot)
+    out = np.array(rows) * inverse_scale_diagonal(length, 6)
+    out /= np.linalg.norm(np.array(rows), axis=1)[:, None]
+    # the sign of a rotation by its axis' largest component, of a translation by its own
+    w = np.abs(out[:, 3:]) * length
+    lead = np.where(w.max(axis=1) > _PURE_REL, 3 + np.argmax(w, axis=1),
+                    np.argmax(np.abs(out[:, :3]), axis=1))
+    return out * np.sign(out[np.arange(k), lead])[:, None]
+

@@ -55,7 +55,6 @@ __all__ = [
     "CaseResult",
     "analyze_case",
     "find_multiplier",
-    "solve_event",
     "reference_pose",
     "analyze_loads",
     "contact_force_limits",
@@ -78,9 +77,24 @@ LINE_SEARCH_HALVINGS = 12
 #: along a free motion creeps instead of converging; near an equilibrium full steps are taken).
 STAGNATION = 0.01
 SHORT_STEP = 1 / 64
-#: The bracketing trial is aimed this far past the linearly extrapolated event, so that it
-#: usually lands just beyond it and brentq starts from a bracket a few percent wide.
+#: The path's next solve is aimed this far past the event extrapolated from the last two, so
+#: that it usually lands just beyond it and brentq starts from a bracket a few percent wide.
 OVERSHOOT = 1.03
+#: A step of the path at most multiplies the load by this: each solve starts near its answer.
+MAX_GROWTH = 4.0
+#: A solve that finds no equilibrium is retried halfway back this many times (a step 1/256 of
+#: the first) before the path believes it: no equilibrium there, the part escapes.
+STEP_HALVINGS = 8
+#: The path's bracket of an event is narrowed by bisection to this fraction of its upper end
+#: before brentq: every solve of the root search then starts within 2 % of its load.
+NARROW = 0.02
+#: The first step of the path changes some overlap by this fraction of the largest preload
+#: overlap in the linear model (scale-free: the same physical load for a scaled case).
+FIRST_STEP = 0.25
+#: Relative residual of the event search's solves: far below tol.load_rtol, so that the margin
+#: brentq sees is smooth to ~1e-10 and the multipliers of a load and of the same load scaled by
+#: s agree to tol.multiplier_rtol.
+EVENT_RTOL = 1e-11
 #: A solution in which some tip centre has slid along the part's surface by more than this
 #: fraction of the tip radius (relative to the part) is not a held part: the part escapes along
 #: a motion the contacts do not restrain (e.g. a shaft spinning in a frictionless V-block), and
@@ -614,13 +628,15 @@ def _step_pose(t, R, step):
 
 
 def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=None,
-                      atol=None) -> Solution:
+                      atol=None, rtol=None) -> Solution:
     """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) under a load, by Newton with backtracking (§11).
 
     The Jacobian is the tangent stiffness (:func:`_tangent`; exact at q = 0, so convergence is
     quadratic near the preload and fast beyond). Converged when the residual, with torques over
     the length ℓ, is at most ``tol.load_rtol`` of the load's norm (or ``atol``, N, for no load),
-    and never below the round-off floor ``model.noise``.
+    and never below the round-off floor ``model.noise``. With ``rtol`` below ``tol.load_rtol``
+    the iteration goes on to that tighter residual (the event search's solves,
+    ``EVENT_RTOL``) while ``converged`` keeps meaning the ``tol.load_rtol`` acceptance.
 
     Parameters
     ----------
@@ -636,6 +652,8 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
         Tip position errors along the normals.
     atol : float, N, optional
         Absolute residual target when there is no load.
+    rtol : float, optional
+        Relative residual to iterate to (default ``tol.load_rtol``).
 
     Returns
     -------
@@ -648,13 +666,18 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
     p = np.asarray(p, float).reshape(-1, 3)
     torque = np.asarray(torque, float)
     load_norm = np.linalg.norm(scaled_wrench(np.concatenate([F.sum(0), torque]), ell))
-    target = max(tol.load_rtol * load_norm, atol or 0.0, model.noise)
+    accept = max(tol.load_rtol * load_norm, atol or 0.0, model.noise)
+    target = accept if rtol is None else min(accept, max(rtol * load_norm, atol or 0.0,
+                                                         model.noise))
     st = _state(model, t, R, F, p, torque, tip_shift)
     norm = np.linalg.norm(scaled_wrench(st[0], ell))
     it = slow = 0
     while norm > target and it < MAX_ITERATIONS:
         it += 1
         r, delta, grad, f, a, _ = st
+        # the tangent is checked by its outcome: a singular one raises, a nearly singular one
+        # gives a step the line search cannot accept (the residual must fall) — either way the
+        # solve ends unconverged instead of returning a step it did not verify
         try:
             step = -np.linalg.solve(_tangent(model, delta, grad, f, F, a), r)
         except np.linalg.LinAlgError:
@@ -678,98 +701,10 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
                 > 10 * SLIDE_LIMIT:
             break                          # creeping, or escaping along a free motion
     rel = norm / load_norm if load_norm > 0 else norm
-    sol = Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= target))
+    sol = Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= accept))
     if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:   # escaped: not held
         sol = Solution(t, R, st[1], st[3], float(rel), it, False)
     return sol
-
-
-def solve_event(model: ContactModel, F, p, torque, j, delta_target, start: Solution, lam0):
-    """The load multiplier λ at which contact j's overlap is ``delta_target`` (§11).
-
-    (0: it lifts off; δ_lim: it reaches its stress limit) in equilibrium under λ·(F, torque).
-    Newton on the bordered system [Σ f ∇δ − λ w(q) = 0, δ_j(q) = δ_target] (unknowns q, λ)
-    with backtracking; the bordered Jacobian [[J − λ L, −w], [∇δ_jᵀ, 0]] stays regular where
-    the contact's own stiffness vanishes (f′ → 0 at lift-off), unlike a bracket on δ_j(λ),
-    whose value is ill-determined there.
-
-    Parameters
-    ----------
-    model : ContactModel
-    F, p, torque
-        The unit load, as in :func:`solve_equilibrium`.
-    j : int
-        The contact.
-    delta_target : float, m
-    start : Solution
-        Warm start.
-    lam0 : float
-        Initial multiplier.
-
-    Returns
-    -------
-    solution : Solution
-        ``converged`` False when it fails.
-    lam : float
-    """
-    ell = model.length
-    F = np.asarray(F, float).reshape(-1, 3)
-    p = np.asarray(p, float).reshape(-1, 3)
-    torque = np.asarray(torque, float)
-    unit = np.linalg.norm(scaled_wrench(np.concatenate([F.sum(0), torque]), ell))
-    ds = float(np.max(model.delta0))                        # overlap scale of the constraint
-    t, R, lam = start.t.copy(), start.R.copy(), float(lam0)
-
-    def merit(st, lam):
-        r, delta = st[0] + (1 - lam) * st[5], st[1]        # st at unit load: r = Σfg − w
-        e = scaled_wrench(r, ell) / unit
-        c = (delta[j] - delta_target) / ds
-        return float(np.sqrt(e @ e + c * c)), r
-
-    st = _state(model, t, R, F, p, torque)
-    norm, r = merit(st, lam)
-    it, ok, slow = 0, False, 0
-    while it < MAX_ITERATIONS:
-        rn = np.linalg.norm(scaled_wrench(r, ell))
-        if rn <= max(tol.load_rtol * lam * unit, model.noise) \
-                and abs(st[1][j] - delta_target) <= tol.load_rtol * ds:
-            ok = True
-            break
-        it += 1
-        _, delta, grad, f, a, w = st
-        B = np.zeros((7, 7))
-        B[:6, :6] = _tangent(model, delta, grad, f, lam * F, a)
-        B[:6, 6] = -w
-        B[6, :6] = grad[j]
-        rhs = -np.concatenate([r, [delta[j] - delta_target]])
-        try:
-            step = np.linalg.solve(B, rhs)
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(step)):
-            break
-        h, accepted = 1.0, False
-        for _ in range(LINE_SEARCH_HALVINGS):
-            t1, R1 = _step_pose(t, R, h * step[:6])
-            lam1 = lam + h * step[6]
-            st1 = _state(model, t1, R1, F, p, torque)
-            n1, r1 = merit(st1, lam1)
-            if n1 < norm:
-                accepted = True
-                break
-            h *= 0.5
-        if not accepted:
-            break
-        slow = slow + 1 if n1 > (1 - STAGNATION) * norm or h < SHORT_STEP else 0
-        t, R, lam, st, norm, r = t1, R1, lam1, st1, n1, r1
-        if slow >= 5:
-            break
-    f = model.law.force(st[1])
-    res = float(np.linalg.norm(scaled_wrench(r, ell)) / (lam * unit)) if lam > 0 else float("inf")
-    sol = Solution(t, R, st[1], f, res, it, ok and lam > 0)
-    if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:
-        sol = Solution(t, R, st[1], f, res, it, False)
-    return sol, lam
 
 
 # --------------------------------------------------------------------------------------------
@@ -812,10 +747,9 @@ def twist_between(sol: Solution, ref: Solution):
 def linear_displacement(K, w, origin, x, stable=True):
     """The linear model (docs/theory.md §11): q = K⁻¹ w and u = t + θ × (x − o).
 
-    For a singular K (``stable`` False: a motion without stiffness) the least-squares q
-    restricted to the stiff motions is returned when the load does not push along the free
-    motion (‖K q − w‖ <= tol.load_rtol ‖w‖); otherwise (None, None): the linear model has no
-    answer.
+    K is never inverted unchecked: when it does not hold the part (``stable`` False: a free or
+    unstable motion) the linear model has no answer and (None, None) is returned, whatever the
+    load (an equilibrium along an unstable motion is not a held part).
 
     Parameters
     ----------
@@ -824,6 +758,7 @@ def linear_displacement(K, w, origin, x, stable=True):
     origin : (3,) float, m
     x : (k, 3) float, m
     stable : bool
+        K is positive definite (``Analysis.stable``).
 
     Returns
     -------
@@ -831,16 +766,9 @@ def linear_displacement(K, w, origin, x, stable=True):
         m, rad.
     u : (k, 3) float, m, or None
     """
-    K = np.asarray(K, float)
-    w = np.asarray(w, float)
-    if stable:
-        q = np.linalg.solve(K, w)
-    else:
-        # 1e-12 of the largest eigenvalue: the free motion's eigenvalue is round-off (~1e-17
-        # relative); a real stiffness is far above
-        q = np.linalg.lstsq(K, w, rcond=1e-12)[0]
-        if np.linalg.norm(K @ q - w) > tol.load_rtol * np.linalg.norm(w):
-            return None, None
+    if not stable:
+        return None, None
+    q = np.linalg.solve(np.asarray(K, float), np.asarray(w, float))
     x = np.asarray(x, float).reshape(-1, 3) - origin
     return q, q[:3] + np.cross(q[3:], x)
 
@@ -864,6 +792,9 @@ class CaseResult:
     converged: bool
     residual: float
     iterations: int
+    #: K holds the part (positive definite); False: the part is free to move along the
+    #: analysis' free_motions, and any load with a component along them has no equilibrium
+    held: bool = True
 
 
 def _margin_value(model, sol: Solution, which: str, d_limit):
@@ -878,89 +809,97 @@ def _margin_value(model, sol: Solution, which: str, d_limit):
     return float(np.min((d_limit - sol.delta) / d_limit))
 
 
-def _predict(model, sol: Solution, lam, which, d_limit):
-    """Linear extrapolation of the event multiplier from the overlaps at multiplier lam."""
-    rate = (sol.delta - model.delta0) / lam
+def _next_multiplier(model, a, b, which, d_limit):
+    """The event multiplier extrapolated along the path from two safe solutions a = (λa, sa),
+    b = (λb, sb), λa < λb: each contact's overlap by its secant, the first to reach its event
+    (0 for "lift", δ_lim for "stress"); inf when none approaches it."""
+    (la, sa), (lb, sb) = a, b
+    rate = (sb.delta - sa.delta) / (lb - la)
     with np.errstate(divide="ignore", invalid="ignore"):
         if which == "lift":
-            cand = np.where(rate < 0, model.delta0 / -rate, np.inf)
+            cand = np.where(rate < 0, sb.delta / -rate, np.inf)
         else:
-            cand = np.where(rate > 0, (d_limit - model.delta0) / rate, np.inf)
-    return float(np.min(cand))
+            cand = np.where(rate > 0, (d_limit - sb.delta) / rate, np.inf)
+    return lb + float(np.min(cand))
 
 
-def _bracket_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None):
-    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` ("lift": some overlap
-    reaches 0; "stress": some force reaches its limit) happens, or None.
+def _path_to_event(model, solve, ref: Solution, which: str, d_limit, first: float):
+    """Follow the equilibrium path λ ↦ q(λ) up from the unloaded pose until the event ``which``
+    (docs/theory.md §11).
 
-    Bracketed from the solution at λ = 1 by linear extrapolation of the overlaps, aimed
-    ``OVERSHOOT`` past the predicted event (re-predicted after every safe solve), each solve
-    warm-started from the last safe one; then brentq to tol.multiplier_rtol in the narrow bracket.
-    ``solve(lam, start) -> Solution``.
+    Each solve is warm-started from the last safe one, and aimed ``OVERSHOOT`` past the event
+    extrapolated from the last two (at most ``MAX_GROWTH`` times the last λ); a solve that finds
+    no equilibrium is retried halfway back, ``STEP_HALVINGS`` times, before the failure is
+    believed. The bracket is then narrowed by bisection along the path to ``NARROW`` of its
+    upper end, so that brentq's solves all start close to their answer.
+
+    Returns
+    -------
+    (lo, s_lo, hi, hit) or None
+        The event lies in (lo, hi]; s_lo is the safe solution at lo; hit tells whether the upper
+        end is past the event in equilibrium (True) or has no equilibrium (False). None: the
+        path reaches MULTIPLIER_MAX safely.
     """
     def value(s):
         return _margin_value(model, s, which, d_limit)
 
-    if value(ref) <= 0:
-        return 0.0
-    if value(one) <= 0:
-        lo, s_lo, hi = 0.0, ref, 1.0
-    else:
-        lo, s_lo, hi = 1.0, one, None
-        lam = OVERSHOOT * _predict(model, one, 1.0, which, d_limit)
-        while hi is None:
-            if lo >= MULTIPLIER_MAX:
-                return None
-            lam = float(np.clip(lam, (1 + 10 * tol.multiplier_rtol) * lo, MULTIPLIER_MAX))
+    lo, s_lo, prev = 0.0, ref, None
+    lam = min(first, MULTIPLIER_MAX)
+    hi, hit = None, False
+    while hi is None:
+        s = solve(lam, s_lo)
+        halvings = 0
+        while not s.converged and halvings < STEP_HALVINGS:
+            halvings += 1
+            lam = lo + 0.5 * (lam - lo)
             s = solve(lam, s_lo)
-            if which == "stress" and not s.converged:
-                return None        # the part escapes before any contact reaches its limit
-            if value(s) > 0:
-                nxt = _predict(model, s, lam, which, d_limit)
-                lo, s_lo, lam = lam, s, OVERSHOOT * nxt
-            else:
-                hi = lam
-    start = s_lo
-    assert hi is not None      # the bracketing loop ends only with the bracket closed
-    if lo == 0.0 and value(solve(tol.tiny_multiplier * hi, ref)) <= 0:
-        return 0.0          # not even a millionth of the load is held (a free motion)
-    return float(brentq(lambda lam: value(solve(lam, start) if lam > 0 else ref), lo, hi,
-                        rtol=tol.multiplier_rtol, xtol=tol.tiny_multiplier * hi))
+        if not s.converged:
+            hi = lam                               # no equilibrium just above lo: it escapes
+            break
+        if value(s) <= 0:
+            hi, hit = lam, True
+            break
+        prev, lo, s_lo = (lo, s_lo), lam, s
+        if lo >= MULTIPLIER_MAX:
+            return None
+        nxt = _next_multiplier(model, prev, (lo, s_lo), which, d_limit)
+        lam = lo + OVERSHOOT * (nxt - lo) if np.isfinite(nxt) else MAX_GROWTH * lo
+        lam = float(np.clip(lam, lo * (1 + NARROW), MAX_GROWTH * lo))
+        lam = min(lam, MULTIPLIER_MAX)
+    while hi - lo > NARROW * hi:                   # bisect along the path
+        mid = 0.5 * (lo + hi)
+        s = solve(mid, s_lo)
+        if s.converged and value(s) > 0:
+            lo, s_lo = mid, s
+        else:
+            hi, hit = mid, s.converged
+    return lo, s_lo, hi, hit
 
 
-def _predict_each(model, sol: Solution, lam, which, d_limit):
-    """Per-contact linear extrapolation of the event multiplier (m,) (inf: not approaching)."""
-    rate = (sol.delta - model.delta0) / lam
-    with np.errstate(divide="ignore", invalid="ignore"):
-        if which == "lift":
-            return np.where(rate < 0, model.delta0 / -rate, np.inf)
-        return np.where(rate > 0, (d_limit - model.delta0) / rate, np.inf)
+def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first=1.0):
+    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` happens on the loading
+    path, or None when it is not reached below MULTIPLIER_MAX (and only then).
 
-
-def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_limit=None,
-                    load=None):
-    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` happens, or None.
-
-    "lift": some overlap reaches 0, or the part escapes; "stress": some force reaches its limit,
-    i.e. its overlap reaches δ_lim, while the part is held. None: not below 1e3; for "stress"
-    also when the part is not held at the full load or escapes first. The contact predicted
-    first by linear extrapolation of the overlaps at λ = 1 is solved for with the bordered
-    Newton system of :func:`solve_event`; if another contact is past its event there, it becomes
-    the candidate (at most m switches). Where that fails (no equilibrium on the way, or no
-    contact approaching its event) the bracketing search of :func:`_bracket_multiplier` decides.
+    "lift": some overlap reaches 0, or the part escapes (no equilibrium); "stress": some force
+    reaches its limit, i.e. its overlap reaches δ_lim, while the part is held (an escape before
+    it: None). The path is followed from λ = 0 (:func:`_path_to_event`), never jumped to: the
+    answer is a property of the load's direction, so a load scaled by s has its multipliers
+    divided by s, whether or not the full load has an equilibrium. The event is then located by
+    brentq on the margin (:func:`_margin_value`) to ``tol.multiplier_rtol``, every solve warm-
+    started from the safe end of the bracket and converged to ``EVENT_RTOL``.
 
     Parameters
     ----------
     model : ContactModel
     solve : callable
         ``solve(lam, start) -> Solution`` under λ times the case.
-    ref, one : Solution
-        The unloaded pose and the solution at λ = 1.
+    ref : Solution
+        The unloaded pose.
     which : {"lift", "stress"}
     d_limit : (m,) float, m, optional
         Stress-limited overlaps (for "stress").
-    load : tuple, optional
-        (F, p, torque) of the unit case.
+    first : float
+        The first multiplier tried (the path's scale: see :func:`analyze_case`).
 
     Returns
     -------
@@ -971,33 +910,35 @@ def find_multiplier(model, solve, ref: Solution, one: Solution, which: str, d_li
 
     if value(ref) <= 0:
         return 0.0
-    if which == "stress" and not one.converged:
-        return None                # not held at the full load: the stress limit is moot
-    if load is not None and one.converged:
-        F, p, T = load
-        target_all = np.zeros_like(model.delta0) if which == "lift" else d_limit
-        pred = _predict_each(model, one, 1.0, which, d_limit)
-        start, tried = (one, 1.0) if value(one) > 0 else (ref, 0.0), set()
-        for _ in range(len(pred)):
-            j = int(np.argmin(pred))
-            if not np.isfinite(pred[j]) or j in tried:
-                break
-            tried.add(j)
-            sol, lam = solve_event(model, F, p, T, j, target_all[j], start[0],
-                                   min(pred[j], MULTIPLIER_MAX))
-            if not sol.converged:
-                break
-            if which == "lift":
-                over = -sol.delta / float(np.max(model.delta0))
-            else:
-                over = (sol.delta - d_limit) / d_limit
-            over[j] = -np.inf
-            if np.max(over) <= 10 * tol.load_rtol:           # no other contact is past its event
-                if start[1] == 1.0 and lam < 1.0 or start[1] == 0.0 and lam > 1.0:
-                    break                            # inconsistent with λ = 1: let brackets decide
-                return None if lam > MULTIPLIER_MAX else float(lam)
-            pred = np.where(over >= np.max(over), 0.0, pred)   # the worst offender next
-    return _bracket_multiplier(model, solve, ref, one, which, d_limit)
+    got = _path_to_event(model, solve, ref, which, d_limit, first)
+    if got is None:
+        return None
+    lo, s_lo, hi, hit = got
+    if not hit and which == "stress":
+        return None                   # the part escapes before any contact reaches its limit
+    if lo == 0.0 and value(solve(tol.tiny_multiplier * hi, ref)) <= 0:
+        return 0.0          # not even a millionth of the way is held (a free motion)
+    v_lo = value(s_lo)
+    try:
+        lam = float(brentq(lambda x: value(solve(x, s_lo)) if x > lo else v_lo, lo, hi,
+                           rtol=tol.multiplier_rtol, xtol=tol.multiplier_rtol * hi))
+    except ValueError:        # hi re-solved from s_lo is safe after all: the bracket's end
+        lam = hi
+    return None if lam > MULTIPLIER_MAX else lam
+
+
+def _first_multiplier(model, K, w, stable: bool) -> float:
+    """The path's first step: the multiplier at which the linear model K⁻¹w changes some overlap
+    by ``FIRST_STEP`` of the largest preload overlap (1 when K does not hold the part or the
+    load does not move it). Scale-free: a load scaled by s gets a first step divided by s."""
+    if not stable or not np.any(w):
+        return 1.0
+    _, grad = overlaps(model, np.zeros(3), np.eye(3))
+    q = np.linalg.solve(K, w)
+    rate = float(np.max(np.abs(grad @ q)))
+    if not np.isfinite(rate) or rate <= 0:
+        return 1.0
+    return FIRST_STEP * float(np.max(model.delta0)) / rate
 
 
 def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solution,
@@ -1044,12 +985,22 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
             if not prev.converged:
                 break
         one = prev if prev.converged else one
-    lift_mult = find_multiplier(model, solve, ref, one, "lift", load=(F, p, T))
+    def solve_tight(lam, start):
+        return solve_equilibrium(model, lam * F, p, lam * T, start=start, rtol=EVENT_RTOL)
+
     stress_mult = None
-    d_limit = None
-    if f_limit is not None:
-        d_limit = model.law.overlap(f_limit)
-        stress_mult = find_multiplier(model, solve, ref, one, "stress", d_limit, load=(F, p, T))
+    d_limit = None if f_limit is None else model.law.overlap(f_limit)
+    if not stable:
+        # K does not hold the part: it escapes along a free or unstable motion under any
+        # fraction of a load (the solves above may still balance a load that does no work on
+        # them, but that equilibrium is not a held part) — lift-off at 0, no stress event
+        lift_mult = 0.0
+    else:
+        first = _first_multiplier(model, K, w, stable)
+        lift_mult = find_multiplier(model, solve_tight, ref, "lift", first=first)
+        if d_limit is not None:
+            stress_mult = find_multiplier(model, solve_tight, ref, "stress", d_limit,
+                                          first=first)
     q_lin, u_lin = linear_displacement(K, w, g.origin, X, stable)
     if u_lin is None:
         u_lin = [None] * len(names)
@@ -1059,7 +1010,7 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
         lifted = [int(i) for i in np.flatnonzero(one.delta <= 0)]
         ratios = None if f_limit is None else np.cbrt(one.forces / f_limit)
         within = f_limit is None or bool(np.all(one.forces <= f_limit))
-        holds = not lifted and within
+        holds = not lifted and within and bool(stable)
         forces = one.forces
     else:
         disp, u, lifted, ratios, holds, forces = None, None, [], None, False, None
@@ -1069,7 +1020,8 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
         linear_displacement=q_lin, linear_points={k: u_lin[j] for j, k in enumerate(names)},
         forces=forces, lifted_off=lifted, lift_off_multiplier=lift_mult,
         stress_multiplier=stress_mult, stress_ratios=ratios, holds=bool(holds),
-        converged=one.converged, residual=one.residual, iterations=one.iterations)
+        converged=one.converged, residual=one.residual, iterations=one.iterations,
+        held=bool(stable))
 
 
 def reference_pose(model: ContactModel) -> Solution:
@@ -1158,6 +1110,6 @@ def loads_to_dict(results) -> list:
         "linear_points": {k: _lst(v) for k, v in r.linear_points.items()},
         "forces": _lst(r.forces), "lifted_off": list(r.lifted_off),
         "lift_off_multiplier": r.lift_off_multiplier, "stress_multiplier": r.stress_multiplier,
-        "holds": r.holds, "stress_ratios": _lst(r.stress_ratios),
+        "holds": r.holds, "held": r.held, "stress_ratios": _lst(r.stress_ratios),
         "converged": r.converged, "residual_relative": r.residual, "iterations": r.iterations,
     } for r in results]

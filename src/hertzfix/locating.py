@@ -3,7 +3,12 @@
 A tip displaced by ε_i along its normal (into the part) raises its overlap by ε_i; to first
 order the part moves by q = −K⁻¹ Σ_i f′_i ∇δ_i ε_i, and a material point x by
 u = t + θ × (x − o). Deterministic locating needs the contact normals' wrench matrix to have
-full rank 6.
+full rank 6; the twists it does not restrain are named (:mod:`hertzfix.grasp.motions`).
+
+K is never inverted unchecked: a K that is not positive definite (a part the grasp does not
+hold, ``Analysis.stable`` False) has no sensitivity — a locator error then moves the part by
+an undetermined amount along its free motions — and the report says so instead of giving
+numbers.
 
 Array convention: rows over the m contacts; twists translation first; SI units (m, rad).
 """
@@ -13,13 +18,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 
-from .frames import inverse_scale_diagonal
+from .frames import inverse_scale_diagonal, length_scale
+from .grasp.motions import Motion, motions_of, motions_to_dict
+from .stiffness import is_positive_definite, scaled_stiffness
 from .surface import skew
 from .tol import tol
 
-__all__ = ["pose_sensitivity", "point_sensitivity", "rss_error", "worst_error",
-           "LocatingReport", "locating_report", "locating_to_dict", "MICRON", "EXACT_WORST_MAX"]
+__all__ = ["pose_sensitivity", "unlocated_twists", "point_sensitivity", "rss_error",
+           "worst_error", "LocatingReport", "locating_report", "locating_to_dict", "MICRON",
+           "EXACT_WORST_MAX"]
 
 #: The error size reported: 1 µm per locator.
 MICRON = 1e-6
@@ -29,8 +38,12 @@ MICRON = 1e-6
 EXACT_WORST_MAX = 20
 
 
-def pose_sensitivity(K, gradients, stiffness):
+def pose_sensitivity(K, gradients, stiffness, length=None):
     """Pose sensitivity to tip position errors, dq/dε = −K⁻¹ Gᵀ diag(f′) (docs/theory.md §11).
+
+    K is checked first: positive definite beyond round-off on the scaled K̄ (the test of
+    ``Analysis.stable``, tol.stable_rel), then factored by Cholesky, which fails on anything
+    else.
 
     Parameters
     ----------
@@ -40,14 +53,55 @@ def pose_sensitivity(K, gradients, stiffness):
         ∇δ_i (Eq. 9).
     stiffness : (m,) float, N/m
         f′_i.
+    length : float, m, optional
+        ℓ of the scaling for the check (default :func:`hertzfix.frames.length_scale` of G).
 
     Returns
     -------
-    S : (6, m) float
-        (m, rad) of pose per m of tip error.
+    S : (6, m) float or None
+        (m, rad) of pose per m of tip error; None when K is not positive definite (the part
+        is not held: no sensitivity exists).
     """
-    G = np.asarray(gradients, float)
-    return -np.linalg.solve(np.asarray(K, float), G.T * np.asarray(stiffness, float))
+    K = np.asarray(K, float)
+    G = np.asarray(gradients, float).reshape(-1, 6)
+    ell = length_scale(G, length=length)
+    if not np.all(np.isfinite(K)) or not is_positive_definite(scaled_stiffness(K, ell, 1.0)):
+        return None
+    try:
+        factor = cho_factor(K)
+    except np.linalg.LinAlgError:
+        return None
+    return -cho_solve(factor, G.T * np.asarray(stiffness, float))
+
+
+def unlocated_twists(gradients, length):
+    """The twists the contact normals do not restrain to first order: the null space of the
+    scaled wrench matrix G S⁻¹ (docs/theory.md §8, §11), and its rank.
+
+    Parameters
+    ----------
+    gradients : (m, 6) float
+        ∇δ_i (Eq. 9).
+    length : float, m
+        ℓ of S = diag(I, ℓ I).
+
+    Returns
+    -------
+    rank : int
+        Singular values above tol.rank_rel of the largest.
+    null : (6 − rank, 6) float
+        Orthonormal scaled twists (v, ℓω) with G S⁻¹ ξ = 0.
+    condition_number : float or None
+        σ_max/σ_min at rank 6, else None.
+    """
+    Gs = np.asarray(gradients, float).reshape(-1, 6) * inverse_scale_diagonal(length, 6)
+    _, sv, vt = np.linalg.svd(Gs, full_matrices=True)
+    sv = np.concatenate([sv, np.zeros(6 - len(sv))])[:6]
+    top = sv[0] if sv[0] > 0 else 1.0
+    ok = sv > tol.rank_rel * top
+    rank = int(np.sum(ok))
+    cond = float(sv[0] / sv[-1]) if rank == 6 else None
+    return rank, vt[~ok], cond
 
 
 def point_sensitivity(S, origin, x):
@@ -127,14 +181,19 @@ def worst_error(B, eps=MICRON):
 
 @dataclass(frozen=True)
 class LocatingReport:
-    """points: name -> (rss m, worst m, worst exact) for 1 µm errors; sensitivity (6, m) dq/dε;
-    rank and condition number of the scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ] (None when it
-    is rank-deficient)."""
+    """points: name -> (rss m, worst m, worst exact) for 1 µm errors, (None, None, None) when
+    the part is not held; sensitivity (6, m) dq/dε or None (not held); rank and condition
+    number of the scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ] (None when it is rank-deficient);
+    held: K is positive definite; unlocated: the motions the normals do not restrain to first
+    order (empty at rank 6); free: the motions K does not hold (empty when held)."""
 
     points: dict
-    sensitivity: np.ndarray
+    sensitivity: np.ndarray | None
     rank: int
     condition_number: float | None
+    held: bool = True
+    unlocated: tuple[Motion, ...] = ()
+    free: tuple[Motion, ...] = ()
 
 
 def locating_report(grasp, analysis, points: dict) -> LocatingReport:
@@ -152,22 +211,24 @@ def locating_report(grasp, analysis, points: dict) -> LocatingReport:
     -------
     LocatingReport
     """
-    G = np.array([c.gradient for c in analysis.contacts])
+    G = np.array([c.gradient for c in analysis.contacts]).reshape(-1, 6)
     fp = np.array([c.stiffness for c in analysis.contacts])
-    S = pose_sensitivity(analysis.K, G, fp)
+    S = pose_sensitivity(analysis.K, G, fp, analysis.length) if analysis.stable else None
     named = dict(points)
     if grasp.mass_properties is not None and "center_of_mass" not in named:
         named["center_of_mass"] = grasp.mass_properties.center_of_mass
-    out = {}
+    out: dict = {}
     for name, x in named.items():
+        if S is None:
+            out[name] = (None, None, None)
+            continue
         B = point_sensitivity(S, grasp.origin, x)
         worst, exact = worst_error(B)
         out[name] = (rss_error(B), worst, exact)
-    Gs = G * inverse_scale_diagonal(analysis.length, G.shape[1])
-    sv = np.linalg.svd(Gs, compute_uv=False)
-    rank = int(np.sum(sv > tol.rank_rel * sv[0])) if len(sv) else 0
-    cond = float(sv[0] / sv[-1]) if len(sv) == 6 and sv[-1] > tol.rank_rel * sv[0] else None
-    return LocatingReport(out, S, rank, cond)
+    rank, null, cond = unlocated_twists(G, analysis.length)
+    unlocated = motions_of(null, analysis.length, grasp.origin, "unlocated")
+    return LocatingReport(out, S, rank, cond, S is not None, unlocated,
+                          () if S is not None else tuple(analysis.free_motions))
 
 
 def locating_to_dict(rep: LocatingReport) -> dict:
@@ -181,9 +242,12 @@ def locating_to_dict(rep: LocatingReport) -> dict:
     -------
     dict
     """
-    return {"points": {k: {"rss_per_um": r, "worst_per_um": w, "worst_exact": e}
+    return {"held": rep.held,
+            "points": {k: {"rss_per_um": r, "worst_per_um": w, "worst_exact": e}
                        for k, (r, w, e) in rep.points.items()},
             "rank": rep.rank, "condition_number": rep.condition_number,
             "deterministic": rep.rank == 6,
-            "sensitivity_per_m": rep.sensitivity.tolist()}
+            "sensitivity_per_m": None if rep.sensitivity is None else rep.sensitivity.tolist(),
+            "unlocated_motions": motions_to_dict(rep.unlocated),
+            "free_motions": motions_to_dict(rep.free)}
 

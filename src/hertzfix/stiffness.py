@@ -27,6 +27,7 @@ __all__ = [
     "scaled_hessian",
     "min_eigenvalue",
     "is_positive_definite",
+    "soft_modes",
 ]
 
 
@@ -296,3 +297,34 @@ def is_positive_definite(K, rel=None):
     rel = tol.stable_rel if rel is None else rel
     w = np.linalg.eigvalsh(K)
     return w[..., 0] > rel * np.abs(w).max(axis=-1)
+
+
+def soft_modes(K, rel=None):
+    """The motions a scaled stiffness K̄ does not hold: its eigenpairs with λ <= rel · ‖K̄‖₂.
+
+    The complement of :func:`is_positive_definite` (same threshold): K̄ is positive definite
+    exactly when none is returned. |λ| <= rel ‖K̄‖₂ is a free motion (no stiffness: round-off of
+    a singular K), λ below −rel ‖K̄‖₂ an unstable one (docs/theory.md §8, §10).
+
+    Parameters
+    ----------
+    K : (d, d) float
+        Scaled (K̄, dimensionless) so that translations and rotations are commensurate.
+    rel : float, optional
+        Default tol.stable_rel.
+
+    Returns
+    -------
+    eigenvalues : (k,) float, 1
+        Ascending.
+    vectors : (k, d) float
+        Unit eigenvectors as rows (scaled twists (v, ℓω)).
+    threshold : float, 1
+        rel · ‖K̄‖₂: eigenvalues within ±threshold are free motions.
+    """
+    rel = tol.stable_rel if rel is None else rel
+    w, V = np.linalg.eigh(np.asarray(K, dtype=float))
+    threshold = float(rel * np.abs(w).max())
+    keep = w <= threshold
+    return w[keep], V[:, keep].T, threshold
+

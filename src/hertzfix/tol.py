@@ -58,9 +58,11 @@ class Tolerances:
     #: Equilibrium residual of the load analysis, relative to the load (the issue asks for a
     #: millionth). Newton converges quadratically, so the solves end well below it (~1e-10).
     load_rtol: float = 1e-6
-    #: Relative accuracy of the lift-off and stress multipliers found by bracketing (brentq):
-    #: three digits are more than the load data (a cutting force known to ~10%) carries.
-    multiplier_rtol: float = 1e-3
+    #: Relative accuracy of the lift-off and stress multipliers found on the loading path
+    #: (brentq): far more digits than the load data (a cutting force known to ~10 %) carries, so
+    #: that a load scaled by s gets its multipliers divided by s to ~1e-8, not to the search's
+    #: own tolerance; brentq converges superlinearly, so this costs a few solves.
+    multiplier_rtol: float = 1e-8
     #: Load multipliers below this fraction of the bracket are reported as 0 (the grasp does not
     #: resist the load's direction at all).
     tiny_multiplier: float = 1e-6

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from ..grasp import Analysis
+from ..grasp import Analysis, motions_to_dict
 
 __all__ = ["ANALYSIS_FORMAT", "analysis_to_dict"]
 
@@ -42,6 +42,8 @@ def analysis_to_dict(a: Analysis) -> dict:
         "second_order_indicators": {"psi_bar_norm": a.psi_bar_norm,
                                     "destabilizing_lambda": a.destabilizing_lambda},
         "contacts": [_contact_dict(c) for c in a.contacts],
+        # the motions K does not hold (empty when stable): free and unstable twists, named
+        "free_motions": motions_to_dict(a.free_motions),
     }
 
 

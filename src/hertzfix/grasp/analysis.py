@@ -36,6 +36,7 @@ from ..surface import (
 )
 from ..tol import tol
 from .model import Grasp
+from .motions import Motion, free_motions
 
 __all__ = ["ContactReport", "Analysis", "analyze", "contact_type", "hessians_at"]
 
@@ -100,7 +101,9 @@ class Analysis:
     residual (6,) (N, N·m); natural_frequencies (6,) Hz or None (an unstable mode, λ < 0, is
     reported as −sqrt(−λ)/2π); scaled_lambda_min; psi_bar_norm (Prop. 5.1 indicator,
     max_i ‖Ψ̄_i‖); destabilizing_lambda, λ_min of the scaled Σ f_i Ψ_b,i (the only part of the
-    second-order term that can destabilize, Prop. 5.3); contacts.
+    second-order term that can destabilize, Prop. 5.3); contacts; free_motions, the motions K
+    does not hold when it is not positive definite (``stable`` False): free (no stiffness) and
+    unstable (negative stiffness) twists, named (:mod:`.motions`); empty when stable.
     """
 
     K: np.ndarray
@@ -119,6 +122,7 @@ class Analysis:
     psi_bar_norm: float
     destabilizing_lambda: float
     contacts: tuple[ContactReport, ...]
+    free_motions: tuple[Motion, ...] = ()
 
 
 def contact_type(L_finger, L_part, n):
@@ -376,14 +380,16 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
                    else None),
             a_over_r=a_over_r, valid=bool(a_over_r <= HERTZ_VALID_RATIO), line=line_info[i],
         ))
+    stable = bool(is_positive_definite(Ks))
     return Analysis(
         K=K, K_first_order=K1, K_second_order=K2, eigenvalues=np.linalg.eigvalsh(K),
         K_scaled=Ks, length=float(length), k0=k0,
-        stable_first_order=bool(is_positive_definite(K1s)), stable=bool(is_positive_definite(Ks)),
+        stable_first_order=bool(is_positive_definite(K1s)), stable=stable,
         equilibrium_residual=residual, equilibrium_relative=res_rel,
         natural_frequencies=freqs, scaled_lambda_min=float(np.linalg.eigvalsh(Ks)[0]),
         psi_bar_norm=psi_bar_norm, destabilizing_lambda=float(np.linalg.eigvalsh(k_b)[0]),
-        contacts=tuple(reports))
+        contacts=tuple(reports),
+        free_motions=() if stable else free_motions(Ks, float(length), grasp.origin))
 
 
 def hessians_at(grasp: Grasp, delta):
