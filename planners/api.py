@@ -26,6 +26,7 @@ from hertzfix.preload import prepare_program
 from hertzfix.processes import ForkedCall, fork_available, machine_pace, machine_slowdown
 
 from .base import Evaluator, Trace
+from .cache import default_cache, part_key
 from .evaluate import INFEASIBLE
 from .finish import Finished, finish
 from .parallel import plan_search, refine_task, resolve_jobs, searches_in_parallel
@@ -34,7 +35,7 @@ from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
 
 __all__ = ["PlanResult", "plan_part", "prepare_part", "PLAN_FORMAT", "settings_hash",
-           "contact_geometry", "search_time"]
+           "contact_geometry", "search_time", "anytime_evidence"]
 
 PLAN_FORMAT = "hertzfix.plan/1"
 #: Share of the search-and-refine time given to the refinement on the surface, up to
@@ -97,6 +98,9 @@ class PlanResult:
     #: [issue 13] rows of problem.candidates the contacts came from (refinement keeps regions)
     contact_rows: np.ndarray | None = None
     verification: dict | None = None
+    #: the search's convergence and its evidence (:func:`anytime_evidence`), plan.json
+    #: search.anytime
+    anytime: dict | None = None
 
     @property
     def quality(self) -> float:
@@ -151,6 +155,8 @@ class PlanResult:
             "candidates": p.excluded,
             "search": {"planner": s.planner, "evaluations": self.evaluations,
                        "spread": spread, "cut_by_time_limit": self.cut_by_time_limit,
+                       "converged": not self.cut_by_time_limit,
+                       **({"anytime": self.anytime} if self.anytime is not None else {}),
                        "jobs": resolve_jobs(s.jobs, max(1, s.restarts)),
                        "trace": self.trace.to_list()},
             "timings": self.timings,
@@ -234,6 +240,31 @@ def warm_tables() -> None:
     load_table()
 
 
+def _unpickled(part):
+    """``part`` as it comes back from a pickle (a child process's result, a cache entry) made
+    whole: trimesh's cached R-tree of the facets (mesh.triangles_tree, used by
+    reach.tip_clearance) does not survive pickling (an unpickled rtree index is empty and finds
+    nothing), so it is dropped, to be built again on its first use. Returns ``part``."""
+    mesh = getattr(part, "mesh", None)
+    cache = getattr(mesh, "_cache", None)
+    if cache is not None and "triangles_tree" in getattr(cache, "cache", {}):
+        cache.delete("triangles_tree")
+    return part
+
+
+def _from_cache(got, path, settings: PlanSettings, seconds: float):
+    """prepare_part's (part, problem, load s, candidates s) from a cache entry (prepare_in_child's
+    (out, warnings, Hertz table)): the part with this ``path``, the problem with these
+    ``settings`` (the entry's differ at most in SEARCH_ONLY), its warnings issued again, its
+    table installed; ``seconds`` (the read) is the load time, the candidates' is 0."""
+    (part, problem, _, _), raised, table = got
+    install_table(table)
+    for message, category, filename, lineno in raised:
+        warnings.warn_explicit(message, category, filename, lineno)
+    part = replace(_unpickled(part), path=str(path))
+    return part, replace(problem, part=part, settings=settings), seconds, 0.0
+
+
 def _collect(entry):
     """Take a refinement done ahead in a worker (planners.parallel.refine_task) into ``entry``:
     "refined" (ContactSet or None, quality), its "trace", and the seconds it took ("spent")."""
@@ -245,7 +276,7 @@ def _collect(entry):
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
               reserve=0.0, largest_body: bool = False,
-              while_idle=None, ahead=None) -> PlanResult:
+              while_idle=None, ahead=None, cache="default") -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
@@ -270,6 +301,10 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     curves, submit, free)``, if it has it: called once no restart runs and a set's refinement
     is done, with the trace's curves (Trace.curves()) as the plan will have them if that set
     is the best (the CLI draws convergence.png from them on a free worker).
+    ``cache``: where a mesh file's prepared problem is looked up first and stored after
+    (a :class:`planners.cache.PartCache`; "default": the environment's,
+    :func:`planners.cache.default_cache`; None: none): a hit skips the preparation
+    (``timings["cache"]`` is "hit", "miss" or absent without a cache).
     Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
@@ -278,6 +313,8 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             progress(stage, frac)
 
     t0 = time.perf_counter()
+    if cache == "default":
+        cache = default_cache()
     own = FINISH_RESERVE
     if not (searches_in_parallel(settings) or "cvxpy" in sys.modules):
         own += (PRELOAD_IMPORT_RESERVE_WITH_STATS if "scipy.stats" in sys.modules
@@ -310,8 +347,17 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                 table_state())
 
     prepared = None
-    if (searches_in_parallel(settings) and not isinstance(part, Part) and _mesh_file(part)
-            and fork_available()):
+    cache_key = None
+    if cache is not None and not isinstance(part, Part) and _mesh_file(part):
+        t = time.perf_counter()
+        cache_key = part_key(hashlib.sha256(Path(part).read_bytes()).hexdigest(), settings,
+                             units, max_faces, largest_body)
+        got = cache.get(cache_key)
+        timings["cache"] = "miss" if got is None else "hit"
+        if got is not None:
+            prepared = _from_cache(got, part, settings, time.perf_counter() - t)
+    if prepared is None and (searches_in_parallel(settings) and not isinstance(part, Part)
+                             and _mesh_file(part) and fork_available()):
         # the other core is idle while the part is prepared: prepare it in a child process
         # (the result comes back pickled: 16 ms for l_bracket, 0.12 s at 96k faces) and do the
         # warm-ups here meanwhile, as many as end before it does
@@ -323,10 +369,19 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             timings["warm_up_while_preparing"] = time.perf_counter() - t
             got = child.result()
         if got is not None:
+            if cache_key is not None:
+                cache.put(cache_key, got)    # in a thread, while the search runs
             prepared, raised, table = got
+            _unpickled(prepared[0])
             install_table(table)         # the workers forked next inherit it
             for message, category, filename, lineno in raised:
                 warnings.warn_explicit(message, category, filename, lineno)
+    if prepared is None and cache_key is not None:
+        got = prepare_in_child()         # here: its warnings are recorded for the cache
+        cache.put(cache_key, got)
+        prepared = got[0]
+        for message, category, filename, lineno in got[1]:
+            warnings.warn_explicit(message, category, filename, lineno)
     part, problem, timings["load"], timings["candidates"] = (
         prepared if prepared is not None else prepare())
     if pace is None:
@@ -410,6 +465,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                        progress=lambda stage, f: say(stage, 0.2 + 0.55 * f),
                        idle=work_ahead, urgent=warm_up_now)
     timings["search"] = time.perf_counter() - t
+    search_end = trace.elapsed()
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
         raise PlanningError(_no_equilibrium_message(problem))
@@ -500,10 +556,58 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                             + describe_failures(ver) + "); no plan is reported"
                             + (f" (replaced before: {' | '.join(replaced)})" if replaced else ""))
     timings["total"] = time.perf_counter() - t0
+    anytime = anytime_evidence(trace, plan.restarts, cut, search_end, settings.restarts)
+    if cache_key is not None:
+        # the limit at which this search converged on this part, when a run found it
+        runs = {"planner": settings.planner, "restarts": settings.restarts,
+                "jobs": resolve_jobs(settings.jobs, max(1, settings.restarts))}
+        anytime["converged_at"] = cache.converged_limit(cache_key, runs) if cut else None
+        cache.record_run(cache_key, runs, settings.time_limit, not cut,
+                         time.perf_counter() - (t0 if started is None else started),
+                         float(fin.quality))
+        cache.wait()
     say("done", 1.0)
     return PlanResult(problem, plan.quality, max(q_ref, plan.quality), fin, trace,
                       plan.restarts, trace.evaluations, timings, cut, loads=load_report,
-                      contact_rows=np.asarray(plan.indices), verification=ver)
+                      contact_rows=np.asarray(plan.indices), verification=ver,
+                      anytime=anytime)
+
+
+#: Share of a restart's time (from its first set to the search's end) whose gain tells whether
+#: it was still improving when the time limit stopped it.
+LATE_SHARE = 0.2
+
+
+def anytime_evidence(trace: Trace, restarts, cut: bool, search_end: float,
+                     asked: int) -> dict:
+    """Whether the search converged and the evidence (plan.json search.anytime): "converged"
+    (every restart ended by its own rule, not by the time limit: not ``cut``), the restarts
+    ``asked`` and those that ran, the best restart ("restart r" of the ``trace``), its
+    relative gain in the last LATE_SHARE of its time (from its first recorded set to
+    ``search_end``, s since trace.t0: 1 when it had no set before that) and the worst
+    restart's quality relative to the best's."""
+    out: dict = {"converged": not cut, "restarts_asked": int(asked),
+                 "restarts_run": len(restarts), "best_restart": None,
+                 "best_gain_in_last_20_percent": None, "worst_relative_to_best": None}
+    curves: dict[str, list] = {}
+    for t, label, q in trace.events:
+        if label.startswith("restart ") and np.isfinite(q) and q > INFEASIBLE:
+            curves.setdefault(label, []).append((t, q))
+    if not curves:
+        return out
+    label = max(curves, key=lambda k: max(q for _, q in curves[k]))
+    events = curves[label]
+    best = max(q for _, q in events)
+    start = events[0][0]
+    late = search_end - LATE_SHARE * max(search_end - start, 0.0)
+    before = [q for t, q in events if t <= late]
+    gain = 1.0 if not before else (best - max(before)) / best if best > 0 else 0.0
+    finite = [q for q in restarts if np.isfinite(q) and q > INFEASIBLE]
+    out.update(best_restart=int(label.split()[1]) if label.split()[1].isdigit() else label,
+               best_gain_in_last_20_percent=float(gain),
+               worst_relative_to_best=(float(min(finite) / max(finite))
+                                       if finite and max(finite) > 0 else None))
+    return out
 
 
 def contact_geometry(problem, rows) -> list[dict] | None:

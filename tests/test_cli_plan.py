@@ -151,3 +151,90 @@ def test_keep_out_angle_out_of_range_is_refused(angle, tmp_path, capsys):
                  str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "--keep-out-normal: ANGLE must be in (0, 180] degrees" in err
+
+
+# --- the output folder is complete or untouched (issue 26) ------------------------------------
+
+
+@pytest.fixture(scope="module")
+def shaft_result():
+    from hertzfix.materials import get_material
+    from hertzfix.planners import PlanSettings
+    from hertzfix.planners.api import plan_part
+
+    s = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("bearing-steel"),
+                     part_material=get_material("aluminium-6061"), candidates=150, restarts=2,
+                     time_limit=10.0)
+    return plan_part(PARTS / "shaft_flat.stl", s, cache=None)
+
+
+def _snapshot(folder: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def _leftovers(parent: Path, name: str) -> list[str]:
+    return [p.name for p in parent.iterdir() if p.name.startswith(f".{name}.")]
+
+
+def _break_the_pictures(monkeypatch):
+    from hertzfix.app import plan_files
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("injected: the picture writer failed")
+    monkeypatch.setattr(plan_files, "draw_plan_half", fail)
+
+
+@pytest.mark.parametrize("exchange", [True, False])
+def test_a_failure_while_writing_leaves_the_folder_absent_or_as_it_was(shaft_result, tmp_path,
+                                                                       monkeypatch, exchange):
+    from hertzfix.app import plan_files
+
+    if not exchange:                      # systems without renameat2: two renames
+        monkeypatch.setattr(plan_files, "_exchange", lambda a, b: False)
+    new = tmp_path / "new"
+    with monkeypatch.context() as m:
+        _break_the_pictures(m)
+        with pytest.raises(RuntimeError, match="injected"):
+            plan_files.write_plan(shaft_result, new, jobs=1)
+    assert not new.exists() and _leftovers(tmp_path, "new") == []
+    old = tmp_path / "old"
+    plan_files.write_plan(shaft_result, old, jobs=1, html=False)
+    before = _snapshot(old)
+    assert sorted(before) == ["convergence.png", "plan.json", "plan.png"]
+    with monkeypatch.context() as m:
+        _break_the_pictures(m)
+        with pytest.raises(RuntimeError, match="injected"):
+            plan_files.write_plan(shaft_result, old, jobs=2)
+    assert _snapshot(old) == before and _leftovers(tmp_path, "old") == []
+    # a success replaces the folder whole and leaves no temporary folder
+    plan_files.write_plan(shaft_result, old, jobs=1, render=False)
+    assert sorted(_snapshot(old)) == ["plan.json"]      # no stale pictures of the old plan
+    assert _leftovers(tmp_path, "old") == [] and sorted(p.name for p in tmp_path.iterdir()) \
+        == ["old"]
+
+
+def test_a_folder_with_files_hertzfix_did_not_write_is_refused_before_planning(tmp_path,
+                                                                               capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    code = main(["plan", str(PARTS / "shaft_flat.stl"), "--contacts", "7", "--tip-radius", "5",
+                 "--out", str(out), *FAST])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert "--out" in err[0] and "notes.txt" in err[0] and "did not write" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]
+
+
+def test_a_plan_replaces_its_own_folder_without_leftovers(planned, tmp_path):
+    """Planning again into a folder that holds a plan (of the same part) replaces it whole."""
+    _, out = planned
+    copy = tmp_path / "again"
+    shutil.copytree(out, copy)
+    code = main(["plan", str(PARTS / "shaft_flat.stl"), "--contacts", "7", "--tip-radius", "5",
+                 "--units", "mm", "--part-material", "aluminium-6061", "--tip-material",
+                 "bearing-steel", "--out", str(copy), "--no-html", *FAST])
+    assert code == 0
+    assert sorted(p.name for p in copy.iterdir()) == ["convergence.png", "plan.json", "plan.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["again"]

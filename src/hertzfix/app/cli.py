@@ -83,6 +83,12 @@ def format_summary(grasp, analysis, preload=None) -> str:
                  f"λ_min = {a.scaled_lambda_min:.4g}")
     lines.append(f"  stable to first order  {'yes' if a.stable_first_order else 'no'}")
     lines.append(f"  stable (with curvature) {'yes' if a.stable else 'no'}")
+    if not a.stable:
+        lines.append("  the grasp does not hold the part: K is not positive definite; the part "
+                     "is free to move by")
+        for mo in a.free_motions:
+            kind = "" if mo.kind == "free" else " (unstable: pushed further along it)"
+            lines.append(f"    {mo.describe()}{kind}")
     if a.natural_frequencies is not None:
         lines.append(f"  natural frequencies    {_fmt_vec(a.natural_frequencies, '{:.5g}')} Hz")
     lines.append(f"  second-order size      max ‖Ψ̄_i‖ = {a.psi_bar_norm:.3g}; destabilizing "
@@ -126,11 +132,16 @@ def format_loads(results, locating) -> str:
     errors (docs/theory.md §11)."""
     lines = []
     for r in results:
-        state = "holds" if r.holds else "DOES NOT HOLD"
+        state = ("holds" if r.holds else "DOES NOT HOLD"
+                 if r.held else "NOT HELD (the grasp does not hold the part)")
         lines.append(f"load case '{r.name}': {state}; wrench {_fmt_vec(r.wrench, '{:+.4g}')} "
                      "(N, N·m)")
-        lines.append(f"  lift-off at {_mult(r.lift_off_multiplier)} the load; stress limit at "
-                     f"{_mult(r.stress_multiplier)}")
+        if r.held:
+            lines.append(f"  lift-off at {_mult(r.lift_off_multiplier)} the load; stress limit "
+                         f"at {_mult(r.stress_multiplier)}")
+        if not r.held:
+            lines.append("  the part is free to move (see above): a load with any component "
+                         "along its free motions has no equilibrium")
         if not r.converged:
             lines.append("  no equilibrium found at the full load: the contacts cannot hold it")
         lines.append(f"  {'point':<14} {'nonlinear µm':>33}   {'linear K⁻¹w µm':>33}")
@@ -148,6 +159,12 @@ def format_loads(results, locating) -> str:
     det = "deterministic" if loc.rank == 6 else "NOT deterministic (a motion is unrestrained)"
     lines.append(f"locating error per 1 µm locator error: wrench matrix rank {loc.rank} ({det}), "
                  f"condition number {cond}")
+    for mo in loc.unlocated:
+        lines.append(f"  not located: {mo.describe()}")
+    if not loc.held:
+        lines.append("  no locating error: the grasp does not hold the part (its free motions are "
+                     "above), so a locator error moves it by an undetermined amount")
+        return "\n".join(lines)
     lines.append(f"  {'point':<14} {'RSS µm':>9} {'worst µm':>9}")
     for k, (rss, worst, exact) in loc.points.items():
         lines.append(f"  {k:<14} {rss * 1e6:9.4g} {worst * 1e6:9.4g}"
@@ -487,17 +504,19 @@ def cmd_plan(args) -> int:
     from hertzfix.planners.api import plan_part
     from hertzfix.planners.parallel import resolve_jobs, searches_in_parallel
 
-    from .plan_files import PicturesAhead, write_plan
+    from .plan_files import PicturesAhead, check_plan_folder, write_plan
     from .progress import Progress
     from .render import warm_up
 
     settings = plan_settings(args)
+    cache = _part_cache(args)
     path = Path(args.part)
     try:
         sha = hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError as exc:
         raise InvalidPart(f"{path}: cannot read: {exc.strerror or exc}") from None
     _check_out_dir(args.out, sha, args.force)
+    check_plan_folder(args.out)
     from hertzfix.step import is_step
 
     parallel = searches_in_parallel(settings)
@@ -514,7 +533,7 @@ def cmd_plan(args) -> int:
                            reserve=lambda p, slow: render_reserve(len(p.mesh.faces), parallel,
                                                                   slow),
                            largest_body=getattr(args, "largest_body", False),
-                           while_idle=warm_up, ahead=pictures)
+                           while_idle=warm_up, ahead=pictures, cache=cache)
     finally:
         bar.close()
     if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
@@ -559,11 +578,58 @@ def cmd_plan(args) -> int:
             if d is not None:
                 print(f"  deflection at '{d['point']}': worst {d['worst_m'] * 1e6:.4g} µm "
                       f"(linear bound {d['linear_bound_m'] * 1e6:.4g} µm)")
+        for line in _anytime_lines(result):
+            print(line)
         for line in _verification_lines(result.verification):
             print(line)
         print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png"
               + ("" if args.no_html else ", plan.html"))
     return 0
+
+
+def _part_cache(args):
+    """The prepared-part cache ``plan`` and ``plan-batch`` use (hertzfix.planners.cache): None
+    with --no-cache; else in --cache-dir (default: the user's cache folder), capped at
+    --cache-size MB."""
+    from hertzfix.errors import InvalidInput
+    from hertzfix.planners.cache import DEFAULT_SIZE_MB, PartCache, default_cache
+
+    if args.no_cache:
+        return None
+    if args.cache_dir is not None and os.path.exists(args.cache_dir) \
+            and not os.path.isdir(args.cache_dir):
+        raise InvalidInput(f"--cache-dir {args.cache_dir}: exists and is not a folder")
+    if args.cache_dir is None:
+        cache = default_cache()          # None when the environment turns it off
+        if cache is not None and args.cache_size is not None:
+            cache = PartCache(cache.folder, max_mb=args.cache_size)
+        return cache
+    return PartCache(args.cache_dir,
+                     max_mb=DEFAULT_SIZE_MB if args.cache_size is None else args.cache_size)
+
+
+def _anytime_lines(result):
+    """The summary's line on the search's convergence (plan.json search.anytime): converged, or
+    stopped by the time limit with the evidence."""
+    a = result.anytime or {"converged": not result.cut_by_time_limit}
+    if a["converged"]:
+        return [f"  search converged: every restart ended by itself ({a.get('restarts_run', '?')}"
+                f" of {a.get('restarts_asked', '?')})"]
+    text = (f"  search NOT converged: the time limit stopped it ({a.get('restarts_run', '?')} of "
+            f"{a.get('restarts_asked', '?')} restarts ran")
+    if a.get("worst_relative_to_best") is not None:
+        text += f", the worst at {a['worst_relative_to_best'] * 100:.1f} % of the best"
+    text += ")"
+    if a.get("best_gain_in_last_20_percent") is not None:
+        text += (f"; the best restart gained {a['best_gain_in_last_20_percent'] * 100:.3g} % in "
+                 "the last 20 % of its time")
+    known = a.get("converged_at")
+    if known:
+        text += (f"; on this part the search converged with --time-limit "
+                 f"{known['time_limit']:g} ({known['seconds']:.1f} s, {known['quality']:.5g})")
+    else:
+        text += "; a longer --time-limit may find a better plan"
+    return [text]
 
 
 def _verification_lines(ver):
@@ -599,11 +665,21 @@ def cmd_plan_batch(args) -> int:
     from .progress import Progress
 
     settings = plan_settings(args)
+    cache = _part_cache(args)
     if args.scheduler:
         require_distributed()
     out = Path(args.out)
     client = connect(args.scheduler) if args.scheduler else None
     bar = Progress(enabled=False if args.quiet else None)
+    # the parts are planned in this process or in local workers, which read the cache the
+    # environment names (hertzfix.planners.cache.default_cache)
+    env = {k: os.environ.get(k) for k in ("HERTZFIX_NO_CACHE", "HERTZFIX_CACHE_DIR",
+                                          "HERTZFIX_CACHE_SIZE_MB")}
+    if cache is None:
+        os.environ["HERTZFIX_NO_CACHE"] = "1"
+    else:
+        os.environ.update(HERTZFIX_NO_CACHE="0", HERTZFIX_CACHE_DIR=str(cache.folder),
+                          HERTZFIX_CACHE_SIZE_MB=str(cache.max_bytes / 1e6))
     try:
         recs = plan_batch(args.paths, settings, out, client=client, workers=args.workers,
                           progress=bar, units=args.units, force=args.force,
@@ -617,6 +693,11 @@ def cmd_plan_batch(args) -> int:
         bar.close()
         if client is not None:
             client.close()
+        for k, v in env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     n = {s: sum(r.status == s for r in recs) for s in ("ok", "skipped", "failed")}
     if not args.quiet:
         print(f"{len(recs)} parts: {n['ok']} planned, {n['skipped']} up to date, "
@@ -704,8 +785,19 @@ def _add_plan_options(q, out_help="output folder"):
                    "plan is the same for every N)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--time-limit", type=_positive, default=30.0, metavar="SECONDS",
-                   help="wall-clock limit of the whole command; the search stops in time and "
-                   "returns the best plan so far (default 30)")
+                   help="wall-clock limit of the whole command, counted from its start: the "
+                   "search stops in time and returns the best plan so far, and plan.json and "
+                   "the pictures are written inside the limit; the summary and plan.json say "
+                   "whether the search converged (default 30)")
+    q.add_argument("--cache-dir", default=None, metavar="DIR",
+                   help="folder of the prepared-part cache (default: $HERTZFIX_CACHE_DIR, "
+                   "else $XDG_CACHE_HOME/hertzfix, else ~/.cache/hertzfix): a part planned "
+                   "again with the same shaping settings skips its preparation")
+    q.add_argument("--no-cache", action="store_true",
+                   help="neither read nor write the prepared-part cache")
+    q.add_argument("--cache-size", type=_nonnegative, default=None, metavar="MB",
+                   help="size cap of the cache folder; the least recently used parts are "
+                   "removed beyond it (default 2000; 0 writes nothing)")
     q.add_argument("--edge-margin", type=_nonnegative, default=None, metavar="D",
                    help="keep every contact point at least D from sharp edges, in --units "
                    "(default 1 mm)")

@@ -1,19 +1,30 @@
-"""Plan files: a plan's folder — plan.png, convergence.png, plan.html and plan.json.
+"""Plan files: a plan's folder — plan.json, plan.png, convergence.png and plan.html.
 
-The application layer's writer of what ``hertzfix plan`` and ``hf.Plan.save`` leave on disk
-(each file atomically, plan.json last: a folder whose plan.json exists holds a complete plan).
+The application layer's writer of what ``hertzfix plan``, ``hertzfix plan-batch`` (each part's
+folder) and ``hf.Plan.save`` leave on disk. A plan's folder is complete or untouched: every file
+is written into a hidden temporary folder beside it (``.DIR.tmp-XXXX``), which is moved into
+place only once all of them are written (exchanged with an existing folder in one step where
+the system allows it, and the old one then removed); on any failure the temporary folder is
+removed and DIR is as it was. A folder that holds files hertzfix did not write is refused
+before anything is planned (:func:`check_plan_folder`): replacing it whole would lose them.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import hashlib
+import os
+import shutil
+import tempfile
 from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hertzfix.files import write_bytes_atomic, write_json_atomic
+from hertzfix.errors import InvalidInput
+from hertzfix.files import check_output_folder, write_bytes_atomic, write_json_atomic
 from hertzfix.planners.api import PlanResult, contact_geometry
 from hertzfix.processes import ForkedCall, fork_available
 
@@ -28,7 +39,75 @@ from .render import (
 )
 
 __all__ = ["write_plan", "PicturesAhead", "picture_inputs", "picture_key", "convergence_inputs",
-           "convergence_key"]
+           "convergence_key", "check_plan_folder", "PLAN_FILES"]
+
+#: The files of a plan's folder: the only names hertzfix replaces (with its own temporary files:
+#: hidden names ending in ".tmp", left by an interrupted write).
+PLAN_FILES = ("plan.json", "plan.png", "convergence.png", "plan.html")
+
+
+def _foreign(folder: Path) -> list[str]:
+    """Names in ``folder`` that are not a plan's files (PLAN_FILES or a hidden "*.tmp")."""
+    return sorted(p.name for p in folder.iterdir()
+                  if p.name not in PLAN_FILES and not (p.name.startswith(".")
+                                                       and p.name.endswith(".tmp")))
+
+
+def check_plan_folder(path, what: str = "--out") -> Path:
+    """Refuse a plan folder that exists as something else than a folder, or that holds files
+    hertzfix did not write (its folder is replaced whole: they would be lost). An empty or new
+    folder, or one holding only a plan's files (PLAN_FILES), is accepted. Returns the Path.
+
+    Raises InvalidInput: ``"--out plan: holds files hertzfix did not write (notes.txt); ..."``.
+    """
+    out = check_output_folder(path, what)
+    if out.is_dir():
+        foreign = _foreign(out)
+        if foreign:
+            shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
+                                              if len(foreign) > 3 else "")
+            raise InvalidInput(f"{what} {out}: holds files hertzfix did not write ({shown}); "
+                               "a plan replaces its folder whole: choose an empty or new folder")
+    return out
+
+
+_RENAME_EXCHANGE = 2            # linux/fs.h: renameat2's flag that swaps two paths atomically
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the paths ``a`` and ``b`` in one step (Linux renameat2 RENAME_EXCHANGE); False
+    where the system or the file system does not offer it."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    return fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0
+
+
+def _move_into_place(tmp: Path, out: Path, what: str) -> None:
+    """Put the finished folder ``tmp`` at ``out``: a rename when ``out`` does not exist; else
+    ``out`` is checked again (:func:`check_plan_folder`), exchanged with ``tmp`` in one step
+    (:func:`_exchange`; elsewhere two renames, the old folder first moved aside and put back if
+    the second fails) and the old folder removed."""
+    if not out.exists():
+        os.rename(tmp, out)
+        return
+    check_plan_folder(out, what)
+    if _exchange(tmp, out):
+        shutil.rmtree(tmp, ignore_errors=True)        # now the old folder
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+    os.rename(out, old / out.name)
+    try:
+        os.rename(tmp, out)
+    except BaseException:
+        os.rename(old / out.name, out)
+        raise
+    finally:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _load_subtitle(result: PlanResult) -> str:
@@ -174,18 +253,36 @@ def _done(value) -> Future:
 
 
 def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
-               ahead: PicturesAhead | None = None) -> dict:
-    """Write DIR/plan.png, DIR/convergence.png, DIR/plan.html and then DIR/plan.json, each
-    atomically (the JSON last: a folder whose plan.json exists holds a complete plan).
-    ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``). plan.png is
-    taken from ``ahead`` when it was drawn there for the same picture; else, with ``jobs``
-    >= 2 (the cores ``hertzfix plan --jobs`` was given), its orthographic half and
+               ahead: PicturesAhead | None = None, what: str = "--out") -> dict:
+    """Write the plan's folder ``out_dir``: plan.json first, then plan.png, convergence.png
+    and plan.html, all into a hidden temporary folder beside it that is moved into place once
+    every file is written (the module docstring; a folder holding files hertzfix did not write
+    is refused, InvalidInput naming ``what``). On any failure nothing is left and ``out_dir``
+    is as it was. ``render`` draws the PNGs; ``html`` writes the page (default: as ``render``).
+    plan.png is taken from ``ahead`` when it was drawn there for the same picture; else, with
+    ``jobs`` >= 2 (the cores ``hertzfix plan --jobs`` was given), its orthographic half and
     convergence.png are drawn in two forked child processes while this one draws its isometric
     half and the page (the same bytes as a serial run); if a child fails, its picture is drawn
     again here, so that its error is raised as in a serial run. Returns the plan dict."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_plan_folder(out_dir, what)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)          # mkdtemp makes it 0700; a plain mkdir would not
+        data = _write_files(result, tmp, render, html, jobs, ahead)
+        _move_into_place(tmp, out, what)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return data
+
+
+def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead) -> dict:
+    """The files of :func:`write_plan` in the (temporary) folder ``out``, plan.json first."""
     data = result.to_dict()
+    write_json_atomic(out / "plan.json", data)
     p = result.problem
     page = render if html is None else html
     child = None            # draws plan.png's orthographic half
@@ -245,5 +342,4 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
         if png is None:
             png = compose_plan([pixels[h] for h in PLAN_HALVES])
         write_bytes_atomic(out / "plan.png", png)
-    write_json_atomic(out / "plan.json", data)
     return data

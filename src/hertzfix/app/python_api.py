@@ -25,6 +25,7 @@ from hertzfix.grasp import Analysis, Grasp
 from hertzfix.materials import parse_material
 from hertzfix.part import UNITS, Part, part_from_trimesh
 from hertzfix.planners.api import PlanResult, plan_part
+from hertzfix.planners.cache import PartCache, default_cache
 from hertzfix.planners.problem import PlanSettings
 
 from .plan_files import write_plan
@@ -70,9 +71,11 @@ class Plan:
         return copy.deepcopy(self._data)
 
     def save(self, folder, render: bool = True) -> Path:
-        """Write FOLDER/plan.json and, with ``render``, plan.png, convergence.png and plan.html
-        (each atomically, plan.json last). The folder is created if needed; files of the same
-        names in it are replaced. Returns the path of plan.json."""
+        """Write FOLDER/plan.json and, with ``render``, plan.png, convergence.png and plan.html.
+        The folder is complete or untouched: the files are written into a temporary folder
+        beside it, moved into place once all are written (an existing plan folder is replaced
+        whole); a folder holding files hertzfix did not write is refused (InvalidInput).
+        Returns the path of plan.json."""
         write_plan(self.result, folder, render=render)
         return Path(folder) / "plan.json"
 
@@ -132,7 +135,7 @@ def make_settings(contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
 
 def plan(part, contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
          part_material: Any = "aluminium-6061", tip_material: Any = "bearing-steel",
-         seed: int = 1, time_limit: float = 20.0, **options) -> Plan:
+         seed: int = 1, time_limit: float = 20.0, cache: Any = True, **options) -> Plan:
     """Plan where to put ``contacts`` spherical tips on a part and how hard to preload them.
 
     Parameters
@@ -148,6 +151,12 @@ def plan(part, contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
         A name (``hertzfix.MATERIALS``), a spec ``"E=..,nu=..,..."`` (SI) or a Material.
     seed : int                  seed of the sampling and of the search (>= 0).
     time_limit : float, s       wall-clock limit of the planning, counted from this call.
+    cache : bool, str or Path   the prepared-part cache of a part file (as ``hertzfix plan``'s):
+                                True the user's cache folder ($HERTZFIX_CACHE_DIR,
+                                $XDG_CACHE_HOME/hertzfix or ~/.cache/hertzfix), a folder, or
+                                False for none. A part planned again with the same settings
+                                that shape it (all but planner, restarts, time_limit, jobs)
+                                skips its preparation.
     **options
         Any other :class:`hertzfix.planners.PlanSettings` field by name, e.g.
         ``objective="scaled"``, ``planner="greedy"``, ``candidates=800``, ``restarts=2``,
@@ -167,7 +176,13 @@ def plan(part, contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
                              time_limit, **options)
     if not isinstance(part, (str, Path, Part)):
         part = part_from_trimesh(part, units=units)
-    result = plan_part(part, settings, units=units)
+    if cache is True:
+        store = default_cache()
+    elif cache is False or cache is None:
+        store = None
+    else:
+        store = PartCache(cache)
+    result = plan_part(part, settings, units=units, cache=store)
     data = result.to_dict()
     return Plan(grasp=result.finished.grasp, analysis=result.finished.analysis,
                 quality=float(result.quality), trace=tuple(data["search"]["trace"]),
