@@ -1,0 +1,313 @@
+"""Tip clearance on exact B-rep input and on fine features (issue 26 items 4 and 5).
+
+- A STEP elliptic cylinder (30 x 18 mm, 25 mm tall, made here with Open CASCADE) plans through
+  the CLI with 5 mm tips, and every tip is checked against the exact solid independently of
+  hertzfix: by the closed-form distance to an elliptic cylinder and by Open CASCADE's
+  BRepExtrema_DistShapeShape between the tip (its centre, its sphere) and the solid. No tip may
+  enter the part by more than 1 µm, and each must touch it (centre a tip radius from the solid).
+- A toothed pulley mesh (30 round teeth of 1 mm radius on Ø29, 16 mm wide, with flanges and a
+  bore, 14k facets, made here with manifold3d) plans with 5 mm tips, and no vertex of the mesh
+  (scipy cKDTree) and no facet (trimesh's exact distance) lies inside a tip sphere: figures
+  computed without hertzfix's own distance code. The teeth are long slivers with vertices at
+  their ends only, as in CAD exports, so the facet figure is the one that sees a tooth's side.
+- A tip placed 0.5 mm inside the neighbouring tooth (the contact itself on a tooth's surface,
+  with its normal and curvature right) fails ``clearance`` in hertzfix.reach and in the
+  verifier (planners.verify.verify_plan).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.optimize import brentq, minimize_scalar
+from scipy.spatial import cKDTree
+
+from hertzfix.app.cli import main
+
+#: Open CASCADE builds the STEP part; manifold3d the pulley (both in the project's dependencies
+#: or its step extra).
+OCP = pytest.importorskip("OCP", reason="the STEP case needs the step extra (cadquery-ocp-novtk)")
+m3 = pytest.importorskip("manifold3d")
+
+TIP = 5.0                     # mm
+UM = 1e-3                     # 1 µm in mm
+A_SEMI, B_SEMI, HEIGHT = 15.0, 9.0, 25.0          # the elliptic cylinder, mm
+
+# pulley: 30 teeth, each a disk of radius RHO centred RC from the axis, on a root disk ROOT
+TEETH, RC, RHO, ROOT, WIDTH = 30, 13.5, 1.0, 13.2, 16.0
+FLANGE_R, FLANGE_T, BORE = 15.5, 1.5, 4.0
+
+
+def _cli_plan(path, out, *extra):
+    args = ["plan", str(path), "--contacts", "7", "--tip-radius", str(TIP), "--units", "mm",
+            "--out", str(out), "--time-limit", "10", "--quiet", *extra]
+    args.append("--no-cache")
+    return main(args)
+
+
+def _no_cache(monkeypatch):
+    # the prepared-part cache must not serve an earlier tessellation (either spelling works)
+    monkeypatch.setenv("HERTZFIX_NO_CACHE", "1")
+
+
+# ------------------------------------------------------------------ the STEP elliptic cylinder
+
+def _elliptic_cylinder():
+    from OCP.BRepBuilderAPI import (
+        BRepBuilderAPI_MakeEdge,
+        BRepBuilderAPI_MakeFace,
+        BRepBuilderAPI_MakeWire,
+    )
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Elips, gp_Pnt, gp_Vec
+
+    ellipse = gp_Elips(gp_Ax2(gp_Pnt(0, 0, 0), gp_Dir(0, 0, 1), gp_Dir(1, 0, 0)), A_SEMI, B_SEMI)
+    wire = BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(ellipse).Edge()).Wire()
+    face = BRepBuilderAPI_MakeFace(wire).Face()
+    return BRepPrimAPI_MakePrism(face, gp_Vec(0, 0, HEIGHT)).Shape()
+
+
+def _write_step(shape, path):
+    from OCP.Interface import Interface_Static
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+
+    from hertzfix.step import _quiet_occ
+
+    _quiet_occ()
+    Interface_Static.SetCVal_s("write.step.unit", "MM")
+    writer = STEPControl_Writer()
+    writer.Transfer(shape, STEPControl_AsIs)
+    assert int(writer.Write(str(path))) == 1          # IFSelect_RetDone
+    return path
+
+
+def _ellipse_distance(x, y, a=A_SEMI, b=B_SEMI):
+    """Distance from (x, y) to the ellipse x²/a² + y²/b² = 1 (the curve), mm: a dense scan of
+    the parameter, then a bounded 1-D minimisation around the best sample."""
+    t = np.linspace(0.0, 2 * math.pi, 4001)
+    d2 = (a * np.cos(t) - x) ** 2 + (b * np.sin(t) - y) ** 2
+    i = int(np.argmin(d2))
+    step = t[1] - t[0]
+    res = minimize_scalar(lambda s: (a * math.cos(s) - x) ** 2 + (b * math.sin(s) - y) ** 2,
+                          bounds=(t[i] - step, t[i] + step), method="bounded",
+                          options={"xatol": 1e-12})
+    return math.sqrt(min(res.fun, d2[i]))
+
+
+def _signed_distance_to_elliptic_cylinder(p):
+    """Exact signed distance (mm) from p to the solid elliptic cylinder: positive outside. The
+    solid is the product of the filled ellipse and [0, HEIGHT], so outside it the squared
+    distance is the sum of the squared distances to the two factors."""
+    x, y, z = map(float, p)
+    inside_xy = (x / A_SEMI) ** 2 + (y / B_SEMI) ** 2 <= 1.0
+    d_curve = _ellipse_distance(x, y)
+    if inside_xy and 0.0 <= z <= HEIGHT:
+        return -min(d_curve, z, HEIGHT - z)
+    dxy = 0.0 if inside_xy else d_curve
+    dz = max(0.0, -z, z - HEIGHT)
+    return math.hypot(dxy, dz)
+
+
+def test_a_step_elliptic_cylinder_plans_with_every_tip_touching_and_outside(tmp_path,
+                                                                           monkeypatch):
+    """Issue 26 item 4: every round of verification used to fail ``clearance`` on the convex
+    side, though a 5 mm tip touches a convex side at one point."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeSphere
+    from OCP.gp import gp_Pnt
+
+    _no_cache(monkeypatch)
+    shape = _elliptic_cylinder()
+    path = _write_step(shape, tmp_path / "elliptic_cylinder.step")
+    out = tmp_path / "plan"
+    assert _cli_plan(path, out) == 0
+    plan = json.loads((out / "plan.json").read_text())
+    ver = plan["verification"]
+    assert ver["passed"], ver
+    assert plan["quality"]["value"] > 0
+    contacts = plan["grasp"]["contacts"]
+    assert len(contacts) == 7
+    surfaces = {c["surface"] for c in contacts}
+    assert "extrusion" in surfaces                # the elliptic side is used, not only the caps
+    on_side = 0
+    for c in contacts:
+        p = np.asarray(c["point"]) * 1e3          # mm
+        n = np.asarray(c["normal"])                # unit, into the part
+        r = c["finger"]["radius"] * 1e3
+        assert r == pytest.approx(TIP)
+        centre = p - r * n
+        # 1. closed form: the centre is a tip radius from the solid (touches, does not enter)
+        d = _signed_distance_to_elliptic_cylinder(centre)
+        assert d - r >= -UM, (c, d - r)
+        assert abs(d - r) <= 3 * UM, (c, d - r)
+        # the contact point is on the part's surface
+        assert abs(_signed_distance_to_elliptic_cylinder(p)) <= UM
+        on_side += int(c["surface"] == "extrusion")
+        # 2. Open CASCADE, independently of hertzfix.brep: the tip centre's distance to the solid
+        # (0 inside it) and a sphere 2 µm smaller than the tip, which must miss the solid
+        dss = BRepExtrema_DistShapeShape(BRepBuilderAPI_MakeVertex(gp_Pnt(*centre)).Vertex(),
+                                         shape)
+        assert dss.IsDone()
+        assert abs(dss.Value() - r) <= 3 * UM, (c, dss.Value() - r)
+        inner = BRepPrimAPI_MakeSphere(gp_Pnt(*centre), r - 2 * UM).Shape()
+        dss = BRepExtrema_DistShapeShape(inner, shape)
+        assert dss.IsDone() and dss.Value() > 0.5 * UM, (c, dss.Value())
+    assert on_side >= 1
+    # the verifier's own figures agree: touching (standoff ~0), not inside (clearance ~0)
+    assert ver["worst"]["clearance_m"] >= -1e-6
+    assert ver["worst"]["standoff_m"] <= 1e-6
+
+
+# --------------------------------------------------------------------------- the toothed pulley
+
+def _pulley_mesh():
+    section = m3.CrossSection.circle(ROOT, 720)
+    for k in range(TEETH):
+        a = 2 * math.pi * k / TEETH
+        section = section + m3.CrossSection.circle(RHO, 96).translate(
+            (RC * math.cos(a), RC * math.sin(a)))
+    solid = m3.Manifold.extrude(section, WIDTH)
+    for z0 in (-FLANGE_T, WIDTH):
+        solid = solid + m3.Manifold.cylinder(FLANGE_T, FLANGE_R, FLANGE_R, 720).translate(
+            (0, 0, z0))
+    solid = solid - m3.Manifold.cylinder(WIDTH + 10, BORE, BORE, 96).translate((0, 0, -5))
+    out = solid.to_mesh()
+    mesh = trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts))
+    assert mesh.is_watertight
+    return mesh
+
+
+@pytest.fixture(scope="module")
+def pulley(tmp_path_factory):
+    mesh = _pulley_mesh()
+    path = tmp_path_factory.mktemp("pulley") / "pulley.stl"
+    mesh.export(path)
+    return path, mesh
+
+
+def _vertex_intrusion(vertices_mm, centres_mm, r_mm):
+    """Deepest intrusion (mm, > 0: inside) of any mesh vertex into each tip sphere."""
+    dist, _ = cKDTree(vertices_mm).query(centres_mm)
+    return r_mm - dist
+
+
+def test_a_toothed_pulley_plans_with_no_vertex_inside_a_tip(pulley, tmp_path, monkeypatch):
+    """Issue 26 item 5: a tip planned on a timing pulley held mesh vertices 0.65 mm deep."""
+    _no_cache(monkeypatch)
+    path, mesh = pulley
+    out = tmp_path / "plan"
+    assert _cli_plan(path, out) == 0
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["verification"]["passed"], plan["verification"]
+    contacts = plan["grasp"]["contacts"]
+    p = np.array([c["point"] for c in contacts]) * 1e3
+    n = np.array([c["normal"] for c in contacts])
+    centres = p - TIP * n
+    intrusion = _vertex_intrusion(mesh.vertices, centres, TIP)
+    assert intrusion.max() <= UM, intrusion
+    # every facet too (a facet can cross a sphere between its vertices): trimesh's exact
+    # distance to the triangles (trimesh)
+    _, facet, _ = trimesh.proximity.closest_point(mesh, centres)
+    assert (facet - TIP).min() >= -UM, facet - TIP
+    # the teeth hold the part radially: some contacts are on them, beside the other teeth
+    radial = np.hypot(p[:, 0], p[:, 1])
+    assert np.any(radial > ROOT + 0.5)
+
+
+def _tooth_contact(penetration):
+    """A contact on tooth 0's round top, turned towards tooth 1 until a 5 mm tip touching it there
+    enters tooth 1 by ``penetration`` mm -> (point, inward normal, tip centre) in mm, at
+    mid-width."""
+    c0 = np.array([RC, 0.0])
+    a1 = 2 * math.pi / TEETH
+    c1 = RC * np.array([math.cos(a1), math.sin(a1)])
+
+    def depth(phi):                  # phi: direction of the contact seen from tooth 0's centre
+        centre = c0 + (RHO + TIP) * np.array([math.cos(phi), math.sin(phi)])
+        return RHO + TIP - float(np.linalg.norm(centre - c1)) - penetration
+
+    phi = brentq(depth, 0.0, 0.5 * math.pi, xtol=1e-12)
+    u = np.array([math.cos(phi), math.sin(phi), 0.0])
+    point = np.array([*(c0 + RHO * u[:2]), 0.5 * WIDTH])
+    return point, -u, point + TIP * u
+
+
+def test_a_tip_half_a_millimetre_inside_a_tooth_fails_clearance(pulley):
+    """reach: tip_clearance sees the neighbouring tooth (not the chord error of the contact's
+    surface), and reachable refuses the contact; its figure matches the vertices'."""
+    from hertzfix.mesh.distance import closest_points
+    from hertzfix.part import load_part, part_geometry
+    from hertzfix.reach import reachable, tip_clearance
+
+    path, mesh = pulley
+    part = load_part(path, units="mm")
+    geo = part_geometry(part)
+    point, normal, centre = _tooth_contact(0.5)
+    # the same tooth, turned less: a tip there clears tooth 1 (the check is not just strict)
+    ok_point, ok_normal, ok_centre = _tooth_contact(-0.2)
+    pts = np.array([point, ok_point]) * 1e-3
+    nrm = np.array([normal, ok_normal])
+    face = closest_points(part.mesh, pts)[2]
+    clearance = tip_clearance(part, np.array([centre, ok_centre]) * 1e-3, TIP * 1e-3, face)
+    # independent figure: the exact distance to the facets (trimesh); the teeth's facets lie
+    # within their 0.5 µm chord error inside the true round teeth
+    facet = trimesh.proximity.closest_point(mesh, np.array([centre, ok_centre]))[1] - TIP
+    assert facet[0] == pytest.approx(-0.5, abs=0.01)
+    assert -UM <= facet[1] <= 5 * UM                 # touches tooth 0 only, 0.2 mm off tooth 1
+    assert clearance[0] * 1e3 == pytest.approx(-0.5, abs=0.01)
+    assert -UM <= clearance[1] * 1e3 <= 5 * UM
+    # reachable, from the geometry hertzfix recognizes at those points
+    fresh = geo.evaluate(pts, geo.face_region[face], project=True, face=face)
+    assert np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", fresh.normals, nrm), -1, 1))
+                      ).max() < 1.0               # the recognized surface is the tooth's round
+    from hertzfix.part import Candidates
+    cands = Candidates(points=pts, normals=fresh.normals, k1=fresh.k1, k2=fresh.k2,
+                       d1=fresh.d1, d2=fresh.d2, face=face, edge_distance=fresh.edge_distance,
+                       region=geo.face_region[face], flat=fresh.flat, surface=fresh.surface,
+                       boundary_distance=fresh.boundary_distance)
+    assert reachable(part, cands, TIP * 1e-3, 5e-3).tolist() == [False, True]
+
+
+def test_the_verifier_fails_clearance_for_a_tip_inside_a_tooth(pulley):
+    """planners.verify.verify_plan on a planned pulley with one contact moved onto tooth 0 where
+    its tip enters tooth 1 by 0.5 mm: that contact fails 'clearance' (and the plan fails)."""
+    from hertzfix.materials import parse_material
+    from hertzfix.mesh.distance import closest_points
+    from hertzfix.planners import PlanSettings
+    from hertzfix.planners.api import plan_part
+    from hertzfix.planners.finish import finish
+    from hertzfix.planners.verify import verify_plan
+
+    path, _ = pulley
+    s = PlanSettings(contacts=7, tip_radius=TIP * 1e-3, time_limit=8,
+                     tip_material=parse_material("bearing-steel"),
+                     part_material=parse_material("aluminium-6061"))
+    result = plan_part(str(path), s, units="mm")
+    problem, fin = result.problem, result.finished
+    assert result.verification["passed"]
+    point, _, _ = _tooth_contact(0.5)
+    p = point * 1e-3
+    face = closest_points(problem.part.mesh, p[None])[2]
+    geo = problem.geometry
+    fresh = geo.evaluate(p[None], geo.face_region[face], project=True, face=face)
+    g = fin.grasp
+    i = 0
+    points, normals = g.points.copy(), g.normals.copy()
+    curv, dirs = g.part_curvatures.copy(), g.part_directions.copy()
+    points[i], normals[i] = fresh.points[0], fresh.normals[0]
+    curv[i] = [fresh.k1[0], fresh.k2[0]]
+    dirs[i] = [fresh.d1[0], fresh.d2[0]]
+    moved = replace(fin, grasp=replace(g, points=points, normals=normals, part_curvatures=curv,
+                                       part_directions=dirs))
+    ver = verify_plan(problem, None, moved, finish)
+    assert not ver["passed"]
+    assert "clearance" in ver["contacts"][i]["failed"], ver["contacts"][i]
+    assert ver["contacts"][i]["clearance_m"] * 1e3 == pytest.approx(-0.5, abs=0.01)
+    # the untouched contacts still pass their clearance
+    assert all("clearance" not in c["failed"] for c in ver["contacts"][1:])
