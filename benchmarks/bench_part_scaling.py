@@ -3,7 +3,9 @@ recognition + sampling with normals, curvatures and edge distances).
 
 Meshes of about 10k, 100k and 1M faces are made in one of two ways and written as binary STL:
 ``--source cad`` (the default) builds a perforated plate with manifold3d — 200 x 160 x 12 mm,
-a grid of Ø6 holes and a Ø40 bore, each circle in enough segments to reach the size — so that,
+a grid of Ø6 holes (finer grids of smaller holes past MAX_SEGMENTS segments a circle) and a Ø40
+bore, each circle in enough segments to reach the size, the count checked on the STL as
+written — so that,
 as in a CAD export, every vertex lies on the true surface and the holes are long sliver strips;
 ``--source subdivide`` subdivides an example part (trimesh.remesh.subdivide_to_size: the new
 vertices lie on the facets, not on the curved surfaces). Each size is then prepared in a
@@ -71,27 +73,57 @@ def make_mesh(source: Path, faces: int, out: Path) -> int:
     return len(sub.faces)
 
 
-def make_plate(faces: int, out: Path) -> int:
-    """A perforated plate (mm) of about ``faces`` faces, every vertex on the true surface: 200 x
-    160 x 12 with a 9 x 7 grid of Ø6 holes and a central Ø40 bore (manifold3d CSG), each circle
-    in ``segments`` segments, chosen so that the side strips and the plate's triangulated faces
-    reach the size."""
+#: Most segments a hole's circle gets: finer, and a binary STL's float32 coordinates (~6e-6 mm
+#: apart at 100 mm) merge the vertices of chords of a few µm, so the mesh stops growing (this
+#: capped the "1M" plate at 420,196 faces). Beyond it the plate gets more holes.
+MAX_SEGMENTS = 512
+
+
+def _plate(holes_scale: float, segments: int):
+    """The plate of :func:`make_plate` with a grid ``holes_scale`` times finer than 9 x 7 and
+    every circle in ``segments`` segments, as a trimesh.Trimesh."""
     import manifold3d as m3
 
-    holes = [(x, y) for x in np.linspace(-80, 80, 9) for y in np.linspace(-60, 60, 7)
-             if abs(x) > 30 or abs(y) > 30]
-    # each hole: 2 strips per segment on its side + about 1 triangle per segment on each face
-    segments = max(12, int(faces / (4 * (len(holes) + 1))))
+    nx, ny = max(9, round(9 * holes_scale)), max(7, round(7 * holes_scale))
+    spacing = min(160.0 / (nx - 1), 120.0 / (ny - 1))
+    radius = min(3.0, 0.3 * spacing)
+    holes = [(x, y) for x in np.linspace(-80, 80, nx) for y in np.linspace(-60, 60, ny)
+             if abs(x) > 20 + 1.5 * radius or abs(y) > 20 + 1.5 * radius]
     plate = m3.Manifold.cube([200.0, 160.0, 12.0], True)
-    cut = [m3.Manifold.cylinder(14.0, 3.0, 3.0, segments, True).translate([x, y, 0.0])
+    cut = [m3.Manifold.cylinder(14.0, radius, radius, segments, True).translate([x, y, 0.0])
            for x, y in holes]
     cut.append(m3.Manifold.cylinder(14.0, 20.0, 20.0, segments, True))
     plate = plate - m3.Manifold.batch_boolean(cut, m3.OpType.Add)
     mesh = plate.to_mesh()
-    tm = trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts),
-                         process=True)
-    tm.export(out)
-    return len(tm.faces)
+    return trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts),
+                           process=True), len(holes)
+
+
+def make_plate(faces: int, out: Path) -> int:
+    """A perforated plate (mm) of about ``faces`` faces, every vertex on the true surface: 200 x
+    160 x 12 with a grid of holes (9 x 7 of Ø6 up to MAX_SEGMENTS segments a circle, finer
+    grids of smaller holes beyond) and a central Ø40 bore (manifold3d CSG), each circle in
+    enough segments that the side strips and the plate's triangulated faces reach the size
+    (calibrated on the mesh as written: binary STL, read back)."""
+    # each hole: 2 strips per segment on its side + about 1 triangle per segment on each face
+    per_circle = faces / 4.0
+    scale = max(1.0, np.sqrt(per_circle / MAX_SEGMENTS / 55.0))
+    segments = None
+    for _ in range(3):
+        if segments is None:
+            _, n_holes = _plate(scale, 12)
+            segments = int(min(MAX_SEGMENTS, max(12, per_circle / (n_holes + 1))))
+        tm, n_holes = _plate(scale, segments)
+        tm.export(out)
+        got = len(trimesh.load(out, force="mesh").faces)
+        if 0.9 * faces <= got <= 1.1 * faces or segments <= 12:
+            break
+        wanted = segments * faces / got
+        if wanted > MAX_SEGMENTS:          # more holes instead
+            scale *= np.sqrt(wanted / MAX_SEGMENTS)
+            wanted = MAX_SEGMENTS
+        segments = int(max(12, wanted))
+    return got
 
 
 def run(sizes, part=DEFAULT_PART, candidates=2000, source="cad"):
