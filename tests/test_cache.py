@@ -217,3 +217,17 @@ def test_plan_batch_and_hf_plan_use_the_cache(tmp_path):
     assert p.result.timings["cache"] == "hit"
     assert hf.plan(SHAFT, tip_radius=5, candidates=150, restarts=2, time_limit=10, seed=0,
                    cache=False).result.timings.get("cache") is None
+
+
+def test_a_cut_plan_names_the_limit_that_converged_on_this_part(tmp_path):
+    cache = PartCache(tmp_path)
+    s = settings(restarts=6)
+    done = plan_part(SHAFT, replace(s, time_limit=30.0), cache=cache)
+    assert not done.cut_by_time_limit and done.anytime["converged_at"] is None
+    cut = plan_part(SHAFT, replace(s, time_limit=0.4), cache=cache)
+    assert cut.cut_by_time_limit and not cut.anytime["converged"]
+    known = cut.anytime["converged_at"]
+    assert known["time_limit"] == 30.0 and known["quality"] == float(done.quality)
+    assert cut.to_dict()["search"]["anytime"]["converged_at"] == known
+    other = plan_part(SHAFT, replace(s, time_limit=0.4, restarts=7), cache=cache)
+    assert other.cut_by_time_limit and other.anytime["converged_at"] is None   # another search

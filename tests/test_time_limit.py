@@ -101,3 +101,68 @@ def test_the_refinement_keeps_a_quarter_of_the_budget_up_to_a_second():
     assert search_time(8.0) == 7.0               # capped at 1 s
     assert search_time(28.0) == 27.0
     assert search_time(8.0, slowdown=3.0) == 6.0  # 3 s cap on a 3x slower machine: a quarter
+
+
+# --- honest anytime output (issue 31) ---------------------------------------------------------
+
+
+def test_the_anytime_evidence_is_computed_from_the_trace():
+    """anytime_evidence: the best restart by its best quality, its relative gain in the last 20 %
+    of its time (first set to the search's end), the restarts' spread; a restart that had no set
+    before the last 20 % counts as still gaining everything (1)."""
+    from hertzfix.planners.api import anytime_evidence
+    from hertzfix.planners.base import Trace
+
+    trace = Trace()
+    trace.events = [(1.0, "restart 0", 100.0), (2.0, "restart 1", 50.0), (3.0, "restart 0", 150.0),
+                    (8.0, "restart 1", 80.0), (9.5, "restart 0", 160.0)]
+    a = anytime_evidence(trace, [160.0, 80.0], cut=True, search_end=10.0, asked=4)
+    # restart 0: first set at 1 s, end 10 s: the last 20 % starts at 8.2 s; best before 150
+    assert a == {"converged": False, "restarts_asked": 4, "restarts_run": 2, "best_restart": 0,
+                 "best_gain_in_last_20_percent": (160.0 - 150.0) / 160.0,
+                 "worst_relative_to_best": 0.5}
+    trace.events = [(9.9, "restart 2", 10.0)]
+    late = anytime_evidence(trace, [-1e12, 10.0], cut=True, search_end=10.0, asked=3)
+    assert late["best_restart"] == 2 and late["best_gain_in_last_20_percent"] == 0.0
+    trace.events = [(9.0, "restart 2", 10.0), (9.9, "restart 2", 12.0)]
+    late = anytime_evidence(trace, [12.0], cut=False, search_end=10.0, asked=1)
+    assert late["converged"] and late["best_gain_in_last_20_percent"] == (12.0 - 10.0) / 12.0
+    none = anytime_evidence(Trace(), [], cut=True, search_end=1.0, asked=4)
+    assert none["restarts_run"] == 0 and none["best_restart"] is None
+
+
+def test_a_cut_search_says_so_with_its_evidence_and_a_converged_one_too(tmp_path, capsys,
+                                                                        monkeypatch):
+    """plan.json search.anytime and the summary line tell a search the limit stopped from one
+    that converged, with the numbers of the trace; with the cache, a cut plan names the limit at
+    which the same search converged on this part before."""
+    import json
+
+    from hertzfix.app.cli import main
+
+    monkeypatch.setenv("HERTZFIX_CACHE_DIR", str(tmp_path / "cache"))
+    shaft = PART.with_name("shaft_flat.stl")
+    base = ["plan", str(shaft), "--contacts", "7", "--tip-radius", "5", "--candidates", "150",
+            "--restarts", "2", "--jobs", "1"]
+    assert main([*base, "--out", str(tmp_path / "a"), "--time-limit", "20"]) == 0
+    out = capsys.readouterr().out
+    a = json.loads((tmp_path / "a" / "plan.json").read_text())["search"]
+    assert a["converged"] and a["anytime"]["converged"] and a["anytime"]["converged_at"] is None
+    assert a["anytime"]["restarts_run"] == a["anytime"]["restarts_asked"] == 2
+    assert "search converged: every restart ended by itself (2 of 2)" in out
+    # a search that cannot end in time: restarts without end, through the search clock
+    assert main([*base[:-4], "--restarts", "100000", "--jobs", "1", "--out", str(tmp_path / "b"),
+                 "--time-limit", "6"]) == 0
+    out = capsys.readouterr().out
+    b = json.loads((tmp_path / "b" / "plan.json").read_text())["search"]
+    ev = b["anytime"]
+    assert not b["converged"] and b["cut_by_time_limit"] and not ev["converged"]
+    assert 2 <= ev["restarts_run"] < 100000 and ev["restarts_asked"] == 100000
+    finite = [q for q in b["spread"]["restarts"] if q is not None]
+    assert ev["worst_relative_to_best"] == min(finite) / max(finite)
+    assert 0.0 <= ev["best_gain_in_last_20_percent"] <= 1.0
+    line = next(x for x in out.splitlines() if "search NOT converged" in x)
+    assert f"{ev['restarts_run']} of 100000 restarts ran" in line
+    assert "the best restart gained" in line
+    # 100000 restarts never converged here: no limit is known for them
+    assert ev["converged_at"] is None and "a longer --time-limit may find" in line
