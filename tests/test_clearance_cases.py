@@ -311,3 +311,54 @@ def test_the_verifier_fails_clearance_for_a_tip_inside_a_tooth(pulley):
     assert ver["contacts"][i]["clearance_m"] * 1e3 == pytest.approx(-0.5, abs=0.01)
     # the untouched contacts still pass their clearance
     assert all("clearance" not in c["failed"] for c in ver["contacts"][1:])
+
+
+# ------------------------------------------------ a face whose parameter domain crosses the seam
+
+def _d_prism(path, radius=10.0, u0=5.0, u1=7.5, height=4.0):
+    """A prism on a D-shaped section: the arc of a circle from angle u0 to u1 (rad, across 2π)
+    closed by its chord. Its cylindrical face's parameter domain crosses the cylinder's period
+    (after a STEP round trip it reads [-1.217, 1.283]), as Inventor's and others' faces do."""
+    from OCP.BRepBuilderAPI import (
+        BRepBuilderAPI_MakeEdge,
+        BRepBuilderAPI_MakeFace,
+        BRepBuilderAPI_MakeWire,
+    )
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Ax2, gp_Circ, gp_Dir, gp_Pnt, gp_Vec
+
+    circle = gp_Circ(gp_Ax2(gp_Pnt(0, 0, 0), gp_Dir(0, 0, 1), gp_Dir(1, 0, 0)), radius)
+    ends = [gp_Pnt(radius * math.cos(u), radius * math.sin(u), 0) for u in (u0, u1)]
+    wire = BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(circle, u0, u1).Edge(),
+                                   BRepBuilderAPI_MakeEdge(ends[1], ends[0]).Edge()).Wire()
+    solid = BRepPrimAPI_MakePrism(BRepBuilderAPI_MakeFace(wire).Face(),
+                                  gp_Vec(0, 0, height)).Shape()
+    return _write_step(solid, path), ends
+
+
+def test_points_on_a_face_across_the_seam_are_inside_it(tmp_path):
+    """brep: a periodic parameter is taken in the face's own domain. The projection returned
+    u in [0, 2π), so on a face spanning [-1.217, 1.283] every point with u < 0 was 'outside'
+    its face and got edge distance 0: the Inventor gear of ../shared/realparts was refused
+    because its hub cylinder ([4.86, 7.71]) failed edge_margin at verification."""
+    from OCP.BRepTools import BRepTools
+
+    from hertzfix.step import load_step
+
+    path, ends = _d_prism(tmp_path / "d_prism.step")
+    geo = load_step(path).geometry
+    cyl = geo.surface_types.index("cylinder")
+    umin, umax, _, _ = BRepTools.UVBounds_s(geo.faces[cyl])
+    assert umin < 0 < umax or umin < 2 * math.pi < umax        # the domain crosses the seam
+    tri = np.flatnonzero(geo.triangle_face == cyl)
+    pts = geo.mesh.triangles_center[tri]
+    got = geo.evaluate(pts, np.full(len(pts), cyl))
+    # closed form: the face's edges are the arcs at z = 0 and z = 4 mm (sharp, 90°) and the
+    # lines at the chord's ends (sharp); the distance to the nearest one
+    p = got.points * 1e3
+    lines = np.array([[e.X(), e.Y()] for e in ends])
+    to_line = np.linalg.norm(p[:, None, :2] - lines[None], axis=2).min(axis=1)
+    expect = np.minimum(np.minimum(p[:, 2], 4.0 - p[:, 2]), to_line)
+    assert np.all(got.boundary_distance > 0)
+    assert np.allclose(got.edge_distance * 1e3, expect, atol=1e-6)
+    assert np.allclose(got.boundary_distance * 1e3, expect, atol=1e-6)

@@ -133,6 +133,17 @@ def tessellation_deflection(diagonal: float) -> tuple[float, float]:
     return 5e-4 * float(diagonal), 0.25
 
 
+def _periodic_window(face, adaptor) -> tuple:
+    """((middle, period) or None for u, the same for v): the middle of a face's own parameter
+    domain (``BRepTools.UVBounds_s``) along each periodic direction of its surface."""
+    from OCP.BRepTools import BRepTools
+
+    umin, umax, vmin, vmax = BRepTools.UVBounds_s(face)
+    u = (0.5 * (umin + umax), adaptor.UPeriod()) if adaptor.IsUPeriodic() else None
+    v = (0.5 * (vmin + vmax), adaptor.VPeriod()) if adaptor.IsVPeriodic() else None
+    return u, v
+
+
 def _points_to_segments(p, a, b):
     """Distances (n, s) from points p (n, 3) to segments a→b (s, 3 each)."""
     ab = b - a
@@ -184,6 +195,8 @@ class BrepGeometry:
         self.faces = _faces(solid)
         self._adaptors = [BRepAdaptor_Surface(f, True) for f in self.faces]
         self._projectors = [ShapeAnalysis_Surface(BRep_Tool.Surface_s(f)) for f in self.faces]
+        self._uv_wrap = [_periodic_window(f, a) for f, a in zip(self.faces, self._adaptors,
+                                                                strict=True)]
         self._sign = np.array([-1.0 if f.Orientation() == TopAbs_REVERSED else 1.0
                                for f in self.faces])
         self.surface_types = [SURFACE_NAMES.get(a.GetType().name, "freeform")
@@ -248,6 +261,15 @@ class BrepGeometry:
         for i, (f, p) in enumerate(zip(face_idx, points_model, strict=True)):
             q = self._projectors[int(f)].ValueOfUV(gp_Pnt(*map(float, p)), self._tol)
             uv[i] = q.X(), q.Y()
+        # a periodic parameter comes back in the surface's own period ([0, 2π) on a cylinder);
+        # a face whose domain crosses it ([-1.2, 1.3], [4.86, 7.71] from CAD tools) needs the
+        # representative nearest its domain, or the face classifier puts the point outside
+        for f in np.unique(face_idx):
+            for axis, window in enumerate(self._uv_wrap[int(f)]):
+                if window is not None:
+                    mid, period = window
+                    rows = np.flatnonzero(face_idx == f)
+                    uv[rows, axis] += period * np.round((mid - uv[rows, axis]) / period)
         return uv
 
     def _inside(self, face_idx, uv):
