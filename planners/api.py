@@ -391,6 +391,11 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     kept = reserve(part, slow) if callable(reserve) else reserve
     end = (t0 if started is None else started) + settings.time_limit - own * slow - kept
     trace = Trace()
+    # seconds from this call (or the caller's start) to the search's start: the fixed stages
+    # before it (loading or reading the cache, preparing, the pace)
+    timings["search_start"] = trace.t0 - t0
+    if started is not None:
+        timings["search_start_since_started"] = trace.t0 - started
     budget = max(end - trace.t0, MIN_SEARCH)
     evaluator = Evaluator(problem, trace, deadline=max(search_time(budget, slow), MIN_SEARCH))
     rng = np.random.default_rng(settings.seed)

@@ -2,7 +2,7 @@
 
 Preparing a mesh part (loading and repairing it, splitting it into regions and recognizing
 their surfaces, sampling the candidates with their curvature, the reach and edge filters, the
-candidates' stiffness terms) takes 0.3 s for the 1k-face demo part and 1–3 s at 100k faces;
+candidates' stiffness terms) takes 0.3 s for the 1k-face demo part and 2–3 s at 100k faces;
 planning it again with the same shaping settings finds it here instead, in a few tens of ms.
 
 An entry is the pickled (Part, Problem, warnings raised, Hertz table) of
@@ -45,7 +45,7 @@ CACHE_FORMAT = 1
 #: PlanSettings.to_dict() keys that steer only the search, not the prepared problem (the
 #: problem is stored with the settings it was built with; a hit gets the caller's settings).
 SEARCH_ONLY = ("planner", "restarts", "time_limit")
-#: Default size cap of the folder, MB (a 100k-face part's entry is ~55 MB, the demo's ~1 MB).
+#: Default size cap of the folder, MB (the 96k-face bracket's entry is 59 MB, the demo's 8 MB).
 DEFAULT_SIZE_MB = 2000.0
 
 _fingerprint: str | None = None
@@ -149,7 +149,12 @@ class PartCache:
         that cannot be written is no cache), then trim the folder to its cap."""
         if self.max_bytes <= 0:
             return
-        data = pickle.dumps((key, value), protocol=pickle.HIGHEST_PROTOCOL)
+        # pickled here, not in the thread: the caller goes on using ``value`` (trimesh fills
+        # its caches lazily), which must not change while it is pickled (0.1 s for 59 MB)
+        try:
+            data = pickle.dumps((key, value), protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, TypeError, AttributeError):
+            return                       # an entry that cannot be pickled: no entry
         if len(data) > self.max_bytes:
             return
         self.wait()
@@ -182,7 +187,7 @@ class PartCache:
                 raise
             self.trim(keep=key)
         except OSError:
-            pass
+            pass                 # a cache that cannot be written is no cache
 
     def trim(self, keep: str | None = None) -> None:
         """Remove the least recently used entries (and their run records) until the folder's

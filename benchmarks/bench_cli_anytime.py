@@ -1,0 +1,184 @@
+"""Benchmark: the whole ``hertzfix plan`` command as an anytime planner (issue 31).
+
+Runs the command as a user does (the console script in a fresh process: imports, preparation,
+search, finish, plan.json and the pictures) on two parts:
+
+- ``demo``: examples/parts/l_bracket.stl (1k faces);
+- ``fine``: the same bracket subdivided to about 94k faces (bench_anytime.fine_bracket).
+
+For each part, first a ``--time-limit 60`` plan (the reference quality, measured in this run),
+then, at each limit (default 2, 3, 5, 10 s), ``--repeats`` runs with a **cold** cache (an empty
+``--cache-dir`` each time: the part is prepared and the entry written), each followed by one
+with a **warm** cache (the folder that run has just filled: the preparation is read back), so
+that the machine's noise falls on both alike. Each run's wall time is measured from just before the
+process starts to its exit; its quality is plan.json's ``quality.value`` relative to the 60 s
+plan's. Printed per part, limit and cache: the cache hits, the median seconds spent reading
+the entry or preparing the part and the median start of the search (s after the process
+started), median and worst wall time, median and worst quality ratio, how many runs ended more
+than 5 % past their limit, how many said the search converged. The targets of issue 31 are
+checked at the end.
+
+    python benchmarks/bench_cli_anytime.py [--limits 2,3,5,10] [--repeats 3] [--parts demo,fine]
+        [--faces 94000] [--json] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "examples" / "parts" / "l_bracket.stl"
+#: A run "past its limit" ends later than this share above it.
+OVER = 1.05
+#: issue 31's targets: (part, limit, cache, wall at most s, quality ratio at least).
+TARGETS = [("demo", 3.0, "cold", 3.0, 0.95), ("fine", 5.0, "cold", 5.0, 0.95),
+           ("fine", 5.0, "warm", 5.0, 0.99)]
+
+
+def fine_part(faces: int, folder: Path) -> Path:
+    """l_bracket.stl subdivided to about ``faces`` faces (the bracket of bench_anytime)."""
+    import numpy as np
+    import trimesh
+
+    mesh = trimesh.load(DEMO)
+    big = mesh.subdivide_to_size(2.8 * np.sqrt(95_838 / faces))   # 2.8 mm: 95,838 faces
+    path = folder / f"l_bracket_{len(big.faces) // 1000}k.stl"
+    big.export(path)
+    return path
+
+
+def run_plan(part: Path, limit: float, cache: Path | None, work: Path, seed: int = 0) -> dict:
+    """One ``hertzfix plan PART --time-limit LIMIT`` in a fresh process: wall s, quality, the
+    cache's answer, whether the search converged and whether the command warned it ran over."""
+    out = work / "out"
+    cmd = [str(Path(sys.executable).with_name("hertzfix")), "plan", str(part), "--out", str(out),
+           "--time-limit", f"{limit:g}", "--seed", str(seed), "--quiet", "--force"]
+    cmd += ["--cache-dir", str(cache)] if cache is not None else ["--no-cache"]
+    t = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)}: exit {proc.returncode}: {proc.stderr.strip()}")
+    data = json.loads((out / "plan.json").read_text())
+    shutil.rmtree(out)
+    tm = data["timings"]
+    return {"wall_s": wall, "quality": data["quality"]["value"],
+            "cache": tm.get("cache"),
+            "search_start_s": tm.get("search_start_since_started", tm.get("search_start")),
+            "read_or_prepare_s": tm["load"] + tm["candidates"],
+            "converged": bool(data["search"].get("converged", not data["search"]
+                                                   ["cut_by_time_limit"])),
+            "evaluations": data["search"]["evaluations"],
+            "warned_over_limit": "over --time-limit" in proc.stderr}
+
+
+def measure(name: str, part: Path, limits, repeats: int, work: Path) -> dict:
+    """The reference and the cold/warm runs of one part (module docstring)."""
+    ref = run_plan(part, 60.0, None, work)
+    print(f"  {name}: 60 s plan {ref['quality']:.6g} in {ref['wall_s']:.2f} s "
+          f"(converged: {ref['converged']})", file=sys.stderr)
+    rows = []
+    for limit in limits:
+        runs: dict[str, list] = {"cold": [], "warm": []}
+        for _ in range(repeats):
+            # cold: an empty cache folder; warm: the folder that run has just filled (a hit
+            # unless the code that prepares parts changed in between: it is in the key)
+            cold = work / f"{name}-cache"
+            shutil.rmtree(cold, ignore_errors=True)
+            runs["cold"].append(run_plan(part, limit, cold, work))
+            runs["warm"].append(run_plan(part, limit, cold, work))
+        for kind, rs in runs.items():
+            # a warm run misses when the code that prepares parts changed since the entry was
+            # written (its fingerprint is in the key): counted, not hidden
+            walls = [r["wall_s"] for r in rs]
+            ratios = [r["quality"] / ref["quality"] for r in rs]
+            row = {"part": name, "time_limit": limit, "cache": kind,
+                   "median_wall_s": statistics.median(walls), "worst_wall_s": max(walls),
+                   "median_ratio": statistics.median(ratios), "worst_ratio": min(ratios),
+                   "over_5_percent": sum(w > OVER * limit for w in walls),
+                   "converged": sum(r["converged"] for r in rs),
+                   "hits": sum(r["cache"] == "hit" for r in rs),
+                   "median_search_start_s": statistics.median(r["search_start_s"] for r in rs),
+                   "median_read_or_prepare_s": statistics.median(r["read_or_prepare_s"]
+                                                                 for r in rs),
+                   "runs": rs}
+            rows.append(row)
+            print(f"  {name} {limit:g} s {kind}: wall {row['median_wall_s']:.2f} s, ratio "
+                  f"{row['median_ratio']:.3f}", file=sys.stderr)
+    return {"reference": ref, "rows": rows}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--limits", default="2,3,5,10")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--parts", default="demo,fine")
+    ap.add_argument("--faces", type=int, default=94_000, help="size of the fine bracket")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="the demo part, limit 3, 1 run")
+    a = ap.parse_args(argv)
+    limits = [float(x) for x in a.limits.split(",")]
+    names = a.parts.split(",")
+    if a.quick:
+        limits, a.repeats, names = [3.0], 1, ["demo"]
+    res: dict = {"parts": {}, "repeats": a.repeats, "limits": limits}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        for name in names:
+            part = DEMO if name == "demo" else fine_part(a.faces, work)
+            import trimesh
+
+            faces = len(trimesh.load(part, force="mesh").faces)
+            res["parts"][name] = {"file": part.name, "faces": faces,
+                                  **measure(name, part, limits, a.repeats, work)}
+    rows = [r for p in res["parts"].values() for r in p["rows"]]
+    checks = []
+    for part, limit, kind, wall, ratio in TARGETS:
+        row = next((r for r in rows if (r["part"], r["time_limit"], r["cache"])
+                    == (part, limit, kind)), None)
+        if row is not None:
+            checks.append({"target": f"{part} --time-limit {limit:g} {kind}: wall <= {wall:g} s"
+                           f" at >= {ratio:g}", "met": row["median_wall_s"] <= wall
+                           and row["median_ratio"] >= ratio,
+                           "median_wall_s": row["median_wall_s"],
+                           "median_ratio": row["median_ratio"]})
+    over = sum(r["over_5_percent"] for r in rows)
+    res.update(checks=checks, runs_over_5_percent=over,
+               runs=sum(len(r["runs"]) for r in rows))
+    if a.json:
+        print(json.dumps(res))
+        return res
+    print(f"hertzfix plan, the whole command; medians of {a.repeats} runs; quality relative to "
+          "a --time-limit 60 plan of the same part in this run")
+    for name, p in res["parts"].items():
+        ref = p["reference"]
+        print(f"{name}: {p['file']} ({p['faces']:,d} faces); 60 s plan {ref['quality']:.6g} in "
+              f"{ref['wall_s']:.2f} s, converged: {'yes' if ref['converged'] else 'no'}")
+        print(f"  {'limit s':>7} {'cache':>5} {'hits':>4} {'prep s':>6} {'search@':>7} "
+              f"{'wall s':>7} {'worst':>6} {'ratio':>6} {'worst':>6} {'>5%':>4} "
+              f"{'converged':>9}")
+        for r in p["rows"]:
+            n = len(r["runs"])
+            print(f"  {r['time_limit']:7g} {r['cache']:>5} {r['hits']:>2d}/{n} "
+                  f"{r['median_read_or_prepare_s']:6.2f} {r['median_search_start_s']:7.2f} "
+                  f"{r['median_wall_s']:7.2f} {r['worst_wall_s']:6.2f} {r['median_ratio']:6.3f} "
+                  f"{r['worst_ratio']:6.3f} {r['over_5_percent']:4d} {r['converged']:>7d}/{n}")
+    print("(prep s: reading the cache entry or preparing the part; search@: the search's start, "
+          "s after the process started)")
+    for c in checks:
+        print(f"{'MET    ' if c['met'] else 'NOT MET'} {c['target']}: {c['median_wall_s']:.2f} s"
+              f", {c['median_ratio']:.3f}")
+    print(f"runs more than 5 % past their limit: {over} of {res['runs']}")
+    return res
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
