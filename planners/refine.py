@@ -26,6 +26,7 @@ import numpy as np
 
 from hertzfix.errors import ConformingContact
 from hertzfix.mesh.distance import closest_points
+from hertzfix.part import keep_out_box, keep_out_normal
 from hertzfix.reach import reachable
 
 from .evaluate import INFEASIBLE, screen
@@ -102,7 +103,13 @@ class SurfaceMoves:
                     score[b], made[b] = one[0], its[0]
             return score, made
         sets = np.arange(len(rows) * m).reshape(-1, m)
-        clear = ~edge_violation(cands, terms.a_max, s.edge_margin).reshape(-1, m).any(axis=1)
+        bad = edge_violation(cands, terms.a_max, s.edge_margin)
+        # the user's keep-outs hold for the refined contacts as for the candidates
+        for lo, hi in s.keep_out_boxes:
+            bad = bad | keep_out_box(cands, lo, hi)
+        for direction, angle in s.keep_out_normals:
+            bad = bad | keep_out_normal(cands, direction, angle)
+        clear = ~bad.reshape(-1, m).any(axis=1)
         if not clear.any():
             return score, made
         scores = screen(terms, sets[clear], s.min_force_fraction, s.total_force,
