@@ -362,3 +362,42 @@ def test_points_on_a_face_across_the_seam_are_inside_it(tmp_path):
     assert np.all(got.boundary_distance > 0)
     assert np.allclose(got.edge_distance * 1e3, expect, atol=1e-6)
     assert np.allclose(got.boundary_distance * 1e3, expect, atol=1e-6)
+
+
+# ------------------------------------------- a coarse concave wall beside the contact (item 5)
+
+def test_a_coarse_concave_wall_beside_the_contact_gets_no_chord_allowance():
+    """The mechanism of issue 26 item 5: the old clearance added the chord error of the facet
+    nearest the tip. A hole's facets lie in front of its true wall by up to their chord error,
+    so a tip on the pocket floor that enters the true wall by 0.05 mm passed (+0.009 mm by that
+    formula; the AT3 pulley's tip was 0.65 mm deep). The wall is another surface than the
+    contact's: it is judged by its own facets now, never more leniently than the true wall."""
+    from hertzfix.mesh.distance import closest_points
+    from hertzfix.part import part_from_trimesh, part_geometry
+    from hertzfix.reach import tip_clearance
+
+    radius, depth = 8.0, 10.0                      # a pocket of 16 facets in a 40 mm block, mm
+    block = m3.Manifold.cube((40, 40, 20), center=True).translate((0, 0, -10))
+    hole = m3.Manifold.cylinder(20, radius, radius, 16).translate((0, 0, -depth))
+    out = (block - hole).to_mesh()
+    mesh = trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts))
+    part = part_from_trimesh(mesh, units="mm")
+    geo = part_geometry(part)
+    # tips on the floor (z = -10) towards a vertex of the wall (+x); true clearance to the wall
+    # circle: radius - (centre's distance from the axis) - TIP
+    true_clear = np.array([-0.05, 0.2])
+    x = radius - TIP - true_clear
+    centres = np.stack([x, np.zeros(2), np.full(2, -depth + TIP)], axis=1)
+    floor = centres - [0, 0, TIP]
+    own = closest_points(part.mesh, floor * 1e-3)[2]
+    _, dist, near = closest_points(part.mesh, centres * 1e-3)
+    chord = np.asarray(geo.chord_error)[near]
+    wall = geo.face_region[near]
+    assert geo.region_surface[wall[0]] == "cylinder" and chord[0] > 0.1e-3   # the wall
+    old = (dist - TIP * 1e-3 + chord) * 1e3          # the formula before commit 167b6e0
+    assert old[0] > 0                                  # it passed a tip 0.05 mm in the wall
+    new = tip_clearance(part, centres * 1e-3, TIP * 1e-3, own) * 1e3
+    assert new[0] <= true_clear[0] + UM                # never more lenient than the true wall
+    assert new[0] < -1e-3                              # refused
+    assert -UM <= new[1] <= UM                         # 0.2 mm clear of the wall: touches
+                                                       # the floor only, and passes
