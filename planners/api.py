@@ -587,12 +587,17 @@ def anytime_evidence(trace: Trace, restarts, cut: bool, search_end: float,
                      asked: int) -> dict:
     """Whether the search converged and the evidence (plan.json search.anytime): "converged"
     (every restart ended by its own rule, not by the time limit: not ``cut``), the restarts
-    ``asked`` and those that ran, the best restart ("restart r" of the ``trace``), its
+    ``asked``, those started (``restarts``: their qualities) and those of them with a set in
+    equilibrium (a restart the limit stops before its first set has none: its quality is
+    INFEASIBLE or below, as that of one without any equilibrium set), the best restart
+    ("restart r" of the ``trace``), its
     relative gain in the last LATE_SHARE of its time (from its first recorded set to
     ``search_end``, s since trace.t0: 1 when it had no set before that) and the worst
     restart's quality relative to the best's."""
+    finite = [q for q in restarts if np.isfinite(q) and q > INFEASIBLE]
     out: dict = {"converged": not cut, "restarts_asked": int(asked),
-                 "restarts_run": len(restarts), "best_restart": None,
+                 "restarts_started": len(restarts), "restarts_with_a_set": len(finite),
+                 "best_restart": None,
                  "best_gain_in_last_20_percent": None, "worst_relative_to_best": None}
     curves: dict[str, list] = {}
     for t, label, q in trace.events:
@@ -607,7 +612,6 @@ def anytime_evidence(trace: Trace, restarts, cut: bool, search_end: float,
     late = search_end - LATE_SHARE * max(search_end - start, 0.0)
     before = [q for t, q in events if t <= late]
     gain = 1.0 if not before else (best - max(before)) / best if best > 0 else 0.0
-    finite = [q for q in restarts if np.isfinite(q) and q > INFEASIBLE]
     out.update(best_restart=int(label.split()[1]) if label.split()[1].isdigit() else label,
                best_gain_in_last_20_percent=float(gain),
                worst_relative_to_best=(float(min(finite) / max(finite))

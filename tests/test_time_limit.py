@@ -118,17 +118,19 @@ def test_the_anytime_evidence_is_computed_from_the_trace():
                     (8.0, "restart 1", 80.0), (9.5, "restart 0", 160.0)]
     a = anytime_evidence(trace, [160.0, 80.0], cut=True, search_end=10.0, asked=4)
     # restart 0: first set at 1 s, end 10 s: the last 20 % starts at 8.2 s; best before 150
-    assert a == {"converged": False, "restarts_asked": 4, "restarts_run": 2, "best_restart": 0,
+    assert a == {"converged": False, "restarts_asked": 4, "restarts_started": 2,
+                 "restarts_with_a_set": 2, "best_restart": 0,
                  "best_gain_in_last_20_percent": (160.0 - 150.0) / 160.0,
                  "worst_relative_to_best": 0.5}
     trace.events = [(9.9, "restart 2", 10.0)]
     late = anytime_evidence(trace, [-1e12, 10.0], cut=True, search_end=10.0, asked=3)
     assert late["best_restart"] == 2 and late["best_gain_in_last_20_percent"] == 0.0
+    assert late["restarts_started"] == 2 and late["restarts_with_a_set"] == 1
     trace.events = [(9.0, "restart 2", 10.0), (9.9, "restart 2", 12.0)]
     late = anytime_evidence(trace, [12.0], cut=False, search_end=10.0, asked=1)
     assert late["converged"] and late["best_gain_in_last_20_percent"] == (12.0 - 10.0) / 12.0
     none = anytime_evidence(Trace(), [], cut=True, search_end=1.0, asked=4)
-    assert none["restarts_run"] == 0 and none["best_restart"] is None
+    assert none["restarts_started"] == 0 and none["best_restart"] is None
 
 
 def test_a_cut_search_says_so_with_its_evidence_and_a_converged_one_too(tmp_path, capsys,
@@ -148,7 +150,8 @@ def test_a_cut_search_says_so_with_its_evidence_and_a_converged_one_too(tmp_path
     out = capsys.readouterr().out
     a = json.loads((tmp_path / "a" / "plan.json").read_text())["search"]
     assert a["converged"] and a["anytime"]["converged"] and a["anytime"]["converged_at"] is None
-    assert a["anytime"]["restarts_run"] == a["anytime"]["restarts_asked"] == 2
+    assert a["anytime"]["restarts_started"] == a["anytime"]["restarts_asked"] == 2
+    assert a["anytime"]["restarts_with_a_set"] == 2
     assert "search converged: every restart ended by itself (2 of 2)" in out
     # a search that cannot end in time: restarts without end, through the search clock
     assert main([*base[:-4], "--restarts", "100000", "--jobs", "1", "--out", str(tmp_path / "b"),
@@ -157,12 +160,14 @@ def test_a_cut_search_says_so_with_its_evidence_and_a_converged_one_too(tmp_path
     b = json.loads((tmp_path / "b" / "plan.json").read_text())["search"]
     ev = b["anytime"]
     assert not b["converged"] and b["cut_by_time_limit"] and not ev["converged"]
-    assert 2 <= ev["restarts_run"] < 100000 and ev["restarts_asked"] == 100000
+    assert 2 <= ev["restarts_started"] < 100000 and ev["restarts_asked"] == 100000
+    assert ev["restarts_with_a_set"] == len([q for q in b["spread"]["restarts"] if q is not None])
     finite = [q for q in b["spread"]["restarts"] if q is not None]
     assert ev["worst_relative_to_best"] == min(finite) / max(finite)
     assert 0.0 <= ev["best_gain_in_last_20_percent"] <= 1.0
     line = next(x for x in out.splitlines() if "search NOT converged" in x)
-    assert f"{ev['restarts_run']} of 100000 restarts ran" in line
+    assert (f"{ev['restarts_started']} of 100000 restarts started, "
+            f"{ev['restarts_with_a_set']} with a set in equilibrium") in line
     assert "the best restart gained" in line
     # 100000 restarts never converged here: no limit is known for them
     assert ev["converged_at"] is None and "a longer --time-limit may find" in line

@@ -565,6 +565,7 @@ def cmd_plan(args) -> int:
             print(f"  restarts: best {max(spread):.5g}, worst {min(spread):.5g} "
                   f"({min(spread) / max(spread) * 100:.1f}% of best)"
                   + (f"; {len(result.restarts) - len(spread)} found no equilibrium set"
+                     + (" before the time limit" if result.cut_by_time_limit else "")
                      if len(spread) < len(result.restarts) else ""))
         if result.loads is not None:
             for case in result.loads["cases"]:
@@ -613,10 +614,11 @@ def _anytime_lines(result):
     stopped by the time limit with the evidence."""
     a = result.anytime or {"converged": not result.cut_by_time_limit}
     if a["converged"]:
-        return [f"  search converged: every restart ended by itself ({a.get('restarts_run', '?')}"
-                f" of {a.get('restarts_asked', '?')})"]
-    text = (f"  search NOT converged: the time limit stopped it ({a.get('restarts_run', '?')} of "
-            f"{a.get('restarts_asked', '?')} restarts ran")
+        return [f"  search converged: every restart ended by itself "
+                f"({a.get('restarts_started', '?')} of {a.get('restarts_asked', '?')})"]
+    text = (f"  search NOT converged: the time limit stopped it "
+            f"({a.get('restarts_started', '?')} of {a.get('restarts_asked', '?')} restarts "
+            f"started, {a.get('restarts_with_a_set', '?')} with a set in equilibrium")
     if a.get("worst_relative_to_best") is not None:
         text += f", the worst at {a['worst_relative_to_best'] * 100:.1f} % of the best"
     text += ")"
@@ -785,10 +787,12 @@ def _add_plan_options(q, out_help="output folder"):
                    "plan is the same for every N)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--time-limit", type=_positive, default=30.0, metavar="SECONDS",
-                   help="wall-clock limit of the whole command, counted from its start: the "
-                   "search stops in time and returns the best plan so far, and plan.json and "
-                   "the pictures are written inside the limit; the summary and plan.json say "
-                   "whether the search converged (default 30)")
+                   help="wall-clock limit of the whole command, counted from its start "
+                   "(imports, preparing the part, the search, plan.json, then the pictures): "
+                   "the search stops early enough to leave the time measured for what follows "
+                   "it and returns the best plan so far; when the other stages alone take "
+                   "longer, the command still plans and warns by how much it ran over; the "
+                   "summary and plan.json say whether the search converged (default 30)")
     q.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="folder of the prepared-part cache (default: $HERTZFIX_CACHE_DIR, "
                    "else $XDG_CACHE_HOME/hertzfix, else ~/.cache/hertzfix): a part planned "

@@ -104,10 +104,10 @@ def _move_into_place(tmp: Path, out: Path, what: str) -> None:
     try:
         os.rename(tmp, out)
     except BaseException:
-        os.rename(old / out.name, out)
+        os.rename(old / out.name, out)       # if this fails too, the old plan stays in ``old``
+        old.rmdir()
         raise
-    finally:
-        shutil.rmtree(old, ignore_errors=True)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def _load_subtitle(result: PlanResult) -> str:
