@@ -92,3 +92,29 @@ def test_a_huge_json_integer_is_one_line_naming_the_field(block_grasp, tmp_path,
 def test_integers_within_the_float_range_still_load(block_grasp):
     block_grasp["contacts"][0]["point"] = [int(v * 0) for v in block_grasp["contacts"][0]["point"]]
     assert grasp_from_dict(block_grasp).points[0].tolist() == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("radius", [1e300, 1e4])
+def test_a_finger_radius_beyond_a_kilometre_is_refused_on_one_line(block_grasp, tmp_path, capsys,
+                                                                   radius):
+    """Found by the fuzz suite: a tip radius of 1e300 m overflowed inside the contact laws and
+    ended in a message that printed an array over three lines."""
+    block_grasp["contacts"][6]["finger"]["radius"] = radius
+    path = tmp_path / "big.json"
+    path.write_text(json.dumps(block_grasp))
+    with pytest.raises(InvalidGrasp, match=r"contact 6: finger\.radius must be at most 1000 m"):
+        load_grasp(path)
+    assert main(["analyze", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and str(path) in err
+
+
+def test_a_contact_law_names_the_bad_entries_on_one_line():
+    from hertzfix.hertz.point import point_force
+
+    delta = np.full(40, 1e-6)
+    delta[[3, 17]] = [np.inf, np.nan]
+    with pytest.raises(Exception, match=r"^overlap delta must be finite, got inf at 3, nan at "
+                                        r"17 \(of 40 entries\)$") as info:
+        point_force(delta, 1.0e10)
+    assert "\n" not in str(info.value)

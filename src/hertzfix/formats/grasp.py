@@ -114,12 +114,20 @@ def _curvature(obj, normal, where):
     return k, np.stack([d0, d1])
 
 
+#: The largest length a grasp file may give a finger (m): a tip or a cylinder a kilometre
+#: across is an input error (a unit slip), and its overlap r − dist would be below the
+#: resolution of the coordinates it is the difference of.
+MAX_LENGTH = 1e3
+
+
 def _positive_length(obj, key, where, required=True):
     if key not in obj and not required:
         return None
     v = _number(_require(obj, key, where), f"{where}.{key}")
     if v <= 0:
         raise InvalidGrasp(f"{where}.{key} must be > 0 m, got {v}")
+    if v > MAX_LENGTH:
+        raise InvalidGrasp(f"{where}.{key} must be at most {MAX_LENGTH:g} m (SI units), got {v}")
     return v
 
 
@@ -132,6 +140,9 @@ def _finger(obj, normal, where):
         r = _number(_require(obj, "radius", where), f"{where}.radius")
         if r <= 0:
             raise InvalidGrasp(f"{where}.radius must be > 0 m for a sphere, got {r}")
+        if r > MAX_LENGTH:
+            raise InvalidGrasp(f"{where}.radius must be at most {MAX_LENGTH:g} m (SI units), "
+                               f"got {r}")
         return Finger("sphere", material, radius=r)
     if shape == "cylinder":
         r = _positive_length(obj, "radius", where)

@@ -12,6 +12,20 @@ from ..errors import InvalidInput
 __all__ = ["as_finite", "as_positive", "as_nonnegative"]
 
 
+def _shown(a: np.ndarray, bad: np.ndarray) -> str:
+    """The offending entries of ``a`` on one line: the value of a scalar, else the first three
+    bad entries with their indices (a message is one line, whatever the array's size)."""
+    if a.ndim == 0:
+        return f"{float(a)!r}"
+    idx = np.argwhere(bad)
+    def where(i):
+        return tuple(int(j) for j in i) if a.ndim > 1 else int(i[0])
+
+    shown = ", ".join(f"{float(a[tuple(i)])!r} at {where(i)}" for i in idx[:3])
+    more = f" and {len(idx) - 3} more" if len(idx) > 3 else ""
+    return f"{shown}{more} (of {a.size} entries)"
+
+
 def as_finite(x, name: str) -> np.ndarray:
     """``x`` as a float array, every entry finite (boundary validation).
 
@@ -32,7 +46,7 @@ def as_finite(x, name: str) -> np.ndarray:
     """
     a = np.asarray(x, dtype=float)
     if not np.all(np.isfinite(a)):
-        raise InvalidInput(f"{name} must be finite, got {x!r}")
+        raise InvalidInput(f"{name} must be finite, got {_shown(a, ~np.isfinite(a))}")
     return a
 
 
@@ -56,7 +70,7 @@ def as_positive(x, name: str) -> np.ndarray:
     """
     a = as_finite(x, name)
     if np.any(a <= 0):
-        raise InvalidInput(f"{name} must be > 0, got {x!r}")
+        raise InvalidInput(f"{name} must be > 0, got {_shown(a, a <= 0)}")
     return a
 
 
@@ -80,5 +94,5 @@ def as_nonnegative(x, name: str) -> np.ndarray:
     """
     a = as_finite(x, name)
     if np.any(a < 0):
-        raise InvalidInput(f"{name} must be >= 0, got {x!r}")
+        raise InvalidInput(f"{name} must be >= 0, got {_shown(a, a < 0)}")
     return a
