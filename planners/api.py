@@ -462,8 +462,11 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         warm-ups the preparation did not hide. They take this process's share of the cores for
         ~1 s, which costs the search as much now as in its tail, where a warm-up left to the
         last free core would delay the end instead (True: nothing remains)."""
+        t_warm = time.perf_counter()
         while warm_ups:
             warm_ups.pop(0)[0]()
+        timings["warm_up_during_search"] = time.perf_counter() - t_warm
+        timings["warm_up_done"] = trace.elapsed()
         return True
 
     plan = plan_search(problem, evaluator, rng,
