@@ -476,7 +476,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     search_end = trace.elapsed()
     cut = evaluator.out_of_time()
     if plan.indices is None or not np.isfinite(plan.quality) or plan.quality <= -1e9:
-        raise PlanningError(_no_equilibrium_message(problem))
+        raise PlanningError(_no_equilibrium_message(problem, cut))
     replaced: list[str] = []
     for attempt in range(MAX_REPLACEMENTS + 1):
         say("refining on the surface", 0.75)
@@ -680,8 +680,11 @@ def _public(ver: dict) -> dict:
     return {k: v for k, v in ver.items() if k != "failed_contacts"}
 
 
-def _no_equilibrium_message(problem) -> str:
-    """Why no contact set holds the part, in terms a user can act on."""
+def _no_equilibrium_message(problem, cut: bool = False) -> str:
+    """Why no contact set holds the part, in terms a user can act on: proven when the
+    candidates together cannot hold it (the LP's escape twist), else what the search did not
+    find — a search is not a proof that no set of m exists (``cut``: the time limit stopped
+    it)."""
     from hertzfix.preload import check_feasible
 
     s = problem.settings
@@ -695,5 +698,9 @@ def _no_equilibrium_message(problem) -> str:
                 + (f"; --faces {len(s.faces)} faces" if s.faces else "")          # [issue 13]
                 + (f"; --keep-out-face {len(s.keep_out_faces)}" if s.keep_out_faces else "")
                 + "); remove a keep-out zone or use a smaller tip")
-    return (f"no set of {s.contacts} of the {len(problem.terms)} candidate contacts admits an "
-            "equilibrium preload; try more contacts or --candidates")
+    return (f"the search found no set of {s.contacts} of the {len(problem.terms)} candidate "
+            "contacts with an equilibrium preload"
+            + (" before the time limit stopped it" if cut else "")
+            + (" (the candidates together can hold the part, so such a set may exist)"
+               if feas.feasible else "")
+            + "; try a longer --time-limit, more --restarts, more contacts or --candidates")
