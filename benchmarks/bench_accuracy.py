@@ -30,9 +30,9 @@ import time
 import numpy as np
 import trimesh
 
-from hertzfix.curvature import igl_vertex_curvatures
-from hertzfix.hertz import point_contact
-from hertzfix.part import Part, sample_candidates
+from hertzfix.contact import point_contact
+from hertzfix.geometry.curvature import igl_vertex_curvatures
+from hertzfix.geometry.part import Part, sample_candidates
 
 __all__ = ["hertz_section", "curvature_section", "run", "main"]
 

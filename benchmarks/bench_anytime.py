@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzfix.part import load_part
+from hertzfix.geometry.part import load_part
 from hertzfix.planners import build_problem, get_planner
 from hertzfix.planners.base import Evaluator, Trace
 from hertzfix.planners.evaluate import INFEASIBLE

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzfix.part import load_part
+from hertzfix.geometry.part import load_part
 from hertzfix.planners.api import plan_part
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

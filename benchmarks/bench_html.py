@@ -37,7 +37,7 @@ import trimesh
 from hertzfix.app.browser import find_chromium, load_page
 from hertzfix.app.cli import main as hertzfix_main
 from hertzfix.app.html import build_page
-from hertzfix.part import load_part
+from hertzfix.geometry.part import load_part
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "examples" / "parts" / "l_bracket.stl"

@@ -23,10 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzfix.formats import load_grasp
-from hertzfix.grasp import analyze
-from hertzfix.loads import analyze_loads, contact_force_limits, load_loads_dict, loads_from_dict
-from hertzfix.locating import locating_report
+from hertzfix.mechanics.formats import load_grasp
+from hertzfix.mechanics.grasp import analyze
+from hertzfix.mechanics.loads import (
+    analyze_loads,
+    contact_force_limits,
+    load_loads_dict,
+    loads_from_dict,
+)
+from hertzfix.mechanics.locating import locating_report
 
 ROOT = Path(__file__).resolve().parents[1]
 EX = ROOT / "examples"

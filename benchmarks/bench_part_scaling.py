@@ -9,8 +9,8 @@ written — so that,
 as in a CAD export, every vertex lies on the true surface and the holes are long sliver strips;
 ``--source subdivide`` subdivides an example part (trimesh.remesh.subdivide_to_size: the new
 vertices lie on the facets, not on the curved surfaces). Each size is then prepared in a
-fresh Python process (so that peak memory is that size's own): hertzfix.part.load_part, then
-sample_candidates (regions and recognized surfaces, then candidates with normals, curvatures
+fresh Python process (so that peak memory is that size's own): hertzfix.geometry.part.load_part,
+then sample_candidates (regions and recognized surfaces, then candidates with normals, curvatures
 and edge distances). Reported per size:
 wall time of each stage, peak resident memory of the process (VmHWM; tracemalloc is not
 used: its per-allocation bookkeeping quadruples the peak on a 1M-face mesh), and the growth
@@ -38,7 +38,7 @@ DEFAULT_PART = ROOT / "examples" / "parts" / "l_bracket.stl"
 
 CHILD = r"""
 import json, sys, time
-from hertzfix.part import load_part, sample_candidates
+from hertzfix.geometry.part import load_part, sample_candidates
 def hwm_mib():
     # VmHWM: this process's peak RSS. (ru_maxrss is inherited across fork+exec on Linux and
     # would report the parent's peak.)

@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from hertzfix.geometry.part import load_part
 from hertzfix.materials import parse_material
-from hertzfix.part import load_part
 from hertzfix.planners import PlanSettings, build_problem, get_planner
 from hertzfix.planners.api import plan_part
 from hertzfix.planners.base import Evaluator, Trace

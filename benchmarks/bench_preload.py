@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from hertzfix.preload import NearestEquilibriumQP, StiffestPreloadProgram, check_feasible
+from hertzfix.mechanics.preload import NearestEquilibriumQP, StiffestPreloadProgram, check_feasible
 
 STEEL_E_STAR = 207e9 / (2 * (1 - 0.3**2))  # Pa, steel on steel (docs/theory.md §9)
 TIP_RADIUS = 5e-3  # m

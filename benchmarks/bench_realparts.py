@@ -32,7 +32,7 @@ import json, sys, time
 t0 = time.perf_counter()
 from hertzfix.errors import HertzfixError
 from hertzfix.materials import parse_material
-from hertzfix.part import UNITS
+from hertzfix.geometry.part import UNITS
 from hertzfix.planners import PlanSettings
 from hertzfix.planners.api import plan_part
 path, units, limit = sys.argv[1], sys.argv[2], float(sys.argv[3])

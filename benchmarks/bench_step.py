@@ -78,8 +78,8 @@ def curvature_comparison(step_part, mesh_part, n=1500) -> dict:
     """Mesh-path curvature (and normals) at the mesh's candidates against the exact values."""
     import trimesh
 
-    from hertzfix.mesh.distance import closest_points
-    from hertzfix.part import sample_candidates
+    from hertzfix.geometry.mesh.distance import closest_points
+    from hertzfix.geometry.part import sample_candidates
 
     lo_s, hi_s = step_part.mesh.bounds
     lo_m, hi_m = mesh_part.mesh.bounds
@@ -137,7 +137,7 @@ def main(argv=None) -> int:
                    "$HERTZFIX_REALPARTS); nothing to do")
     else:
         try:
-            from hertzfix.step import require_ocp
+            from hertzfix.geometry.step import require_ocp
 
             require_ocp()
         except Exception as exc:                  # noqa: BLE001 - report and stop
@@ -146,8 +146,8 @@ def main(argv=None) -> int:
         print(json.dumps({"skipped": skipped, "results": []}) if args.json
               else f"bench_step: {skipped}")
         return 0
-    from hertzfix.part import load_part
-    from hertzfix.step import load_step
+    from hertzfix.geometry.part import load_part
+    from hertzfix.geometry.step import load_step
 
     s = settings(10.0 if args.quick else args.time_limit)
     results = []

@@ -68,7 +68,8 @@ VERDICT = {
 FIXED = {
     "gear_inventor.step": "was refused ('fails its verification (contact 2: edge_margin)'): "
     "points on its hub cylinder, whose parameter domain [4.86, 7.71] rad crosses 2π, were "
-    "classified outside their face (edge distance 0); fixed in hertzfix.brep (commit f53b54c)",
+    "classified outside their face (edge distance 0); fixed in hertzfix.geometry.brep "
+    "(commit f53b54c)",
 }
 
 CLI = "import sys; from hertzfix.app.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -87,7 +88,7 @@ def brep_faces_and_clearance(path: Path, extra: list, contacts) -> tuple[int, li
     from OCP.BRepExtrema import BRepExtrema_DistShapeShape
     from OCP.gp import gp_Pnt
 
-    from hertzfix.step import load_step
+    from hertzfix.geometry.step import load_step
 
     file_units = extra[extra.index("--file-units") + 1] if "--file-units" in extra else None
     geo = load_step(path, file_units=file_units).geometry        # the solid, m per model unit

@@ -5,10 +5,11 @@ A search draws its fixtures from a fixed set of candidate contacts, so the bench
 candidates each, at the candidates' Hertz forces. Measured side by side in one run (the machine
 may be shared and noisy: ratios matter; medians of ``--repeats`` interleaved runs):
 
-- fast: hertzfix.batch.StiffnessFactors (per-candidate g gᵀ and Ψ, whitened by the scaling of
+- fast: hertzfix.mechanics.batch.StiffnessFactors (per-candidate g gᵀ and Ψ, whitened by the
+scaling of
   K̄, stacked once — not timed, as in a search — then K = C H, one sparse-times-dense product)
   and λ_min by numpy's batched eigvalsh;
-- generic: hertzfix.batch.fixture_stiffness from the fixtures' geometry (both orders, per
+- generic: hertzfix.mechanics.batch.fixture_stiffness from the fixtures' geometry (both orders, per
   fixture) and λ_min of scaled_stiffness(K) — the reference path;
 - floor: numpy's batched eigvalsh of as many random symmetric 6x6 matrices (λ_min alone costs
   that much);
@@ -34,10 +35,10 @@ import time
 
 import numpy as np
 
-from hertzfix.batch import StiffnessFactors, contact_terms, fixture_stiffness
-from hertzfix.frames import scaling_matrix
-from hertzfix.hertz.table import tabulated_coefficients
-from hertzfix.stiffness import scaled_stiffness
+from hertzfix.contact.table import tabulated_coefficients
+from hertzfix.mechanics.batch import StiffnessFactors, contact_terms, fixture_stiffness
+from hertzfix.mechanics.frames import scaling_matrix
+from hertzfix.mechanics.stiffness import scaled_stiffness
 
 LENGTH, K0 = 0.05, 1e9           # ℓ (m) and k0 (N/m) of the scaled K̄
 

@@ -2,7 +2,8 @@
 
 (a) The largest principal shear τ1/p0 (Tresca) and von Mises stress σ_vM/p0 on the axis under
     elliptical Hertz pressure, and the depth of the maximum, against b/a for ν = 0.25, 0.30,
-    0.35 (hertzfix.subsurface, docs/theory.md §6b); plot benchmarks/results/shear_factor.png.
+    0.35 (hertzfix.contact.subsurface, docs/theory.md §6b); plot
+    benchmarks/results/shear_factor.png.
 (b) Before/after: preload forces and lowest natural frequency of the example grasps and plans
     with the first version's rule (τ = 0.31 p_max ≤ 0.6 σ_a, 'steel' tips with σ_a = 140 MPa;
     figures measured on commit c1d7f49, stored with their commands in
@@ -30,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hertzfix import subsurface
+from hertzfix.contact import subsurface
 from hertzfix.files import write_bytes_atomic
 
 HERE = Path(__file__).resolve().parent

@@ -1,8 +1,8 @@
 """Reproduce Table 1 of Lin, Burdick & Rimon (Sec. 6, Ex. 6.2) and the value of Ex. 6.1.
 
 Prints the table twice: with the paper's three simplifications (equal to every printed digit) and
-with exact geometry (docs/theory.md §9; the computation lives in :mod:`hertzfix.paper`). ``--json``
-prints one JSON object instead.
+with exact geometry (docs/theory.md §9; the computation lives in :mod:`hertzfix.mechanics.paper`).
+``--json`` prints one JSON object instead.
 
     python benchmarks/paper_table1.py [--json]
 """
@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from hertzfix import paper
+from hertzfix.mechanics import paper
 
 COLUMNS = [("eps", "ε", "{:.2f}"), ("A", "A", "{:.3f}"), ("k_bar", "k̄", "{:.3f}"),
            ("xi_T", "ξ_T", "{:.4f}"), ("xi_R", "ξ_R", "{:.3f}"),

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from hertzfix.contact.table import install_table, table_state
 from hertzfix.errors import InfeasiblePreload, PlanningError
-from hertzfix.formats import analysis_to_dict, grasp_to_dict
-from hertzfix.hertz.table import install_table, table_state
-from hertzfix.part import Part, load_part
-from hertzfix.preload import prepare_program
+from hertzfix.geometry.part import Part, load_part
+from hertzfix.mechanics.formats import analysis_to_dict, grasp_to_dict
+from hertzfix.mechanics.preload import prepare_program
 from hertzfix.processes import ForkedCall, fork_available, machine_pace, machine_slowdown
 
 from .base import Evaluator, Trace
@@ -56,8 +56,8 @@ FINISH_RESERVE = 0.45
 #: Seconds kept as well when the search runs in this process only (one job, or a planner
 #: without parallel restarts): importing cvxpy and building the preload program, measured
 #: 0.18–0.25 s on a machine ~2x slower than the reference with scipy.stats deferred
-#: (hertzfix.preload.solver.import_cvxpy), and 0.8–1.2 s there when scipy.stats was imported
-#: already (then cvxpy's import is the plain one). With two jobs or more it is done in this
+#: (hertzfix.mechanics.preload.solver.import_cvxpy), and 0.8–1.2 s there when scipy.stats was
+# imported  already (then cvxpy's import is the plain one). With two jobs or more it is done in this
 #: process while the part is prepared or as the search starts.
 PRELOAD_IMPORT_RESERVE = 0.3
 PRELOAD_IMPORT_RESERVE_WITH_STATS = 0.8
@@ -198,7 +198,7 @@ def prepare_part(part, settings: PlanSettings, units: str = "mm", max_faces: int
     t = time.perf_counter()
     say("loading part", 0.0)
     if not isinstance(part, Part):
-        from hertzfix.step import is_step, load_step
+        from hertzfix.geometry.step import is_step, load_step
 
         if is_step(part):             # [issue 13] STEP: exact B-rep geometry, the file's unit
             part = load_step(part)
@@ -220,7 +220,7 @@ PREPARE_GRACE = 0.3
 def _mesh_file(path) -> bool:
     """Whether ``path`` names an existing mesh file (not a STEP file, whose loaded B-rep does not
     pickle): one that a child process may load and prepare."""
-    from hertzfix.step import is_step
+    from hertzfix.geometry.step import is_step
 
     try:
         return Path(path).is_file() and not is_step(path)
@@ -231,10 +231,10 @@ def _mesh_file(path) -> bool:
 def warm_tables() -> None:
     """Compute, in this process, the tables the finish builds at its first use (~0.07 s): the
     Hertz coefficients' spline (hertz.table; a part prepared in a child process brings the
-    child's back) and the subsurface stress table (hertzfix.subsurface). A parallel search does
-    it with cvxpy's warm-up, so that the final preload does not wait for them."""
-    from hertzfix.hertz.table import tabulated_beta1
-    from hertzfix.subsurface import load_table
+    child's back) and the subsurface stress table (hertzfix.contact.subsurface). A parallel search
+    does it with cvxpy's warm-up, so that the final preload does not wait for them."""
+    from hertzfix.contact.subsurface import load_table
+    from hertzfix.contact.table import tabulated_beta1
 
     tabulated_beta1(np.ones(1))
     load_table()
@@ -685,7 +685,7 @@ def _no_equilibrium_message(problem, cut: bool = False) -> str:
     candidates together cannot hold it (the LP's escape twist), else what the search did not
     find — a search is not a proof that no set of m exists (``cut``: the time limit stopped
     it)."""
-    from hertzfix.preload import check_feasible
+    from hertzfix.mechanics.preload import check_feasible
 
     s = problem.settings
     feas = check_feasible(problem.terms.G, f_min=1.0, scale=problem.length)

@@ -6,14 +6,14 @@ Python loop over sets:
 1. a preload in equilibrium, Σ f_i g_i = 0, within f_min <= f_i <= f_max,i and the optional
    budget Σ f_i <= F — for m = 7 (one-dimensional null space of Gᵀ) in closed form, the largest
    admissible multiple of the null vector (K grows with every f_i); for m > 7 the projection of
-   f_max onto that set (the nearest-equilibrium QP of hertzfix.preload) by Dykstra's
+   f_max onto that set (the nearest-equilibrium QP of hertzfix.mechanics.preload) by Dykstra's
    alternating projections;
 2. K̃ = Σ f'_i g̃_i g̃_iᵀ + f_i Ψ̃_i with f' = (3/2) c^{2/3} f^{1/3} (Hertz, Eq. 3 and 10) in the
    objective's whitened coordinates, and its λ_min = λ_min(K x = λ W x) (docs/theory.md §10).
 
 Sets with no admissible equilibrium get quality −inf. This is the planner's screening model
 (Ψ at the stress-limited overlap); plans are finished with the exact programs of
-hertzfix.preload and re-evaluated by hertzfix.grasp.analyze.
+hertzfix.mechanics.preload and re-evaluated by hertzfix.mechanics.grasp.analyze.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """Finish a plan: the stiffest preload for the chosen contacts, and the full analysis.
 
 The search works with screened preloads (planners.evaluate). For the answer, the contacts'
-forces come from the convex stiffest-preload program (hertzfix.preload, Clarabel, with Ψ(δ)
-iterated to its fixed point and a certified dual bound), and the grasp is re-evaluated by the
-core's generic analysis (hertzfix.grasp.analyze) — the same path ``hertzfix analyze plan.json``
-takes, so the plan file re-evaluates to the same K.
+forces come from the convex stiffest-preload program (hertzfix.mechanics.preload, Clarabel, with
+Ψ(δ) iterated to its fixed point and a certified dual bound), and the grasp is re-evaluated by the
+core's generic analysis (hertzfix.mechanics.grasp.analyze) — the same path ``hertzfix analyze
+plan.json`` takes, so the plan file re-evaluates to the same K.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hertzfix.batch import contact_terms
-from hertzfix.grasp import Analysis, Finger, Grasp, MassProperties, analyze
-from hertzfix.preload import PreloadResult, stiffest_preload
+from hertzfix.mechanics.batch import contact_terms
+from hertzfix.mechanics.grasp import Analysis, Finger, Grasp, MassProperties, analyze
+from hertzfix.mechanics.preload import PreloadResult, stiffest_preload
 
 from .problem import ContactSet
 

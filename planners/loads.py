@@ -4,7 +4,8 @@ every load case.
 The layout comes from the search (frequency screen) and the refinement as without loads; this
 module chooses its preload and checks it:
 
-1. The preload program stays the convex stiffest-preload program of ``hertzfix.preload`` (LMI
+1. The preload program stays the convex stiffest-preload program of ``hertzfix.mechanics.preload``
+(LMI
    + power cones, Clarabel, certified duality gap), with per-contact force bounds tightened for
    the loads: in the linear model the overlap of contact i changes by Δδ_ic = ∇δ_iᵀ K⁻¹ w_c
    under case c, so λ·w_c lifts it off when λ(−Δδ_ic) reaches δ_i and overloads it when
@@ -14,8 +15,8 @@ module chooses its preload and checks it:
    its certified optimum.
 2. Δδ depends on the preload (through K), so the box is a fixed point: solve, recompute Δδ at
    the new preload, re-solve; and every candidate preload is verified by the nonlinear
-   equilibrium (``hertzfix.loads``: exact sphere overlaps, one-sided contacts, multipliers by
-   bracketing). While the verification fails, the safety factor s grows (×1.25).
+   equilibrium (``hertzfix.mechanics.loads``: exact sphere overlaps, one-sided contacts,
+   multipliers by bracketing). While the verification fails, the safety factor s grows (×1.25).
 
 What is proven: the returned preload holds every case with lift-off and stress multipliers
 >= M in the nonlinear model (verified, not assumed), and it is the stiffest preload (certified
@@ -35,20 +36,20 @@ from dataclasses import replace
 
 import numpy as np
 
+from hertzfix.contact import point_stiffness_of_force
 from hertzfix.errors import InfeasiblePreload, PlanningError
-from hertzfix.frames import scaled_weight
-from hertzfix.hertz import point_stiffness_of_force
-from hertzfix.loads import (
+from hertzfix.geometry.surface import skew
+from hertzfix.mechanics.frames import scaled_weight
+from hertzfix.mechanics.loads import (
     analyze_loads,
     case_wrench,
     contact_force_limits,
     loads_from_dict,
     loads_to_dict,
 )
-from hertzfix.locating import locating_report, locating_to_dict
-from hertzfix.quality import generalized_eigenvalues
-from hertzfix.stiffness import stiffness_matrix
-from hertzfix.surface import skew
+from hertzfix.mechanics.locating import locating_report, locating_to_dict
+from hertzfix.mechanics.quality import generalized_eigenvalues
+from hertzfix.mechanics.stiffness import stiffness_matrix
 
 from .evaluate import INFEASIBLE
 from .finish import finish

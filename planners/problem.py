@@ -21,15 +21,12 @@ from functools import cached_property
 
 import numpy as np
 
-from hertzfix import hertz
-from hertzfix.batch import StiffnessFactors, contact_terms
-from hertzfix.curvature import Segmentation
+from hertzfix import contact as hertz
+from hertzfix.contact.limits import BODIES, YieldLimit
+from hertzfix.contact.point import point_stiffness_of_force
 from hertzfix.errors import PlanningError
-from hertzfix.frames import scaling_matrix
-from hertzfix.hertz.point import point_stiffness_of_force
-from hertzfix.limits import BODIES, YieldLimit
-from hertzfix.materials import Material, effective_modulus
-from hertzfix.part import (
+from hertzfix.geometry.curvature import Segmentation
+from hertzfix.geometry.part import (
     Candidates,
     Part,
     keep_out_box,
@@ -37,10 +34,13 @@ from hertzfix.part import (
     part_geometry,
     sample_candidates,
 )
-from hertzfix.quality import radius_of_gyration, spatial_inertia
-from hertzfix.reach import reachable
-from hertzfix.regions import SHARP_ANGLE
-from hertzfix.spin import NEAR_ANGLE, nearly_unresisted, unresisted_motions
+from hertzfix.geometry.reach import reachable
+from hertzfix.geometry.regions import SHARP_ANGLE
+from hertzfix.geometry.spin import NEAR_ANGLE, nearly_unresisted, unresisted_motions
+from hertzfix.materials import Material, effective_modulus
+from hertzfix.mechanics.batch import StiffnessFactors, contact_terms
+from hertzfix.mechanics.frames import scaling_matrix
+from hertzfix.mechanics.quality import radius_of_gyration, spatial_inertia
 
 __all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms",
            "apply_model", "MODELS", "MIN_CONTACTS", "check_settings", "contacts_problem"]
@@ -233,7 +233,8 @@ class ContactSet:
 
     @cached_property
     def factors(self) -> StiffnessFactors:
-        """The whitened terms stacked for fast K assembly (hertzfix.batch.StiffnessFactors),
+        """The whitened terms stacked for fast K assembly
+        (hertzfix.mechanics.batch.StiffnessFactors),
         built on first use and kept (they do not change during a search)."""
         return StiffnessFactors.from_terms(self.Gw, self.Psiw, self.c, self.k_linear)
 
@@ -447,9 +448,10 @@ def edge_violation(cands: Candidates, a_max, edge_margin: float) -> np.ndarray:
 def refuse_unresisted(cands: Candidates, terms: ContactSet, origin, length, part=None,
                       sharp_angle: float | None = None) -> None:
     """PlanningError when the reachable candidates leave a motion exactly unresisted (a spin
-    about an axis of revolution, a sphere's centre, a slide along an extrusion; hertzfix.spin),
-    or nearly: every candidate within :data:`hertzfix.spin.NEAR_ANGLE` of not resisting it (on a
-    mesh, a freeform candidate within half its facet's largest bend: a local fit cannot tell
+    about an axis of revolution, a sphere's centre, a slide along an extrusion;
+    hertzfix.geometry.spin),
+    or nearly: every candidate within :data:`hertzfix.geometry.spin.NEAR_ANGLE` of not resisting it
+    (on a mesh, a freeform candidate within half its facet's largest bend: a local fit cannot tell
     the facets from the surface more finely)."""
     # no curvature test: a surface all of whose normals are reciprocal to one screw is invariant
     # under that screw motion (surfaces of revolution, cylinders, helicoids), so the first-order

@@ -25,9 +25,9 @@ from __future__ import annotations
 import numpy as np
 
 from hertzfix.errors import ConformingContact
-from hertzfix.mesh.distance import closest_points
-from hertzfix.part import keep_out_box, keep_out_normal
-from hertzfix.reach import reachable
+from hertzfix.geometry.mesh.distance import closest_points
+from hertzfix.geometry.part import keep_out_box, keep_out_normal
+from hertzfix.geometry.reach import reachable
 
 from .evaluate import INFEASIBLE, screen
 from .problem import apply_model, candidate_terms, edge_violation, hertzian

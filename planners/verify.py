@@ -9,9 +9,9 @@ For every final contact (docs/theory.md §3, §6):
   (docs/theory.md Eq. 12.8; else the geometry there is unknown).
 - ``clearance``: the tip sphere touching the recognized surface at the point, and swept back
   along the approach, keeps at least −1 µm of clearance to the part (the exact distance to the
-  tessellation corrected by the facets' chord error; hertzfix.reach.tip_clearance); and it
+  tessellation corrected by the facets' chord error; hertzfix.geometry.reach.tip_clearance); and it
   touches the part: its centre is no farther from the tessellation than the tip radius plus
-  the chord error of the facet under the contact, within 1 µm (hertzfix.reach.tip_standoff;
+  the chord error of the facet under the contact, within 1 µm (hertzfix.geometry.reach.tip_standoff;
   else the surface the plan used is not where the facets are).
 - ``edge_margin``: the point keeps the edge margin from every sharp edge and the contact
   ellipse (at the final force) does not reach any region boundary.
@@ -28,11 +28,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from hertzfix.contact import HERTZ_VALID_RATIO
 from hertzfix.files import finite_or_none
-from hertzfix.hertz import HERTZ_VALID_RATIO
-from hertzfix.mesh.distance import closest_points
-from hertzfix.part import Candidates
-from hertzfix.reach import (
+from hertzfix.geometry.mesh.distance import closest_points
+from hertzfix.geometry.part import Candidates
+from hertzfix.geometry.reach import (
     CLEARANCE_TOLERANCE,
     STANDOFF_TOLERANCE,
     reachable,

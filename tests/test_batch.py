@@ -3,11 +3,16 @@
 import numpy as np
 import pytest
 
-from hertzfix import hertz
-from hertzfix.batch import StiffnessFactors, contact_terms, fixture_stiffness
+from hertzfix import contact as hertz
 from hertzfix.errors import InvalidInput
-from hertzfix.stiffness import overlap_gradient, overlap_hessian, stiffness_matrix
-from hertzfix.surface import relative_curvature, shrunk_weingarten, sphere_weingarten, weingarten
+from hertzfix.geometry.surface import (
+    relative_curvature,
+    shrunk_weingarten,
+    sphere_weingarten,
+    weingarten,
+)
+from hertzfix.mechanics.batch import StiffnessFactors, contact_terms, fixture_stiffness
+from hertzfix.mechanics.stiffness import overlap_gradient, overlap_hessian, stiffness_matrix
 
 
 def random_fixtures(B, m, seed):
@@ -120,7 +125,7 @@ def test_a_table_handed_over_from_another_process_is_the_one_built_here():
     """hertz.table: the table a child process built and handed back (table_state) is installed
     where none was built (install_table) and gives the same coefficients, bit for bit; one of
     the wrong shape, or None, is ignored, and an installed table is not replaced."""
-    from hertzfix.hertz import table
+    from hertzfix.contact import table
     from hertzfix.processes import ForkedCall
 
     with ForkedCall(lambda: (table.tabulated_beta1(np.ones(1)), table.table_state())[1]) as c:

@@ -77,8 +77,8 @@ def test_a_second_plan_hits_the_cache_and_is_the_same_plan_bit_for_bit(tmp_path)
 def test_a_cached_part_finds_its_facets_again(tmp_path):
     """trimesh's R-tree of the facets comes back empty from a pickle: a hit's part answers the
     tip-clearance queries (reach.tip_clearance) as a freshly prepared one does."""
-    from hertzfix.part import load_part
-    from hertzfix.reach import tip_clearance
+    from hertzfix.geometry.part import load_part
+    from hertzfix.geometry.reach import tip_clearance
 
     cache = PartCache(tmp_path)
     plan_part(SHAFT, settings(), cache=cache)

@@ -11,7 +11,7 @@
   computed without hertzfix's own distance code. The teeth are long slivers with vertices at
   their ends only, as in CAD exports, so the facet figure is the one that sees a tooth's side.
 - A tip placed 0.5 mm inside the neighbouring tooth (the contact itself on a tooth's surface,
-  with its normal and curvature right) fails ``clearance`` in hertzfix.reach and in the
+  with its normal and curvature right) fails ``clearance`` in hertzfix.geometry.reach and in the
   verifier (planners.verify.verify_plan).
 """
 
@@ -76,7 +76,7 @@ def _write_step(shape, path):
     from OCP.Interface import Interface_Static
     from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
 
-    from hertzfix.step import _quiet_occ
+    from hertzfix.geometry.step import _quiet_occ
 
     _quiet_occ()
     Interface_Static.SetCVal_s("write.step.unit", "MM")
@@ -149,8 +149,8 @@ def test_a_step_elliptic_cylinder_plans_with_every_tip_touching_and_outside(tmp_
         # the contact point is on the part's surface
         assert abs(_signed_distance_to_elliptic_cylinder(p)) <= UM
         on_side += int(c["surface"] == "extrusion")
-        # 2. Open CASCADE, independently of hertzfix.brep: the tip centre's distance to the solid
-        # (0 inside it) and a sphere 2 µm smaller than the tip, which must miss the solid
+        # 2. Open CASCADE, independently of hertzfix.geometry.brep: the tip centre's distance to
+        # the solid (0 inside it) and a sphere 2 µm smaller than the tip, which must miss the solid
         dss = BRepExtrema_DistShapeShape(BRepBuilderAPI_MakeVertex(gp_Pnt(*centre)).Vertex(),
                                          shape)
         assert dss.IsDone()
@@ -241,9 +241,9 @@ def _tooth_contact(penetration):
 def test_a_tip_half_a_millimetre_inside_a_tooth_fails_clearance(pulley):
     """reach: tip_clearance sees the neighbouring tooth (not the chord error of the contact's
     surface), and reachable refuses the contact; its figure matches the vertices'."""
-    from hertzfix.mesh.distance import closest_points
-    from hertzfix.part import load_part, part_geometry
-    from hertzfix.reach import reachable, tip_clearance
+    from hertzfix.geometry.mesh.distance import closest_points
+    from hertzfix.geometry.part import load_part, part_geometry
+    from hertzfix.geometry.reach import reachable, tip_clearance
 
     path, mesh = pulley
     part = load_part(path, units="mm")
@@ -266,7 +266,7 @@ def test_a_tip_half_a_millimetre_inside_a_tooth_fails_clearance(pulley):
     fresh = geo.evaluate(pts, geo.face_region[face], project=True, face=face)
     assert np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", fresh.normals, nrm), -1, 1))
                       ).max() < 1.0               # the recognized surface is the tooth's round
-    from hertzfix.part import Candidates
+    from hertzfix.geometry.part import Candidates
     cands = Candidates(points=pts, normals=fresh.normals, k1=fresh.k1, k2=fresh.k2,
                        d1=fresh.d1, d2=fresh.d2, face=face, edge_distance=fresh.edge_distance,
                        region=geo.face_region[face], flat=fresh.flat, surface=fresh.surface,
@@ -277,8 +277,8 @@ def test_a_tip_half_a_millimetre_inside_a_tooth_fails_clearance(pulley):
 def test_the_verifier_fails_clearance_for_a_tip_inside_a_tooth(pulley):
     """planners.verify.verify_plan on a planned pulley with one contact moved onto tooth 0 where
     its tip enters tooth 1 by 0.5 mm: that contact fails 'clearance' (and the plan fails)."""
+    from hertzfix.geometry.mesh.distance import closest_points
     from hertzfix.materials import parse_material
-    from hertzfix.mesh.distance import closest_points
     from hertzfix.planners import PlanSettings
     from hertzfix.planners.api import plan_part
     from hertzfix.planners.finish import finish
@@ -343,7 +343,7 @@ def test_points_on_a_face_across_the_seam_are_inside_it(tmp_path):
     because its hub cylinder ([4.86, 7.71]) failed edge_margin at verification."""
     from OCP.BRepTools import BRepTools
 
-    from hertzfix.step import load_step
+    from hertzfix.geometry.step import load_step
 
     path, ends = _d_prism(tmp_path / "d_prism.step")
     geo = load_step(path).geometry
@@ -372,9 +372,9 @@ def test_a_coarse_concave_wall_beside_the_contact_gets_no_chord_allowance():
     so a tip on the pocket floor that enters the true wall by 0.05 mm passed (+0.009 mm by that
     formula; the AT3 pulley's tip was 0.65 mm deep). The wall is another surface than the
     contact's: it is judged by its own facets now, never more leniently than the true wall."""
-    from hertzfix.mesh.distance import closest_points
-    from hertzfix.part import part_from_trimesh, part_geometry
-    from hertzfix.reach import tip_clearance
+    from hertzfix.geometry.mesh.distance import closest_points
+    from hertzfix.geometry.part import part_from_trimesh, part_geometry
+    from hertzfix.geometry.reach import tip_clearance
 
     radius, depth = 8.0, 10.0                      # a pocket of 16 facets in a 40 mm block, mm
     block = m3.Manifold.cube((40, 40, 20), center=True).translate((0, 0, -10))

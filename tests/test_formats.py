@@ -12,8 +12,8 @@ import pytest
 
 from hertzfix.app.cli import main
 from hertzfix.errors import InvalidGrasp
-from hertzfix.formats import grasp_from_dict, grasp_to_dict, load_grasp
-from hertzfix.grasp import analyze
+from hertzfix.mechanics.formats import grasp_from_dict, grasp_to_dict, load_grasp
+from hertzfix.mechanics.grasp import analyze
 
 
 def test_grasp_round_trip(examples):
@@ -110,7 +110,7 @@ def test_a_finger_radius_beyond_a_kilometre_is_refused_on_one_line(block_grasp, 
 
 
 def test_a_contact_law_names_the_bad_entries_on_one_line():
-    from hertzfix.hertz.point import point_force
+    from hertzfix.contact.point import point_force
 
     delta = np.full(40, 1e-6)
     delta[[3, 17]] = [np.inf, np.nan]

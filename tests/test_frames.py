@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from hertzfix.errors import InvalidInput
-from hertzfix.frames import (
+from hertzfix.mechanics.frames import (
     as_gradients,
     inverse_scale_diagonal,
     length_scale,
@@ -15,7 +15,7 @@ from hertzfix.frames import (
     scaled_wrench,
     scaling_matrix,
 )
-from hertzfix.stiffness import scaled_stiffness
+from hertzfix.mechanics.stiffness import scaled_stiffness
 from hertzfix.tol import tol
 
 

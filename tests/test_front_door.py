@@ -20,7 +20,7 @@ import trimesh
 import hertzfix as hf
 from hertzfix.app.python_api import make_settings
 from hertzfix.errors import InvalidInput, InvalidPart, PlanningError
-from hertzfix.part import load_part, part_from_trimesh
+from hertzfix.geometry.part import load_part, part_from_trimesh
 
 #: Small and quick (the search ends well inside the limit at 150 candidates and one restart).
 FAST = dict(tip_material="steel", candidates=150, restarts=1, time_limit=8)
@@ -42,8 +42,10 @@ def test_import_hertzfix_does_not_import_the_planners():
 
 
 def test_front_door_names_are_the_core_functions():
-    from hertzfix import formats, grasp, materials, part
+    from hertzfix import materials
     from hertzfix.app import python_api
+    from hertzfix.geometry import part
+    from hertzfix.mechanics import formats, grasp
 
     assert hf.load_grasp is formats.load_grasp and hf.analyze is grasp.analyze
     assert hf.load_part is part.load_part and hf.part_from_trimesh is part.part_from_trimesh

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from hertzfix.app.cli import main
 from hertzfix.errors import HertzfixError
-from hertzfix.part import load_part
+from hertzfix.geometry.part import load_part
 
 ROOT = Path(__file__).resolve().parents[1]
 GRASPS = sorted((ROOT / "examples" / "grasps").glob("*.json"))

@@ -10,13 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from hertzfix import hertz
+from hertzfix import contact as hertz
 from hertzfix.errors import ConformingContact, InfeasiblePreload, InvalidGrasp
-from hertzfix.formats import grasp_from_dict
-from hertzfix.grasp import analyze
 from hertzfix.materials import get_material
-from hertzfix.preload import stiffest_preload
-from hertzfix.quality import adjoint
+from hertzfix.mechanics.formats import grasp_from_dict
+from hertzfix.mechanics.grasp import analyze
+from hertzfix.mechanics.preload import stiffest_preload
+from hertzfix.mechanics.quality import adjoint
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "grasps"
 ALU, TIP = get_material("aluminium-6061"), get_material("bearing-steel")

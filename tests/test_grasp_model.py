@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hertzfix.errors import InvalidGrasp
-from hertzfix.formats import grasp_from_dict
+from hertzfix.mechanics.formats import grasp_from_dict
 
 
 def test_grasp_finger_and_mass_properties_compare_without_raising(block_grasp):
@@ -35,7 +35,7 @@ def _grasp_fields(block_grasp):
     (lambda f: f.update(part_material="steel"), "grasp.part_material must be a Material"),
 ])
 def test_a_grasp_built_in_python_is_validated_where_it_is_made(block_grasp, change, match):
-    from hertzfix.grasp import Grasp
+    from hertzfix.mechanics.grasp import Grasp
 
     fields = _grasp_fields(block_grasp)
     assert len(fields["points"]) == 12                  # block_321: 12 contacts

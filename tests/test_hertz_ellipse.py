@@ -14,10 +14,10 @@ import pytest
 from scipy.integrate import quad
 from scipy.special import ellipe, ellipk
 
-from hertzfix import hertz
+from hertzfix import contact as hertz
 from hertzfix.errors import InvalidInput
-from hertzfix.formats import grasp_from_dict
-from hertzfix.grasp import analyze
+from hertzfix.mechanics.formats import grasp_from_dict
+from hertzfix.mechanics.grasp import analyze
 from hertzfix.tol import tol
 
 DATA = Path(__file__).parent / "data"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hertzfix import hertz
+from hertzfix import contact as hertz
 from hertzfix.errors import InvalidInput
 
 LINE = dict(E_A=207e9, nu_A=0.3, E_B=68.9e9, nu_B=0.33, r_rel=0.005, depth_A=0.01, depth_B=0.02)

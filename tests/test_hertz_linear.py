@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hertzfix import hertz
+from hertzfix import contact as hertz
 
 E_STAR = 1.137e11          # steel on steel, E* = E / (2 (1 − ν²)), Pa
 R = 0.01                   # m

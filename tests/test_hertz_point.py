@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hertzfix import hertz
+from hertzfix import contact as hertz
 from hertzfix.errors import InvalidInput
 
 E_STAR = 1.137e11          # steel on steel, E* = E / (2 (1 − ν²)), Pa

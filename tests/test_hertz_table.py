@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hertzfix import hertz
-from hertzfix.hertz.table import tabulated_coefficients
+from hertzfix import contact as hertz
+from hertzfix.contact.table import tabulated_coefficients
 
 
 @pytest.mark.parametrize("lo,hi", [(1.0, 1.0 + 1e-6), (1.0, 10.0), (10.0, 1e4), (1e4, 1e6)])

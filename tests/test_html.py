@@ -37,7 +37,7 @@ from hertzfix.app.html import (
     tip_centres,
 )
 from hertzfix.errors import InvalidInput
-from hertzfix.part import load_part
+from hertzfix.geometry.part import load_part
 
 ROOT = Path(__file__).resolve().parents[1]
 PARTS = ROOT / "examples" / "parts"
@@ -339,8 +339,8 @@ def test_load_case_scale_is_stated_and_moves_the_part_by_the_stated_amount(plan_
 
 def test_page_without_a_mesh_shows_the_contacts_alone():
     grasp = json.loads((GRASPS / "block_321.json").read_text())
-    from hertzfix.formats import analysis_to_dict, grasp_from_dict
-    from hertzfix.grasp import analyze
+    from hertzfix.mechanics.formats import analysis_to_dict, grasp_from_dict
+    from hertzfix.mechanics.grasp import analyze
 
     analysis = analysis_to_dict(analyze(grasp_from_dict(grasp)))
     text = build_page({"grasp": grasp, "analysis": analysis}, None)

@@ -4,7 +4,8 @@ checked by putting it back into the law it inverts."""
 import numpy as np
 import pytest
 
-from hertzfix import hertz, limits
+from hertzfix import contact as hertz
+from hertzfix.contact import limits
 from hertzfix.errors import InvalidInput
 from hertzfix.materials import Material, get_material
 

@@ -16,9 +16,11 @@ from scipy.optimize import brentq
 
 from hertzfix.app.cli import main
 from hertzfix.errors import InvalidInput
-from hertzfix.formats import load_grasp
-from hertzfix.grasp import Finger, Grasp, MassProperties, analyze, hessians_at
-from hertzfix.loads import (
+from hertzfix.geometry.surface import tangent_basis
+from hertzfix.materials import parse_material
+from hertzfix.mechanics.formats import load_grasp
+from hertzfix.mechanics.grasp import Finger, Grasp, MassProperties, analyze, hessians_at
+from hertzfix.mechanics.loads import (
     analyze_loads,
     case_wrench,
     contact_force_limits,
@@ -30,8 +32,6 @@ from hertzfix.loads import (
     rotation_matrix,
     solve_equilibrium,
 )
-from hertzfix.materials import parse_material
-from hertzfix.surface import tangent_basis
 from hertzfix.tol import tol
 
 EX = Path(__file__).resolve().parents[1] / "examples"

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzfix.formats import load_grasp
-from hertzfix.grasp import analyze
-from hertzfix.loads import contact_model, reference_pose, solve_equilibrium
-from hertzfix.locating import (
+from hertzfix.mechanics.formats import load_grasp
+from hertzfix.mechanics.grasp import analyze
+from hertzfix.mechanics.loads import contact_model, reference_pose, solve_equilibrium
+from hertzfix.mechanics.locating import (
     locating_report,
     point_sensitivity,
     pose_sensitivity,

@@ -1,5 +1,5 @@
-"""Table 1 and Ex. 6.1 of Lin, Burdick & Rimon (Sec. 6), via :mod:`hertzfix.paper` (docs/theory.md
-§9)."""
+"""Table 1 and Ex. 6.1 of Lin, Burdick & Rimon (Sec. 6), via :mod:`hertzfix.mechanics.paper`
+(docs/theory.md §9)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzfix import paper, stiffness
+from hertzfix.mechanics import paper, stiffness
 
 # Table 1 as printed in the paper (and in docs/theory.md §9): ε, A, k̄, ξ_T, ξ_R, δ0/Δr, φ (degrees)
 PRINTED = [

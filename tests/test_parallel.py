@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from hertzfix.app.cli import main
+from hertzfix.geometry.part import load_part
 from hertzfix.materials import parse_material
-from hertzfix.part import load_part
 from hertzfix.planners import PlanSettings, build_problem, get_planner
 from hertzfix.planners.base import Evaluator, Trace
 from hertzfix.planners.parallel import resolve_jobs, restart_seeds, run_restarts

@@ -1,4 +1,5 @@
-"""Tests of hertzfix.part and hertzfix.curvature: curvature against closed forms on analytic
+"""Tests of hertzfix.geometry.part and hertzfix.geometry.curvature: curvature against closed forms
+on analytic
 meshes, sign conventions, loading errors and repairs, units, mass properties and the filters."""
 
 from __future__ import annotations
@@ -11,10 +12,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from hertzfix.curvature import igl_vertex_curvatures, principal_curvatures, segment_surface
 from hertzfix.errors import InvalidPart
-from hertzfix.materials import get_material
-from hertzfix.part import (
+from hertzfix.geometry.curvature import igl_vertex_curvatures, principal_curvatures, segment_surface
+from hertzfix.geometry.part import (
     Candidates,
     keep_out_box,
     keep_out_normal,
@@ -22,7 +22,8 @@ from hertzfix.part import (
     near_edge,
     sample_candidates,
 )
-from hertzfix.reach import reachable
+from hertzfix.geometry.reach import reachable
+from hertzfix.materials import get_material
 
 PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"
 
@@ -70,7 +71,7 @@ def test_coarse_cylinder_gives_its_true_radius_and_flat_caps_exactly_zero(sectio
 
 
 def test_igl_is_not_enough_on_a_coarse_cylinder():
-    """The numbers quoted in hertzfix.curvature's docstring."""
+    """The numbers quoted in hertzfix.geometry.curvature's docstring."""
     mesh = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=32)
     kmax, kmin = igl_vertex_curvatures(mesh)
     rim = np.abs(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1]) - 1) < 1e-9
@@ -342,7 +343,7 @@ def test_example_parts_are_clean_closed_cad_meshes():
 
 def test_reachable_on_a_tessellated_curved_part():
     """A facet's own hit and its sagitta must not make a curved part look unreachable."""
-    from hertzfix.part import Part
+    from hertzfix.geometry.part import Part
 
     mesh = trimesh.creation.torus(3.0, 1.0, major_sections=100, minor_sections=32)
     part = Part(mesh, "torus", "m", "", ())

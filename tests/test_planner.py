@@ -21,15 +21,15 @@ import trimesh
 from hertzfix.app.cli import main
 from hertzfix.app.plan_files import write_plan
 from hertzfix.errors import PlanningError
+from hertzfix.geometry.part import Candidates, load_part
+from hertzfix.geometry.reach import reachable
 from hertzfix.materials import get_material, parse_material
-from hertzfix.part import Candidates, load_part
 from hertzfix.planners import PlanSettings, build_problem, get_planner
 from hertzfix.planners.api import plan_part
 from hertzfix.planners.base import Evaluator, Trace
 from hertzfix.planners.evaluate import screen, screen_swaps
 from hertzfix.planners.problem import candidate_terms
 from hertzfix.planners.swap import _neighbours, distinct_draws, kick_sets
-from hertzfix.reach import reachable
 
 ROOT = Path(__file__).resolve().parents[1]
 PARTS = ROOT / "examples" / "parts"

@@ -18,8 +18,8 @@ from scipy.linalg import eigh, null_space
 from scipy.spatial.transform import Rotation
 
 from hertzfix.errors import InfeasiblePreload, InvalidInput
-from hertzfix.frames import scaled_weight
-from hertzfix.preload import (
+from hertzfix.mechanics.frames import scaled_weight
+from hertzfix.mechanics.preload import (
     NearestEquilibriumQP,
     StiffestPreloadProgram,
     check_feasible,
@@ -471,7 +471,7 @@ def test_cvxpy_imported_with_scipy_stats_deferred():
 
     code = """
 import sys, json
-from hertzfix.preload.solver import import_cvxpy
+from hertzfix.mechanics.preload.solver import import_cvxpy
 cp = import_cvxpy()
 out = {"stats_after_import": "scipy.stats" in sys.modules}
 atom = sys.modules.get("cvxpy.atoms.quantum_rel_entr")
@@ -481,7 +481,7 @@ out["real"] = type(sys.modules["scipy.stats"]).__name__ == "module" and hasattr(
 x = cp.Variable()
 cp.Problem(cp.Minimize((x - 2) ** 2)).solve(solver=cp.CLARABEL)
 out["x"] = float(x.value)
-from hertzfix.preload.solver import _DeferredStats
+from hertzfix.mechanics.preload.solver import _DeferredStats
 out["stand_in_entropy"] = float(_DeferredStats("scipy.stats").entropy([0.25, 0.75]))
 print(json.dumps(out))
 """

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from hertzfix.quality import adjoint, spatial_inertia
+from hertzfix.mechanics.quality import adjoint, spatial_inertia
 
 
 def test_spatial_inertia_transforms_like_stiffness():

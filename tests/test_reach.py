@@ -1,5 +1,5 @@
-"""hertzfix.reach: the tip's approach. With stations at most a tip radius apart the swept tip
-finds every surface that crosses the approach ray, so the ray test can be skipped; checked
+"""hertzfix.geometry.reach: the tip's approach. With stations at most a tip radius apart the swept
+tip finds every surface that crosses the approach ray, so the ray test can be skipped; checked
 against trimesh's ray casts on the example parts (a bore, a slot, a flat)."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzfix.part import load_part, sample_candidates
-from hertzfix.reach import reachable
+from hertzfix.geometry.part import load_part, sample_candidates
+from hertzfix.geometry.reach import reachable
 
 PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"
 
@@ -41,7 +41,7 @@ def test_the_chord_probes_see_most_of_a_facets_largest_deviation():
     at the vertices, R² − |p − O|² (O the circumcentre); its peak over the triangle is at O or on
     an edge. The chord error probes it at the centroid and the edge midpoints; over 20,000
     random triangles they see at least 1 / 1.07 of the peak, within the factor 1.15."""
-    from hertzfix.reach import STANDOFF_CHORD_FACTOR
+    from hertzfix.geometry.reach import STANDOFF_CHORD_FACTOR
 
     rng = np.random.default_rng(0)
     worst = 1.0

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hertzfix.geometry.part import load_part, part_geometry
 from hertzfix.materials import parse_material
-from hertzfix.part import load_part, part_geometry
 from hertzfix.planners import PlanSettings
 from hertzfix.planners.api import plan_part
 

@@ -1,5 +1,6 @@
-"""Surface recognition on analytic meshes made sliver-heavy on purpose (hertzfix.recognize,
-hertzfix.regions): the regions, surface types, radii, normals and curvatures must be those of the
+"""Surface recognition on analytic meshes made sliver-heavy on purpose (hertzfix.geometry.recognize,
+hertzfix.geometry.regions): the regions, surface types, radii, normals and curvatures must be those
+of the
 analytic solid, not of its facets; region boundaries are sharp by the surfaces' normal jump."""
 
 from __future__ import annotations
@@ -10,10 +11,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from hertzfix import recognize as rc
 from hertzfix.errors import InvalidPart
-from hertzfix.part import load_part, sample_candidates
-from hertzfix.regions import MeshGeometry
+from hertzfix.geometry import recognize as rc
+from hertzfix.geometry.part import load_part, sample_candidates
+from hertzfix.geometry.regions import MeshGeometry
 
 
 def prism(profile, height):
@@ -258,7 +259,7 @@ def test_a_rim_with_vertices_on_its_chords_is_still_the_cylinder():
 def test_facet_sagitta_bound_is_the_arc_sagitta():
     """(ℓ/2)·tan(θ/4) is the sagitta R(1 − cos(θ/2)) of an arc of radius R turning θ over the
     chord ℓ = 2R sin(θ/2) (docs/theory.md Eq. 12.8), for any R and θ."""
-    from hertzfix.regions import facet_sagitta_bound
+    from hertzfix.geometry.regions import facet_sagitta_bound
 
     for R, theta in ((0.01, math.radians(40)), (0.003, math.radians(10)), (1.0, 1.0)):
         chord = 2 * R * math.sin(theta / 2)
@@ -271,7 +272,7 @@ def test_geometry_unknown_where_the_local_fit_misses_the_facet():
     the geometry is known there (a 2,496-facet UV mesh and a 1,280-facet icosphere). A point
     lifted off its facet by 3 sagitta bounds (more than FIT_MISS_FACTOR) is one the fit misses
     by that much: unknown; by 0.3 bounds: known. Planes are always known."""
-    from hertzfix.regions import FIT_MISS_FACTOR, facet_sagitta_bound
+    from hertzfix.geometry.regions import FIT_MISS_FACTOR, facet_sagitta_bound
 
     assert 0.4 < FIT_MISS_FACTOR < 2.7        # the lifts below sit on either side of it
     ico = trimesh.creation.icosphere(subdivisions=3)
@@ -298,7 +299,7 @@ def test_geometry_unknown_where_the_fit_turns_more_than_a_facet_can_span():
     the facet's farthest vertex, turns by more than the merge angle across the facet cannot be
     the surface the facet is a chord of: unknown; turning half that: known. The fit is set by
     hand on a freeform ellipsoid's facets."""
-    from hertzfix.regions import MERGE_ANGLE
+    from hertzfix.geometry.regions import MERGE_ANGLE
 
     m = trimesh.creation.uv_sphere(radius=1.0, count=[25, 25])
     m.vertices *= [0.02, 0.016, 0.012]

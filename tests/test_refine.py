@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hertzfix.geometry.part import load_part
+from hertzfix.geometry.reach import reachable
 from hertzfix.materials import parse_material
-from hertzfix.part import load_part
 from hertzfix.planners import PlanSettings, build_problem
 from hertzfix.planners.base import Evaluator, Trace
 from hertzfix.planners.evaluate import screen
@@ -23,7 +24,6 @@ from hertzfix.planners.refine import (
     SurfaceMoves,
     refine_contacts,
 )
-from hertzfix.reach import reachable
 
 PARTS = Path(__file__).resolve().parents[1] / "examples" / "parts"
 

@@ -18,7 +18,7 @@ import pytest
 import trimesh
 
 from hertzfix.app.cli import main
-from hertzfix.spin import nearly_unresisted, normal_lines_centre, unresisted_motions
+from hertzfix.geometry.spin import nearly_unresisted, normal_lines_centre, unresisted_motions
 
 #: Semi-axes of the ellipsoid, mm (issue 26): three different curvatures everywhere.
 SEMI_AXES_MM = (40.0, 28.0, 18.0)

@@ -34,9 +34,9 @@ from OCP.TopAbs import TopAbs_EDGE  # noqa: E402
 from OCP.TopoDS import TopoDS_Compound  # noqa: E402
 
 from hertzfix.app.cli import main  # noqa: E402
-from hertzfix.brep import _explore, principal_curvatures_from_derivatives  # noqa: E402
 from hertzfix.errors import InvalidInput, InvalidPart  # noqa: E402
-from hertzfix.step import _quiet_occ, load_step, require_ocp  # noqa: E402
+from hertzfix.geometry.brep import _explore, principal_curvatures_from_derivatives  # noqa: E402
+from hertzfix.geometry.step import _quiet_occ, load_step, require_ocp  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
 #: Exact geometry: derivatives are analytic in Open CASCADE, so normals and curvatures are exact

@@ -11,8 +11,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hertzfix.stiffness import overlap_gradient, overlap_hessian, planar_overlap_hessian
-from hertzfix.surface import relative_curvature, shrunk_weingarten, sphere_weingarten, weingarten
+from hertzfix.geometry.surface import (
+    relative_curvature,
+    shrunk_weingarten,
+    sphere_weingarten,
+    weingarten,
+)
+from hertzfix.mechanics.stiffness import overlap_gradient, overlap_hessian, planar_overlap_hessian
 
 # Canonical analytic bodies: signed distance from a point outside B (or in the cavity) to ∂B,
 # and a contact point with its inward normal and principal curvatures (+ convex) / directions.

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hertzfix import subsurface
-from hertzfix import subsurface as ss
 from hertzfix.app.cli import main
+from hertzfix.contact import subsurface
+from hertzfix.contact import subsurface as ss
 from hertzfix.errors import InvalidInput
-from hertzfix.formats import grasp_from_dict
-from hertzfix.grasp import analyze
 from hertzfix.materials import get_material
+from hertzfix.mechanics.formats import grasp_from_dict
+from hertzfix.mechanics.grasp import analyze
 
 
 def test_quadrature_matches_circular_closed_form():

@@ -6,7 +6,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hertzfix.errors import ConformingContact
-from hertzfix.surface import (
+from hertzfix.geometry.surface import (
     cylinder_weingarten,
     relative_curvature,
     shrunk_weingarten,

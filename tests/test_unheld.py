@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from hertzfix.app.cli import main
-from hertzfix.formats import load_grasp
-from hertzfix.grasp import analyze
-from hertzfix.loads import analyze_loads, loads_from_dict
-from hertzfix.locating import locating_report, pose_sensitivity
+from hertzfix.mechanics.formats import load_grasp
+from hertzfix.mechanics.grasp import analyze
+from hertzfix.mechanics.loads import analyze_loads, loads_from_dict
+from hertzfix.mechanics.locating import locating_report, pose_sensitivity
 
 A = 0.02        # half-width of the box along x, m
 R_TIP = 0.005   # m

@@ -1,4 +1,5 @@
-"""Refusals and verification of plans (planners/verify.py, hertzfix.spin, the validity limit):
+"""Refusals and verification of plans (planners/verify.py, hertzfix.geometry.spin, the validity
+limit):
 a part held only on surfaces of revolution about one axis is refused with the axis named; the
 preload keeps a/r <= 0.1; a verified plan's checks are recorded per contact."""
 
@@ -12,10 +13,10 @@ import pytest
 import trimesh
 
 from hertzfix.errors import PlanningError
+from hertzfix.geometry.part import Part, load_part
+from hertzfix.geometry.spin import NEAR_ANGLE, nearly_unresisted, screw_axis, unresisted_motions
 from hertzfix.materials import parse_material
-from hertzfix.part import Part, load_part
 from hertzfix.planners import PlanSettings, build_problem
-from hertzfix.spin import NEAR_ANGLE, nearly_unresisted, screw_axis, unresisted_motions
 
 STEEL, ALU = parse_material("steel"), parse_material("aluminium-6061")
 
@@ -93,8 +94,8 @@ def test_plan_on_a_block_is_verified_per_contact(tmp_path):
 
 
 def test_a_tip_that_would_not_touch_the_part_fails_its_clearance(tmp_path, monkeypatch):
-    """The clearance check bounds the tip from above too (hertzfix.reach.tip_standoff): were
-    the recognized surface 50 µm off the facets (outward), every tip would stand 50 µm off the
+    """The clearance check bounds the tip from above too (hertzfix.geometry.reach.tip_standoff):
+    were the recognized surface 50 µm off the facets (outward), every tip would stand 50 µm off the
     part. Its clearance is positive, which the lower bound alone let through; the standoff is
     50 µm (to 1e-9 m: planes, exact distances), and every contact fails "clearance"."""
     import hertzfix.planners.verify as verify

@@ -12,7 +12,8 @@ Parts (built with manifold3d booleans, deterministic: same bytes on every run):
 Circles use 32 segments per turn (48 for the shaft and the bore), a multiple of 4 so that fillets
 meet their flat faces at polygon vertices, as a CAD exporter's tangent tessellation does. Facets of
 fillets turn by 11.25° (7.5°), well below the 35° sharp-edge threshold of
-:mod:`hertzfix.curvature`; the plates' edges (90°) and the shaft's flat (45.6°) are above it.
+:mod:`hertzfix.geometry.curvature`; the plates' edges (90°) and the shaft's flat (45.6°) are above
+it.
 """
 
 from __future__ import annotations

@@ -20,18 +20,25 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING
 
+from hertzfix import _aliases
+
 __version__ = "0.1.0"
+
+# the module paths of release 0.1 (hertzfix.hertz, hertzfix.part, ...) as deprecated
+# aliases of their new homes, for one release (_aliases.py)
+_aliases.install()
 
 #: Public name -> the module that defines it (imported on first access).
 _EXPORTS = {
     "HertzfixError": "hertzfix.errors",
-    "Analysis": "hertzfix.grasp", "Finger": "hertzfix.grasp", "Grasp": "hertzfix.grasp",
-    "analyze": "hertzfix.grasp",
-    "load_grasp": "hertzfix.formats",
+    "Analysis": "hertzfix.mechanics.grasp", "Finger": "hertzfix.mechanics.grasp",
+    "Grasp": "hertzfix.mechanics.grasp",
+    "analyze": "hertzfix.mechanics.grasp",
+    "load_grasp": "hertzfix.mechanics.formats",
     "MATERIALS": "hertzfix.materials", "Material": "hertzfix.materials",
     "get_material": "hertzfix.materials", "parse_material": "hertzfix.materials",
-    "Part": "hertzfix.part", "load_part": "hertzfix.part",
-    "part_from_trimesh": "hertzfix.part",
+    "Part": "hertzfix.geometry.part", "load_part": "hertzfix.geometry.part",
+    "part_from_trimesh": "hertzfix.geometry.part",
     # the application layer (imports the planners)
     "Plan": "hertzfix.app.python_api", "plan": "hertzfix.app.python_api",
 }
@@ -43,21 +50,21 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:          # for type checkers and IDEs; at run time __getattr__ serves these
-    from .app.python_api import Plan as Plan
-    from .app.python_api import plan as plan
-    from .errors import HertzfixError as HertzfixError
-    from .formats import load_grasp as load_grasp
-    from .grasp import Analysis as Analysis
-    from .grasp import Finger as Finger
-    from .grasp import Grasp as Grasp
-    from .grasp import analyze as analyze
-    from .materials import MATERIALS as MATERIALS
-    from .materials import Material as Material
-    from .materials import get_material as get_material
-    from .materials import parse_material as parse_material
-    from .part import Part as Part
-    from .part import load_part as load_part
-    from .part import part_from_trimesh as part_from_trimesh
+    from hertzfix.app.python_api import Plan as Plan
+    from hertzfix.app.python_api import plan as plan
+    from hertzfix.errors import HertzfixError as HertzfixError
+    from hertzfix.geometry.part import Part as Part
+    from hertzfix.geometry.part import load_part as load_part
+    from hertzfix.geometry.part import part_from_trimesh as part_from_trimesh
+    from hertzfix.materials import MATERIALS as MATERIALS
+    from hertzfix.materials import Material as Material
+    from hertzfix.materials import get_material as get_material
+    from hertzfix.materials import parse_material as parse_material
+    from hertzfix.mechanics.formats import load_grasp as load_grasp
+    from hertzfix.mechanics.grasp import Analysis as Analysis
+    from hertzfix.mechanics.grasp import Finger as Finger
+    from hertzfix.mechanics.grasp import Grasp as Grasp
+    from hertzfix.mechanics.grasp import analyze as analyze
 
 
 def __getattr__(name: str):

@@ -17,7 +17,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from .errors import InvalidInput
+from hertzfix.errors import InvalidInput
 
 __all__ = ["write_bytes_atomic", "write_json_atomic", "dumps_strict", "finite_or_none",
            "non_finite_path", "NonFiniteOutput", "check_output_folder"]

@@ -5,8 +5,9 @@ SI units throughout: E and yield strength in Pa, density in kg/m^3.
 The yield strength σY is the stress at which the material first yields (0.2 % offset, in
 compression for the hardened steels and carbide, where that is the figure their makers rate).
 A contact's stress limit is first yield in either body, each with its own ν and σY, divided by
-a safety factor (docs/theory.md §6b; :mod:`hertzfix.subsurface`). The paper's own rule (an
-"allowable stress" of 140 MPa compared with 0.31 p_max) lives in :mod:`hertzfix.paper` only.
+a safety factor (docs/theory.md §6b; :mod:`hertzfix.contact.subsurface`). The paper's own rule (an
+"allowable stress" of 140 MPa compared with 0.31 p_max) lives in :mod:`hertzfix.mechanics.paper`
+only.
 
 ``steel`` is a structural steel (S355), not a hardened tip: for locator and finger tips use
 ``bearing-steel`` (AISI 52100, 60 HRC), ``tool-steel`` (D2, 60 HRC) or ``carbide``.
@@ -18,7 +19,7 @@ import math
 import re
 from dataclasses import dataclass
 
-from .errors import InvalidMaterial
+from hertzfix.errors import InvalidMaterial
 
 __all__ = ["Material", "MATERIALS", "NOTES", "get_material", "parse_material",
            "effective_modulus", "material_table"]

@@ -82,8 +82,8 @@ class Tolerances:
     #: 1e-9 σ_max a direction is unrestrained to first order (inputs carry ~1e-12 round-off).
     rank_rel: float = 1e-9
     #: Band, in tessellation deflections, within which a B-rep tip clearance is measured on the
-    #: exact faces (hertzfix.reach.tip_clearance): BRepMesh keeps its facets within the linear
-    #: deflection of the surface at the points it checks, not everywhere; twice it bounds the
+    #: exact faces (hertzfix.geometry.reach.tip_clearance): BRepMesh keeps its facets within the
+    # linear  deflection of the surface at the points it checks, not everywhere; twice it bounds the
     #: facets' distance from the faces with margin, so outside the band the tessellation alone
     #: decides the sign of the clearance.
     brep_deflection_band: float = 2.0

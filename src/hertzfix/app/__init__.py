@@ -13,13 +13,13 @@ from typing import TYPE_CHECKING
 __all__ = ["Plan", "plan"]
 
 if TYPE_CHECKING:
-    from .python_api import Plan as Plan
-    from .python_api import plan as plan
+    from hertzfix.app.python_api import Plan as Plan
+    from hertzfix.app.python_api import plan as plan
 
 
 def __getattr__(name):
     if name in __all__:
-        from . import python_api
+        from hertzfix.app import python_api
 
         return getattr(python_api, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -33,11 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
+from hertzfix.app.render import display_mesh
 from hertzfix.errors import HertzfixError, InvalidInput
 from hertzfix.files import dumps_strict, write_bytes_atomic
-from hertzfix.surface import tangent_basis
-
-from .render import display_mesh
+from hertzfix.geometry.surface import tangent_basis
 
 __all__ = [
     "MAX_DISPLAY_FACES",
@@ -715,7 +714,9 @@ def plan_mesh(grasp_file):
     ``grasp_file`` is a ``hertzfix.plan/1`` file whose part file is found (as recorded, or next
     to the plan) with the recorded sha256; otherwise None and a note saying why.
     """
-    from hertzfix.part import load_part  # trimesh (~1 s): only analyze --html of a plan needs it
+    from hertzfix.geometry.part import (
+        load_part,  # trimesh (~1 s): only analyze --html of a plan needs it
+    )
 
     try:
         plan = json.loads(Path(grasp_file).read_text(encoding="utf-8"))

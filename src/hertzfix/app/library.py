@@ -45,9 +45,10 @@ from pathlib import Path
 
 import numpy as np
 
+from hertzfix.app.plan_files import write_plan
 from hertzfix.errors import HertzfixError, InvalidInput, InvalidPart, PlanningError
 from hertzfix.files import check_output_folder, write_bytes_atomic, write_json_atomic
-from hertzfix.part import load_part
+from hertzfix.geometry.part import load_part
 from hertzfix.planners.api import PLAN_FORMAT, PlanResult, plan_part, search_time, settings_hash
 from hertzfix.planners.base import Evaluator, Trace, get_planner
 from hertzfix.planners.evaluate import INFEASIBLE
@@ -55,8 +56,6 @@ from hertzfix.planners.finish import finish
 from hertzfix.planners.problem import PlanSettings, build_problem
 from hertzfix.planners.refine import refine_contacts
 from hertzfix.planners.verify import describe_failures, verify_plan
-
-from .plan_files import write_plan
 
 __all__ = ["PartRecord", "SUMMARY_FORMAT", "PART_SUFFIXES", "DASK_HINT", "find_parts",
            "output_names", "plan_one", "plan_batch", "plan_part_distributed", "connect",

@@ -23,13 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from hertzfix.errors import InvalidInput
-from hertzfix.files import check_output_folder, write_bytes_atomic, write_json_atomic
-from hertzfix.planners.api import PlanResult, contact_geometry
-from hertzfix.processes import ForkedCall, fork_available
-
-from .html import write_page
-from .render import (
+from hertzfix.app.html import write_page
+from hertzfix.app.render import (
     PLAN_HALVES,
     compose_plan,
     convergence_png,
@@ -37,6 +32,10 @@ from .render import (
     plan_scene,
     render_convergence,
 )
+from hertzfix.errors import InvalidInput
+from hertzfix.files import check_output_folder, write_bytes_atomic, write_json_atomic
+from hertzfix.planners.api import PlanResult, contact_geometry
+from hertzfix.processes import ForkedCall, fork_available
 
 __all__ = ["write_plan", "PicturesAhead", "picture_inputs", "picture_key", "convergence_inputs",
            "convergence_key", "check_plan_folder", "PLAN_FILES"]

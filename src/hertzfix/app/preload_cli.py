@@ -2,7 +2,7 @@
 
 Every contact's largest force is first yield of the weaker body divided by ``--safety-factor S``
 (default 1.5; Tresca, or von Mises with ``--criterion von-mises``) or the Hertz validity limit
-a ≤ 0.1 r, whichever is smaller (docs/theory.md §6, §6b; :mod:`hertzfix.limits`);
+a ≤ 0.1 r, whichever is smaller (docs/theory.md §6, §6b; :mod:`hertzfix.contact.limits`);
 ``--total-force F`` bounds Σ f_i. Without a known yield strength of both bodies the programs
 refuse, naming the body and the field — unless ``--total-force`` bounds the forces, in which case
 only the validity limit applies. Every contact carries at least MIN_FORCE_FRACTION of the
@@ -16,12 +16,12 @@ import warnings
 
 import numpy as np
 
+from hertzfix.contact.limits import force_limits
 from hertzfix.errors import InvalidInput
-from hertzfix.frames import scaled_weight
-from hertzfix.grasp import Grasp, hessians_at
-from hertzfix.limits import force_limits
-from hertzfix.preload import nearest_equilibrium, stiffest_preload
-from hertzfix.quality import characteristic_length, spatial_inertia
+from hertzfix.mechanics.frames import scaled_weight
+from hertzfix.mechanics.grasp import Grasp, hessians_at
+from hertzfix.mechanics.preload import nearest_equilibrium, stiffest_preload
+from hertzfix.mechanics.quality import characteristic_length, spatial_inertia
 
 __all__ = ["choose_preload", "MIN_FORCE_FRACTION", "refuse_stress_fraction"]
 

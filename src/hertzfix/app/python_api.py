@@ -20,15 +20,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hertzfix.app.plan_files import write_plan
 from hertzfix.errors import InvalidInput
-from hertzfix.grasp import Analysis, Grasp
+from hertzfix.geometry.part import UNITS, Part, part_from_trimesh
 from hertzfix.materials import parse_material
-from hertzfix.part import UNITS, Part, part_from_trimesh
+from hertzfix.mechanics.grasp import Analysis, Grasp
 from hertzfix.planners.api import PlanResult, plan_part
 from hertzfix.planners.cache import PartCache, default_cache
 from hertzfix.planners.problem import PlanSettings
-
-from .plan_files import write_plan
 
 __all__ = ["Plan", "plan", "make_settings", "LENGTH_OPTIONS"]
 

@@ -1,0 +1,221 @@
+"""``hertzfix analyze GRASP``: the stiffness matrix and diagnostics of a grasp file, its
+loads and locating errors (docs/theory.md §2–11).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+
+from hertzfix.app.commands.options import _add_stress_options, _warn_structural_tips
+from hertzfix.errors import HertzfixError
+
+
+def _fmt_vec(v, spec="{:+.4g}"):
+    return "[" + ", ".join(spec.format(x) for x in v) + "]"
+
+
+def format_summary(grasp, analysis, preload=None) -> str:
+    """A readable summary of an analysis (eigenvalues, frequencies, a table per contact)."""
+    a = analysis
+    lines = [f"hertzfix analysis: {grasp.m} contacts, part {grasp.part_material.name}"]
+    lines.append(f"  equilibrium residual   {a.equilibrium_relative:.2e} (relative to the total "
+                 "force; torques over the length)")
+    lines.append(f"  eigenvalues of K       {_fmt_vec(a.eigenvalues)}  (N/m | N·m/rad mixed)")
+    lines.append(f"  scaled K̄ (ℓ = {a.length * 1e3:.4g} mm, k0 = {a.k0:.4g} N/m): "
+                 f"λ_min = {a.scaled_lambda_min:.4g}")
+    lines.append(f"  stable to first order  {'yes' if a.stable_first_order else 'no'}")
+    lines.append(f"  stable (with curvature) {'yes' if a.stable else 'no'}")
+    if not a.stable:
+        lines.append("  the grasp does not hold the part: K is not positive definite; the part "
+                     "is free to move by")
+        for mo in a.free_motions:
+            kind = "" if mo.kind == "free" else " (unstable: pushed further along it)"
+            lines.append(f"    {mo.describe()}{kind}")
+    if a.natural_frequencies is not None:
+        lines.append(f"  natural frequencies    {_fmt_vec(a.natural_frequencies, '{:.5g}')} Hz")
+    lines.append(f"  second-order size      max ‖Ψ̄_i‖ = {a.psi_bar_norm:.3g}; destabilizing "
+                 f"part λ_min = {a.destabilizing_lambda:.3g} (scaled)")
+    if preload is not None:
+        lines.append(f"  preload                {preload}")
+    lines.append("")
+    if a.contacts:
+        c0 = a.contacts[0]
+        lines.append(f"  stress ratio           p_max over first yield of the weaker body / "
+                     f"{c0.safety_factor:g} ({c0.criterion}); 1 = at the limit")
+    header = (f"  {'#':>2} {'force N':>10} {'overlap µm':>10} {'f′ N/µm':>9} {'a mm':>8} "
+              f"{'b mm':>8} {'e':>6} {'p_max MPa':>10} {'ratio':>6} {'body':>6} "
+              f"{'F_lim N':>9} {'a/r':>7}  type")
+    lines.append(header)
+    for i, c in enumerate(a.contacts):
+        flag = "" if c.hertz_valid else "  (Hertz not valid: contact too large)"
+        if c.stress_ratio > 1 + 1e-6:     # solver accuracy of the preload programs ~1e-8
+            flag += "  (beyond the stress limit)"
+        ratio = f"{c.stress_ratio:6.3f}" if np.isfinite(c.stress_ratio) else "   n/a"
+        flim = f"{c.force_limit:9.4g}" if np.isfinite(c.force_limit) else "      n/a"
+        kind = c.contact_type + (" line" if c.law == "line" else "")
+        lines.append(
+            f"  {i:>2} {c.force:10.4g} {c.overlap * 1e6:10.4g} {c.stiffness * 1e-6:9.4g} "
+            f"{c.semi_axes[0] * 1e3:8.4g} {c.semi_axes[1] * 1e3:8.4g} {c.eccentricity:6.3f} "
+            f"{c.p_max * 1e-6:10.4g} {ratio} {c.governing or 'n/a':>6} {flim} "
+            f"{c.a_over_r:7.3g}  {kind}{flag}")
+    return "\n".join(lines)
+
+
+def _um(v):
+    return "        —" if v is None else _fmt_vec(np.asarray(v) * 1e6, "{:+9.4f}")
+
+
+def _mult(x):
+    return "— (not below 1e3)" if x is None else f"{x:.4g}×"
+
+
+def format_loads(results, locating) -> str:
+    """The per-case tables of ``analyze --loads`` (displacements in µm) and the locating
+    errors (docs/theory.md §11)."""
+    lines = []
+    for r in results:
+        state = ("holds" if r.holds else "DOES NOT HOLD"
+                 if r.held else "NOT HELD (the grasp does not hold the part)")
+        lines.append(f"load case '{r.name}': {state}; wrench {_fmt_vec(r.wrench, '{:+.4g}')} "
+                     "(N, N·m)")
+        if r.held:
+            lines.append(f"  lift-off at {_mult(r.lift_off_multiplier)} the load; stress limit "
+                         f"at {_mult(r.stress_multiplier)}")
+        if not r.held:
+            lines.append("  the part is free to move (see above): a load with any component "
+                         "along its free motions has no equilibrium")
+        if not r.converged:
+            lines.append("  no equilibrium found at the full load: the contacts cannot hold it")
+        lines.append(f"  {'point':<14} {'nonlinear µm':>33}   {'linear K⁻¹w µm':>33}")
+        for k, u in r.points.items():
+            lines.append(f"  {k:<14} {_um(u):>33}   {_um(r.linear_points[k]):>33}")
+        if r.forces is not None:
+            lifted = ", ".join(map(str, r.lifted_off)) or "none"
+            lines.append(f"  forces N {_fmt_vec(r.forces, '{:.4g}')}; lifted off: {lifted}")
+            if r.stress_ratios is not None:
+                lines.append(f"  stress ratios (p_max / limit) max {np.max(r.stress_ratios):.3f}"
+                             f" at contact {int(np.argmax(r.stress_ratios))}")
+        lines.append("")
+    loc = locating
+    cond = "∞" if loc.condition_number is None else f"{loc.condition_number:.4g}"
+    det = "deterministic" if loc.rank == 6 else "NOT deterministic (a motion is unrestrained)"
+    lines.append(f"locating error per 1 µm locator error: wrench matrix rank {loc.rank} ({det}), "
+                 f"condition number {cond}")
+    for mo in loc.unlocated:
+        lines.append(f"  not located: {mo.describe()}")
+    if not loc.held:
+        lines.append("  no locating error: the grasp does not hold the part (its free motions are "
+                     "above), so a locator error moves it by an undetermined amount")
+        return "\n".join(lines)
+    lines.append(f"  {'point':<14} {'RSS µm':>9} {'worst µm':>9}")
+    for k, (rss, worst, exact) in loc.points.items():
+        lines.append(f"  {k:<14} {rss * 1e6:9.4g} {worst * 1e6:9.4g}"
+                     + ("" if exact else "  (worst: upper bound)"))
+    return "\n".join(lines)
+
+
+def cmd_analyze(args) -> int:
+    from hertzfix.files import dumps_strict, write_json_atomic
+    from hertzfix.mechanics.formats import analysis_to_dict, load_grasp
+    from hertzfix.mechanics.grasp import analyze
+
+    grasp = load_grasp(args.grasp, require_preload=args.preload is None)
+    if any(f.material.name == "steel" for f in grasp.fingers):
+        _warn_structural_tips()
+    preload_note = None
+    extra = {}
+    try:
+        if args.preload is not None:
+            from hertzfix.app.preload_cli import choose_preload
+
+            grasp, preload_note, extra = choose_preload(grasp, args)
+        else:
+            from hertzfix.app.preload_cli import refuse_stress_fraction
+
+            refuse_stress_fraction(args)
+        analysis = analyze(grasp, length=args.length, criterion=args.criterion,
+                           safety_factor=args.safety_factor)
+    except HertzfixError as exc:   # name the file in errors found past loading
+        exc.args = (f"{args.grasp}: {exc}",) + exc.args[1:]
+        raise
+    out = analysis_to_dict(analysis)
+    out.update(extra)
+    from hertzfix.mechanics.locating import locating_report, locating_to_dict
+
+    results, points = None, {}
+    if args.loads:
+        from hertzfix.mechanics.loads import (
+            analyze_loads,
+            contact_force_limits,
+            load_loads,
+            loads_to_dict,
+        )
+
+        loads = load_loads(args.loads)
+        points = loads.points
+        try:
+            results = analyze_loads(grasp, analysis, loads,
+                                    contact_force_limits(grasp, args.criterion,
+                                                         args.safety_factor))
+        except HertzfixError as exc:
+            exc.args = (f"{args.loads}: {exc}",) + exc.args[1:]
+            raise
+        out["loads"] = loads_to_dict(results)
+    locating = locating_report(grasp, analysis, points)
+    out["locating"] = locating_to_dict(locating)
+    if args.json == "-":
+        sys.stdout.write(dumps_strict(out, what="stdout") + "\n")
+    else:
+        print(format_summary(grasp, analysis, preload_note))
+        print()
+        print(format_loads(results or [], locating))
+        if args.json:
+            write_json_atomic(args.json, out)
+            print(f"\nwrote {args.json}")
+    if args.html:
+        _write_analysis_page(args.html, args.grasp, grasp, out)
+        if args.json != "-":
+            print(f"wrote {args.html}")
+    return 0
+
+
+def _write_analysis_page(path, grasp_file, grasp, analysis_dict):
+    """``analyze --html``: the page of a grasp and its analysis; when the grasp file is a plan,
+    its part (if the file is found unchanged) and its plan facts come along."""
+    from hertzfix.app.html import plan_mesh, write_page
+    from hertzfix.mechanics.formats import grasp_to_dict
+
+    page = {"grasp": grasp_to_dict(grasp), "analysis": analysis_dict,
+            "title": os.path.basename(grasp_file)}
+    mesh, part_info, notes = plan_mesh(grasp_file)
+    if part_info is not None:
+        page["part"] = part_info
+    page["notes"] = notes
+    write_page(path, page, mesh)
+
+
+def add_parser(sub) -> None:
+    """Add the subcommand's parser to ``sub`` (argparse subparsers); it runs
+    :func:`cmd_analyze`."""
+    a = sub.add_parser("analyze", help="stiffness matrix and diagnostics of a grasp file")
+    a.add_argument("grasp", help="grasp file (hertzfix.grasp/1 JSON, SI units)")
+    a.add_argument("--json", metavar="OUT", help="write hertzfix.analysis/1 JSON ('-': stdout)")
+    a.add_argument("--length", type=float, default=None,
+                   help="characteristic length ℓ in m for the scaled K̄ (default: radius of "
+                   "gyration, or the contacts' RMS spread)")
+    a.add_argument("--preload", choices=["stiffest", "nearest"], default=None,
+                   help="choose the contact forces: the stiffest preload or the nearest "
+                   "equilibrium to the given forces")
+    _add_stress_options(a)
+    a.add_argument("--total-force", type=float, default=None, metavar="F",
+                   help="total clamping budget Σ f_i <= F, in N")
+    a.add_argument("--loads", metavar="LOADS", default=None,
+                   help="load cases (hertzfix.loads/1 JSON): nonlinear equilibrium, lift-off "
+                   "and stress multipliers, displacements at named points")
+    a.add_argument("--html", metavar="OUT", help="write the grasp and its analysis as an "
+                   "interactive, self-contained page (with the part when GRASP is a plan whose "
+                   "part file is found)")
+    a.set_defaults(func=cmd_analyze)

@@ -1,0 +1,211 @@
+"""``hertzfix plan PART``: plan contacts and preloads on a part (STL/OBJ/PLY or STEP) and write
+its folder: plan.json, then plan.png, convergence.png and plan.html.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from hertzfix.app.commands.faces import _load_step_part
+from hertzfix.app.commands.options import (
+    _add_plan_options,
+    _check_out_dir,
+    _part_cache,
+    plan_settings,
+)
+
+#: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png and to write
+#: plan.html and plan.json (the part is decimated to 20k faces for the pictures), on the
+#: reference machine (hertzfix.processes.PACE_REFERENCE; a slower one keeps more,
+#: machine_slowdown): RENDER_RESERVE + RENDER_PER_FACE × min(faces, 20k) in one process, with
+#: matplotlib's import (DRAW_IMPORT_RESERVE) unless it is imported already. With two jobs or
+#: more, half of plan.png is drawn in a second process beside the rest, and the _PARALLEL
+#: constants apply. Measured there (5 runs each, the import included in one process): one
+#: process 0.97–1.42 s for 1k faces, 1.08–1.59 s for 2.8k, 1.08–1.81 s for 20k and 1.24–1.96 s
+#: for 96k; two jobs 0.49–0.71, 0.53–0.77, 0.66–0.76 and 0.84–1.01 s. The constants exceed the
+#: slowest of each by 12–24 % in one process and by 14–51 % with two jobs.
+RENDER_RESERVE = 1.7
+
+
+RENDER_PER_FACE = 0.55 / 20_000
+
+
+RENDER_RESERVE_PARALLEL = 0.85
+
+
+RENDER_PER_FACE_PARALLEL = 0.3 / 20_000
+
+
+#: Seconds kept as well when the search runs in one process and matplotlib is not imported yet:
+#: its import (measured 0.32–0.33 s, included in the one-process figures above). With two jobs
+#: or more it is imported while the part is prepared or during the search.
+DRAW_IMPORT_RESERVE = 0.35
+
+
+def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0) -> float:
+    """Seconds ``plan`` keeps for the pictures of a part with ``faces`` faces (see
+    RENDER_RESERVE) on a machine ``slowdown`` times slower than the one they were measured on
+    (hertzfix.processes.machine_slowdown), drawn in two processes when the search runs in
+    parallel (with matplotlib's import when it does not and it is not imported yet)."""
+    n = min(int(faces), 20_000)
+    if parallel:
+        return slowdown * (RENDER_RESERVE_PARALLEL + RENDER_PER_FACE_PARALLEL * n)
+    seconds = RENDER_RESERVE - DRAW_IMPORT_RESERVE + RENDER_PER_FACE * n
+    if "matplotlib.figure" not in sys.modules:
+        seconds += DRAW_IMPORT_RESERVE
+    return slowdown * seconds
+
+
+def cmd_plan(args) -> int:
+    import hashlib
+    from pathlib import Path
+
+    from hertzfix.app.plan_files import PicturesAhead, check_plan_folder, write_plan
+    from hertzfix.app.progress import Progress
+    from hertzfix.app.render import warm_up
+    from hertzfix.errors import InvalidPart
+    from hertzfix.planners.api import plan_part
+    from hertzfix.planners.parallel import resolve_jobs, searches_in_parallel
+
+    settings = plan_settings(args)
+    cache = _part_cache(args)
+    path = Path(args.part)
+    try:
+        sha = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InvalidPart(f"{path}: cannot read: {exc.strerror or exc}") from None
+    _check_out_dir(args.out, sha, args.force)
+    check_plan_folder(args.out)
+    from hertzfix.geometry.step import is_step
+
+    parallel = searches_in_parallel(settings)
+    t_load = time.perf_counter()
+    part = _load_step_part(args) if is_step(path) else path      # [issue 13]
+    t_load = time.perf_counter() - t_load
+    bar = Progress(enabled=False if args.quiet else None)
+    # with parallel restarts, plan.png is drawn for the best set so far while the last
+    # restarts run (and kept if the plan's picture is the same)
+    pictures = PicturesAhead() if parallel else None
+    try:
+        result = plan_part(part, settings, units=args.units, progress=bar,
+                           max_faces=args.max_faces, started=args.started,
+                           reserve=lambda p, slow: render_reserve(len(p.mesh.faces), parallel,
+                                                                  slow),
+                           largest_body=getattr(args, "largest_body", False),
+                           while_idle=warm_up, ahead=pictures, cache=cache)
+    finally:
+        bar.close()
+    if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
+        result.timings["load"] = t_load
+        result.timings["total"] += t_load
+    # the pictures are drawn in two processes when the command was given two cores or more
+    write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2),
+               ahead=pictures)
+    took = time.perf_counter() - args.started
+    if took > settings.time_limit:
+        prep = result.timings["load"] + result.timings["candidates"]
+        print(f"hertzfix: warning: plan took {took:.1f} s, over --time-limit "
+              f"{settings.time_limit:g} s: loading and preparing the part took {prep:.1f} s, "
+              f"the search {result.timings['search']:.1f} s", file=sys.stderr)
+    a = result.finished.analysis
+    if not args.quiet:
+        unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"
+        from hertzfix.planners.evaluate import INFEASIBLE
+
+        spread = [q for q in result.restarts if np.isfinite(q) and q > INFEASIBLE]
+        print(f"planned {settings.contacts} contacts on {path.name} in "
+              f"{result.timings['total']:.1f} s ({result.evaluations} sets evaluated)")
+        pre = result.finished.preload
+        rel = pre.gap / abs(pre.lambda_min) if pre.lambda_min else float("nan")
+        print(f"  {settings.objective}: {result.quality:.5g} {unit}; stable: "
+              f"{'yes' if a.stable else 'no'}; preload {pre.status}, relative duality gap "
+              f"{rel:.1e}")
+        if len(spread) > 1:
+            print(f"  restarts: best {max(spread):.5g}, worst {min(spread):.5g} "
+                  f"({min(spread) / max(spread) * 100:.1f}% of best)"
+                  + (f"; {len(result.restarts) - len(spread)} found no equilibrium set"
+                     + (" before the time limit" if result.cut_by_time_limit else "")
+                     if len(spread) < len(result.restarts) else ""))
+        if result.loads is not None:
+            for case in result.loads["cases"]:
+                pts = "; ".join(f"|u_{k}| {np.linalg.norm(v) * 1e6:.4g} µm"
+                                for k, v in case["points"].items() if v is not None)
+                lift, stress = case["lift_off_multiplier"], case["stress_multiplier"]
+                print(f"  load '{case['name']}': {'holds' if case['holds'] else 'DOES NOT HOLD'}"
+                      f"; lift-off at {'never' if lift is None else f'{lift:.3g}×'}, stress "
+                      f"limit at {'never' if stress is None else f'{stress:.3g}×'}; {pts}")
+            d = result.loads.get("deflection")
+            if d is not None:
+                print(f"  deflection at '{d['point']}': worst {d['worst_m'] * 1e6:.4g} µm "
+                      f"(linear bound {d['linear_bound_m'] * 1e6:.4g} µm)")
+        for line in _anytime_lines(result):
+            print(line)
+        for line in _verification_lines(result.verification):
+            print(line)
+        print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png"
+              + ("" if args.no_html else ", plan.html"))
+    return 0
+
+
+def _anytime_lines(result):
+    """The summary's line on the search's convergence (plan.json search.anytime): converged, or
+    stopped by the time limit with the evidence."""
+    a = result.anytime or {"converged": not result.cut_by_time_limit}
+    if a["converged"]:
+        return [f"  search converged: every restart ended by itself "
+                f"({a.get('restarts_started', '?')} of {a.get('restarts_asked', '?')})"]
+    text = (f"  search NOT converged: the time limit stopped it "
+            f"({a.get('restarts_started', '?')} of {a.get('restarts_asked', '?')} restarts "
+            f"started, {a.get('restarts_with_a_set', '?')} with a set in equilibrium")
+    if a.get("worst_relative_to_best") is not None:
+        text += f", the worst at {a['worst_relative_to_best'] * 100:.1f} % of the best"
+    text += ")"
+    if a.get("best_gain_in_last_20_percent") is not None:
+        text += (f"; the best restart gained {a['best_gain_in_last_20_percent'] * 100:.3g} % in "
+                 "the last 20 % of its time")
+    known = a.get("converged_at")
+    if known:
+        text += (f"; on this part the search converged with --time-limit "
+                 f"{known['time_limit']:g} ({known['seconds']:.1f} s, {known['quality']:.5g})")
+    else:
+        text += "; a longer --time-limit may find a better plan"
+    return [text]
+
+
+def _verification_lines(ver):
+    """Summary lines of a plan's verification (planners/verify.py)."""
+    if not ver:
+        return ["  verification: not run"]
+    w = ver["worst"]
+    curv = w.get("curvature_change_rel")
+    standoff = w.get("standoff_m")        # plan.json files of earlier versions lack it
+    lines = [f"  verified ({', '.join(ver['checks'])}): worst clearance "
+             f"{w['clearance_m'] * 1e6:+.3g} µm"
+             + (f", standoff {standoff * 1e6:+.3g} µm" if standoff is not None else "")
+             + f", normal change {w['normal_change_deg']:.3g}°, "
+             + (f"curvature change {curv * 100:.3g} %, " if curv is not None else "")
+             + ("no sharp edge" if w["edge_distance_m"] is None     # null: the part has none
+                else f"edge distance {w['edge_distance_m'] * 1e3:.4g} mm")
+             + f", a/r {w['a_over_r']:.3g}"]
+    surfaces = [c["surface"] for c in ver["contacts"]]
+    lines.append("  contacts on: " + ", ".join(f"{surfaces.count(k)} {k}"
+                                             for k in dict.fromkeys(surfaces)))
+    if ver.get("near_limit"):
+        lines.append("  near the Hertz validity limit (a/r > 0.08): contacts "
+                     + ", ".join(str(i) for i in ver["near_limit"]))
+    for r in ver.get("replaced", []):
+        lines.append(f"  replaced after verification: {r}")
+    return lines
+
+
+def add_parser(sub) -> None:
+    """Add the subcommand's parser to ``sub`` (argparse subparsers); it runs
+    :func:`cmd_plan`."""
+    q = sub.add_parser("plan", help="plan contacts and preloads on a part (STL/OBJ/PLY, "
+                       "or STEP with the step extra)")
+    q.add_argument("part", help="part file: mesh (STL, OBJ or PLY) or STEP (.step/.stp)")
+    _add_plan_options(q)
+    q.set_defaults(func=cmd_plan)

@@ -1,0 +1,76 @@
+"""The ``hertzfix.analysis/1`` format: a grasp's analysis (output of ``hertzfix analyze --json``).
+
+The fields are described in docs/formats.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+from hertzfix.mechanics.grasp import Analysis, motions_to_dict
+
+__all__ = ["ANALYSIS_FORMAT", "analysis_to_dict"]
+
+ANALYSIS_FORMAT = "hertzfix.analysis/1"
+
+def analysis_to_dict(a: Analysis) -> dict:
+    """The ``hertzfix.analysis/1`` object of an analysis (every field docs/formats.md lists).
+
+    Parameters
+    ----------
+    a : Analysis
+        From :func:`hertzfix.mechanics.grasp.analyze`.
+
+    Returns
+    -------
+    dict
+        JSON-ready: lists of floats, None where a number is unknown or infinite.
+    """
+    quality = {"scaled_lambda_min": a.scaled_lambda_min, "length": a.length, "k0": a.k0}
+    if a.natural_frequencies is not None:
+        quality["natural_frequencies_hz"] = a.natural_frequencies.tolist()
+        quality["lowest_frequency_hz"] = float(a.natural_frequencies[0])
+    return {
+        "format": ANALYSIS_FORMAT,
+        "K": a.K.tolist(), "K_first_order": a.K_first_order.tolist(),
+        "K_second_order": a.K_second_order.tolist(), "K_scaled": a.K_scaled.tolist(),
+        "eigenvalues": a.eigenvalues.tolist(),
+        "stable_first_order": a.stable_first_order, "stable": a.stable,
+        "equilibrium_residual": a.equilibrium_residual.tolist(),
+        "equilibrium_relative": a.equilibrium_relative,
+        "quality": quality,
+        "second_order_indicators": {"psi_bar_norm": a.psi_bar_norm,
+                                    "destabilizing_lambda": a.destabilizing_lambda},
+        "contacts": [_contact_dict(c) for c in a.contacts],
+        # the motions K does not hold (empty when stable): free and unstable twists, named
+        "free_motions": motions_to_dict(a.free_motions),
+    }
+
+
+def _num(x):
+    """A float for JSON, None where it is unknown or infinite (e.g. r_rel1 of a line contact)."""
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _contact_dict(c) -> dict:
+    out = {
+        "overlap": c.overlap, "force": c.force, "stiffness": c.stiffness,
+        "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
+        "law": c.law, "r_rel": [_num(r) for r in c.r_rel], "eccentricity": c.eccentricity,
+        "semi_axes": list(c.semi_axes), "p_max": c.p_max,
+        # interfaces C: stress ratio to first yield / SF, null where a body's yield is unknown
+        "stress_ratio": _num(c.stress_ratio),
+        "stress_ratios": {"part": _num(c.stress_ratios[0]), "finger": _num(c.stress_ratios[1])},
+        "governing": c.governing, "criterion": c.criterion, "safety_factor": c.safety_factor,
+        "stress_factor": _num(c.stress_factor), "depth_of_max_m": _num(c.depth_of_max),
+        "force_limit": _num(c.force_limit), "force_limit_stress": _num(c.force_limit_stress),
+        "force_limit_validity": _num(c.force_limit_validity), "limit": c.limit,
+        "a_over_r": c.a_over_r, "valid": c.valid,
+        "a_over_r_rel2": c.a_over_r_rel2, "a_over_r_body": c.a_over_r_body,
+        "hertz_valid": c.hertz_valid,
+        "contact_type": c.contact_type,
+        "delta_L_finger": c.delta_L_finger, "delta_L_part": c.delta_L_part,
+    }
+    if c.line is not None:
+        out["line"] = dict(c.line)
+    return out

@@ -1,0 +1,359 @@
+"""The ``hertzfix.grasp/1`` format: a grasp or fixture (input of ``hertzfix analyze``), SI units.
+
+Input is validated once here, at the boundary; every problem raises :class:`InvalidGrasp` with a
+message that names the contact and field, e.g. ``contact 3: normal must be a unit 3-vector, got
+[0, 0, 0]``. The fields are described in docs/formats.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from hertzfix.errors import InvalidGrasp, InvalidMaterial
+from hertzfix.geometry.surface import tangent_basis
+from hertzfix.materials import parse_material
+from hertzfix.mechanics.grasp import Finger, Grasp, MassProperties
+from hertzfix.tol import tol
+
+__all__ = ["GRASP_FORMAT", "grasp_from_dict", "grasp_to_dict", "load_grasp"]
+
+GRASP_FORMAT = "hertzfix.grasp/1"
+
+
+def _fmt(value):
+    try:
+        return json.dumps(value)
+    except (TypeError, ValueError):
+        return repr(value)
+
+
+def _as_float(value, where):
+    """float(value), refusing a JSON integer beyond the float range with a one-line error."""
+    try:
+        return float(value)
+    except OverflowError:
+        digits = len(str(abs(value)))
+        raise InvalidGrasp(f"{where} must be a number within the float range (about ±1.8e308), "
+                           f"got an integer of {digits} digits") from None
+
+
+def _number(value, where):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InvalidGrasp(f"{where} must be a number, got {_fmt(value)}")
+    value = _as_float(value, where)
+    if not math.isfinite(value):
+        raise InvalidGrasp(f"{where} must be finite, got {value}")
+    return float(value)
+
+
+def _vector(value, n, where):
+    if not isinstance(value, list) or len(value) != n:
+        raise InvalidGrasp(f"{where} must be a list of {n} numbers, got {_fmt(value)}")
+    return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)])
+
+
+def _require(obj, key, where):
+    if not isinstance(obj, dict):
+        raise InvalidGrasp(f"{where} must be a JSON object, got {_fmt(obj)}")
+    if key not in obj:
+        raise InvalidGrasp(f"{where}: missing field '{key}'")
+    return obj[key]
+
+
+def _unit(value, where):
+    v = _vector(value, 3, where)
+    norm = np.linalg.norm(v)
+    if abs(norm - 1.0) > tol.unit_norm:
+        raise InvalidGrasp(f"{where} must be a unit 3-vector, got {_fmt(value)} (norm {norm:.6g})")
+    return v / norm
+
+
+def _material(value, where):
+    if isinstance(value, dict) and isinstance(value.get("material"), (str, dict)):
+        # "part": {"material": "steel"} or {"material": {"E": ..}}: the form a finger takes
+        return _material(value["material"], f"{where}.material")
+    if isinstance(value, dict):
+        for key, v in value.items():
+            if isinstance(v, int) and not isinstance(v, bool):
+                _as_float(v, f"{where}.{key}")
+    try:
+        if isinstance(value, (str, dict)):
+            return parse_material(value)
+    except InvalidMaterial as exc:
+        raise InvalidGrasp(f"{where}: {exc}") from None
+    raise InvalidGrasp(f"{where} must be a material name or an object with E and nu, "
+                       f"got {_fmt(value)}")
+
+
+def _curvature(obj, normal, where):
+    """principal (2,) and directions (2, 3) orthonormal in n⊥; directions may be omitted when the
+    two curvatures are equal (umbilic point: every direction is principal)."""
+    k = _vector(_require(obj, "principal", where), 2, f"{where}.principal")
+    if "directions" not in obj:
+        if k[0] != k[1]:
+            raise InvalidGrasp(f"{where}: missing field 'directions' (needed when the two "
+                               "principal curvatures differ)")
+        return k, tangent_basis(normal)
+    dirs = obj["directions"]
+    if not isinstance(dirs, list) or len(dirs) != 2:
+        raise InvalidGrasp(f"{where}.directions must be a list of two 3-vectors, got {_fmt(dirs)}")
+    d = np.stack([_unit(dirs[j], f"{where}.directions[{j}]") for j in range(2)])
+    if abs(d[0] @ normal) > tol.orthogonal or abs(d[1] @ normal) > tol.orthogonal:
+        raise InvalidGrasp(f"{where}.directions must be perpendicular to the normal")
+    if abs(d[0] @ d[1]) > tol.orthogonal:
+        raise InvalidGrasp(f"{where}.directions must be perpendicular to each other")
+    # Make them exactly orthonormal in n⊥ (inputs are good to tol.orthogonal only).
+    d0 = d[0] - (d[0] @ normal) * normal
+    d0 /= np.linalg.norm(d0)
+    d1 = np.cross(normal, d0)
+    d1 *= np.sign(d1 @ d[1]) or 1.0
+    return k, np.stack([d0, d1])
+
+
+#: The largest length a grasp file may give a finger (m): a tip or a cylinder a kilometre
+#: across is an input error (a unit slip), and its overlap r − dist would be below the
+#: resolution of the coordinates it is the difference of.
+MAX_LENGTH = 1e3
+
+
+def _positive_length(obj, key, where, required=True):
+    if key not in obj and not required:
+        return None
+    v = _number(_require(obj, key, where), f"{where}.{key}")
+    if v <= 0:
+        raise InvalidGrasp(f"{where}.{key} must be > 0 m, got {v}")
+    if v > MAX_LENGTH:
+        raise InvalidGrasp(f"{where}.{key} must be at most {MAX_LENGTH:g} m (SI units), got {v}")
+    return v
+
+
+def _finger(obj, normal, where):
+    shape = _require(obj, "shape", where)
+    material = _material(_require(obj, "material", where), f"{where}.material")
+    depths = {k: _positive_length(obj, k, where, required=False)
+              for k in ("depth_finger", "depth_part")}
+    if shape == "sphere":
+        r = _number(_require(obj, "radius", where), f"{where}.radius")
+        if r <= 0:
+            raise InvalidGrasp(f"{where}.radius must be > 0 m for a sphere, got {r}")
+        if r > MAX_LENGTH:
+            raise InvalidGrasp(f"{where}.radius must be at most {MAX_LENGTH:g} m (SI units), "
+                               f"got {r}")
+        return Finger("sphere", material, radius=r)
+    if shape == "cylinder":
+        r = _positive_length(obj, "radius", where)
+        length = _positive_length(obj, "length", where)
+        axis = _unit(_require(obj, "axis", where), f"{where}.axis")
+        if abs(axis @ normal) > tol.orthogonal:
+            raise InvalidGrasp(f"{where}.axis must be perpendicular to the contact normal (the "
+                               f"cylinder's side touches the part), got {_fmt(obj['axis'])}")
+        axis = axis - (axis @ normal) * normal
+        axis /= np.linalg.norm(axis)
+        return Finger("cylinder", material, radius=r, length=length, axis=tuple(axis), **depths)
+    if shape == "general":
+        k, d = _curvature(obj, normal, where)
+        return Finger("general", material, curvatures=(float(k[0]), float(k[1])),
+                      directions=tuple(map(tuple, d)),
+                      length=_positive_length(obj, "length", where, required=False), **depths)
+    raise InvalidGrasp(f"{where}.shape must be 'sphere', 'cylinder' or 'general', got "
+                       f"{_fmt(shape)}")
+
+
+def _mass_properties(obj, where="mass_properties"):
+    mass = _number(_require(obj, "mass", where), f"{where}.mass")
+    if mass <= 0:
+        raise InvalidGrasp(f"{where}.mass must be > 0 kg, got {mass}")
+    com = _vector(_require(obj, "center_of_mass", where), 3, f"{where}.center_of_mass")
+    rows = _require(obj, "inertia", where)
+    if not isinstance(rows, list) or len(rows) != 3:
+        raise InvalidGrasp(f"{where}.inertia must be a 3x3 list, got {_fmt(rows)}")
+    inertia = np.stack([_vector(r, 3, f"{where}.inertia[{i}]") for i, r in enumerate(rows)])
+    if not np.allclose(inertia, inertia.T, rtol=tol.same_point_rel,
+                       atol=tol.same_point_rel * np.abs(inertia).max()):
+        raise InvalidGrasp(f"{where}.inertia must be symmetric")
+    if np.linalg.eigvalsh(inertia)[0] <= 0:
+        raise InvalidGrasp(f"{where}.inertia must be positive definite")
+    return MassProperties(mass, com, inertia)
+
+
+def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
+    """Validate a ``hertzfix.grasp/1`` object and build a :class:`~hertzfix.mechanics.grasp.Grasp`.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed JSON object (docs/formats.md), SI units.
+    require_preload : bool
+        True: every contact must carry exactly one of ``overlap`` (m) / ``force`` (N). False (a
+        preload program will choose the forces): they may be omitted.
+
+    Returns
+    -------
+    Grasp
+
+    Raises
+    ------
+    InvalidGrasp
+        One line naming the contact and the field, e.g. ``contact 3: normal must be a unit
+        3-vector, got [0, 0, 0]``.
+    """
+    if not isinstance(data, dict):
+        raise InvalidGrasp(f"the grasp must be a JSON object, got {type(data).__name__}")
+    fmt = data.get("format")
+    if fmt != GRASP_FORMAT:
+        raise InvalidGrasp(f"format must be {GRASP_FORMAT!r}, got {_fmt(fmt)}")
+    origin = _vector(data.get("origin", [0.0, 0.0, 0.0]), 3, "origin")
+    part = _require(data, "part", "grasp")
+    part_material = _material(part, "part")
+    mp = _mass_properties(data["mass_properties"]) if data.get("mass_properties") is not None \
+        else None
+    contacts = _require(data, "contacts", "grasp")
+    if not isinstance(contacts, list) or not contacts:
+        raise InvalidGrasp("contacts must be a non-empty list")
+    pts: list[np.ndarray] = []      # (3,) m each
+    nrm: list[np.ndarray] = []      # (3,) unit each
+    ks: list[np.ndarray] = []       # (2,) 1/m each
+    ds: list[np.ndarray] = []       # (2, 3) each
+    ovl: list[float] = []           # m, NaN where the force is given
+    frc: list[float] = []           # N, NaN where the overlap is given
+    fingers = []
+    for i, c in enumerate(contacts):
+        where = f"contact {i}"
+        if not isinstance(c, dict):
+            raise InvalidGrasp(f"{where} must be a JSON object, got {_fmt(c)}")
+        p = _vector(_require(c, "point", where), 3, f"{where}: point")
+        n = _unit(_require(c, "normal", where), f"{where}: normal")
+        pc = _require(c, "part_curvature", where)
+        if not isinstance(pc, dict):
+            raise InvalidGrasp(f"{where}: part_curvature must be an object, got {_fmt(pc)}")
+        k, d = _curvature(pc, n, f"{where}: part_curvature")
+        fingers.append(_finger(_require(c, "finger", where), n, f"{where}: finger"))
+        has_o, has_f = c.get("overlap") is not None, c.get("force") is not None
+        if has_o and has_f:
+            raise InvalidGrasp(f"{where}: give 'overlap' or 'force', not both")
+        if require_preload and not (has_o or has_f):
+            raise InvalidGrasp(f"{where}: missing field 'overlap' or 'force'")
+        o = _number(c["overlap"], f"{where}: overlap") if has_o else math.nan
+        f = _number(c["force"], f"{where}: force") if has_f else math.nan
+        if has_o and o <= 0:
+            raise InvalidGrasp(f"{where}: overlap must be > 0 m, got {o} (an unloaded Hertz "
+                               "contact has zero stiffness; leave the contact out instead)")
+        if has_f and f <= 0:
+            raise InvalidGrasp(f"{where}: force must be > 0 N, got {f} (an unloaded Hertz "
+                               "contact has zero stiffness; leave the contact out instead)")
+        pts.append(p)
+        nrm.append(n)
+        ks.append(k)
+        ds.append(d)
+        ovl.append(o)
+        frc.append(f)
+    points, normals = np.array(pts), np.array(nrm)
+    _check_pinched(points, normals)
+    return Grasp(points, normals, np.array(ks), np.array(ds), tuple(fingers),
+                 part_material, np.array(ovl), np.array(frc), origin, mp)
+
+
+def _check_pinched(points, normals):
+    """Two contacts at the same point with opposite normals describe a part of zero thickness
+    there: no rigid body fits, the overlap model does not apply (docs/theory.md §1)."""
+    if len(points) < 2:
+        return
+    scale = max(float(np.ptp(points, axis=0).max()), 1e-3)
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
+    c = normals @ normals.T
+    bad = np.argwhere(np.triu((d < tol.same_point_rel * scale) & (c < -0.5), 1))
+    if len(bad):
+        i, j = bad[0]
+        raise InvalidGrasp(f"contacts {i} and {j} are at the same point with opposite normals: "
+                           "the part would have no thickness there")
+
+
+def load_grasp(path, require_preload: bool = True) -> Grasp:
+    """Read and validate a grasp file, or the grasp inside a ``hertzfix.plan/1`` file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+    require_preload : bool
+        As in :func:`grasp_from_dict`.
+
+    Returns
+    -------
+    Grasp
+
+    Raises
+    ------
+    InvalidGrasp
+        The file is missing, unreadable, not JSON or not a valid grasp; the message starts with
+        the file name.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InvalidGrasp(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidGrasp(f"{path}: cannot read: {exc}") from None
+    try:
+        data = json.loads(text, parse_constant=lambda c: math.nan if c == "NaN" else
+                          (math.inf if c == "Infinity" else -math.inf))
+    except json.JSONDecodeError as exc:
+        raise InvalidGrasp(f"{path}: not valid JSON: {exc}") from None
+    if isinstance(data, dict) and data.get("format") == "hertzfix.plan/1":
+        data = data.get("grasp")      # a plan holds a complete grasp (DESIGN.md)
+    try:
+        return grasp_from_dict(data, require_preload)
+    except InvalidGrasp as exc:
+        raise InvalidGrasp(f"{path}: {exc}") from None
+
+
+
+def grasp_to_dict(grasp: Grasp) -> dict:
+    """The ``hertzfix.grasp/1`` object of a grasp; it round-trips through :func:`grasp_from_dict`.
+
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    dict
+        JSON-ready, SI units; a contact carries its ``force`` (N) if set, else its ``overlap``
+        (m), else neither.
+    """
+    contacts = []
+    for i in range(grasp.m):
+        f = grasp.fingers[i]
+        fd: dict[str, object] = {"shape": f.shape, "material": f.material.to_dict()}
+        if f.shape in ("sphere", "cylinder"):
+            fd["radius"] = f.radius
+        if f.shape == "cylinder" and f.axis is not None:
+            fd["axis"] = list(f.axis)
+        if f.shape == "general" and f.curvatures is not None and f.directions is not None:
+            fd["principal"] = list(f.curvatures)
+            fd["directions"] = [list(d) for d in f.directions]
+        for key in ("length", "depth_finger", "depth_part"):
+            if getattr(f, key) is not None:
+                fd[key] = getattr(f, key)
+        c = {"point": grasp.points[i].tolist(), "normal": grasp.normals[i].tolist(),
+             "part_curvature": {"principal": grasp.part_curvatures[i].tolist(),
+                                "directions": grasp.part_directions[i].tolist()},
+             "finger": fd}
+        if np.isfinite(grasp.forces[i]):
+            c["force"] = float(grasp.forces[i])
+        elif np.isfinite(grasp.overlaps[i]):
+            c["overlap"] = float(grasp.overlaps[i])
+        contacts.append(c)
+    out = {"format": GRASP_FORMAT, "origin": grasp.origin.tolist(),
+           "part": grasp.part_material.to_dict()}
+    if grasp.mass_properties is not None:
+        mp = grasp.mass_properties
+        out["mass_properties"] = {"mass": mp.mass, "center_of_mass": mp.center_of_mass.tolist(),
+                                  "inertia": mp.inertia.tolist()}
+    out["contacts"] = contacts
+    return out

@@ -1,0 +1,223 @@
+"""The model of a grasp or fixture: contacts on a part, finger tips, materials, preloads.
+
+A :class:`Grasp` holds row arrays for its m contacts (points (m, 3), normals (m, 3), ...), SI
+units, normals into the part, curvatures + where that body is convex (docs/theory.md §1, §3).
+Its analysis is :func:`hertzfix.mechanics.grasp.analysis.analyze`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hertzfix import contact as hertz
+from hertzfix.contact import limits
+from hertzfix.contact.validity import valid_radius
+from hertzfix.errors import InvalidGrasp
+from hertzfix.geometry.surface import (
+    classify_contacts,
+    cylinder_weingarten,
+    sphere_weingarten,
+    weingarten,
+)
+from hertzfix.materials import Material, effective_modulus
+from hertzfix.mechanics.stiffness import overlap_gradient
+from hertzfix.tol import tol
+
+__all__ = ["Finger", "MassProperties", "Grasp"]
+
+
+@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
+class Finger:
+    """A finger tip (or fixture locator) as a surface patch at its contact.
+
+    shape : "sphere" (``radius``, m), "cylinder" (``radius`` m, ``length`` m, ``axis`` (3,) unit
+    ⟂ the contact normal: a line contact on a flat or parallel cylindrical face) or "general"
+    (``curvatures`` (2,) 1/m, + convex, and ``directions`` (2, 3) unit, in the contact's tangent
+    plane; ``length`` m if it makes a line contact); ``material``. ``depth_finger``,
+    ``depth_part`` (m, optional): the reference depths ℓ_A, ℓ_B of the line law (Eq. 6).
+    """
+
+    shape: str
+    material: Material
+    radius: float | None = None
+    curvatures: tuple[float, float] | None = None
+    directions: tuple[tuple[float, ...], ...] | None = None
+    length: float | None = None
+    axis: tuple[float, float, float] | None = None
+    depth_finger: float | None = None
+    depth_part: float | None = None
+
+    def weingarten(self, normal):
+        """The tip's Weingarten map at a contact (docs/theory.md §3).
+
+        Parameters
+        ----------
+        normal : (3,) float
+            Unit contact normal, into the part.
+
+        Returns
+        -------
+        L : (3, 3) float, 1/m
+        """
+        if self.shape == "sphere":
+            return sphere_weingarten(self.radius, normal)
+        if self.shape == "cylinder":
+            return cylinder_weingarten(self.radius, np.asarray(self.axis, float), normal)
+        return weingarten(np.asarray(self.curvatures, float), np.asarray(self.directions, float))
+
+
+@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
+class MassProperties:
+    """mass kg; center_of_mass (3,) m in the grasp frame; inertia (3, 3) kg·m² about the COM."""
+
+    mass: float
+    center_of_mass: np.ndarray
+    inertia: np.ndarray
+
+@dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
+class Grasp:
+    """m contacts on a part. Exactly one of ``overlaps`` / ``forces`` per contact is set (NaN in
+    the other), or neither when a preload program is to choose the forces.
+
+    points (m, 3) m; normals (m, 3) unit into the part; part_curvatures (m, 2) 1/m;
+    part_directions (m, 2, 3); fingers: m Finger; overlaps (m,) m; forces (m,) N;
+    origin (3,) m: reference point of twists and torques.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    part_curvatures: np.ndarray
+    part_directions: np.ndarray
+    fingers: tuple[Finger, ...]
+    part_material: Material
+    overlaps: np.ndarray
+    forces: np.ndarray
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    mass_properties: MassProperties | None = None
+
+    def __post_init__(self):
+        """Refuse a malformed grasp where it is made (one line naming the field): shapes, finite
+        geometry, unit normals, one finger per contact. Preload signs are checked by the file
+        reader (io); NaN marks an unset overlap or force."""
+        m = len(self.points) if np.ndim(self.points) == 2 else -1
+        if m == 0:
+            raise InvalidGrasp("a grasp needs at least one contact, got none")
+        shapes = {"points": (m, 3), "normals": (m, 3), "part_curvatures": (m, 2),
+                  "part_directions": (m, 2, 3), "overlaps": (m,), "forces": (m,), "origin": (3,)}
+        for name, shape in shapes.items():
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != shape:
+                raise InvalidGrasp(f"grasp.{name} must have shape {shape} for m = {m} contacts, "
+                                   f"got {value.shape}")
+            if name not in ("overlaps", "forces") and not np.all(np.isfinite(value)):
+                raise InvalidGrasp(f"grasp.{name} must be finite, got {value.tolist()}")
+        norms = np.linalg.norm(np.asarray(self.normals, dtype=float), axis=1)
+        bad = np.flatnonzero(np.abs(norms - 1.0) > tol.unit_norm)
+        if len(bad):
+            raise InvalidGrasp(f"contact {bad[0]}: normal must be a unit 3-vector, got "
+                               f"{np.asarray(self.normals)[bad[0]].tolist()} (norm "
+                               f"{norms[bad[0]]:.6g})")
+        if len(self.fingers) != m or not all(isinstance(f, Finger) for f in self.fingers):
+            raise InvalidGrasp(f"grasp.fingers must be {m} Finger objects, one per contact, got "
+                               f"{len(self.fingers)}")
+        if not isinstance(self.part_material, Material):
+            raise InvalidGrasp(f"grasp.part_material must be a Material, got "
+                               f"{type(self.part_material).__name__}")
+
+    @property
+    def m(self) -> int:
+        """Number of contacts."""
+        return len(self.points)
+
+    def effective_moduli(self) -> np.ndarray:
+        """E* of every contact's pair of bodies (finger i on the part), (m,) Pa (docs/theory.md §6).
+
+        Returns
+        -------
+        E_star : (m,) float, Pa
+        """
+        return np.array([effective_modulus(self.part_material, f.material) for f in self.fingers])
+
+    def with_forces(self, forces) -> Grasp:
+        """The same grasp preloaded with the given forces (the overlaps become unset).
+
+        Parameters
+        ----------
+        forces : (m,) float, N
+
+        Returns
+        -------
+        Grasp
+        """
+        forces = np.asarray(forces, dtype=float)
+        return Grasp(self.points, self.normals, self.part_curvatures, self.part_directions,
+                     self.fingers, self.part_material, np.full(self.m, np.nan), forces,
+                     self.origin, self.mass_properties)
+
+    def contact_geometry(self, criterion="tresca", safety_factor=1.5):
+        """Per-contact data independent of the preload, for the preload programs (§3, §6, §6b).
+
+        Parameters
+        ----------
+        criterion : {"tresca", "von-mises"}
+        safety_factor : float
+
+        Returns
+        -------
+        rho : (m, 3) float, m
+            Lever arms from the origin.
+        gradients : (m, 6) float
+            Overlap gradients (Eq. 9).
+        L_A, L_B : (m, 3, 3) float, 1/m
+            Finger and part Weingarten maps.
+        E_star : (m,) float, Pa
+        law : hertz.PointContact
+            From the real bodies (L_A + L_B).
+        yield_limit : limits.YieldLimit
+            The bodies' first-yield data.
+
+        Raises
+        ------
+        InvalidGrasp
+            A line contact (no power law for the preload programs), naming it.
+        """
+        labels = [f"contact {i}" for i in range(self.m)]
+        rho = self.points - self.origin
+        grads = overlap_gradient(rho, self.normals)
+        L_B = weingarten(self.part_curvatures, self.part_directions)
+        L_A = np.stack([f.weingarten(n) for f, n in zip(self.fingers, self.normals, strict=True)])
+        kinds, _, kr = classify_contacts(L_A, L_B, self.normals, labels)
+        if np.any(kinds == "line"):
+            i = int(np.flatnonzero(kinds == "line")[0])
+            raise InvalidGrasp(f"contact {i} is a line contact (Eq. 6): the preload programs need "
+                               "Hertz point contacts; give its force and analyze without --preload")
+        E_star = self.effective_moduli()
+        law = hertz.point_contact(1.0 / kr[:, 0], 1.0 / kr[:, 1], E_star)
+        yl = limits.YieldLimit.of(self.part_material, [f.material for f in self.fingers],
+                                  criterion, safety_factor)
+        return rho, grads, L_A, L_B, E_star, law, yl
+
+    def force_limits(self, criterion="tresca", safety_factor=1.5):
+        """Largest force of every point contact (docs/theory.md §6, §6b).
+
+        First yield over the safety factor or Hertz validity (a ≤ 0.1 r), whichever is smaller.
+
+        Parameters
+        ----------
+        criterion : {"tresca", "von-mises"}
+        safety_factor : float
+
+        Returns
+        -------
+        limits : limits.PointLimits
+            ``force_limit`` (m,) N (NaN where a body's yield strength is unknown) and its parts.
+        law : hertz.PointContact
+        yield_limit : limits.YieldLimit
+        gradients : (m, 6) float
+        E_star : (m,) float, Pa
+        """
+        rho, grads, L_A, L_B, E_star, law, yl = self.contact_geometry(criterion, safety_factor)
+        lim = limits.point_limits(law, yl, valid_radius(law.r_rel2, L_A, L_B))
+        return lim, law, yl, grads, E_star

@@ -1,0 +1,211 @@
+"""One load case solved at multiplier 1 with its events, every case of a grasp, and the
+analysis JSON's ``loads`` list (docs/theory.md §11, docs/formats.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hertzfix.contact.limits import force_limits
+from hertzfix.mechanics.grasp import Analysis, Grasp
+from hertzfix.mechanics.loads.equilibrium import (
+    Solution,
+    linear_displacement,
+    point_displacement,
+    reference_pose,
+    solve_equilibrium,
+    twist_between,
+)
+from hertzfix.mechanics.loads.events import EVENT_RTOL, _first_multiplier, find_multiplier
+from hertzfix.mechanics.loads.overlap import ContactModel, contact_model
+from hertzfix.mechanics.loads.reader import LoadCase, Loads, _point_loads, case_wrench
+
+__all__ = [
+    "CaseResult",
+    "analyze_case",
+    "analyze_loads",
+    "contact_force_limits",
+    "loads_to_dict",
+]
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """The result of one load case (interfaces D / the analysis JSON's ``loads`` entry)."""
+
+    name: str
+    wrench: np.ndarray
+    displacement: np.ndarray | None
+    points: dict
+    linear_displacement: np.ndarray
+    linear_points: dict
+    forces: np.ndarray | None
+    lifted_off: list
+    lift_off_multiplier: float | None
+    stress_multiplier: float | None
+    stress_ratios: np.ndarray | None
+    holds: bool
+    converged: bool
+    residual: float
+    iterations: int
+    #: K holds the part (positive definite); False: the part is free to move along the
+    #: analysis' free_motions, and any load with a component along them has no equilibrium
+    held: bool = True
+
+
+def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solution,
+                 f_limit=None, stable=True) -> CaseResult:
+    """Solve one case at multiplier 1 and find its lift-off and stress multipliers.
+
+    p_max grows monotonically with f at fixed geometry (Eq. 3–4), so "some f_i reaches its force
+    limit" is the stress event (:func:`find_multiplier`).
+
+    Parameters
+    ----------
+    model : ContactModel
+    K : (6, 6) float
+        The stiffness at the preload.
+    case : LoadCase
+    points : dict
+        name -> (3,) m points whose displacements are reported.
+    ref : Solution
+        The unloaded pose.
+    f_limit : (m,) float, N, optional
+        Stress-limited forces (without: no stress multiplier or ratios).
+    stable : bool
+        K is positive definite (else the linear model has no answer and its fields are None).
+
+    Returns
+    -------
+    CaseResult
+    """
+    g = model.grasp
+    F, p = _point_loads(case, g)
+    T = case.torque
+    w = case_wrench(case, g)
+    names = list(points)
+    X = np.array([points[k] for k in names]).reshape(-1, 3)
+
+    def solve(lam, start):
+        return solve_equilibrium(model, lam * F, p, lam * T, start=start)
+
+    one = solve(1.0, ref)
+    if not one.converged:                 # continuation from below for a hard case
+        prev = ref
+        for lam in (0.25, 0.5, 0.75, 1.0):
+            prev = solve(lam, prev)
+            if not prev.converged:
+                break
+        one = prev if prev.converged else one
+    def solve_tight(lam, start):
+        return solve_equilibrium(model, lam * F, p, lam * T, start=start, rtol=EVENT_RTOL)
+
+    stress_mult = None
+    d_limit = None if f_limit is None else model.law.overlap(f_limit)
+    if not stable:
+        # K does not hold the part: it escapes along a free or unstable motion under any
+        # fraction of a load (the solves above may still balance a load that does no work on
+        # them, but that equilibrium is not a held part) — lift-off at 0, no stress event
+        lift_mult = 0.0
+    else:
+        first = _first_multiplier(model, K, w, stable)
+        lift_mult = find_multiplier(model, solve_tight, ref, "lift", first=first)
+        if d_limit is not None:
+            stress_mult = find_multiplier(model, solve_tight, ref, "stress", d_limit,
+                                          first=first)
+    q_lin, u_lin = linear_displacement(K, w, g.origin, X, stable)
+    if u_lin is None:
+        u_lin = [None] * len(names)
+    if one.converged:
+        disp = twist_between(one, ref)
+        u = point_displacement(one, ref, g.origin, X)
+        lifted = [int(i) for i in np.flatnonzero(one.delta <= 0)]
+        ratios = None if f_limit is None else np.cbrt(one.forces / f_limit)
+        within = f_limit is None or bool(np.all(one.forces <= f_limit))
+        holds = not lifted and within and bool(stable)
+        forces = one.forces
+    else:
+        disp, u, lifted, ratios, holds, forces = None, None, [], None, False, None
+    return CaseResult(
+        name=case.name, wrench=w, displacement=disp,
+        points={k: (None if u is None else u[j]) for j, k in enumerate(names)},
+        linear_displacement=q_lin, linear_points={k: u_lin[j] for j, k in enumerate(names)},
+        forces=forces, lifted_off=lifted, lift_off_multiplier=lift_mult,
+        stress_multiplier=stress_mult, stress_ratios=ratios, holds=bool(holds),
+        converged=one.converged, residual=one.residual, iterations=one.iterations,
+        held=bool(stable))
+
+
+def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor: float = 1.5):
+    """Each contact's force limit, the ONE place the load analysis gets its force limits.
+
+    First yield of either body divided by the safety factor, or Hertz validity (a <= 0.1 r) where
+    that is lower (docs/theory.md §6b), via :func:`hertzfix.contact.limits.force_limits`.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    criterion : {"tresca", "von-mises"}
+    safety_factor : float
+
+    Returns
+    -------
+    (m,) float, N, or None
+        None when a body's yield strength is unknown.
+    """
+    f_max, *_, lim = force_limits(grasp, criterion, safety_factor, need_stress=False)
+    if not np.all(np.isfinite(lim.force_limit)):
+        return None
+    return np.asarray(f_max, dtype=float)
+
+
+def analyze_loads(grasp: Grasp, analysis: Analysis, loads: Loads, f_limit=None):
+    """Every case of ``loads`` on the preloaded grasp (docs/theory.md §11).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    analysis : Analysis
+        Of ``grasp``.
+    loads : Loads
+    f_limit : (m,) float, N, optional
+        Each contact's stress-limited force (without it the stress multiplier and ratios are
+        None).
+
+    Returns
+    -------
+    list of CaseResult
+    """
+    model = contact_model(grasp, analysis)
+    ref = reference_pose(model)
+    return [analyze_case(model, analysis.K, c, loads.points, ref, f_limit, analysis.stable)
+            for c in loads.cases]
+
+
+def _lst(x):
+    return None if x is None else np.asarray(x, float).tolist()
+
+
+def loads_to_dict(results) -> list:
+    """The analysis JSON's ``loads`` list (docs/formats.md).
+
+    Parameters
+    ----------
+    results : list of CaseResult
+
+    Returns
+    -------
+    list of dict
+    """
+    return [{
+        "name": r.name, "wrench": _lst(r.wrench), "displacement": _lst(r.displacement),
+        "points": {k: _lst(v) for k, v in r.points.items()},
+        "linear_displacement": _lst(r.linear_displacement),
+        "linear_points": {k: _lst(v) for k, v in r.linear_points.items()},
+        "forces": _lst(r.forces), "lifted_off": list(r.lifted_off),
+        "lift_off_multiplier": r.lift_off_multiplier, "stress_multiplier": r.stress_multiplier,
+        "holds": r.holds, "held": r.held, "stress_ratios": _lst(r.stress_ratios),
+        "converged": r.converged, "residual_relative": r.residual, "iterations": r.iterations,
+    } for r in results]

@@ -1,0 +1,249 @@
+"""The nonlinear equilibrium Σ f_i ∇δ_i(q) = w(q) by Newton's method with a
+backtracking line search, the displacements it gives and the linear model K⁻¹w (docs/theory.md
+§11).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hertzfix.geometry.surface import skew
+from hertzfix.mechanics.frames import scaled_wrench
+from hertzfix.mechanics.loads.overlap import (
+    SLIDE_LIMIT,
+    ContactModel,
+    _cross,
+    overlaps,
+    rotation_matrix,
+    slide,
+)
+from hertzfix.tol import tol
+
+__all__ = [
+    "Solution",
+    "solve_equilibrium",
+    "reference_pose",
+    "linear_displacement",
+    "point_displacement",
+]
+
+
+#: Backtracking halvings per Newton step (down to 1/4096 of it): a step that must be cut more
+#: means the tangent model is wrong there — the part is escaping along an unrestrained motion.
+LINE_SEARCH_HALVINGS = 12
+
+
+#: A solve stops when 5 accepted steps in a row each reduce the residual by less than this
+#: fraction, or are cut below SHORT_STEP of the Newton step (no equilibrium nearby: a load
+#: along a free motion creeps instead of converging; near an equilibrium full steps are taken).
+STAGNATION = 0.01
+
+
+SHORT_STEP = 1 / 64
+
+
+#: Newton iterations per solve; a converging solve needs 2–6 (quadratic convergence from a
+#: warm start), so 40 only stops a solve that has no equilibrium to find (the part escapes).
+MAX_ITERATIONS = 40
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solved equilibrium: pose (t (3,) m, R (3, 3)), overlaps (m,) m, forces (m,) N,
+    relative residual, Newton iterations, converged flag."""
+
+    t: np.ndarray
+    R: np.ndarray
+    delta: np.ndarray
+    forces: np.ndarray
+    residual: float
+    iterations: int
+    converged: bool
+
+
+def _state(model, t, R, F, p, torque, tip_shift=None):
+    """Residual Σ f_i ∇δ_i − w(q) at pose (t, R) with everything the Jacobian needs:
+    (r (6,), δ (m,), ∇δ (m, 6), f (m,), load points about o + t (k, 3), w (6,))."""
+    delta, grad = overlaps(model, t, R, tip_shift)
+    f = model.law.force(delta)
+    a = (p - model.grasp.origin) @ R.T
+    w = np.concatenate([F.sum(0), _cross(a, F).sum(0) + torque])
+    return f @ grad - w, delta, grad, f, a, w
+
+
+def _tangent(model, delta, grad, f, F, a):
+    """∂r/∂q: Σ f′ ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload) minus the load's own stiffness
+    (a force at a moving point: ∂τ/∂θ = F^ a^)."""
+    m = len(delta)
+    J = (grad.T * model.law.stiffness(delta)) @ grad \
+        + (f @ model.psi0.reshape(m, 36)).reshape(6, 6)
+    if len(F):
+        J[3:, 3:] -= np.einsum("kij,kjl->il", skew(F), skew(a))
+    return J
+
+
+def _step_pose(t, R, step):
+    return t + step[:3], rotation_matrix(step[3:]) @ R
+
+
+def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=None,
+                      atol=None, rtol=None) -> Solution:
+    """Σ f_i(δ_i(q)) ∇δ_i(q) = w(q) under a load, by Newton with backtracking (§11).
+
+    The Jacobian is the tangent stiffness (:func:`_tangent`; exact at q = 0, so convergence is
+    quadratic near the preload and fast beyond). Converged when the residual, with torques over
+    the length ℓ, is at most ``tol.load_rtol`` of the load's norm (or ``atol``, N, for no load),
+    and never below the round-off floor ``model.noise``. With ``rtol`` below ``tol.load_rtol``
+    the iteration goes on to that tighter residual (the event search's solves,
+    ``EVENT_RTOL``) while ``converged`` keeps meaning the ``tol.load_rtol`` acceptance.
+
+    Parameters
+    ----------
+    model : ContactModel
+    F : (k, 3) float, N
+        Forces ...
+    p : (k, 3) float, m
+        ... at these material points.
+    torque : (3,) float, N·m
+    start : Solution, optional
+        Warm start (default the preload pose).
+    tip_shift : (m,) float, m, optional
+        Tip position errors along the normals.
+    atol : float, N, optional
+        Absolute residual target when there is no load.
+    rtol : float, optional
+        Relative residual to iterate to (default ``tol.load_rtol``).
+
+    Returns
+    -------
+    Solution
+        ``converged`` False when the part escapes or the solve stagnates.
+    """
+    ell = model.length
+    t, R = (np.zeros(3), np.eye(3)) if start is None else (start.t.copy(), start.R.copy())
+    F = np.asarray(F, float).reshape(-1, 3)
+    p = np.asarray(p, float).reshape(-1, 3)
+    torque = np.asarray(torque, float)
+    load_norm = np.linalg.norm(scaled_wrench(np.concatenate([F.sum(0), torque]), ell))
+    accept = max(tol.load_rtol * load_norm, atol or 0.0, model.noise)
+    target = accept if rtol is None else min(accept, max(rtol * load_norm, atol or 0.0,
+                                                         model.noise))
+    st = _state(model, t, R, F, p, torque, tip_shift)
+    norm = np.linalg.norm(scaled_wrench(st[0], ell))
+    it = slow = 0
+    while norm > target and it < MAX_ITERATIONS:
+        it += 1
+        r, delta, grad, f, a, _ = st
+        # the tangent is checked by its outcome: a singular one raises, a nearly singular one
+        # gives a step the line search cannot accept (the residual must fall) — either way the
+        # solve ends unconverged instead of returning a step it did not verify
+        try:
+            step = -np.linalg.solve(_tangent(model, delta, grad, f, F, a), r)
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(step)):
+            break
+        lam, accepted = 1.0, False
+        for _ in range(LINE_SEARCH_HALVINGS):
+            t1, R1 = _step_pose(t, R, lam * step)
+            st1 = _state(model, t1, R1, F, p, torque, tip_shift)
+            n1 = np.linalg.norm(scaled_wrench(st1[0], ell))
+            if n1 < norm:
+                accepted = True
+                break
+            lam *= 0.5
+        if not accepted:
+            break
+        slow = slow + 1 if n1 > (1 - STAGNATION) * norm or lam < SHORT_STEP else 0
+        t, R, st, norm = t1, R1, st1, n1
+        if slow >= 5 or slide(model, t, R) \
+                > 10 * SLIDE_LIMIT:
+            break                          # creeping, or escaping along a free motion
+    rel = norm / load_norm if load_norm > 0 else norm
+    sol = Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= accept))
+    if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:   # escaped: not held
+        sol = Solution(t, R, st[1], st[3], float(rel), it, False)
+    return sol
+
+
+def point_displacement(sol: Solution, ref: Solution, origin, x):
+    """Exact displacement of material points from pose ``ref`` to ``sol``.
+
+    Parameters
+    ----------
+    sol, ref : Solution
+    origin : (3,) float, m
+    x : (k, 3) float, m
+
+    Returns
+    -------
+    (k, 3) float, m
+    """
+    x = np.asarray(x, float).reshape(-1, 3) - origin
+    return (sol.t - ref.t) + x @ (sol.R - ref.R).T
+
+
+def twist_between(sol: Solution, ref: Solution):
+    """The displacement from ``ref`` to ``sol`` as (t, θ).
+
+    Parameters
+    ----------
+    sol, ref : Solution
+
+    Returns
+    -------
+    (6,) float
+        Translation of the origin (m) and rotation vector (rad).
+    """
+    rot = Rotation.from_matrix(sol.R @ ref.R.T).as_rotvec()
+    return np.concatenate([sol.t - ref.t, rot])
+
+
+def linear_displacement(K, w, origin, x, stable=True):
+    """The linear model (docs/theory.md §11): q = K⁻¹ w and u = t + θ × (x − o).
+
+    K is never inverted unchecked: when it does not hold the part (``stable`` False: a free or
+    unstable motion) the linear model has no answer and (None, None) is returned, whatever the
+    load (an equilibrium along an unstable motion is not a held part).
+
+    Parameters
+    ----------
+    K : (6, 6) float
+    w : (6,) float, N, N·m
+    origin : (3,) float, m
+    x : (k, 3) float, m
+    stable : bool
+        K is positive definite (``Analysis.stable``).
+
+    Returns
+    -------
+    q : (6,) float or None
+        m, rad.
+    u : (k, 3) float, m, or None
+    """
+    if not stable:
+        return None, None
+    q = np.linalg.solve(np.asarray(K, float), np.asarray(w, float))
+    x = np.asarray(x, float).reshape(-1, 3) - origin
+    return q, q[:3] + np.cross(q[3:], x)
+
+
+def reference_pose(model: ContactModel) -> Solution:
+    """The unloaded equilibrium, from which displacements are reported.
+
+    The preload may be off equilibrium by the preload solver's ~1e-8.
+
+    Parameters
+    ----------
+    model : ContactModel
+
+    Returns
+    -------
+    Solution
+    """
+    f0 = model.law.force(model.delta0)
+    return solve_equilibrium(model, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(3),
+                             atol=1e-10 * float(np.sum(f0)))

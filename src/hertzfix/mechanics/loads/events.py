@@ -1,0 +1,196 @@
+"""The load events on the loading path: the multipliers at which a contact lifts off
+(or the part escapes) and at which a contact reaches its stress limit (docs/theory.md §11).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+from hertzfix.mechanics.loads.equilibrium import Solution
+from hertzfix.mechanics.loads.overlap import overlaps
+from hertzfix.tol import tol
+
+__all__ = [
+    "find_multiplier",
+    "MULTIPLIER_MAX",
+]
+
+
+#: Multipliers are searched on (0, MULTIPLIER_MAX]: beyond a thousand times the load the
+#: question "at what load does it lift off" has no engineering meaning (the issue's 1e3).
+MULTIPLIER_MAX = 1e3
+
+
+#: The path's next solve is aimed this far past the event extrapolated from the last two, so
+#: that it usually lands just beyond it and brentq starts from a bracket a few percent wide.
+OVERSHOOT = 1.03
+
+
+#: A step of the path at most multiplies the load by this: each solve starts near its answer.
+MAX_GROWTH = 4.0
+
+
+#: A solve that finds no equilibrium is retried halfway back this many times (a step 1/256 of
+#: the first) before the path believes it: no equilibrium there, the part escapes.
+STEP_HALVINGS = 8
+
+
+#: The path's bracket of an event is narrowed by bisection to this fraction of its upper end
+#: before brentq: every solve of the root search then starts within 2 % of its load.
+NARROW = 0.02
+
+
+#: The first step of the path changes some overlap by this fraction of the largest preload
+#: overlap in the linear model (scale-free: the same physical load for a scaled case).
+FIRST_STEP = 0.25
+
+
+#: Relative residual of the event search's solves: far below tol.load_rtol, so that the margin
+#: brentq sees is smooth to ~1e-10 and the multipliers of a load and of the same load scaled by
+#: s agree to tol.multiplier_rtol.
+EVENT_RTOL = 1e-11
+
+
+def _margin_value(model, sol: Solution, which: str, d_limit):
+    """> 0 while safe, <= 0 at the event: the smallest overlap over the largest preload overlap
+    ("lift"), or the smallest remaining overlap to the stress-limited overlap, relative
+    ("stress"; f <= f_limit ⇔ δ <= δ_limit at fixed geometry, Eq. 3–4). A solve that found no
+    equilibrium counts as past the event."""
+    if not sol.converged:
+        return -1.0
+    if which == "lift":
+        return float(np.min(sol.delta)) / float(np.max(model.delta0))
+    return float(np.min((d_limit - sol.delta) / d_limit))
+
+
+def _next_multiplier(model, a, b, which, d_limit):
+    """The event multiplier extrapolated along the path from two safe solutions a = (λa, sa),
+    b = (λb, sb), λa < λb: each contact's overlap by its secant, the first to reach its event
+    (0 for "lift", δ_lim for "stress"); inf when none approaches it."""
+    (la, sa), (lb, sb) = a, b
+    rate = (sb.delta - sa.delta) / (lb - la)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if which == "lift":
+            cand = np.where(rate < 0, sb.delta / -rate, np.inf)
+        else:
+            cand = np.where(rate > 0, (d_limit - sb.delta) / rate, np.inf)
+    return lb + float(np.min(cand))
+
+
+def _path_to_event(model, solve, ref: Solution, which: str, d_limit, first: float):
+    """Follow the equilibrium path λ ↦ q(λ) up from the unloaded pose until the event ``which``
+    (docs/theory.md §11).
+
+    Each solve is warm-started from the last safe one, and aimed ``OVERSHOOT`` past the event
+    extrapolated from the last two (at most ``MAX_GROWTH`` times the last λ); a solve that finds
+    no equilibrium is retried halfway back, ``STEP_HALVINGS`` times, before the failure is
+    believed. The bracket is then narrowed by bisection along the path to ``NARROW`` of its
+    upper end, so that brentq's solves all start close to their answer.
+
+    Returns
+    -------
+    (lo, s_lo, hi, hit) or None
+        The event lies in (lo, hi]; s_lo is the safe solution at lo; hit tells whether the upper
+        end is past the event in equilibrium (True) or has no equilibrium (False). None: the
+        path reaches MULTIPLIER_MAX safely.
+    """
+    def value(s):
+        return _margin_value(model, s, which, d_limit)
+
+    lo, s_lo, prev = 0.0, ref, None
+    lam = min(first, MULTIPLIER_MAX)
+    hi, hit = None, False
+    while hi is None:
+        s = solve(lam, s_lo)
+        halvings = 0
+        while not s.converged and halvings < STEP_HALVINGS:
+            halvings += 1
+            lam = lo + 0.5 * (lam - lo)
+            s = solve(lam, s_lo)
+        if not s.converged:
+            hi = lam                               # no equilibrium just above lo: it escapes
+            break
+        if value(s) <= 0:
+            hi, hit = lam, True
+            break
+        prev, lo, s_lo = (lo, s_lo), lam, s
+        if lo >= MULTIPLIER_MAX:
+            return None
+        nxt = _next_multiplier(model, prev, (lo, s_lo), which, d_limit)
+        lam = lo + OVERSHOOT * (nxt - lo) if np.isfinite(nxt) else MAX_GROWTH * lo
+        lam = float(np.clip(lam, lo * (1 + NARROW), MAX_GROWTH * lo))
+        lam = min(lam, MULTIPLIER_MAX)
+    while hi - lo > NARROW * hi:                   # bisect along the path
+        mid = 0.5 * (lo + hi)
+        s = solve(mid, s_lo)
+        if s.converged and value(s) > 0:
+            lo, s_lo = mid, s
+        else:
+            hi, hit = mid, s.converged
+    return lo, s_lo, hi, hit
+
+
+def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first=1.0):
+    """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` happens on the loading
+    path, or None when it is not reached below MULTIPLIER_MAX (and only then).
+
+    "lift": some overlap reaches 0, or the part escapes (no equilibrium); "stress": some force
+    reaches its limit, i.e. its overlap reaches δ_lim, while the part is held (an escape before
+    it: None). The path is followed from λ = 0 (:func:`_path_to_event`), never jumped to: the
+    answer is a property of the load's direction, so a load scaled by s has its multipliers
+    divided by s, whether or not the full load has an equilibrium. The event is then located by
+    brentq on the margin (:func:`_margin_value`) to ``tol.multiplier_rtol``, every solve warm-
+    started from the safe end of the bracket and converged to ``EVENT_RTOL``.
+
+    Parameters
+    ----------
+    model : ContactModel
+    solve : callable
+        ``solve(lam, start) -> Solution`` under λ times the case.
+    ref : Solution
+        The unloaded pose.
+    which : {"lift", "stress"}
+    d_limit : (m,) float, m, optional
+        Stress-limited overlaps (for "stress").
+    first : float
+        The first multiplier tried (the path's scale: see :func:`analyze_case`).
+
+    Returns
+    -------
+    float or None
+    """
+    def value(s):
+        return _margin_value(model, s, which, d_limit)
+
+    if value(ref) <= 0:
+        return 0.0
+    got = _path_to_event(model, solve, ref, which, d_limit, first)
+    if got is None:
+        return None
+    lo, s_lo, hi, hit = got
+    if not hit and which == "stress":
+        return None                   # the part escapes before any contact reaches its limit
+    if lo == 0.0 and value(solve(tol.tiny_multiplier * hi, ref)) <= 0:
+        return 0.0          # not even a millionth of the way is held (a free motion)
+    v_lo = value(s_lo)
+    try:
+        lam = float(brentq(lambda x: value(solve(x, s_lo)) if x > lo else v_lo, lo, hi,
+                           rtol=tol.multiplier_rtol, xtol=tol.multiplier_rtol * hi))
+    except ValueError:        # hi re-solved from s_lo is safe after all: the bracket's end
+        lam = hi
+    return None if lam > MULTIPLIER_MAX else lam
+
+
+def _first_multiplier(model, K, w, stable: bool) -> float:
+    """The path's first step: the multiplier at which the linear model K⁻¹w changes some overlap
+    by ``FIRST_STEP`` of the largest preload overlap (1 when K does not hold the part or the
+    load does not move it). Scale-free: a load scaled by s gets a first step divided by s."""
+    if not stable or not np.any(w):
+        return 1.0
+    _, grad = overlaps(model, np.zeros(3), np.eye(3))
+    q = np.linalg.solve(K, w)
+    rate = float(np.max(np.abs(grad @ q)))
+    if not np.isfinite(rate) or rate <= 0:
+        return 1.0
+    return FIRST_STEP * float(np.max(model.delta0)) / rate

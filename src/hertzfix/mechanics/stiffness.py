@@ -1,0 +1,330 @@
+"""Stiffness of a part held by frictionless contacts: ∇δ, Ψ = D²δ and K (docs/theory.md §2, §4, §5,
+§8).
+
+Array convention: twists and wrenches are translation first; a batch of m contacts is stored in
+rows — gradients (..., m, 6), Hessians (..., m, 6, 6); leading axes (...) index many fixtures at
+once and every function broadcasts over them. SI units: m, N, rad. Planar problems use 3-vectors
+(vx, vy, ω).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hertzfix.geometry.surface import skew
+from hertzfix.mechanics.frames import inverse_scale_diagonal
+from hertzfix.tol import tol
+
+__all__ = [
+    "overlap_gradient",
+    "overlap_hessian",
+    "overlap_hessian_split",
+    "planar_overlap_gradient",
+    "planar_overlap_hessian",
+    "stiffness_matrix",
+    "equilibrium_residual",
+    "scaled_stiffness",
+    "scaled_hessian",
+    "min_eigenvalue",
+    "is_positive_definite",
+    "soft_modes",
+]
+
+
+def overlap_gradient(rho, n):
+    """∇δ = −(n; ρ × n) (docs/theory.md §2, Eq. 9).
+
+    Parameters
+    ----------
+    rho : (..., 3) float, m
+        Lever arm ρ = x − d0 from the part's reference origin.
+    n : (..., 3) float
+        Unit contact normal into the part.
+
+    Returns
+    -------
+    (..., 6) float
+        Units (1, m): δ changes by ∇δ·(v, ω) for a twist (m, rad).
+    """
+    rho = np.asarray(rho, dtype=float)
+    n = np.asarray(n, dtype=float)
+    return -np.concatenate([n, np.cross(rho, n)], axis=-1)
+
+
+def overlap_hessian(L_finger_tilde, L_part, L_rel_inv, n, rho):
+    """Ψ = D²δ(q0) in hybrid coordinates (docs/theory.md §4, Prop. 4.1).
+
+    Ψ_vv = −L_Ã L⁻¹ L_B,  Ψ_vω = L_Ã L⁻¹ (L_B P + N),
+    Ψ_ωω = Nᵀ L⁻¹ N − Pᵀ L_Ã L⁻¹ L_B P + sym(N L⁻¹ (L_Ã − L_B) P),  N = n^, P = ρ^.
+
+    Parameters
+    ----------
+    L_finger_tilde : (..., 3, 3) float, 1/m
+        Weingarten map of the imaginary finger Ã.
+    L_part : (..., 3, 3) float, 1/m
+        Weingarten map of the part at the contact.
+    L_rel_inv : (..., 3, 3) float, m
+        (L_Ã + L_B)⁻¹ on T (``surface.tangent_inverse``).
+    n : (..., 3) float
+        Unit normal into the part.
+    rho : (..., 3) float, m
+        Lever arm.
+
+    Returns
+    -------
+    (..., 6, 6) float
+        Symmetric; blocks in 1/m, 1 and m.
+    """
+    La, Lb, Li = (np.asarray(x, dtype=float) for x in (L_finger_tilde, L_part, L_rel_inv))
+    N, P = skew(n), skew(rho)
+    NT, PT = np.swapaxes(N, -1, -2), np.swapaxes(P, -1, -2)
+    LaLi = La @ Li
+    vv = -LaLi @ Lb
+    vw = LaLi @ (Lb @ P + N)
+    cross = N @ Li @ (La - Lb) @ P
+    ww = NT @ Li @ N - PT @ LaLi @ Lb @ P + 0.5 * (cross + np.swapaxes(cross, -1, -2))
+    top = np.concatenate([vv, vw], axis=-1)
+    bottom = np.concatenate([np.swapaxes(vw, -1, -2), ww], axis=-1)
+    psi = np.concatenate([top, bottom], axis=-2)
+    return 0.5 * (psi + np.swapaxes(psi, -1, -2))
+
+
+def overlap_hessian_split(L_finger_tilde, L_part, L_rel_inv, n, rho):
+    """The split Ψ = Ψ_a + Ψ_b of docs/theory.md §4 / Sec. 5 (Ψ_a PSD, Ψ_b what can destabilize).
+
+    𝓛_B = L_B P + N;  Ψ_a = [[L_Ã L⁻¹ L_Ã, L_Ã L⁻¹ 𝓛_B], [𝓛_Bᵀ L⁻¹ L_Ã, 𝓛_Bᵀ L⁻¹ 𝓛_B]];
+    Ψ_b = diag(−L_Ã, −Pᵀ L_B P + sym(N P)).
+
+    Parameters
+    ----------
+    L_finger_tilde, L_part, L_rel_inv, n, rho
+        As in :func:`overlap_hessian`.
+
+    Returns
+    -------
+    psi_a, psi_b : (..., 6, 6) float
+    """
+    La, Lb, Li = (np.asarray(x, dtype=float) for x in (L_finger_tilde, L_part, L_rel_inv))
+    N, P = skew(n), skew(rho)
+    calL = Lb @ P + N
+    calLT = np.swapaxes(calL, -1, -2)
+    a_vv = La @ Li @ La
+    a_vw = La @ Li @ calL
+    a_ww = calLT @ Li @ calL
+    psi_a = np.concatenate([np.concatenate([a_vv, a_vw], axis=-1),
+                            np.concatenate([np.swapaxes(a_vw, -1, -2), a_ww], axis=-1)], axis=-2)
+    NP = N @ P
+    b_ww = -np.swapaxes(P, -1, -2) @ Lb @ P + 0.5 * (NP + np.swapaxes(NP, -1, -2))
+    zero = np.zeros_like(La)
+    psi_b = np.concatenate([np.concatenate([-La, zero], axis=-1),
+                            np.concatenate([zero, b_ww], axis=-1)], axis=-2)
+    sym = lambda x: 0.5 * (x + np.swapaxes(x, -1, -2))  # noqa: E731
+    return sym(psi_a), sym(psi_b)
+
+
+def planar_overlap_gradient(rho, n):
+    """Planar ∇δ = −(n; ρ × n) on (vx, vy, ω) (docs/theory.md §5 with Eq. 9).
+
+    Parameters
+    ----------
+    rho : (..., 2) float, m
+    n : (..., 2) float
+        Unit normal into the part.
+
+    Returns
+    -------
+    (..., 3) float
+        Units (1, 1, m).
+    """
+    rho = np.asarray(rho, dtype=float)
+    n = np.asarray(n, dtype=float)
+    cross = rho[..., 0] * n[..., 1] - rho[..., 1] * n[..., 0]
+    return -np.concatenate([n, cross[..., None]], axis=-1)
+
+
+def planar_overlap_hessian(r_finger_tilde, r_part, n, rho):
+    """Planar D²δ on (vx, vy, ω) (docs/theory.md §5, Cor. 4.2; the scan's factor 2 is spurious).
+
+    D²δ = 1/(r_Ã + r_B) [[−n̄ n̄ᵀ, (r_B − ρ) n̄], [(r_B − ρ) n̄ᵀ, (r_B − ρ)(r_Ã + ρ)]],
+    ρ = −(ρ_vec · n), n̄ = R(−π/2) n. Written with κ_B = 1/r_B so that a flat face (r_B = ±inf)
+    gives the limit [[0, n̄], [n̄ᵀ, r_Ã + ρ]] exactly.
+
+    Parameters
+    ----------
+    r_finger_tilde : (...) float, m
+        Signed radius of the imaginary finger, r_A − δ0 (+ convex).
+    r_part : (...) float, m
+        Signed radius of the part's curve (+ convex, − concave, inf flat).
+    n : (..., 2) float
+        Unit normal into the part.
+    rho : (..., 2) float, m
+        Lever arm.
+
+    Returns
+    -------
+    (..., 3, 3) float
+    """
+    ra = np.asarray(r_finger_tilde, dtype=float)
+    kb = 1.0 / np.asarray(r_part, dtype=float)
+    n = np.asarray(n, dtype=float)
+    rho_s = -np.sum(np.asarray(rho, dtype=float) * n, axis=-1)
+    nbar = np.stack([n[..., 1], -n[..., 0]], axis=-1)
+    denom = kb * ra + 1.0                       # (r_Ã + r_B) κ_B
+    c_vv = -kb / denom                          # 1/(r_Ã + r_B)
+    c_vw = (1.0 - rho_s * kb) / denom           # (r_B − ρ)/(r_Ã + r_B)
+    c_ww = c_vw * (ra + rho_s)
+    out = np.zeros(np.broadcast_shapes(ra.shape, kb.shape, rho_s.shape) + (3, 3))
+    out[..., :2, :2] = c_vv[..., None, None] * nbar[..., :, None] * nbar[..., None, :]
+    out[..., :2, 2] = c_vw[..., None] * nbar
+    out[..., 2, :2] = out[..., :2, 2]
+    out[..., 2, 2] = c_ww
+    return out
+
+
+def stiffness_matrix(stiffness, force, gradients, hessians=None):
+    """K = Σ_i [ f'_i ∇δ_i ∇δ_iᵀ + f_i Ψ_i ] and its two parts (docs/theory.md §2, Eq. 10).
+
+    Parameters
+    ----------
+    stiffness : (..., m) float, N/m
+        f'_i(δ_i0).
+    force : (..., m) float, N
+        f_i(δ_i0).
+    gradients : (..., m, d) float
+        ∇δ_i (d = 6, or 3 in the plane).
+    hessians : (..., m, d, d) float, optional
+        Ψ_i; None for the first-order part alone (K_second_order = 0).
+
+    Returns
+    -------
+    K, K_first_order, K_second_order : (..., d, d) float
+    """
+    G = np.asarray(gradients, dtype=float)
+    kp = np.asarray(stiffness, dtype=float)
+    f = np.asarray(force, dtype=float)
+    k1 = np.swapaxes(G * kp[..., None], -1, -2) @ G
+    if hessians is None:
+        k2 = np.zeros_like(k1)
+    else:
+        k2 = np.einsum("...i,...ijk->...jk", f, np.asarray(hessians, dtype=float))
+    return k1 + k2, k1, k2
+
+
+def equilibrium_residual(force, gradients):
+    """Σ_i f_i ∇δ_i (docs/theory.md §2): zero at an equilibrium grasp.
+
+    Parameters
+    ----------
+    force : (..., m) float, N
+    gradients : (..., m, d) float
+
+    Returns
+    -------
+    (..., d) float
+        Units (N, N·m).
+    """
+    return np.einsum("...i,...ij->...j", np.asarray(force, dtype=float),
+                     np.asarray(gradients, dtype=float))
+
+
+def scaled_stiffness(K, length, k0):
+    """K̄ = S⁻¹ K S⁻¹ / k0, dimensionless (docs/theory.md §8).
+
+    Parameters
+    ----------
+    K : (..., d, d) float
+        d = 6 or 3.
+    length : float, m
+        ℓ of S = diag(I, ℓ I) (:mod:`hertzfix.mechanics.frames`).
+    k0 : float, N/m
+
+    Returns
+    -------
+    (..., d, d) float, 1
+    """
+    K = np.asarray(K, dtype=float)
+    s_inv = inverse_scale_diagonal(length, K.shape[-1])
+    return K * s_inv[:, None] * s_inv[None, :] / k0
+
+
+def scaled_hessian(hessian, length, delta_bar):
+    """Ψ̄ = δ̄0 S⁻¹ Ψ S⁻¹ (docs/theory.md §8), dimensionless.
+
+    Parameters
+    ----------
+    hessian : (..., d, d) float
+    length : float, m
+    delta_bar : (...) float, 1
+        δ̄0 = f_T / k0.
+
+    Returns
+    -------
+    (..., d, d) float, 1
+    """
+    psi = np.asarray(hessian, dtype=float)
+    s_inv = inverse_scale_diagonal(length, psi.shape[-1])
+    return np.asarray(delta_bar, dtype=float)[..., None, None] * psi * s_inv[:, None] * s_inv
+
+
+def min_eigenvalue(K):
+    """λ_min of symmetric matrices, batched.
+
+    Parameters
+    ----------
+    K : (..., d, d) float
+
+    Returns
+    -------
+    (...) float
+    """
+    return np.linalg.eigvalsh(K)[..., 0]
+
+
+def is_positive_definite(K, rel=None):
+    """λ_min(K) > rel · ‖K‖₂: positive definite beyond round-off.
+
+    Parameters
+    ----------
+    K : (..., d, d) float
+        Should be scaled (K̄) so that the translation and rotation blocks are commensurate.
+    rel : float, optional
+        Default tol.stable_rel.
+
+    Returns
+    -------
+    (...) bool
+    """
+    rel = tol.stable_rel if rel is None else rel
+    w = np.linalg.eigvalsh(K)
+    return w[..., 0] > rel * np.abs(w).max(axis=-1)
+
+
+def soft_modes(K, rel=None):
+    """The motions a scaled stiffness K̄ does not hold: its eigenpairs with λ <= rel · ‖K̄‖₂.
+
+    The complement of :func:`is_positive_definite` (same threshold): K̄ is positive definite
+    exactly when none is returned. |λ| <= rel ‖K̄‖₂ is a free motion (no stiffness: round-off of
+    a singular K), λ below −rel ‖K̄‖₂ an unstable one (docs/theory.md §8, §10).
+
+    Parameters
+    ----------
+    K : (d, d) float
+        Scaled (K̄, dimensionless) so that translations and rotations are commensurate.
+    rel : float, optional
+        Default tol.stable_rel.
+
+    Returns
+    -------
+    eigenvalues : (k,) float, 1
+        Ascending.
+    vectors : (k, d) float
+        Unit eigenvectors as rows (scaled twists (v, ℓω)).
+    threshold : float, 1
+        rel · ‖K̄‖₂: eigenvalues within ±threshold are free motions.
+    """
+    rel = tol.stable_rel if rel is None else rel
+    w, V = np.linalg.eigh(np.asarray(K, dtype=float))
+    threshold = float(rel * np.abs(w).max())
+    keep = w <= threshold
+    return w[keep], V[:, keep].T, threshold
+
