@@ -1,4 +1,5 @@
-"""Contact laws: Hertz point contact, Hertz line contact and the linear-spring baseline.
+"""Contact laws: Hertz point contact, Hertz line contact, the linear-spring baseline, and
+Hertz–Mindlin friction (tangential and torsional stiffness, partial and full slip).
 
 Every function is a pure, vectorized function of numpy arrays that broadcast against each other:
 one entry per contact, ``delta : (n,) float, m``. Scalars work too. SI units throughout (m, N,
@@ -12,7 +13,10 @@ The modules:
 - :mod:`.validity`: where Hertz theory holds (a ≤ 0.1 r, §6);
 - :mod:`.line`: the line contact of two cylinders (§7, Eq. 6);
 - :mod:`.linear`: the linear-spring baseline;
-- :mod:`.table`: tabulated coefficients for batched evaluation.
+- :mod:`.table`: tabulated coefficients for batched evaluation;
+- :mod:`.mindlin`: Hertz–Mindlin friction: no-slip tangential stiffness along the ellipse's axes
+  (Cerruti), torsion, the spin limit, Cattaneo–Mindlin partial slip (§16);
+- :mod:`.subsurface`, :mod:`.limits`: sub-surface stress, first yield and force limits (§6b).
 
 This package re-exports the public names of the first five, so ``hertz.point_force`` etc. work.
 """
