@@ -220,6 +220,9 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
     ds: list[np.ndarray] = []       # (2, 3) each
     ovl: list[float] = []           # m, NaN where the force is given
     frc: list[float] = []           # N, NaN where the overlap is given
+    mus: list[float] = []           # Coulomb μ, 0 where absent (frictionless)
+    tor: list[bool] = []
+    tan: list[np.ndarray] = []      # (3,) N on the part each
     fingers = []
     for i, c in enumerate(contacts):
         where = f"contact {i}"
@@ -245,6 +248,10 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
         if has_f and f <= 0:
             raise InvalidGrasp(f"{where}: force must be > 0 N, got {f} (an unloaded Hertz "
                                "contact has zero stiffness; leave the contact out instead)")
+        mu, torsion, t0 = _friction_fields(c, n, where)
+        mus.append(mu)
+        tor.append(torsion)
+        tan.append(t0)
         pts.append(p)
         nrm.append(n)
         ks.append(k)
@@ -254,7 +261,36 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
     points, normals = np.array(pts), np.array(nrm)
     _check_pinched(points, normals)
     return Grasp(points, normals, np.array(ks), np.array(ds), tuple(fingers),
-                 part_material, np.array(ovl), np.array(frc), origin, mp)
+                 part_material, np.array(ovl), np.array(frc), origin, mp,
+                 np.array(mus), np.array(tor, dtype=bool), np.array(tan))
+
+
+def _friction_fields(c, normal, where):
+    """A contact's optional ``friction`` (μ ≥ 0; absent or null: 0, frictionless), ``torsion``
+    (bool, default false) and ``tangential_force`` ((3,) N on the part, ⟂ the normal; default
+    zero), docs/formats.md, docs/theory.md §17."""
+    mu = 0.0
+    if c.get("friction") is not None:
+        v = c["friction"]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InvalidGrasp(f"{where}: friction must be a number >= 0, got {_fmt(v)}")
+        mu = _as_float(v, f"{where}: friction")
+        if not math.isfinite(mu) or mu < 0:
+            raise InvalidGrasp(f"{where}: friction must be a number >= 0, got {_fmt(v)}")
+    torsion = c.get("torsion", False)
+    if torsion is None:
+        torsion = False
+    if not isinstance(torsion, bool):
+        raise InvalidGrasp(f"{where}: torsion must be true or false, got {_fmt(torsion)}")
+    t0 = np.zeros(3)
+    if c.get("tangential_force") is not None:
+        t0 = _vector(c["tangential_force"], 3, f"{where}: tangential_force")
+        along = float(t0 @ normal)
+        if abs(along) > tol.orthogonal * max(float(np.linalg.norm(t0)), 1e-300):
+            raise InvalidGrasp(f"{where}: tangential_force must be perpendicular to the normal, "
+                               f"got {_fmt(c['tangential_force'])} ({along:.6g} N along it)")
+        t0 = t0 - along * normal
+    return mu, torsion, t0
 
 
 def _check_pinched(points, normals):
@@ -324,7 +360,8 @@ def grasp_to_dict(grasp: Grasp) -> dict:
     -------
     dict
         JSON-ready, SI units; a contact carries its ``force`` (N) if set, else its ``overlap``
-        (m), else neither.
+        (m), else neither; ``friction``, ``torsion`` and ``tangential_force`` where they differ
+        from the frictionless defaults.
     """
     contacts = []
     for i in range(grasp.m):
@@ -348,6 +385,12 @@ def grasp_to_dict(grasp: Grasp) -> dict:
             c["force"] = float(grasp.forces[i])
         elif np.isfinite(grasp.overlaps[i]):
             c["overlap"] = float(grasp.overlaps[i])
+        if grasp.friction[i] > 0:
+            c["friction"] = float(grasp.friction[i])
+        if grasp.torsion[i]:
+            c["torsion"] = True
+        if np.any(grasp.tangential_forces[i] != 0):
+            c["tangential_force"] = grasp.tangential_forces[i].tolist()
         contacts.append(c)
     out = {"format": GRASP_FORMAT, "origin": grasp.origin.tolist(),
            "part": grasp.part_material.to_dict()}

@@ -84,6 +84,10 @@ class Grasp:
     points (m, 3) m; normals (m, 3) unit into the part; part_curvatures (m, 2) 1/m;
     part_directions (m, 2, 3); fingers: m Finger; overlaps (m,) m; forces (m,) N;
     origin (3,) m: reference point of twists and torques.
+    friction (m,) Coulomb coefficients μ ≥ 0 (0: frictionless, today's model); torsion (m,) bool:
+    the contact also carries a torsional spring about its normal; tangential_forces (m, 3) N: the
+    tangential preload T0 on the part, ⟂ the normal (docs/theory.md §16, §17). Defaults: zeros,
+    False, zeros (a frictionless grasp).
     """
 
     points: np.ndarray
@@ -96,6 +100,10 @@ class Grasp:
     forces: np.ndarray
     origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
     mass_properties: MassProperties | None = None
+    # None: the default (filled in by __post_init__, so the attributes are always arrays)
+    friction: np.ndarray = None              # type: ignore[assignment]
+    torsion: np.ndarray = None               # type: ignore[assignment]
+    tangential_forces: np.ndarray = None     # type: ignore[assignment]
 
     def __post_init__(self):
         """Refuse a malformed grasp where it is made (one line naming the field): shapes, finite
@@ -125,6 +133,50 @@ class Grasp:
         if not isinstance(self.part_material, Material):
             raise InvalidGrasp(f"grasp.part_material must be a Material, got "
                                f"{type(self.part_material).__name__}")
+        self._check_friction(m)
+
+    def _check_friction(self, m):
+        """Fill the friction fields' defaults and refuse bad ones (one line naming the field):
+        friction (m,) finite ≥ 0, torsion (m,) bool, tangential_forces (m, 3) finite N ⟂ the
+        normal (to tol.orthogonal of its size)."""
+        mu = np.zeros(m) if self.friction is None else np.asarray(self.friction, dtype=float)
+        if mu.shape != (m,):
+            raise InvalidGrasp(f"grasp.friction must have shape {(m,)} for m = {m} contacts, "
+                               f"got {mu.shape}")
+        bad = np.flatnonzero(~np.isfinite(mu) | (mu < 0))
+        if len(bad):
+            raise InvalidGrasp(f"contact {bad[0]}: friction must be a number >= 0, got "
+                               f"{mu[bad[0]]:g}")
+        torsion = np.zeros(m, bool) if self.torsion is None else np.asarray(self.torsion)
+        if torsion.shape != (m,) or torsion.dtype != bool:
+            raise InvalidGrasp(f"grasp.torsion must be {m} booleans, got {torsion.tolist()}")
+        T = np.zeros((m, 3)) if self.tangential_forces is None \
+            else np.asarray(self.tangential_forces, dtype=float)
+        if T.shape != (m, 3):
+            raise InvalidGrasp(f"grasp.tangential_forces must have shape {(m, 3)} for m = {m} "
+                               f"contacts, got {T.shape}")
+        if not np.all(np.isfinite(T)):
+            raise InvalidGrasp(f"grasp.tangential_forces must be finite, got {T.tolist()}")
+        normals = np.asarray(self.normals, dtype=float)
+        along = np.einsum("ij,ij->i", T, normals)
+        size = np.linalg.norm(T, axis=1)
+        bad = np.flatnonzero(np.abs(along) > tol.orthogonal * np.maximum(size, 1e-300))
+        if len(bad):
+            i = bad[0]
+            raise InvalidGrasp(f"contact {i}: tangential_force must be perpendicular to the "
+                               f"normal, got {T[i].tolist()} (component {along[i]:.6g} N along "
+                               "the normal)")
+        # Exactly tangential (the input is good to tol.orthogonal only); stored read-only.
+        T = T - along[:, None] * normals
+        for name, value in (("friction", mu), ("torsion", torsion), ("tangential_forces", T)):
+            value = np.array(value)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @property
+    def has_friction(self) -> bool:
+        """True when any contact has μ > 0 (the frictional stiffness of §17 applies)."""
+        return bool(np.any(self.friction > 0))
 
     @property
     def m(self) -> int:
@@ -154,7 +206,8 @@ class Grasp:
         forces = np.asarray(forces, dtype=float)
         return Grasp(self.points, self.normals, self.part_curvatures, self.part_directions,
                      self.fingers, self.part_material, np.full(self.m, np.nan), forces,
-                     self.origin, self.mass_properties)
+                     self.origin, self.mass_properties, self.friction, self.torsion,
+                     self.tangential_forces)
 
     def contact_geometry(self, criterion="tresca", safety_factor=1.5):
         """Per-contact data independent of the preload, for the preload programs (§3, §6, §6b).
