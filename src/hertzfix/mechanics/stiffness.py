@@ -1,5 +1,5 @@
-"""Stiffness of a part held by frictionless contacts: ∇δ, Ψ = D²δ and K (docs/theory.md §2, §4, §5,
-§8).
+"""Stiffness of a part held by contacts: ∇δ, Ψ = D²δ and K (docs/theory.md §2, §4, §5, §8), and
+the frictional terms — tangential gradients g, Hessians D²u, springs and preloads (§17).
 
 Array convention: twists and wrenches are translation first; a batch of m contacts is stored in
 rows — gradients (..., m, 6), Hessians (..., m, 6, 6); leading axes (...) index many fixtures at
@@ -22,6 +22,9 @@ __all__ = [
     "planar_overlap_gradient",
     "planar_overlap_hessian",
     "stiffness_matrix",
+    "tangential_gradients",
+    "tangential_hessians",
+    "frictional_stiffness",
     "equilibrium_residual",
     "scaled_stiffness",
     "scaled_hessian",
@@ -210,21 +213,115 @@ def stiffness_matrix(stiffness, force, gradients, hessians=None):
     return k1 + k2, k1, k2
 
 
-def equilibrium_residual(force, gradients):
-    """Σ_i f_i ∇δ_i (docs/theory.md §2): zero at an equilibrium grasp.
+def tangential_gradients(rho, d):
+    """g_ij = ∇u_ij = (d_ij; ρ_i × d_ij) at q = 0 (docs/theory.md §17, Eq. 17.2).
+
+    u_ij(q) = d_ij · (t + (R(θ) − I) ρ_i) is the tangential displacement of the part's material
+    point at contact i along the world-fixed unit tangent d_ij.
+
+    Parameters
+    ----------
+    rho : (..., m, 3) float, m
+        Lever arms from the origin.
+    d : (..., m, 2, 3) float
+        Unit tangent directions d_i1, d_i2 (⟂ n_i).
+
+    Returns
+    -------
+    (..., m, 2, 6) float
+        Units (1, m).
+    """
+    rho = np.asarray(rho, dtype=float)[..., None, :]
+    d = np.asarray(d, dtype=float)
+    rho = np.broadcast_to(rho, d.shape)
+    return np.concatenate([d, np.cross(rho, d)], axis=-1)
+
+
+def tangential_hessians(rho, d):
+    """D²u_ij at q = 0 in hybrid coordinates (docs/theory.md §17, Eq. 17.3):
+    [[0, 0], [0, sym(d ρᵀ) − (d · ρ) I₃]] (translation block zero).
+
+    Parameters
+    ----------
+    rho : (..., m, 3) float, m
+    d : (..., m, 2, 3) float
+        Unit tangent directions.
+
+    Returns
+    -------
+    (..., m, 2, 6, 6) float
+        Units m in the rotation block (zero elsewhere).
+    """
+    rho = np.asarray(rho, dtype=float)[..., None, :]
+    d = np.asarray(d, dtype=float)
+    rho = np.broadcast_to(rho, d.shape)
+    outer = d[..., :, None] * rho[..., None, :]
+    ww = 0.5 * (outer + np.swapaxes(outer, -1, -2)) \
+        - np.sum(d * rho, axis=-1)[..., None, None] * np.eye(3)
+    out = np.zeros(d.shape[:-1] + (6, 6))
+    out[..., 3:, 3:] = ww
+    return out
+
+
+def frictional_stiffness(k_t, T0, g, hessians, k_theta, n):
+    """The frictional terms of K and their split (docs/theory.md §17, Eq. 17.4):
+
+    K_f = Σ_i [ Σ_j ( k_ij g_ij g_ijᵀ − T0_ij D²u_ij ) + k_θ,i (0; n_i)(0; n_i)ᵀ ],
+
+    first order: the tangential and torsional springs; second order: −Σ T0_ij D²u_ij.
+
+    Parameters
+    ----------
+    k_t : (..., m, 2) float, N/m
+        Tangential stiffness along d_i1, d_i2 (0 for a frictionless contact).
+    T0 : (..., m, 2) float, N
+        Tangential preload on the part along d_i1, d_i2.
+    g : (..., m, 2, 6) float
+        :func:`tangential_gradients`.
+    hessians : (..., m, 2, 6, 6) float
+        :func:`tangential_hessians`.
+    k_theta : (..., m) float, N·m/rad
+        Torsional stiffness (0 without torsion).
+    n : (..., m, 3) float
+        Unit normals.
+
+    Returns
+    -------
+    K_f, K_f_first_order, K_f_second_order : (..., 6, 6) float
+    """
+    g = np.asarray(g, dtype=float)
+    k1 = np.einsum("...ij,...ija,...ijb->...ab", np.asarray(k_t, dtype=float), g, g)
+    w = np.concatenate([np.zeros_like(np.asarray(n, dtype=float)), n], axis=-1)
+    k1 = k1 + np.einsum("...i,...ia,...ib->...ab", np.asarray(k_theta, dtype=float), w, w)
+    k2 = -np.einsum("...ij,...ijab->...ab", np.asarray(T0, dtype=float),
+                    np.asarray(hessians, dtype=float))
+    return k1 + k2, k1, k2
+
+
+def equilibrium_residual(force, gradients, tangential_forces=None, tangential_grads=None):
+    """Σ_i f_i ∇δ_i − Σ_ij T0_ij g_ij = ∇U(0) (docs/theory.md §2, §17): zero at an equilibrium
+    grasp; minus the wrench of the contact forces on the part.
 
     Parameters
     ----------
     force : (..., m) float, N
     gradients : (..., m, d) float
+    tangential_forces : (..., m, 2) float, N, optional
+        T0_ij along the tangent directions (friction; d = 6).
+    tangential_grads : (..., m, 2, 6) float, optional
+        g_ij (:func:`tangential_gradients`).
 
     Returns
     -------
     (..., d) float
         Units (N, N·m).
     """
-    return np.einsum("...i,...ij->...j", np.asarray(force, dtype=float),
-                     np.asarray(gradients, dtype=float))
+    r = np.einsum("...i,...ij->...j", np.asarray(force, dtype=float),
+                  np.asarray(gradients, dtype=float))
+    if tangential_forces is not None:
+        r = r - np.einsum("...ij,...ija->...a", np.asarray(tangential_forces, dtype=float),
+                          np.asarray(tangential_grads, dtype=float))
+    return r
 
 
 def scaled_stiffness(K, length, k0):

@@ -9,7 +9,11 @@ import sys
 
 import numpy as np
 
-from hertzfix.app.commands.options import _add_stress_options, _warn_structural_tips
+from hertzfix.app.commands.options import (
+    _add_stress_options,
+    _nonnegative,
+    _warn_structural_tips,
+)
 from hertzfix.errors import HertzfixError
 
 
@@ -61,7 +65,29 @@ def format_summary(grasp, analysis, preload=None) -> str:
             f"{c.semi_axes[0] * 1e3:8.4g} {c.semi_axes[1] * 1e3:8.4g} {c.eccentricity:6.3f} "
             f"{c.p_max * 1e-6:10.4g} {ratio} {c.governing or 'n/a':>6} {flim} "
             f"{c.a_over_r:7.3g}  {kind}{flag}")
+    if any(c.friction > 0 for c in a.contacts):
+        lines.extend(_friction_table(a.contacts))
     return "\n".join(lines)
+
+
+def _friction_table(contacts) -> list[str]:
+    """The friction rows of :func:`format_summary` (docs/theory.md §17)."""
+    lines = ["", "  friction (Mindlin no-slip springs along the contact ellipse's axes; ratio "
+             "|T|/(μN), > 1 slides)",
+             f"  {'#':>2} {'μ':>5} {'k1 N/µm':>9} {'k2 N/µm':>9} {'kθ N·m/rad':>11} "
+             f"{'|T| N':>9} {'ratio':>6}"]
+    for i, c in enumerate(contacts):
+        if c.friction <= 0:
+            lines.append(f"  {i:>2} {0:5.3g}  (frictionless)")
+            continue
+        kt = "          —" if c.torsional_stiffness is None else \
+            f"{c.torsional_stiffness:11.4g}"
+        ratio = c.friction_ratio
+        flag = "  (slides: beyond the friction cone)" if ratio > 1 else ""
+        lines.append(f"  {i:>2} {c.friction:5.3g} {c.tangential_stiffness[0] * 1e-6:9.4g} "
+                     f"{c.tangential_stiffness[1] * 1e-6:9.4g} {kt} "
+                     f"{np.linalg.norm(c.tangential_force):9.4g} {ratio:6.3f}{flag}")
+    return lines
 
 
 def _um(v):
@@ -122,7 +148,8 @@ def cmd_analyze(args) -> int:
     from hertzfix.mechanics.formats import analysis_to_dict, load_grasp
     from hertzfix.mechanics.grasp import analyze
 
-    grasp = load_grasp(args.grasp, require_preload=args.preload is None)
+    grasp = load_grasp(args.grasp, require_preload=args.preload is None,
+                       friction=getattr(args, "friction", None))
     if any(f.material.name == "steel" for f in grasp.fingers):
         _warn_structural_tips()
     preload_note = None
@@ -206,6 +233,10 @@ def add_parser(sub) -> None:
     a.add_argument("--length", type=float, default=None,
                    help="characteristic length ℓ in m for the scaled K̄ (default: radius of "
                    "gyration, or the contacts' RMS spread)")
+    a.add_argument("--friction", type=_nonnegative, default=None, metavar="MU",
+                   help="Coulomb friction coefficient μ >= 0 of every contact without its own "
+                   "'friction' (default: those are frictionless); adds the Mindlin tangential "
+                   "springs to K (docs/theory.md §17)")
     a.add_argument("--preload", choices=["stiffest", "nearest"], default=None,
                    help="choose the contact forces: the stiffest preload or the nearest "
                    "equilibrium to the given forces")

@@ -70,6 +70,13 @@ def _contact_dict(c) -> dict:
         "hertz_valid": c.hertz_valid,
         "contact_type": c.contact_type,
         "delta_L_finger": c.delta_L_finger, "delta_L_part": c.delta_L_part,
+        # friction (docs/theory.md §17): μ, the Mindlin springs along the ellipse's axes
+        "friction": c.friction,
+        "tangential_stiffness": list(c.tangential_stiffness),
+        "tangential_directions": c.tangential_directions.tolist(),
+        "torsional_stiffness": _num(c.torsional_stiffness),
+        "tangential_force": c.tangential_force.tolist(),
+        "friction_ratio": _num(c.friction_ratio),
     }
     if c.line is not None:
         out["line"] = dict(c.line)

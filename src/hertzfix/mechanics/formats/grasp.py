@@ -180,7 +180,7 @@ def _mass_properties(obj, where="mass_properties"):
     return MassProperties(mass, com, inertia)
 
 
-def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
+def grasp_from_dict(data, require_preload: bool = True, friction: float | None = None) -> Grasp:
     """Validate a ``hertzfix.grasp/1`` object and build a :class:`~hertzfix.mechanics.grasp.Grasp`.
 
     Parameters
@@ -190,6 +190,9 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
     require_preload : bool
         True: every contact must carry exactly one of ``overlap`` (m) / ``force`` (N). False (a
         preload program will choose the forces): they may be omitted.
+    friction : float, optional
+        Coulomb μ >= 0 of every contact without its own ``friction`` (``--friction``); None:
+        those are frictionless.
 
     Returns
     -------
@@ -248,7 +251,7 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
         if has_f and f <= 0:
             raise InvalidGrasp(f"{where}: force must be > 0 N, got {f} (an unloaded Hertz "
                                "contact has zero stiffness; leave the contact out instead)")
-        mu, torsion, t0 = _friction_fields(c, n, where)
+        mu, torsion, t0 = _friction_fields(c, n, where, friction)
         mus.append(mu)
         tor.append(torsion)
         tan.append(t0)
@@ -265,11 +268,12 @@ def grasp_from_dict(data, require_preload: bool = True) -> Grasp:
                  np.array(mus), np.array(tor, dtype=bool), np.array(tan))
 
 
-def _friction_fields(c, normal, where):
-    """A contact's optional ``friction`` (μ ≥ 0; absent or null: 0, frictionless), ``torsion``
+def _friction_fields(c, normal, where, default=None):
+    """A contact's optional ``friction`` (μ ≥ 0; absent or null: ``default``, else 0,
+    frictionless), ``torsion``
     (bool, default false) and ``tangential_force`` ((3,) N on the part, ⟂ the normal; default
     zero), docs/formats.md, docs/theory.md §17."""
-    mu = 0.0
+    mu = 0.0 if default is None else float(default)
     if c.get("friction") is not None:
         v = c["friction"]
         if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -308,14 +312,14 @@ def _check_pinched(points, normals):
                            "the part would have no thickness there")
 
 
-def load_grasp(path, require_preload: bool = True) -> Grasp:
+def load_grasp(path, require_preload: bool = True, friction: float | None = None) -> Grasp:
     """Read and validate a grasp file, or the grasp inside a ``hertzfix.plan/1`` file.
 
     Parameters
     ----------
     path : str or Path
         The JSON file.
-    require_preload : bool
+    require_preload, friction
         As in :func:`grasp_from_dict`.
 
     Returns
@@ -343,7 +347,7 @@ def load_grasp(path, require_preload: bool = True) -> Grasp:
     if isinstance(data, dict) and data.get("format") == "hertzfix.plan/1":
         data = data.get("grasp")      # a plan holds a complete grasp (DESIGN.md)
     try:
-        return grasp_from_dict(data, require_preload)
+        return grasp_from_dict(data, require_preload, friction)
     except InvalidGrasp as exc:
         raise InvalidGrasp(f"{path}: {exc}") from None
 
@@ -385,7 +389,7 @@ def grasp_to_dict(grasp: Grasp) -> dict:
             c["force"] = float(grasp.forces[i])
         elif np.isfinite(grasp.overlaps[i]):
             c["overlap"] = float(grasp.overlaps[i])
-        if grasp.friction[i] > 0:
+        if grasp.has_friction:      # every contact's μ, a 0 too (it is not a default then)
             c["friction"] = float(grasp.friction[i])
         if grasp.torsion[i]:
             c["torsion"] = True

@@ -7,12 +7,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from hertzfix import contact as hertz
-from hertzfix.contact import limits
+from hertzfix.contact import limits, mindlin
 from hertzfix.contact.validity import HERTZ_VALID_RATIO, valid_radius
 from hertzfix.errors import InvalidGrasp
 from hertzfix.geometry.surface import (
@@ -29,6 +29,7 @@ from hertzfix.mechanics.grasp.motions import Motion, free_motions
 from hertzfix.mechanics.quality import characteristic_length, natural_frequencies_about_com
 from hertzfix.mechanics.stiffness import (
     equilibrium_residual,
+    frictional_stiffness,
     is_positive_definite,
     overlap_gradient,
     overlap_hessian,
@@ -36,10 +37,13 @@ from hertzfix.mechanics.stiffness import (
     scaled_hessian,
     scaled_stiffness,
     stiffness_matrix,
+    tangential_gradients,
+    tangential_hessians,
 )
 from hertzfix.tol import tol
 
-__all__ = ["ContactReport", "Analysis", "analyze", "contact_type", "hessians_at"]
+__all__ = ["ContactReport", "Analysis", "analyze", "contact_type", "hessians_at",
+           "tangent_directions"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,12 @@ class ContactReport:
     unknown), limit "stress" | "validity" (None if unknown); a_over_r = a (b for a line) over
     the smaller relevant radius, valid = a_over_r <= 0.1. line: for line contacts {contact_length,
     depth_finger, depth_part, depth_part_source, direction} (Eq. 6), else None.
+
+    Friction (§17): friction μ (0: frictionless); tangential_directions (2, 3) unit, the contact
+    ellipse's axes (major, minor; a line contact: along, across the line), world-fixed;
+    tangential_stiffness (k1, k2) N/m along them (0, 0 when frictionless); torsional_stiffness
+    N·m/rad (None without torsion); tangential_force (3,) N on the part; friction_ratio
+    |T|/(μN) (None when frictionless; > 1: the contact slides).
     """
 
     overlap: float
@@ -91,6 +101,12 @@ class ContactReport:
     a_over_r: float = float("nan")
     valid: bool = True
     line: dict | None = None
+    friction: float = 0.0
+    tangential_directions: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    tangential_stiffness: tuple[float, float] = (0.0, 0.0)
+    torsional_stiffness: float | None = None
+    tangential_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    friction_ratio: float | None = None
 
 
 @dataclass(frozen=True)
@@ -197,6 +213,85 @@ def _line_data(grasp: Grasp, i, line_dir, L_A, L_B, labels):
             "depth_part": float(dB), "depth_part_source": src,
             "depth_finger_source": "given" if f.depth_finger is not None else "finger radius",
             "direction": line_dir.tolist()}
+
+
+#: Relative difference of the two principal relative curvatures below which a contact is
+#: circular: its tangent directions are then the part's principal directions (§17).
+CIRCULAR_REL = 1e-9
+
+
+def tangent_directions(L_rel, n, part_directions, kinds, line_dirs):
+    """The world-fixed tangent directions d_i1, d_i2 of every contact (docs/theory.md §17): the
+    contact ellipse's major then minor axis (the eigenvectors of the relative curvature L_rel on
+    T, smallest curvature first); a circular contact (curvatures equal to CIRCULAR_REL) takes the
+    part's principal directions; a line contact: along the line, then across it. Right-handed:
+    d_i2 = n_i × d_i1.
+
+    Parameters
+    ----------
+    L_rel : (m, 3, 3) float, 1/m
+        L_A + L_B.
+    n : (m, 3) float
+        Unit normals.
+    part_directions : (m, 2, 3) float
+        The part's principal directions.
+    kinds : (m,) str
+        "point" or "line".
+    line_dirs : (m, 3) float
+        Unit line directions (line contacts).
+
+    Returns
+    -------
+    (m, 2, 3) float
+        Unit rows ⟂ n_i.
+    """
+    values, vecs = tangent_eigen(L_rel, n)
+    values, vecs = np.atleast_2d(values), np.asarray(vecs).reshape(-1, 2, 3)
+    circular = np.abs(values[:, 1] - values[:, 0]) <= CIRCULAR_REL * np.abs(values).max(axis=1)
+    d1 = np.where(circular[:, None], np.asarray(part_directions, dtype=float)[:, 0], vecs[:, 0])
+    d1 = np.where((np.asarray(kinds) == "line")[:, None], line_dirs, d1)
+    d1 = d1 - np.einsum("ij,ij->i", d1, n)[:, None] * n
+    d1 /= np.linalg.norm(d1, axis=1, keepdims=True)
+    return np.stack([d1, np.cross(n, d1)], axis=1)
+
+
+def _friction_terms(grasp: Grasp, kinds, f, a, b, d):
+    """Per contact: tangential springs k_t (m, 2) N/m along d, torsional k_θ (m,) N·m/rad, the
+    preload T0 (m, 2) N along d and the friction ratio |T0|/(μN) (NaN frictionless), §16–17.
+
+    Raises
+    ------
+    InvalidGrasp
+        A line contact with friction (no tangential law for it) or a tangential force on a
+        frictionless contact, naming the contact.
+    """
+    m = grasp.m
+    mu, T = grasp.friction, grasp.tangential_forces
+    T0 = np.einsum("ijk,ik->ij", d, T)
+    fric = mu > 0
+    bad = np.flatnonzero(fric & (np.asarray(kinds) == "line"))
+    if len(bad):
+        raise InvalidGrasp(f"contact {bad[0]} is a line contact (Eq. 6) with friction: hertzfix "
+                           "has no tangential stiffness law for a line contact; give it "
+                           "friction 0 or a point-contact finger (a sphere)")
+    bad = np.flatnonzero(~fric & np.any(T != 0, axis=1))
+    if len(bad):
+        raise InvalidGrasp(f"contact {bad[0]}: a tangential_force needs friction > 0 (give the "
+                           "contact 'friction', or --friction)")
+    k_t, k_theta, ratio = np.zeros((m, 2)), np.zeros(m), np.full(m, np.nan)
+    F = np.flatnonzero(fric)
+    if len(F):
+        Gp = mindlin.shear_modulus(grasp.part_material.E, grasp.part_material.nu)
+        mats = [grasp.fingers[i].material for i in F]
+        Ef, nuf = np.array([x.E for x in mats]), np.array([x.nu for x in mats])
+        Gf = mindlin.shear_modulus(Ef, nuf)
+        k_t[F, 0], k_t[F, 1] = mindlin.tangential_stiffness(a[F], b[F], Gp,
+                                                            grasp.part_material.nu, Gf, nuf)
+        tors = grasp.torsion[F]
+        if np.any(tors):
+            k_theta[F[tors]] = mindlin.torsional_stiffness(a[F[tors]], b[F[tors]], Gp, Gf[tors])
+        ratio[F] = np.linalg.norm(T[F], axis=1) / (mu[F] * f[F])
+    return k_t, k_theta, T0, ratio
 
 
 def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca",
@@ -322,6 +417,14 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         h = np.concatenate([np.zeros(3), np.cross(line_dirs[q], grasp.normals[q])])
         tilt = fp[q] * Lc[j] ** 2 / 12.0 * np.outer(h, h)
         K1, K = K1 + tilt, K + tilt
+    d_t = tangent_directions(L_A + L_B, grasp.normals, grasp.part_directions, kinds, line_dirs)
+    k_t, k_theta, T0, f_ratio = _friction_terms(grasp, kinds, f, a, b, d_t)
+    g_t = tangential_gradients(rho, d_t)
+    if grasp.has_friction:     # §17: springs first order, −Σ T0 D²u second order
+        _, Kf1, Kf2 = frictional_stiffness(k_t, T0, g_t, tangential_hessians(rho, d_t),
+                                           k_theta, grasp.normals)
+        K1, K2 = K1 + Kf1, K2 + Kf2
+        K = K1 + K2
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(f))):
         raise InvalidGrasp(
             f"the stiffness is not finite: an input is out of range (largest force "
@@ -333,8 +436,10 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         length = characteristic_length(grasp.points, mp)
     k0 = float(np.mean(E_star)) * length
     Ks, K1s = scaled_stiffness(K, length, k0), scaled_stiffness(K1, length, k0)
-    residual = equilibrium_residual(f, grads)
-    res_rel = float(np.linalg.norm(scaled_wrench(residual, length)) / np.sum(f))
+    residual = equilibrium_residual(f, grads, T0, g_t) if grasp.has_friction \
+        else equilibrium_residual(f, grads)
+    res_rel = float(np.linalg.norm(scaled_wrench(residual, length))
+                    / (np.sum(f) + np.sum(np.linalg.norm(grasp.tangential_forces, axis=1))))
     freqs = None
     if mp is not None:
         freqs = natural_frequencies_about_com(K, mp.mass, mp.center_of_mass - grasp.origin,
@@ -380,6 +485,11 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
             limit=(("validity" if f_valid[i] < f_stress[i] else "stress") if known[i]
                    else None),
             a_over_r=a_over_r, valid=bool(a_over_r <= HERTZ_VALID_RATIO), line=line_info[i],
+            friction=float(grasp.friction[i]), tangential_directions=d_t[i],
+            tangential_stiffness=(float(k_t[i, 0]), float(k_t[i, 1])),
+            torsional_stiffness=float(k_theta[i]) if k_theta[i] > 0 else None,
+            tangential_force=np.array(grasp.tangential_forces[i]),
+            friction_ratio=float(f_ratio[i]) if np.isfinite(f_ratio[i]) else None,
         ))
     stable = bool(is_positive_definite(Ks))
     return Analysis(
