@@ -377,3 +377,27 @@ def test_cli_friction_option(tmp_path):
     plain = json.loads(subprocess.run(run + ["--json", "-"], capture_output=True, text=True,
                                       check=True).stdout)
     assert not plain["stable"]        # the shaft turns about its axis without friction
+
+
+def test_friction_examples_are_stable():
+    """examples/grasps: the three-finger grasp (μ = 0.5) and the parallel jaw (μ = 0.8, torsion)
+    are stable, in equilibrium without tangential preloads; without friction neither is, and the
+    jaw without torsion is free to turn about its axis (x)."""
+    for name in ("three_finger.json", "parallel_jaw.json"):
+        g = load_grasp(EXAMPLES / name)
+        a = analyze(g)
+        assert a.stable and a.stable_first_order and a.equilibrium_relative < 1e-12, name
+        assert not np.any(g.tangential_forces) and all(c.friction_ratio == 0 for c in a.contacts)
+        d = json.loads((EXAMPLES / name).read_text())
+        for c in d["contacts"]:
+            c.pop("friction")
+        assert not analyze(grasp_from_dict(d)).stable, name
+    d = json.loads((EXAMPLES / "parallel_jaw.json").read_text())
+    for c in d["contacts"]:
+        c["torsion"] = False
+    a = analyze(grasp_from_dict(d))
+    assert not a.stable
+    assert np.allclose(np.abs(a.free_motions[0].direction), [1, 0, 0], atol=1e-9)
+    assert analyze(load_grasp(EXAMPLES / "parallel_jaw.json")).contacts[0].torsional_stiffness \
+        == pytest.approx(mindlin_circle(analyze(grasp_from_dict(d)).contacts[0].semi_axes[0],
+                                        ALU, TIP)[1], rel=1e-12)

@@ -8,6 +8,15 @@
   end stops.
   Every normal passes through the axis, so the shaft may turn about it: the analysis says
   "stable: no", which is the truth (that is why shafts get a flat).
+- three_finger.json: an aluminium cylinder of diameter 24 mm held by three spherical tips at 120°
+  around its middle (radius 15 mm), 3 N each, Coulomb μ = 0.5 (docs/theory.md §17). Three
+  frictionless contacts cannot hold a part; with friction each tip adds Mindlin's two tangential
+  springs and the grasp is stable. The normal forces balance (they meet on the axis), so no
+  tangential preload is needed: tangential_force is zero.
+- parallel_jaw.json: an aluminium block 40 x 30 x 20 mm between the two pads of a parallel-jaw
+  gripper (spherical pads of radius 50 mm, 20 N each, μ = 0.8, torsion: true — soft fingers).
+  Antipodal: tangential_force zero. The torsional springs hold the rotation about the jaw axis,
+  which the tangential springs cannot (without torsion that rotation is free).
 
 Run: python examples/grasps/make_grasps.py
 """
@@ -87,8 +96,47 @@ def shaft_vblock():
             "contacts": contacts}
 
 
+def three_finger():
+    r, length, rho = 0.012, 0.040, 2700.0
+    mass = rho * np.pi * r**2 * length
+    izz = 0.5 * mass * r**2
+    ixx = mass * (3 * r**2 + length**2) / 12
+    contacts = []
+    for t in np.radians([90.0, 210.0, 330.0]):
+        n = np.array([-np.cos(t), -np.sin(t), 0.0])               # into the cylinder
+        c = contact(-r * n, n, 3.0, tip_radius=0.015, principal=(0.0, 1 / r),
+                    directions=[[0.0, 0.0, 1.0], np.cross(n, [0.0, 0.0, 1.0]).tolist()])
+        c["friction"] = 0.5
+        c["tangential_force"] = [0.0, 0.0, 0.0]
+        contacts.append(c)
+    return {"format": "hertzfix.grasp/1", "origin": [0, 0, 0],
+            "part": {"material": "aluminium-6061"},
+            "mass_properties": {"mass": mass, "center_of_mass": [0, 0, 0],
+                                "inertia": np.diag([ixx, ixx, izz]).tolist()},
+            "contacts": contacts}
+
+
+def parallel_jaw():
+    lx, ly, lz, rho = 0.040, 0.030, 0.020, 2700.0
+    mass = rho * lx * ly * lz
+    inertia = mass / 12 * np.diag([ly**2 + lz**2, lx**2 + lz**2, lx**2 + ly**2])
+    contacts = []
+    for sx in (-1, 1):
+        c = contact([sx * lx / 2, 0.0, 0.0], [-sx, 0.0, 0.0], 20.0, tip_radius=0.050)
+        c["friction"] = 0.8
+        c["torsion"] = True
+        contacts.append(c)
+    return {"format": "hertzfix.grasp/1", "origin": [0, 0, 0],
+            "part": {"material": "aluminium-6061"},
+            "mass_properties": {"mass": mass, "center_of_mass": [0, 0, 0],
+                                "inertia": inertia.tolist()},
+            "contacts": contacts}
+
+
 def main():
-    for name, data in [("block_321.json", block_321()), ("shaft_vblock.json", shaft_vblock())]:
+    for name, data in [("block_321.json", block_321()), ("shaft_vblock.json", shaft_vblock()),
+                       ("three_finger.json", three_finger()),
+                       ("parallel_jaw.json", parallel_jaw())]:
         (HERE / name).write_text(json.dumps(data, indent=2) + "\n")
         print("wrote", HERE / name)
 
