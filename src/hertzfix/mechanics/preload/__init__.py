@@ -12,12 +12,21 @@ The modules:
 - :mod:`.feasibility`: does a preload exist (HiGHS LPs), the escape twist when it does not;
 - :mod:`.solver`: the Clarabel call shared by the conic programs;
 - :mod:`.nearest`: the nearest-equilibrium QP (the cheap screening program);
-- :mod:`.program`: the stiffest-preload conic program and the local method.
+- :mod:`.program`: the stiffest-preload conic program and the local method;
+- :mod:`.friction`: the same programs with Coulomb friction cones, the smallest μ (§18).
 
 This package re-exports their public names.
 """
 
 from hertzfix.mechanics.preload.feasibility import Feasibility, check_feasible
+from hertzfix.mechanics.preload.friction import (
+    FrictionalPreload,
+    FrictionalStiffestResult,
+    MinFriction,
+    min_friction,
+    nearest_equilibrium_friction,
+    stiffest_preload_friction,
+)
 from hertzfix.mechanics.preload.nearest import (
     NearestEquilibrium,
     NearestEquilibriumQP,
@@ -47,4 +56,10 @@ __all__ = [
     "prepare_program",
     "local_preload",
     "stiffness_of_forces",
+    "FrictionalPreload",
+    "FrictionalStiffestResult",
+    "MinFriction",
+    "nearest_equilibrium_friction",
+    "min_friction",
+    "stiffest_preload_friction",
 ]
