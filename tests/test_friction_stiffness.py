@@ -401,3 +401,67 @@ def test_friction_examples_are_stable():
     assert analyze(load_grasp(EXAMPLES / "parallel_jaw.json")).contacts[0].torsional_stiffness \
         == pytest.approx(mindlin_circle(analyze(grasp_from_dict(d)).contacts[0].semi_axes[0],
                                         ALU, TIP)[1], rel=1e-12)
+
+
+class CylinderPotential:
+    """U(q) for sphere tips on a cylindrical face (axis: the part's first principal direction,
+    curvature 0): δ = r_f + r_c − dist(tip centre, the displaced axis), exact; elliptical
+    contacts, so the springs differ along d_1, d_2 (taken with k from the report: this checks
+    their assembly along world-fixed axes). The normal law f = c δ^{3/2} with c = F/δ0^{3/2}."""
+
+    def __init__(self, grasp, analysis):
+        self.rows = []
+        o = grasp.origin
+        for i, rep in enumerate(analysis.contacts):
+            x, n = grasp.points[i], grasp.normals[i]
+            Rc = 1 / grasp.part_curvatures[i, 1]
+            axis = grasp.part_directions[i, 0]
+            d0 = rep.overlap
+            self.rows.append(dict(
+                x=[_D(v) for v in x - o], n=[_D(v) for v in n], o=[_D(v) for v in o],
+                A=[_D(v) for v in x + Rc * n - o], e=[_D(v) for v in axis],
+                Rs=_D(RF + Rc), c=_D(rep.force / d0 ** 1.5),
+                centre=[_D(v) for v in x - (RF - d0) * n],
+                d=[[_D(v) for v in dj] for dj in rep.tangential_directions],
+                k=[_D(k) for k in rep.tangential_stiffness],
+                kth=_D(rep.torsional_stiffness or 0.0),
+                T0=[_D(v) for v in grasp.tangential_forces[i]]))
+
+    def __call__(self, q):
+        t, th = [_D(v) for v in q[:3]], [_D(v) for v in q[3:]]
+        U = Decimal(0)
+        for r in self.rows:
+            Ap = _add(_add(r["o"], t), _rot(th, r["A"]))
+            e = _rot(th, r["e"])
+            w = _sub(r["centre"], Ap)
+            w = _sub(w, _scale(_dot(w, e), e))
+            delta = r["Rs"] - _dot(w, w).sqrt()
+            U += Decimal(2) / 5 * r["c"] * delta * delta * delta.sqrt()
+            disp = _add(t, _sub(_rot(th, r["x"]), r["x"]))
+            U += -_dot(r["T0"], disp)
+            U += sum(k / 2 * _dot(dj, disp) ** 2 for k, dj in zip(r["k"], r["d"], strict=True))
+            U += r["kth"] / 2 * _dot(r["n"], th) ** 2
+        return U
+
+
+def test_K_equals_finite_differences_elliptical_contacts():
+    """Three tips on a cylinder, off the middle plane, with tangential preloads along and across
+    the axis and torsion: K = the Hessian of U to 1e-6, and k_major != k_minor matters."""
+    base = three_fingers(0.5)
+    pts = base.points + np.array([[0, 0, 0.004], [0, 0, -0.002], [0, 0, 0.001]])
+    T = np.array([1.2 * base.part_directions[0, 0] - 0.6 * base.part_directions[0, 1],
+                  0.8 * base.part_directions[1, 1], -1.0 * base.part_directions[2, 0]])
+    g = Grasp(pts, base.normals, base.part_curvatures, base.part_directions, base.fingers,
+              base.part_material, base.overlaps, base.forces, np.array([0.001, -0.002, 0.0]),
+              friction=np.full(3, 0.5), torsion=np.array([True, False, True]),
+              tangential_forces=T)
+    a = analyze(g)
+    k = np.array([c.tangential_stiffness for c in a.contacts])
+    assert np.all(np.abs(k[:, 1] / k[:, 0] - 1) > 0.02)           # really elliptical
+    H = fd_hessian(CylinderPotential(g, a), np.array([1e-13] * 3 + [1e-11] * 3))
+    err = scaled_error(a.K, H)
+    assert err < 1e-6, err
+    swapped = CylinderPotential(g, a)                              # springs on the wrong axes
+    for r in swapped.rows:
+        r["k"] = r["k"][::-1]
+    assert scaled_error(a.K, fd_hessian(swapped, np.array([1e-13] * 3 + [1e-11] * 3))) > 1e-4

@@ -8,9 +8,11 @@ from hertzfix.mechanics.grasp.analysis import (
            analyze,
            contact_type,
            hessians_at,
+           tangent_directions,
 )
 from hertzfix.mechanics.grasp.model import Finger, Grasp, MassProperties
 from hertzfix.mechanics.grasp.motions import Motion, free_motions, motions_to_dict
 
 __all__ = ["Finger", "MassProperties", "Grasp", "ContactReport", "Analysis", "analyze",
-           "contact_type", "hessians_at", "Motion", "free_motions", "motions_to_dict"]
+           "contact_type", "hessians_at", "tangent_directions", "Motion", "free_motions",
+           "motions_to_dict"]

@@ -1,8 +1,10 @@
 """Analysis of a preloaded grasp: stiffness, contact mechanics, stability (docs/theory.md §2–10).
 
 :func:`analyze` evaluates the Hertzian stiffness matrix with its first- and second-order parts
-(Eq. 10), the contact mechanics of every contact (docs/theory.md §6) and the stability diagnostics
-(§8, §10); :func:`hessians_at` gives the Hessians Ψ_i at given overlaps for the preload programs.
+(Eq. 10) — with friction also Mindlin's tangential and torsional springs and the tangential
+preloads' term (docs/theory.md §17) — the contact mechanics of every contact (docs/theory.md §6)
+and the stability diagnostics (§8, §10); :func:`hessians_at` gives the Hessians Ψ_i at given
+overlaps for the preload programs; :func:`tangent_directions` the contacts' tangent axes (§17).
 """
 
 from __future__ import annotations
@@ -113,14 +115,16 @@ class ContactReport:
 class Analysis:
     """The stiffness of a grasp and its diagnostics (DESIGN.md `hertzfix.analysis/1`).
 
-    K, K_first_order, K_second_order (6, 6) in (N/m, N, N·m/rad); eigenvalues (6,) of K;
+    K, K_first_order, K_second_order (6, 6) in (N/m, N, N·m/rad) (with friction: the springs in
+    the first, −Σ T0 D²u in the second order, docs/theory.md §17); eigenvalues (6,) of K;
     scaled K̄ (6, 6) with ``length`` m and ``k0`` N/m; stable flags (from K̄); equilibrium
-    residual (6,) (N, N·m); natural_frequencies (6,) Hz or None (an unstable mode, λ < 0, is
-    reported as −sqrt(−λ)/2π); scaled_lambda_min; psi_bar_norm (Prop. 5.1 indicator,
-    max_i ‖Ψ̄_i‖); destabilizing_lambda, λ_min of the scaled Σ f_i Ψ_b,i (the only part of the
-    second-order term that can destabilize, Prop. 5.3); contacts; free_motions, the motions K
-    does not hold when it is not positive definite (``stable`` False): free (no stiffness) and
-    unstable (negative stiffness) twists, named (:mod:`.motions`); empty when stable.
+    residual (6,) (N, N·m), Σ f ∇δ − Σ T0 g (Eq. 17.6); natural_frequencies (6,) Hz or None
+    (an unstable mode, λ < 0, is reported as −sqrt(−λ)/2π); scaled_lambda_min; psi_bar_norm
+    (Prop. 5.1 indicator, max_i ‖Ψ̄_i‖); destabilizing_lambda, λ_min of the scaled Σ f_i Ψ_b,i
+    (the only part of the normal second-order term that can destabilize, Prop. 5.3); contacts;
+    free_motions, the motions K does not hold when it is not positive definite (``stable``
+    False): free (no stiffness) and unstable (negative stiffness) twists, named
+    (:mod:`.motions`); empty when stable.
     """
 
     K: np.ndarray
@@ -303,7 +307,10 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     on a flat) are line contacts (Eq. 6) of the finger's length, whose first-order stiffness
     includes the tilt resistance f' ℓ²/12 of the distributed load and whose Ψ uses the inverse
     of L_rel across the line only. The Hessian Ψ uses the imaginary finger Ã shrunk by the
-    preload overlap (§3, §4).
+    preload overlap (§3, §4). A contact with friction μ > 0 adds its no-slip tangential springs
+    along the contact ellipse's axes, its torsional spring (``torsion``) and its tangential
+    preload's term −Σ T0_ij D²u_ij (docs/theory.md §17, Eq. 17.4): the springs to
+    K_first_order, the preload term to K_second_order; the residual includes T0 (17.6).
 
     Parameters
     ----------
@@ -327,7 +334,8 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     ------
     InvalidGrasp
         A contact without overlap or force, a non-positive overlap, a line contact without its
-        length, or an input out of range (non-finite stiffness).
+        length, or an input out of range (non-finite stiffness); a line contact with friction,
+        or a tangential_force on a frictionless contact.
     """
     m = grasp.m
     labels = [f"contact {i}" for i in range(m)]

@@ -192,22 +192,24 @@ class Grasp:
         """
         return np.array([effective_modulus(self.part_material, f.material) for f in self.fingers])
 
-    def with_forces(self, forces) -> Grasp:
+    def with_forces(self, forces, tangential_forces=None) -> Grasp:
         """The same grasp preloaded with the given forces (the overlaps become unset).
 
         Parameters
         ----------
         forces : (m,) float, N
+        tangential_forces : (m, 3) float, N, optional
+            The new tangential preloads on the part (§17); default: keep the grasp's.
 
         Returns
         -------
         Grasp
         """
         forces = np.asarray(forces, dtype=float)
+        T = self.tangential_forces if tangential_forces is None else tangential_forces
         return Grasp(self.points, self.normals, self.part_curvatures, self.part_directions,
                      self.fingers, self.part_material, np.full(self.m, np.nan), forces,
-                     self.origin, self.mass_properties, self.friction, self.torsion,
-                     self.tangential_forces)
+                     self.origin, self.mass_properties, self.friction, self.torsion, T)
 
     def contact_geometry(self, criterion="tresca", safety_factor=1.5):
         """Per-contact data independent of the preload, for the preload programs (§3, §6, §6b).
