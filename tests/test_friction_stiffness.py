@@ -465,3 +465,25 @@ def test_K_equals_finite_differences_elliptical_contacts():
     for r in swapped.rows:
         r["k"] = r["k"][::-1]
     assert scaled_error(a.K, fd_hessian(swapped, np.array([1e-13] * 3 + [1e-11] * 3))) > 1e-4
+
+
+def test_line_contact_with_friction_refused_and_slip_flagged(tmp_path, capsys):
+    from hertzfix.app.cli import main
+
+    d = json.loads((EXAMPLES / "block_321.json").read_text())
+    d["contacts"][0]["finger"] = {"shape": "cylinder", "radius": 0.01, "length": 0.02,
+                                  "axis": [1, 0, 0], "material": "bearing-steel"}
+    (tmp_path / "line.json").write_text(json.dumps(d))
+    assert main(["analyze", str(tmp_path / "line.json"), "--friction", "0.2"]) == 2
+    err = capsys.readouterr().err
+    assert "contact 0 is a line contact (Eq. 6) with friction" in err and len(err.splitlines()) == 1
+    d["contacts"][0]["friction"] = 0.0                  # explicit: --friction leaves it alone
+    (tmp_path / "line.json").write_text(json.dumps(d))
+    assert main(["analyze", str(tmp_path / "line.json"), "--friction", "0.2"]) == 0
+    capsys.readouterr()
+    d = json.loads((EXAMPLES / "parallel_jaw.json").read_text())
+    d["contacts"][0]["tangential_force"] = [0.0, 20.0, 0.0]     # 20 N > 0.8 × 20 N
+    (tmp_path / "pj.json").write_text(json.dumps(d))
+    assert main(["analyze", str(tmp_path / "pj.json")]) == 0
+    rows = [r for r in capsys.readouterr().out.splitlines() if "slides" in r and "1.250" in r]
+    assert len(rows) == 1 and rows[0].split()[0] == "0"
