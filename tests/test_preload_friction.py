@@ -328,6 +328,24 @@ def test_stiffest_with_friction_is_certified_and_beats_feasible_preloads():
         assert eigh(Kn, W, eigvals_only=True)[0] <= res.lambda_min * (1 + 1e-8)
 
 
+def test_stiffest_cone_fraction_keeps_a_margin_to_slip():
+    P, N = wedge()
+    G, Gt, D = arrays(P, N)
+    D2u = tangential_hessians(P, D)
+    W = scaled_weight(1e8, 0.01)
+    kt = np.full((4, 2), 3.0e6)
+    full = stiffest_preload_friction(G, Gt, D2u, 0.3, C_HERTZ, kt, W, f_max=100.0)
+    part = stiffest_preload_friction(G, Gt, D2u, 0.3, C_HERTZ, kt, W, f_max=100.0,
+                                     cone_fraction=0.8)
+    assert np.nanmax(full.friction_ratio) >= 0.999      # the optimum sits on the cone's edge
+    assert np.nanmax(part.friction_ratio) <= 0.8 * (1 + 1e-9)
+    assert part.lambda_min <= full.lambda_min * (1 + 1e-9)
+    assert part.residual <= 1e-8
+    with pytest.raises(InfeasiblePreload, match="μ = 0.1"):   # η μ = 0.1 < tan 10°
+        stiffest_preload_friction(G, Gt, D2u, 0.2, C_HERTZ, kt, W, f_max=100.0,
+                                  cone_fraction=0.5)
+
+
 def test_friction_residual_without_tangentials_is_the_frictionless_residual():
     from hertzfix.mechanics.preload import equilibrium_residual
 
@@ -373,3 +391,46 @@ def test_choose_preload_with_friction(preload):
         M = spatial_inertia(mp.mass, mp.center_of_mass - out.origin, mp.inertia)
         lam = eigh(analyze(out).K, M, eigvals_only=True)[0]
         assert abs(lam - p["lambda_min"]) <= 1e-6 * lam
+
+
+def _wedge_grasp_file(tmp_path, friction=None):
+    import json
+
+    P, N = wedge()
+    D = tangent_basis(N)
+    contacts = []
+    for p, n, d in zip(P, N, D, strict=True):
+        c = {"point": p.tolist(), "normal": n.tolist(),
+             "part_curvature": {"principal": [0.0, 0.0], "directions": d.tolist()},
+             "finger": {"shape": "sphere", "radius": 0.005, "material": "bearing-steel"},
+             "force": 3.0}
+        if friction is not None:
+            c["friction"] = friction
+        contacts.append(c)
+    path = tmp_path / "wedge.json"
+    path.write_text(json.dumps({"format": "hertzfix.grasp/1", "origin": [0, 0, 0],
+                                "part": {"material": "steel-1045"}, "contacts": contacts}))
+    return path
+
+
+def test_analyze_refuses_a_wedge_below_its_smallest_mu_and_preloads_it_above(tmp_path, capsys):
+    import json
+
+    from hertzfix.app.cli import main
+
+    path = _wedge_grasp_file(tmp_path, friction=0.1)
+    assert main(["analyze", str(path), "--preload", "nearest"]) != 0
+    err = capsys.readouterr().err
+    found = re.search(r"smallest common μ that allows one is ([0-9.eE+-]+)", err)
+    assert found, err
+    assert abs(float(found.group(1)) - TAN10) <= 1e-5
+    assert "escape along translation" in err and err.count("\n") == 1
+    path = _wedge_grasp_file(tmp_path)
+    out = tmp_path / "a.json"
+    assert main(["analyze", str(path), "--friction", "0.3", "--preload", "stiffest",
+                 "--json", str(out)]) == 0
+    capsys.readouterr()
+    p = json.loads(out.read_text())
+    assert abs(p["preload"]["mu_min"] - TAN10) <= 1e-6
+    assert p["preload"]["friction_program"].startswith("stiffest")
+    assert p["stable"] is True

@@ -79,7 +79,8 @@ def _choose_friction(grasp: Grasp, args, G, law, f_max, f_min, length, W, target
                                         total=args.total_force, length=length)
     if args.preload == "nearest":
         extra.update(friction_program="nearest-equilibrium SOCP with friction cones",
-                     status=near.status, distance=near.distance, target=target.tolist())
+                     status=near.status, distance=near.distance, target=target.tolist(),
+                     max_friction_ratio=float(np.nanmax(near.friction_ratio)))
         note = (f"nearest equilibrium with friction cones ({near.status}, ‖N − target‖ = "
                 f"{near.distance:.4g} N)")
         return (near.forces, near.tangential_forces, extra, near.at_max, near.at_min,
@@ -96,7 +97,8 @@ def _choose_friction(grasp: Grasp, args, G, law, f_max, f_min, length, W, target
     rel = res.gap / abs(res.lambda_min) if res.lambda_min else float("nan")
     extra.update(friction_program="stiffest-preload conic program with friction cones",
                  status=res.status, lambda_min=res.lambda_min, dual_bound=res.dual_bound,
-                 gap=res.gap, relative_gap=rel, fixed_point_iterations=res.iterations)
+                 gap=res.gap, relative_gap=rel, fixed_point_iterations=res.iterations,
+                 max_friction_ratio=float(np.nanmax(res.friction_ratio)))
     note = f"stiffest with friction cones ({res.status}, relative duality gap {rel:.2g})"
     return (res.forces, res.tangential_forces, extra, res.at_max, res.at_min, res.budget_active,
             note)

@@ -787,7 +787,7 @@ def _friction_bound(G, Gt, D2u, c, kt_coef, Psi, theta, mu, Z, nu, mb, lo, hi, t
 
 def stiffest_preload_friction(G, Gt, D2u, mu, c, kt_coef, W, f_max=None, f_min=1.0, total=None,
                               hessian=None, torsion_coef=None, length=None,
-                              ) -> FrictionalStiffestResult:
+                              cone_fraction=1.0) -> FrictionalStiffestResult:
     """The preload with friction cones that maximizes ``λ_min(K(N, T), W)`` (Eq. 18.6).
 
     ``max t`` s.t. ``Σ_i [ σ_i ((3/2) c_i^{2/3} g_i g_iᵀ + Σ_j κ_ij g_ij g_ijᵀ) + N_i (Ψ_i +
@@ -808,6 +808,10 @@ def stiffest_preload_friction(G, Gt, D2u, mu, c, kt_coef, W, f_max=None, f_min=1
     hessian : None, (m, 6, 6) Ψ_i, or callable of the overlaps ``(N/c)^{2/3}``
     torsion_coef : (m,) float, κθ_i = k_θ,i / N_i (N·m/rad per N), optional
     length : float, m
+    cone_fraction : float in (0, 1], η: the tangential preload is kept to ``‖T_i‖ <= η μ_i N_i``.
+        The optimum often puts T on the cone's edge (the −T D²u term rewards it), where the
+        no-slip springs of K are about to fail (Cattaneo–Mindlin, Eq. 16.8: the tangent stiffness
+        is k (1 − |T|/(μN))^{1/3}); η < 1 keeps a margin. Refusals then name η μ.
 
     Returns
     -------
@@ -840,6 +844,9 @@ def stiffest_preload_friction(G, Gt, D2u, mu, c, kt_coef, W, f_max=None, f_min=1
         raise InvalidInput("kt_coef must be finite and >= 0 (N/m per N^(1/3))")
     tc = np.zeros(m) if torsion_coef is None else \
         np.broadcast_to(np.asarray(torsion_coef, float), (m,)).copy()
+    if not (isinstance(cone_fraction, (int, float)) and 0 < cone_fraction <= 1):
+        raise InvalidInput(f"cone_fraction must be in (0, 1], got {cone_fraction!r}")
+    mu_coulomb, mu = mu, mu * float(cone_fraction)
     W = 0.5 * (np.asarray(W, float) + np.asarray(W, float).T)
     if W.shape != (6, 6) or np.linalg.eigvalsh(W)[0] <= 0:
         raise InvalidInput("W (mass matrix or k0 S²) must be a positive definite (6, 6) array")
@@ -928,7 +935,7 @@ def stiffest_preload_friction(G, Gt, D2u, mu, c, kt_coef, W, f_max=None, f_min=1
     atol = tol.active_rel * fref
     return FrictionalStiffestResult(
         forces=N, tangential=T, tangential_forces=np.einsum("ij,ijk->ik", T, Gt[:, :, :3]),
-        friction_ratio=_ratio(N, T, mu), t=t, lambda_min=lam, K=K, status=status,
+        friction_ratio=_ratio(N, T, mu_coulomb), t=t, lambda_min=lam, K=K, status=status,
         dual_bound=bound, gap=bound - lam,
         at_max=(hi - N <= atol) if f_max is not None else np.zeros(m, bool),
         at_min=N - lo <= atol,
