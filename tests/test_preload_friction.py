@@ -434,3 +434,27 @@ def test_analyze_refuses_a_wedge_below_its_smallest_mu_and_preloads_it_above(tmp
     assert abs(p["preload"]["mu_min"] - TAN10) <= 1e-6
     assert p["preload"]["friction_program"].startswith("stiffest")
     assert p["stable"] is True
+
+
+def test_nearest_with_a_wrench_shares_the_tangential_load():
+    """An antipodal pair carrying 2 N along y: each contact takes 1 N (the least-norm split)."""
+    P = np.array([[-0.02, 0.0, 0.0], [0.02, 0.0, 0.0]])
+    N = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    G, Gt, _ = arrays(P, N)
+    w = np.array([0.0, 2.0, 0.0, 0.0, 0.0, 0.0])
+    out = nearest_equilibrium_friction(G, Gt, 0.5, np.array([5.0, 5.0]), wrench=w)
+    assert np.allclose(out.forces, 5.0, rtol=0, atol=1e-7)
+    assert np.allclose(out.tangential_forces, [[0, 1, 0], [0, 1, 0]], rtol=0, atol=1e-9)
+    assert out.residual <= 1e-10 and np.allclose(out.friction_ratio, 0.4, atol=1e-9)
+    with pytest.raises(InfeasiblePreload, match="cannot balance the wrench"):
+        nearest_equilibrium_friction(G, Gt, 0.5, np.array([5.0, 5.0]), f_max=5.5,
+                                     wrench=3 * w)
+
+
+def test_min_friction_with_no_frictional_contact_is_the_frictionless_lp():
+    P, N = wedge()
+    G, Gt, _ = arrays(P, N)
+    assert min_friction(G, Gt, frictional=np.zeros(4, bool)).mu == np.inf
+    P, N = box12()
+    G, Gt, _ = arrays(P, N)
+    assert min_friction(G, Gt, frictional=np.zeros(12, bool)).mu == 0.0

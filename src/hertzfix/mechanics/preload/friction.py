@@ -298,7 +298,8 @@ def nearest_equilibrium_friction(G, Gt, mu, f_target, f_max=None, f_min=1.0, tot
     f_min : float or (m,) float, N, > 0
     total : float, N, optional budget on Σ N
     length : float, m, optional length scale
-    wrench : (6,) float, N and N·m, optional external wrench to balance (default 0: a preload)
+    wrench : (6,) float, N and N·m, optional: the total wrench the contacts exert on the part
+        (the negative of an external load on it; default 0, a preload)
 
     Returns
     -------
