@@ -100,7 +100,7 @@ def _mult(x):
 
 def format_loads(results, locating) -> str:
     """The per-case tables of ``analyze --loads`` (displacements in µm) and the locating
-    errors (docs/theory.md §11)."""
+    errors (docs/theory.md §11; with friction the slip multipliers and tangential forces, §19)."""
     lines = []
     for r in results:
         state = ("holds" if r.holds else "DOES NOT HOLD"
@@ -110,6 +110,9 @@ def format_loads(results, locating) -> str:
         if r.held:
             lines.append(f"  lift-off at {_mult(r.lift_off_multiplier)} the load; stress limit "
                          f"at {_mult(r.stress_multiplier)}")
+            if r.friction:
+                lines.append(f"  friction: the part slides at {_mult(r.slip_multiplier)} the load;"
+                             f" first full slip at {_mult(r.first_slip_multiplier)}")
         if not r.held:
             lines.append("  the part is free to move (see above): a load with any component "
                          "along its free motions has no equilibrium")
@@ -124,6 +127,11 @@ def format_loads(results, locating) -> str:
             if r.stress_ratios is not None:
                 lines.append(f"  stress ratios (p_max / limit) max {np.max(r.stress_ratios):.3f}"
                              f" at contact {int(np.argmax(r.stress_ratios))}")
+            if r.friction and r.tangential_forces is not None:
+                slipping = ", ".join(map(str, r.slipping)) or "none"
+                tn = np.linalg.norm(r.tangential_forces, axis=1)
+                lines.append(f"  tangential forces |T| N {_fmt_vec(tn, '{:.4g}')}; in full slip: "
+                             f"{slipping}")
         lines.append("")
     loc = locating
     cond = "∞" if loc.condition_number is None else f"{loc.condition_number:.4g}"

@@ -1,10 +1,10 @@
 """One load case solved at multiplier 1 with its events, every case of a grasp, and the
-analysis JSON's ``loads`` list (docs/theory.md §11, docs/formats.md).
+analysis JSON's ``loads`` list (docs/theory.md §11, §19, docs/formats.md).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -19,8 +19,15 @@ from hertzfix.mechanics.loads.equilibrium import (
     twist_between,
 )
 from hertzfix.mechanics.loads.events import EVENT_RTOL, _first_multiplier, find_multiplier
+from hertzfix.mechanics.loads.friction import frictional_stiffness
 from hertzfix.mechanics.loads.overlap import ContactModel, contact_model
 from hertzfix.mechanics.loads.reader import LoadCase, Loads, _point_loads, case_wrench
+from hertzfix.mechanics.stiffness import (
+    is_positive_definite,
+    overlap_gradient,
+    scaled_stiffness,
+    stiffness_matrix,
+)
 
 __all__ = [
     "CaseResult",
@@ -28,6 +35,7 @@ __all__ = [
     "analyze_loads",
     "contact_force_limits",
     "loads_to_dict",
+    "loads_stiffness",
 ]
 
 
@@ -53,20 +61,31 @@ class CaseResult:
     #: K holds the part (positive definite); False: the part is free to move along the
     #: analysis' free_motions, and any load with a component along them has no equilibrium
     held: bool = True
+    #: with friction (docs/theory.md §19): the multiplier at which the part slides (no
+    #: equilibrium) and at which the first contact is in full slip (None: frictionless, or not
+    #: reached below MULTIPLIER_MAX); the contacts in full slip at 1× (0-based); the tangential
+    #: forces (m, 3) N on the part at 1× (zeros for a frictionless grasp; None: no equilibrium)
+    slip_multiplier: float | None = None
+    first_slip_multiplier: float | None = None
+    slipping: list = field(default_factory=list)
+    tangential_forces: np.ndarray | None = None
+    friction: bool = False
 
 
 def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solution,
                  f_limit=None, stable=True) -> CaseResult:
-    """Solve one case at multiplier 1 and find its lift-off and stress multipliers.
+    """Solve one case at multiplier 1 and find its lift-off and stress multipliers (and with
+    friction its slip multipliers, docs/theory.md §19).
 
     p_max grows monotonically with f at fixed geometry (Eq. 3–4), so "some f_i reaches its force
-    limit" is the stress event (:func:`find_multiplier`).
+    limit" is the stress event (:func:`find_multiplier`). A case holds when no contact lifts
+    off, every force is within its limit, and (with friction) no contact is in full slip at 1×.
 
     Parameters
     ----------
     model : ContactModel
     K : (6, 6) float
-        The stiffness at the preload.
+        The stiffness at the preload (with friction: :func:`loads_stiffness`).
     case : LoadCase
     points : dict
         name -> (3,) m points whose displacements are reported.
@@ -102,19 +121,25 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
     def solve_tight(lam, start):
         return solve_equilibrium(model, lam * F, p, lam * T, start=start, rtol=EVENT_RTOL)
 
-    stress_mult = None
+    stress_mult = slip_mult = first_slip = None
+    frictional = model.friction is not None
     d_limit = None if f_limit is None else model.law.overlap(f_limit)
     if not stable:
         # K does not hold the part: it escapes along a free or unstable motion under any
         # fraction of a load (the solves above may still balance a load that does no work on
         # them, but that equilibrium is not a held part) — lift-off at 0, no stress event
         lift_mult = 0.0
+        if frictional:
+            slip_mult = first_slip = 0.0
     else:
         first = _first_multiplier(model, K, w, stable)
         lift_mult = find_multiplier(model, solve_tight, ref, "lift", first=first)
         if d_limit is not None:
             stress_mult = find_multiplier(model, solve_tight, ref, "stress", d_limit,
                                           first=first)
+        if frictional:
+            slip_mult = find_multiplier(model, solve_tight, ref, "slip", first=first)
+            first_slip = find_multiplier(model, solve_tight, ref, "first_slip", first=first)
     q_lin, u_lin = linear_displacement(K, w, g.origin, X, stable)
     if u_lin is None:
         u_lin = [None] * len(names)
@@ -124,10 +149,14 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
         lifted = [int(i) for i in np.flatnonzero(one.delta <= 0)]
         ratios = None if f_limit is None else np.cbrt(one.forces / f_limit)
         within = f_limit is None or bool(np.all(one.forces <= f_limit))
-        holds = not lifted and within and bool(stable)
+        slipping = [] if one.slip_margins is None else \
+            [int(i) for i in np.flatnonzero(one.slip_margins <= 0)]
+        holds = not lifted and within and bool(stable) and not slipping
         forces = one.forces
+        tangential = np.zeros((g.m, 3)) if one.tangential is None else one.tangential
     else:
         disp, u, lifted, ratios, holds, forces = None, None, [], None, False, None
+        slipping, tangential = [], None
     return CaseResult(
         name=case.name, wrench=w, displacement=disp,
         points={k: (None if u is None else u[j]) for j, k in enumerate(names)},
@@ -135,7 +164,8 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
         forces=forces, lifted_off=lifted, lift_off_multiplier=lift_mult,
         stress_multiplier=stress_mult, stress_ratios=ratios, holds=bool(holds),
         converged=one.converged, residual=one.residual, iterations=one.iterations,
-        held=bool(stable))
+        held=bool(stable), slip_multiplier=slip_mult, first_slip_multiplier=first_slip,
+        slipping=slipping, tangential_forces=tangential, friction=frictional)
 
 
 def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor: float = 1.5):
@@ -180,8 +210,40 @@ def analyze_loads(grasp: Grasp, analysis: Analysis, loads: Loads, f_limit=None):
     """
     model = contact_model(grasp, analysis)
     ref = reference_pose(model)
-    return [analyze_case(model, analysis.K, c, loads.points, ref, f_limit, analysis.stable)
+    K, stable = analysis.K, analysis.stable
+    if model.friction is not None:
+        K, stable = loads_stiffness(model, analysis)
+    return [analyze_case(model, K, c, loads.points, ref, f_limit, stable)
             for c in loads.cases]
+
+
+def loads_stiffness(model: ContactModel, analysis: Analysis):
+    """The stiffness at the preload that the load analysis uses, and whether it holds the part.
+
+    Frictionless: the analysis' K and ``stable``. With friction: the frictionless K of the
+    preload (Σ f′ ∇δ ∇δᵀ + f Ψ, Eq. 10) plus the frictional terms of docs/theory.md §19
+    (:func:`hertzfix.mechanics.loads.friction.frictional_stiffness`), positive definite when its
+    scaled K̄ is (§8).
+
+    Parameters
+    ----------
+    model : ContactModel
+    analysis : Analysis
+
+    Returns
+    -------
+    K : (6, 6) float
+    stable : bool
+    """
+    if model.friction is None:
+        return analysis.K, analysis.stable
+    g = model.grasp
+    grads = overlap_gradient(g.points - g.origin, g.normals)
+    K0 = stiffness_matrix(model.law.stiffness(model.delta0), model.law.force(model.delta0),
+                          grads, model.psi0)[0]
+    K = frictional_stiffness(model.friction, K0)
+    stable = bool(is_positive_definite(scaled_stiffness(K, analysis.length, analysis.k0)))
+    return K, stable
 
 
 def _lst(x):
@@ -208,4 +270,6 @@ def loads_to_dict(results) -> list:
         "lift_off_multiplier": r.lift_off_multiplier, "stress_multiplier": r.stress_multiplier,
         "holds": r.holds, "held": r.held, "stress_ratios": _lst(r.stress_ratios),
         "converged": r.converged, "residual_relative": r.residual, "iterations": r.iterations,
+        "slip_multiplier": r.slip_multiplier, "first_slip_multiplier": r.first_slip_multiplier,
+        "slipping": list(r.slipping), "tangential_forces": _lst(r.tangential_forces),
     } for r in results]

@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from hertzfix.geometry.surface import skew
 from hertzfix.mechanics.frames import scaled_wrench
+from hertzfix.mechanics.loads.friction import friction_state
 from hertzfix.mechanics.loads.overlap import (
     SLIDE_LIMIT,
     ContactModel,
@@ -53,7 +54,10 @@ MAX_ITERATIONS = 40
 @dataclass(frozen=True)
 class Solution:
     """A solved equilibrium: pose (t (3,) m, R (3, 3)), overlaps (m,) m, forces (m,) N,
-    relative residual, Newton iterations, converged flag."""
+    relative residual, Newton iterations, converged flag; with friction (docs/theory.md §19)
+    tangential (m, 3) N the tangential forces on the part, moments (m,) N·m the torsion moments
+    about the normals and slip_margins (m,) 1 (<= 0: full slip; inf: frictionless or lifted
+    off) — None for a frictionless model."""
 
     t: np.ndarray
     R: np.ndarray
@@ -62,27 +66,48 @@ class Solution:
     residual: float
     iterations: int
     converged: bool
+    tangential: np.ndarray | None = None
+    moments: np.ndarray | None = None
+    slip_margins: np.ndarray | None = None
 
 
 def _state(model, t, R, F, p, torque, tip_shift=None):
-    """Residual Σ f_i ∇δ_i − w(q) at pose (t, R) with everything the Jacobian needs:
-    (r (6,), δ (m,), ∇δ (m, 6), f (m,), load points about o + t (k, 3), w (6,))."""
+    """Residual Σ f_i ∇δ_i − w(q) at pose (t, R) (plus the frictional forces' part, §19) with
+    everything the Jacobian needs: (r (6,), δ (m,), ∇δ (m, 6), f (m,), load points about o + t
+    (k, 3), w (6,), FrictionState or None)."""
     delta, grad = overlaps(model, t, R, tip_shift)
     f = model.law.force(delta)
     a = (p - model.grasp.origin) @ R.T
     w = np.concatenate([F.sum(0), _cross(a, F).sum(0) + torque])
-    return f @ grad - w, delta, grad, f, a, w
+    if model.friction is None:
+        return f @ grad - w, delta, grad, f, a, w, None
+    fr = friction_state(model.friction, t, R, delta, f, model.law.stiffness(delta), grad)
+    return f @ grad - w + fr.residual, delta, grad, f, a, w, fr
 
 
-def _tangent(model, delta, grad, f, F, a):
+def _tangent(model, delta, grad, f, F, a, fr=None):
     """∂r/∂q: Σ f′ ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload) minus the load's own stiffness
-    (a force at a moving point: ∂τ/∂θ = F^ a^)."""
+    (a force at a moving point: ∂τ/∂θ = F^ a^), plus the frictional forces' exact derivative
+    (``fr``, Eq. 19.5)."""
     m = len(delta)
     J = (grad.T * model.law.stiffness(delta)) @ grad \
         + (f @ model.psi0.reshape(m, 36)).reshape(6, 6)
     if len(F):
         J[3:, 3:] -= np.einsum("kij,kjl->il", skew(F), skew(a))
+    if fr is not None:
+        J = J + fr.jacobian
     return J
+
+
+def _solution(model, t, R, st, rel, it, converged) -> Solution:
+    """The Solution of a state (with the frictional forces scattered to all m contacts)."""
+    fr = st[6]
+    if fr is None:
+        return Solution(t, R, st[1], st[3], rel, it, converged)
+    m, i = len(st[1]), model.friction.index
+    tang, mom, marg = np.zeros((m, 3)), np.zeros(m), np.full(m, np.inf)
+    tang[i], mom[i], marg[i] = fr.tangential, fr.moments, fr.margins
+    return Solution(t, R, st[1], st[3], rel, it, converged, tang, mom, marg)
 
 
 def _step_pose(t, R, step):
@@ -136,12 +161,12 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
     it = slow = 0
     while norm > target and it < MAX_ITERATIONS:
         it += 1
-        r, delta, grad, f, a, _ = st
+        r, delta, grad, f, a, _, fr = st
         # the tangent is checked by its outcome: a singular one raises, a nearly singular one
         # gives a step the line search cannot accept (the residual must fall) — either way the
         # solve ends unconverged instead of returning a step it did not verify
         try:
-            step = -np.linalg.solve(_tangent(model, delta, grad, f, F, a), r)
+            step = -np.linalg.solve(_tangent(model, delta, grad, f, F, a, fr), r)
         except np.linalg.LinAlgError:
             break
         if not np.all(np.isfinite(step)):
@@ -150,7 +175,8 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
         for _ in range(LINE_SEARCH_HALVINGS):
             t1, R1 = _step_pose(t, R, lam * step)
             st1 = _state(model, t1, R1, F, p, torque, tip_shift)
-            n1 = np.linalg.norm(scaled_wrench(st1[0], ell))
+            with np.errstate(over="ignore"):     # a huge trial step: inf, rejected below
+                n1 = np.linalg.norm(scaled_wrench(st1[0], ell))
             if n1 < norm:
                 accepted = True
                 break
@@ -163,9 +189,9 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
                 > 10 * SLIDE_LIMIT:
             break                          # creeping, or escaping along a free motion
     rel = norm / load_norm if load_norm > 0 else norm
-    sol = Solution(t, R, st[1], st[3], float(rel), it, bool(norm <= accept))
+    sol = _solution(model, t, R, st, float(rel), it, bool(norm <= accept))
     if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:   # escaped: not held
-        sol = Solution(t, R, st[1], st[3], float(rel), it, False)
+        sol = _solution(model, t, R, st, float(rel), it, False)
     return sol
 
 

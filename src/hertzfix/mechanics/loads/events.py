@@ -1,5 +1,6 @@
 """The load events on the loading path: the multipliers at which a contact lifts off
-(or the part escapes) and at which a contact reaches its stress limit (docs/theory.md §11).
+(or the part escapes), at which a contact reaches its stress limit (docs/theory.md §11), and
+with friction at which the first contact is in full slip and the part slides (§19).
 """
 
 from __future__ import annotations
@@ -55,12 +56,20 @@ EVENT_RTOL = 1e-11
 def _margin_value(model, sol: Solution, which: str, d_limit):
     """> 0 while safe, <= 0 at the event: the smallest overlap over the largest preload overlap
     ("lift"), or the smallest remaining overlap to the stress-limited overlap, relative
-    ("stress"; f <= f_limit ⇔ δ <= δ_limit at fixed geometry, Eq. 3–4). A solve that found no
+    ("stress"; f <= f_limit ⇔ δ <= δ_limit at fixed geometry, Eq. 3–4), the smallest slip
+    margin of a frictional contact ("first_slip", Eq. 19.3: 1 − x, 1 − |T|/μN, 1 − |M|/M_lim),
+    or 1 ("slip": the part slides where there is no equilibrium). A solve that found no
     equilibrium counts as past the event."""
     if not sol.converged:
         return -1.0
     if which == "lift":
         return float(np.min(sol.delta)) / float(np.max(model.delta0))
+    if which == "slip":
+        return 1.0
+    if which == "first_slip":
+        marg = sol.slip_margins
+        finite = marg[np.isfinite(marg)] if marg is not None else marg
+        return 1.0 if finite is None or not len(finite) else float(min(np.min(finite), 1.0))
     return float(np.min((d_limit - sol.delta) / d_limit))
 
 
@@ -69,6 +78,16 @@ def _next_multiplier(model, a, b, which, d_limit):
     b = (λb, sb), λa < λb: each contact's overlap by its secant, the first to reach its event
     (0 for "lift", δ_lim for "stress"); inf when none approaches it."""
     (la, sa), (lb, sb) = a, b
+    if which == "slip":
+        return np.inf                  # no margin to extrapolate: the path grows the load
+    if which == "first_slip":
+        if sa.slip_margins is None or sb.slip_margins is None:
+            return np.inf
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rate = (sb.slip_margins - sa.slip_margins) / (lb - la)
+            ok = np.isfinite(rate) & (rate < 0) & np.isfinite(sb.slip_margins)
+            cand = np.where(ok, sb.slip_margins / np.where(ok, -rate, 1.0), np.inf)
+        return lb + float(np.min(cand))
     rate = (sb.delta - sa.delta) / (lb - la)
     with np.errstate(divide="ignore", invalid="ignore"):
         if which == "lift":
@@ -137,8 +156,10 @@ def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first
 
     "lift": some overlap reaches 0, or the part escapes (no equilibrium); "stress": some force
     reaches its limit, i.e. its overlap reaches δ_lim, while the part is held (an escape before
-    it: None). The path is followed from λ = 0 (:func:`_path_to_event`), never jumped to: the
-    answer is a property of the load's direction, so a load scaled by s has its multipliers
+    it: None); with friction (§19) "first_slip": some contact is in full slip (or the part
+    slides first), "slip": the part slides (no equilibrium). The path is followed from λ = 0
+    (:func:`_path_to_event`), never jumped to: the answer is a property of the load's
+    direction, so a load scaled by s has its multipliers
     divided by s, whether or not the full load has an equilibrium. The event is then located by
     brentq on the margin (:func:`_margin_value`) to ``tol.multiplier_rtol``, every solve warm-
     started from the safe end of the bracket and converged to ``EVENT_RTOL``.
@@ -150,7 +171,7 @@ def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first
         ``solve(lam, start) -> Solution`` under λ times the case.
     ref : Solution
         The unloaded pose.
-    which : {"lift", "stress"}
+    which : {"lift", "stress", "first_slip", "slip"}
     d_limit : (m,) float, m, optional
         Stress-limited overlaps (for "stress").
     first : float
@@ -185,12 +206,22 @@ def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first
 def _first_multiplier(model, K, w, stable: bool) -> float:
     """The path's first step: the multiplier at which the linear model K⁻¹w changes some overlap
     by ``FIRST_STEP`` of the largest preload overlap (1 when K does not hold the part or the
-    load does not move it). Scale-free: a load scaled by s gets a first step divided by s."""
+    load does not move it); with friction also at most ``FIRST_STEP`` of the way to full slip
+    of any contact, |K_t u| / (1.5 μN) (§19). Scale-free: a load scaled by s gets a first step
+    divided by s."""
     if not stable or not np.any(w):
         return 1.0
     _, grad = overlaps(model, np.zeros(3), np.eye(3))
     q = np.linalg.solve(K, w)
     rate = float(np.max(np.abs(grad @ q)))
+    fm = model.friction
+    if fm is not None:
+        rate = rate / float(np.max(model.delta0))
+        g = np.concatenate([fm.d, np.cross(fm.r[:, None, :], fm.d)], axis=2)
+        v = fm.k * (g @ q)                                   # no-slip force rate, (c, 2)
+        muN = fm.mu * model.law.force(model.delta0)[fm.index]
+        rate = max(rate, float(np.max(np.sqrt(np.sum(v * v, axis=1)) / (1.5 * muN))))
+        return 1.0 if not np.isfinite(rate) or rate <= 0 else FIRST_STEP / rate
     if not np.isfinite(rate) or rate <= 0:
         return 1.0
     return FIRST_STEP * float(np.max(model.delta0)) / rate

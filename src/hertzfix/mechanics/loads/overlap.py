@@ -14,6 +14,7 @@ from hertzfix.contact import PointContact
 from hertzfix.errors import InvalidInput
 from hertzfix.geometry.surface import skew
 from hertzfix.mechanics.grasp import Analysis, Grasp, hessians_at
+from hertzfix.mechanics.loads.friction import FrictionModel, friction_model
 from hertzfix.tol import tol
 
 __all__ = [
@@ -177,7 +178,8 @@ class ContactModel:
     delta0 (m,) m, law (hertz.PointContact), psi0 (m, 6, 6) Ψ at the preload (for the Newton
     Jacobian), origin (3,) m, length m (scales torques in the residual norm), noise N: the
     round-off floor of the residual, ``ROUNDOFF`` · Σ f′_i L_i with L_i the largest length in
-    contact i's distance computation.
+    contact i's distance computation; friction: the contacts with μ > 0 (None: frictionless, the
+    model of §11 unchanged; docs/theory.md §19).
     """
 
     grasp: Grasp
@@ -189,6 +191,7 @@ class ContactModel:
     psi0: np.ndarray
     length: float
     noise: float
+    friction: FrictionModel | None = None
 
 
 def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
@@ -218,7 +221,7 @@ def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
     L[surf.curved] += np.linalg.norm(surf.T0 - surf.x[surf.curved], axis=1)
     noise = ROUNDOFF * float(np.sum(law.stiffness(delta0) * L))
     return ContactModel(grasp, surf, centres, radii, delta0, law, hessians_at(grasp, delta0),
-                        analysis.length, noise)
+                        analysis.length, noise, friction_model(grasp, analysis))
 
 
 def overlaps(model: ContactModel, t, R, tip_shift=None):
