@@ -118,3 +118,23 @@ def test_a_contact_law_names_the_bad_entries_on_one_line():
                                         r"17 \(of 40 entries\)$") as info:
         point_force(delta, 1.0e10)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("mass, inertia, message", [
+    (1e300, None, r"radius of gyration .* is outside \[1e-06, 1000\] m"),
+    (0.648, [[1e-4, 0, 0], [0, 1e-4, 0], [0, 0, 5e-4]], "not a rigid body's"),
+])
+def test_mass_properties_that_no_body_has_are_refused(block_grasp, tmp_path, capsys, mass,
+                                                      inertia, message):
+    """Found by make fuzz: a mass of 1e300 kg with the block's inertia gave ℓ = 1e-152 m and a
+    scaled K whose eigenvalues did not converge (a LinAlgError traceback)."""
+    block_grasp["mass_properties"]["mass"] = mass
+    if inertia is not None:
+        block_grasp["mass_properties"]["inertia"] = inertia
+    path = tmp_path / "mp.json"
+    path.write_text(json.dumps(block_grasp))
+    with pytest.raises(InvalidGrasp, match=message):
+        load_grasp(path)
+    assert main(["analyze", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "mass_properties" in err

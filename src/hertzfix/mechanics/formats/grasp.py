@@ -118,6 +118,9 @@ def _curvature(obj, normal, where):
 #: across is an input error (a unit slip), and its overlap r − dist would be below the
 #: resolution of the coordinates it is the difference of.
 MAX_LENGTH = 1e3
+#: The smallest radius of gyration a part may have (m): 1 µm — a mass and an inertia that give
+#: less are a unit slip, and the scaled K (ℓ² on rotations) would lose every digit.
+MIN_GYRATION = 1e-6
 
 
 def _positive_length(obj, key, where, required=True):
@@ -175,8 +178,19 @@ def _mass_properties(obj, where="mass_properties"):
     if not np.allclose(inertia, inertia.T, rtol=tol.same_point_rel,
                        atol=tol.same_point_rel * np.abs(inertia).max()):
         raise InvalidGrasp(f"{where}.inertia must be symmetric")
-    if np.linalg.eigvalsh(inertia)[0] <= 0:
+    principal = np.linalg.eigvalsh(inertia)
+    if principal[0] <= 0:
         raise InvalidGrasp(f"{where}.inertia must be positive definite")
+    # a rigid body's principal moments obey I3 <= I1 + I2 (equality: a flat plate)
+    if principal[2] > (1 + 1e-6) * (principal[0] + principal[1]):
+        raise InvalidGrasp(f"{where}.inertia is not a rigid body's: its largest principal moment "
+                           f"{principal[2]:.6g} exceeds the sum of the others "
+                           f"{principal[0] + principal[1]:.6g} kg·m²")
+    gyration = float(np.sqrt(principal.sum() / (2 * mass)))
+    if not MIN_GYRATION <= gyration <= MAX_LENGTH:
+        raise InvalidGrasp(f"{where}: mass {mass:.6g} kg and inertia disagree: the radius of "
+                           f"gyration sqrt(tr I / 2m) = {gyration:.3g} m is outside "
+                           f"[{MIN_GYRATION:g}, {MAX_LENGTH:g}] m (SI units: kg, kg·m²)")
     return MassProperties(mass, com, inertia)
 
 

@@ -444,6 +444,10 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         length = characteristic_length(grasp.points, mp)
     k0 = float(np.mean(E_star)) * length
     Ks, K1s = scaled_stiffness(K, length, k0), scaled_stiffness(K1, length, k0)
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(Ks)) and np.all(np.isfinite(K1s))):
+        raise InvalidGrasp(f"the stiffness matrix is not finite (length ℓ = {length:.3g} m, "
+                           f"k0 = {k0:.3g} N/m): an input is out of range for its unit (SI: m, "
+                           "N, kg, kg·m²)")
     residual = equilibrium_residual(f, grads, T0, g_t) if grasp.has_friction \
         else equilibrium_residual(f, grads)
     res_rel = float(np.linalg.norm(scaled_wrench(residual, length))
