@@ -89,11 +89,18 @@ def _choose_friction(grasp: Grasp, args, G, law, f_max, f_min, length, W, target
     Gt = tangential_wrenches(grasp.points, D, grasp.origin)
     D2u = tangential_hessians(grasp.points, D, grasp.origin)
     kt = np.where((mu > 0)[:, None], kt, 0.0)
+    # the cone's edge is where Cattaneo-Mindlin's tangent stiffness vanishes and the stiffest
+    # program likes to sit: keep a fraction of it (--friction-use), or what equilibrium needs
+    use = float(getattr(args, "friction_use", 1.0))
+    mu_f = mu[mu > 0]
+    need = (1.01 * mf.mu / float(mu_f.min())) if np.isfinite(mf.mu) and len(mu_f) else 1.0
+    use = min(1.0, max(use, need))
     res = stiffest_preload_friction(G, Gt, D2u, mu, law.c, kt, W, f_max=f_max, f_min=f_min,
                                     total=args.total_force,
                                     hessian=lambda d: hessians_at(grasp, d),
                                     torsion_coef=np.where(grasp.torsion, kth, 0.0),
-                                    length=length)
+                                    length=length, cone_fraction=use)
+    extra["friction_use"] = use
     rel = res.gap / abs(res.lambda_min) if res.lambda_min else float("nan")
     extra.update(friction_program="stiffest-preload conic program with friction cones",
                  status=res.status, lambda_min=res.lambda_min, dual_bound=res.dual_bound,
