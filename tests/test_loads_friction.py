@@ -230,8 +230,8 @@ def test_box_slides_at_4_mu_N_under_a_tangential_load_through_its_centre(directi
     g = _box()
     P = 10.0
     res = analyze_loads(g, analyze(g), _cases(("t", _force(P * np.array(direction)))))[0]
-    assert res.slip_multiplier == pytest.approx(4 * MU * N / P, rel=1e-3)
-    assert res.first_slip_multiplier == pytest.approx(4 * MU * N / P, rel=1e-3)
+    assert res.slip_multiplier == pytest.approx(4 * MU * N / P, rel=1e-5)
+    assert res.first_slip_multiplier == pytest.approx(4 * MU * N / P, rel=1e-5)
     assert res.first_slip_multiplier <= res.slip_multiplier * (1 + 1e-8)
     assert res.holds and res.slipping == []
 
@@ -243,7 +243,7 @@ def test_box_displacement_follows_cattaneo_mindlin(fraction):
     res = analyze_loads(g, analyze(g), _cases(("t", _force((P, 0, 0)))))[0]
     k = _k_box()[0, 0]
     expected = mindlin.slip_displacement(P / 4, MU, N, k)
-    assert res.displacement[0] == pytest.approx(expected, rel=1e-3)
+    assert res.displacement[0] == pytest.approx(expected, rel=1e-5)
     assert np.allclose(res.displacement[1:], 0, atol=1e-6 * expected)
     # each contact carries P/4, against the load
     assert np.allclose(res.tangential_forces, [[-P / 4, 0, 0]] * 4, rtol=1e-6, atol=1e-9 * P)
@@ -260,7 +260,7 @@ def test_box_spins_at_4_mu_N_h_under_a_torque_about_the_normal(torsion):
     radius = a.contacts[0].semi_axes[0]
     expected = 4 * MU * N * H + (4 * SPIN_FACTOR * MU * N * radius if torsion else 0.0)
     res = analyze_loads(g, a, _cases(("tz", {"torque": [0, 0, 1.0]})))[0]
-    assert res.slip_multiplier == pytest.approx(expected, rel=1e-3)
+    assert res.slip_multiplier == pytest.approx(expected, rel=1e-5)
     assert res.first_slip_multiplier <= res.slip_multiplier * (1 + 1e-8)
 
 

@@ -165,25 +165,22 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
         # the tangent is checked by its outcome: a singular one raises, a nearly singular one
         # gives a step the line search cannot accept (the residual must fall) — either way the
         # solve ends unconverged instead of returning a step it did not verify
-        try:
-            step = -np.linalg.solve(_tangent(model, delta, grad, f, F, a, fr), r)
-        except np.linalg.LinAlgError:
+        step = _newton_step(_tangent(model, delta, grad, f, F, a, fr), r)
+        args = (model, t, R, norm, F, p, torque, tip_shift)
+        got = None if step is None else _line_search(step, *args)
+        if model.friction is not None and (got is None or _is_slow(got, norm)):
+            # Newton crawls where Cattaneo–Mindlin's stiffness vanishes (or its tangent is
+            # singular): try the full-slip tangent's step too and keep the better (§19)
+            fr_slip = friction_state(model.friction, t, R, delta, f,
+                                     model.law.stiffness(delta), grad, slip_tangent=True)
+            alt = _newton_step(_tangent(model, delta, grad, f, F, a, fr_slip), r)
+            got_alt = None if alt is None else _line_search(alt, *args)
+            if got_alt is not None and (got is None or got_alt[3] < got[3]):
+                got = got_alt
+        if got is None:
             break
-        if not np.all(np.isfinite(step)):
-            break
-        lam, accepted = 1.0, False
-        for _ in range(LINE_SEARCH_HALVINGS):
-            t1, R1 = _step_pose(t, R, lam * step)
-            st1 = _state(model, t1, R1, F, p, torque, tip_shift)
-            with np.errstate(over="ignore"):     # a huge trial step: inf, rejected below
-                n1 = np.linalg.norm(scaled_wrench(st1[0], ell))
-            if n1 < norm:
-                accepted = True
-                break
-            lam *= 0.5
-        if not accepted:
-            break
-        slow = slow + 1 if n1 > (1 - STAGNATION) * norm or lam < SHORT_STEP else 0
+        t1, R1, st1, n1, lam = got
+        slow = slow + 1 if _is_slow(got, norm) else 0
         t, R, st, norm = t1, R1, st1, n1
         if slow >= 5 or slide(model, t, R) \
                 > 10 * SLIDE_LIMIT:
@@ -193,6 +190,37 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
     if sol.converged and slide(model, sol.t, sol.R) > SLIDE_LIMIT:   # escaped: not held
         sol = _solution(model, t, R, st, float(rel), it, False)
     return sol
+
+
+def _newton_step(J, r):
+    """−J⁻¹ r, or None when J is singular or the step is not finite."""
+    try:
+        step = -np.linalg.solve(J, r)
+    except np.linalg.LinAlgError:
+        return None
+    return step if np.all(np.isfinite(step)) else None
+
+
+def _line_search(step, model, t, R, norm, F, p, torque, tip_shift):
+    """Backtracking on the residual: the first of step, step/2, … (``LINE_SEARCH_HALVINGS``)
+    that lowers the scaled residual below ``norm``, as (t1, R1, state, residual, fraction), or
+    None."""
+    lam = 1.0
+    for _ in range(LINE_SEARCH_HALVINGS):
+        t1, R1 = _step_pose(t, R, lam * step)
+        st1 = _state(model, t1, R1, F, p, torque, tip_shift)
+        with np.errstate(over="ignore"):     # a huge trial step: inf, rejected below
+            n1 = np.linalg.norm(scaled_wrench(st1[0], model.length))
+        if n1 < norm:
+            return t1, R1, st1, n1, lam
+        lam *= 0.5
+    return None
+
+
+def _is_slow(got, norm) -> bool:
+    """An accepted step that lowered the residual by less than ``STAGNATION`` or was cut below
+    ``SHORT_STEP``."""
+    return bool(got[3] > (1 - STAGNATION) * norm or got[4] < SHORT_STEP)
 
 
 def point_displacement(sol: Solution, ref: Solution, origin, x):

@@ -149,7 +149,7 @@ def cattaneo_mindlin(x):
     return phi, s, q_rho, q_n
 
 
-def tangential_law(u, N, mu, k, T0):
+def tangential_law(u, N, mu, k, T0, slip_tangent=False):
     """The tangential force of each frictional contact on the part and its derivatives
     (docs/theory.md Eq. 19.2–19.3): Cattaneo–Mindlin along the no-slip force direction, capped
     at Coulomb's μN with the current normal force.
@@ -172,6 +172,10 @@ def tangential_law(u, N, mu, k, T0):
         No-slip stiffness along (d1, d2).
     T0 : (c, 2) float, N
         Preload tangential forces on the part.
+    slip_tangent : bool
+        Return the derivatives of full slip (Q_ρ = 0, Q_N = μ) for every contact: the secant
+        model the load solve tries where Newton crawls towards Cattaneo–Mindlin's vanishing
+        stiffness (docs/theory.md §19); the force itself is unchanged.
 
     Returns
     -------
@@ -192,6 +196,8 @@ def tangential_law(u, N, mu, k, T0):
         x = np.where(live, rho / (1.5 * np.where(live, muN, 1.0)), np.where(rho > 0, np.inf, 0.0))
         e = np.where(rho[:, None] > 0, v / np.where(rho > 0, rho, 1.0)[:, None], 0.0)
     phi, s, q_rho, q_n = cattaneo_mindlin(x)
+    if slip_tangent:
+        q_rho, q_n = np.zeros_like(q_rho), np.ones_like(q_n)
     Q = np.where(live, muN * phi, 0.0)
     eye = np.eye(2)
     ee = e[:, :, None] * e[:, None, :]
@@ -235,7 +241,8 @@ class FrictionState:
     margins: np.ndarray
 
 
-def friction_state(fm: FrictionModel, t, R, delta, f, fp, grad) -> FrictionState:
+def friction_state(fm: FrictionModel, t, R, delta, f, fp, grad,
+                   slip_tangent=False) -> FrictionState:
     """The frictional forces of every frictional contact at the pose (t, R) and their exact
     derivative along the load solve's steps (docs/theory.md Eq. 19.1–19.5).
 
@@ -248,6 +255,8 @@ def friction_state(fm: FrictionModel, t, R, delta, f, fp, grad) -> FrictionState
         Overlaps (m), normal forces (N) and f′ (N/m) of all m contacts at the pose.
     grad : (m, 6) float
         ∇δ at the pose (about o + t).
+    slip_tangent : bool
+        The Jacobian of full slip instead (:func:`tangential_law`).
 
     Returns
     -------
@@ -259,7 +268,7 @@ def friction_state(fm: FrictionModel, t, R, delta, f, fp, grad) -> FrictionState
     c = fm.r @ R.T                                               # R r_i
     u = np.einsum("cjk,ck->cj", fm.d, t + c - fm.r)
     G = np.concatenate([fm.d, np.cross(c[:, None, :], fm.d)], axis=2)     # (c, 2, 6)
-    T, A, b, margin = tangential_law(u, N, fm.mu, fm.k, fm.T0)
+    T, A, b, margin = tangential_law(u, N, fm.mu, fm.k, fm.T0, slip_tangent)
     dT = np.einsum("cjl,clk->cjk", A, G) + b[:, :, None] * (kN[:, None] * gd)[:, None, :]
     res = -np.einsum("cj,cjk->k", T, G)
     J = -np.einsum("cja,cjb->ab", G, dT)
