@@ -14,6 +14,11 @@ with the part: a dead load, as gravity and a tool's feed force are); the torque 
 the world. A solution in which a tip slides along the part by more than ``SLIDE_LIMIT`` of its
 radius counts as not held (the part escapes along a motion the contacts do not restrain).
 
+Friction (docs/theory.md §19): a contact with μ > 0 adds Mindlin's no-slip springs with
+Cattaneo–Mindlin partial slip and Coulomb full slip at the current normal force (and with torsion
+a spin spring up to the spin limit); each case then reports the multipliers at which the first
+contact is in full slip and at which the part slides (:mod:`.friction`).
+
 Array convention: rows over the m contacts — points (m, 3), normals (m, 3); twists and wrenches
 translation first (m, rad | N, N·m), torques about the grasp's origin.
 """
@@ -25,6 +30,7 @@ from hertzfix.mechanics.loads.cases import (
     analyze_case,
     analyze_loads,
     contact_force_limits,
+    loads_stiffness,
     loads_to_dict,
 )
 from hertzfix.mechanics.loads.equilibrium import (
@@ -48,6 +54,13 @@ from hertzfix.mechanics.loads.events import (
     OVERSHOOT,
     STEP_HALVINGS,
     find_multiplier,
+)
+from hertzfix.mechanics.loads.friction import (
+    FrictionModel,
+    friction_model,
+    friction_state,
+    frictional_stiffness,
+    tangential_law,
 )
 from hertzfix.mechanics.loads.overlap import (
     ROUNDOFF,
@@ -114,4 +127,10 @@ __all__ = [
     "NARROW",
     "OVERSHOOT",
     "STEP_HALVINGS",
+    "loads_stiffness",
+    "FrictionModel",
+    "friction_model",
+    "friction_state",
+    "frictional_stiffness",
+    "tangential_law",
 ]

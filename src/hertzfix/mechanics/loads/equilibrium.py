@@ -88,7 +88,7 @@ def _state(model, t, R, F, p, torque, tip_shift=None):
 def _tangent(model, delta, grad, f, F, a, fr=None):
     """∂r/∂q: Σ f′ ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload) minus the load's own stiffness
     (a force at a moving point: ∂τ/∂θ = F^ a^), plus the frictional forces' exact derivative
-    (``fr``, Eq. 19.5)."""
+    (``fr``, Eq. 19.4)."""
     m = len(delta)
     J = (grad.T * model.law.stiffness(delta)) @ grad \
         + (f @ model.psi0.reshape(m, 36)).reshape(6, 6)

@@ -57,7 +57,7 @@ def _margin_value(model, sol: Solution, which: str, d_limit):
     """> 0 while safe, <= 0 at the event: the smallest overlap over the largest preload overlap
     ("lift"), or the smallest remaining overlap to the stress-limited overlap, relative
     ("stress"; f <= f_limit ⇔ δ <= δ_limit at fixed geometry, Eq. 3–4), the smallest slip
-    margin of a frictional contact ("first_slip", Eq. 19.3: 1 − x, 1 − |T|/μN, 1 − |M|/M_lim),
+    margin of a frictional contact ("first_slip", §19 Events: 1 − x, 1 − |T|/μN, 1 − |M|/M_lim),
     or 1 ("slip": the part slides where there is no equilibrium). A solve that found no
     equilibrium counts as past the event."""
     if not sol.converged:

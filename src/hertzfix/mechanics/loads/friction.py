@@ -6,7 +6,7 @@ Contact i (μ_i > 0): the tip is fixed in the world, the part moves by the pose 
 point x going to o + t + R (x − o). The tangential displacements are
 u_ij = d_ij · (t + (R − I) r_i), j = 1, 2 (Eq. 19.1), along world-fixed unit directions d_i1, d_i2
 ⟂ n_i (the contact ellipse's major and minor axes at the preload, d_i1 × d_i2 = n_i), r_i = x_i − o;
-the spin is ψ_i = ½ (d_i2 · R d_i1 − d_i1 · R d_i2) (Eq. 19.4). Derivatives are taken along the
+the spin is ψ_i = ½ (d_i2 · R d_i1 − d_i1 · R d_i2) (Eq. 19.1). Derivatives are taken along the
 load solve's steps (t + s_t, exp(s_ω) R): torques about the displaced origin o + t.
 
 Array convention: c rows, one per frictional contact (``FrictionModel.index`` into the m
@@ -222,7 +222,7 @@ def tangential_law(u, N, mu, k, T0, slip_tangent=False):
 def _lever_hessian(a, c):
     """∂/∂ω of the rotational gradient c × a of φ = a · (R b) (c = R b) along a step exp(ω) R:
     c aᵀ − (a·c) I, (c, 3, 3) (its symmetric part is the Hessian sym(a cᵀ) − (a·c) I of the
-    contract, Eq. 19.1)."""
+    contract, §17, Eq. 19.4)."""
     return c[:, :, None] * a[:, None, :] - np.einsum("ck,ck->c", a, c)[:, None, None] * np.eye(3)
 
 
@@ -244,7 +244,7 @@ class FrictionState:
 def friction_state(fm: FrictionModel, t, R, delta, f, fp, grad,
                    slip_tangent=False) -> FrictionState:
     """The frictional forces of every frictional contact at the pose (t, R) and their exact
-    derivative along the load solve's steps (docs/theory.md Eq. 19.1–19.5).
+    derivative along the load solve's steps (docs/theory.md Eq. 19.1–19.4).
 
     Parameters
     ----------
@@ -306,7 +306,7 @@ def friction_state(fm: FrictionModel, t, R, delta, f, fp, grad,
 
 def frictional_stiffness(fm: FrictionModel, K_normal):
     """The stiffness at the preload with the frictional terms of the contract (docs/theory.md
-    §17, §19, Eq. 19.6):
+    §17, §19, Eq. 19.5):
     K = K_normal + Σ_i [ Σ_j ( k_ij g_ij g_ijᵀ − T0_ij D²u_ij ) + k_θ,i (0; n_i)(0; n_i)ᵀ ],
     g_ij = (d_ij; r_i × d_ij), D²u_ij = [[0, 0], [0, sym(d_ij r_iᵀ) − (d_ij · r_i) I]].
 
