@@ -102,7 +102,8 @@ def test_law_is_cattaneo_mindlin_along_the_force():
     assert s[0] == 1.0 and np.allclose(s[1:], phi[1:] / (1.5 * x[1:]))
 
 
-@pytest.mark.parametrize("case", ["partial slip", "full slip", "capped by the preload force",
+@pytest.mark.parametrize("case", ["partial slip", "full slip", "partial slip with a preload",
+                                  "full slip with a preload", "preload beyond the cone",
                                   "lifted off"])
 def test_law_derivatives_match_finite_differences(case):
     rng = np.random.default_rng(11)
@@ -110,12 +111,16 @@ def test_law_derivatives_match_finite_differences(case):
     mu, Nn = np.array([0.4, 0.25]), np.array([30.0, 60.0])
     T0 = np.zeros((2, 2))
     ds = 1.5 * mu * Nn / k.min(axis=1)
-    scale = {"partial slip": 0.5, "full slip": 1.7, "capped by the preload force": 0.6,
+    scale = {"partial slip": 0.5, "full slip": 1.7, "partial slip with a preload": 0.3,
+             "full slip with a preload": 2.5, "preload beyond the cone": 0.3,
              "lifted off": 0.5}[case]
     u = rng.normal(size=(2, 2))
     u *= (scale * ds / np.linalg.norm(u, axis=1))[:, None]
-    if case == "capped by the preload force":
-        T0 = -0.8 * mu[:, None] * Nn[:, None] * k * u / np.linalg.norm(k * u, axis=1)[:, None]
+    if "preload" in case:                      # at 50° to the displacement, 0.6 or 1.3 of μN
+        c, s_ = np.cos(0.87), np.sin(0.87)
+        ku = k * u / np.linalg.norm(k * u, axis=1)[:, None]
+        rot = np.stack([c * ku[:, 0] - s_ * ku[:, 1], s_ * ku[:, 0] + c * ku[:, 1]], axis=1)
+        T0 = (1.3 if "beyond" in case else 0.6) * (mu * Nn)[:, None] * rot
     if case == "lifted off":
         Nn = np.array([0.0, 60.0])
     T, A, b, margin = tangential_law(u, Nn, mu, k, T0)
@@ -132,7 +137,7 @@ def test_law_derivatives_match_finite_differences(case):
         / (hN + np.minimum(hN, Nn))[:, None]
     assert np.allclose(fd, b, rtol=1e-5, atol=1e-6)
     assert np.all(np.linalg.norm(T, axis=1) <= mu * Nn * (1 + 1e-12))
-    if case == "partial slip":
+    if case.startswith("partial slip"):
         assert np.all((margin > 0) & (margin < 1))
     elif case == "lifted off":
         assert np.all(T[0] == 0) and margin[0] == np.inf
@@ -234,6 +239,22 @@ def test_box_slides_at_4_mu_N_under_a_tangential_load_through_its_centre(directi
     assert res.first_slip_multiplier == pytest.approx(4 * MU * N / P, rel=1e-5)
     assert res.first_slip_multiplier <= res.slip_multiplier * (1 + 1e-8)
     assert res.holds and res.slipping == []
+
+
+def test_box_with_internal_tangential_preloads_still_slides_at_4_mu_N():
+    """Two contacts on one face pulling towards each other (T0 = ∓μN/2 along x, no net wrench):
+    each still carries μN when the box slides — the one loaded against its preload swings
+    through the cone (C = μN + μN/2), the other has μN/2 left (C = μN/2) and slips first."""
+    t = 0.5 * MU * N
+    T0 = np.array([[-t, 0, 0], [t, 0, 0], [0, 0, 0], [0, 0, 0]])
+    g = _box(T0=T0)
+    a = analyze(g)
+    P = 10.0
+    res = analyze_loads(g, a, _cases(("t", _force((P, 0, 0)))))[0]
+    assert res.slip_multiplier == pytest.approx(4 * MU * N / P, rel=1e-5)
+    assert res.first_slip_multiplier < 0.7 * res.slip_multiplier
+    near = analyze_loads(g, a, _cases(("n", _force((0.999 * 4 * MU * N, 0, 0)))))[0]
+    assert np.allclose(near.tangential_forces[:, 0], -MU * N, rtol=0.02)
 
 
 @pytest.mark.parametrize("fraction", [0.5, 0.9])

@@ -28,6 +28,7 @@ __all__ = [
     "FrictionModel",
     "friction_model",
     "cattaneo_mindlin",
+    "slip_capacity",
     "tangential_law",
     "FrictionState",
     "friction_state",
@@ -120,22 +121,25 @@ def friction_model(grasp, analysis) -> FrictionModel | None:
 
 
 def cattaneo_mindlin(x):
-    """The Cattaneo–Mindlin force as a fraction of μN and its derivatives (docs/theory.md
-    Eq. 19.2), in terms of x = ρ / (1.5 μN), ρ = |K_t u| the no-slip force of the displacement:
+    """The Cattaneo–Mindlin force as a fraction of its capacity C and its derivatives
+    (docs/theory.md Eq. 19.2), in terms of x = ρ / (1.5 C), ρ = |K_t u| the no-slip force of the
+    displacement (C = μN without a tangential preload):
 
-        φ = Q/(μN) = 1 − (1 − x)^(3/2) (x < 1), 1 beyond (full slip);
+        φ = Q/C = 1 − (1 − x)^(3/2) (x < 1), 1 beyond (full slip);
         s = Q/ρ = φ / (1.5 x) (1 at x = 0);  Q_ρ = ∂Q/∂ρ = (1 − x)^(1/2) (0 beyond);
-        Q_N / μ = ∂Q/∂N / μ = φ − 1.5 x (1 − x)^(1/2) (1 beyond).
+        Q_C = ∂Q/∂C = φ − 1.5 x (1 − x)^(1/2) = x² (3/4 + x/4) / (1 + (1 − x)^(1/2) (1 + x/2))
+        (1 beyond).
 
-    φ is computed as −expm1(1.5 log1p(−x)), exact to round-off at small x (where Q ≈ ρ).
+    φ is computed as −expm1(1.5 log1p(−x)) and Q_C in its last form, both exact to round-off at
+    small x (where Q ≈ ρ and Q_C ≈ 3x²/8).
 
     Parameters
     ----------
-    x : (c,) float, 1, >= 0 (inf: no normal force)
+    x : (c,) float, 1, >= 0 (inf: no capacity)
 
     Returns
     -------
-    phi, s, q_rho, q_n : (c,) float, 1
+    phi, s, q_rho, q_c : (c,) float, 1
     """
     x = np.asarray(x, dtype=float)
     xc = np.minimum(x, 1.0)
@@ -145,21 +149,58 @@ def cattaneo_mindlin(x):
         root = np.sqrt(1.0 - xc)
     s = np.where(np.isinf(x), 0.0, s)
     q_rho = np.where(x < 1.0, root, 0.0)
-    q_n = np.where(x < 1.0, phi - 1.5 * xc * root, 1.0)
-    return phi, s, q_rho, q_n
+    q_c = np.where(x < 1.0, xc * xc * (0.75 + 0.25 * xc) / (1.0 + root * (1.0 + 0.5 * xc)), 1.0)
+    return phi, s, q_rho, q_c
+
+
+def slip_capacity(T0, e, muN):
+    """How far the tangential force can grow from the preload's T0 along −e before it reaches
+    Coulomb's cone |T| = μN (docs/theory.md Eq. 19.2): C = max(p + √(p² + (μN)² − |T0|²), 0),
+    p = T0·e, the far end of the ray T0 − C e in the disc, so that |T0 − C e| = μN; C = μN
+    without a preload. Where T0 lies outside the cone (the normal force fell under the load) the
+    ray may miss the disc: C = max(p, 0), its closest approach, and the force is returned to the
+    cone (Eq. 19.3); C is continuous across the cone's edge.
+
+    Parameters
+    ----------
+    T0 : (c, 2) float, N
+    e : (c, 2) float
+        Unit directions of the no-slip force increment (zero rows where u = 0).
+    muN : (c,) float, N
+
+    Returns
+    -------
+    C : (c,) float, N
+    dC_dp : (c,) float, 1
+        ∂C/∂p = C/√(…) (1 where the ray misses the disc and p > 0; 0 where C = 0).
+    dC_dmuN : (c,) float, 1
+        ∂C/∂(μN) = μN/√(…) (0 where the ray misses the disc or C = 0).
+    """
+    p = np.sum(T0 * e, axis=1)
+    disc = p * p + muN * muN - np.sum(T0 * T0, axis=1)
+    hits = disc > 0
+    root = np.sqrt(np.where(hits, disc, 0.0))
+    C = np.maximum(p + root, 0.0)
+    pos = C > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dp = np.where(pos, np.where(hits, C / np.where(hits, root, 1.0), 1.0), 0.0)
+        dm = np.where(pos & hits, muN / np.where(hits, root, 1.0), 0.0)
+    none = ~np.any(T0 != 0, axis=1)                 # no preload: C = μN exactly, for any N >= 0
+    return np.where(none, muN, C), np.where(none, 1.0, dp), np.where(none, 1.0, dm)
 
 
 def tangential_law(u, N, mu, k, T0, slip_tangent=False):
     """The tangential force of each frictional contact on the part and its derivatives
-    (docs/theory.md Eq. 19.2–19.3): Cattaneo–Mindlin along the no-slip force direction, capped
-    at Coulomb's μN with the current normal force.
+    (docs/theory.md Eq. 19.2–19.3): Cattaneo–Mindlin along the no-slip force direction, from the
+    preload's T0 up to Coulomb's cone with the current normal force.
 
     v = K_t u (K_t = diag(k): the no-slip force, −v, of the displacement u), ρ = |v|, e = v/ρ,
-    Q = μN φ(ρ / (1.5 μN)) (:func:`cattaneo_mindlin`): along e this is Cattaneo–Mindlin's
-    Q = slip_force(e·u, μ, N, k_e) with k_e = 1/(e1²/k1 + e2²/k2) the stiffness along e
-    (Eq. 16.7), and −K_t u exactly for small u. The trial force T_tr = T0 − Q e (T0 the preload's
-    tangential force); beyond the cone, |T_tr| > μN, it is returned radially: T = μN T_tr/|T_tr|.
-    A contact with N = 0 (lifted off) carries no tangential force.
+    C = :func:`slip_capacity` (μN without a preload), Q = C φ(ρ / (1.5 C))
+    (:func:`cattaneo_mindlin`) and T = T0 − Q e: without a preload Q along e is Cattaneo–Mindlin's
+    slip_force(e·u, μ, N, k_e) with k_e = 1/(e1²/k1 + e2²/k2) the stiffness along e (Eq. 16.7); for
+    small u T = T0 − K_t u exactly (the springs of §17); at full slip T = T0 − C e is on the cone.
+    Beyond the cone (T0 outside it) T is returned radially: μN T/|T|. A contact with N = 0 (lifted
+    off) carries no tangential force.
 
     Parameters
     ----------
@@ -173,7 +214,7 @@ def tangential_law(u, N, mu, k, T0, slip_tangent=False):
     T0 : (c, 2) float, N
         Preload tangential forces on the part.
     slip_tangent : bool
-        Return the derivatives of full slip (Q_ρ = 0, Q_N = μ) for every contact: the secant
+        Return the derivatives of full slip (Q_ρ = 0, Q_C = 1) for every contact: the secant
         model the load solve tries where Newton crawls towards Cattaneo–Mindlin's vanishing
         stiffness (docs/theory.md §19); the force itself is unchanged.
 
@@ -193,19 +234,27 @@ def tangential_law(u, N, mu, k, T0, slip_tangent=False):
     rho = np.sqrt(np.sum(v * v, axis=1))
     live = muN > 0
     with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where(live, rho / (1.5 * np.where(live, muN, 1.0)), np.where(rho > 0, np.inf, 0.0))
         e = np.where(rho[:, None] > 0, v / np.where(rho > 0, rho, 1.0)[:, None], 0.0)
-    phi, s, q_rho, q_n = cattaneo_mindlin(x)
+    C, dC_dp, dC_dm = slip_capacity(T0, e, muN)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(C > 0, rho / (1.5 * np.where(C > 0, C, 1.0)), np.where(rho > 0, np.inf, 0.0))
+    phi, s, q_rho, q_c = cattaneo_mindlin(x)
     if slip_tangent:
-        q_rho, q_n = np.zeros_like(q_rho), np.ones_like(q_n)
-    Q = np.where(live, muN * phi, 0.0)
+        q_rho, q_c = np.zeros_like(q_rho), np.ones_like(q_c)
+    Q = np.where(C > 0, C * phi, 0.0)
     eye = np.eye(2)
     ee = e[:, :, None] * e[:, None, :]
-    A = -(q_rho[:, None, None] * ee + s[:, None, None] * (eye - ee)) * k[:, None, :]
-    b = -(mu * q_n)[:, None] * e
+    proj = eye - ee                                         # (I − e eᵀ): de = proj K du / ρ
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_rho = np.where(rho > 0, 1.0 / np.where(rho > 0, rho, 1.0), 0.0)
+    # dC = dC_dp T0ᵀ de + dC_dm μ dN;  dQ = Q_ρ dρ + Q_C dC;  dT = −e dQ − Q de
+    gC = (dC_dp * inv_rho)[:, None] * np.einsum("ck,ckl->cl", T0, proj)   # ∂C/∂v, (c, 2)
+    A = -(q_rho[:, None, None] * ee + s[:, None, None] * proj
+          + q_c[:, None, None] * e[:, :, None] * gC[:, None, :]) * k[:, None, :]
+    b = -(q_c * dC_dm * mu)[:, None] * e
     T = T0 - Q[:, None] * e
     tau = np.sqrt(np.sum(T * T, axis=1))
-    capped = tau > muN
+    capped = tau > muN * (1 + 1e-12)
     if np.any(capped):
         i = np.flatnonzero(capped)
         h = T[i] / tau[i, None]
@@ -217,7 +266,6 @@ def tangential_law(u, N, mu, k, T0, slip_tangent=False):
         margin = np.where(live, np.minimum(1.0 - x, 1.0 - tau / np.where(live, muN, 1.0)),
                           np.inf)
     return T, A, b, margin
-
 
 def _lever_hessian(a, c):
     """∂/∂ω of the rotational gradient c × a of φ = a · (R b) (c = R b) along a step exp(ω) R:
