@@ -400,3 +400,19 @@ def test_grasp_file_friction_field_and_cli(tmp_path, capsys):
     assert case["first_slip_multiplier"] == pytest.approx(2.5, rel=1e-3)
     assert case["slipping"] == [] and case["holds"]
     assert np.allclose(case["tangential_forces"], [[-MU * 10.0 / 2.5, 0, 0]] * 4, rtol=1e-6)
+
+
+def test_parallel_jaw_example_spins_at_the_spin_limit_and_drops_at_2_mu_N():
+    """examples/grasps/parallel_jaw.json (two soft fingers, μ = 0.8, torsion): a torque about
+    the jaw axis spins the part at 2 (3π/16) μ N a, its weight slides it out at 2μN."""
+    g = load_grasp(EX / "grasps" / "parallel_jaw.json")
+    a = analyze(g)
+    mu, Nn = float(g.friction[0]), float(g.forces[0])
+    radius = a.contacts[0].semi_axes[0]
+    weight = g.mass_properties.mass * 9.81
+    twist, drop = analyze_loads(g, a, _cases(("twist", {"torque": [1e-3, 0, 0]}),
+                                             ("drop", {"gravity": [0, 0, -9.81]})))
+    assert twist.slip_multiplier * 1e-3 == pytest.approx(2 * SPIN_FACTOR * mu * Nn * radius,
+                                                         rel=1e-5)
+    assert drop.slip_multiplier * weight == pytest.approx(2 * mu * Nn, rel=1e-5)
+    assert twist.holds and drop.holds and twist.slipping == drop.slipping == []
