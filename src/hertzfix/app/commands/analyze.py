@@ -21,8 +21,9 @@ def _fmt_vec(v, spec="{:+.4g}"):
     return "[" + ", ".join(spec.format(x) for x in v) + "]"
 
 
-def format_summary(grasp, analysis, preload=None) -> str:
-    """A readable summary of an analysis (eigenvalues, frequencies, a table per contact)."""
+def format_summary(grasp, analysis, preload=None, epsilon=None) -> str:
+    """A readable summary of an analysis (eigenvalues, frequencies, the Ferrari–Canny ε when
+    given, a table per contact)."""
     a = analysis
     lines = [f"hertzfix analysis: {grasp.m} contacts, part {grasp.part_material.name}"]
     lines.append(f"  equilibrium residual   {a.equilibrium_relative:.2e} (relative to the total "
@@ -40,6 +41,8 @@ def format_summary(grasp, analysis, preload=None) -> str:
             lines.append(f"    {mo.describe()}{kind}")
     if a.natural_frequencies is not None:
         lines.append(f"  natural frequencies    {_fmt_vec(a.natural_frequencies, '{:.5g}')} Hz")
+    if epsilon is not None:
+        lines.append(_epsilon_line(grasp, epsilon))
     lines.append(f"  second-order size      max ‖Ψ̄_i‖ = {a.psi_bar_norm:.3g}; destabilizing "
                  f"part λ_min = {a.destabilizing_lambda:.3g} (scaled)")
     if preload is not None:
@@ -68,6 +71,14 @@ def format_summary(grasp, analysis, preload=None) -> str:
     if any(c.friction > 0 for c in a.contacts):
         lines.extend(_friction_table(a.contacts))
     return "\n".join(lines)
+
+
+def _epsilon_line(grasp, e) -> str:
+    """The summary's line of the Ferrari–Canny ε (docs/theory.md §20)."""
+    cones = (f"cones with {e.edges} edges" if np.any(np.asarray(grasp.friction) > 0)
+             else "frictionless contacts")
+    return (f"  Ferrari–Canny ε = {e.eps:.3g} ({cones}, torques over ℓ = {e.length * 1e3:.4g} mm;"
+            f" force closure: {'yes' if e.force_closure else 'no'})")
 
 
 def _friction_table(contacts) -> list[str]:
@@ -176,7 +187,10 @@ def cmd_analyze(args) -> int:
     except HertzfixError as exc:   # name the file in errors found past loading
         exc.args = (f"{args.grasp}: {exc}",) + exc.args[1:]
         raise
-    out = analysis_to_dict(analysis)
+    from hertzfix.mechanics.epsilon import grasp_epsilon
+
+    eps = grasp_epsilon(grasp, analysis)
+    out = analysis_to_dict(analysis, epsilon=eps)
     out.update(extra)
     from hertzfix.mechanics.locating import locating_report, locating_to_dict
 
@@ -204,7 +218,7 @@ def cmd_analyze(args) -> int:
     if args.json == "-":
         sys.stdout.write(dumps_strict(out, what="stdout") + "\n")
     else:
-        print(format_summary(grasp, analysis, preload_note))
+        print(format_summary(grasp, analysis, preload_note, eps))
         print()
         print(format_loads(results or [], locating))
         if args.json:

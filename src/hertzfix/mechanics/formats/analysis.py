@@ -9,17 +9,20 @@ import math
 
 from hertzfix.mechanics.grasp import Analysis, motions_to_dict
 
-__all__ = ["ANALYSIS_FORMAT", "analysis_to_dict"]
+__all__ = ["ANALYSIS_FORMAT", "analysis_to_dict", "epsilon_to_dict"]
 
 ANALYSIS_FORMAT = "hertzfix.analysis/1"
 
-def analysis_to_dict(a: Analysis) -> dict:
+def analysis_to_dict(a: Analysis, epsilon=None) -> dict:
     """The ``hertzfix.analysis/1`` object of an analysis (every field docs/formats.md lists).
 
     Parameters
     ----------
     a : Analysis
         From :func:`hertzfix.mechanics.grasp.analyze`.
+    epsilon : Epsilon, optional
+        Its Ferrari–Canny ε (:func:`hertzfix.mechanics.epsilon.grasp_epsilon`): adds the
+        ``epsilon`` field (:func:`epsilon_to_dict`; absent when not given).
 
     Returns
     -------
@@ -30,7 +33,7 @@ def analysis_to_dict(a: Analysis) -> dict:
     if a.natural_frequencies is not None:
         quality["natural_frequencies_hz"] = a.natural_frequencies.tolist()
         quality["lowest_frequency_hz"] = float(a.natural_frequencies[0])
-    return {
+    out = {
         "format": ANALYSIS_FORMAT,
         "K": a.K.tolist(), "K_first_order": a.K_first_order.tolist(),
         "K_second_order": a.K_second_order.tolist(), "K_scaled": a.K_scaled.tolist(),
@@ -45,6 +48,21 @@ def analysis_to_dict(a: Analysis) -> dict:
         # the motions K does not hold (empty when stable): free and unstable twists, named
         "free_motions": motions_to_dict(a.free_motions),
     }
+    if epsilon is not None:
+        out["epsilon"] = epsilon_to_dict(epsilon)
+    return out
+
+
+def epsilon_to_dict(e) -> dict:
+    """The ``epsilon`` object of ``hertzfix.analysis/1`` (docs/theory.md §20, docs/formats.md):
+    value (N per N of total normal force), unit, torque_scale_m ℓ, edges, force_closure,
+    weakest_direction (unit 6-vector (force, torque/ℓ), the load resisted worst), facets and,
+    without force closure, the reason (null with it)."""
+    return {"value": float(e.eps), "unit": "N per N of total normal force",
+            "torque_scale_m": float(e.length), "edges": int(e.edges),
+            "force_closure": bool(e.force_closure),
+            "weakest_direction": [float(x) for x in e.weakest_direction],
+            "facets": int(e.facets), "reason": e.reason or None}
 
 
 def _num(x):
