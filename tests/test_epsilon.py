@@ -267,3 +267,37 @@ def test_cli_json_and_summary_report_epsilon(capsys):
     eps = _strict(capsys.readouterr().out)["epsilon"]
     assert eps["value"] == 0.0 and eps["force_closure"] is False
     assert "span only 5 of 6" in eps["reason"]
+
+
+
+def _cube_contact(p, n, finger):
+    a = np.eye(3)[np.argmin(np.abs(n))]
+    d1 = a - (a @ n) * n
+    d1 /= np.linalg.norm(d1)
+    return {"point": p.tolist(), "normal": n.tolist(), "force": 10.0, "finger": finger,
+            "part_curvature": {"principal": [0, 0], "directions": [d1.tolist(),
+                                                                    np.cross(n, d1).tolist()]}}
+
+
+def test_a_line_contact_counts_as_its_two_ends(tmp_path):
+    # six of the cube's frictionless contacts (never force closure as points); contact 3 on the
+    # face y = −H made a line contact along z, 10 mm long (ends at z = −3, 7 mm, on the face):
+    # its ends make the seventh primitive
+    sphere = {"shape": "sphere", "radius": 0.005, "material": "bearing-steel"}
+    line = {"shape": "cylinder", "radius": 0.005, "length": 0.01, "axis": [0, 0, 1],
+            "material": "bearing-steel"}
+    cs = [_cube_contact(CUBE_P[i], CUBE_N[i], line if i == 3 else sphere) for i in range(6)]
+    (tmp_path / "line.json").write_text(json.dumps({
+        "format": "hertzfix.grasp/1", "origin": [0, 0, 0],
+        "part": {"material": "aluminium-6061"}, "contacts": cs}))
+    g = load_grasp(tmp_path / "line.json")
+    a = analyze(g)
+    assert [c.law for c in a.contacts] == ["point"] * 3 + ["line"] + ["point"] * 2
+    e = grasp_epsilon(g, a)
+    ends = g.points[3] + np.outer([-0.005, 0.005], [0, 0, 1.0])
+    P = np.vstack([g.points[:3], ends, g.points[4:]])
+    N = g.normals[[0, 1, 2, 3, 3, 4, 5]]
+    by_hand = epsilon(P, N, np.zeros(7), g.origin, a.length)
+    assert e.force_closure and e.primitives == 7
+    assert e.eps == pytest.approx(by_hand.eps, rel=1e-12) and e.eps > 0.01
+    assert epsilon(g.points, g.normals, np.zeros(6), g.origin, a.length).eps == 0.0
