@@ -138,3 +138,23 @@ def test_mass_properties_that_no_body_has_are_refused(block_grasp, tmp_path, cap
     assert main(["analyze", str(path)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "mass_properties" in err
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda d: d["mass_properties"].__setitem__("center_of_mass", [1e300, 0, 0]),
+     r"mass_properties\.center_of_mass must be within 1000 m"),
+    (lambda d: d["contacts"][3].__setitem__("point", [0.0, 2e3, 0.0]),
+     r"contact 3: point must be within 1000 m"),
+    (lambda d: d.__setitem__("origin", [0.0, 0.0, -5e3]), r"origin must be within 1000 m"),
+])
+def test_positions_beyond_a_kilometre_are_refused_on_one_line(block_grasp, tmp_path, capsys,
+                                                              edit, field):
+    """Found by make fuzz: a centre of mass at 1e300 m overflowed the spatial inertia and ended
+    in a LinAlgError from the generalized eigenvalues."""
+    edit(block_grasp)
+    path = tmp_path / "far.json"
+    path.write_text(json.dumps(block_grasp))
+    with pytest.raises(InvalidGrasp, match=field):
+        load_grasp(path)
+    assert main(["analyze", str(path)]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

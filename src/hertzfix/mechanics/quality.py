@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hertzfix.errors import InvalidInput
 from hertzfix.geometry.surface import skew
 from hertzfix.geometry.types import radius_of_gyration
 
@@ -61,6 +62,9 @@ def generalized_eigenvalues(K, M):
     -------
     (..., d) float, 1/s²
     """
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(M))):
+        raise InvalidInput("the stiffness or the mass matrix is not finite: an input is out of "
+                           "range for its unit (SI: m, N, kg, kg·m²)")
     L = np.linalg.cholesky(np.asarray(M, dtype=float))
     Li = np.linalg.inv(L)
     A = Li @ np.asarray(K, dtype=float) @ np.swapaxes(Li, -1, -2)

@@ -56,6 +56,16 @@ def _vector(value, n, where):
     return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)])
 
 
+def _position(value, where):
+    """A 3-vector position (m) within MAX_LENGTH of the frame's origin: coordinates beyond a
+    kilometre are a unit slip, and lever arms that large overflow K and the inertia."""
+    v = _vector(value, 3, where)
+    if np.any(np.abs(v) > MAX_LENGTH):
+        raise InvalidGrasp(f"{where} must be within {MAX_LENGTH:g} m of the origin (SI units), "
+                           f"got {_fmt(value)}")
+    return v
+
+
 def _require(obj, key, where):
     if not isinstance(obj, dict):
         raise InvalidGrasp(f"{where} must be a JSON object, got {_fmt(obj)}")
@@ -170,7 +180,7 @@ def _mass_properties(obj, where="mass_properties"):
     mass = _number(_require(obj, "mass", where), f"{where}.mass")
     if mass <= 0:
         raise InvalidGrasp(f"{where}.mass must be > 0 kg, got {mass}")
-    com = _vector(_require(obj, "center_of_mass", where), 3, f"{where}.center_of_mass")
+    com = _position(_require(obj, "center_of_mass", where), f"{where}.center_of_mass")
     rows = _require(obj, "inertia", where)
     if not isinstance(rows, list) or len(rows) != 3:
         raise InvalidGrasp(f"{where}.inertia must be a 3x3 list, got {_fmt(rows)}")
@@ -223,7 +233,7 @@ def grasp_from_dict(data, require_preload: bool = True, friction: float | None =
     fmt = data.get("format")
     if fmt != GRASP_FORMAT:
         raise InvalidGrasp(f"format must be {GRASP_FORMAT!r}, got {_fmt(fmt)}")
-    origin = _vector(data.get("origin", [0.0, 0.0, 0.0]), 3, "origin")
+    origin = _position(data.get("origin", [0.0, 0.0, 0.0]), "origin")
     part = _require(data, "part", "grasp")
     part_material = _material(part, "part")
     mp = _mass_properties(data["mass_properties"]) if data.get("mass_properties") is not None \
@@ -245,7 +255,7 @@ def grasp_from_dict(data, require_preload: bool = True, friction: float | None =
         where = f"contact {i}"
         if not isinstance(c, dict):
             raise InvalidGrasp(f"{where} must be a JSON object, got {_fmt(c)}")
-        p = _vector(_require(c, "point", where), 3, f"{where}: point")
+        p = _position(_require(c, "point", where), f"{where}: point")
         n = _unit(_require(c, "normal", where), f"{where}: normal")
         pc = _require(c, "part_curvature", where)
         if not isinstance(pc, dict):
