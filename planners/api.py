@@ -21,6 +21,7 @@ import numpy as np
 from hertzfix.contact.table import install_table, table_state
 from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.geometry.part import Part, load_part
+from hertzfix.mechanics.epsilon import grasp_epsilon
 from hertzfix.mechanics.formats import analysis_to_dict, grasp_to_dict
 from hertzfix.mechanics.preload import prepare_program
 from hertzfix.processes import ForkedCall, fork_available, machine_pace, machine_slowdown
@@ -121,7 +122,10 @@ class PlanResult:
             spread.update(best=best, worst=min(finite), median=float(np.median(finite)),
                           worst_relative_to_best=min(finite) / best if best > 0 else None)
         unit = "Hz" if s.objective == "frequency" else "1"
-        analysis = analysis_to_dict(self.finished.analysis)
+        # the Ferrari–Canny ε beside the frequency (docs/theory.md §20), as analyze reports it
+        analysis = analysis_to_dict(self.finished.analysis,
+                                    epsilon=grasp_epsilon(self.finished.grasp,
+                                                          self.finished.analysis))
         if self.loads is not None:         # interfaces D: "loads" and "locating" in the analysis
             analysis["loads"] = self.loads["cases"]
             analysis["locating"] = self.loads["locating"]

@@ -238,3 +238,19 @@ def test_a_plan_replaces_its_own_folder_without_leftovers(planned, tmp_path):
     assert code == 0
     assert sorted(p.name for p in copy.iterdir()) == ["convergence.png", "plan.json", "plan.png"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["again"]
+
+
+def test_a_plan_reports_the_ferrari_canny_epsilon_as_analyze_does(planned, tmp_path, capsys):
+    """plan.json's analysis carries the ε of its grasp (docs/theory.md §20), the same number a
+    re-analysis of the plan file gives; seven frictionless contacts that hold the part are force
+    closure, so ε > 0."""
+    code, out = planned
+    assert code == 0
+    eps = json.loads((out / "plan.json").read_text())["analysis"]["epsilon"]
+    assert eps["force_closure"] is True and eps["value"] > 0 and eps["edges"] == 8
+    again = tmp_path / "a.json"
+    assert main(["analyze", str(out / "plan.json"), "--json", str(again)]) == 0
+    capsys.readouterr()
+    eps2 = json.loads(again.read_text())["epsilon"]
+    assert eps2["value"] == pytest.approx(eps["value"], rel=1e-9)
+    assert eps2["torque_scale_m"] == pytest.approx(eps["torque_scale_m"], rel=1e-12)

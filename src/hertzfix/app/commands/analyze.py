@@ -42,7 +42,7 @@ def format_summary(grasp, analysis, preload=None, epsilon=None) -> str:
     if a.natural_frequencies is not None:
         lines.append(f"  natural frequencies    {_fmt_vec(a.natural_frequencies, '{:.5g}')} Hz")
     if epsilon is not None:
-        lines.append(_epsilon_line(grasp, epsilon))
+        lines.append(epsilon_line(grasp, epsilon))
     lines.append(f"  second-order size      max ‖Ψ̄_i‖ = {a.psi_bar_norm:.3g}; destabilizing "
                  f"part λ_min = {a.destabilizing_lambda:.3g} (scaled)")
     if preload is not None:
@@ -73,7 +73,7 @@ def format_summary(grasp, analysis, preload=None, epsilon=None) -> str:
     return "\n".join(lines)
 
 
-def _epsilon_line(grasp, e) -> str:
+def epsilon_line(grasp, e) -> str:
     """The summary's line of the Ferrari–Canny ε (docs/theory.md §20)."""
     cones = (f"cones with {e.edges} edges" if np.any(np.asarray(grasp.friction) > 0)
              else "frictionless contacts")
