@@ -57,3 +57,15 @@ def test_bench_loads_quick(capsys):
     assert set(printed["analysis"]) == {"block_321", "shaft_vblock"}
     for row in res["analysis"].values():
         assert row["cases"] == 10 and row["median_s"] > 0 and row["max_residual"] <= 1e-6
+
+
+def test_bench_friction_quick(capsys):
+    """Every closed form of issue 28's list is met to 1e-5 (the box's slide to the load solver's
+    1e-6), and the analysis times with and without friction are measured."""
+    res = load("bench_friction").main(["--quick", "--json"])
+    json.loads(capsys.readouterr().out)
+    assert len(res["checks"]) == 14
+    for row in res["checks"]:
+        assert row["rel_error"] < 1e-5, row
+    for v in res["analyze_time"].values():
+        assert math.isfinite(v["ratio_to_frictionless"]) and v["median_ms"] > 0
