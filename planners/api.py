@@ -8,6 +8,7 @@ not cut the search (the plan records whether it did).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import sys
@@ -107,6 +108,12 @@ class PlanResult:
     def quality(self) -> float:
         return self.finished.quality
 
+    @functools.cached_property
+    def epsilon(self):
+        """The finished grasp's Ferrari–Canny ε (docs/theory.md §20), computed once for plan.json
+        and the summary."""
+        return grasp_epsilon(self.finished.grasp, self.finished.analysis)
+
     def to_dict(self) -> dict:
         p = self.problem
         s = p.settings
@@ -123,9 +130,7 @@ class PlanResult:
                           worst_relative_to_best=min(finite) / best if best > 0 else None)
         unit = "Hz" if s.objective == "frequency" else "1"
         # the Ferrari–Canny ε beside the frequency (docs/theory.md §20), as analyze reports it
-        analysis = analysis_to_dict(self.finished.analysis,
-                                    epsilon=grasp_epsilon(self.finished.grasp,
-                                                          self.finished.analysis))
+        analysis = analysis_to_dict(self.finished.analysis, epsilon=self.epsilon)
         if self.loads is not None:         # interfaces D: "loads" and "locating" in the analysis
             analysis["loads"] = self.loads["cases"]
             analysis["locating"] = self.loads["locating"]

@@ -32,10 +32,11 @@ import hashlib
 import json
 import os
 import pickle
-import tempfile
 import threading
 import time
 from pathlib import Path
+
+from hertzfix.files import write_bytes_atomic, write_json_atomic
 
 __all__ = ["PartCache", "default_cache", "cache_folder", "part_key", "SEARCH_ONLY",
            "DEFAULT_SIZE_MB", "CACHE_FORMAT"]
@@ -173,18 +174,7 @@ class PartCache:
 
     def _write(self, key: str, data: bytes) -> None:
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{key[:16]}.", suffix=".tmp", dir=self.folder)
-            try:
-                with os.fdopen(fd, "wb") as fh:
-                    fh.write(data)
-                os.replace(tmp, self._entry(key))
-            except BaseException:
-                try:
-                    os.unlink(tmp)
-                except OSError:
-                    pass
-                raise
+            write_bytes_atomic(self._entry(key), data, durable=False)
             self.trim(keep=key)
         except OSError:
             pass                 # a cache that cannot be written is no cache
@@ -230,11 +220,7 @@ class PartCache:
                          "converged": bool(converged), "seconds": float(seconds),
                          "quality": float(quality), "at": time.time()}])[-50:]
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=".runs.", suffix=".tmp", dir=self.folder)
-            with os.fdopen(fd, "w") as fh:
-                json.dump({"runs": runs}, fh, allow_nan=False)
-            os.replace(tmp, path)
+            write_json_atomic(path, {"runs": runs})
         except (OSError, ValueError):
             pass
 

@@ -108,7 +108,7 @@ def dumps_strict(obj, *, what: str = "JSON output", indent: int | None = 2, **kw
                               "produced)") from exc
 
 
-def write_bytes_atomic(path, data: bytes) -> None:
+def write_bytes_atomic(path, data: bytes, durable: bool = True) -> None:
     """Write a file atomically: a temporary file in the same folder, fsync, then rename.
 
     The folder is created if needed; the file gets the mode a plain ``open()`` would give it.
@@ -120,6 +120,9 @@ def write_bytes_atomic(path, data: bytes) -> None:
         The file to write.
     data : bytes
         Its whole content.
+    durable : bool
+        fsync before the rename (default). False for data that may be lost on a crash, such as
+        a cache entry: the rename is still atomic, so a reader sees the old file or the new one.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -131,8 +134,9 @@ def write_bytes_atomic(path, data: bytes) -> None:
         os.fchmod(fd, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+            if durable:
+                fh.flush()
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         try:

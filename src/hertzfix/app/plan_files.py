@@ -2,8 +2,8 @@
 
 The application layer's writer of what ``hertzfix plan``, ``hertzfix plan-batch`` (each part's
 folder) and ``hf.Plan.save`` leave on disk. A plan's folder is complete or untouched: every file
-is written into a hidden temporary folder beside it (``.DIR.tmp-XXXX``), which is moved into
-place only once all of them are written (exchanged with an existing folder in one step where
+is written into a hidden temporary folder beside it (``.DIR.tmp-`` and a random suffix), moved
+into place only once all of them are written (exchanged with an existing folder in one step where
 the system allows it, and the old one then removed); on any failure the temporary folder is
 removed and DIR is as it was. A folder that holds files hertzfix did not write is refused
 before anything is planned (:func:`check_plan_folder`): replacing it whole would lose them.

@@ -123,11 +123,9 @@ def cmd_plan(args) -> int:
         print(f"  {settings.objective}: {result.quality:.5g} {unit}; stable: "
               f"{'yes' if a.stable else 'no'}; preload {pre.status}, relative duality gap "
               f"{rel:.1e}")
-        from hertzfix.mechanics.epsilon import grasp_epsilon
-
         from .analyze import epsilon_line
 
-        print(epsilon_line(result.finished.grasp, grasp_epsilon(result.finished.grasp, a)))
+        print(epsilon_line(result.finished.grasp, result.epsilon))
         if len(spread) > 1:
             print(f"  restarts: best {max(spread):.5g}, worst {min(spread):.5g} "
                   f"({min(spread) / max(spread) * 100:.1f}% of best)"

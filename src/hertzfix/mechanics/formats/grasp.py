@@ -56,6 +56,15 @@ def _vector(value, n, where):
     return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(value)])
 
 
+#: The largest length a grasp file may give a finger (m): a tip or a cylinder a kilometre
+#: across is an input error (a unit slip), and its overlap r − dist would be below the
+#: resolution of the coordinates it is the difference of.
+MAX_LENGTH = 1e3
+#: The smallest radius of gyration a part may have (m): 1 µm — a mass and an inertia that give
+#: less are a unit slip, and the scaled K (ℓ² on rotations) would lose every digit.
+MIN_GYRATION = 1e-6
+
+
 def _position(value, where):
     """A 3-vector position (m) within MAX_LENGTH of the frame's origin: coordinates beyond a
     kilometre are a unit slip, and lever arms that large overflow K and the inertia."""
@@ -124,13 +133,6 @@ def _curvature(obj, normal, where):
     return k, np.stack([d0, d1])
 
 
-#: The largest length a grasp file may give a finger (m): a tip or a cylinder a kilometre
-#: across is an input error (a unit slip), and its overlap r − dist would be below the
-#: resolution of the coordinates it is the difference of.
-MAX_LENGTH = 1e3
-#: The smallest radius of gyration a part may have (m): 1 µm — a mass and an inertia that give
-#: less are a unit slip, and the scaled K (ℓ² on rotations) would lose every digit.
-MIN_GYRATION = 1e-6
 
 
 def _positive_length(obj, key, where, required=True):
