@@ -169,12 +169,16 @@ def _finger(obj, normal, where):
         axis = axis - (axis @ normal) * normal
         axis /= np.linalg.norm(axis)
         return Finger("cylinder", material, radius=r, length=length, axis=tuple(axis), **depths)
+    if shape == "flat":
+        a0 = _positive_length(obj, "radius", where)
+        edge = _positive_length(obj, "edge_radius", where, required=False)
+        return Finger("flat", material, radius=a0, edge_radius=edge)
     if shape == "general":
         k, d = _curvature(obj, normal, where)
         return Finger("general", material, curvatures=(float(k[0]), float(k[1])),
                       directions=tuple(map(tuple, d)),
                       length=_positive_length(obj, "length", where, required=False), **depths)
-    raise InvalidGrasp(f"{where}.shape must be 'sphere', 'cylinder' or 'general', got "
+    raise InvalidGrasp(f"{where}.shape must be 'sphere', 'cylinder', 'flat' or 'general', got "
                        f"{_fmt(shape)}")
 
 
@@ -252,6 +256,9 @@ def grasp_from_dict(data, require_preload: bool = True, friction: float | None =
     mus: list[float] = []           # Coulomb μ, 0 where absent (frictionless)
     tor: list[bool] = []
     tan: list[np.ndarray] = []      # (3,) N on the part each
+    roles: list[str] = []           # "locator" | "clamp"
+    k_act: list[float] = []         # N/m, a clamp's actuator spring (0: ideal)
+    lock: list[bool] = []
     fingers = []
     for i, c in enumerate(contacts):
         where = f"contact {i}"
@@ -277,6 +284,10 @@ def grasp_from_dict(data, require_preload: bool = True, friction: float | None =
         if has_f and f <= 0:
             raise InvalidGrasp(f"{where}: force must be > 0 N, got {f} (an unloaded Hertz "
                                "contact has zero stiffness; leave the contact out instead)")
+        role, k_a, locked = _role_fields(c, where, has_o, has_f)
+        roles.append(role)
+        k_act.append(k_a)
+        lock.append(locked)
         mu, torsion, t0 = _friction_fields(c, n, where, friction)
         mus.append(mu)
         tor.append(torsion)
@@ -291,7 +302,44 @@ def grasp_from_dict(data, require_preload: bool = True, friction: float | None =
     _check_pinched(points, normals)
     return Grasp(points, normals, np.array(ks), np.array(ds), tuple(fingers),
                  part_material, np.array(ovl), np.array(frc), origin, mp,
-                 np.array(mus), np.array(tor, dtype=bool), np.array(tan))
+                 np.array(mus), np.array(tor, dtype=bool), np.array(tan),
+                 np.array(roles), np.array(k_act), np.array(lock, dtype=bool))
+
+
+def _role_fields(c, where, has_overlap, has_force):
+    """A contact's ``role`` ("locator", the default, or "clamp"), a clamp's optional
+    ``actuator_stiffness`` (N/m >= 0, default 0: ideal force control) and ``locked`` (bool,
+    default false), docs/formats.md, docs/theory.md §21. A clamp needs its ``force`` (N) and no
+    ``overlap``; a locator takes neither clamp field."""
+    role = c.get("role", "locator")
+    if role is None:
+        role = "locator"
+    if role not in ("locator", "clamp"):
+        raise InvalidGrasp(f"{where}: role must be 'locator' or 'clamp', got {_fmt(role)}")
+    k_a = 0.0
+    if c.get("actuator_stiffness") is not None:
+        k_a = _number(c["actuator_stiffness"], f"{where}: actuator_stiffness")
+        if k_a < 0:
+            raise InvalidGrasp(f"{where}: actuator_stiffness must be >= 0 N/m, got {k_a}")
+    locked = c.get("locked", False)
+    if locked is None:
+        locked = False
+    if not isinstance(locked, bool):
+        raise InvalidGrasp(f"{where}: locked must be true or false, got {_fmt(locked)}")
+    if role == "locator":
+        if k_a != 0 or locked:
+            key = "locked" if locked else "actuator_stiffness"
+            raise InvalidGrasp(f"{where}: '{key}' is a clamp's field; give the contact "
+                               "\"role\": \"clamp\" or leave it out")
+        return role, 0.0, False
+    if has_overlap:
+        raise InvalidGrasp(f"{where}: a clamp is set by its 'force' (N), not an 'overlap'")
+    if not has_force:
+        raise InvalidGrasp(f"{where}: a clamp needs its 'force' (N, the clamping force)")
+    if locked and k_a != 0:
+        raise InvalidGrasp(f"{where}: a locked clamp has no actuator spring (give "
+                           "'actuator_stiffness' or 'locked', not both)")
+    return role, k_a, locked
 
 
 def _friction_fields(c, normal, where, default=None):
@@ -391,14 +439,17 @@ def grasp_to_dict(grasp: Grasp) -> dict:
     dict
         JSON-ready, SI units; a contact carries its ``force`` (N) if set, else its ``overlap``
         (m), else neither; ``friction``, ``torsion`` and ``tangential_force`` where they differ
-        from the frictionless defaults.
+        from the frictionless defaults; ``role`` "clamp" with its ``actuator_stiffness`` and
+        ``locked`` where set (locators: no role field).
     """
     contacts = []
     for i in range(grasp.m):
         f = grasp.fingers[i]
         fd: dict[str, object] = {"shape": f.shape, "material": f.material.to_dict()}
-        if f.shape in ("sphere", "cylinder"):
+        if f.shape in ("sphere", "cylinder", "flat"):
             fd["radius"] = f.radius
+        if f.shape == "flat" and f.edge_radius is not None:
+            fd["edge_radius"] = f.edge_radius
         if f.shape == "cylinder" and f.axis is not None:
             fd["axis"] = list(f.axis)
         if f.shape == "general" and f.curvatures is not None and f.directions is not None:
@@ -421,6 +472,12 @@ def grasp_to_dict(grasp: Grasp) -> dict:
             c["torsion"] = True
         if np.any(grasp.tangential_forces[i] != 0):
             c["tangential_force"] = grasp.tangential_forces[i].tolist()
+        if grasp.role[i] == "clamp":
+            c["role"] = "clamp"
+            if grasp.actuator_stiffness[i] != 0:
+                c["actuator_stiffness"] = float(grasp.actuator_stiffness[i])
+            if grasp.locked[i]:
+                c["locked"] = True
         contacts.append(c)
     out = {"format": GRASP_FORMAT, "origin": grasp.origin.tolist(),
            "part": grasp.part_material.to_dict()}

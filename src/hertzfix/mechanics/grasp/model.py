@@ -25,7 +25,15 @@ from hertzfix.materials import Material, effective_modulus
 from hertzfix.mechanics.stiffness import overlap_gradient
 from hertzfix.tol import tol
 
-__all__ = ["Finger", "MassProperties", "Grasp"]
+__all__ = ["Finger", "MassProperties", "Grasp", "ROLES", "FLAT_PAD_CURVATURE"]
+
+#: The contact roles (docs/theory.md §21): a locator is position-controlled (its force follows
+#: its overlap, today's model); a clamp pushes with its set force.
+ROLES = ("locator", "clamp")
+#: A flat pad needs a planar part face: every part curvature |κ| at its contact within
+#: FLAT_PAD_CURVATURE / a0 (the face then departs from the pad's plane by at most
+#: FLAT_PAD_CURVATURE · a0 / 2 at the rim, 5 nm for a0 = 10 mm), docs/theory.md §21.
+FLAT_PAD_CURVATURE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)   # arrays inside: == is identity, never raises
@@ -35,8 +43,10 @@ class Finger:
     shape : "sphere" (``radius``, m), "cylinder" (``radius`` m, ``length`` m, ``axis`` (3,) unit
     ⟂ the contact normal: a line contact on a flat or parallel cylindrical face) or "general"
     (``curvatures`` (2,) 1/m, + convex, and ``directions`` (2, 3) unit, in the contact's tangent
-    plane; ``length`` m if it makes a line contact); ``material``. ``depth_finger``,
-    ``depth_part`` (m, optional): the reference depths ℓ_A, ℓ_B of the line law (Eq. 6).
+    plane; ``length`` m if it makes a line contact) or "flat" (a flat-faced pad, a rigid flat
+    punch of face radius ``radius`` a0 m, optional ``edge_radius`` m of its rounded rim; on a
+    planar part face only, docs/theory.md §21); ``material``. ``depth_finger``, ``depth_part``
+    (m, optional): the reference depths ℓ_A, ℓ_B of the line law (Eq. 6).
     """
 
     shape: str
@@ -48,6 +58,7 @@ class Finger:
     axis: tuple[float, float, float] | None = None
     depth_finger: float | None = None
     depth_part: float | None = None
+    edge_radius: float | None = None
 
     def weingarten(self, normal):
         """The tip's Weingarten map at a contact (docs/theory.md §3).
@@ -65,6 +76,8 @@ class Finger:
             return sphere_weingarten(self.radius, normal)
         if self.shape == "cylinder":
             return cylinder_weingarten(self.radius, np.asarray(self.axis, float), normal)
+        if self.shape == "flat":
+            return np.zeros((3, 3))
         return weingarten(np.asarray(self.curvatures, float), np.asarray(self.directions, float))
 
 
@@ -88,6 +101,12 @@ class Grasp:
     the contact also carries a torsional spring about its normal; tangential_forces (m, 3) N: the
     tangential preload T0 on the part, ⟂ the normal (docs/theory.md §16, §17). Defaults: zeros,
     False, zeros (a frictionless grasp).
+    role (m,) str: "locator" (position-controlled, today's model) or "clamp" (pushes with its
+    set ``forces[i]``, N); actuator_stiffness (m,) N/m ≥ 0: a clamp's actuator spring in series
+    with its contact (0: ideal force control; ignored for locators); locked (m,) bool: a clamp
+    locked after clamping, i.e. a locator preloaded to its force (docs/theory.md §21).
+    Defaults: all "locator", zeros, False (today's grasps unchanged). A clamp carries a force,
+    never an overlap.
     """
 
     points: np.ndarray
@@ -104,6 +123,9 @@ class Grasp:
     friction: np.ndarray = None              # type: ignore[assignment]
     torsion: np.ndarray = None               # type: ignore[assignment]
     tangential_forces: np.ndarray = None     # type: ignore[assignment]
+    role: np.ndarray = None                  # type: ignore[assignment]
+    actuator_stiffness: np.ndarray = None    # type: ignore[assignment]
+    locked: np.ndarray = None                # type: ignore[assignment]
 
     def __post_init__(self):
         """Refuse a malformed grasp where it is made (one line naming the field): shapes, finite
@@ -134,6 +156,81 @@ class Grasp:
             raise InvalidGrasp(f"grasp.part_material must be a Material, got "
                                f"{type(self.part_material).__name__}")
         self._check_friction(m)
+        self._check_roles(m)
+        self._check_flat_pads()
+
+    def _check_roles(self, m):
+        """Fill the role fields' defaults and refuse bad ones (one line naming the field): role
+        (m,) "locator" | "clamp", actuator_stiffness (m,) finite ≥ 0 N/m, locked (m,) bool; a
+        clamp carries a force (N), not an overlap."""
+        role = np.full(m, "locator", dtype=object) if self.role is None \
+            else np.asarray(self.role, dtype=object)
+        if role.shape != (m,):
+            raise InvalidGrasp(f"grasp.role must have shape {(m,)} for m = {m} contacts, got "
+                               f"{role.shape}")
+        for i, r in enumerate(role):
+            if r not in ROLES:
+                raise InvalidGrasp(f"contact {i}: role must be 'locator' or 'clamp', got {r!r}")
+        role = np.array([str(r) for r in role], dtype="<U7")
+        k_a = np.zeros(m) if self.actuator_stiffness is None \
+            else np.asarray(self.actuator_stiffness, dtype=float)
+        if k_a.shape != (m,):
+            raise InvalidGrasp(f"grasp.actuator_stiffness must have shape {(m,)} for m = {m} "
+                               f"contacts, got {k_a.shape}")
+        bad = np.flatnonzero(~np.isfinite(k_a) | (k_a < 0))
+        if len(bad):
+            raise InvalidGrasp(f"contact {bad[0]}: actuator_stiffness must be a number >= 0 N/m, "
+                               f"got {k_a[bad[0]]:g}")
+        locked = np.zeros(m, bool) if self.locked is None else np.asarray(self.locked)
+        if locked.shape != (m,) or locked.dtype != bool:
+            raise InvalidGrasp(f"grasp.locked must be {m} booleans, got {locked.tolist()}")
+        clamp = role == "clamp"
+        bad = np.flatnonzero(clamp & np.isfinite(np.asarray(self.overlaps, dtype=float)))
+        if len(bad):
+            raise InvalidGrasp(f"contact {bad[0]}: a clamp is set by its force (N), not an "
+                               "overlap")
+        for name, value in (("role", role), ("actuator_stiffness", k_a), ("locked", locked)):
+            value = np.array(value)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    def _check_flat_pads(self):
+        """A flat pad (docs/theory.md §21) needs a planar part face: every |κ| a0 within
+        FLAT_PAD_CURVATURE, else one line naming the contact and its curvature."""
+        k = np.asarray(self.part_curvatures, dtype=float)
+        for i, f in enumerate(self.fingers):
+            if f.shape != "flat":
+                continue
+            if f.radius is None or not (np.isfinite(f.radius) and f.radius > 0):
+                raise InvalidGrasp(f"contact {i}: a flat pad needs its face radius > 0 m, got "
+                                   f"{f.radius}")
+            if np.max(np.abs(k[i])) * f.radius > FLAT_PAD_CURVATURE:
+                raise InvalidGrasp(f"contact {i}: a flat pad needs a planar part face, got part "
+                                   f"curvatures {k[i].tolist()} 1/m (|κ| a0 = "
+                                   f"{np.max(np.abs(k[i])) * f.radius:.3g} > "
+                                   f"{FLAT_PAD_CURVATURE:g}); use a sphere (crowned button) there")
+
+    @property
+    def flat(self) -> np.ndarray:
+        """(m,) bool: the contacts made by flat pads (docs/theory.md §21)."""
+        return np.array([f.shape == "flat" for f in self.fingers])
+
+    @property
+    def carries_torsion(self) -> np.ndarray:
+        """(m,) bool: the contacts with a torsional spring when they have friction: ``torsion``,
+        and every flat pad (its face resists twisting by friction, docs/theory.md §21)."""
+        return self.torsion | self.flat
+
+    @property
+    def clamps(self) -> np.ndarray:
+        """(m,) bool: the contacts whose role is "clamp" (locked ones too)."""
+        return self.role == "clamp"
+
+    @property
+    def ideal_clamps(self) -> np.ndarray:
+        """(m,) bool: the force-controlled clamps (not locked, §21): their force is constant
+        (k_a = 0) or in series with their actuator spring (k_a > 0)."""
+        return (self.role == "clamp") & ~self.locked
 
     def _check_friction(self, m):
         """Fill the friction fields' defaults and refuse bad ones (one line naming the field):
@@ -209,7 +306,8 @@ class Grasp:
         T = self.tangential_forces if tangential_forces is None else tangential_forces
         return Grasp(self.points, self.normals, self.part_curvatures, self.part_directions,
                      self.fingers, self.part_material, np.full(self.m, np.nan), forces,
-                     self.origin, self.mass_properties, self.friction, self.torsion, T)
+                     self.origin, self.mass_properties, self.friction, self.torsion, T,
+                     self.role, self.actuator_stiffness, self.locked)
 
     def contact_geometry(self, criterion="tresca", safety_factor=1.5):
         """Per-contact data independent of the preload, for the preload programs (§3, §6, §6b).
@@ -239,6 +337,11 @@ class Grasp:
             A line contact (no power law for the preload programs), naming it.
         """
         labels = [f"contact {i}" for i in range(self.m)]
+        if np.any(self.flat):
+            i = int(np.flatnonzero(self.flat)[0])
+            raise InvalidGrasp(f"contact {i} is a flat pad (a linear spring, §21): the preload "
+                               "programs need Hertz point contacts; give its force and analyze "
+                               "without --preload")
         rho = self.points - self.origin
         grads = overlap_gradient(rho, self.normals)
         L_B = weingarten(self.part_curvatures, self.part_directions)
