@@ -13,11 +13,13 @@ The modules:
 - :mod:`.solver`: the Clarabel call shared by the conic programs;
 - :mod:`.nearest`: the nearest-equilibrium QP (the cheap screening program);
 - :mod:`.program`: the stiffest-preload conic program and the local method;
-- :mod:`.friction`: the same programs with Coulomb friction cones, the smallest μ (§18).
+- :mod:`.friction`: the same programs with Coulomb friction cones, the smallest μ (§18);
+- :mod:`.clamps`: the least clamp forces that hold load cases with a margin (§22).
 
 This package re-exports their public names.
 """
 
+from hertzfix.mechanics.preload.clamps import ClampForces, minimal_clamp_forces
 from hertzfix.mechanics.preload.feasibility import Feasibility, check_feasible
 from hertzfix.mechanics.preload.friction import (
     FrictionalPreload,
@@ -62,4 +64,6 @@ __all__ = [
     "nearest_equilibrium_friction",
     "min_friction",
     "stiffest_preload_friction",
+    "ClampForces",
+    "minimal_clamp_forces",
 ]

@@ -1,0 +1,501 @@
+"""The least clamp forces that hold every load case with a margin (docs/theory.md §22).
+
+A fixture's contacts are locators (position-controlled) and clamps (force-controlled, or locked
+after clamping: docs/theory.md §21). Given the load cases' wrenches w_k (N, N·m about the
+grasp's origin, :func:`hertzfix.mechanics.loads.case_wrench`) and a margin M ≥ 1, the program
+finds the clamp forces c (N, one per clamp, shared by every case) of least total Σ c such that
+each case scaled by M is statically admissible at the undisplaced part (the statics linearized
+at the preload, Eq. 22.1–22.5):
+
+- equilibrium: Σ_i (N_ki (n_i; r_i × n_i) + Σ_j T_kij g_ij) + M w_k = 0 for every case k and for
+  the preload itself (k = 0, w_0 = 0);
+- an ideal clamp (force-controlled, no actuator spring) pushes with its set force in every case,
+  N_ki = c_i; a locked clamp or one with an actuator spring is set to c_i in the preload and is
+  then free, like a locator, under load (N_ki ≥ floor);
+- no sliding: ‖T_ki‖ ≤ μ_i N_ki (second-order cones); no lifting off: N_ki ≥ floor (N);
+- every contact under its stress force limit, N_ki ≤ F_lim,i (docs/theory.md §6b); every clamp
+  under its maximum force, floor ≤ c_i ≤ c_max,i.
+
+It is a second-order cone program (cvxpy + Clarabel, scaled as the preload programs, §8); a
+second one keeps the least total and picks the clamp forces of least ‖c‖² (the least total
+alone leaves a symmetric vise's split between its clamps free), and a third the preload of least
+tangential force. The rigid statics ignores the contacts' compliance: :func:`verify_clamp_forces`
+runs the nonlinear load analysis (docs/theory.md §11, §19) with the chosen forces.
+
+Arrays: rows over the m contacts (points (m, 3) m, normals (m, 3) unit into the part); wrenches
+(6,) translation first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hertzfix.errors import InvalidInput, PlanningError
+from hertzfix.mechanics.frames import length_scale
+from hertzfix.mechanics.preload.friction import tangent_basis, tangential_wrenches
+from hertzfix.mechanics.preload.solver import clarabel_solve, import_cvxpy
+from hertzfix.mechanics.stiffness import overlap_gradient
+
+__all__ = ["ClampForces", "minimal_clamp_forces", "clamp_forces_for_loads",
+           "verify_clamp_forces", "clamp_forces_to_dict", "DUAL_TOL", "TOTAL_RTOL",
+           "VERIFY_RTOL"]
+
+#: A constraint binds a case when its dual (the sensitivity of Σ c, N per N, to the constraint's
+#: bound, in the program's scaled units) exceeds this.
+DUAL_TOL = 1e-6
+#: The second stage keeps Σ c within this relative slack of the least total.
+TOTAL_RTOL = 1e-9
+#: The nonlinear check passes where every multiplier reaches (1 − VERIFY_RTOL) M.
+VERIFY_RTOL = 1e-4
+
+
+@dataclass(frozen=True)
+class ClampForces:
+    """The least clamp forces of :func:`minimal_clamp_forces`.
+
+    clamps : (k,) int, the clamp contacts (0-based); forces : (k,) N, each clamp's force to set;
+    total : N, Σ forces (the minimized objective); objective : "sum"; margin : M; floor : N;
+    preload : (m,) N, every contact's normal force at the preload (the clamps' = forces);
+    preload_tangential : (m, 3) N on the part; case_names : the cases; case_forces : per case
+    (m,) N normal forces at M × the case; case_tangential : per case (m, 3) N; binding : per
+    case a list of {"constraint": "slip" | "lift_off" | "stress", "contact": i}, the
+    constraints whose duals are positive (they set the clamp forces); at_max : (k,) bool,
+    clamps at their maximum force; residual : the largest relative equilibrium residual;
+    status : the solver's.
+    """
+
+    clamps: np.ndarray
+    forces: np.ndarray
+    total: float
+    margin: float
+    floor: float
+    preload: np.ndarray
+    preload_tangential: np.ndarray
+    case_names: tuple
+    case_forces: tuple
+    case_tangential: tuple
+    binding: tuple
+    at_max: np.ndarray
+    residual: float
+    status: str
+    objective: str = "sum"
+    verification: list = field(default_factory=list)
+
+
+def contact_wrench_bases(points, normals, origin):
+    """The wrench bases of the contact forces about ``origin`` (Eq. 22.1).
+
+    Parameters
+    ----------
+    points : (m, 3) float, m
+    normals : (m, 3) float, unit, into the part
+    origin : (3,) float, m
+
+    Returns
+    -------
+    Wn : (6, m) float
+        Column i: the wrench (n_i; r_i × n_i) of a unit normal force (N per N, N·m per N).
+    Wt : (m, 2, 6) float
+        The wrenches (d_ij; r_i × d_ij) of unit tangential forces along the tangents d_ij.
+    D : (m, 2, 3) float
+        The unit tangents d_ij ⟂ n_i.
+    """
+    p = np.asarray(points, dtype=float)
+    n = np.asarray(normals, dtype=float)
+    o = np.asarray(origin, dtype=float)
+    G = overlap_gradient(p - o, n)
+    D = tangent_basis(n)
+    return -G.T, tangential_wrenches(p, D, o), D
+
+
+def _check_inputs(mu, is_clamp, constant, wrenches, margin, floor, f_limit, max_force, m):
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), (m,)).copy()
+    if not np.all(np.isfinite(mu) & (mu >= 0)):
+        raise InvalidInput(f"friction μ must be finite numbers >= 0, got {mu.tolist()}")
+    is_clamp = np.asarray(is_clamp, dtype=bool).reshape(m)
+    constant = np.asarray(constant, dtype=bool).reshape(m) & is_clamp
+    if not np.any(is_clamp):
+        raise InvalidInput("clamp forces: the grasp has no clamp (give a contact \"role\": "
+                           "\"clamp\")")
+    W = np.asarray(wrenches, dtype=float).reshape(-1, 6)
+    if not np.all(np.isfinite(W)):
+        raise InvalidInput("clamp forces: the load wrenches must be finite")
+    if not (np.isfinite(margin) and margin > 0):
+        raise InvalidInput(f"load margin must be a number > 0, got {margin}")
+    if not (np.isfinite(floor) and floor >= 0):
+        raise InvalidInput(f"clamp forces: floor must be a number >= 0 N, got {floor}")
+    lim = np.full(m, np.inf) if f_limit is None else \
+        np.broadcast_to(np.asarray(f_limit, dtype=float), (m,)).copy()
+    cmax = np.full(m, np.inf) if max_force is None else \
+        np.broadcast_to(np.asarray(max_force, dtype=float), (m,)).copy()
+    for name, v in (("stress force limit", lim), ("clamp maximum force", cmax)):
+        bad = np.flatnonzero(~(v > floor) | np.isnan(v))
+        if bad.size:
+            raise InvalidInput(f"contact {int(bad[0])}: its {name} must be a number > the floor "
+                               f"{floor:g} N, got {v[bad[0]]:g}")
+    return mu, is_clamp, constant, W, lim, cmax
+
+
+class _Program:
+    """The SOCP of Eq. 22.1–22.5 over a subset of the cases, optionally without the limits.
+
+    Units: forces over ``F`` (N), torque rows over ``ell`` (m)."""
+
+    def __init__(self, Wn, Wt, mu, is_clamp, constant, W, margin, floor, lim, cmax, F, ell,
+                 use_limits=True, use_max=True):
+        cp = import_cvxpy()
+        m = Wn.shape[1]
+        S = np.concatenate([np.ones(3), np.full(3, 1.0 / ell)])
+        self.Wn = Wn * S[:, None]
+        fr = np.flatnonzero(mu > 0)
+        self.fr = fr
+        Wt_s = Wt[fr] * S
+        cl = np.flatnonzero(is_clamp)
+        self.cl = cl
+        self.c = cp.Variable(len(cl))
+        self.N, self.T = [], []
+        self.cones, self.lifts, self.stress = [], [], []
+        cons = [self.c >= floor / F]
+        self.cmax = None
+        if use_max and np.any(np.isfinite(cmax[cl])):
+            j = np.flatnonzero(np.isfinite(cmax[cl]))
+            self.cmax = (j, self.c[j] <= cmax[cl][j] / F)
+            cons.append(self.cmax[1])
+        loads = [np.zeros(6)] + [margin * w for w in W]       # k = 0: the preload
+        self.eq = []
+        for k, w in enumerate(loads):
+            N = cp.Variable(m)
+            T = cp.Variable((len(fr), 2)) if len(fr) else None
+            wrench = self.Wn @ N + w * S / F
+            if T is not None:
+                wrench = wrench + sum(Wt_s[:, j, :].T @ T[:, j] for j in range(2))
+            eq = wrench == 0
+            cons.append(eq)
+            self.eq.append(eq)
+            fixed = cl if k == 0 else np.flatnonzero(constant)
+            free = np.setdiff1d(np.arange(m), fixed)
+            idx = np.searchsorted(cl, fixed)
+            if fixed.size:
+                cons.append(N[fixed] == self.c[idx])
+            lift = N[free] >= floor / F if free.size else None
+            if lift is not None:
+                cons.append(lift)
+            self.lifts.append((free, lift))
+            cone = None
+            if T is not None:
+                cone = cp.SOC(cp.multiply(mu[fr], N[fr]), T, axis=1)
+                cons.append(cone)
+            self.cones.append(cone)
+            st = None
+            if use_limits and np.any(np.isfinite(lim)):
+                j = np.flatnonzero(np.isfinite(lim))
+                st = (j, N[j] <= lim[j] / F)
+                cons.append(st[1])
+            self.stress.append(st)
+            self.N.append(N)
+            self.T.append(T)
+        self.cons = cons
+        self.total = cp.sum(self.c)
+        self.cp = cp
+
+    def solve_least_total(self, what):
+        cp = self.cp
+        prob = cp.Problem(cp.Minimize(self.total), self.cons)
+        return prob, clarabel_solve(prob, what)
+
+    def solve_split(self, total, what):
+        """Stage 2: Σ c within TOTAL_RTOL of ``total``, least ‖c‖²."""
+        cp = self.cp
+        cons = self.cons + [self.total <= total * (1 + TOTAL_RTOL) + TOTAL_RTOL]
+        prob = cp.Problem(cp.Minimize(cp.sum_squares(self.c)), cons)
+        return prob, clarabel_solve(prob, what)
+
+    def solve_preload(self, c, what):
+        """Stage 3: the clamps fixed at ``c``, the preload (k = 0) of least Σ ‖T‖² (and, to
+        make it unique, least Σ N² of the locators, weighted 1e-6)."""
+        cp = self.cp
+        cons = self.cons + [self.c == c]
+        obj = 1e-6 * cp.sum_squares(self.N[0])
+        if self.T[0] is not None:
+            obj = obj + cp.sum_squares(self.T[0])
+        prob = cp.Problem(cp.Minimize(obj), cons)
+        return prob, clarabel_solve(prob, what)
+
+
+def _feasible(status):
+    return status in ("optimal", "optimal_inaccurate")
+
+
+def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrenches,
+                         case_names=None, margin=1.0, floor=1.0, f_limit=None, max_force=None,
+                         length=None) -> ClampForces:
+    """The least clamp forces that hold every case scaled by the margin (Eq. 22.1–22.6).
+
+    Parameters
+    ----------
+    points : (m, 3) float, m
+    normals : (m, 3) float, unit into the part
+    origin : (3,) float, m, the wrenches' reference point
+    mu : (m,) float, Coulomb μ ≥ 0
+    is_clamp : (m,) bool, the clamps (every other contact is a locator)
+    constant : (m,) bool, the clamps whose force stays at its set value under load (ideal
+        force control: not locked, no actuator spring)
+    wrenches : (n, 6) float, N, N·m, the cases' loads on the part about ``origin``
+    case_names : n str, optional
+    margin : float, M > 0 (every case is held at M × its load)
+    floor : float, N ≥ 0, the least normal force of a locator (no lift-off) and of a clamp
+    f_limit : (m,) float, N, optional, each contact's stress force limit (inf: none)
+    max_force : (m,) float, N, optional, each clamp's maximum force (inf: none)
+    length : float, m, optional, the torque scale (default: :func:`length_scale`)
+
+    Returns
+    -------
+    ClampForces
+
+    Raises
+    ------
+    PlanningError
+        No clamp forces hold a case (one line naming the case and why: a load component no
+        contact can react, a stress limit, a clamp's maximum), or the cases need clamp forces
+        no single setting gives.
+    """
+    p = np.asarray(points, dtype=float)
+    m = p.shape[0]
+    mu, is_clamp, constant, W, lim, cmax = _check_inputs(mu, is_clamp, constant, wrenches,
+                                                         float(margin), float(floor), f_limit,
+                                                         max_force, m)
+    names = tuple(case_names) if case_names is not None else \
+        tuple(f"case {k}" for k in range(len(W)))
+    if len(names) != len(W):
+        raise InvalidInput(f"clamp forces: {len(names)} case names for {len(W)} wrenches")
+    Wn, Wt, D = contact_wrench_bases(p, normals, origin)
+    ell = length_scale(-Wn.T, length=length)
+    loadsize = [np.linalg.norm(w[:3]) + np.linalg.norm(w[3:]) / ell for w in W]
+    F = max(float(margin) * max(loadsize, default=0.0), float(floor), 1e-3)
+
+    def program(cases, use_limits=True, use_max=True):
+        return _Program(Wn, Wt, mu, is_clamp, constant, W[list(cases)], float(margin),
+                        float(floor), lim, cmax, F, ell, use_limits, use_max)
+
+    full = program(range(len(W)))
+    prob, status = full.solve_least_total("least clamp forces")
+    if not _feasible(status):
+        _refuse(program, names, W, float(margin), Wn, Wt, mu, is_clamp, constant, F, ell,
+                cmax, lim, full.cl)
+    total = float(prob.value)
+    binding = _binding(full, names, m)
+    c = np.asarray(full.c.value, dtype=float)
+    _, status2 = full.solve_split(total, "least clamp forces (the split)")
+    if _feasible(status2):
+        c = np.asarray(full.c.value, dtype=float)
+    _, status3 = full.solve_preload(c, "least clamp forces (the preload)")
+    if not _feasible(status3):      # round-off at the optimum: the split's own preload
+        full.solve_split(total, "least clamp forces (the split)")
+        c = np.asarray(full.c.value, dtype=float)
+    case_N = [np.asarray(N.value, dtype=float) * F for N in full.N]
+    case_T = []
+    for T in full.T:
+        out = np.zeros((m, 3))
+        if T is not None:
+            t = np.asarray(T.value, dtype=float) * F
+            out[full.fr] = np.einsum("ij,ijk->ik", t, D[full.fr])
+        case_T.append(out)
+    forces = c * F
+    residual = 0.0
+    S = np.concatenate([np.ones(3), np.full(3, 1.0 / ell)])
+    for k, (N, T) in enumerate(zip(case_N, case_T, strict=True)):
+        w = np.zeros(6) if k == 0 else float(margin) * W[k - 1]
+        tw = np.concatenate([T.sum(axis=0), np.cross(p - np.asarray(origin, float), T)
+                             .sum(axis=0)])
+        r = (Wn @ N + tw + w) * S
+        residual = max(residual, float(np.linalg.norm(r) / max(np.abs(N).sum(), 1e-300)))
+    at_max = np.isfinite(cmax[full.cl]) & (forces >= cmax[full.cl] * (1 - 1e-7))
+    return ClampForces(
+        clamps=full.cl.copy(), forces=forces, total=float(forces.sum()), margin=float(margin),
+        floor=float(floor), preload=case_N[0], preload_tangential=case_T[0], case_names=names,
+        case_forces=tuple(case_N[1:]), case_tangential=tuple(case_T[1:]),
+        binding=tuple(binding), at_max=at_max, residual=residual, status=status)
+
+
+def _binding(prog, names, m):
+    """Per case the constraints with a positive dual: they set Σ c (docs/theory.md §22)."""
+    out = []
+    for k in range(1, len(prog.N)):
+        items = []
+        cone = prog.cones[k]
+        if cone is not None and cone.dual_value is not None:
+            t = np.asarray(cone.dual_value[0], dtype=float).reshape(-1)
+            items += [{"constraint": "slip", "contact": int(prog.fr[j])}
+                      for j in np.flatnonzero(t > DUAL_TOL)]
+        free, lift = prog.lifts[k]
+        if lift is not None and lift.dual_value is not None:
+            d = np.asarray(lift.dual_value, dtype=float).reshape(-1)
+            items += [{"constraint": "lift_off", "contact": int(free[j])}
+                      for j in np.flatnonzero(d > DUAL_TOL)]
+        st = prog.stress[k]
+        if st is not None and st[1].dual_value is not None:
+            d = np.asarray(st[1].dual_value, dtype=float).reshape(-1)
+            items += [{"constraint": "stress", "contact": int(st[0][j])}
+                      for j in np.flatnonzero(d > DUAL_TOL)]
+        out.append(sorted(items, key=lambda e: (e["contact"], e["constraint"])))
+    return out
+
+
+def _vec(v):
+    return "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+
+
+def _refuse(program, names, W, margin, Wn, Wt, mu, is_clamp, constant, F, ell, cmax, lim, cl):
+    """Raise the one-line PlanningError naming the case that no clamp force holds, and why."""
+    cp = import_cvxpy()
+    for k, name in enumerate(names):
+        one = program([k])
+        _, status = one.solve_least_total("least clamp forces")
+        if _feasible(status):
+            continue
+        where = f"case '{name}' at margin {margin:g}"
+        free = program([k], use_limits=False, use_max=False)
+        _, st = free.solve_least_total("least clamp forces")
+        if not _feasible(st):
+            # the component of the load no contact force can react: least residual
+            r = cp.Variable(6)
+            eq = free.eq[1]
+            cons = [c for c in free.cons if c is not eq]
+            S = np.concatenate([np.ones(3), np.full(3, 1.0 / ell)])
+            wrench = free.Wn @ free.N[1] + margin * W[k] * S / F
+            if free.T[1] is not None:
+                Wt_s = Wt[free.fr] * S
+                wrench = wrench + sum(Wt_s[:, j, :].T @ free.T[1][:, j] for j in range(2))
+            cons.append(wrench == r)
+            prob = cp.Problem(cp.Minimize(cp.norm(r)), cons)
+            clarabel_solve(prob, "least clamp forces (the unbalanced load)")
+            res = np.asarray(r.value, dtype=float) * F / S if r.value is not None \
+                else margin * W[k]
+            res = np.where(np.abs(res) > 1e-9 * np.abs(res).max(), res, 0.0)   # round-off
+            raise PlanningError(
+                f"{where}: no clamp force holds it: a load component no contact can react "
+                f"(friction cones, locators and clamps together leave {_vec(res[:3])} N, "
+                f"{_vec(res[3:])} N·m of it unbalanced)")
+        need = np.asarray(free.c.value, dtype=float) * F
+        nomax = program([k], use_limits=True, use_max=False)
+        _, st = nomax.solve_least_total("least clamp forces")
+        if _feasible(st):
+            c = np.asarray(nomax.c.value, dtype=float) * F
+            j = int(np.argmax(c / cmax[cl]))
+            raise PlanningError(
+                f"{where}: no clamp force holds it within the clamps' maximum forces: it needs "
+                f"{c[j]:.4g} N at clamp {int(cl[j])} (contact {int(cl[j])}), above its maximum "
+                f"{cmax[cl][j]:.4g} N")
+        N = np.asarray(free.N[1].value, dtype=float) * F
+        j = int(np.argmax(N / lim))
+        raise PlanningError(
+            f"{where}: no clamp force holds it within the contacts' stress limits: the least "
+            f"clamp forces {_vec(need)} N load contact {j} to {N[j]:.4g} N, above its stress "
+            f"force limit {lim[j]:.4g} N (larger or flat pads, or more locators)")
+    raise PlanningError(
+        f"cases {', '.join(repr(n) for n in names)} at margin {margin:g}: each is held alone, "
+        "but no one setting of the clamp forces holds them all (the clamps' maximum forces or "
+        "the stress limits bound what one case needs from below and another from above)")
+
+
+def clamp_forces_for_loads(grasp, loads, margin=1.0, floor=1.0, f_limit=None, max_force=None,
+                           length=None) -> ClampForces:
+    """:func:`minimal_clamp_forces` of a grasp (its roles, μ) and a ``hertzfix.loads/1``.
+
+    Parameters
+    ----------
+    grasp : hertzfix.mechanics.grasp.Grasp
+    loads : hertzfix.mechanics.loads.Loads
+    margin, floor, f_limit, max_force, length
+        As in :func:`minimal_clamp_forces`.
+
+    Returns
+    -------
+    ClampForces
+    """
+    from hertzfix.mechanics.loads.reader import case_wrench
+
+    W = np.array([case_wrench(c, grasp) for c in loads.cases]).reshape(-1, 6)
+    constant = grasp.ideal_clamps & (grasp.actuator_stiffness == 0)
+    return minimal_clamp_forces(grasp.points, grasp.normals, grasp.origin, grasp.friction,
+                                grasp.clamps, constant, W, [c.name for c in loads.cases],
+                                margin, floor, f_limit, max_force, length)
+
+
+def verify_clamp_forces(grasp, result: ClampForces, loads, f_limit=None, length=None,
+                        criterion="tresca", safety_factor=1.5):
+    """The nonlinear load analysis with the chosen clamp forces (docs/theory.md §11, §19, §22).
+
+    The grasp is preloaded with ``result.preload`` (and its tangential forces) and every case
+    solved at 1×; it passes when it holds and its lift-off, stress and (with friction) slip
+    multipliers reach (1 − VERIFY_RTOL) M.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    result : ClampForces
+    loads : Loads
+    f_limit : (m,) float, N, optional
+    length, criterion, safety_factor
+        As in :func:`hertzfix.mechanics.grasp.analyze`.
+
+    Returns
+    -------
+    grasp : Grasp
+        Preloaded with the chosen forces.
+    analysis : Analysis
+    results : list of CaseResult
+    checks : list of dict
+        Per case: ``name``, ``holds``, ``lift_off_multiplier``, ``stress_multiplier``,
+        ``slip_multiplier`` (None: not reached below the search's bound, or not applicable),
+        ``least_multiplier`` and ``verified`` (bool).
+    """
+    from hertzfix.mechanics.grasp import analyze
+    from hertzfix.mechanics.loads import analyze_loads
+
+    g = grasp.with_forces(result.preload, result.preload_tangential)
+    analysis = analyze(g, length=length, criterion=criterion, safety_factor=safety_factor)
+    results = analyze_loads(g, analysis, loads, f_limit)
+    checks = []
+    for r in results:
+        mults = [x for x in (r.lift_off_multiplier, r.stress_multiplier, r.slip_multiplier)
+                 if x is not None]
+        least = min(mults) if mults else None
+        ok = bool(r.holds) and (least is None or least >= result.margin * (1 - VERIFY_RTOL))
+        checks.append({"name": r.name, "holds": bool(r.holds),
+                       "lift_off_multiplier": r.lift_off_multiplier,
+                       "stress_multiplier": r.stress_multiplier,
+                       "slip_multiplier": r.slip_multiplier, "least_multiplier": least,
+                       "verified": ok})
+    return g, analysis, results, checks
+
+
+def clamp_forces_to_dict(result: ClampForces, checks=None) -> dict:
+    """The analysis JSON's ``clamp_forces`` block (docs/formats.md).
+
+    Parameters
+    ----------
+    result : ClampForces
+    checks : list of dict, optional
+        From :func:`verify_clamp_forces`.
+
+    Returns
+    -------
+    dict
+    """
+    by_case = {name: b for name, b in zip(result.case_names, result.binding, strict=True)}
+    checks = checks or []
+    return {
+        "objective": "least total clamping force (sum)", "margin": result.margin,
+        "floor": result.floor, "total": result.total,
+        "clamps": [{"contact": int(i), "force": float(f), "at_max": bool(a)}
+                   for i, f, a in zip(result.clamps, result.forces, result.at_max, strict=True)],
+        "preload_forces": result.preload.tolist(),
+        "cases": [{"name": name, "binding": by_case[name],
+                   "forces": result.case_forces[k].tolist(),
+                   "verified": next((c for c in checks if c["name"] == name), None)}
+                  for k, name in enumerate(result.case_names)],
+        "linear_residual": result.residual,
+    }

@@ -1,0 +1,232 @@
+"""The least clamp forces that hold the load cases with a margin (mechanics/preload/clamps.py,
+issue 29 item 4, docs/theory.md §22): the vise's m·W/(2μ), the 3-2-1 box's M·P against an
+independent LP, refusals naming the case, the nonlinear check of the chosen forces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from hertzfix.errors import PlanningError
+from hertzfix.mechanics.formats import grasp_from_dict
+from hertzfix.mechanics.loads import loads_from_dict
+from hertzfix.mechanics.preload.clamps import (
+    clamp_forces_for_loads,
+    clamp_forces_to_dict,
+    contact_wrench_bases,
+    minimal_clamp_forces,
+    verify_clamp_forces,
+)
+
+
+def _contact(p, n, role="locator", mu=None, force=10.0, **extra):
+    d = {"point": p, "normal": n, "part_curvature": {"principal": [0, 0]},
+         "finger": {"shape": "sphere", "radius": 0.005, "material": "bearing-steel"},
+         "force": force}
+    if mu is not None:
+        d["friction"] = mu
+    if role == "clamp":
+        d["role"] = "clamp"
+    d.update(extra)
+    return d
+
+
+def vise(mu=0.3, **clamp_fields):
+    """Two locators on one jaw (normal +x) against two clamps on the other, 40 mm apart."""
+    return grasp_from_dict({"format": "hertzfix.grasp/1", "part": {"material": "aluminium-6061"},
+                            "contacts": [
+                                _contact([-0.02, 0, 0.006], [1, 0, 0], mu=mu),
+                                _contact([-0.02, 0, -0.006], [1, 0, 0], mu=mu),
+                                _contact([0.02, 0, 0.006], [-1, 0, 0], "clamp", mu, **clamp_fields),
+                                _contact([0.02, 0, -0.006], [-1, 0, 0], "clamp", mu,
+                                         **clamp_fields)]})
+
+
+def loads(*cases):
+    return loads_from_dict({"format": "hertzfix.loads/1", "cases": list(cases)})
+
+
+BOTTOM = np.array([[-0.01, -0.01], [0.015, -0.01], [0.0, 0.01]])
+X_LOC = np.array([-0.005, 0.008])        # y of the two x-locators; the x clamp at y = 0
+
+
+def box(mu=None):
+    """A 40 x 30 x 20 mm box on 3-2-1 locators with a clamp opposite each group: the top clamp
+    above the point (0, 0), the x clamp on the x-locators' line z = 0, the y clamp facing the
+    y-locator."""
+    cs = [_contact([x, y, -0.01], [0, 0, 1], mu=mu) for x, y in BOTTOM]
+    cs += [_contact([-0.02, y, 0.0], [1, 0, 0], mu=mu) for y in X_LOC]
+    cs += [_contact([0.0, -0.015, 0.0], [0, 1, 0], mu=mu)]
+    cs += [_contact([0.0, 0.0, 0.01], [0, 0, -1], "clamp", mu),
+           _contact([0.02, 0.0, 0.0], [-1, 0, 0], "clamp", mu),
+           _contact([0.0, 0.015, 0.0], [0, -1, 0], "clamp", mu)]
+    return grasp_from_dict({"format": "hertzfix.grasp/1", "part": {"material": "aluminium-6061"},
+                            "contacts": cs})
+
+
+@pytest.mark.parametrize("mu, W, M", [(0.3, 100.0, 2.0), (0.5, 40.0, 1.0), (0.15, 250.0, 3.0)])
+def test_vise_needs_m_w_over_2_mu(mu, W, M):
+    g = vise(mu)
+    r = clamp_forces_for_loads(g, loads({"name": "weight", "force": [0, 0, -W]}), margin=M)
+    assert r.total == pytest.approx(M * W / (2 * mu), rel=1e-6)
+    assert r.forces == pytest.approx([M * W / (4 * mu)] * 2, rel=1e-6)   # the least ‖c‖² split
+    assert r.clamps.tolist() == [2, 3] and r.objective == "sum"
+    # every contact on its cone's edge: the slip constraints bind
+    assert r.binding[0] == [{"constraint": "slip", "contact": i} for i in range(4)]
+    assert r.preload == pytest.approx([M * W / (4 * mu)] * 4, rel=1e-6)
+    assert r.residual < 1e-9
+    T = r.case_tangential[0]
+    assert np.linalg.norm(T, axis=1) == pytest.approx(mu * r.case_forces[0], rel=1e-6)
+
+
+def test_vise_forces_verified_by_the_nonlinear_solve():
+    M, W, mu = 2.0, 100.0, 0.3
+    g = vise(mu)
+    L = loads({"name": "weight", "force": [0, 0, -W]})
+    r = clamp_forces_for_loads(g, L, margin=M)
+    g2, analysis, results, checks = verify_clamp_forces(g, r, L)
+    assert analysis.stable
+    assert g2.forces[2:] == pytest.approx(r.forces)
+    (c,) = checks
+    assert c["holds"] and c["verified"]
+    assert c["slip_multiplier"] == pytest.approx(M, rel=1e-4)
+    assert c["slip_multiplier"] >= M * (1 - 1e-4)
+    # 10 % less clamping: the nonlinear solve slides below the margin
+    weaker = r.__class__(**{**r.__dict__, "forces": 0.9 * r.forces,
+                            "preload": 0.9 * r.preload})
+    *_, (c9,) = verify_clamp_forces(g, weaker, L)
+    assert c9["slip_multiplier"] == pytest.approx(0.9 * M, rel=1e-4) and not c9["verified"]
+    d = clamp_forces_to_dict(r, checks)
+    assert d["total"] == pytest.approx(M * W / (2 * mu), rel=1e-6)
+    assert [c["contact"] for c in d["clamps"]] == [2, 3]
+    assert d["cases"][0]["verified"]["verified"] is True
+
+
+def _barycentric(tri, p):
+    A = np.vstack([tri.T, np.ones(3)])
+    return np.linalg.solve(A, np.append(p, 1.0))
+
+
+def _lp_least_total(g, w, M, floor):
+    """The same statics (frictionless) by scipy's HiGHS: variables N_preload (m), N_case (m),
+    c (k); Σ c minimized."""
+    Wn, _, _ = contact_wrench_bases(g.points, g.normals, g.origin)
+    m = g.m
+    cl = np.flatnonzero(g.clamps)
+    k = len(cl)
+    n = 2 * m + k
+    A_eq, b_eq = [], []
+    for case, load in ((0, np.zeros(6)), (1, M * w)):
+        for row in range(6):
+            a = np.zeros(n)
+            a[case * m:(case + 1) * m] = Wn[row]
+            A_eq.append(a)
+            b_eq.append(-load[row])
+        for j, i in enumerate(cl):
+            a = np.zeros(n)
+            a[case * m + i] = 1.0
+            a[2 * m + j] = -1.0
+            A_eq.append(a)
+            b_eq.append(0.0)
+    cost = np.concatenate([np.zeros(2 * m), np.ones(k)])
+    res = linprog(cost, A_eq=np.array(A_eq), b_eq=np.array(b_eq),
+                  bounds=[(floor, None)] * n, method="highs")
+    assert res.status == 0
+    return res.x[2 * m:]
+
+
+@pytest.mark.parametrize("M, P", [(1.0, 50.0), (1.5, 50.0), (2.5, 400.0)])
+def test_321_box_top_clamp_holds_m_p(M, P):
+    g = box()
+    floor = 1.0
+    L = loads({"name": "pull-off", "force": [0, 0, P], "point": [0, 0, 0]})
+    r = clamp_forces_for_loads(g, L, margin=M, floor=floor)
+    lam = _barycentric(BOTTOM, np.zeros(2))
+    lam_x = np.array([X_LOC[1], -X_LOC[0]]) / (X_LOC[1] - X_LOC[0])
+    # bottom locators carry (C − M P) λ_b >= floor: the top clamp C = M P + floor / min λ
+    top, side_x, side_y = r.forces
+    assert top >= M * P
+    assert top - floor / lam.min() == pytest.approx(M * P, rel=1e-6)
+    # (the solver's accuracy is relative to the program's force scale M P)
+    assert side_x == pytest.approx(floor / lam_x.min(), abs=1e-8 * M * P)
+    assert side_y == pytest.approx(floor, abs=1e-8 * M * P)
+    # an independent LP of the same statics
+    w = np.array([0, 0, P, 0, 0, 0.0])
+    assert r.forces == pytest.approx(_lp_least_total(g, w, M, floor), abs=1e-8 * M * P)
+    # the case binds by lifting the bottom locator of least λ off (and the side locators, at
+    # the floor in the preload and the case alike, share their duals between the two)
+    assert {"constraint": "lift_off", "contact": int(np.argmin(lam))} in r.binding[0]
+    assert {e["constraint"] for e in r.binding[0]} == {"lift_off"}
+    assert {e["contact"] for e in r.binding[0]} <= {int(np.argmin(lam)), 3, 4, 5}
+    assert r.case_forces[0][:3] == pytest.approx((top - M * P) * lam, rel=1e-6)
+
+
+def test_321_box_verified_lifts_off_beyond_the_margin():
+    M, P = 1.5, 50.0
+    g = box()
+    L = loads({"name": "pull-off", "force": [0, 0, P], "point": [0, 0, 0]})
+    r = clamp_forces_for_loads(g, L, margin=M)
+    _, analysis, results, checks = verify_clamp_forces(g, r, L)
+    assert analysis.stable
+    (c,) = checks
+    assert c["holds"] and c["verified"] and c["lift_off_multiplier"] >= M
+    assert results[0].forces is not None
+
+
+def test_case_no_contact_can_react_is_refused_naming_it():
+    g = vise(mu=0.0)            # frictionless jaws: nothing reacts the weight along z
+    L = loads({"name": "side", "force": [5.0, 0, 0]}, {"name": "weight", "force": [0, 0, -10.0]})
+    with pytest.raises(PlanningError) as exc:
+        clamp_forces_for_loads(g, L, margin=2.0)
+    msg = str(exc.value)
+    assert "\n" not in msg
+    assert msg.startswith("case 'weight' at margin 2: no clamp force holds it: a load component "
+                          "no contact can react")
+    assert "[0, 0, -20] N" in msg
+
+
+def test_clamp_maximum_and_stress_limit_refusals():
+    g = vise(0.3)
+    L = loads({"name": "weight", "force": [0, 0, -100.0]})
+    with pytest.raises(PlanningError, match=r"case 'weight' at margin 2: no clamp force holds it "
+                       r"within the clamps' maximum forces: it needs 166.7 N at clamp 2 "
+                       r"\(contact 2\), above its maximum 150 N"):
+        clamp_forces_for_loads(g, L, margin=2.0, max_force=[np.inf, np.inf, 150.0, 150.0])
+    # at the maximum exactly it holds, and says so
+    r = clamp_forces_for_loads(g, L, margin=2.0, max_force=[np.inf, np.inf, 170.0, 170.0])
+    assert r.at_max.tolist() == [False, False]
+    r = clamp_forces_for_loads(g, L, margin=2.0, max_force=[np.inf, np.inf, 150.0, 183.4])
+    assert r.forces == pytest.approx([150.0, 183.333333], rel=1e-6)
+    assert r.at_max.tolist() == [True, False]
+    with pytest.raises(PlanningError, match=r"case 'weight' at margin 2: no clamp force holds it "
+                       r"within the contacts' stress limits: .* above its stress force limit "
+                       r"120 N"):
+        clamp_forces_for_loads(g, L, margin=2.0, f_limit=np.full(4, 120.0))
+    # a stress limit that binds without refusing: a locator's limit shifts the split
+    r = clamp_forces_for_loads(g, L, margin=2.0, f_limit=[1e4, 1e4, 1e4, 1e4])
+    assert r.total == pytest.approx(2 * 100 / 0.6, rel=1e-6)
+
+
+def test_cases_needing_opposite_limits_together_are_refused():
+    # a push into the locators loads them up to their stress limit; a pull-off needs clamping
+    g = box()
+    lim = np.full(g.m, 120.0)
+    L = loads({"name": "pull", "force": [0, 0, 100.0]}, {"name": "push", "force": [0, 0, -100.0]})
+    r = clamp_forces_for_loads(g, L, margin=1.0, f_limit=lim)
+    assert r.forces[0] >= 100.0
+    assert np.all(np.concatenate(r.case_forces) <= 120.0 * (1 + 1e-8))
+    with pytest.raises(PlanningError) as exc:
+        clamp_forces_for_loads(g, L, margin=1.0, f_limit=np.full(g.m, 60.0))
+    msg = str(exc.value)
+    assert "\n" not in msg and ("'pull'" in msg or "'push'" in msg)
+
+
+def test_pure_function_input_errors():
+    g = vise(0.3)
+    with pytest.raises(Exception, match="the grasp has no clamp"):
+        minimal_clamp_forces(g.points, g.normals, g.origin, g.friction, np.zeros(4, bool),
+                             np.zeros(4, bool), [[0, 0, -1, 0, 0, 0]])
+    with pytest.raises(Exception, match="load margin must be a number > 0"):
+        minimal_clamp_forces(g.points, g.normals, g.origin, g.friction, g.clamps, g.clamps,
+                             [[0, 0, -1, 0, 0, 0]], margin=0)
