@@ -68,3 +68,245 @@ def test_bad_role_fields_are_refused_in_one_line(change, message):
     with pytest.raises(InvalidGrasp, match=message.replace("(", r"\(")) as err:
         grasp_from_dict(copy.deepcopy(d), require_preload=False)
     assert "\n" not in str(err.value)
+
+
+# ---- K with roles and flat pads against finite differences of an independent potential -----
+
+from decimal import Decimal, localcontext  # noqa: E402
+
+from hertzfix.materials import get_material  # noqa: E402
+from hertzfix.mechanics.grasp import Finger, Grasp, analyze  # noqa: E402
+
+ALU, TOOL, BALL = (get_material(n) for n in ("aluminium-6061", "tool-steel", "bearing-steel"))
+A0, RF, RP = 0.004, 0.005, 0.03          # pad radius, tip radius, a curved part face's radius
+
+
+def e_star(m1, m2):
+    return 1.0 / ((1 - m1.nu ** 2) / m1.E + (1 - m2.nu ** 2) / m2.E)
+
+
+def unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+def perp_pair(n):
+    e = np.eye(3)[np.argmin(np.abs(n))]
+    t1 = unit(np.cross(n, e))
+    return np.stack([t1, np.cross(n, t1)])
+
+
+# (point, normal, kind, role, force N, actuator N/m, locked, part curvature 1/m)
+ROWS = [
+    ((-0.012, -0.008, -0.01), (0, 0, 1), "flat", "locator", 110.0, 0.0, False, 0.0),
+    ((0.012, -0.008, -0.01), (0, 0, 1), "flat", "locator", 95.0, 0.0, False, 0.0),
+    ((0.0, 0.01, -0.01), (0, 0, 1), "sphere", "locator", 90.0, 0.0, False, 0.0),
+    ((-0.02, -0.006, 0.0), (1, 0, 0), "sphere", "locator", 80.0, 0.0, False, 1 / RP),
+    ((-0.02, 0.008, 0.0), (1, 0, 0), "flat", "clamp", 120.0, 3e7, False, 0.0),
+    ((0.005, -0.015, 0.001), (0, 1, 0), "flat", "clamp", 70.0, 0.0, True, 0.0),
+    ((0.001, -0.002, 0.01), (0, 0, -1), "flat", "clamp", 300.0, 0.0, False, 0.0),
+    ((0.02, 0.001, 0.0), (-1, 0, 0), "sphere", "clamp", 200.0, 0.0, False, 1 / RP),
+    ((0.005, 0.015, -0.002), (0, -1, 0), "sphere", "clamp", 150.0, 0.0, False, 0.0),
+]
+
+
+def role_grasp(rows=ROWS, origin=(0.003, -0.002, 0.001), as_locators=False):
+    pts = np.array([r[0] for r in rows], float)
+    nrm = np.array([unit(r[1]) for r in rows])
+    fingers = tuple(Finger("flat", TOOL, radius=A0, edge_radius=0.001) if r[2] == "flat"
+                    else Finger("sphere", BALL, radius=RF) for r in rows)
+    role = ["locator" if as_locators else r[3] for r in rows]
+    k_a = [0.0 if as_locators else r[5] for r in rows]
+    locked = [False if as_locators else r[6] for r in rows]
+    m = len(rows)
+    return Grasp(pts, nrm, np.array([[r[7], r[7]] for r in rows]),
+                 np.array([perp_pair(n) for n in nrm]), fingers, ALU, np.full(m, np.nan),
+                 np.array([r[4] for r in rows]), np.array(origin, float), role=np.array(role),
+                 actuator_stiffness=np.array(k_a), locked=np.array(locked))
+
+
+def _D(x):
+    return Decimal(repr(float(x)))
+
+
+def _dot(a, b):
+    return sum(x * y for x, y in zip(a, b, strict=True))
+
+
+def _add(a, b):
+    return [x + y for x, y in zip(a, b, strict=True)]
+
+
+def _sub(a, b):
+    return [x - y for x, y in zip(a, b, strict=True)]
+
+
+def _scale(s, a):
+    return [s * x for x in a]
+
+
+def _cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _rot(th, v):
+    """exp(θ^) v by its series (|θ| <= 1e-8 here: 8 terms exact to 1e-60)."""
+    out, term = list(v), list(v)
+    for k in range(1, 8):
+        term = _scale(Decimal(1) / k, _cross(th, term))
+        out = _add(out, term)
+    return out
+
+
+class RolePotential:
+    """U(q) written here from the physics (docs/theory.md §21), not from K's formulas:
+
+    - a locator: its elastic energy ∫f dδ of the exact overlap (a sphere: (2/5) c δ^{5/2} with
+      δ = r − dist(centre, face); a flat pad: ½ k_n δ² with δ the depth of the pad's centre
+      below the displaced plane) plus, for a pad, ½ k_r |n × R n|² (rocking);
+    - an ideal clamp (plunger fixed in the world along n, constant force C): −C s(q), s the
+      plunger's advance that keeps the contact's overlap at its preload (solved exactly);
+    - a clamp on an actuator spring k_a: min over the advance s of E(δ(q, s)) − C s + ½ k_a s²;
+    - a locked clamp: a locator."""
+
+    def __init__(self, grasp):
+        self.rows = []
+        o = grasp.origin
+        for i in range(len(ROWS)):
+            x, n = grasp.points[i], grasp.normals[i]
+            f = grasp.fingers[i]
+            Es = e_star(ALU, f.material)
+            kap = grasp.part_curvatures[i, 0]
+            row = dict(kind=f.shape, role=grasp.role[i], locked=bool(grasp.locked[i]),
+                       ka=_D(grasp.actuator_stiffness[i]), C=_D(grasp.forces[i]),
+                       n=[_D(v) for v in n], x=[_D(v) for v in x - o], o=[_D(v) for v in o])
+            if f.shape == "flat":
+                kn = 2 * A0 * Es
+                d0 = grasp.forces[i] / kn
+                row.update(kn=_D(kn), kr=_D(4 / 3 * Es * A0 ** 3), d0=_D(d0),
+                           centre=[_D(v) for v in x + d0 * n])
+            else:
+                R_rel = 1 / (1 / RF + kap)
+                c = 4 / 3 * Es * np.sqrt(R_rel)
+                d0 = (grasp.forces[i] / c) ** (2 / 3)
+                row.update(c=_D(c), d0=_D(d0), centre=[_D(v) for v in x - (RF - d0) * n],
+                           Cp=None if kap == 0 else [_D(v) for v in x + n / kap - o],
+                           Rs=_D(RF) + (_D(1 / kap) if kap else 0))
+            self.rows.append(row)
+
+    @staticmethod
+    def overlap(r, t, th, s):
+        """Exact overlap of contact r with its finger advanced by s along n."""
+        n = r["n"]
+        c = _add(r["centre"], _scale(s, n))
+        if r["kind"] == "flat":                   # depth of the pad's centre below the plane
+            xp = _add(_add(r["o"], t), _rot(th, r["x"]))
+            return _dot(_rot(th, n), _sub(c, xp))
+        if r["Cp"] is None:                       # sphere on a plane
+            xp = _add(_add(r["o"], t), _rot(th, r["x"]))
+            return _D(RF) + _dot(_rot(th, n), _sub(c, xp))
+        Cp = _add(_add(r["o"], t), _rot(th, r["Cp"]))   # sphere on a sphere
+        w = _sub(c, Cp)
+        return r["Rs"] - _dot(w, w).sqrt()
+
+    @staticmethod
+    def energy(r, delta):
+        if r["kind"] == "flat":
+            return r["kn"] / 2 * delta * delta
+        return Decimal(2) / 5 * r["c"] * delta * delta * delta.sqrt()
+
+    def advance(self, r, t, th, target):
+        """The advance s with overlap(s) = target, by Newton (the overlap is smooth in s)."""
+        s = Decimal(0)
+        for _ in range(60):
+            g = self.overlap(r, t, th, s) - target
+            h = Decimal(10) ** -30
+            slope = (self.overlap(r, t, th, s + h) - self.overlap(r, t, th, s - h)) / (2 * h)
+            step = g / slope
+            s -= step
+            if abs(step) < Decimal(10) ** -45:
+                break
+        return s
+
+    def __call__(self, q):
+        t, th = [_D(v) for v in q[:3]], [_D(v) for v in q[3:]]
+        U = Decimal(0)
+        for r in self.rows:
+            if r["kind"] == "flat":
+                tilt = _cross(r["n"], _rot(th, r["n"]))
+                U += r["kr"] / 2 * _dot(tilt, tilt)
+            if r["role"] == "locator" or r["locked"]:
+                U += self.energy(r, self.overlap(r, t, th, Decimal(0)))
+            elif r["ka"] == 0:
+                U -= r["C"] * self.advance(r, t, th, r["d0"])
+            else:                                  # minimize over the advance s (flat pads)
+                assert r["kind"] == "flat"
+                # E = ½ kn (δ_p + s a)² − C s + ½ ka s², δ linear in s with slope a
+                dp = self.overlap(r, t, th, Decimal(0))
+                a = self.overlap(r, t, th, Decimal(1)) - dp
+                s = (r["C"] - r["kn"] * dp * a) / (r["kn"] * a * a + r["ka"])
+                U += r["kn"] / 2 * (dp + s * a) ** 2 - r["C"] * s + r["ka"] / 2 * s * s
+        return U
+
+
+def fd_hessian(U, h):
+    with localcontext() as ctx:
+        ctx.prec = 60
+        H = np.zeros((6, 6))
+        E = np.eye(6) * h
+        for i in range(6):
+            for j in range(i, 6):
+                s = (U(E[i] + E[j]) - U(E[i] - E[j]) - U(-E[i] + E[j]) + U(-E[i] - E[j]))
+                H[i, j] = H[j, i] = float(s / (4 * _D(h[i]) * _D(h[j])))
+    return H
+
+
+def scaled_error(K, H, ell=0.01):
+    s = np.array([1, 1, 1, 1 / ell, 1 / ell, 1 / ell])
+    Ks, Hs = K * s[:, None] * s, H * s[:, None] * s
+    return float(np.abs(Ks - Hs).max() / np.abs(Ks).max())
+
+
+def test_K_with_roles_and_flat_pads_equals_fd_of_the_potential():
+    """Flat-pad locators, sphere locators (one on a curved face), an actuator clamp, a locked
+    clamp, ideal clamps on flat pads, spheres and a curved face: K of analyze equals the
+    central-difference Hessian of RolePotential (50-digit decimals) to 1e-9 scaled."""
+    g = role_grasp()
+    a = analyze(g)
+    H = fd_hessian(RolePotential(g), np.array([1e-12] * 3 + [1e-10] * 3))
+    err = scaled_error(a.K, H)
+    print(f"K vs FD: {err:.3g}; first order alone {scaled_error(a.K_first_order, H):.3g}; "
+          f"clamps as locators {scaled_error(analyze(role_grasp(as_locators=True)).K, H):.3g}")
+    assert err < 1e-9
+    # both parts are seen: the first-order part alone, or the clamps' springs kept, miss
+    assert scaled_error(a.K_first_order, H) > 1e4 * err
+    assert scaled_error(analyze(role_grasp(as_locators=True)).K, H) > 1e-2
+
+
+def test_ideal_clamps_drop_their_normal_spring_and_nothing_else():
+    """K with ideal clamps = K with the clamps as locators − Σ_clamps f′ ∇δ ∇δᵀ (1e-9)."""
+    rows = [r[:5] + (0.0, False) + r[7:] for r in ROWS]      # every clamp ideal
+    g = role_grasp(rows)
+    a, loc = analyze(g), analyze(role_grasp(rows, as_locators=True))
+    drop = sum(c.contact_stiffness * np.outer(c.gradient, c.gradient)
+               for c, r in zip(loc.contacts, rows, strict=True) if r[3] == "clamp")
+    expect = loc.K - drop
+    assert np.abs(a.K - expect).max() <= 1e-9 * np.abs(expect).max()
+    assert np.array_equal(a.K_second_order, loc.K_second_order)
+    assert [c.stiffness for c, r in zip(a.contacts, rows, strict=True) if r[3] == "clamp"] \
+        == [0.0] * 5
+
+
+def test_a_locked_clamp_is_a_locator_and_an_actuator_is_in_series():
+    """locked: K of the clamp equals K of a locator preloaded to its force (1e-12); an actuator
+    spring k_a: the clamp's normal spring is f′ k_a / (f′ + k_a) (k_a = f′: half of it)."""
+    rows = [r[:5] + (0.0, True) + r[7:] for r in ROWS]       # every clamp locked
+    a, loc = analyze(role_grasp(rows)), analyze(role_grasp(rows, as_locators=True))
+    assert np.abs(a.K - loc.K).max() <= 1e-12 * np.abs(loc.K).max()
+    kn = loc.contacts[6].contact_stiffness
+    for k_a, expect in ((kn, kn / 2), (3 * kn, 0.75 * kn), (1e-6 * kn, 1e-6 * kn / (1 + 1e-6))):
+        rows2 = list(ROWS)
+        rows2[6] = ROWS[6][:5] + (k_a, False) + ROWS[6][7:]
+        c = analyze(role_grasp(rows2)).contacts[6]
+        assert c.stiffness == pytest.approx(expect, rel=1e-14)
+        assert c.contact_stiffness == kn

@@ -16,7 +16,9 @@ The modules:
 - :mod:`.table`: tabulated coefficients for batched evaluation;
 - :mod:`.mindlin`: Hertz–Mindlin friction: no-slip tangential stiffness along the ellipse's axes
   (Cerruti), torsion, the spin limit, Cattaneo–Mindlin partial slip (§16);
-- :mod:`.subsurface`, :mod:`.limits`: sub-surface stress, first yield and force limits (§6b).
+- :mod:`.subsurface`, :mod:`.limits`: sub-surface stress, first yield and force limits (§6b);
+- :mod:`.flat`: flat pads, the rigid flat punch on a planar face — normal, tangential, rocking
+  and torsional stiffness, edge lift-off, the rounded rim's pressure and force limit (§21).
 
 This package re-exports the public names of the first five, so ``hertz.point_force`` etc. work.
 """

@@ -19,6 +19,9 @@ __all__ = [
     "overlap_gradient",
     "overlap_hessian",
     "overlap_hessian_split",
+    "flat_overlap_hessian",
+    "rocking_stiffness_matrix",
+    "series_stiffness",
     "planar_overlap_gradient",
     "planar_overlap_hessian",
     "stiffness_matrix",
@@ -123,6 +126,89 @@ def overlap_hessian_split(L_finger_tilde, L_part, L_rel_inv, n, rho):
                             np.concatenate([zero, b_ww], axis=-1)], axis=-2)
     sym = lambda x: 0.5 * (x + np.swapaxes(x, -1, -2))  # noqa: E731
     return sym(psi_a), sym(psi_b)
+
+
+def flat_overlap_hessian(n, rho, delta0):
+    """Ψ of a flat pad on a planar face (docs/theory.md §21, Eq. 21.13): the overlap of the pad's
+    centre c = x + δ0 n (fixed in the world) below the displaced plane,
+    δ(q) = (R n)·(c − t − R ρ) with the origin at 0, has the exact Hessian at q = 0
+
+        Ψ = [[0, N], [Nᵀ, sym(N P̃)]],   N = n^, P̃ = ρ̃^, ρ̃ = ρ + δ0 n,
+
+    (sym(N P̃) = (ρ̃ nᵀ + n ρ̃ᵀ)/2 − (n·ρ̃) I). It is the sphere-on-plane Hessian of §4 without
+    the rolling term Nᵀ L_Ã⁻¹ N: the pad's point of contact does not roll.
+
+    Parameters
+    ----------
+    n : (..., 3) float
+        Unit normal into the part.
+    rho : (..., 3) float, m
+        Lever arm of the contact point x.
+    delta0 : (...) float, m
+        The pad's preload overlap.
+
+    Returns
+    -------
+    (..., 6, 6) float
+        Symmetric; blocks 0, 1 and m.
+    """
+    n = np.asarray(n, dtype=float)
+    rt = np.asarray(rho, dtype=float) + np.asarray(delta0, dtype=float)[..., None] * n
+    outer = n[..., :, None] * rt[..., None, :]
+    ww = 0.5 * (outer + np.swapaxes(outer, -1, -2)) \
+        - np.sum(n * rt, axis=-1)[..., None, None] * np.eye(3)
+    N = skew(n)
+    out = np.zeros(n.shape[:-1] + (6, 6))
+    out[..., :3, 3:] = N
+    out[..., 3:, :3] = np.swapaxes(N, -1, -2)
+    out[..., 3:, 3:] = ww
+    return out
+
+
+def rocking_stiffness_matrix(k_r, n):
+    """The rocking springs of flat pads, Σ_i k_r,i Σ_j (0; d_ij)(0; d_ij)ᵀ = Σ_i k_r,i
+    diag(0, I − n_i n_iᵀ) (docs/theory.md §21, Eq. 21.14): the tilt of the part's face against
+    the pad about the two tangent axes through the pad's centre.
+
+    Parameters
+    ----------
+    k_r : (..., m) float, N·m/rad
+        (4/3) E* a0³ (0 for the contacts that are not flat pads).
+    n : (..., m, 3) float
+        Unit normals.
+
+    Returns
+    -------
+    (..., 6, 6) float
+    """
+    n = np.asarray(n, dtype=float)
+    P_T = np.eye(3) - n[..., :, None] * n[..., None, :]
+    ww = np.einsum("...i,...ijk->...jk", np.asarray(k_r, dtype=float), P_T)
+    out = np.zeros(ww.shape[:-2] + (6, 6))
+    out[..., 3:, 3:] = ww
+    return out
+
+
+def series_stiffness(k_contact, k_actuator):
+    """A clamp's normal spring in K (docs/theory.md §21, Eq. 21.16): its contact in series with
+    its actuator, k = k_n k_a / (k_n + k_a); k_a = 0 (ideal force control) gives 0.
+
+    Parameters
+    ----------
+    k_contact : (...) float, N/m
+        f′ of the contact (> 0).
+    k_actuator : (...) float, N/m
+        >= 0.
+
+    Returns
+    -------
+    (...) float, N/m
+    """
+    kn = np.asarray(k_contact, dtype=float)
+    ka = np.asarray(k_actuator, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = kn * ka / (kn + ka)
+    return np.where(ka > 0, k, 0.0)
 
 
 def planar_overlap_gradient(rho, n):

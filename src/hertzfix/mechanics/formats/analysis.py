@@ -75,7 +75,7 @@ def _contact_dict(c) -> dict:
         "overlap": c.overlap, "force": c.force, "stiffness": c.stiffness,
         "gradient": c.gradient.tolist(), "hessian": c.hessian.tolist(),
         "law": c.law, "r_rel": [_num(r) for r in c.r_rel], "eccentricity": c.eccentricity,
-        "semi_axes": list(c.semi_axes), "p_max": c.p_max,
+        "semi_axes": list(c.semi_axes), "p_max": _num(c.p_max),
         # interfaces C: stress ratio to first yield / SF, null where a body's yield is unknown
         "stress_ratio": _num(c.stress_ratio),
         "stress_ratios": {"part": _num(c.stress_ratios[0]), "finger": _num(c.stress_ratios[1])},
@@ -95,6 +95,11 @@ def _contact_dict(c) -> dict:
         "torsional_stiffness": _num(c.torsional_stiffness),
         "tangential_force": c.tangential_force.tolist(),
         "friction_ratio": _num(c.friction_ratio),
+        # roles and flat pads (docs/theory.md §21): a clamp's force is its set "force"
+        "role": c.role, "actuator_stiffness": c.actuator_stiffness, "locked": c.locked,
+        "contact_stiffness": _num(c.contact_stiffness),
+        "rocking_stiffness": _num(c.rocking_stiffness),
+        "liftoff_moment": _num(c.liftoff_moment),
     }
     if c.line is not None:
         out["line"] = dict(c.line)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hertzfix import contact as hertz
+from hertzfix.contact import flat as flat_law
 from hertzfix.contact import limits, mindlin
 from hertzfix.contact.validity import HERTZ_VALID_RATIO, valid_radius
 from hertzfix.errors import InvalidGrasp
@@ -31,13 +32,16 @@ from hertzfix.mechanics.grasp.motions import Motion, free_motions
 from hertzfix.mechanics.quality import characteristic_length, natural_frequencies_about_com
 from hertzfix.mechanics.stiffness import (
     equilibrium_residual,
+    flat_overlap_hessian,
     frictional_stiffness,
     is_positive_definite,
     overlap_gradient,
     overlap_hessian,
     overlap_hessian_split,
+    rocking_stiffness_matrix,
     scaled_hessian,
     scaled_stiffness,
+    series_stiffness,
     stiffness_matrix,
     tangential_gradients,
     tangential_hessians,
@@ -71,6 +75,14 @@ class ContactReport:
     tangential_stiffness (k1, k2) N/m along them (0, 0 when frictionless); torsional_stiffness
     N·m/rad (None without torsion); tangential_force (3,) N on the part; friction_ratio
     |T|/(μN) (None when frictionless; > 1: the contact slides).
+
+    Roles and flat pads (§21): role "locator" | "clamp", actuator_stiffness N/m, locked;
+    ``stiffness`` is the normal spring in K — f′ for a locator or a locked clamp, 0 for an ideal
+    clamp, f′ k_a/(f′ + k_a) with an actuator — and contact_stiffness the contact's own f′. A
+    flat pad (law "flat"): semi_axes (a0, a0), r_rel (inf, inf), rocking_stiffness (4/3) E* a0³
+    N·m/rad and liftoff_moment f a0/3 N·m (None for other contacts); p_max the rounded rim's
+    peak pressure (NaN for a sharp rim: singular) and its stress ratio against the rule
+    p_max <= Y/SF (Eq. 21.10).
     """
 
     overlap: float
@@ -109,6 +121,12 @@ class ContactReport:
     torsional_stiffness: float | None = None
     tangential_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
     friction_ratio: float | None = None
+    role: str = "locator"
+    actuator_stiffness: float = 0.0
+    locked: bool = False
+    contact_stiffness: float = float("nan")
+    rocking_stiffness: float | None = None
+    liftoff_moment: float | None = None
 
 
 @dataclass(frozen=True)
@@ -298,6 +316,68 @@ def _friction_terms(grasp: Grasp, kinds, f, a, b, d):
     return k_t, k_theta, T0, ratio
 
 
+def _classify(grasp: Grasp, L_A, L_B, labels):
+    """:func:`classify_contacts` of the contacts that are not flat pads; a flat pad is kind
+    "flat" (docs/theory.md §21) with zero relative curvatures and no line direction."""
+    m = grasp.m
+    kinds = np.full(m, "flat", dtype="<U5")
+    line_dirs, kr = np.zeros((m, 3)), np.zeros((m, 2))
+    rest = np.flatnonzero(~grasp.flat)
+    if len(rest):
+        k, ld, c = classify_contacts(L_A[rest], L_B[rest], grasp.normals[rest],
+                                     [labels[i] for i in rest])
+        kinds[rest], line_dirs[rest], kr[rest] = k, ld, c
+    return kinds, line_dirs, kr
+
+
+def _normal_springs(grasp: Grasp, fp):
+    """The normal spring of every contact in K (docs/theory.md §21, Eq. 21.15–21.16): f′ for
+    locators and locked clamps, 0 for an ideal clamp, f′ k_a/(f′ + k_a) with an actuator."""
+    ideal = grasp.ideal_clamps
+    return np.where(ideal, series_stiffness(fp, grasp.actuator_stiffness), fp)
+
+
+def _flat_stress(grasp: Grasp, idx, f, E_star, yl):
+    """Peak pressure (Pa), the first-yield pressures of the rule (m, 2) Pa and the
+    stress-limited force (N) of flat pads (docs/theory.md §21, Eq. 21.9–21.10): a rounded rim's
+    Sneddon peak pressure against p_max <= Y/SF for each body; a sharp rim (no edge_radius) has
+    a singular pressure: NaN (no stress limit)."""
+    n = len(idx)
+    p_max, p_lim, f_lim = np.full(n, np.nan), np.full((n, 2), np.nan), np.full(n, np.nan)
+    ys = yl.take(idx).yield_strength / yl.safety_factor          # (n, 2) Pa, (part, finger)
+    for j, i in enumerate(idx):
+        fg = grasp.fingers[i]
+        if fg.edge_radius is None:
+            continue
+        if f[j] > 0:
+            p_max[j] = flat_law.rounded_max_pressure(f[j], fg.radius, fg.edge_radius,
+                                                     E_star[j])[0]
+        p_lim[j] = ys[j]
+        if np.all(np.isfinite(ys[j])):
+            f_lim[j] = flat_law.rounded_force_limit(float(np.min(ys[j])), fg.radius,
+                                                    fg.edge_radius, E_star[j])
+    return p_max, p_lim, f_lim
+
+
+def _flat_friction_terms(grasp: Grasp, idx, k_t, k_theta):
+    """A flat pad with friction: its face's no-slip tangential springs 8 a0 / Σ(2 − ν)/G along
+    both tangent axes and its torsional spring (16/3) a0³ / Σ 1/G, always (the face resists
+    twisting by friction), docs/theory.md §21, Eq. 21.2, 21.4."""
+    idx = np.asarray(idx, dtype=int)
+    idx = idx[grasp.friction[idx] > 0]
+    if not len(idx):
+        return k_t, k_theta
+    k_t, k_theta = k_t.copy(), k_theta.copy()
+    Gp = mindlin.shear_modulus(grasp.part_material.E, grasp.part_material.nu)
+    for i in idx:
+        fm = grasp.fingers[i].material
+        Gf = mindlin.shear_modulus(fm.E, fm.nu)
+        a0 = grasp.fingers[i].radius
+        k_t[i] = flat_law.tangential_stiffness(a0, Gp, grasp.part_material.nu, Gf, fm.nu)
+        k_theta[i] = flat_law.torsional_stiffness(a0, Gp, Gf)
+    return k_t, k_theta
+
+
 def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca",
             safety_factor: float = 1.5) -> Analysis:
     """Stiffness matrix and diagnostics of a preloaded grasp (docs/theory.md §2–§10).
@@ -343,14 +423,16 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     grads = overlap_gradient(rho, grasp.normals)
     L_B = weingarten(grasp.part_curvatures, grasp.part_directions)
     L_A = np.stack([f.weingarten(n) for f, n in zip(grasp.fingers, grasp.normals, strict=True)])
-    kinds, line_dirs, kr = classify_contacts(L_A, L_B, grasp.normals, labels)
+    kinds, line_dirs, kr = _classify(grasp, L_A, L_B, labels)
     E_star = grasp.effective_moduli()
     yl = limits.YieldLimit.of(grasp.part_material, [f.material for f in grasp.fingers],
                               criterion, safety_factor)
     P = np.flatnonzero(kinds == "point")
     Q = np.flatnonzero(kinds == "line")
+    Fl = np.flatnonzero(kinds == "flat")
     kappa_A = np.abs(np.linalg.eigvalsh(L_A)).max(axis=-1)
-    r_valid = valid_radius(1.0 / kr[:, 1], L_A, L_B)    # r_rel2 (point) or r_rel (line)
+    with np.errstate(divide="ignore"):
+        r_valid = valid_radius(1.0 / kr[:, 1], L_A, L_B)    # r_rel2 (point) or r_rel (line)
 
     delta = np.asarray(grasp.overlaps, dtype=float).copy()
     forces = np.asarray(grasp.forces, dtype=float)
@@ -404,6 +486,19 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
                                 F_crit) * Lc
         for j, q in enumerate(Q):
             line_info[q] = info[j]
+    k_rock, lift_m = np.zeros(m), np.full(m, np.nan)
+    if len(Fl):
+        a0 = np.array([grasp.fingers[i].radius for i in Fl])
+        nF = need[Fl]
+        if np.any(nF):
+            delta[Fl[nF]] = flat_law.normal_overlap(forces[Fl[nF]], a0[nF], E_star[Fl[nF]])
+        f[Fl] = flat_law.normal_force(delta[Fl], a0, E_star[Fl])
+        fp[Fl] = flat_law.normal_stiffness(a0, E_star[Fl])
+        k_rock[Fl] = flat_law.rocking_stiffness(a0, E_star[Fl])
+        lift_m[Fl] = flat_law.liftoff_moment(f[Fl], a0)
+        a[Fl], b[Fl], ecc[Fl], r1[Fl], r2[Fl] = a0, a0, 0.0, np.inf, np.inf
+        p_max[Fl], p0_lim[Fl], f_stress[Fl] = _flat_stress(grasp, Fl, f[Fl], E_star[Fl], yl)
+        factor[Fl], depth[Fl], f_valid[Fl] = np.nan, np.nan, np.inf
     if np.any(delta <= 0):
         i = int(np.flatnonzero(delta <= 0)[0])
         raise InvalidGrasp(f"contact {i}: overlap must be > 0 for a loaded contact, got "
@@ -420,13 +515,20 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     if len(Q):
         L_inv[Q] = tangent_pseudo_inverse(L_At[Q] + L_B[Q], grasp.normals[Q])
     psi = overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
-    K, K1, K2 = stiffness_matrix(fp, f, grads, psi)
+    if len(Fl):
+        psi[Fl] = flat_overlap_hessian(grasp.normals[Fl], rho[Fl], delta[Fl])
+    k_normal = _normal_springs(grasp, fp)
+    K, K1, K2 = stiffness_matrix(k_normal, f, grads, psi)
+    if len(Fl):                # the pads' rocking springs (§21, Eq. 21.14)
+        rock = rocking_stiffness_matrix(k_rock, grasp.normals)
+        K1, K = K1 + rock, K + rock
     for j, q in enumerate(Q):  # tilt resistance of the distributed line load: f' ∫ s² ds / ℓ
         h = np.concatenate([np.zeros(3), np.cross(line_dirs[q], grasp.normals[q])])
         tilt = fp[q] * Lc[j] ** 2 / 12.0 * np.outer(h, h)
         K1, K = K1 + tilt, K + tilt
     d_t = tangent_directions(L_A + L_B, grasp.normals, grasp.part_directions, kinds, line_dirs)
     k_t, k_theta, T0, f_ratio = _friction_terms(grasp, kinds, f, a, b, d_t)
+    k_t, k_theta = _flat_friction_terms(grasp, Fl, k_t, k_theta)
     g_t = tangential_gradients(rho, d_t)
     if grasp.has_friction:     # §17: springs first order, −Σ T0 D²u second order
         _, Kf1, Kf2 = frictional_stiffness(k_t, T0, g_t, tangential_hessians(rho, d_t),
@@ -460,11 +562,13 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
     psi_bar = scaled_hessian(psi, length, delta_bar)
     psi_bar_norm = float(np.linalg.norm(psi_bar, ord=2, axis=(-2, -1)).max())
     _, psi_b = overlap_hessian_split(L_At, L_B, L_inv, grasp.normals, rho)
+    psi_b[Fl] = psi[Fl]        # a flat pad's Ψ counted whole as what may destabilize
     k_b = scaled_stiffness(np.einsum("i,ijk->jk", f, psi_b), length, k0)
 
     # the contact must also be small against each body's own radii (docs/theory.md §6)
     kappa_body = np.maximum(kappa_A, np.abs(np.linalg.eigvalsh(L_B)).max(axis=-1))
-    ratios = p_max[:, None] / p0_lim                               # NaN where yield unknown
+    with np.errstate(invalid="ignore"):
+        ratios = p_max[:, None] / p0_lim                           # NaN where yield unknown
     known = np.all(np.isfinite(p0_lim), axis=1)
     gov = np.argmin(np.where(np.isfinite(p0_lim), p0_lim, np.inf), axis=1)
     a_major = np.where(kinds == "line", b, a)      # the size that validity is about
@@ -475,7 +579,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         a_over_r = float(a_major[i] / r_valid[i])
         f_lim = float(min(f_stress[i], f_valid[i])) if known[i] else float("nan")
         reports.append(ContactReport(
-            overlap=float(delta[i]), force=float(f[i]), stiffness=float(fp[i]),
+            overlap=float(delta[i]), force=float(f[i]), stiffness=float(k_normal[i]),
             gradient=grads[i], hessian=psi[i],
             r_rel=(float(r1[i]), float(r2[i])),
             eccentricity=float(ecc[i]), semi_axes=(float(a[i]), float(b[i])),
@@ -484,7 +588,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
             a_over_r_rel2=float(a_major[i] / r2[i]),
             a_over_r_body=float(a_major[i] * kappa_body[i]),
             hertz_valid=bool(a_over_r <= HERTZ_VALID_RATIO),
-            contact_type=contact_type(L_A[i], L_B[i], n),
+            contact_type="flat-flat" if kinds[i] == "flat" else contact_type(L_A[i], L_B[i], n),
             delta_L_finger=float(delta[i] * np.abs(np.linalg.eigvalsh(L_At[i])).max()),
             delta_L_part=float(delta[i] * np.abs(np.linalg.eigvalsh(L_B[i])).max()),
             law=str(kinds[i]), criterion=criterion, safety_factor=float(safety_factor),
@@ -502,6 +606,10 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
             torsional_stiffness=float(k_theta[i]) if k_theta[i] > 0 else None,
             tangential_force=np.array(grasp.tangential_forces[i]),
             friction_ratio=float(f_ratio[i]) if np.isfinite(f_ratio[i]) else None,
+            role=str(grasp.role[i]), actuator_stiffness=float(grasp.actuator_stiffness[i]),
+            locked=bool(grasp.locked[i]), contact_stiffness=float(fp[i]),
+            rocking_stiffness=float(k_rock[i]) if kinds[i] == "flat" else None,
+            liftoff_moment=float(lift_m[i]) if kinds[i] == "flat" else None,
         ))
     stable = bool(is_positive_definite(Ks))
     return Analysis(
