@@ -4,10 +4,13 @@ independent LP, refusals naming the case, the nonlinear check of the chosen forc
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+from hertzfix.app.cli import main
 from hertzfix.errors import PlanningError
 from hertzfix.mechanics.formats import grasp_from_dict
 from hertzfix.mechanics.loads import loads_from_dict
@@ -230,3 +233,79 @@ def test_pure_function_input_errors():
     with pytest.raises(Exception, match="load margin must be a number > 0"):
         minimal_clamp_forces(g.points, g.normals, g.origin, g.friction, g.clamps, g.clamps,
                              [[0, 0, -1, 0, 0, 0]], margin=0)
+
+
+def _vise_file(tmp_path, mu=0.3):
+    """The vise with catalogue elements: crowned R16 rest buttons against 5 kN hydraulic swing
+    clamps (crowned R25), no forces given."""
+    def c(p, n, element):
+        return {"point": p, "normal": n, "part_curvature": {"principal": [0, 0]},
+                "finger": {"element": element}, "friction": mu}
+    grasp = {"format": "hertzfix.grasp/1", "part": {"material": "aluminium-6061"},
+             "contacts": [c([-0.02, 0, 0.006], [1, 0, 0], "rest-button-crowned-10-r16"),
+                          c([-0.02, 0, -0.006], [1, 0, 0], "rest-button-crowned-10-r16"),
+                          c([0.02, 0, 0.006], [-1, 0, 0], "swing-clamp-hydraulic-5kn"),
+                          c([0.02, 0, -0.006], [-1, 0, 0], "swing-clamp-hydraulic-5kn")]}
+    path = tmp_path / "vise.json"
+    path.write_text(json.dumps(grasp), encoding="utf-8")
+    return path
+
+
+def _loads_file(tmp_path, *cases):
+    path = tmp_path / "loads.json"
+    path.write_text(json.dumps({"format": "hertzfix.loads/1", "cases": list(cases)}),
+                    encoding="utf-8")
+    return path
+
+
+def test_cli_analyze_clamp_forces_minimal(tmp_path, capsys):
+    W, M, mu = 5.0, 2.0, 0.3          # 8.3 N a contact: the R16 buttons' stress limit is 11 N
+    g, L = _vise_file(tmp_path, mu), _loads_file(tmp_path, {"name": "weight",
+                                                            "force": [0, 0, -W]})
+    assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal",
+                 "--load-margin", str(M), "--json", "-"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    cf = out["clamp_forces"]
+    assert cf["total"] == pytest.approx(M * W / (2 * mu), rel=1e-6)
+    assert [c["contact"] for c in cf["clamps"]] == [2, 3]
+    assert [c["force"] for c in cf["clamps"]] == pytest.approx([M * W / (4 * mu)] * 2, rel=1e-6)
+    assert cf["margin"] == M and cf["objective"].startswith("least total")
+    (case,) = cf["cases"]
+    assert case["name"] == "weight" and case["verified"]["verified"] is True
+    assert {b["constraint"] for b in case["binding"]} == {"slip"}
+    assert out["loads"][0]["holds"] is True
+    assert out["loads"][0]["slip_multiplier"] == pytest.approx(M, rel=1e-4)
+    # the analysed preload is the chosen one
+    assert [c["force"] for c in out["contacts"]] == pytest.approx([M * W / (4 * mu)] * 4,
+                                                                  rel=1e-6)
+    # the summary
+    assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal",
+                 "--load-margin", str(M)]) == 0
+    text = capsys.readouterr().out
+    assert "contact  2: set 8.3333 N" in text and "total 16.667 N" in text
+    assert "case 'weight': bound by slip at 0, slip at 1, slip at 2, slip at 3" in text
+
+
+def test_cli_clamp_forces_refusals_are_one_line(tmp_path, capsys):
+    g = _vise_file(tmp_path, mu=0.0)
+    L = _loads_file(tmp_path, {"name": "weight", "force": [0, 0, -10.0]})
+    assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err
+    assert f"{g}: case 'weight' at margin 1: no clamp force holds it: a load component no " \
+           "contact can react" in err
+    # the catalogue clamp's maximum (5 kN each) bounds it
+    g = _vise_file(tmp_path, mu=0.3)
+    L = _loads_file(tmp_path, {"name": "heavy", "force": [0, 0, -4000.0]})
+    assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "case 'heavy' at margin 1: no clamp force holds it within" in err
+    # the crowned R16 buttons' stress limit on aluminium (first yield / 1.5) bounds it
+    L = _loads_file(tmp_path, {"name": "weight", "force": [0, 0, -10.0]})
+    assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal",
+                 "--load-margin", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "case 'weight' at margin 2: no clamp force holds it within the contacts' stress " \
+           "limits" in err and "above its stress force limit 11.02 N" in err
+    assert main(["analyze", str(g), "--clamp-forces", "minimal"]) == 2
+    assert "--clamp-forces minimal needs --loads" in capsys.readouterr().err

@@ -167,8 +167,12 @@ def cmd_analyze(args) -> int:
     from hertzfix.mechanics.formats import analysis_to_dict, load_grasp
     from hertzfix.mechanics.grasp import analyze
 
-    grasp = load_grasp(args.grasp, require_preload=args.preload is None,
-                       friction=getattr(args, "friction", None))
+    clamp_plan = None
+    if getattr(args, "clamp_forces", None) == "minimal":
+        grasp, clamp_plan = _minimal_clamp_forces(args)
+    else:
+        grasp = load_grasp(args.grasp, require_preload=args.preload is None,
+                           friction=getattr(args, "friction", None))
     if any(f.material.name == "steel" for f in grasp.fingers):
         _warn_structural_tips()
     preload_note = None
@@ -213,6 +217,11 @@ def cmd_analyze(args) -> int:
             exc.args = (f"{args.loads}: {exc}",) + exc.args[1:]
             raise
         out["loads"] = loads_to_dict(results)
+        if clamp_plan is not None:
+            from hertzfix.mechanics.preload.clamps import case_checks, clamp_forces_to_dict
+
+            clamp_checks = case_checks(results, clamp_plan.margin)
+            out["clamp_forces"] = clamp_forces_to_dict(clamp_plan, clamp_checks)
     locating = locating_report(grasp, analysis, points)
     out["locating"] = locating_to_dict(locating)
     if args.json == "-":
@@ -221,6 +230,9 @@ def cmd_analyze(args) -> int:
         print(format_summary(grasp, analysis, preload_note, eps))
         print()
         print(format_loads(results or [], locating))
+        if clamp_plan is not None:
+            print()
+            print(format_clamp_forces(clamp_plan, clamp_checks))
         if args.json:
             write_json_atomic(args.json, out)
             print(f"\nwrote {args.json}")
@@ -229,6 +241,96 @@ def cmd_analyze(args) -> int:
         if args.json != "-":
             print(f"wrote {args.html}")
     return 0
+
+
+def _grasp_json(path):
+    """The ``hertzfix.grasp/1`` object of a grasp or plan file, unvalidated (one error line
+    naming the file when it cannot be read)."""
+    import json
+    from pathlib import Path
+
+    from hertzfix.errors import InvalidGrasp
+
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InvalidGrasp(f"{p}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidGrasp(f"{p}: cannot read: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise InvalidGrasp(f"{p}: not valid JSON: {exc}") from None
+    if isinstance(data, dict) and data.get("format") == "hertzfix.plan/1":
+        data = data.get("grasp")
+    if not isinstance(data, dict) or not isinstance(data.get("contacts"), list):
+        raise InvalidGrasp(f"{p}: not a grasp (a JSON object with a 'contacts' list)")
+    return data
+
+
+def _minimal_clamp_forces(args):
+    """``analyze --clamp-forces minimal``: the grasp preloaded with the least clamp forces that
+    hold every case of ``--loads`` at ``--load-margin`` (docs/theory.md §22), and the
+    :class:`~hertzfix.mechanics.preload.clamps.ClampForces`. The file's preload forces are not
+    used (a clamp's force may be left out); catalogue clamps bring their maximum force."""
+    from hertzfix.errors import InvalidInput
+    from hertzfix.mechanics.catalogue import element_max_force, resolve_contact
+    from hertzfix.mechanics.formats import grasp_from_dict
+    from hertzfix.mechanics.loads import contact_force_limits, load_loads
+    from hertzfix.mechanics.preload.clamps import clamp_forces_for_loads
+
+    if not args.loads:
+        raise InvalidInput("--clamp-forces minimal needs --loads (the cases the clamps must "
+                           "hold)")
+    if args.preload is not None:
+        raise InvalidInput("--clamp-forces minimal chooses the preload itself: leave out "
+                           "--preload")
+    data = dict(_grasp_json(args.grasp))
+    contacts = []
+    try:
+        for i, c in enumerate(data["contacts"]):
+            c = resolve_contact(c, f"contact {i}")
+            if isinstance(c, dict):
+                c = {k: v for k, v in c.items() if k not in ("force", "overlap")}
+                if c.get("role") == "clamp":
+                    c["force"] = 1.0         # a placeholder: the program sets it
+            contacts.append(c)
+        max_force = [element_max_force(c) for c in data["contacts"]]
+        data["contacts"] = contacts
+        grasp = grasp_from_dict(data, require_preload=False,
+                                friction=getattr(args, "friction", None))
+    except HertzfixError as exc:
+        exc.args = (f"{args.grasp}: {exc}",) + exc.args[1:]
+        raise
+    loads = load_loads(args.loads)
+    try:
+        f_limit = contact_force_limits(grasp, args.criterion, args.safety_factor)
+        plan = clamp_forces_for_loads(grasp, loads, margin=args.load_margin, f_limit=f_limit,
+                                      max_force=max_force, length=args.length)
+    except HertzfixError as exc:
+        exc.args = (f"{args.grasp}: {exc}",) + exc.args[1:]
+        raise
+    return grasp.with_forces(plan.preload, plan.preload_tangential), plan
+
+
+def format_clamp_forces(plan, checks) -> str:
+    """The summary of ``--clamp-forces minimal``: each clamp's force to set, what binds each
+    case, and the nonlinear check at 1× (docs/theory.md §22)."""
+    lines = [f"clamp forces: the least total that holds every case at {plan.margin:g}× its load "
+             f"(linear statics at the preload, friction cones, locators >= {plan.floor:g} N, "
+             "stress limits, clamp maxima)"]
+    for i, f, at in zip(plan.clamps, plan.forces, plan.at_max, strict=True):
+        lines.append(f"  contact {int(i):>2}: set {f:.5g} N" + ("  (at its maximum)" if at
+                                                              else ""))
+    lines.append(f"  total {plan.total:.5g} N")
+    for name, binding, c in zip(plan.case_names, plan.binding, checks, strict=True):
+        what = ", ".join(f"{b['constraint'].replace('_', '-')} at {b['contact']}"
+                         for b in binding) or "nothing (another case sets the forces)"
+        least = "—" if c["least_multiplier"] is None else f"{c['least_multiplier']:.4g}×"
+        lines.append(f"  case '{name}': bound by {what}; nonlinear solve: "
+                     f"{'holds' if c['holds'] else 'DOES NOT HOLD'}, first event at {least} "
+                     f"({'verified' if c['verified'] else 'NOT verified'} against "
+                     f"{plan.margin:g}×)")
+    return "\n".join(lines)
 
 
 def _write_analysis_page(path, grasp_file, grasp, analysis_dict):
@@ -259,6 +361,20 @@ def _friction_use(text):
     return v
 
 
+def _positive_margin(text):
+    """--load-margin M: a finite number > 0."""
+    import argparse
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return v
+
+
 def add_parser(sub) -> None:
     """Add the subcommand's parser to ``sub`` (argparse subparsers); it runs
     :func:`cmd_analyze`."""
@@ -286,6 +402,14 @@ def add_parser(sub) -> None:
     a.add_argument("--loads", metavar="LOADS", default=None,
                    help="load cases (hertzfix.loads/1 JSON): nonlinear equilibrium, lift-off "
                    "and stress multipliers, displacements at named points")
+    a.add_argument("--clamp-forces", choices=["minimal"], default=None,
+                   help="with --loads: set the clamps' forces to the least total that holds "
+                   "every case at --load-margin times its load (no sliding, no locator lifting "
+                   "off, stress limits, catalogue clamps' maxima; docs/theory.md §22), verified "
+                   "by the nonlinear load analysis; the file's preload forces are not used")
+    a.add_argument("--load-margin", type=_positive_margin, default=1.0, metavar="M",
+                   help="with --clamp-forces minimal: hold every case at M times its load "
+                   "(default 1)")
     a.add_argument("--html", metavar="OUT", help="write the grasp and its analysis as an "
                    "interactive, self-contained page (with the part when GRASP is a plan whose "
                    "part file is found)")

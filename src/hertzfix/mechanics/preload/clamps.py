@@ -39,14 +39,18 @@ from hertzfix.mechanics.preload.solver import clarabel_solve, import_cvxpy
 from hertzfix.mechanics.stiffness import overlap_gradient
 
 __all__ = ["ClampForces", "minimal_clamp_forces", "clamp_forces_for_loads",
-           "verify_clamp_forces", "clamp_forces_to_dict", "DUAL_TOL", "TOTAL_RTOL",
-           "VERIFY_RTOL"]
+           "verify_clamp_forces", "case_checks", "clamp_forces_to_dict", "contact_wrench_bases",
+           "DUAL_TOL", "TOTAL_RTOL", "VERIFY_RTOL", "LIFT_OFF_FLOOR"]
 
 #: A constraint binds a case when its dual (the sensitivity of Σ c, N per N, to the constraint's
 #: bound, in the program's scaled units) exceeds this.
 DUAL_TOL = 1e-6
 #: The second stage keeps Σ c within this relative slack of the least total.
 TOTAL_RTOL = 1e-9
+#: The least normal force (N) of a locator under every case and of a clamp: the statics' "no
+#: lift-off" with a small reserve (an unloaded Hertz contact has no stiffness), as the preload
+#: programs' f_min.
+LIFT_OFF_FLOOR = 1.0
 #: The nonlinear check passes where every multiplier reaches (1 − VERIFY_RTOL) M.
 VERIFY_RTOL = 1e-4
 
@@ -229,8 +233,8 @@ def _feasible(status):
 
 
 def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrenches,
-                         case_names=None, margin=1.0, floor=1.0, f_limit=None, max_force=None,
-                         length=None) -> ClampForces:
+                         case_names=None, margin=1.0, floor=LIFT_OFF_FLOOR, f_limit=None,
+                         max_force=None, length=None) -> ClampForces:
     """The least clamp forces that hold every case scaled by the margin (Eq. 22.1–22.6).
 
     Parameters
@@ -400,8 +404,8 @@ def _refuse(program, names, W, margin, Wn, Wt, mu, is_clamp, constant, F, ell, c
         "the stress limits bound what one case needs from below and another from above)")
 
 
-def clamp_forces_for_loads(grasp, loads, margin=1.0, floor=1.0, f_limit=None, max_force=None,
-                           length=None) -> ClampForces:
+def clamp_forces_for_loads(grasp, loads, margin=1.0, floor=LIFT_OFF_FLOOR, f_limit=None,
+                           max_force=None, length=None) -> ClampForces:
     """:func:`minimal_clamp_forces` of a grasp (its roles, μ) and a ``hertzfix.loads/1``.
 
     Parameters
@@ -458,18 +462,38 @@ def verify_clamp_forces(grasp, result: ClampForces, loads, f_limit=None, length=
     g = grasp.with_forces(result.preload, result.preload_tangential)
     analysis = analyze(g, length=length, criterion=criterion, safety_factor=safety_factor)
     results = analyze_loads(g, analysis, loads, f_limit)
+    return g, analysis, results, case_checks(results, result.margin)
+
+
+def case_checks(results, margin) -> list:
+    """Each case of the nonlinear load analysis checked against the margin (docs/theory.md §22).
+
+    Parameters
+    ----------
+    results : list of hertzfix.mechanics.loads.CaseResult
+        At 1× the cases, with the chosen clamp forces.
+    margin : float, M
+
+    Returns
+    -------
+    list of dict
+        Per case: ``name``, ``holds``, ``lift_off_multiplier``, ``stress_multiplier``,
+        ``slip_multiplier`` (None: not reached below the search's bound, or not applicable),
+        ``least_multiplier`` (their least, None when none is reached) and ``verified``: it holds
+        and the least multiplier reaches (1 − VERIFY_RTOL) M.
+    """
     checks = []
     for r in results:
         mults = [x for x in (r.lift_off_multiplier, r.stress_multiplier, r.slip_multiplier)
                  if x is not None]
         least = min(mults) if mults else None
-        ok = bool(r.holds) and (least is None or least >= result.margin * (1 - VERIFY_RTOL))
+        ok = bool(r.holds) and (least is None or least >= margin * (1 - VERIFY_RTOL))
         checks.append({"name": r.name, "holds": bool(r.holds),
                        "lift_off_multiplier": r.lift_off_multiplier,
                        "stress_multiplier": r.stress_multiplier,
                        "slip_multiplier": r.slip_multiplier, "least_multiplier": least,
                        "verified": ok})
-    return g, analysis, results, checks
+    return checks
 
 
 def clamp_forces_to_dict(result: ClampForces, checks=None) -> dict:
