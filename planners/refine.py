@@ -6,7 +6,9 @@ recognized surface there (``part.geometry.evaluate``: exact normal and curvature
 regions) and re-evaluates the screened quality. Moves that leave the contact's region, land
 where its surface is unknown (a freeform fit that misses the facet, docs/theory.md Eq. 12.8),
 come nearer than the edge margin to a sharp edge, let the contact ellipse reach a region boundary or
-lose equilibrium are rejected, and so is a move that takes a contact where the tip cannot reach.
+lose equilibrium are rejected, and so is a move that takes a contact where the tip fails
+``reach.reachable`` — the verification's clearance test (``reach.tip_check``: the tip clears the
+part, touches it and comes in free; docs/theory.md §21), at the moved point itself.
 
 The quality is a λ_min, not smooth where eigenvalues cross, so the search uses no gradients: a
 compass (coordinate pattern) search within box bounds of one candidate spacing. Each poll
@@ -158,7 +160,8 @@ def refine_contacts(problem, indices, evaluator, max_evaluations=MAX_EVALUATIONS
             for j in np.argsort(-scores, kind="stable"):
                 if not scores[j] > q + MIN_GAIN * max(abs(q), 1e-300):
                     break
-                # the contacts this move displaced must stay reachable (the others are)
+                # the contacts this move displaced must pass the verification's tip test
+                # where they now are (the others did)
                 terms, cands, rows = made[j]
                 moved = rows[np.any(trial[j].reshape(m, 2) != x.reshape(m, 2), axis=1)]
                 if np.all(reachable(problem.part, cands.select(moved), s.tip_radius,

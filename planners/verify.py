@@ -12,7 +12,9 @@ For every final contact (docs/theory.md §3, §6):
   tessellation corrected by the facets' chord error; hertzfix.geometry.reach.tip_clearance); and it
   touches the part: its centre is no farther from the tessellation than the tip radius plus
   the chord error of the facet under the contact, within 1 µm (hertzfix.geometry.reach.tip_standoff;
-  else the surface the plan used is not where the facets are).
+  else the surface the plan used is not where the facets are). Both are
+  hertzfix.geometry.reach.tip_check, the test the search puts every candidate and refined move
+  through (docs/theory.md §21): a contact the search offers passes it here.
 - ``edge_margin``: the point keeps the edge margin from every sharp edge and the contact
   ellipse (at the final force) does not reach any region boundary.
 - ``hertz_validity``: a / r <= 0.1 at the final force (a the ellipse's semi-major axis, r the
@@ -31,17 +33,14 @@ import numpy as np
 from hertzfix.contact import HERTZ_VALID_RATIO
 from hertzfix.files import finite_or_none
 from hertzfix.geometry.mesh.distance import closest_points
-from hertzfix.geometry.part import Candidates
 from hertzfix.geometry.reach import (
     CLEARANCE_TOLERANCE,
     STANDOFF_TOLERANCE,
-    reachable,
     surface_points,
-    tip_clearance,
-    tip_standoff,
+    tip_check,
 )
 
-from .problem import ContactSet, candidate_terms, edge_violation
+from .problem import ContactSet, candidate_terms, edge_violation, with_friction
 
 __all__ = ["verify_plan", "describe_failures", "CHECKS", "NORMAL_TOL_DEG", "CURVATURE_TOL_REL",
            "PRELOAD_TOL_REL", "NEARLY_UNHELD_RATIO"]
@@ -92,23 +91,17 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     dk = np.where(np.isfinite(k_new).all(axis=1),
                   np.abs(k_new - k_old).max(axis=1) / kscale, np.inf)
     geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL) & ~unknown
-    # clearance: the tip on the recognized surface, at the contact and along the approach
-    q = surface_points(part, points)
-    centres = q - s.tip_radius * normals
-    clearance = tip_clearance(part, centres, s.tip_radius, face)
-    standoff = tip_standoff(part, q, centres, s.tip_radius)
-    cands = Candidates(points=points, normals=normals, k1=k_old[:, 0], k2=k_old[:, 1],
-                       d1=g.part_directions[:, 0], d2=g.part_directions[:, 1], face=face,
-                       edge_distance=fresh.edge_distance, region=region, flat=fresh.flat,
-                       surface=fresh.surface, boundary_distance=fresh.boundary_distance)
-    approach_ok = reachable(part, cands, s.tip_radius, problem.approach_length)
-    clearance_ok = ((clearance >= -CLEARANCE_TOLERANCE) & (standoff <= STANDOFF_TOLERANCE)
-                    & approach_ok)
+    # clearance: the tip on the recognized surface, at the contact and along the approach —
+    # the search's own test (reach.tip_check, docs/theory.md §21), on the plan's points
+    tip = tip_check(part, points, normals, s.tip_radius, problem.approach_length,
+                    surface=surface_points(part, points))
+    clearance, standoff, approach_ok = tip.clearance, tip.standoff, tip.approach_clear
+    clearance_ok = tip.ok
     # edge margin and Hertz validity at the final force
     a_final = np.array([c.semi_axes[0] for c in a.contacts])
     edge_ok = ~edge_violation(fresh, a_final, s.edge_margin)
     a_over_r = np.array([max(c.a_over_r_rel2, c.a_over_r_body) for c in a.contacts])
-    valid_ok = a_over_r <= HERTZ_VALID_RATIO
+    valid_ok = a_over_r <= HERTZ_VALID_RATIO * (1 + 1e-9)     # forces at the limit: round-off
     # the stiffest preload again, on the re-estimated geometry
     resolve_ok = np.ones(m, dtype=bool)
     resolved = None
@@ -119,6 +112,10 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
             again = candidate_terms(points, fresh.normals, k_new, d_new, s.tip_radius,
                                     problem.E_star, problem.p_allow, problem.origin,
                                     problem.L_inv)
+            if contacts.frictional:        # [issue 28] the same friction model, re-estimated
+                again = with_friction(again, s.friction, s.torsion, s.tip_radius,
+                                      s.part_material, s.tip_material, problem.L_inv,
+                                      s.friction_use)
             fin2 = finish_fn(problem, again)
             resolved = float(fin2.quality)
             rel = abs(resolved - finished.quality) / max(abs(finished.quality), 1e-300)

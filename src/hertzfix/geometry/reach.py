@@ -3,14 +3,18 @@
 The tip comes in along the contact's inward normal; it must touch the part at the contact only
 and collide with nothing on its way in (docs/theory.md §12). Distances are exact to the
 tessellation (:mod:`hertzfix.geometry.mesh.distance`), corrected by the chord error of the facet
-faced
-(how far the facet lies inside the recognized surface it tessellates): no slack that grows with
-facet size.
+faced (how far the facet lies inside the recognized surface it tessellates): no slack that grows
+with facet size.
+
+:func:`tip_check` is the one definition of a tip that clears, touches and reaches the part: the
+search's candidates and refined moves (:func:`reachable`) and the verification's ``clearance``
+check (hertzfix.planners.verify) all use it (docs/theory.md §21).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -24,31 +28,22 @@ from hertzfix.tol import tol
 if TYPE_CHECKING:
     from hertzfix.geometry.part import Candidates, Part
 
-__all__ = ["reachable", "surface_points", "tip_clearance", "tip_standoff", "CLEARANCE_TOLERANCE",
-           "STANDOFF_TOLERANCE", "STANDOFF_CHORD_FACTOR"]
+__all__ = ["reachable", "tip_check", "TipCheck", "surface_points", "tip_clearance", "tip_standoff",
+           "CLEARANCE_TOLERANCE", "STANDOFF_TOLERANCE", "STANDOFF_CHORD_FACTOR"]
 
 
 def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length: float,
               stations: int | None = None) -> np.ndarray:
-    """True where a spherical tip can come in along the inward normal and touch only there.
-
-    Two checks, both vectorized:
-
-    1. A ray from each point outward (along −normal) hits nothing within ``approach_length``
-       — needed only when the stations of check 2 are more than a tip radius apart: closer,
-       any surface crossing the ray lies within half a spacing, less than r, of a station's
-       centre, and check 2 finds it (the ray test's bounding-volume tree cost more than all
-       the rest on a 100k-face mesh).
-    2. The tip sphere, centred at ``p − tip_radius · normal`` (touching at p) and at stations up
-       to ``approach_length`` further out along the approach, has a clearance of at least
-       −:data:`CLEARANCE_TOLERANCE` (1 µm) to the part (:func:`tip_clearance`: the exact distance
-       to the tessellation corrected by the chord error of the facet it faces): it touches the
-       part at p only and the swept tip collides with nothing on the way in.
+    """True where a spherical tip can come in along the inward normal, touch the part there and
+    only there: :func:`tip_check` of the candidates' points and normals, ``.ok`` — the same
+    test, on the same numbers, as the verification's ``clearance`` check
+    (hertzfix.planners.verify), so that the search offers no contact the verification refuses
+    (docs/theory.md §21).
 
     Parameters
     ----------
     part : Part
-    cands : Candidates
+    cands : Candidates           its points (n, 3) m on the part and inward normals (n, 3).
     tip_radius : float, m
     approach_length : float, m   free travel needed along the approach.
     stations : int, optional     sphere positions along the approach (default: spacing ≤ r/2,
@@ -58,16 +53,91 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
     -------
     (n,) bool
     """
+    return tip_check(part, cands.points, cands.normals, tip_radius, approach_length,
+                     stations).ok
+
+
+@dataclass(frozen=True)
+class TipCheck:
+    """A spherical tip touching the part at n contacts and swept back along their approach
+    (:func:`tip_check`; docs/theory.md §12 Eq. 12.10 and §21).
+
+    Attributes
+    ----------
+    clearance : (n,) float, m       the touching tip's clearance (:func:`tip_clearance`).
+    standoff : (n,) float, m        how far the touching tip stands off the part beyond the chord
+                                    error under its contact (:func:`tip_standoff`).
+    approach_clear : (n,) bool      the ray test and every station of the swept tip (the touching
+                                    one included) keep −CLEARANCE_TOLERANCE.
+    face : (n,) int                 the mesh facet under each contact (its closest point).
+    """
+
+    clearance: np.ndarray
+    standoff: np.ndarray
+    approach_clear: np.ndarray
+    face: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        """(n,) bool: the tip clears the part (clearance ≥ −CLEARANCE_TOLERANCE), touches it
+        (standoff ≤ STANDOFF_TOLERANCE) and comes in free (approach_clear): Eq. 21.1."""
+        return ((self.clearance >= -CLEARANCE_TOLERANCE) & (self.standoff <= STANDOFF_TOLERANCE)
+                & self.approach_clear)
+
+
+def tip_check(part: Part, points, normals, tip_radius: float, approach_length: float,
+              stations: int | None = None, surface=None) -> TipCheck:
+    """The one test of a spherical tip at contacts: the search's candidates and refined moves
+    (:func:`reachable`) and the verification's ``clearance`` use it alike (docs/theory.md §21).
+
+    1. A ray from each point outward (along −normal) hits nothing within ``approach_length``
+       — needed only when the stations of check 2 are more than a tip radius apart: closer,
+       any surface crossing the ray lies within half a spacing, less than r, of a station's
+       centre, and check 2 finds it (the ray test's bounding-volume tree cost more than all
+       the rest on a 100k-face mesh).
+    2. The tip sphere, centred at ``q − tip_radius · normal`` (q the point on the recognized
+       surface, :func:`surface_points`: it touches there) and at stations up to
+       ``approach_length`` further out along the approach, has a clearance of at least
+       −:data:`CLEARANCE_TOLERANCE` (1 µm) to the part (:func:`tip_clearance`: the exact distance
+       to the tessellation corrected by the chord error of the facet it faces): it touches the
+       part at the contact only and the swept tip collides with nothing on the way in.
+    3. The touching tip's standoff (:func:`tip_standoff`, Eq. 12.10) is at most
+       :data:`STANDOFF_TOLERANCE` (1 µm): the surface the contact is placed on is where the
+       facets are (a local freeform fit extrapolated along a long sliver may pass far off it).
+
+    The facet under each contact is its closest facet (what the verification finds from a
+    plan's points), not the facet a candidate was sampled on.
+
+    Parameters
+    ----------
+    part : Part
+    points : (n, 3) float, m         contact points on the part.
+    normals : (n, 3) float           unit inward normals at them.
+    tip_radius : float, m
+    approach_length : float, m       free travel needed along the approach.
+    stations : int, optional         sphere positions along the approach (default: spacing
+                                     ≤ r/2, at most 64).
+    surface : (n, 3) float, m, optional
+                                     the points on the recognized surface (default
+                                     :func:`surface_points` of ``points``).
+
+    Returns
+    -------
+    TipCheck
+    """
     r, length = float(tip_radius), float(approach_length)
     if not (r > 0 and math.isfinite(r)) or not (length >= 0 and math.isfinite(length)):
         raise InvalidInput(f"tip_radius must be > 0 and approach_length >= 0 (m), got {r!r}, "
                            f"{length!r}")
     mesh = part.mesh
-    p = np.asarray(cands.points, dtype=float)
-    out = -np.asarray(cands.normals, dtype=float)
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    out = -np.asarray(normals, dtype=float).reshape(-1, 3)
     n = len(p)
+    if len(out) != n:
+        raise InvalidInput(f"normals: {len(out)} rows for {n} contact points")
     if n == 0:
-        return np.zeros(0, dtype=bool)
+        empty = np.zeros(0)
+        return TipCheck(empty, empty.copy(), np.zeros(0, dtype=bool), np.zeros(0, np.int64))
     ok = np.ones(n, dtype=bool)
     scale = float(mesh.scale)
     if stations is None:
@@ -82,17 +152,21 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
             blocked = (dist > 1e-7 * scale) & (dist < length)
             ok[np.unique(ray_idx[blocked])] = False
     s = np.linspace(0.0, length, stations) if stations > 1 else np.zeros(1)
+    face = closest_points(mesh, p)[2]
     # the tip touches the recognized surface: start from the point's projection onto it (a
     # point on a facet lies up to the facet's chord error off the surface)
-    q = surface_points(part, p)
+    q = (_surface_points(part, p, face) if surface is None
+         else np.asarray(surface, dtype=float).reshape(-1, 3))
     centres = (q[:, None, :] + (r + s)[None, :, None] * out[:, None, :]).reshape(-1, 3)
     # the tip touches the part at its contact only: the first station (s = 0) is the touching
     # tip, which may come within the chord error of its own surface's facets
     own = np.full((n, len(s)), -1, dtype=np.int64)
-    own[:, 0] = np.asarray(cands.face, dtype=np.int64)
+    own[:, 0] = face
     margin = tip_clearance(part, centres, r, own.reshape(-1)).reshape(n, len(s))
     ok &= (margin >= -CLEARANCE_TOLERANCE).all(axis=1)
-    return ok
+    standoff = tip_standoff(part, q, centres.reshape(n, len(s), 3)[:, 0], r)
+    return TipCheck(margin[:, 0].copy(), np.asarray(standoff, dtype=float), ok,
+                    np.asarray(face, dtype=np.int64))
 
 
 #: Tip clearance tolerance, m: the tip sphere may come this close beyond the part's surface
@@ -118,10 +192,14 @@ def surface_points(part: Part, points) -> np.ndarray:
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(p) == 0:
         return p.copy()
+    return _surface_points(part, p, closest_points(part.mesh, p)[2])
+
+
+def _surface_points(part: Part, p: np.ndarray, face: np.ndarray) -> np.ndarray:
+    """surface_points of p (n, 3) m whose closest facets are ``face`` (n,)."""
     geo = part_geometry(part)
     if getattr(geo, "kind", None) != "mesh":
         return p.copy()                      # other surface models place points on it already
-    face = closest_points(part.mesh, p)[2]
     return geo.evaluate(p, geo.face_region[face], project=True, face=face).points
 
 
