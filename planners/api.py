@@ -21,6 +21,7 @@ import numpy as np
 
 from hertzfix.contact.table import install_table, table_state
 from hertzfix.errors import InfeasiblePreload, PlanningError
+from hertzfix.files import finite_or_none
 from hertzfix.geometry.part import Part, load_part
 from hertzfix.mechanics.epsilon import grasp_epsilon
 from hertzfix.mechanics.formats import analysis_to_dict, grasp_to_dict
@@ -155,9 +156,12 @@ class PlanResult:
             "settings": s.to_dict(),
             "settings_sha256": settings_hash(s),
             "seed": s.seed,
-            "preload": {"program": "stiffest", "status": pre.status,
-                        "lambda_min": pre.lambda_min, "dual_bound": pre.dual_bound,
-                        "gap": pre.gap, "at_stress_limit": np.asarray(pre.at_max).tolist(),
+            "preload": {"program": self.finished.program, "status": pre.status,
+                        # null: no dual bound (a settled preload, docs/formats.md)
+                        "lambda_min": pre.lambda_min,
+                        "dual_bound": finite_or_none(pre.dual_bound),
+                        "gap": finite_or_none(pre.gap),
+                        "at_stress_limit": np.asarray(pre.at_max).tolist(),
                         "at_min_force": np.asarray(pre.at_min).tolist(),
                         "budget_active": bool(pre.budget_active),
                         "fixed_point_iterations": pre.iterations},
@@ -512,14 +516,19 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         try:
             done = early.get("finished") if early is not None else None
             fin = done if done is not None else finish(problem, contacts)
-        except InfeasiblePreload:
+        except InfeasiblePreload as exc:
             # the screening's equilibrium is approximate (Dykstra, docs/theory.md §15); a set it
             # passed, or its refinement, may have no exact one: fall back to the searched set
             if refined is None:
+                _refuse_curvature_set(problem, plan.indices, exc)
                 raise
             say("refined contacts lost equilibrium; using the searched ones", 0.9)
             contacts = problem.terms.take(plan.indices)
-            fin = finish(problem, contacts)
+            try:
+                fin = finish(problem, contacts)
+            except InfeasiblePreload as exc2:
+                _refuse_curvature_set(problem, plan.indices, exc2)
+                raise
         timings["preload_and_analysis"] = (timings.get("preload_and_analysis", 0.0)
                                            + time.perf_counter() - t)
         say("verifying", 0.95)
@@ -642,6 +651,28 @@ def contact_geometry(problem, rows) -> list[dict] | None:
     key = "face" if geometry.kind == "brep" else "region"
     return [{key: int(c.region[i]), "surface": None if c.surface is None else str(c.surface[i])}
             for i in rows]
+
+
+def _refuse_curvature_set(problem, indices, exc) -> None:
+    """[issue 30] A frictionless plan of m <= 6 contacts whose best set does not settle into a
+    held equilibrium: PlanningError naming what first order leaves free and the motion that is
+    least held (from K of the searched set at its screened preload)."""
+    from .evaluate import screen
+
+    s = problem.settings
+    if problem.terms.frictional or s.contacts > 6:
+        return
+    idx = np.sort(np.asarray(indices))[None]
+    r = screen(problem.terms, idx, s.min_force_fraction, s.total_force)
+    L = np.linalg.inv(problem.L_inv)
+    Kw = problem.terms.factors.stiffness(idx, r.forces)[0]
+    free = 6 - int(np.linalg.matrix_rank(problem.terms.G[idx[0]]))
+    raise PlanningError(
+        f"no layout of {s.contacts} frictionless contacts found holds this part: they resist at "
+        f"most {6 - free} of its 6 motions to first order, and curvature (concave features: "
+        f"dimples, grooves, bores) does not hold the other {free} in equilibrium at the best "
+        f"set found ({exc}){_free_mode_text(L @ Kw @ L.T, problem)}; try more contacts "
+        f"(7 hold any part to first order) or --friction") from exc
 
 
 def _free_mode_text(K, problem) -> str:

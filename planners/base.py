@@ -108,15 +108,15 @@ class Evaluator:
 
     def swaps(self, current, floor=None, full_rank_only=False):
         """All single swaps of ``current`` (m,) and their scores: (sets (S, m), scores (S,)).
-        For m = 7 by the closed form of planners.evaluate.screen_swaps, else by screening the
-        stacked sets. ``floor`` (a quality): swaps that cannot beat it may be scored by an
-        upper bound below it instead of their exact quality; ``full_rank_only``: swaps that
-        leave a motion unresisted to first order score −inf (m = 7 only)."""
+        For m = 7 frictionless by the closed form of planners.evaluate.screen_swaps, else by
+        screening the stacked sets. ``floor`` (a quality): swaps that cannot beat it may be
+        scored by an upper bound below it instead of their exact quality; ``full_rank_only``:
+        swaps that leave a motion unresisted to first order score −inf (m = 7 only)."""
         current = np.sort(np.asarray(current))
         s = self.problem.settings
         terms = self.problem.terms
         m = len(current)
-        if m == terms.G.shape[1] + 1:
+        if m == terms.G.shape[1] + 1 and not terms.frictional:
             lam_floor = None
             if floor is not None and floor > INFEASIBLE:
                 lam_floor = float(self.problem.lambda_of_quality(floor))

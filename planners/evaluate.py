@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["Screen", "screen", "screen_swaps", "equilibrium_forces", "well_posed", "INFEASIBLE",
-           "SEARCH_RANK"]
+           "SEARCH_RANK", "friction_equilibrium", "curvature_equilibrium"]
 
 #: Relative residual ‖Σ f g‖ / (‖f‖ ‖G‖) accepted as equilibrium in screening. Dykstra converges
 #: linearly; 1e-7 is reached in < 300 sweeps on the sets met in practice, and far below what
@@ -188,16 +188,160 @@ def _dykstra(G, f_max, f_min, total, iterations):
 def screen(terms, idx, f_min_fraction=0.05, total=None, quality=None) -> Screen:
     """Equilibrium preload and λ_min(K, W) for contact sets idx (B, m) into ``terms``
     (a planners.problem.ContactSet). f_min = f_min_fraction × the smallest f_max of the set;
-    ``quality`` maps λ to the reported quality (default: λ itself)."""
+    ``quality`` maps λ to the reported quality (default: λ itself).
+
+    With friction (``terms.frictional``) the preload has tangential forces within the cones
+    (:func:`friction_equilibrium`) and K its tangential springs; frictionless sets of fewer than
+    d + 1 contacts are held, if at all, through curvature (:func:`curvature_equilibrium`)."""
     idx = np.asarray(idx)
     f_max = terms.f_max[idx]
     f_min = f_min_fraction * f_max.min(axis=-1)
-    forces, feasible, margin = equilibrium_forces(terms.G[idx], f_max, f_min, total)
     lam = np.full(len(idx), -np.inf)
-    if np.any(feasible):                   # K and its λ_min only where a preload exists
-        lam[feasible] = terms.factors.lambda_min(idx[feasible], forces[feasible])
+    if terms.frictional:
+        forces, tang, feasible, margin = friction_equilibrium(terms, idx, f_max, f_min, total)
+        if np.any(feasible):
+            lam[feasible] = terms.factors.lambda_min(idx[feasible], forces[feasible],
+                                                     tangential=tang[feasible])
+    elif idx.shape[1] <= terms.G.shape[1]:
+        forces, feasible, margin, lam = curvature_equilibrium(terms, idx, f_max, f_min, total)
+    else:
+        forces, feasible, margin = equilibrium_forces(terms.G[idx], f_max, f_min, total)
+        if np.any(feasible):               # K and its λ_min only where a preload exists
+            lam[feasible] = terms.factors.lambda_min(idx[feasible], forces[feasible])
     q = lam if quality is None else np.where(feasible, quality(lam), -np.inf)
     return Screen(q, lam, forces, feasible, margin)
+
+
+#: Relative equilibrium residual accepted for a preload with friction in screening (Dykstra over
+#: the cones converges linearly; the final plan is re-solved by the exact cone program).
+EQ_TOL_FRICTION = 1e-6
+#: Largest motion of a contact point (relative to the smallest contact radius a_max of the set)
+#: by which a frictionless set of <= d contacts may settle into equilibrium: such sets are in
+#: equilibrium only on a lower-dimensional family of layouts (three balls in three dimples: their
+#: normals coplanar and concurrent), which sampled candidates meet only approximately; the part
+#: settles — the finished plan is solved for that pose (planners.finish) — and a settling
+#: motion within the contact's own size leaves the screened geometry valid.
+SETTLE_MAX = 1.0
+
+
+def friction_equilibrium(terms, idx, f_max, f_min, total=None, iterations=600):
+    """Preloads with friction for sets idx (B, m): normal forces N (B, m) in [f_min, f_max]
+    (and Σ N <= total) and tangential forces T (B, m, 2) along the candidates' tangents with
+    ‖T_i‖ <= η μ_i N_i (``terms.mu_use``), in equilibrium −Σ N_i g_i + Σ T_ij g_ij = 0
+    (docs/theory.md Eq. 18.1) — the point of that set nearest (N, T) = (f_max, 0), by Dykstra's
+    alternating projections onto the equilibrium subspace, the force box and the cones (each in
+    closed form, batched). Returns (N, T, feasible (B,), margin (B,) = −relative residual where
+    infeasible)."""
+    B, m = idx.shape
+    A = np.concatenate([-terms.Gw[idx], terms.Gtw[idx][:, :, 0], terms.Gtw[idx][:, :, 1]],
+                       axis=1)                                          # (B, 3m, 6)
+    mu = terms.mu_use[idx]
+    f_min = np.broadcast_to(np.asarray(f_min, dtype=float).reshape(B, -1), (B, m))
+    u, sv, _ = np.linalg.svd(A, full_matrices=False)
+    Q = u * (sv > 1e-9 * sv[..., :1])[:, None, :]
+
+    def p_eq(x):
+        return x - np.einsum("bij,bj->bi", Q, np.einsum("bij,bi->bj", Q, x))
+
+    def p_box(x):
+        y = x.copy()
+        y[:, :m] = np.clip(x[:, :m], f_min, f_max)
+        if total is not None:
+            y[:, :m] -= np.maximum(y[:, :m].sum(axis=1) - total, 0.0)[:, None] / m
+        return y
+
+    def p_cone(x):
+        return _project_cones(x, mu, m)
+
+    x = np.concatenate([f_max, np.zeros((B, 2 * m))], axis=1)
+    p = np.zeros_like(x)
+    q = np.zeros_like(x)
+    r = np.zeros_like(x)
+    scale = f_max.max(axis=-1, keepdims=True)
+    for it in range(iterations):
+        if it % 25 == 24:
+            x_prev = x
+        y = p_eq(x + p)
+        p = x + p - y
+        z = p_box(y + q)
+        q = y + q - z
+        w = p_cone(z + r)
+        r = z + r - w
+        x = w
+        if it % 25 == 24 and np.all(np.abs(x - x_prev) <= 1e-13 * scale):
+            break
+    N, T = x[:, :m], np.stack([x[:, m:2 * m], x[:, 2 * m:]], axis=-1)
+    res = np.linalg.norm(np.einsum("bi,bij->bj", x, A), axis=-1)
+    rel = res / np.maximum(np.linalg.norm(A, axis=(1, 2)) * np.linalg.norm(x, axis=-1), 1e-300)
+    ok = (rel <= EQ_TOL_FRICTION) & (N >= f_min * (1 - 1e-6)).all(axis=1) \
+        & (N <= f_max * (1 + 1e-6)).all(axis=1)
+    if total is not None:
+        ok &= N.sum(axis=1) <= total * (1 + 1e-6)
+    return N, T, ok, np.where(ok, 0.0, -np.minimum(rel, 1.0))
+
+
+def _project_cones(x, mu, m):
+    """Projection of x = (N (m), T1 (m), T2 (m)) rows onto ‖T_i‖ <= μ_i N_i (the second-order
+    cone scaled by μ, in closed form)."""
+    N, T1, T2 = x[:, :m], x[:, m:2 * m], x[:, 2 * m:]
+    s = np.hypot(T1, T2)
+    inside = s <= mu * N
+    polar = mu * s <= -N
+    Np = np.where(inside, N, np.where(polar, 0.0, (N + mu * s) / (1.0 + mu * mu)))
+    scale = np.where(inside, 1.0, np.where(polar, 0.0, mu * Np / np.maximum(s, 1e-300)))
+    return np.concatenate([Np, T1 * scale, T2 * scale], axis=1)
+
+
+def curvature_equilibrium(terms, idx, f_max, f_min, total=None):
+    """Frictionless sets of m <= d contacts (B, m): the preload along the least-resisted
+    combination of their gradients (the left singular vector u of G̃ (m, 6) of its smallest
+    singular value; exactly in equilibrium where G̃ is rank-deficient), scaled as the m = d + 1
+    closed form of :func:`equilibrium_forces`, and the motion by which the part settles into
+    equilibrium from there, q = K⁻¹ Σ f g (K with its curvature part; docs/theory.md §2).
+
+    A set is feasible when u is positive, K is positive definite and the settling motion moves
+    no contact point by more than SETTLE_MAX of the smallest contact radius of the set. Returns
+    (forces (B, m), feasible (B,), margin (B,) <= 0, lam (B,) λ_min(K̃) (−inf where infeasible)).
+    """
+    B, m = idx.shape
+    Gw = terms.Gw[idx]
+    U, sv, _ = np.linalg.svd(Gw, full_matrices=False)              # U (B, m, m)
+    v = U[:, :, -1]
+    v = v * np.sign(v.sum(axis=-1, keepdims=True))
+    vmax = np.abs(v).max(axis=-1, keepdims=True)
+    positive = (v > SIGN_TOL * vmax).all(axis=-1)
+    vs = np.where(positive[:, None], v, 1.0)
+    s_hi = np.min(f_max / vs, axis=-1)
+    if total is not None:
+        s_hi = np.minimum(s_hi, total / vs.sum(axis=-1))
+    s_lo = np.max(np.broadcast_to(np.asarray(f_min, float).reshape(B, -1), (B, m)) / vs, axis=-1)
+    ok = positive & (s_hi >= s_lo * (1 - 1e-12))
+    forces = np.where(ok[:, None], s_hi[:, None] * vs, 0.0)
+    gap = np.where(positive, np.minimum(s_hi / np.maximum(s_lo, 1e-300) - 1.0, 0.0), 0.0)
+    margin = np.clip(v.min(axis=-1) / np.maximum(vmax[:, 0], 1e-300) + gap, -1.0, 0.0)
+    lam = np.full(B, -np.inf)
+    if not np.any(ok):
+        return forces, ok, np.where(ok, 0.0, margin - 1e-3), lam
+    sel = np.flatnonzero(ok)
+    K = terms.factors.stiffness(idx[sel], forces[sel])
+    w, V = np.linalg.eigh(K)
+    held = w[:, 0] > 0
+    resid = np.einsum("bi,bij->bj", forces[sel], Gw[sel])             # Σ f g̃ (whitened)
+    x = np.einsum("bij,bj->bi", V, np.einsum("bji,bj->bi", V, resid)
+                  / np.where(held[:, None], w, np.inf))
+    q = x @ terms.L_inv                                               # twists (translation first)
+    move = q[:, None, :3] + np.cross(q[:, None, 3:], terms.rho[idx[sel]])
+    settle = np.linalg.norm(move, axis=-1).max(axis=-1) / terms.a_max[idx[sel]].min(axis=-1)
+    good = held & (settle <= SETTLE_MAX)
+    feasible = np.zeros(B, dtype=bool)
+    feasible[sel[good]] = True
+    lam[sel[good]] = w[good, 0]
+    # not held: climb λ_min towards 0; settling too far: climb the settling motion down
+    margin[sel] = np.where(held, -np.minimum(settle / SETTLE_MAX - 1.0, 1.0) * 0.5,
+                           -0.5 - 0.5 * np.minimum(-w[:, 0] / np.maximum(np.abs(w[:, -1]),
+                                                                         1e-300), 1.0))
+    margin[sel[good]] = 0.0
+    return forces, feasible, np.where(feasible, 0.0, np.minimum(margin, -1e-12)), lam
 
 
 #: Swap blocks whose six kept gradients are worse conditioned than this go through the general

@@ -22,6 +22,8 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
     terms : ContactSet; m : contacts; rng, top : pick uniformly among the ``top`` best gains
     (top = 1: deterministic); start : indices already chosen.
     """
+    if terms.frictional:
+        return _greedy_friction(terms, m, rng, top, start)
     k = terms.fprime(slice(None), terms.f_max)
     g = terms.Gw
     scale = np.trace(np.einsum("i,ij,ik->jk", k, g, g)) / (6 * len(k))
@@ -41,6 +43,34 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
             j = int(np.argmax(gain))
         chosen.append(j)
         A += k[j] * np.outer(g[j], g[j])
+    return np.array(chosen)
+
+
+def _greedy_friction(terms, m, rng=None, top=1, start=()):
+    """:func:`greedy_logdet` with the no-slip tangential springs at f_max in the first-order
+    stiffness too: each candidate adds the rank-3 V_j V_jᵀ, V_j = [√f'_j g̃_j, √k_j1 g̃_j1,
+    √k_j2 g̃_j2], and the gain is log det(I₃ + V_jᵀ A⁻¹ V_j) (the matrix determinant lemma)."""
+    k = terms.fprime(slice(None), terms.f_max)
+    kt = terms.kt_coef * np.cbrt(terms.f_max)[:, None]
+    V = np.concatenate([terms.Gw[:, None, :] * np.sqrt(k)[:, None, None],
+                        terms.Gtw * np.sqrt(kt)[..., None]], axis=1)     # (n, 3, 6)
+    A = 1e-6 * np.einsum("iaj,iaj->", V, V) / (6 * len(k)) * np.eye(6)
+    chosen = list(start)
+    for i in chosen:
+        A += V[i].T @ V[i]
+    eye = np.eye(V.shape[1])
+    while len(chosen) < m:
+        Ai = np.linalg.inv(A)
+        gain = np.linalg.slogdet(eye + np.einsum("iaj,jk,ibk->iab", V, Ai, V))[1]
+        gain[chosen] = -np.inf
+        if top > 1 and rng is not None:
+            best = np.argsort(gain)[::-1][:top]
+            best = best[np.isfinite(gain[best])]
+            j = int(rng.choice(best))
+        else:
+            j = int(np.argmax(gain))
+        chosen.append(j)
+        A += V[j].T @ V[j]
     return np.array(chosen)
 
 

@@ -108,6 +108,10 @@ class PlanSettings:
     sharp_angle: float = math.radians(20.0)  # rad, normal jump that makes a region boundary an edge
     jobs: int | None = None               # processes for the restarts (None: all cores); not
     #                                       in to_dict: the plan does not depend on it
+    friction: float = 0.0                 # [issue 28] Coulomb μ at every contact (0: frictionless)
+    torsion: bool = False                 # [issue 28] soft-finger contacts (torsional springs)
+    friction_use: float = 0.5             # [issue 28] preload tangential forces within this
+    #                                       fraction of the friction cone (analyze --friction-use)
 
     def __post_init__(self):
         """Refuse bad settings where they are made, with the command line's messages."""
@@ -133,12 +137,20 @@ class PlanSettings:
                     "deflection_point": self.deflection_point} if self.loads is not None else {}),
                 **({"faces": list(self.faces)} if self.faces else {}),
                 **({"keep_out_faces": list(self.keep_out_faces)} if self.keep_out_faces else {}),
+                # only with friction, so that the hashes of frictionless plans do not change
+                **({"friction": self.friction, "torsion": self.torsion,
+                    "friction_use": self.friction_use} if self.friction > 0 else {}),
                 "edge_margin": self.edge_margin, "sharp_angle": self.sharp_angle}
 
 
-#: Frictionless equilibrium with every contact loaded needs d + 1 contacts to restrain all d = 6
-#: motions of a part in space (docs/theory.md §2: the m gradients must positively span R^6).
-MIN_CONTACTS = 7
+#: Fewest contacts a plan may ask for. Frictionless contacts restrain all six motions to first
+#: order only from d + 1 = 7 on (docs/theory.md §2: the m gradients must positively span R^6);
+#: fewer can hold a part through curvature (the second-order terms, §4: dimples, grooves, bores)
+#: or friction (§16–§18), which the search and the verification decide for the part at hand:
+#: a layout that holds in no way is refused naming its free motions.
+MIN_CONTACTS = 2
+#: Contacts that restrain all six motions to first order without friction.
+FIRST_ORDER_CONTACTS = 7
 
 
 def contacts_problem(n) -> str | None:
@@ -146,8 +158,9 @@ def contacts_problem(n) -> str | None:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
         return f"expected an integer number of contacts, got {n!r}"
     if n < MIN_CONTACTS:
-        return (f"a part held by frictionless contacts needs at least {MIN_CONTACTS} to be "
-                f"restrained in all six directions (6 motions + 1 for the preload), got {n}")
+        return (f"a part needs at least {MIN_CONTACTS} contacts to be held (with curvature or "
+                f"friction; {FIRST_ORDER_CONTACTS} frictionless ones hold it to first order), "
+                f"got {n}")
     return None
 
 
@@ -166,6 +179,15 @@ def check_settings(s: PlanSettings) -> None:
     why = contacts_problem(s.contacts)
     if why:
         raise PlanningError(f"contacts: {why}")
+    if not (isinstance(s.friction, (int, float, np.floating)) and not isinstance(s.friction, bool)
+            and s.friction >= 0 and math.isfinite(s.friction)):
+        raise PlanningError(f"friction must be a Coulomb coefficient >= 0, got {s.friction!r}")
+    if not isinstance(s.torsion, (bool, np.bool_)):
+        raise PlanningError(f"torsion must be true or false, got {s.torsion!r}")
+    if s.torsion and not s.friction > 0:
+        raise PlanningError("torsion (soft-finger contacts) needs friction > 0 (--friction MU)")
+    if not (isinstance(s.friction_use, (int, float, np.floating)) and 0 < s.friction_use <= 1):
+        raise PlanningError(f"friction_use must be in (0, 1], got {s.friction_use!r}")
     if not (isinstance(s.tip_radius, (int, float, np.floating)) and not isinstance(
             s.tip_radius, bool) and s.tip_radius > 0 and math.isfinite(s.tip_radius)):
         raise PlanningError(f"tip radius must be a positive length, got {s.tip_radius!r}")
@@ -223,12 +245,34 @@ class ContactSet:
     Gw: np.ndarray
     Psiw: np.ndarray
     k_linear: np.ndarray | None = None
+    b_max: np.ndarray | None = None       # (n,) m, the ellipse's minor semi-axis at f_max
+    rho: np.ndarray | None = None         # (n, 3) m, point − centre of mass
+    # [issue 28] friction (None: frictionless): μ (n,); the world-fixed tangents (n, 2, 3), the
+    # ellipse's major then minor axis (docs/theory.md Eq. 17.1); g_ij (n, 2, 6); D²u_ij
+    # (n, 2, 6, 6); k_t = kt_coef N^{1/3} (n, 2) N/m per N^{1/3}; k_θ = torsion_coef N (n,)
+    # N·m/rad per N (0 without torsion); the whitened g_ij, D²u_ij and e_i = (0; n_i).
+    mu: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+    Gt: np.ndarray | None = None
+    D2u: np.ndarray | None = None
+    kt_coef: np.ndarray | None = None
+    torsion_coef: np.ndarray | None = None
+    Gtw: np.ndarray | None = None
+    D2uw: np.ndarray | None = None
+    Ew: np.ndarray | None = None
+    mu_use: np.ndarray | None = None      # (n,) η μ: the cone the search preloads within
+    L_inv: np.ndarray | None = None       # (6, 6) the whitening (not a row array: take keeps it)
+
+    @property
+    def frictional(self) -> bool:
+        return self.mu is not None
 
     def __len__(self):
         return len(self.points)
 
     def take(self, idx) -> ContactSet:
-        return ContactSet(*(None if getattr(self, f) is None else getattr(self, f)[idx]
+        return ContactSet(*(None if getattr(self, f) is None else getattr(self, f)
+                            if f == "L_inv" else getattr(self, f)[idx]
                             for f in self.__dataclass_fields__))
 
     @cached_property
@@ -236,6 +280,10 @@ class ContactSet:
         """The whitened terms stacked for fast K assembly
         (hertzfix.mechanics.batch.StiffnessFactors),
         built on first use and kept (they do not change during a search)."""
+        if self.frictional:
+            return StiffnessFactors.from_terms(self.Gw, self.Psiw, self.c, self.k_linear,
+                                               self.Gtw, self.D2uw, self.kt_coef,
+                                               self.torsion_coef, self.Ew)
         return StiffnessFactors.from_terms(self.Gw, self.Psiw, self.c, self.k_linear)
 
     def fprime(self, idx, f):
@@ -313,12 +361,64 @@ def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow,
     d_valid = hertz.validity_limited_overlap(r_valid, r_rel, probe.beta3, m1)
     d_max = np.minimum(np.minimum(d_max, d_valid), 0.5 * float(tip_radius))
     t = contact_terms(points, normals, k, directions, tip, Es, d_max, origin)
-    a_max, _ = hertz.semi_axes(d_max, r_rel, probe.eccentricity, probe.beta3)
+    a_max, b_max = hertz.semi_axes(d_max, r_rel, probe.eccentricity, probe.beta3)
     Gw = t.gradients @ L_inv.T
     Psiw = L_inv @ t.hessians @ L_inv.T
     return ContactSet(np.asarray(points, float), np.asarray(normals, float), k,
                       np.asarray(directions, float), t.gradients, t.hessians, t.c, t.force,
-                      a_max, Gw, Psiw)
+                      a_max, Gw, Psiw, b_max=np.asarray(b_max, float),
+                      rho=np.asarray(points, float) - np.asarray(origin, float),
+                      L_inv=np.asarray(L_inv, float))
+
+
+def ellipse_tangents(normals, k, directions, tip_radius):
+    """The contact ellipse's major then minor axis of spherical tips (n, 2, 3), docs/theory.md
+    Eq. 17.1: the eigenvectors of the relative curvature 1/R I + L_B on the tangent plane,
+    smallest first (the part's principal directions, ordered), the first principal direction on
+    a circular contact; d_2 = n × d_1.
+
+    normals (n, 3) unit; k (n, 2) 1/m part curvatures along ``directions`` (n, 2, 3); tip_radius
+    m (the sphere adds 1/R to both, so only the order of k matters)."""
+    k = np.asarray(k, dtype=float)
+    d = np.asarray(directions, dtype=float)
+    n = np.asarray(normals, dtype=float)
+    rel = 1.0 / float(tip_radius) + k
+    circular = np.abs(rel[:, 1] - rel[:, 0]) <= 1e-9 * np.abs(rel).max(axis=1)
+    d1 = np.where(((rel[:, 0] <= rel[:, 1]) | circular)[:, None], d[:, 0], d[:, 1])
+    d1 = d1 - np.einsum("ij,ij->i", d1, n)[:, None] * n
+    d1 /= np.linalg.norm(d1, axis=1, keepdims=True)
+    return np.stack([d1, np.cross(n, d1)], axis=1)
+
+
+def with_friction(terms: ContactSet, mu: float, torsion: bool, tip_radius: float,
+                  part_material: Material, tip_material: Material, L_inv,
+                  use: float = 1.0) -> ContactSet:
+    """``terms`` with the frictional contact model of docs/theory.md §16–§18 at every contact:
+    Coulomb μ, the tangents of :func:`ellipse_tangents`, g_ij and D²u_ij (Eq. 17.2–17.3) about the
+    centre of mass, Mindlin's no-slip springs k_t = κ N^{1/3} (Eq. 16.1–16.3 at the ellipse of
+    f_max, a ∝ N^{1/3}) and, with ``torsion``, k_θ = κθ N (Eq. 16.4), all whitened by L_inv."""
+    from hertzfix.contact import mindlin
+    from hertzfix.mechanics.preload.friction import tangential_hessians, tangential_wrenches
+
+    n = len(terms)
+    D = ellipse_tangents(terms.normals, terms.k, terms.directions, tip_radius)
+    zero = np.zeros(3)
+    Gt = tangential_wrenches(terms.rho, D, zero)
+    D2u = tangential_hessians(terms.rho, D, zero)
+    Gp = mindlin.shear_modulus(part_material.E, part_material.nu)
+    Gf = mindlin.shear_modulus(tip_material.E, tip_material.nu)
+    a, b = terms.a_max, terms.b_max
+    k1, k2 = mindlin.tangential_stiffness(a, b, Gp, part_material.nu, Gf, tip_material.nu)
+    f13 = np.cbrt(terms.f_max)
+    kt_coef = np.stack([np.asarray(k1, float), np.asarray(k2, float)], axis=1) / f13[:, None]
+    tc = np.zeros(n)
+    if torsion:
+        tc = np.asarray(mindlin.torsional_stiffness(a, b, Gp, Gf), float) / terms.f_max
+    E = np.zeros((n, 6))
+    E[:, 3:] = terms.normals
+    return replace(terms, mu=np.full(n, float(mu)), tangents=D, Gt=Gt, D2u=D2u,
+                   kt_coef=kt_coef, torsion_coef=tc, Gtw=Gt @ L_inv.T,
+                   D2uw=L_inv @ D2u @ L_inv.T, Ew=E @ L_inv.T, mu_use=np.full(n, use * mu))
 
 
 def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
@@ -329,10 +429,9 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     larger than the part, fewer reachable candidates than contacts.
     """
     s = settings
-    if s.contacts < 7:
-        raise PlanningError(f"--contacts {s.contacts}: a part held by frictionless contacts needs "
-                            "at least 7 to be restrained in all six directions (6 motions + 1 "
-                            "for the preload)")
+    why = contacts_problem(s.contacts)
+    if why:
+        raise PlanningError(f"--contacts {s.contacts}: {why}")
     if not (s.tip_radius > 0 and math.isfinite(s.tip_radius)):
         raise PlanningError(f"tip radius must be a positive length, got {s.tip_radius!r}")
     if not (s.safety_factor > 0 and math.isfinite(s.safety_factor)):
@@ -421,9 +520,14 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
                             f"{excluded['sampled']} sampled; excluded: "
                             + ", ".join(f"{k} {v}" for k, v in excluded.items() if k != "sampled")
                             + f") for {s.contacts} contacts; try a smaller tip or fewer keep-outs")
-    refuse_unresisted(cands.select(idx), terms.take(idx), com, length, part, s.sharp_angle)
+    kept = terms.take(idx)
+    if s.friction > 0:       # [issue 28] tangential springs resist every rigid motion of a part
+        kept = with_friction(kept, s.friction, s.torsion, s.tip_radius, s.part_material,
+                             s.tip_material, L_inv, s.friction_use)
+    else:
+        refuse_unresisted(cands.select(idx), kept, com, length, part, s.sharp_angle)
     excluded["kept"] = len(idx)
-    return Problem(part, s, cands.select(idx), terms.take(idx), com, mass, inertia, W, L_inv,
+    return Problem(part, s, cands.select(idx), kept, com, mass, inertia, W, L_inv,
                    length, k0, E_star, allowable, p_allow, approach, None, excluded, geometry)
 
 

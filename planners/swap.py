@@ -103,7 +103,9 @@ def _kick(evaluator, current, q_current, rng, tries=4):
         return None
     for _ in range(tries):
         sets = kick_sets(current, outside, rng)
-        sets = sets[well_posed(evaluator.problem.terms.G[sets])]   # full rank only
+        terms = evaluator.problem.terms
+        if not terms.frictional and len(current) > terms.G.shape[1]:
+            sets = sets[well_posed(terms.G[sets])]   # full rank only (first-order sets)
         qs = evaluator(sets)
         good = np.flatnonzero(qs >= KICK_KEEP * q_current)
         if len(good):

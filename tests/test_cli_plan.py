@@ -74,8 +74,11 @@ def test_garbage_file(tmp_path, capsys):
 
 
 def test_too_few_contacts(tmp_path, capsys):
+    # [issue 30] three frictionless contacts on a convex shaft: refused after the search, naming
+    # what first order leaves free and the least-held motion (no dimple or groove to hold it)
     line = _bad(tmp_path, capsys, [str(PARTS / "shaft_flat.stl"), "--contacts", "3"])
-    assert "at least 7" in line
+    assert "no layout of 3 frictionless contacts found holds this part" in line
+    assert "at most 3 of its 6 motions to first order" in line and "turns the part" in line
 
 
 def test_unknown_material(tmp_path, capsys):
@@ -118,7 +121,7 @@ def test_contacts_below_seven_are_refused_by_the_parser(tmp_path, capsys):
     part = ROOT / "examples" / "parts" / "shaft_flat.stl"
     assert main(["plan", str(part), "--contacts", "1", "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "argument --contacts: a part held by frictionless contacts needs at least 7" in err
+    assert "argument --contacts: a part needs at least 2 contacts to be held" in err
     assert "got 1" in err and "Traceback" not in err and not out.exists()
     assert main(["plan", str(part), "--contacts", "seven", "--out", str(out)]) == 2
     assert "argument --contacts: expected an integer, got 'seven'" in capsys.readouterr().err

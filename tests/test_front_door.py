@@ -94,7 +94,7 @@ def test_unknown_options_are_a_type_error_listing_the_valid_ones():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(contacts=3), "contacts: a part held by frictionless contacts needs at least 7"),
+    (dict(contacts=1), "contacts: a part needs at least 2 contacts to be held"),
     (dict(contacts=7.0), "integer number of contacts"),
     (dict(tip_radius=-1), "tip radius must be a positive length"),
     (dict(objective="stiffness"), "objective must be 'frequency' or 'scaled'"),

@@ -245,8 +245,8 @@ def test_plan_file_round_trips_through_analyze(bracket_plan, tmp_path, capsys):
 # ------------------------------------------------------------------------------- refusals
 
 def test_too_few_contacts_is_refused(bracket):
-    with pytest.raises(PlanningError, match="at least 7"):
-        build_problem(bracket, settings(contacts=6))
+    with pytest.raises(PlanningError, match="at least 2 contacts"):
+        build_problem(bracket, settings(contacts=1))
 
 
 def test_a_tip_larger_than_the_part_is_refused(bracket):

@@ -222,32 +222,57 @@ def hertz_stiffness(c, force):
 @dataclass(frozen=True, eq=False)
 class StiffnessFactors:
     """Per-candidate factors of K = Σ_i f'_i g_i g_iᵀ + f_i Ψ_i (docs/theory.md §2, Eq. 10),
-    stacked once for fast assembly over many fixtures (see the module docstring).
+    stacked once for fast assembly over many fixtures (see the module docstring); with friction
+    also the no-slip tangential and torsional springs and the tangential preload terms of
+    docs/theory.md Eq. 17.4:
 
-    H (2n, 36): rows i < n are g_i g_iᵀ, rows n + i are Ψ_i, each 6x6 flattened row-major;
+        K += Σ_i [ Σ_j κ_ij f_i^{1/3} g_ij g_ijᵀ − Σ_j T_ij D²u_ij + κθ_i f_i e_i e_iᵀ ]
+
+    (k_t = κ N^{1/3}, k_θ = κθ N: Mindlin's springs at a fixed ellipse shape, §18).
+
+    H (r n, 36): rows i < n are g_i g_iᵀ, rows n + i are Ψ_i, each 6x6 flattened row-major; with
+    friction rows 2n + i, 3n + i are g_i1 g_i1ᵀ, g_i2 g_i2ᵀ, rows 4n + i, 5n + i are D²u_i1,
+    D²u_i2, rows 6n + i are e_i e_iᵀ, e_i = (0; n_i) (r = 7; else r = 2);
     c (n,) N/m^1.5 Hertz coefficients (F = c δ^1.5); k_linear (n,) N/m constant spring
-    stiffnesses (the linear model) or None (Hertz). Any units the caller whitened g and Ψ with
-    (e.g. g̃ = L⁻¹ g, Ψ̃ = L⁻¹ Ψ L⁻ᵀ) carry over to K.
+    stiffnesses (the linear model) or None (Hertz); kt_coef (n, 2) N/m per N^{1/3} and
+    torsion_coef (n,) N·m/rad per N, or None (frictionless). Any units the caller whitened g, Ψ,
+    g_ij, D²u and e with (e.g. g̃ = L⁻¹ g, Ψ̃ = L⁻¹ Ψ L⁻ᵀ) carry over to K.
     """
 
     H: np.ndarray
     c: np.ndarray
     k_linear: np.ndarray | None = None
+    kt_coef: np.ndarray | None = None
+    torsion_coef: np.ndarray | None = None
 
     @classmethod
-    def from_terms(cls, gradients, hessians, c, k_linear=None) -> StiffnessFactors:
-        """From g (n, 6), Ψ (n, 6, 6) (symmetric) and c (n,) [, k_linear (n,)]."""
+    def from_terms(cls, gradients, hessians, c, k_linear=None, tangential=None,
+                   tangential_hessians=None, kt_coef=None, torsion_coef=None,
+                   torsion_axes=None) -> StiffnessFactors:
+        """From g (n, 6), Ψ (n, 6, 6) (symmetric) and c (n,) [, k_linear (n,)]; with friction
+        also g_ij (n, 2, 6), D²u_ij (n, 2, 6, 6), κ (n, 2), κθ (n,) and e_i (n, 6)."""
         g = np.asarray(gradients, dtype=float)
         psi = np.asarray(hessians, dtype=float)
         n = len(g)
         if g.shape != (n, 6) or psi.shape != (n, 6, 6):
             raise InvalidInput(f"gradients must be (n, 6) and hessians (n, 6, 6); got "
                                f"{g.shape} and {psi.shape}")
-        H = np.empty((2 * n, 36))
+        friction = tangential is not None
+        H = np.empty(((7 if friction else 2) * n, 36))
         H[:n] = (g[:, :, None] * g[:, None, :]).reshape(n, 36)
-        H[n:] = psi.reshape(n, 36)
+        H[n:2 * n] = psi.reshape(n, 36)
         kl = None if k_linear is None else np.asarray(k_linear, dtype=float)
-        return cls(H, np.asarray(c, dtype=float), kl)
+        if not friction:
+            return cls(H, np.asarray(c, dtype=float), kl)
+        gt = np.asarray(tangential, dtype=float)
+        d2 = np.asarray(tangential_hessians, dtype=float)
+        e = np.asarray(torsion_axes, dtype=float)
+        for j in range(2):
+            H[(2 + j) * n:(3 + j) * n] = (gt[:, j, :, None] * gt[:, j, None, :]).reshape(n, 36)
+            H[(4 + j) * n:(5 + j) * n] = d2[:, j].reshape(n, 36)
+        H[6 * n:] = (e[:, :, None] * e[:, None, :]).reshape(n, 36)
+        return cls(H, np.asarray(c, dtype=float), kl, np.asarray(kt_coef, dtype=float),
+                   np.asarray(torsion_coef, dtype=float))
 
     def __len__(self):
         return len(self.c)
@@ -258,27 +283,36 @@ class StiffnessFactors:
             return hertz_stiffness(self.c[idx], force)
         return np.broadcast_to(self.k_linear[idx], np.shape(force))
 
-    def coefficients(self, idx, force, fprime=None):
-        """The sparse (B, 2n) matrix C of K = C H: row b holds f'_i at column idx[b, i] and f_i
-        at column n + idx[b, i]. ``fprime`` (B, m) overrides the Hertz/linear f'."""
+    def coefficients(self, idx, force, fprime=None, tangential=None):
+        """The sparse (B, r n) matrix C of K = C H: row b holds f'_i at column idx[b, i] and f_i
+        at column n + idx[b, i] (with friction also κ_ij f_i^{1/3}, −T_ij and κθ_i f_i in the
+        friction columns). ``fprime`` (B, m) overrides the Hertz/linear f'; ``tangential``
+        (B, m, 2) N: the tangential preload T_ij along the candidates' tangents (zero if None)."""
         idx = np.asarray(idx)
         f = np.asarray(force, dtype=float)
         B, m = idx.shape
         n = len(self)
         fp = self.fprime(idx, f) if fprime is None else fprime
-        cols = np.empty((B, 2 * m), dtype=np.int64)
-        cols[:, :m] = idx
-        np.add(idx, n, out=cols[:, m:])
-        data = np.empty((B, 2 * m))
-        data[:, :m] = fp
-        data[:, m:] = f
-        indptr = np.arange(0, 2 * m * B + 1, 2 * m, dtype=np.int64)
-        return sp.csr_matrix((data.ravel(), cols.ravel(), indptr), shape=(B, 2 * n))
+        r = len(self.H) // n
+        cols = idx[:, None, :] + n * np.arange(r)[None, :, None]          # (B, r, m)
+        data = np.empty((B, r, m))
+        data[:, 0] = fp
+        data[:, 1] = f
+        if r > 2:
+            kt = self.kt_coef[idx] * np.cbrt(f)[..., None]
+            data[:, 2], data[:, 3] = kt[..., 0], kt[..., 1]
+            T = np.zeros((B, m, 2)) if tangential is None else np.asarray(tangential, float)
+            data[:, 4], data[:, 5] = -T[..., 0], -T[..., 1]
+            data[:, 6] = self.torsion_coef[idx] * f
+        indptr = np.arange(0, r * m * B + 1, r * m, dtype=np.int64)
+        return sp.csr_matrix((data.ravel(), cols.ravel(), indptr), shape=(B, r * n))
 
-    def stiffness(self, idx, force, fprime=None):
-        """K (B, 6, 6) of the fixtures idx (B, m) at contact forces (B, m) N (Eq. 10)."""
-        return np.asarray(self.coefficients(idx, force, fprime) @ self.H).reshape(-1, 6, 6)
+    def stiffness(self, idx, force, fprime=None, tangential=None):
+        """K (B, 6, 6) of the fixtures idx (B, m) at contact forces (B, m) N (Eq. 10; with
+        friction Eq. 17.4, ``tangential`` (B, m, 2) N the tangential preloads)."""
+        C = self.coefficients(idx, force, fprime, tangential)
+        return np.asarray(C @ self.H).reshape(-1, 6, 6)
 
-    def lambda_min(self, idx, force, fprime=None):
+    def lambda_min(self, idx, force, fprime=None, tangential=None):
         """λ_min (B,) of K (numpy's batched eigvalsh)."""
-        return np.linalg.eigvalsh(self.stiffness(idx, force, fprime))[:, 0]
+        return np.linalg.eigvalsh(self.stiffness(idx, force, fprime, tangential))[:, 0]

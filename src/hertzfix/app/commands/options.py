@@ -70,7 +70,7 @@ def _load_settings(args):
 
 
 def _contacts(text):
-    """--contacts: an integer >= 7, refused at parsing with the message PlanSettings gives."""
+    """--contacts: an integer >= 2, refused at parsing with the message PlanSettings gives."""
     from hertzfix.planners.problem import contacts_problem
 
     try:
@@ -81,6 +81,16 @@ def _contacts(text):
     if why:
         raise argparse.ArgumentTypeError(why)
     return n
+
+
+def _unit_fraction(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0 < v <= 1:
+        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 1], got {text!r}")
+    return v
 
 
 def _nonnegative(text):
@@ -137,6 +147,9 @@ def plan_settings(args):
         keep_out_normals=tuple(normals), keep_out_boxes=tuple(boxes), planner=args.planner,
         model=args.model, faces=faces, keep_out_faces=keep_out_faces,
         seed=args.seed, restarts=args.restarts, time_limit=args.time_limit, jobs=args.jobs,
+        friction=float(getattr(args, "friction", 0.0) or 0.0),
+        torsion=bool(getattr(args, "torsion", False)),
+        friction_use=float(getattr(args, "friction_use", 0.5)),
         **_edge_settings(args, u))
 
 
@@ -246,7 +259,21 @@ def _add_stress_options(q):
 def _add_plan_options(q, out_help="output folder"):
     """The options of ``plan`` (shared by ``plan-batch``)."""
     q.add_argument("--out", required=True, metavar="DIR", help=out_help)
-    q.add_argument("--contacts", type=_contacts, default=7, help="number of contacts (>= 7)")
+    q.add_argument("--contacts", type=_contacts, default=7,
+                   help="number of contacts (default 7, the fewest frictionless ones that hold "
+                   "a part to first order; 2 or more: fewer are held through curvature (concave "
+                   "features) or --friction, and refused naming the free motion where they "
+                   "cannot hold it)")
+    q.add_argument("--friction", type=_nonnegative, default=0.0, metavar="MU",
+                   help="Coulomb friction coefficient μ of every contact (default 0: "
+                   "frictionless); the search, the preload and the verification then use "
+                   "Mindlin's no-slip tangential springs and friction cones")
+    q.add_argument("--torsion", action="store_true",
+                   help="with --friction: soft-finger contacts that also resist spin about "
+                   "their normal (torsional springs; a two-finger grasp needs them)")
+    q.add_argument("--friction-use", type=_unit_fraction, default=0.5, metavar="F",
+                   help="with --friction, preload tangential forces stay within F of the "
+                   "friction limit μN (default 0.5), or all of it where the grasp needs it")
     q.add_argument("--tip-radius", type=_positive, default=5.0,
                    help="radius of the spherical tips, in --units (default 5)")
     q.add_argument("--units", default="mm", action=_UnitsAction,

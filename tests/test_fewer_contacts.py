@@ -1,0 +1,169 @@
+"""[issues 28, 30] Plans with fewer than seven contacts: held through curvature (three balls in
+three spherical dimples, docs/theory.md §24) or through friction (§16–§18), each verified, and
+refused naming the free motions where no layout holds the part."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from hertzfix.errors import PlanningError
+from hertzfix.geometry.part import load_part
+from hertzfix.materials import get_material
+from hertzfix.mechanics.grasp import analyze
+from hertzfix.mechanics.loads.overlap import contact_model, overlaps, rotation_matrix
+from hertzfix.planners import PlanSettings
+from hertzfix.planners.api import plan_part
+from hertzfix.planners.finish import _contacts_at
+
+TIP = get_material("bearing-steel")
+ALU = get_material("aluminium-6061")
+R_DIMPLE, DEPTH, R_DISK = 6e-3, 3e-3, 30e-3
+
+
+def _dimple_disk(path):
+    """A disk Ø60 x 20 mm with three spherical dimples (R 6 mm, 3 mm deep) 120° apart on its rim
+    (millimetres, as CAD exports it)."""
+    disk = trimesh.creation.cylinder(radius=30, height=20, sections=256)
+    cuts = []
+    for k in range(3):
+        a = 2 * np.pi * k / 3
+        s = trimesh.creation.icosphere(subdivisions=5, radius=R_DIMPLE * 1e3)
+        s.apply_translation((R_DISK - DEPTH + R_DIMPLE) * 1e3 * np.array([np.cos(a), np.sin(a), 0]))
+        cuts.append(s)
+    trimesh.boolean.difference([disk, *cuts], engine="manifold").export(path)
+    return load_part(path)
+
+
+def _settings(**kw):
+    base = dict(contacts=3, tip_radius=5.7e-3, tip_material=TIP, part_material=ALU,
+                candidates=1500, restarts=2, time_limit=40.0, jobs=1)
+    base.update(kw)
+    return PlanSettings(**base)
+
+
+@pytest.fixture(scope="module")
+def dimple_plan(tmp_path_factory):
+    part = _dimple_disk(tmp_path_factory.mktemp("dimple") / "dimple_disk.stl")
+    return part, plan_part(part, _settings())
+
+
+def test_three_balls_in_three_dimples_plan_held_by_curvature(dimple_plan):
+    part, res = dimple_plan
+    g, a = res.finished.grasp, res.finished.analysis
+    assert res.verification["passed"] and a.stable
+    # held only to second order: three coplanar forces through one point span 2 motions (the
+    # in-plane slides); the lift along the axis and all three rotations are curvature's alone
+    assert not a.stable_first_order
+    S = np.r_[np.ones(3), np.full(3, 1 / a.length)]
+    K1 = a.K_first_order * S[:, None] * S[None]
+    w1 = np.linalg.eigvalsh(K1)
+    assert np.all(np.abs(w1[:4]) <= 1e-9 * w1[-1]) and w1[4] > 1e-3 * w1[-1]
+    assert np.linalg.eigvalsh(a.K * S[:, None] * S[None])[0] > 0
+    # every contact in a dimple, in exact equilibrium (forces in one plane through the centre)
+    centres = np.array([(R_DISK - DEPTH + R_DIMPLE) * np.array([np.cos(t), np.sin(t), 0])
+                        for t in 2 * np.pi * np.arange(3) / 3])
+    d = np.linalg.norm(g.points[:, None] - centres[None], axis=2).min(axis=1)
+    np.testing.assert_allclose(d, R_DIMPLE, rtol=1e-3)
+    wrench = np.einsum("i,ij->j", g.forces, np.concatenate(
+        [g.normals, np.cross(g.points - g.origin, g.normals)], axis=1))
+    assert np.abs(wrench[:3]).max() <= 1e-9 * g.forces.sum()
+    assert res.finished.program == "settled"
+
+
+def test_the_curvature_plan_reaches_nine_tenths_of_balls_at_the_dimple_bottoms(dimple_plan):
+    """The done-when: >= 0.9 of three nearly matched balls at the dimples' bottoms, preloaded
+    stiffest. By symmetry their preloads in equilibrium are one family f (1, 1, 1), and K grows
+    with f, so the stiffest is every ball at the stress limit (an independent route: the
+    bottoms from the part's geometry, not from the search)."""
+    part, res = dimple_plan
+    problem = res.problem
+    bottoms = np.array([(R_DISK - DEPTH) * np.array([np.cos(t), np.sin(t), 0.0])
+                        for t in 2 * np.pi * np.arange(3) / 3])
+    ref = _contacts_at(problem, bottoms)
+    np.testing.assert_allclose(ref.points, bottoms, atol=1e-9)
+    g = res.finished.grasp
+    a_ref = analyze(type(g)(points=ref.points, normals=ref.normals, part_curvatures=ref.k,
+                            part_directions=ref.directions, fingers=g.fingers,
+                            part_material=ALU, overlaps=np.full(3, np.nan),
+                            forces=np.full(3, ref.f_max.min()),
+                            origin=g.origin, mass_properties=g.mass_properties))
+    assert a_ref.stable
+    f_ref = a_ref.natural_frequencies[0]
+    assert res.quality >= 0.9 * f_ref
+    assert res.quality <= f_ref * (1 + 1e-3)      # the bottoms are the stiffest layout
+
+
+def test_the_curvature_plan_stiffness_is_the_hessian_of_the_overlap_potential(dimple_plan):
+    """K of the verified 3-contact plan against central differences of U(q) = Σ ∫ f(δ_i(q)) dδ
+    with the exact overlaps of the tips against the displaced part (mechanics.loads.overlap:
+    spheres against the dimples' spheres), to 1e-6."""
+    _, res = dimple_plan
+    g, a = res.finished.grasp, res.finished.analysis
+    model = contact_model(g, a)
+    c = model.law
+
+    def U(q):
+        delta, _ = overlaps(model, q[:3], rotation_matrix(q[3:]))
+        d = np.maximum(delta, 0.0)
+        return float(np.sum(0.4 * np.asarray(c.force(d)) * d))    # ∫ c δ^1.5 = (2/5) c δ^2.5
+
+    ell = a.length
+
+    def hessian(step):
+        h = np.r_[np.full(3, step), np.full(3, step / ell)]
+        H = np.empty((6, 6))
+        for i in range(6):
+            for j in range(6):
+                ei, ej = np.eye(6)[i] * h[i], np.eye(6)[j] * h[j]
+                H[i, j] = (U(ei + ej) - U(ei - ej) - U(-ei + ej) + U(-ei - ej)) \
+                    / (4 * h[i] * h[j])
+        return H
+
+    # the overlaps are ~2 µm: Richardson's extrapolation cancels the (h/δ)² truncation of steps
+    # of 20 nm, whose rounding (δ to ~1e-17 m) stays ~1e-8 of K
+    H = (4 * hessian(2e-8) - hessian(4e-8)) / 3
+    S = np.r_[np.ones(3), np.full(3, ell)]
+    Ks, Hs = a.K * S[:, None] * S[None], H * S[:, None] * S[None]
+    assert np.abs(Hs - Ks).max() <= 1e-6 * np.abs(Ks).max()
+
+
+def test_a_plain_box_with_three_frictionless_contacts_is_refused_naming_the_motion(tmp_path):
+    path = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(40, 30, 20)).export(path)
+    with pytest.raises(PlanningError) as err:
+        plan_part(load_part(path), _settings(tip_radius=5e-3, candidates=300, time_limit=15.0))
+    text = str(err.value)
+    assert "no layout of 3 frictionless contacts found holds this part" in text
+    assert "at most 3 of its 6 motions to first order" in text
+    assert "translates the part" in text or "turns the part" in text
+
+
+def test_a_sphere_with_fewer_than_seven_frictionless_contacts_is_refused(tmp_path):
+    path = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=4, radius=15).export(path)
+    with pytest.raises(PlanningError, match="rotations about every axis through"):
+        plan_part(load_part(path), _settings(contacts=4, tip_radius=5e-3, candidates=300))
+
+
+def test_three_frictional_contacts_hold_a_4mm_shaft(tmp_path):
+    """[issue 28 item 6] The Ø4 mm motor shaft frictionless contacts cannot hold (its spin):
+    three contacts with μ = 0.3 plan, the search, the preload and the verification all with
+    the frictional K (Mindlin's springs; docs/theory.md §17, §24)."""
+    path = tmp_path / "shaft.stl"
+    trimesh.creation.cylinder(radius=2, height=20, sections=128).export(path)
+    part = load_part(path)
+    res = plan_part(part, _settings(tip_radius=2e-3, friction=0.3, candidates=400,
+                                    time_limit=25.0))
+    g, a = res.finished.grasp, res.finished.analysis
+    assert res.verification["passed"] and a.stable and res.finished.program == "stiffest-friction"
+    assert np.all(g.friction == 0.3)
+    # every tangential preload inside the cone, and the whole grasp in equilibrium
+    T = g.tangential_forces
+    assert np.all(np.linalg.norm(T, axis=1) <= 0.3 * g.forces * (1 + 1e-6))
+    wrench = (np.einsum("i,ij->j", g.forces, g.normals) + T.sum(axis=0))
+    assert np.abs(wrench).max() <= 1e-6 * g.forces.sum()
+    # frictionless, the same part is refused (it spins about its axis)
+    with pytest.raises(PlanningError, match="frictionless"):
+        plan_part(part, _settings(tip_radius=2e-3, contacts=7, candidates=400))
