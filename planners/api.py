@@ -173,6 +173,8 @@ class PlanResult:
                        "jobs": resolve_jobs(s.jobs, max(1, s.restarts)),
                        "trace": self.trace.to_list()},
             "timings": self.timings,
+            "holding": holding_report(self.finished.analysis, p.W, p.length,
+                                      self.finished.grasp),
             **geometry,
             **({"verification": _public(self.verification)} if self.verification else {}),
         }
@@ -651,6 +653,34 @@ def contact_geometry(problem, rows) -> list[dict] | None:
     key = "face" if geometry.kind == "brep" else "region"
     return [{key: int(c.region[i]), "surface": None if c.surface is None else str(c.surface[i])}
             for i in rows]
+
+
+def holding_report(analysis, W, length, grasp) -> dict:
+    """[issue 30] How the part is held (plan.json ``holding``, docs/formats.md): ``held_to``
+    "first order" (K₁ = Σ f′ g gᵀ alone is positive definite), "second order" (only K = K₁ + K₂
+    is: curvature holds the motions K₁ leaves free) or "not held"; ``friction`` whether the
+    contacts carry Mindlin's springs (they are part of K₁ then); ``curvature_held_motions``:
+    the twists (translation m, rotation rad, unit in the scaled norm) spanning the null space
+    of the scaled K₁, which K₂ holds; ``mode_curvature_share``: for each natural mode x_k
+    (K x = λ W x, ascending) the share x_kᵀ K₂ x_k / x_kᵀ K x_k of its stiffness that comes from
+    the curvature terms (docs/theory.md §24)."""
+    from scipy.linalg import eigh
+
+    K = np.asarray(analysis.K, float)
+    K1 = np.asarray(analysis.K_first_order, float)
+    K2 = np.asarray(analysis.K_second_order, float)
+    S = np.r_[np.ones(3), np.full(3, 1.0 / length)]
+    Ks, K1s = K * S[:, None] * S[None], K1 * S[:, None] * S[None]
+    w1, V1 = np.linalg.eigh(K1s)
+    free = V1[:, w1 <= 1e-9 * max(abs(w1[-1]), 1e-300)]
+    held = bool(np.linalg.eigvalsh(Ks)[0] > 0) and bool(analysis.stable)
+    first = bool(getattr(analysis, "stable_first_order", False))
+    lam, X = eigh(K, W)
+    share = [float(x @ K2 @ x / (x @ K @ x)) if abs(x @ K @ x) > 0 else None for x in X.T]
+    return {"held_to": "first order" if first else ("second order" if held else "not held"),
+            "friction": bool(np.any(np.asarray(getattr(grasp, "friction", 0.0)) > 0)),
+            "curvature_held_motions": [(v * S).tolist() for v in free.T] if held else [],
+            "mode_curvature_share": share}
 
 
 def _refuse_curvature_set(problem, indices, exc) -> None:

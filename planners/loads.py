@@ -97,7 +97,7 @@ def load_box(fin, wrenches, f_limit, margin, safety, f_floor):
 
 def check_margins(results, margin):
     """(ok, worst case name, reason) — every case converged with lift-off and stress
-    multipliers >= margin (None: not below 1e3)."""
+    multipliers >= margin (None: not below 1e3), and with friction no sliding below it."""
     for r in results:
         if not r.converged:
             return False, r.name, "no equilibrium under the load"
@@ -105,6 +105,9 @@ def check_margins(results, margin):
             return False, r.name, f"lift-off at {r.lift_off_multiplier:.3g}× the load"
         if r.stress_multiplier is not None and r.stress_multiplier < margin:
             return False, r.name, f"stress limit at {r.stress_multiplier:.3g}× the load"
+        slip = getattr(r, "slip_multiplier", None)       # [issue 28] with friction only
+        if getattr(r, "friction", False) and slip is not None and slip < margin:
+            return False, r.name, f"the part slides at {slip:.3g}× the load"
     return True, None, None
 
 
