@@ -310,3 +310,87 @@ def test_a_locked_clamp_is_a_locator_and_an_actuator_is_in_series():
         c = analyze(role_grasp(rows2)).contacts[6]
         assert c.stiffness == pytest.approx(expect, rel=1e-14)
         assert c.contact_stiffness == kn
+
+
+# ---- under load: an ideal clamp's force stays constant ----------------------------------------
+
+from hertzfix.mechanics.loads import analyze_loads, loads_from_dict  # noqa: E402
+
+
+def box_321(kind="sphere", C=300.0, top_role="clamp", top_locked=False, top_ka=0.0):
+    """A 40 x 30 x 20 mm box on 3-2-1 locators (bottom, −x side, −y side) with three clamps
+    opposite (top, +x, +y) at C, 200 N and 150 N; the top clamp above the bottom locators'
+    centroid, the side clamps between their locators so the preload is in equilibrium (the
+    locators' forces solved here)."""
+    bottom = np.array([[-0.012, -0.008], [0.012, -0.008], [0.0, 0.013]])
+    cen = bottom.mean(0)
+    rows = [((x, y, -0.01), (0, 0, 1), kind, "locator", C / 3, 0.0, False, 0.0)
+            for x, y in bottom]
+    rows += [((-0.02, -0.006, 0.0), (1, 0, 0), kind, "locator", 200 * 0.5, 0.0, False, 0.0),
+             ((-0.02, 0.008, 0.0), (1, 0, 0), kind, "locator", 200 * 0.5, 0.0, False, 0.0),
+             ((0.004, -0.015, 0.0), (0, 1, 0), kind, "locator", 150.0, 0.0, False, 0.0),
+             ((cen[0], cen[1], 0.01), (0, 0, -1), kind, top_role, C, top_ka, top_locked, 0.0),
+             ((0.02, 0.001, 0.0), (-1, 0, 0), kind, "clamp", 200.0, 0.0, False, 0.0),
+             ((0.004, 0.015, 0.0), (0, -1, 0), kind, "clamp", 150.0, 0.0, False, 0.0)]
+    return role_grasp(rows, origin=(0.0, 0.0, 0.0)), cen
+
+
+@pytest.mark.parametrize("kind", ["sphere", "flat"])
+def test_pull_off_lifts_the_box_at_C_over_P_with_the_clamp_force_unchanged(kind):
+    """The pull-off load P along the top clamp's axis, away from the bottom locators, through
+    their centroid (a pure translation): the bottom locators unload together and lift at
+    multiplier C/P; the ideal clamp's force stays C all the way (1e-6)."""
+    C, P = 300.0, 120.0
+    g, cen = box_321(kind, C)
+    a = analyze(g)
+    assert a.stable and a.equilibrium_relative < 1e-12
+    loads = loads_from_dict({"format": "hertzfix.loads/1", "cases": [
+        {"name": "pull", "force": [0, 0, P], "point": [cen[0], cen[1], 0.0]},
+        {"name": "pull-2", "force": [0, 0, 2 * P], "point": [cen[0], cen[1], 0.0]}]})
+    one, two = analyze_loads(g, a, loads)
+    print(f"{kind}: lift-off at {one.lift_off_multiplier!r} (C/P = {C / P}), clamp force at 1x "
+          f"{one.forces[6]!r}")
+    assert one.lift_off_multiplier == pytest.approx(C / P, rel=1e-6)
+    assert two.lift_off_multiplier == pytest.approx(C / (2 * P), rel=1e-6)
+    assert one.holds and one.converged
+    assert one.forces[6] == pytest.approx(C, rel=1e-6)
+    assert one.forces[:3] == pytest.approx([(C - P) / 3] * 3, rel=1e-6)
+    # the side clamps and locators are untouched by the vertical motion
+    assert one.forces[3:6] == pytest.approx([100.0, 100.0, 150.0], rel=1e-6)
+    # as a locator the top contact would unload as well: the part lifts later, not at C/P
+    g_loc, _ = box_321(kind, C, top_role="locator")
+    lift_loc = analyze_loads(g_loc, analyze(g_loc), loads)[0].lift_off_multiplier
+    assert lift_loc is None or lift_loc > 1.02 * C / P
+
+
+def test_locked_clamp_loads_like_a_locator_and_an_actuator_is_a_series_spring():
+    """A locked top clamp answers a load exactly as a locator preloaded to its force (1e-12);
+    on flat pads (linear laws) an actuator clamp k_a moves the box up by
+    Δz = P / (3 k_n + k_n k_a/(k_n + k_a)), towards the clamp, whose force grows by k_eff Δz
+    (1e-8)."""
+    C, P = 300.0, 120.0
+    loads = loads_from_dict({"format": "hertzfix.loads/1", "cases": [
+        {"name": "pull", "force": [0, 0, P], "point": [0.0, 0.001, 0.0]},
+        {"name": "side", "force": [30.0, -20.0, 10.0], "point": [0.01, 0.0, 0.01],
+         "torque": [0.1, 0.0, 0.2]}]})
+    for kind in ("sphere", "flat"):
+        g_lock, _ = box_321(kind, C, top_locked=True)
+        g_loc, _ = box_321(kind, C, top_role="locator")
+        r_lock = analyze_loads(g_lock, analyze(g_lock), loads)
+        r_loc = analyze_loads(g_loc, analyze(g_loc), loads)
+        for x, y in zip(r_lock, r_loc, strict=True):
+            assert np.abs(x.forces - y.forces).max() <= 1e-12 * np.abs(y.forces).max()
+            assert np.abs(x.displacement - y.displacement).max() \
+                <= 1e-12 * np.abs(y.displacement).max()
+            assert x.lift_off_multiplier == y.lift_off_multiplier
+    g, cen = box_321("flat", C)
+    kn = analyze(g).contacts[0].contact_stiffness
+    for k_a in (0.5 * kn, 4 * kn):
+        g, cen = box_321("flat", C, top_ka=k_a)
+        pull = loads_from_dict({"format": "hertzfix.loads/1", "cases": [
+            {"name": "pull", "force": [0, 0, P], "point": [cen[0], cen[1], 0.0]}]})
+        one = analyze_loads(g, analyze(g), pull)[0]
+        k_eff = kn * k_a / (kn + k_a)
+        dz = P / (3 * kn + k_eff)
+        assert one.displacement[2] == pytest.approx(dz, rel=1e-8)
+        assert one.forces[6] == pytest.approx(C + k_eff * dz, rel=1e-10)

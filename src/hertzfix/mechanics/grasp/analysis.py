@@ -49,7 +49,7 @@ from hertzfix.mechanics.stiffness import (
 from hertzfix.tol import tol
 
 __all__ = ["ContactReport", "Analysis", "analyze", "contact_type", "hessians_at",
-           "tangent_directions"]
+           "tangent_directions", "flat_force_limits"]
 
 
 @dataclass(frozen=True)
@@ -357,6 +357,33 @@ def _flat_stress(grasp: Grasp, idx, f, E_star, yl):
             f_lim[j] = flat_law.rounded_force_limit(float(np.min(ys[j])), fg.radius,
                                                     fg.edge_radius, E_star[j])
     return p_max, p_lim, f_lim
+
+
+def flat_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor: float = 1.5):
+    """The stress-limited force of every flat pad (docs/theory.md §21, Eq. 21.10): the largest
+    force whose rounded-rim peak pressure stays within min(Y_part, Y_pad)/SF; NaN for a sharp
+    rim (no edge_radius: a singular pressure), an unknown yield strength, or a contact that is
+    not a flat pad. The preload is not needed.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    criterion : {"tresca", "von-mises"}
+        Checked; the rule uses the yield strength Y whatever the criterion.
+    safety_factor : float
+
+    Returns
+    -------
+    (m,) float, N
+    """
+    yl = limits.YieldLimit.of(grasp.part_material, [f.material for f in grasp.fingers],
+                              criterion, safety_factor)
+    idx = np.flatnonzero(grasp.flat)
+    out = np.full(grasp.m, np.nan)
+    if len(idx):
+        E_star = grasp.effective_moduli()[idx]
+        _, _, out[idx] = _flat_stress(grasp, idx, np.zeros(len(idx)), E_star, yl)
+    return out
 
 
 def _flat_friction_terms(grasp: Grasp, idx, k_t, k_theta):

@@ -309,6 +309,26 @@ class Grasp:
                      self.origin, self.mass_properties, self.friction, self.torsion, T,
                      self.role, self.actuator_stiffness, self.locked)
 
+    def subset(self, idx) -> Grasp:
+        """The grasp of some of the contacts (the same part, origin and mass properties).
+
+        Parameters
+        ----------
+        idx : int array or bool mask
+
+        Returns
+        -------
+        Grasp
+        """
+        idx = np.flatnonzero(np.asarray(idx)) if np.asarray(idx).dtype == bool \
+            else np.asarray(idx, dtype=int)
+        return Grasp(self.points[idx], self.normals[idx], self.part_curvatures[idx],
+                     self.part_directions[idx], tuple(self.fingers[i] for i in idx),
+                     self.part_material, self.overlaps[idx], self.forces[idx], self.origin,
+                     self.mass_properties, self.friction[idx], self.torsion[idx],
+                     self.tangential_forces[idx], self.role[idx],
+                     self.actuator_stiffness[idx], self.locked[idx])
+
     def contact_geometry(self, criterion="tresca", safety_factor=1.5):
         """Per-contact data independent of the preload, for the preload programs (§3, §6, §6b).
 

@@ -8,8 +8,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hertzfix.contact import flat as flat_law
 from hertzfix.contact.limits import force_limits
 from hertzfix.mechanics.grasp import Analysis, Grasp
+from hertzfix.mechanics.grasp.analysis import flat_force_limits
 from hertzfix.mechanics.loads.equilibrium import (
     Solution,
     linear_displacement,
@@ -25,6 +27,7 @@ from hertzfix.mechanics.loads.reader import LoadCase, Loads, _point_loads, case_
 from hertzfix.mechanics.stiffness import (
     is_positive_definite,
     overlap_gradient,
+    rocking_stiffness_matrix,
     scaled_stiffness,
     stiffness_matrix,
 )
@@ -70,6 +73,8 @@ class CaseResult:
     slipping: list = field(default_factory=list)
     tangential_forces: np.ndarray | None = None
     friction: bool = False
+    #: flat pads whose rim has unloaded at 1× (rocking moment >= f a0 / 3, docs/theory.md §21)
+    edge_lifted: list = field(default_factory=list)
 
 
 def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solution,
@@ -147,16 +152,17 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
         disp = twist_between(one, ref)
         u = point_displacement(one, ref, g.origin, X)
         lifted = [int(i) for i in np.flatnonzero(one.delta <= 0)]
-        ratios = None if f_limit is None else np.cbrt(one.forces / f_limit)
+        edge = _edge_lifted(model, one, lifted)
+        ratios = None if f_limit is None else _stress_ratios(model, one.forces, f_limit)
         within = f_limit is None or bool(np.all(one.forces <= f_limit))
         slipping = [] if one.slip_margins is None else \
             [int(i) for i in np.flatnonzero(one.slip_margins <= 0)]
-        holds = not lifted and within and bool(stable) and not slipping
+        holds = not lifted and not edge and within and bool(stable) and not slipping
         forces = one.forces
         tangential = np.zeros((g.m, 3)) if one.tangential is None else one.tangential
     else:
         disp, u, lifted, ratios, holds, forces = None, None, [], None, False, None
-        slipping, tangential = [], None
+        slipping, tangential, edge = [], None, []
     return CaseResult(
         name=case.name, wrench=w, displacement=disp,
         points={k: (None if u is None else u[j]) for j, k in enumerate(names)},
@@ -165,7 +171,36 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
         stress_multiplier=stress_mult, stress_ratios=ratios, holds=bool(holds),
         converged=one.converged, residual=one.residual, iterations=one.iterations,
         held=bool(stable), slip_multiplier=slip_mult, first_slip_multiplier=first_slip,
-        slipping=slipping, tangential_forces=tangential, friction=frictional)
+        slipping=slipping, tangential_forces=tangential, friction=frictional,
+        edge_lifted=edge)
+
+
+def _edge_lifted(model: ContactModel, sol: Solution, lifted) -> list:
+    """The flat pads (not already lifted off) whose rocking moment has reached f a0 / 3
+    (Eq. 21.6): their rim has unloaded."""
+    if sol.rocking is None or model.a0 is None:
+        return []
+    i = np.flatnonzero(np.isfinite(model.a0))
+    bad = i[sol.rocking[i] >= sol.forces[i] * model.a0[i] / 3]
+    return [int(j) for j in bad if int(j) not in lifted]
+
+
+def _stress_ratios(model: ContactModel, forces, f_limit):
+    """Each contact's peak pressure over its limit at these forces: Hertz (f/f_lim)^(1/3)
+    (Eq. 4 at fixed geometry); a flat pad's rounded-rim p_max(f)/p_max(f_lim) (Eq. 21.9)."""
+    ratios = np.cbrt(forces / f_limit)
+    g = model.grasp
+    E_star = g.effective_moduli()
+    for i in np.flatnonzero(g.flat):
+        fg = g.fingers[i]
+        if fg.edge_radius is None or not np.isfinite(f_limit[i]):
+            continue
+        p_lim = flat_law.rounded_max_pressure(f_limit[i], fg.radius, fg.edge_radius,
+                                              E_star[i])[0]
+        p = flat_law.rounded_max_pressure(forces[i], fg.radius, fg.edge_radius, E_star[i])[0] \
+            if forces[i] > 0 else 0.0
+        ratios[i] = p / p_lim
+    return ratios
 
 
 def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor: float = 1.5):
@@ -185,6 +220,17 @@ def contact_force_limits(grasp: Grasp, criterion: str = "tresca", safety_factor:
     (m,) float, N, or None
         None when a body's yield strength is unknown.
     """
+    if np.any(grasp.flat):
+        # flat pads: the rounded rim's rule (Eq. 21.10; a sharp rim has none: no stress
+        # checks); the other contacts as below
+        out = flat_force_limits(grasp, criterion, safety_factor)
+        rest = np.flatnonzero(~grasp.flat)
+        if len(rest):
+            sub = contact_force_limits(grasp.subset(rest), criterion, safety_factor)
+            if sub is None:
+                return None
+            out[rest] = sub
+        return out if np.all(np.isfinite(out)) else None
     f_max, *_, lim = force_limits(grasp, criterion, safety_factor, need_stress=False)
     if not np.all(np.isfinite(lim.force_limit)):
         return None
@@ -221,7 +267,8 @@ def loads_stiffness(model: ContactModel, analysis: Analysis):
     """The stiffness at the preload that the load analysis uses, and whether it holds the part.
 
     Frictionless: the analysis' K and ``stable``. With friction: the frictionless K of the
-    preload (Σ f′ ∇δ ∇δᵀ + f Ψ, Eq. 10) plus the frictional terms of docs/theory.md §19
+    preload (Σ k ∇δ ∇δᵀ + f Ψ, Eq. 10, k the normal springs with the clamps' roles, and the
+    flat pads' rocking springs, §21) plus the frictional terms of docs/theory.md §19
     (:func:`hertzfix.mechanics.loads.friction.frictional_stiffness`), positive definite when its
     scaled K̄ is (§8).
 
@@ -239,8 +286,10 @@ def loads_stiffness(model: ContactModel, analysis: Analysis):
         return analysis.K, analysis.stable
     g = model.grasp
     grads = overlap_gradient(g.points - g.origin, g.normals)
-    K0 = stiffness_matrix(model.law.stiffness(model.delta0), model.law.force(model.delta0),
+    K0 = stiffness_matrix(model.normal_springs(model.delta0), model.law.force(model.delta0),
                           grads, model.psi0)[0]
+    if model.has_flat:
+        K0 = K0 + rocking_stiffness_matrix(model.k_rock, g.normals)
     K = frictional_stiffness(model.friction, K0)
     stable = bool(is_positive_definite(scaled_stiffness(K, analysis.length, analysis.k0)))
     return K, stable
@@ -272,4 +321,5 @@ def loads_to_dict(results) -> list:
         "converged": r.converged, "residual_relative": r.residual, "iterations": r.iterations,
         "slip_multiplier": r.slip_multiplier, "first_slip_multiplier": r.first_slip_multiplier,
         "slipping": list(r.slipping), "tangential_forces": _lst(r.tangential_forces),
+        "edge_lifted_off": list(r.edge_lifted),
     } for r in results]

@@ -57,7 +57,8 @@ class Solution:
     relative residual, Newton iterations, converged flag; with friction (docs/theory.md §19)
     tangential (m, 3) N the tangential forces on the part, moments (m,) N·m the torsion moments
     about the normals and slip_margins (m,) 1 (<= 0: full slip; inf: frictionless or lifted
-    off) — None for a frictionless model."""
+    off) — None for a frictionless model; rocking (m,) N·m the flat pads' rocking moments
+    k_r |n × R n| (0 for spheres; None without pads), docs/theory.md §21."""
 
     t: np.ndarray
     R: np.ndarray
@@ -69,29 +70,92 @@ class Solution:
     tangential: np.ndarray | None = None
     moments: np.ndarray | None = None
     slip_margins: np.ndarray | None = None
+    rocking: np.ndarray | None = None
+
+
+#: Newton iterations of a clamp's plunger solve (§21): the linear pad needs one, a Hertz tip
+#: 3–5 from the previous advance.
+CLAMP_ITERATIONS = 30
+
+
+def _clamp_overlaps(model, t, R, tip_shift):
+    """Overlaps and gradients with every force-controlled clamp's plunger advanced along its
+    fixed axis n to its own equilibrium (docs/theory.md §21, Eq. 21.18): the contact's force
+    along the axis, f(δ) (n_c·n), balances the actuator's C − k_a s (ideal: C). Newton on the
+    advance s; the overlap's slope along s is n_c·n."""
+    base = np.zeros(model.grasp.m) if tip_shift is None else np.asarray(tip_shift, float)
+    if not model.has_clamps:
+        delta, grad = overlaps(model, t, R, tip_shift)
+        return delta, grad
+    c, n = model.clamps, model.grasp.normals[model.clamps]
+    C, ka = model.clamp_force, model.k_actuator
+    s = np.zeros(len(c))
+    shift = base.copy()
+    for _ in range(CLAMP_ITERATIONS):
+        shift[c] = base[c] + s
+        delta, grad = overlaps(model, t, R, shift)
+        slope = np.maximum(-np.einsum("ij,ij->i", grad[c, :3], n), 1e-3)   # n_c · n
+        g = model.law.force(delta)[c] * slope - C + ka * s
+        dg = model.law.stiffness(delta)[c] * slope * slope + ka
+        # a tip out of contact (f′ = 0): step by the actuator alone, or back into contact
+        step = np.where(dg > 0, g / np.where(dg > 0, dg, 1.0), -np.maximum(delta[c], 0) - 1e-9)
+        s = s - step
+        if np.all(np.abs(step) <= 1e-13 * np.maximum(np.abs(delta[c]), 1e-12)):
+            break
+    shift[c] = base[c] + s
+    return overlaps(model, t, R, shift)
+
+
+def _rocking(model, R):
+    """The flat pads' rocking springs at orientation R (docs/theory.md §21, Eq. 21.19): with
+    m = R n and the tilt φ = n × m, U = ½ k_r |φ|²; its rotational gradient k_r (n·m) φ (6,)
+    summed, its derivative along the steps exp(ω) R, k_r [(n·m)((n·m) I − m nᵀ) − φ φᵀ]
+    (6, 6) summed, and each pad's moment k_r (n·m)|φ| (m,) N·m."""
+    m_ = model.grasp.m
+    res, J, mom = np.zeros(6), np.zeros((6, 6)), np.zeros(m_)
+    idx = np.flatnonzero(model.k_rock > 0)
+    n = model.grasp.normals[idx]
+    mm = n @ R.T
+    phi = _cross(n, mm)
+    c = np.einsum("ij,ij->i", n, mm)
+    k = model.k_rock[idx]
+    res[3:] = np.einsum("i,ij->j", k * c, phi)
+    J[3:, 3:] = np.einsum("i,ijk->jk", k, c[:, None, None] * (
+        c[:, None, None] * np.eye(3) - mm[:, :, None] * n[:, None, :])
+        - phi[:, :, None] * phi[:, None, :])
+    mom[idx] = k * c * np.sqrt(np.einsum("ij,ij->i", phi, phi))
+    return res, J, mom
 
 
 def _state(model, t, R, F, p, torque, tip_shift=None):
-    """Residual Σ f_i ∇δ_i − w(q) at pose (t, R) (plus the frictional forces' part, §19) with
-    everything the Jacobian needs: (r (6,), δ (m,), ∇δ (m, 6), f (m,), load points about o + t
-    (k, 3), w (6,), FrictionState or None)."""
-    delta, grad = overlaps(model, t, R, tip_shift)
+    """Residual Σ f_i ∇δ_i − w(q) at pose (t, R) (plus the frictional forces' part, §19, and
+    the flat pads' rocking springs, §21) with everything the Jacobian needs: (r (6,), δ (m,),
+    ∇δ (m, 6), f (m,), load points about o + t (k, 3), w (6,), FrictionState or None,
+    rocking (residual, Jacobian, moments) or None)."""
+    delta, grad = _clamp_overlaps(model, t, R, tip_shift)
     f = model.law.force(delta)
     a = (p - model.grasp.origin) @ R.T
     w = np.concatenate([F.sum(0), _cross(a, F).sum(0) + torque])
+    r = f @ grad - w
+    rock = _rocking(model, R) if model.has_flat else None
+    if rock is not None:
+        r = r + rock[0]
     if model.friction is None:
-        return f @ grad - w, delta, grad, f, a, w, None
-    fr = friction_state(model.friction, t, R, delta, f, model.law.stiffness(delta), grad)
-    return f @ grad - w + fr.residual, delta, grad, f, a, w, fr
+        return r, delta, grad, f, a, w, None, rock
+    fr = friction_state(model.friction, t, R, delta, f, model.normal_springs(delta), grad)
+    return r + fr.residual, delta, grad, f, a, w, fr, rock
 
 
-def _tangent(model, delta, grad, f, F, a, fr=None):
-    """∂r/∂q: Σ f′ ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload) minus the load's own stiffness
-    (a force at a moving point: ∂τ/∂θ = F^ a^), plus the frictional forces' exact derivative
-    (``fr``, Eq. 19.4)."""
+def _tangent(model, delta, grad, f, F, a, fr=None, rock=None):
+    """∂r/∂q: Σ k ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload; k the normal springs with the
+    clamps' roles, §21) minus the load's own stiffness (a force at a moving point:
+    ∂τ/∂θ = F^ a^), plus the frictional forces' exact derivative (``fr``, Eq. 19.4) and the
+    pads' rocking springs (``rock``, Eq. 21.19)."""
     m = len(delta)
-    J = (grad.T * model.law.stiffness(delta)) @ grad \
+    J = (grad.T * model.normal_springs(delta)) @ grad \
         + (f @ model.psi0.reshape(m, 36)).reshape(6, 6)
+    if rock is not None:
+        J = J + rock[1]
     if len(F):
         J[3:, 3:] -= np.einsum("kij,kjl->il", skew(F), skew(a))
     if fr is not None:
@@ -101,13 +165,14 @@ def _tangent(model, delta, grad, f, F, a, fr=None):
 
 def _solution(model, t, R, st, rel, it, converged) -> Solution:
     """The Solution of a state (with the frictional forces scattered to all m contacts)."""
-    fr = st[6]
+    fr, rock = st[6], st[7]
+    rocking = None if rock is None else rock[2]
     if fr is None:
-        return Solution(t, R, st[1], st[3], rel, it, converged)
+        return Solution(t, R, st[1], st[3], rel, it, converged, rocking=rocking)
     m, i = len(st[1]), model.friction.index
     tang, mom, marg = np.zeros((m, 3)), np.zeros(m), np.full(m, np.inf)
     tang[i], mom[i], marg[i] = fr.tangential, fr.moments, fr.margins
-    return Solution(t, R, st[1], st[3], rel, it, converged, tang, mom, marg)
+    return Solution(t, R, st[1], st[3], rel, it, converged, tang, mom, marg, rocking)
 
 
 def _step_pose(t, R, step):
@@ -161,19 +226,19 @@ def solve_equilibrium(model: ContactModel, F, p, torque, start=None, tip_shift=N
     it = slow = 0
     while norm > target and it < MAX_ITERATIONS:
         it += 1
-        r, delta, grad, f, a, _, fr = st
+        r, delta, grad, f, a, _, fr, rock = st
         # the tangent is checked by its outcome: a singular one raises, a nearly singular one
         # gives a step the line search cannot accept (the residual must fall) — either way the
         # solve ends unconverged instead of returning a step it did not verify
-        step = _newton_step(_tangent(model, delta, grad, f, F, a, fr), r)
+        step = _newton_step(_tangent(model, delta, grad, f, F, a, fr, rock), r)
         args = (model, t, R, norm, F, p, torque, tip_shift)
         got = None if step is None else _line_search(step, *args)
         if model.friction is not None and (got is None or _is_slow(got, norm)):
             # Newton crawls where Cattaneo–Mindlin's stiffness vanishes (or its tangent is
             # singular): try the full-slip tangent's step too and keep the better (§19)
             fr_slip = friction_state(model.friction, t, R, delta, f,
-                                     model.law.stiffness(delta), grad, slip_tangent=True)
-            alt = _newton_step(_tangent(model, delta, grad, f, F, a, fr_slip), r)
+                                     model.normal_springs(delta), grad, slip_tangent=True)
+            alt = _newton_step(_tangent(model, delta, grad, f, F, a, fr_slip, rock), r)
             got_alt = None if alt is None else _line_search(alt, *args)
             if got_alt is not None and (got is None or got_alt[3] < got[3]):
                 got = got_alt

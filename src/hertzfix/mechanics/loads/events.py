@@ -59,11 +59,19 @@ def _margin_value(model, sol: Solution, which: str, d_limit):
     ("stress"; f <= f_limit ⇔ δ <= δ_limit at fixed geometry, Eq. 3–4), the smallest slip
     margin of a frictional contact ("first_slip", §19 Events: 1 − x, 1 − |T|/μN, 1 − |M|/M_lim),
     or 1 ("slip": the part slides where there is no equilibrium). A solve that found no
-    equilibrium counts as past the event."""
+    equilibrium counts as past the event. A flat pad also lifts off at its rim when its rocking
+    moment reaches f a0 / 3 (edge lift-off, docs/theory.md Eq. 21.6): its "lift" margin is also
+    (f a0/3 − |M|) over its preload's f0 a0/3."""
     if not sol.converged:
         return -1.0
     if which == "lift":
-        return float(np.min(sol.delta)) / float(np.max(model.delta0))
+        v = float(np.min(sol.delta)) / float(np.max(model.delta0))
+        if sol.rocking is not None and model.a0 is not None:
+            i = np.flatnonzero(np.isfinite(model.a0))
+            f0 = model.law.force(model.delta0)[i]
+            edge = (sol.forces[i] * model.a0[i] / 3 - sol.rocking[i]) / (f0 * model.a0[i] / 3)
+            v = min(v, float(np.min(edge)))
+        return v
     if which == "slip":
         return 1.0
     if which == "first_slip":

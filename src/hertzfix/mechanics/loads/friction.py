@@ -39,6 +39,8 @@ __all__ = [
 
 #: The spin limit M = (3π/16) μ N c (Eq. 16.5).
 SPIN_FACTOR = 3.0 * math.pi / 16.0
+#: A flat pad's spin limit M = (π/4) μ N a0 (docs/theory.md Eq. 21.11).
+FLAT_SPIN_FACTOR = math.pi / 4.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +52,9 @@ class FrictionModel:
     n (c, 3) unit normals; k (c, 2) N/m no-slip stiffness along d (Eq. 16.3); T0 (c, 2) N the
     preload's tangential force on the part along d; torsion (c,) bool; k_theta (c,) N·m/rad
     (0 without torsion, Eq. 16.4); c0 (c,) m √(ab) at the preload; delta0 (c,) m the preload
-    overlaps (the current spin radius is c0 √(δ/δ0), Hertz's a ∝ δ^½, Eq. 5).
+    overlaps (the current spin radius is c0 √(δ/δ0), Hertz's a ∝ δ^½, Eq. 5); flat (c,) bool
+    the flat pads: torsion always, spin limit (π/4) μ N a0 with the fixed face radius a0 = c0
+    (docs/theory.md Eq. 21.11).
     """
 
     index: np.ndarray
@@ -64,6 +68,7 @@ class FrictionModel:
     k_theta: np.ndarray
     c0: np.ndarray
     delta0: np.ndarray
+    flat: np.ndarray | None = None
 
 
 def friction_model(grasp, analysis) -> FrictionModel | None:
@@ -108,16 +113,17 @@ def friction_model(grasp, analysis) -> FrictionModel | None:
                                          grasp.fingers[i].material.nu) for i in idx])
     nut = np.array([grasp.fingers[i].material.nu for i in idx])
     k1, k2 = mindlin.tangential_stiffness(a, b, Gp, part.nu, Gt, nut)
-    tors_all = getattr(grasp, "torsion", None)
+    tors_all = getattr(grasp, "carries_torsion", getattr(grasp, "torsion", None))
     torsion = np.zeros(len(idx), bool) if tors_all is None else np.asarray(tors_all, bool)[idx]
     k_theta = np.where(torsion, mindlin.torsional_stiffness(a, b, Gp, Gt), 0.0)
     T_all = getattr(grasp, "tangential_forces", None)
     T = np.zeros((len(idx), 3)) if T_all is None else np.asarray(T_all, float)[idx]
     T0 = np.einsum("cjk,ck->cj", d, T)
     delta0 = np.array([analysis.contacts[i].overlap for i in idx])
+    flat = np.array([grasp.fingers[i].shape == "flat" for i in idx], dtype=bool)
     return FrictionModel(idx, mu_all[idx], d, grasp.points[idx] - grasp.origin, n,
                          np.stack([k1, k2], axis=1), T0, torsion, k_theta, np.sqrt(a * b),
-                         delta0)
+                         delta0, flat)
 
 
 def cattaneo_mindlin(x):
@@ -335,6 +341,10 @@ def friction_state(fm: FrictionModel, t, R, delta, f, fp, grad,
         with np.errstate(divide="ignore", invalid="ignore"):
             dlim = SPIN_FACTOR * fm.mu[s] * (kN[s] * rc + np.where(
                 ds > 0, N[s] * fm.c0[s] / (2 * np.sqrt(ds * fm.delta0[s])), 0.0))
+        if fm.flat is not None and np.any(fm.flat[s]):     # a flat face: (π/4) μ N a0
+            fl = fm.flat[s]
+            lim = np.where(fl, FLAT_SPIN_FACTOR * fm.mu[s] * N[s] * fm.c0[s], lim)
+            dlim = np.where(fl, FLAT_SPIN_FACTOR * fm.mu[s] * kN[s] * fm.c0[s], dlim)
         Mel = -fm.k_theta[s] * psi
         cap = np.abs(Mel) >= lim
         Ms = np.where(cap, np.sign(Mel) * lim, Mel)

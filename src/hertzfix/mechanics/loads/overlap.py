@@ -1,6 +1,7 @@
 """The exact overlap under finite motion: each tip sphere against the displaced part's
 osculating surface, δ_i = r_i − dist(y_i, ∂B), and how far a tip has slid (docs/theory.md §4,
-§11).
+§11); a flat pad is the depth of its centre below the displaced plane (r = 0, §21). The normal
+laws of the load model (Hertz for spheres, linear for flat pads) and the contacts' roles.
 """
 
 from __future__ import annotations
@@ -10,14 +11,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hertzfix import contact as hertz
 from hertzfix.contact import PointContact
+from hertzfix.contact import flat as flat_law
 from hertzfix.errors import InvalidInput
 from hertzfix.geometry.surface import skew
-from hertzfix.mechanics.grasp import Analysis, Grasp, hessians_at
+from hertzfix.mechanics.grasp import Analysis, Grasp
 from hertzfix.mechanics.loads.friction import FrictionModel, friction_model
 from hertzfix.tol import tol
 
 __all__ = [
+    "NormalLaw",
+    "normal_law",
     "ContactModel",
     "contact_model",
     "Osculating",
@@ -170,16 +175,64 @@ def surface_distance(y, surf: Osculating):
 
 
 @dataclass(frozen=True, eq=False)
+class NormalLaw:
+    """The normal law of every contact of a load model (docs/theory.md §6, §21): Hertz
+    f = c δ^{3/2} (Eq. 3) for the spheres ``sphere`` (indices, ``hertz`` their PointContact),
+    f = k_n max(δ, 0) (Eq. 21.1) for the flat pads ``flat`` (indices, ``k_flat`` N/m). All of
+    (m,) arrays in and out."""
+
+    m: int
+    sphere: np.ndarray
+    hertz: PointContact | None
+    flat: np.ndarray
+    k_flat: np.ndarray
+
+    def force(self, delta):
+        """f(δ), (m,) N."""
+        delta = np.asarray(delta, dtype=float)
+        out = np.zeros(self.m)
+        if self.hertz is not None:
+            out[self.sphere] = self.hertz.force(delta[self.sphere])
+        out[self.flat] = self.k_flat * np.maximum(delta[self.flat], 0.0)
+        return out
+
+    def stiffness(self, delta):
+        """f′(δ), (m,) N/m (0 where δ <= 0)."""
+        delta = np.asarray(delta, dtype=float)
+        out = np.zeros(self.m)
+        if self.hertz is not None:
+            out[self.sphere] = self.hertz.stiffness(delta[self.sphere])
+        out[self.flat] = np.where(delta[self.flat] > 0, self.k_flat, 0.0)
+        return out
+
+    def overlap(self, force):
+        """δ(f), (m,) m."""
+        force = np.asarray(force, dtype=float)
+        out = np.zeros(self.m)
+        if self.hertz is not None:
+            out[self.sphere] = self.hertz.overlap(force[self.sphere])
+        out[self.flat] = force[self.flat] / self.k_flat
+        return out
+
+
+@dataclass(frozen=True, eq=False)
 class ContactModel:
     """The contacts of a grasp for the load solve: tip centres fixed in the world.
 
     centres (m, 3) m (c_i = x_i − (r_i − δ0_i) n_i, at q = 0 the part frame is the world),
     radii (m,) m, points/normals/curvatures/directions of the part surface at the preload,
-    delta0 (m,) m, law (hertz.PointContact), psi0 (m, 6, 6) Ψ at the preload (for the Newton
-    Jacobian), origin (3,) m, length m (scales torques in the residual norm), noise N: the
-    round-off floor of the residual, ``ROUNDOFF`` · Σ f′_i L_i with L_i the largest length in
-    contact i's distance computation; friction: the contacts with μ > 0 (None: frictionless, the
-    model of §11 unchanged; docs/theory.md §19).
+    delta0 (m,) m, law (NormalLaw: Hertz or flat per contact), psi0 (m, 6, 6) Ψ at the preload
+    (for the Newton Jacobian), origin (3,) m, length m (scales torques in the residual norm),
+    noise N: the round-off floor of the residual, ``ROUNDOFF`` · Σ f′_i L_i with L_i the
+    largest length in contact i's distance computation; friction: the contacts with μ > 0
+    (None: frictionless, the model of §11 unchanged; docs/theory.md §19).
+
+    Flat pads and roles (§21): a flat pad has radius 0 and its centre c = x + δ0 n (the overlap
+    is the depth of c below the displaced plane), ``scale`` (m,) m the length a slide is measured
+    against (tip radius, pad radius), ``k_rock`` (m,) N·m/rad the pads' rocking springs (None
+    without pads), ``a0`` (m,) m the pad radii (NaN for spheres); ``clamps`` the indices of the
+    force-controlled clamps (role "clamp", not locked) with their set force ``clamp_force`` (c,)
+    N and actuator springs ``k_actuator`` (c,) N/m (0: ideal); a locked clamp is a locator.
     """
 
     grasp: Grasp
@@ -187,15 +240,69 @@ class ContactModel:
     centres: np.ndarray
     radii: np.ndarray
     delta0: np.ndarray
-    law: PointContact
+    law: NormalLaw
     psi0: np.ndarray
     length: float
     noise: float
     friction: FrictionModel | None = None
+    scale: np.ndarray | None = None
+    k_rock: np.ndarray | None = None
+    a0: np.ndarray | None = None
+    clamps: np.ndarray | None = None
+    clamp_force: np.ndarray | None = None
+    k_actuator: np.ndarray | None = None
+
+    @property
+    def has_flat(self) -> bool:
+        """Some contact is a flat pad (rocking springs, edge lift-off)."""
+        return self.k_rock is not None and bool(np.any(self.k_rock > 0))
+
+    @property
+    def has_clamps(self) -> bool:
+        """Some contact is a force-controlled clamp."""
+        return self.clamps is not None and len(self.clamps) > 0
+
+    def normal_springs(self, delta):
+        """The normal spring of every contact along the solve's steps (§21, Eq. 21.16): f′ of
+        the law for locators, f′ k_a / (f′ + k_a) for a clamp (0 when ideal), (m,) N/m."""
+        k = self.law.stiffness(delta)
+        if self.has_clamps:
+            kc, ka = k[self.clamps], self.k_actuator
+            with np.errstate(invalid="ignore", divide="ignore"):
+                k[self.clamps] = np.where(ka > 0, kc * ka / (kc + ka), 0.0)
+        return k
+
+
+def normal_law(grasp: Grasp, analysis: Analysis) -> NormalLaw:
+    """The normal laws of a grasp's contacts (spheres: Hertz with the analysis' relative radii;
+    flat pads: 2 a0 E*), docs/theory.md §6, §21.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    analysis : Analysis
+        Of ``grasp``.
+
+    Returns
+    -------
+    NormalLaw
+    """
+    flat = np.flatnonzero(grasp.flat)
+    sphere = np.flatnonzero(~grasp.flat)
+    E_star = grasp.effective_moduli()
+    law = None
+    if len(sphere):
+        r1 = np.array([analysis.contacts[i].r_rel[0] for i in sphere])
+        r2 = np.array([analysis.contacts[i].r_rel[1] for i in sphere])
+        law = hertz.point_contact(r1, r2, E_star[sphere])
+    a0 = np.array([grasp.fingers[i].radius for i in flat], dtype=float)
+    return NormalLaw(grasp.m, sphere, law, flat,
+                     flat_law.normal_stiffness(a0, E_star[flat]) if len(flat) else np.zeros(0))
 
 
 def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
-    """Build the load model of a preloaded grasp (spherical tips only: their exact overlap).
+    """Build the load model of a preloaded grasp (spherical tips and flat pads on planar faces:
+    their exact overlaps; clamps by their roles, docs/theory.md §21).
 
     Parameters
     ----------
@@ -208,20 +315,30 @@ def contact_model(grasp: Grasp, analysis: Analysis) -> ContactModel:
     ContactModel
     """
     for i, f in enumerate(grasp.fingers):
-        if f.shape != "sphere":
-            raise InvalidInput(f"contact {i}: the load solve needs spherical tips (the exact "
-                               f"overlap of a sphere), got finger shape '{f.shape}'")
-    radii = np.array([f.radius for f in grasp.fingers], dtype=float)
+        if f.shape not in ("sphere", "flat"):
+            raise InvalidInput(f"contact {i}: the load solve needs spherical tips or flat pads "
+                               f"(their exact overlaps), got finger shape '{f.shape}'")
+    flat = grasp.flat
+    radii = np.array([0.0 if f.shape == "flat" else f.radius for f in grasp.fingers], float)
+    a0 = np.array([f.radius if f.shape == "flat" else np.nan for f in grasp.fingers], float)
     delta0 = np.array([c.overlap for c in analysis.contacts])
     centres = grasp.points - (radii - delta0)[:, None] * grasp.normals
-    law = grasp.contact_geometry()[5]
-    surf = osculating(grasp.points, grasp.normals, grasp.part_curvatures,
-                      grasp.part_directions, radii)
+    law = normal_law(grasp, analysis)
+    # a flat pad sits on a plane: its osculating surface is the plane whatever its tiny κ
+    surf = osculating(grasp.points, grasp.normals,
+                      np.where(flat[:, None], 0.0, grasp.part_curvatures),
+                      grasp.part_directions, np.where(flat, a0, radii))
     L = radii + np.linalg.norm(grasp.points - grasp.origin, axis=1)
     L[surf.curved] += np.linalg.norm(surf.T0 - surf.x[surf.curved], axis=1)
     noise = ROUNDOFF * float(np.sum(law.stiffness(delta0) * L))
-    return ContactModel(grasp, surf, centres, radii, delta0, law, hessians_at(grasp, delta0),
-                        analysis.length, noise, friction_model(grasp, analysis))
+    psi0 = np.stack([c.hessian for c in analysis.contacts])
+    k_rock = np.array([c.rocking_stiffness or 0.0 for c in analysis.contacts], dtype=float)
+    clamps = np.flatnonzero(grasp.ideal_clamps)
+    return ContactModel(grasp, surf, centres, radii, delta0, law, psi0, analysis.length, noise,
+                        friction_model(grasp, analysis), np.where(flat, a0, radii),
+                        k_rock if np.any(flat) else None, a0, clamps,
+                        np.asarray(grasp.forces, float)[clamps],
+                        np.asarray(grasp.actuator_stiffness, float)[clamps])
 
 
 def overlaps(model: ContactModel, t, R, tip_shift=None):
@@ -272,7 +389,8 @@ def slide(model: ContactModel, t, R) -> float:
     y = g.origin + (model.centres - g.origin - t) @ R
     e = y - model.centres
     e = e - _dot(e, g.normals)[:, None] * g.normals
-    return float(np.max(np.sqrt(_dot(e, e)) / model.radii))
+    scale = model.radii if model.scale is None else model.scale
+    return float(np.max(np.sqrt(_dot(e, e)) / scale))
 
 
 def rotation_matrix(theta):
