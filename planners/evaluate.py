@@ -215,6 +215,12 @@ def screen(terms, idx, f_min_fraction=0.05, total=None, quality=None) -> Screen:
 #: Relative equilibrium residual accepted for a preload with friction in screening (Dykstra over
 #: the cones converges linearly; the final plan is re-solved by the exact cone program).
 EQ_TOL_FRICTION = 1e-6
+#: Dykstra's sweeps between convergence checks in :func:`friction_equilibrium`; after
+#: GIVE_UP_AFTER sweeps a set whose relative residual is still above GIVE_UP_RESIDUAL is retired
+#: as infeasible (sets with a preload are at ~1e-4 by then; the margin keeps its residual).
+CHECK_EVERY = 25
+GIVE_UP_AFTER = 100
+GIVE_UP_RESIDUAL = 1e-2
 #: Largest motion of a contact point (relative to the smallest contact radius a_max of the set)
 #: by which a frictionless set of <= d contacts may settle into equilibrium: such sets are in
 #: equilibrium only on a lower-dimensional family of layouts (three balls in three dimples: their
@@ -239,37 +245,51 @@ def friction_equilibrium(terms, idx, f_max, f_min, total=None, iterations=600):
     f_min = np.broadcast_to(np.asarray(f_min, dtype=float).reshape(B, -1), (B, m))
     u, sv, _ = np.linalg.svd(A, full_matrices=False)
     Q = u * (sv > 1e-9 * sv[..., :1])[:, None, :]
-
-    def p_eq(x):
-        return x - np.einsum("bij,bj->bi", Q, np.einsum("bij,bi->bj", Q, x))
-
-    def p_box(x):
-        y = x.copy()
-        y[:, :m] = np.clip(x[:, :m], f_min, f_max)
-        if total is not None:
-            y[:, :m] -= np.maximum(y[:, :m].sum(axis=1) - total, 0.0)[:, None] / m
-        return y
-
-    def p_cone(x):
-        return _project_cones(x, mu, m)
+    f_max = np.asarray(f_max, dtype=float)
 
     x = np.concatenate([f_max, np.zeros((B, 2 * m))], axis=1)
+    out = x.copy()
     p = np.zeros_like(x)
     q = np.zeros_like(x)
     r = np.zeros_like(x)
+    act = np.arange(B)                       # sets still iterating
+    Aa, Qa, mua, lo_a, hi_a = A, Q, mu, f_min, f_max
     scale = f_max.max(axis=-1, keepdims=True)
+    gnorm = np.linalg.norm(A, axis=(1, 2))
     for it in range(iterations):
-        if it % 25 == 24:
+        if it % CHECK_EVERY == CHECK_EVERY - 1:
             x_prev = x
-        y = p_eq(x + p)
+        y = x + p
+        y = y - np.einsum("bij,bj->bi", Qa, np.einsum("bij,bi->bj", Qa, y))
         p = x + p - y
-        z = p_box(y + q)
+        z = y + q
+        z[:, :m] = np.clip(z[:, :m], lo_a, hi_a)
+        if total is not None:
+            z[:, :m] -= np.maximum(z[:, :m].sum(axis=1) - total, 0.0)[:, None] / m
         q = y + q - z
-        w = p_cone(z + r)
+        w = _project_cones(z + r, mua, m)
         r = z + r - w
         x = w
-        if it % 25 == 24 and np.all(np.abs(x - x_prev) <= 1e-13 * scale):
-            break
+        if it % CHECK_EVERY == CHECK_EVERY - 1:
+            # retire the sets that settled (Dykstra's fixed point) and, after
+            # GIVE_UP_AFTER sweeps, those still far from equilibrium (no preload: screening
+            # only needs their residual as the margin)
+            settled = np.all(np.abs(x - x_prev) <= 1e-13 * scale[act], axis=1)
+            if it + 1 >= GIVE_UP_AFTER:
+                rel = np.linalg.norm(np.einsum("bi,bij->bj", x, Aa), axis=-1) / np.maximum(
+                    gnorm[act] * np.linalg.norm(x, axis=-1), 1e-300)
+                settled |= rel > GIVE_UP_RESIDUAL
+            if np.any(settled):
+                out[act[settled]] = x[settled]
+                keep = ~settled
+                act = act[keep]
+                if len(act) == 0:
+                    break
+                x, p, q, r = x[keep], p[keep], q[keep], r[keep]
+                Aa, Qa, mua, lo_a, hi_a = Aa[keep], Qa[keep], mua[keep], lo_a[keep], hi_a[keep]
+    if len(act):
+        out[act] = x
+    x = out
     N, T = x[:, :m], np.stack([x[:, m:2 * m], x[:, 2 * m:]], axis=-1)
     res = np.linalg.norm(np.einsum("bi,bij->bj", x, A), axis=-1)
     rel = res / np.maximum(np.linalg.norm(A, axis=(1, 2)) * np.linalg.norm(x, axis=-1), 1e-300)

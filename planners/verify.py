@@ -152,7 +152,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     ratio = None
     if freqs is not None and len(freqs) > 1 and freqs[1] > 0:
         ratio = float(freqs[0] / freqs[1])
-        nearly = bool(ratio < NEARLY_UNHELD_RATIO)
+        nearly = bool(ratio < NEARLY_UNHELD_RATIO) and not _held_by_springs(a, problem.W)
     finite = np.isfinite
     worst = {"clearance_m": float(clearance.min()),
              "standoff_m": float(standoff.max()),
@@ -174,6 +174,29 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
             "nearly_unheld": nearly, "lowest_to_next_frequency": ratio,
             "contacts": per, "failed_contacts": failed_idx,
             "near_limit": [i for i in range(m) if a_over_r[i] > 0.8 * HERTZ_VALID_RATIO]}
+
+
+#: Share of the lowest mode's stiffness from the first-order springs (normal, and with friction
+#: the tangential and torsional ones) above which a soft lowest mode is a real, measured
+#: stiffness (two soft fingers: the spin about the line through them is held by their torsion
+#: alone), not one "held only by curvature or by nothing real".
+SPRING_SHARE = 0.5
+
+
+def _held_by_springs(analysis, W) -> bool:
+    """Whether the lowest mode of K x = λ W x gets at least SPRING_SHARE of its stiffness from
+    K_first_order (the contacts' springs) rather than from the curvature terms."""
+    from scipy.linalg import eigh
+
+    K = np.asarray(analysis.K, float)
+    try:
+        lam, X = eigh(K, W)
+    except (ValueError, np.linalg.LinAlgError):
+        return False
+    x = X[:, 0]
+    total = float(x @ K @ x)
+    return total > 0 and float(x @ np.asarray(analysis.K_first_order, float) @ x) \
+        >= SPRING_SHARE * total
 
 
 def describe_failures(ver: dict) -> str:
