@@ -309,3 +309,18 @@ def test_cli_clamp_forces_refusals_are_one_line(tmp_path, capsys):
            "limits" in err and "above its stress force limit 11.02 N" in err
     assert main(["analyze", str(g), "--clamp-forces", "minimal"]) == 2
     assert "--clamp-forces minimal needs --loads" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fields", [{"locked": True}, {"actuator_stiffness": 7e7}])
+def test_locked_and_sprung_clamps_are_set_forces_in_the_statics(fields):
+    M, W, mu = 2.0, 100.0, 0.3
+    g = vise(mu, **fields)
+    L = loads({"name": "weight", "force": [0, 0, -W]})
+    r = clamp_forces_for_loads(g, L, margin=M)
+    assert r.total == pytest.approx(M * W / (2 * mu), rel=1e-6)
+    # left free under load, the rigid statics squeezes the part for any friction it needs
+    free = minimal_clamp_forces(g.points, g.normals, g.origin, g.friction, g.clamps,
+                                np.zeros(4, bool), [[0, 0, -W, 0, 0, 0]], margin=M)
+    assert free.forces == pytest.approx([1.0, 1.0], rel=1e-6)          # the floor
+    *_, (c,) = verify_clamp_forces(g, r, L)
+    assert c["verified"] and c["slip_multiplier"] == pytest.approx(M, rel=1e-3)

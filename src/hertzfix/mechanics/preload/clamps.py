@@ -9,9 +9,11 @@ at the preload, Eq. 22.1–22.5):
 
 - equilibrium: Σ_i (N_ki (n_i; r_i × n_i) + Σ_j T_kij g_ij) + M w_k = 0 for every case k and for
   the preload itself (k = 0, w_0 = 0);
-- an ideal clamp (force-controlled, no actuator spring) pushes with its set force in every case,
-  N_ki = c_i; a locked clamp or one with an actuator spring is set to c_i in the preload and is
-  then free, like a locator, under load (N_ki ≥ floor);
+- every clamp pushes with its set force in every case, N_ki = c_i: exact for an ideal clamp
+  (force-controlled, no actuator spring); for a locked clamp or one with an actuator spring an
+  approximation that only the nonlinear check corrects (left free under load, ≥ floor, as a
+  locator, the rigid statics would let the clamp and the locators squeeze the part without
+  bound — no compatibility — and find any friction force it needs);
 - no sliding: ‖T_ki‖ ≤ μ_i N_ki (second-order cones); no lifting off: N_ki ≥ floor (N);
 - every contact under its stress force limit, N_ki ≤ F_lim,i (docs/theory.md §6b); every clamp
   under its maximum force, floor ≤ c_i ≤ c_max,i.
@@ -244,8 +246,9 @@ def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrench
     origin : (3,) float, m, the wrenches' reference point
     mu : (m,) float, Coulomb μ ≥ 0
     is_clamp : (m,) bool, the clamps (every other contact is a locator)
-    constant : (m,) bool, the clamps whose force stays at its set value under load (ideal
-        force control: not locked, no actuator spring)
+    constant : (m,) bool, the clamps whose force stays at its set value under load (every
+        clamp in :func:`clamp_forces_for_loads`); any other clamp is set to c_i in the preload
+        only and is free (≥ floor) under load
     wrenches : (n, 6) float, N, N·m, the cases' loads on the part about ``origin``
     case_names : n str, optional
     margin : float, M > 0 (every case is held at M × its load)
@@ -406,7 +409,8 @@ def _refuse(program, names, W, margin, Wn, Wt, mu, is_clamp, constant, F, ell, c
 
 def clamp_forces_for_loads(grasp, loads, margin=1.0, floor=LIFT_OFF_FLOOR, f_limit=None,
                            max_force=None, length=None) -> ClampForces:
-    """:func:`minimal_clamp_forces` of a grasp (its roles, μ) and a ``hertzfix.loads/1``.
+    """:func:`minimal_clamp_forces` of a grasp (its roles, μ) and a ``hertzfix.loads/1``, every
+    clamp (ideal, locked or sprung) at its set force in every case.
 
     Parameters
     ----------
@@ -422,9 +426,10 @@ def clamp_forces_for_loads(grasp, loads, margin=1.0, floor=LIFT_OFF_FLOOR, f_lim
     from hertzfix.mechanics.loads.reader import case_wrench
 
     W = np.array([case_wrench(c, grasp) for c in loads.cases]).reshape(-1, 6)
-    constant = grasp.ideal_clamps & (grasp.actuator_stiffness == 0)
+    # every clamp at its set force in the statics (docs/theory.md §22): a locked or sprung clamp
+    # left free would squeeze the part without bound in rigid statics
     return minimal_clamp_forces(grasp.points, grasp.normals, grasp.origin, grasp.friction,
-                                grasp.clamps, constant, W, [c.name for c in loads.cases],
+                                grasp.clamps, grasp.clamps, W, [c.name for c in loads.cases],
                                 margin, floor, f_limit, max_force, length)
 
 
