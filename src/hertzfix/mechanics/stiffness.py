@@ -129,7 +129,7 @@ def overlap_hessian_split(L_finger_tilde, L_part, L_rel_inv, n, rho):
 
 
 def flat_overlap_hessian(n, rho, delta0):
-    """Ψ of a flat pad on a planar face (docs/theory.md §21, Eq. 21.13): the overlap of the pad's
+    """Ψ of a flat pad on a planar face (docs/theory.md §21, Eq. 21.12): the overlap of the pad's
     centre c = x + δ0 n (fixed in the world) below the displaced plane,
     δ(q) = (R n)·(c − t − R ρ) with the origin at 0, has the exact Hessian at q = 0
 
@@ -167,7 +167,7 @@ def flat_overlap_hessian(n, rho, delta0):
 
 def rocking_stiffness_matrix(k_r, n):
     """The rocking springs of flat pads, Σ_i k_r,i Σ_j (0; d_ij)(0; d_ij)ᵀ = Σ_i k_r,i
-    diag(0, I − n_i n_iᵀ) (docs/theory.md §21, Eq. 21.14): the tilt of the part's face against
+    diag(0, I − n_i n_iᵀ) (docs/theory.md §21, Eq. 21.13): the tilt of the part's face against
     the pad about the two tangent axes through the pad's centre.
 
     Parameters
@@ -190,7 +190,7 @@ def rocking_stiffness_matrix(k_r, n):
 
 
 def series_stiffness(k_contact, k_actuator):
-    """A clamp's normal spring in K (docs/theory.md §21, Eq. 21.16): its contact in series with
+    """A clamp's normal spring in K (docs/theory.md §21, Eq. 21.15): its contact in series with
     its actuator, k = k_n k_a / (k_n + k_a); k_a = 0 (ideal force control) gives 0.
 
     Parameters

@@ -331,7 +331,7 @@ def _classify(grasp: Grasp, L_A, L_B, labels):
 
 
 def _normal_springs(grasp: Grasp, fp):
-    """The normal spring of every contact in K (docs/theory.md §21, Eq. 21.15–21.16): f′ for
+    """The normal spring of every contact in K (docs/theory.md §21, Eq. 21.14–21.15): f′ for
     locators and locked clamps, 0 for an ideal clamp, f′ k_a/(f′ + k_a) with an actuator."""
     ideal = grasp.ideal_clamps
     return np.where(ideal, series_stiffness(fp, grasp.actuator_stiffness), fp)
@@ -546,7 +546,7 @@ def analyze(grasp: Grasp, length: float | None = None, criterion: str = "tresca"
         psi[Fl] = flat_overlap_hessian(grasp.normals[Fl], rho[Fl], delta[Fl])
     k_normal = _normal_springs(grasp, fp)
     K, K1, K2 = stiffness_matrix(k_normal, f, grads, psi)
-    if len(Fl):                # the pads' rocking springs (§21, Eq. 21.14)
+    if len(Fl):                # the pads' rocking springs (§21, Eq. 21.13)
         rock = rocking_stiffness_matrix(k_rock, grasp.normals)
         K1, K = K1 + rock, K + rock
     for j, q in enumerate(Q):  # tilt resistance of the distributed line load: f' ∫ s² ds / ℓ

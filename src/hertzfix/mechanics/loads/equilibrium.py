@@ -80,7 +80,7 @@ CLAMP_ITERATIONS = 30
 
 def _clamp_overlaps(model, t, R, tip_shift):
     """Overlaps and gradients with every force-controlled clamp's plunger advanced along its
-    fixed axis n to its own equilibrium (docs/theory.md §21, Eq. 21.18): the contact's force
+    fixed axis n to its own equilibrium (docs/theory.md §21, Eq. 21.16): the contact's force
     along the axis, f(δ) (n_c·n), balances the actuator's C − k_a s (ideal: C). Newton on the
     advance s; the overlap's slope along s is n_c·n."""
     base = np.zeros(model.grasp.m) if tip_shift is None else np.asarray(tip_shift, float)
@@ -107,7 +107,7 @@ def _clamp_overlaps(model, t, R, tip_shift):
 
 
 def _rocking(model, R):
-    """The flat pads' rocking springs at orientation R (docs/theory.md §21, Eq. 21.19): with
+    """The flat pads' rocking springs at orientation R (docs/theory.md §21, Eq. 21.17): with
     m = R n and the tilt φ = n × m, U = ½ k_r |φ|²; its rotational gradient k_r (n·m) φ (6,)
     summed, its derivative along the steps exp(ω) R, k_r [(n·m)((n·m) I − m nᵀ) − φ φᵀ]
     (6, 6) summed, and each pad's moment k_r (n·m)|φ| (m,) N·m."""
@@ -150,7 +150,7 @@ def _tangent(model, delta, grad, f, F, a, fr=None, rock=None):
     """∂r/∂q: Σ k ∇δ ∇δᵀ + f Ψ_i (Eq. 10, Ψ at the preload; k the normal springs with the
     clamps' roles, §21) minus the load's own stiffness (a force at a moving point:
     ∂τ/∂θ = F^ a^), plus the frictional forces' exact derivative (``fr``, Eq. 19.4) and the
-    pads' rocking springs (``rock``, Eq. 21.19)."""
+    pads' rocking springs (``rock``, Eq. 21.17)."""
     m = len(delta)
     J = (grad.T * model.normal_springs(delta)) @ grad \
         + (f @ model.psi0.reshape(m, 36)).reshape(6, 6)

@@ -263,7 +263,7 @@ class ContactModel:
         return self.clamps is not None and len(self.clamps) > 0
 
     def normal_springs(self, delta):
-        """The normal spring of every contact along the solve's steps (§21, Eq. 21.16): f′ of
+        """The normal spring of every contact along the solve's steps (§21, Eq. 21.15): f′ of
         the law for locators, f′ k_a / (f′ + k_a) for a clamp (0 when ideal), (m,) N/m."""
         k = self.law.stiffness(delta)
         if self.has_clamps:
