@@ -8,6 +8,8 @@ Parts (built with manifold3d booleans, deterministic: same bytes on every run):
   corner, convex R5 and R4 fillets on two outer edges, two ⌀8 holes in the base, one in the upright.
 - ``shaft_flat.stl`` ⌀20 x 60 mm shaft with a 3 mm deep milled flat over 30 mm of its length.
 - ``housing.stl``    60 x 50 x 40 mm box with every edge rounded R8 and a ⌀24 through bore.
+- ``dimple_disk.stl`` ⌀60 x 20 mm disk with three spherical dimples (R6, 3 mm deep) 120° apart on
+  its rim: three nearly matched balls in them hold it through curvature alone (issue 30).
 
 Circles use 32 segments per turn (48 for the shaft and the bore), a multiple of 4 so that fillets
 meet their flat faces at polygon vertices, as a CAD exporter's tangent tessellation does. Facets of
@@ -24,7 +26,7 @@ import manifold3d as m3
 import numpy as np
 import trimesh
 
-__all__ = ["l_bracket", "shaft_flat", "housing", "to_trimesh", "main"]
+__all__ = ["l_bracket", "shaft_flat", "housing", "dimple_disk", "to_trimesh", "main"]
 
 M = m3.Manifold
 SEGMENTS = 64
@@ -76,6 +78,16 @@ def housing() -> M:
     return box - M.cylinder(42.0, 12.0, 12.0, 96).translate((30.0, 25.0, -1.0))
 
 
+def dimple_disk() -> M:
+    """⌀60 x 20 mm disk along z (centred) with three R6 spherical dimples, 3 mm deep, centred at
+    radius 33 mm on the mid-plane at 0°, 120° and 240°, mm."""
+    disk = M.cylinder(20.0, 30.0, 30.0, 128).translate((0.0, 0.0, -10.0))
+    for k in range(3):
+        a = 2 * np.pi * k / 3
+        disk = disk - M.sphere(6.0, 128).translate((33.0 * np.cos(a), 33.0 * np.sin(a), 0.0))
+    return disk
+
+
 def to_trimesh(part: M) -> trimesh.Trimesh:
     """A manifold3d solid as a trimesh (same units)."""
     mesh = part.to_mesh()
@@ -88,7 +100,7 @@ def main(out_dir: Path | None = None) -> dict[str, int]:
     out_dir = Path(__file__).resolve().parent if out_dir is None else Path(out_dir)
     counts = {}
     for name, build in (("l_bracket", l_bracket), ("shaft_flat", shaft_flat),
-                        ("housing", housing)):
+                        ("housing", housing), ("dimple_disk", dimple_disk)):
         mesh = to_trimesh(build())
         if not mesh.is_watertight or mesh.volume <= 0:
             raise RuntimeError(f"{name}: boolean result is not a closed, outward solid")
