@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import statistics
 import subprocess
@@ -74,6 +75,7 @@ def run_plan(part: Path, limit: float, cache: Path | None, work: Path, seed: int
             "cache": tm.get("cache"),
             "search_start_s": tm.get("search_start_since_started", tm.get("search_start")),
             "read_or_prepare_s": tm["load"] + tm["candidates"],
+            "search_s": tm["search"],
             "converged": bool(data["search"].get("converged", not data["search"]
                                                    ["cut_by_time_limit"])),
             "evaluations": data["search"]["evaluations"],
@@ -109,6 +111,11 @@ def measure(name: str, part: Path, limits, repeats: int, work: Path) -> dict:
                    "median_search_start_s": statistics.median(r["search_start_s"] for r in rs),
                    "median_read_or_prepare_s": statistics.median(r["read_or_prepare_s"]
                                                                  for r in rs),
+                   "median_search_s": statistics.median(r["search_s"] for r in rs),
+                   # from the search's end to the process's exit: refinement, preload,
+                   # verification, plan.json, the pictures and plan.html
+                   "median_after_search_s": statistics.median(
+                       r["wall_s"] - r["search_start_s"] - r["search_s"] for r in rs),
                    "runs": rs}
             rows.append(row)
             print(f"  {name} {limit:g} s {kind}: wall {row['median_wall_s']:.2f} s, ratio "
@@ -129,7 +136,9 @@ def main(argv=None):
     names = a.parts.split(",")
     if a.quick:
         limits, a.repeats, names = [3.0], 1, ["demo"]
-    res: dict = {"parts": {}, "repeats": a.repeats, "limits": limits}
+    # the machine is shared: its load (1, 5, 15 min) before and after the runs is reported
+    res: dict = {"parts": {}, "repeats": a.repeats, "limits": limits,
+                 "load_before": list(os.getloadavg()), "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         for name in names:
@@ -152,7 +161,7 @@ def main(argv=None):
                            "median_ratio": row["median_ratio"]})
     over = sum(r["over_5_percent"] for r in rows)
     res.update(checks=checks, runs_over_5_percent=over,
-               runs=sum(len(r["runs"]) for r in rows))
+               runs=sum(len(r["runs"]) for r in rows), load_after=list(os.getloadavg()))
     if a.json:
         print(json.dumps(res))
         return res
@@ -163,16 +172,21 @@ def main(argv=None):
         print(f"{name}: {p['file']} ({p['faces']:,d} faces); 60 s plan {ref['quality']:.6g} in "
               f"{ref['wall_s']:.2f} s, converged: {'yes' if ref['converged'] else 'no'}")
         print(f"  {'limit s':>7} {'cache':>5} {'hits':>4} {'prep s':>6} {'search@':>7} "
-              f"{'wall s':>7} {'worst':>6} {'ratio':>6} {'worst':>6} {'>5%':>4} "
-              f"{'converged':>9}")
+              f"{'search':>6} {'after':>5} {'wall s':>7} {'worst':>6} {'ratio':>6} {'worst':>6} "
+              f"{'>5%':>4} {'converged':>9}")
         for r in p["rows"]:
             n = len(r["runs"])
             print(f"  {r['time_limit']:7g} {r['cache']:>5} {r['hits']:>2d}/{n} "
                   f"{r['median_read_or_prepare_s']:6.2f} {r['median_search_start_s']:7.2f} "
+                  f"{r['median_search_s']:6.2f} {r['median_after_search_s']:5.2f} "
                   f"{r['median_wall_s']:7.2f} {r['worst_wall_s']:6.2f} {r['median_ratio']:6.3f} "
                   f"{r['worst_ratio']:6.3f} {r['over_5_percent']:4d} {r['converged']:>7d}/{n}")
     print("(prep s: reading the cache entry or preparing the part; search@: the search's start, "
-          "s after the process started)")
+          "s after the process started; search: its seconds; after: from its end to the "
+          "process's exit, medians)")
+    print(f"machine: {res['cpus']} cores; load average (1, 5, 15 min) before "
+          f"{', '.join(f'{x:.2f}' for x in res['load_before'])}, after "
+          f"{', '.join(f'{x:.2f}' for x in res['load_after'])}")
     for c in checks:
         print(f"{'MET    ' if c['met'] else 'NOT MET'} {c['target']}: {c['median_wall_s']:.2f} s"
               f", {c['median_ratio']:.3f}")

@@ -8,6 +8,8 @@ per candidate; for m = 7 in closed form, planners.evaluate.screen_swaps) and tak
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from .base import Evaluator, Plan, Planner, register
@@ -147,16 +149,34 @@ START_BATCH = 2048
 #: rewards spanning all six directions, so these starts are full rank.
 START_GREEDY = 32
 START_TOP = 8
+#: A restart that begins with less than SHORT_START_SECONDS of search left (a short
+#: --time-limit) makes START_GREEDY_SHORT randomized greedy sets instead of START_GREEDY, so
+#: that its first descent starts sooner: the 32 took ~0.07–0.13 s of the ~0.15 s start on
+#: l_bracket, where none of them admitted an equilibrium (the start was one of the 2048 random
+#: sets). Measured there (24 restarts, best of two restarts at each time since their start,
+#: relative to a 60 s plan): with 32 greedy sets 0.72, 0.91, 0.955, 0.977 at 0.2, 0.3, 0.4,
+#: 0.5 s; with 8, 0.87, 0.956, 0.971, 0.973; with 4, 0.89, 0.936, 0.963, 0.978.
+START_GREEDY_SHORT = 8
+SHORT_START_SECONDS = 1.0
 
 
-def _start(problem, evaluator, rng, m, greedy):
-    """The best-scoring of START_BATCH random sets and START_GREEDY randomized greedy sets (and
-    the deterministic greedy log-det set if asked)."""
+def greedy_starts(evaluator: Evaluator) -> int:
+    """How many randomized greedy sets a restart's start makes: START_GREEDY, or
+    START_GREEDY_SHORT when less than SHORT_START_SECONDS are left to the evaluator's deadline."""
+    if evaluator.deadline is None:
+        return START_GREEDY
+    left = evaluator.deadline - evaluator.trace.elapsed()
+    return START_GREEDY_SHORT if left < SHORT_START_SECONDS else START_GREEDY
+
+
+def _start(problem, evaluator, rng, m, greedy, n_greedy=None):
+    """The best-scoring of START_BATCH random sets and ``n_greedy`` (default START_GREEDY)
+    randomized greedy sets (and the deterministic greedy log-det set if asked)."""
     n = len(problem.terms)
     sets = np.sort(np.argpartition(rng.random((START_BATCH, n)), m, axis=1)[:, :m], axis=1)
     top = min(START_TOP, n - m + 1)
     extra = [np.sort(greedy_logdet(problem.terms, m, rng=rng, top=top))
-             for _ in range(START_GREEDY)]
+             for _ in range(START_GREEDY if n_greedy is None else n_greedy)]
     if greedy:
         extra.append(np.sort(greedy_logdet(problem.terms, m)))
     sets = np.vstack([np.array(extra), sets])
@@ -181,16 +201,50 @@ def run_restart(problem, evaluator: Evaluator, r: int, rng):
     """Restart ``r`` of the multistart: a start (restart 0 also considers the deterministic
     greedy log-det set), the iterated swap search, and up to INFEASIBLE_RETRIES fresh starts if
     it found no set with an equilibrium preload. Depends on (problem, r, rng) only (and on the
-    evaluator's deadline): restarts can run in any order or process. Returns (indices, quality)."""
+    evaluator's deadline: with less than SHORT_START_SECONDS left its start makes fewer greedy
+    sets, :func:`greedy_starts`): restarts can run in any order or process. Returns (indices,
+    quality).
+
+    The least a search does, whatever its deadline (a time limit that the stages before the
+    search used up, on a busy machine): restart 0's first descent runs to its local optimum
+    (~0.05–0.2 s; on l_bracket it takes the start from ~0.2 to ~0.9 of a 60 s plan), and if the
+    deadline then leaves it without a set that holds the part, it gets up to INFEASIBLE_RETRIES
+    more descents from fresh starts past the deadline (:func:`_past_the_deadline`): a plan
+    past the limit (the command warns it ran over) rather than none."""
     m = problem.settings.contacts
-    start = _start(problem, evaluator, rng, m, greedy=(r == 0))
-    idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
+    start = _start(problem, evaluator, rng, m, greedy=(r == 0),
+                   n_greedy=greedy_starts(evaluator))
+    label = f"restart {r}"
+    if r == 0 and evaluator.deadline is not None:
+        with _past_the_deadline(evaluator):
+            start, _ = swap_search(evaluator, start, label=label)
+    idx, q = iterated_swap_search(evaluator, start, rng, label=label)
     for _ in range(INFEASIBLE_RETRIES):   # a restart that found no set holding the part
         if q > 0 or evaluator.out_of_time():  # (no equilibrium, or 0 Hz) gets fresh starts
             break
-        start = _start(problem, evaluator, rng, m, greedy=False)
-        idx, q = iterated_swap_search(evaluator, start, rng, label=f"restart {r}")
+        start = _start(problem, evaluator, rng, m, greedy=False,
+                       n_greedy=greedy_starts(evaluator))
+        idx, q = iterated_swap_search(evaluator, start, rng, label=label)
+    if q <= 0 and r == 0 and evaluator.deadline is not None and evaluator.out_of_time():
+        # (l_bracket: one random 7-set in ~2000 admits an equilibrium)
+        with _past_the_deadline(evaluator):
+            for _ in range(INFEASIBLE_RETRIES):
+                if q > 0:
+                    break
+                start = _start(problem, evaluator, rng, m, greedy=False,
+                               n_greedy=START_GREEDY_SHORT)
+                idx, q = iterated_swap_search(evaluator, start, rng, label=label, patience=0)
     return idx, q
+
+
+@contextlib.contextmanager
+def _past_the_deadline(evaluator: Evaluator):
+    """A block in which ``evaluator`` has no deadline (restored after it)."""
+    deadline, evaluator.deadline = evaluator.deadline, None
+    try:
+        yield evaluator
+    finally:
+        evaluator.deadline = deadline
 
 
 @register

@@ -171,3 +171,144 @@ def test_a_cut_search_says_so_with_its_evidence_and_a_converged_one_too(tmp_path
     assert "the best restart gained" in line
     # 100000 restarts never converged here: no limit is known for them
     assert ev["converged_at"] is None and "a longer --time-limit may find" in line
+
+
+# --- the whole command within a short limit (issue 31) --------------------------------------
+
+
+def _bracket_plan():
+    s = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("bearing-steel"),
+                     part_material=get_material("aluminium-6061"), candidates=150, restarts=2,
+                     jobs=1, time_limit=30.0)
+    return plan_part(PART.with_name("l_bracket.stl"), s, cache=None)
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir())}
+
+
+def test_the_painter_draws_the_serial_pictures_and_what_it_cannot_is_drawn_here(tmp_path):
+    """render.Painter (forked before the planners are imported, matplotlib imported there):
+    write_plan with it writes the same four files as without it, byte for byte — with the
+    part's display mesh made ahead from the mesh's arrays, with plan.png and convergence.png
+    drawn ahead under their keys, and with a painter that has died (everything drawn here)."""
+    from hertzfix.app import plan_files
+    from hertzfix.app.render import Painter
+
+    result = _bracket_plan()
+    plan_files.write_plan(result, tmp_path / "serial")
+    serial = _files(tmp_path / "serial")
+    assert set(serial) == {"plan.json", "plan.png", "convergence.png", "plan.html"}
+    # the part first (as plan does once it is loaded), then the plan's pictures
+    painter = Painter.start()
+    try:
+        painter.part(result.problem.part.mesh)
+        plan_files.write_plan(result, tmp_path / "painted", painter=painter)
+        assert painter.alive
+        assert _files(tmp_path / "painted") == serial
+        # drawn ahead under the plan's keys (the painter draws nothing more for the plan)
+        inputs = plan_files.picture_inputs(result.problem, result.finished,
+                                           result.contact_rows)
+        labels = plan_files.convergence_inputs(result.problem, result.trace.curves())
+        ahead = plan_files.PicturesAhead(painter)
+        assert ahead(result.problem, result.finished, result.contact_rows, None, 0)
+        assert not ahead(result.problem, result.finished, result.contact_rows, None, 0)
+        assert ahead.convergence(result.problem, result.trace.curves(), None, 0)
+        assert not painter.ahead(plan_files.picture_key(inputs), inputs)     # asked already
+        assert not painter.ahead_curves(plan_files.convergence_key(labels), labels)
+        plan_files.write_plan(result, tmp_path / "ahead", ahead=ahead)
+        assert _files(tmp_path / "ahead") == serial
+    finally:
+        painter.close()
+    assert not painter._process.is_alive()
+    # a painter that is gone: write_plan draws every picture here, the same bytes
+    gone = Painter.start()
+    gone._process.terminate()
+    gone._process.join()
+    plan_files.write_plan(result, tmp_path / "gone", painter=gone)
+    gone.close()
+    assert _files(tmp_path / "gone") == serial
+
+
+def test_a_picture_the_painter_fails_is_drawn_here_raising_as_serially(tmp_path, monkeypatch):
+    """A request the painter cannot draw is its answer, not its end: write_plan draws that
+    picture itself (the serial bytes), or raises its error as a serial run does (the folder
+    left as it was), and the painter still draws the next plan. The failures are made before
+    the painter is forked, so that it has them."""
+    import pytest
+
+    from hertzfix.app import plan_files, render
+    from hertzfix.app.render import Painter
+
+    result = _bracket_plan()
+    plan_files.write_plan(result, tmp_path / "serial")
+    serial = _files(tmp_path / "serial")
+
+    def fails(*a, **k):
+        raise RuntimeError("the painter's plan.png failed")
+
+    monkeypatch.setattr(render, "plan_png", fails)       # the painter's, not write_plan's
+    painter = Painter.start()
+    monkeypatch.undo()
+    try:
+        wrote = []
+        real_wait = painter.wait
+        monkeypatch.setattr(painter, "wait", lambda: wrote.append(real_wait()) or wrote[-1])
+        plan_files.write_plan(result, tmp_path / "redrawn", painter=painter)
+        assert wrote == [{"convergence.png"}] and painter.alive
+        assert _files(tmp_path / "redrawn") == serial
+    finally:
+        painter.close()
+
+    def refuses(*a, **k):
+        raise render.InvalidInput("render: half refused")
+
+    monkeypatch.setattr(render, "draw_plan_half", refuses)
+    monkeypatch.setattr(plan_files, "draw_plan_half", refuses)
+    painter = Painter.start()
+    try:
+        with pytest.raises(render.InvalidInput, match="half refused"):
+            plan_files.write_plan(result, tmp_path / "broken", painter=painter)
+        assert not (tmp_path / "broken").exists() and painter.alive
+    finally:
+        painter.close()
+
+
+def test_a_short_search_makes_fewer_greedy_starts_and_the_same_ones_for_one_deadline():
+    """planners.swap.greedy_starts: START_GREEDY randomized greedy sets in a restart's start,
+    START_GREEDY_SHORT when less than SHORT_START_SECONDS are left to the deadline (its first
+    descent starts sooner); a restart is the same for the same regime of its deadline."""
+    import numpy as np
+
+    from hertzfix.planners import swap
+    from hertzfix.planners.base import Evaluator, Trace
+
+    problem = _bracket_plan().problem
+    assert swap.START_GREEDY_SHORT < swap.START_GREEDY
+    assert swap.greedy_starts(Evaluator(problem, Trace())) == swap.START_GREEDY
+    assert swap.greedy_starts(Evaluator(problem, Trace(), deadline=60.0)) == swap.START_GREEDY
+    short = Evaluator(problem, Trace(), deadline=0.5 * swap.SHORT_START_SECONDS)
+    assert swap.greedy_starts(short) == swap.START_GREEDY_SHORT
+    calls = []
+    real = swap.greedy_logdet
+
+    def counted(*a, **k):
+        calls.append(k.get("rng") is not None)
+        return real(*a, **k)
+
+    import pytest
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(swap, "greedy_logdet", counted)
+        for deadline, greedy in ((None, swap.START_GREEDY), (0.0, swap.START_GREEDY_SHORT)):
+            calls.clear()
+            ev = Evaluator(problem, Trace(), deadline=deadline)
+            swap._start(problem, ev, np.random.default_rng(1), 7, greedy=False,
+                        n_greedy=swap.greedy_starts(ev))
+            assert sum(calls) == greedy
+    # the same restart twice under the same (past) deadline: the same set
+    a = swap.run_restart(problem, Evaluator(problem, Trace(), deadline=0.0), 0,
+                         np.random.default_rng(3))
+    b = swap.run_restart(problem, Evaluator(problem, Trace(), deadline=0.0), 0,
+                         np.random.default_rng(3))
+    assert np.array_equal(a[0], b[0]) and a[1] == b[1]

@@ -26,6 +26,7 @@ import numpy as np
 from hertzfix.app.html import write_page
 from hertzfix.app.render import (
     PLAN_HALVES,
+    Painter,
     compose_plan,
     convergence_png,
     draw_plan_half,
@@ -187,7 +188,10 @@ class PicturesAhead:
     the plan's own picture has the same :func:`picture_key` (the same picture: typically unless
     the last restart to end found a better set), and draws it otherwise."""
 
-    def __init__(self) -> None:
+    def __init__(self, painter: Painter | None = None) -> None:
+        #: with a painter (render.Painter), the pictures are drawn ahead there instead, one
+        #: request each, and write_plan hands it the plan's
+        self.painter = painter
         self.png: dict[str, bytes] = {}
         self.curves_png: dict[str, Future] = {}  # convergence.png: picture_key -> its bytes
         self._work: dict[str, Any] | None = None
@@ -201,12 +205,20 @@ class PicturesAhead:
         key. True: a task was handed out."""
         inputs = convergence_inputs(problem, curves)
         key = convergence_key(inputs)
+        if self.painter is not None:
+            return self.painter.ahead_curves(key, inputs)
         if free < 1 or key in self.curves_png:
             return False
         self.curves_png[key] = submit(_convergence_task, inputs)
         return True
 
     def __call__(self, problem, finished, rows, submit, free) -> bool:
+        if self.painter is not None:
+            if self._rows is not None and np.array_equal(self._rows, rows):
+                return False
+            self._rows = np.array(rows)
+            inputs = picture_inputs(problem, finished, rows)
+            return self.painter.ahead(picture_key(inputs), inputs)
         if self._rows is None or not np.array_equal(self._rows, rows):
             self._rows = np.array(rows)
             inputs = picture_inputs(problem, finished, rows)
@@ -252,7 +264,8 @@ def _done(value) -> Future:
 
 
 def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
-               ahead: PicturesAhead | None = None, what: str = "--out") -> dict:
+               ahead: PicturesAhead | None = None, what: str = "--out",
+               painter: Painter | None = None) -> dict:
     """Write the plan's folder ``out_dir``: plan.json first, then plan.png, convergence.png
     and plan.html, all into a hidden temporary folder beside it that is moved into place once
     every file is written (the module docstring; a folder holding files hertzfix did not write
@@ -262,7 +275,9 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
     ``jobs`` >= 2 (the cores ``hertzfix plan --jobs`` was given), its orthographic half and
     convergence.png are drawn in two forked child processes while this one draws its isometric
     half and the page (the same bytes as a serial run); if a child fails, its picture is drawn
-    again here, so that its error is raised as in a serial run. Returns the plan dict."""
+    again here, so that its error is raised as in a serial run. With a ``painter``
+    (render.Painter, or ``ahead``'s), the pictures are drawn there while this process writes
+    plan.html, and what it fails to write is drawn here as above. Returns the plan dict."""
     out = check_plan_folder(out_dir, what)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
@@ -270,7 +285,9 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)          # mkdtemp makes it 0700; a plain mkdir would not
-        data = _write_files(result, tmp, render, html, jobs, ahead)
+        if painter is None and ahead is not None:
+            painter = ahead.painter
+        data = _write_files(result, tmp, render, html, jobs, ahead, painter)
         _move_into_place(tmp, out, what)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -278,17 +295,43 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
     return data
 
 
-def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead) -> dict:
+def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead,
+                 painter=None) -> dict:
     """The files of :func:`write_plan` in the (temporary) folder ``out``, plan.json first."""
     data = result.to_dict()
     write_json_atomic(out / "plan.json", data)
     p = result.problem
     page = render if html is None else html
+    if render and painter is not None and painter.alive:
+        inputs = picture_inputs(p, result.finished, result.contact_rows, _load_subtitle(result))
+        labels = convergence_inputs(p, result.trace.curves())
+        curves = (convergence_key(labels), labels) if labels["traces"] else None
+        if painter.draw(out, (picture_key(inputs), inputs), curves):
+            if page:
+                write_page(out / "plan.html", data, p.part.mesh)
+            wrote = painter.wait()
+            want = {"plan.png"} | ({"convergence.png"} if curves else set())
+            if want <= wrote:
+                return data
+            # what the painter did not write is drawn here, raising as a serial run would
+            _draw_here(result, out, data, "plan.png" not in wrote,
+                       curves is not None and "convergence.png" not in wrote, False, 1, None)
+            return data
+    _draw_here(result, out, data, render, render, page, jobs, ahead)
+    return data
+
+
+def _draw_here(result: PlanResult, out: Path, data, render, curves_wanted, page, jobs,
+               ahead) -> None:
+    """plan.png (``render``), convergence.png (``curves_wanted``, when the trace has curves)
+    and plan.html (``page``, of the plan dict ``data``) of :func:`write_plan`, drawn in this
+    process (and, with ``jobs`` >= 2, two forked children)."""
+    p = result.problem
     child = None            # draws plan.png's orthographic half
     curves_child = None     # draws convergence.png
     png = None
     forked = jobs >= 2 and fork_available()
-    labels = convergence_inputs(p, result.trace.curves() if render else {})
+    labels = convergence_inputs(p, result.trace.curves() if curves_wanted else {})
     curves = bool(labels["traces"])     # convergence.png still to draw
 
     def convergence():
@@ -341,4 +384,3 @@ def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead) -> di
         if png is None:
             png = compose_plan([pixels[h] for h in PLAN_HALVES])
         write_bytes_atomic(out / "plan.png", png)
-    return data

@@ -23,7 +23,8 @@ from hertzfix.files import write_bytes_atomic
 
 __all__ = [
     "DISPLAY_UNITS", "PLAN_HALVES", "compose_plan", "display_mesh", "draw_plan_half",
-    "plan_scene", "render_convergence", "convergence_png", "render_plan", "warm_up"]
+    "part_scene", "plan_scene", "plan_png", "render_convergence", "convergence_png", "render_plan",
+    "warm_up", "Painter"]
 
 #: Display unit name -> factor from metres.
 DISPLAY_UNITS = {"m": 1.0, "cm": 100.0, "mm": 1000.0, "um": 1e6, "µm": 1e6, "in": 1 / 0.0254}
@@ -397,11 +398,31 @@ PLAN_HALVES = ("iso", "views")
 _PLAN_SIZE = (16, 9.6)  # inches
 
 
+def part_scene(mesh, units="mm", max_faces=20000) -> dict:
+    """What plan.png draws of the part alone, in display units: the display mesh's triangles
+    "tri" (f, 3, 3), their shading "rgb" (f, 3), the feature edges "edges" (e, 2, 3), with the
+    ``units`` and ``max_faces`` they were made for. :func:`plan_scene` computes it, or takes it
+    ready (``part=``: ``hertzfix plan`` has it made while the search runs: ~0.2 s at 96k
+    faces). Raises InvalidInput for unknown ``units``, ``max_faces`` < 4 or a mesh without
+    faces."""
+    scale = _unit_scale(units)
+    if int(max_faces) < 4:
+        raise InvalidInput(f"render: max_faces must be at least 4, got {max_faces}")
+    if len(getattr(mesh, "faces", ())) == 0:
+        raise InvalidInput("render: mesh has no faces")
+    vertices, faces = _display_mesh(mesh, int(max_faces))
+    tri = vertices[faces] * scale
+    return dict(tri=tri, rgb=_shade(tri), edges=_feature_edges(mesh) * scale, units=units,
+                max_faces=int(max_faces))
+
+
 def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
-               units="mm", max_faces=20000, face_labels=None) -> dict:
+               units="mm", max_faces=20000, face_labels=None, part=None) -> dict:
     """Check :func:`render_plan`'s inputs (same parameters and errors) and compute what both
-    halves of the picture draw: the display mesh and its shading, the feature edges, the arrows
-    and the common limits, in display units. Returns a dict for :func:`draw_plan_half`."""
+    halves of the picture draw: the display mesh and its shading, the feature edges (these three
+    from ``part``, :func:`part_scene` of this ``mesh``, ``units`` and ``max_faces``, when it is
+    given; ``mesh`` may then be None), the arrows and the common limits, in display units.
+    Returns a dict for :func:`draw_plan_half`."""
     from matplotlib import colormaps
     from matplotlib.colors import Colormap, ListedColormap, Normalize
 
@@ -417,15 +438,12 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
     forces = _as_vector(forces, n, "forces")
     if stress_ratio is not None:
         stress_ratio = _as_vector(stress_ratio, n, "stress_ratio")
-    if int(max_faces) < 4:
-        raise InvalidInput(f"render: max_faces must be at least 4, got {max_faces}")
-    if len(getattr(mesh, "faces", ())) == 0:
-        raise InvalidInput("render: mesh has no faces")
-
-    vertices, faces = _display_mesh(mesh, int(max_faces))
-    tri = vertices[faces] * scale
-    rgb = _shade(tri)
-    edges = _feature_edges(mesh) * scale
+    if part is None:
+        part = part_scene(mesh, units, max_faces)
+    elif (part["units"], part["max_faces"]) != (units, int(max_faces)):
+        raise InvalidInput(f"render: part was made for units {part['units']!r} and max_faces "
+                           f"{part['max_faces']}, not {units!r} and {max_faces}")
+    tri, rgb, edges = part["tri"], part["rgb"], part["edges"]
     p = points * scale
 
     part_lo, part_hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
@@ -610,3 +628,215 @@ def convergence_png(traces, *, title="", ylabel="lowest natural frequency (Hz)")
     buf = _io.BytesIO()
     fig.savefig(buf, format="png", dpi=_DPI, pil_kwargs=_PNG)
     return buf.getvalue()
+
+
+# --------------------------------------------------------------------------- the painter
+
+
+def plan_png(inputs, part=None, forked=True) -> bytes:
+    """plan.png's bytes from :func:`plan_scene`'s arguments ``inputs`` (a dict; its "mesh" may
+    be left out when ``part``, :func:`part_scene` of that mesh, is given): the orthographic half
+    in a forked child process when ``forked`` and forking is available (the same bytes), the
+    isometric half here."""
+    from hertzfix.processes import ForkedCall, fork_available
+
+    scene = plan_scene(**{"mesh": None, **inputs}, part=part)
+    iso, views = PLAN_HALVES
+    child = ForkedCall(lambda: draw_plan_half(scene, views), name="hertzfix-plan.png") \
+        if forked and fork_available() else None
+    try:
+        pixels = {iso: draw_plan_half(scene, iso)}
+        got = None if child is None else child.result()
+        pixels[views] = got if got is not None else draw_plan_half(scene, views)
+    finally:
+        if child is not None:
+            child.close()
+    return compose_plan([pixels[h] for h in PLAN_HALVES])
+
+
+class Painter:
+    """A process that draws a plan's pictures, forked by ``hertzfix plan`` (with two cores or
+    more) at the command's start, before the planners are imported: it imports matplotlib and
+    trimesh (~0.5–0.7 s) while this process imports the planners and prepares the part, on the
+    core that is idle then, so that neither the preparation nor the search waits for them.
+
+    :meth:`part` hands it the part's mesh once it is loaded (it makes :func:`part_scene`, ~0.2 s
+    at 96k faces, while the search runs); :meth:`ahead` a plan.png (or :meth:`ahead_curves` a
+    convergence.png) to draw for the best set so far, kept by its key; :meth:`draw` the plan's
+    pictures into a folder, reusing what was drawn ahead under the same key, with the
+    orthographic half of plan.png and convergence.png in two forked children of its own (the
+    bytes a serial run draws); :meth:`wait` the names it wrote. What it fails to write (an error,
+    or the process gone) the caller draws itself, raising as a serial run would. Requests are
+    served in order: one drawn ahead delays the plan's own."""
+
+    def __init__(self) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe(duplex=True)
+        self._process = ctx.Process(target=_paint_loop, args=(child, self._conn),
+                                    name="hertzfix-painter")
+        self._process.start()
+        child.close()
+        self.alive = True
+        self._mesh = None               # the mesh last handed to the painter (by identity)
+        self._asked: set = set()        # keys drawn ahead (asked for)
+        self._waiting = False
+
+    @classmethod
+    def start(cls) -> Painter | None:
+        """A new painter, or None where no child process can be forked."""
+        from hertzfix.processes import fork_available
+
+        return cls() if fork_available() else None
+
+    def _send(self, message) -> bool:
+        if not self.alive:
+            return False
+        try:
+            self._conn.send(message)
+            return True
+        except (OSError, ValueError):
+            self.alive = False
+            return False
+
+    def part(self, mesh, units="mm", max_faces=20000) -> None:
+        """Hand it the part's mesh (vertices (v, 3) m, faces (f, 3)): it makes
+        :func:`part_scene` for the pictures to come."""
+        if self._send(("part", np.asarray(mesh.vertices, float), np.asarray(mesh.faces),
+                       units, int(max_faces))):
+            self._mesh = mesh
+
+    def _strip(self, inputs) -> dict:
+        """``inputs`` without the mesh, which goes first if the painter does not have it."""
+        mesh = inputs.get("mesh")
+        if mesh is not None and mesh is not self._mesh:
+            self.part(mesh, inputs.get("units", "mm"), inputs.get("max_faces", 20000))
+        return {k: v for k, v in inputs.items() if k != "mesh"}
+
+    def ahead(self, key: str, inputs: dict) -> bool:
+        """Draw plan.png of :func:`plan_scene`'s ``inputs`` under ``key`` (picture_key) for a
+        later :meth:`draw`; False if it was asked already (or the painter is gone)."""
+        if key in self._asked:
+            return False
+        self._asked.add(key)
+        return self._send(("ahead", key, self._strip(inputs)))
+
+    def ahead_curves(self, key: str, inputs: dict) -> bool:
+        """Draw convergence.png of :func:`convergence_png`'s ``inputs`` (traces, title, ylabel)
+        under ``key`` for a later :meth:`draw`; False if asked already."""
+        if key in self._asked:
+            return False
+        self._asked.add(key)
+        return self._send(("ahead_curves", key, inputs))
+
+    def draw(self, folder, plan=None, curves=None) -> bool:
+        """Write plan.png (``plan``: (key, plan_scene's inputs)) and convergence.png
+        (``curves``: (key, convergence_png's inputs)) into ``folder``; :meth:`wait` tells which
+        it wrote. False if the painter is gone (nothing was asked)."""
+        if plan is not None:
+            plan = (plan[0], self._strip(plan[1]))
+        self._waiting = self._send(("draw", str(folder), plan, curves))
+        return self._waiting
+
+    def wait(self) -> set:
+        """The names :meth:`draw` wrote ({"plan.png", "convergence.png"} or fewer: those it
+        could not draw, or all if the painter is gone)."""
+        if not self._waiting:
+            return set()
+        self._waiting = False
+        try:
+            return set(self._conn.recv())
+        except (OSError, EOFError, ValueError):
+            self.alive = False
+            return set()
+
+    def close(self) -> None:
+        """End the painter (it ends by itself once asked to; terminated if it does not)."""
+        self._send(("quit",))
+        self.alive = False
+        self._conn.close()
+        self._process.join(timeout=5.0)
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join()
+
+
+def _paint_loop(conn, parent_end) -> None:
+    """The painter's process (:class:`Painter`): import what drawing needs, then serve the
+    requests until "quit" or the end of the pipe. An error in a request is its answer (the
+    caller draws that picture itself), never the painter's end."""
+    parent_end.close()
+    try:
+        warm_up()
+        import PIL.Image  # noqa: F401
+        import trimesh
+    except Exception:       # noqa: BLE001 - the caller draws everything itself
+        return
+    part = None
+    drawn: dict[str, bytes] = {}      # key -> PNG bytes drawn ahead
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):
+            return
+        kind = message[0]
+        if kind == "quit":
+            return
+        try:
+            if kind == "part":
+                _, vertices, faces, units, max_faces = message
+                part = None
+                mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
+                part = part_scene(mesh, units, max_faces)
+            elif kind == "ahead":
+                _, key, inputs = message
+                drawn[key] = plan_png(inputs, part)
+            elif kind == "ahead_curves":
+                _, key, inputs = message
+                drawn[key] = convergence_png(**inputs)
+        except Exception:   # noqa: BLE001 - drawn again when the plan's picture is asked
+            pass
+        if kind == "draw":
+            conn.send(_paint_files(message[1], message[2], message[3], part, drawn))
+
+
+def _paint_files(folder, plan, curves, part, drawn) -> list[str]:
+    """The painter's answer to "draw": plan.png and convergence.png written into ``folder``
+    (those drawn ahead under their key taken as they are; convergence.png in a forked child
+    while plan.png is drawn here); the names it wrote."""
+    from pathlib import Path
+
+    from hertzfix.processes import ForkedCall, fork_available
+
+    out, wrote = Path(folder), []
+    child = None
+
+    def convergence():
+        png = drawn.get(curves[0])
+        if png is None:
+            png = convergence_png(**curves[1])
+        write_bytes_atomic(out / "convergence.png", png)
+        return True
+
+    try:
+        if curves is not None and curves[0] not in drawn and fork_available():
+            child = ForkedCall(convergence, name="hertzfix-convergence.png")
+        if plan is not None:
+            try:
+                png = drawn.get(plan[0])
+                write_bytes_atomic(out / "plan.png", png if png is not None
+                                   else plan_png(plan[1], part))
+                wrote.append("plan.png")
+            except Exception:   # noqa: BLE001 - the caller draws it, raising as serially
+                pass
+        if curves is not None:
+            try:
+                if (child.result() if child is not None else None) or convergence():
+                    wrote.append("convergence.png")
+            except Exception:   # noqa: BLE001
+                pass
+    finally:
+        if child is not None:
+            child.close()
+    return wrote

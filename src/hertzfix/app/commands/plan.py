@@ -45,12 +45,26 @@ RENDER_PER_FACE_PARALLEL = 0.3 / 20_000
 DRAW_IMPORT_RESERVE = 0.35
 
 
-def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0) -> float:
+#: Seconds kept for the pictures when a painter (render.Painter: matplotlib imported at the
+#: command's start) draws them, PAINTER_RESERVE + PAINTER_PER_FACE × min(faces, 20k), times the
+#: slowdown: plan.png in two processes and convergence.png in a third while this process
+#: writes plan.html, the part's display mesh made while the search ran.
+PAINTER_RESERVE = 0.75
+
+
+PAINTER_PER_FACE = 0.3 / 20_000
+
+
+def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0,
+                   painter: bool = False) -> float:
     """Seconds ``plan`` keeps for the pictures of a part with ``faces`` faces (see
     RENDER_RESERVE) on a machine ``slowdown`` times slower than the one they were measured on
-    (hertzfix.processes.machine_slowdown), drawn in two processes when the search runs in
-    parallel (with matplotlib's import when it does not and it is not imported yet)."""
+    (hertzfix.processes.machine_slowdown), drawn by a ``painter`` (PAINTER_RESERVE), else in two
+    processes when the search runs in parallel (with matplotlib's import when it does not and
+    it is not imported yet)."""
     n = min(int(faces), 20_000)
+    if painter:
+        return slowdown * (PAINTER_RESERVE + PAINTER_PER_FACE * n)
     if parallel:
         return slowdown * (RENDER_RESERVE_PARALLEL + RENDER_PER_FACE_PARALLEL * n)
     seconds = RENDER_RESERVE - DRAW_IMPORT_RESERVE + RENDER_PER_FACE * n
@@ -60,6 +74,22 @@ def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0) -> float:
 
 
 def cmd_plan(args) -> int:
+    from hertzfix.app.render import Painter
+    from hertzfix.processes import resolve_jobs
+
+    # with two cores or more, the pictures' painter is forked first: it imports matplotlib
+    # while this process imports the planners (the core that is idle then), and it draws
+    # plan.png and convergence.png while this process writes plan.html
+    two = args.jobs is None or args.jobs >= 2
+    painter = Painter.start() if two and resolve_jobs(args.jobs, 2) >= 2 else None
+    try:
+        return _plan(args, painter)
+    finally:
+        if painter is not None:
+            painter.close()
+
+
+def _plan(args, painter) -> int:
     import hashlib
     from pathlib import Path
 
@@ -88,14 +118,21 @@ def cmd_plan(args) -> int:
     bar = Progress(enabled=False if args.quiet else None)
     # with parallel restarts, plan.png is drawn for the best set so far while the last
     # restarts run (and kept if the plan's picture is the same)
-    pictures = PicturesAhead() if parallel else None
+    pictures = PicturesAhead(painter) if parallel else None
+
+    def reserve(loaded, slow):
+        """The pictures' seconds (render_reserve); the painter gets the part's mesh now, to
+        make its display mesh while the search runs."""
+        if painter is not None:
+            painter.part(loaded.mesh)
+        return render_reserve(len(loaded.mesh.faces), parallel, slow, painter is not None)
+
     try:
         result = plan_part(part, settings, units=args.units, progress=bar,
-                           max_faces=args.max_faces, started=args.started,
-                           reserve=lambda p, slow: render_reserve(len(p.mesh.faces), parallel,
-                                                                  slow),
+                           max_faces=args.max_faces, started=args.started, reserve=reserve,
                            largest_body=getattr(args, "largest_body", False),
-                           while_idle=warm_up, ahead=pictures, cache=cache)
+                           while_idle=None if painter is not None else warm_up,
+                           ahead=pictures, cache=cache)
     finally:
         bar.close()
     if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
@@ -103,7 +140,7 @@ def cmd_plan(args) -> int:
         result.timings["total"] += t_load
     # the pictures are drawn in two processes when the command was given two cores or more
     write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2),
-               ahead=pictures)
+               ahead=pictures, painter=painter)
     took = time.perf_counter() - args.started
     if took > settings.time_limit:
         prep = result.timings["load"] + result.timings["candidates"]
@@ -126,6 +163,7 @@ def cmd_plan(args) -> int:
         from .analyze import epsilon_line
 
         print(epsilon_line(result.finished.grasp, result.epsilon))
+        print(holding_line(result))
         if len(spread) > 1:
             print(f"  restarts: best {max(spread):.5g}, worst {min(spread):.5g} "
                   f"({min(spread) / max(spread) * 100:.1f}% of best)"
@@ -202,6 +240,23 @@ def _verification_lines(ver):
     for r in ver.get("replaced", []):
         lines.append(f"  replaced after verification: {r}")
     return lines
+
+
+def holding_line(result) -> str:
+    """[issue 30] How the plan holds the part: to first order, or only through curvature (the
+    motions the first-order part leaves free and the lowest mode's share from curvature)."""
+    from hertzfix.planners.api import holding_report
+
+    p = result.problem
+    h = holding_report(result.finished.analysis, p.W, p.length, result.finished.grasp)
+    share = h["mode_curvature_share"][0]
+    tail = (f"; the lowest mode's stiffness is {round(share * 100) + 0:d} % from curvature"
+            if share is not None else "")
+    if h["held_to"] == "second order":
+        return (f"  held only to second order: curvature (the f Ψ terms) holds "
+                f"{len(h['curvature_held_motions'])} motions the contacts' normal"
+                + (" and tangential" if h["friction"] else "") + f" springs leave free{tail}")
+    return f"  held to {h['held_to']}" + (" (with friction)" if h["friction"] else "") + tail
 
 
 def add_parser(sub) -> None:
