@@ -394,3 +394,53 @@ def test_locked_clamp_loads_like_a_locator_and_an_actuator_is_a_series_spring():
         dz = P / (3 * kn + k_eff)
         assert one.displacement[2] == pytest.approx(dz, rel=1e-8)
         assert one.forces[6] == pytest.approx(C + k_eff * dz, rel=1e-10)
+
+
+# ---- the example: a box on 3-2-1 flat buttons with three clamps -------------------------------
+
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "grasps" / "box_321_clamped.json"
+
+
+def test_example_box_321_clamped_through_analyze(tmp_path):
+    """examples/grasps/box_321_clamped.json (a 60 x 50 x 30 mm 6061 box on six flat buttons
+    a0 = 6 mm, R 1 mm; an ideal top clamp of 1000 N, a side clamp of 500 N on a 7e7 N/m
+    actuator, a locked 300 N toggle; μ 0.3) through ``hertzfix analyze --json``: the roles and
+    forces reported, the ideal clamp without a normal spring, the actuator in series
+    (2a0E* k_a/(2a0E* + k_a)), the rocking springs (4/3)E* a0³ and lift-off moments f a0/3, a
+    stable K with frequencies; without friction, a pull-off through the bottom buttons'
+    centroid lifts the box at 1000/400 = 2.5 with the top clamp at 1000 N."""
+    out = tmp_path / "a.json"
+    run = subprocess.run([sys.executable, "-m", "hertzfix.app.cli", "analyze", str(EXAMPLE),
+                          "--json", str(out)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    d = json.loads(out.read_text())
+    c = d["contacts"]
+    assert [x["role"] for x in c] == ["locator"] * 6 + ["clamp"] * 3
+    assert [x["force"] for x in c[6:]] == pytest.approx([1000.0, 500.0, 300.0], rel=1e-12)
+    Es = e_star(ALU, TOOL)
+    kn, kr = 2 * 0.006 * Es, 4 / 3 * Es * 0.006 ** 3
+    assert c[6]["stiffness"] == 0.0 and c[6]["contact_stiffness"] == pytest.approx(kn, rel=1e-12)
+    assert c[7]["stiffness"] == pytest.approx(kn * 7e7 / (kn + 7e7), rel=1e-12)
+    assert c[8]["locked"] and c[8]["stiffness"] == pytest.approx(kn, rel=1e-12)
+    assert all(x["law"] == "flat" and x["rocking_stiffness"] == pytest.approx(kr, rel=1e-12)
+               for x in c)
+    assert [x["liftoff_moment"] for x in c] == pytest.approx(
+        [x["force"] * 0.006 / 3 for x in c], rel=1e-12)
+    assert d["stable"] and all(f > 0 for f in d["quality"]["natural_frequencies_hz"])
+    assert all(0 < x["stress_ratio"] < 1 for x in c)
+    # under load, frictionless (fast): the ideal top clamp's force stays, the box lifts at C/P
+    from hertzfix.mechanics.formats import load_grasp
+    g = load_grasp(EXAMPLE)
+    g = Grasp(g.points, g.normals, g.part_curvatures, g.part_directions, g.fingers,
+              g.part_material, g.overlaps, g.forces, g.origin, g.mass_properties,
+              role=g.role, actuator_stiffness=g.actuator_stiffness, locked=g.locked)
+    loads = loads_from_dict({"format": "hertzfix.loads/1", "cases": [
+        {"name": "pull-off", "force": [0, 0, 400.0], "point": [0.0, 0.0, 0.0]}]})
+    r = analyze_loads(g, analyze(g), loads)[0]
+    assert r.lift_off_multiplier == pytest.approx(2.5, rel=1e-6)
+    assert r.forces[6] == pytest.approx(1000.0, rel=1e-9)
