@@ -174,6 +174,13 @@ def test_321_box_verified_lifts_off_beyond_the_margin():
     assert analysis.stable
     (c,) = checks
     assert c["holds"] and c["verified"] and c["lift_off_multiplier"] >= M
+    # the ideal clamps keep their forces under the load, and the statics is determinate: the
+    # bottom locators carry (C − P) λ and the part lifts off at C/P (to 2e-4: the small
+    # rotations of the nonlinear solve shift the side locators' share)
+    assert results[0].forces[6:] == pytest.approx(r.forces, rel=1e-6)
+    lam = _barycentric(BOTTOM, np.zeros(2))
+    assert results[0].forces[:3] == pytest.approx((r.forces[0] - P) * lam, rel=1e-3)
+    assert c["lift_off_multiplier"] == pytest.approx(r.forces[0] / P, rel=1e-3)
     assert results[0].forces is not None
 
 
