@@ -444,3 +444,44 @@ def test_example_box_321_clamped_through_analyze(tmp_path):
     r = analyze_loads(g, analyze(g), loads)[0]
     assert r.lift_off_multiplier == pytest.approx(2.5, rel=1e-6)
     assert r.forces[6] == pytest.approx(1000.0, rel=1e-9)
+
+
+def test_edge_liftoff_under_a_torque_is_where_the_rim_unloads():
+    """The box on flat pads under a torque about x: the lift-off multiplier is the edge lift-off
+    of a bottom pad (its rocking moment k_r |n × R n| reaches f a0/3, Eq. 21.6, with k_r and
+    the moment recomputed here from the solved pose) while every overlap is still > 0; just below
+    the rim is pressed, just above it has unloaded and the case does not hold."""
+    from hertzfix.contact import flat
+    from hertzfix.mechanics.loads import contact_model, reference_pose, solve_equilibrium
+    g, _ = box_321("flat", 300.0)
+    a = analyze(g)
+    T = np.array([1.0, 0.0, 0.0])
+    loads = loads_from_dict({"format": "hertzfix.loads/1", "cases": [
+        {"name": "t", "torque": T.tolist()}]})
+    lam = analyze_loads(g, a, loads)[0].lift_off_multiplier
+    model = contact_model(g, a)
+    ref = reference_pose(model)
+    kr = flat.rocking_stiffness(A0, e_star(ALU, TOOL))
+    margins = []
+    for s in (1 - 1e-4, 1 + 1e-4):
+        sol = solve_equilibrium(model, np.zeros((0, 3)), np.zeros((0, 3)), lam * s * T,
+                                start=ref)
+        assert sol.converged and sol.delta.min() > 0.1 * model.delta0.max()
+        tilt = np.linalg.norm(np.cross(g.normals[:3], g.normals[:3] @ sol.R.T), axis=1)
+        margins.append(flat.liftoff_moment(sol.forces[:3], A0) - kr * tilt)
+    print(f"edge lift-off at {lam:.6g}x; margins {margins[0].min():.3g}, "
+          f"{margins[1].min():.3g} N·m")
+    assert margins[0].min() > 0 > margins[1].min()
+    assert abs(margins[0].min()) < 1e-3 * flat.liftoff_moment(100.0, A0)
+    over = loads_from_dict({"format": "hertzfix.loads/1", "cases": [
+        {"name": "t", "torque": (1.01 * lam * T).tolist()}]})
+    r = analyze_loads(g, a, over)[0]
+    assert r.edge_lifted and not r.lifted_off and not r.holds
+
+
+def test_hessians_at_knows_flat_pads():
+    g = role_grasp()
+    a = analyze(g)
+    from hertzfix.mechanics.grasp import hessians_at
+    psi = hessians_at(g, np.array([c.overlap for c in a.contacts]))
+    assert np.array_equal(psi, np.stack([c.hessian for c in a.contacts]))

@@ -669,6 +669,13 @@ def hessians_at(grasp: Grasp, delta):
     rho = grasp.points - grasp.origin
     L_B = weingarten(grasp.part_curvatures, grasp.part_directions)
     L_A = np.stack([f.weingarten(n) for f, n in zip(grasp.fingers, grasp.normals, strict=True)])
-    L_At = shrunk_weingarten(L_A, np.asarray(delta, dtype=float))
-    _, L_inv, _, _ = relative_curvature(L_At, L_B, grasp.normals)
-    return overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
+    delta = np.asarray(delta, dtype=float)
+    L_At = shrunk_weingarten(L_A, delta)
+    fl = grasp.flat
+    L_inv = np.zeros_like(L_At)
+    if np.any(~fl):
+        _, L_inv[~fl], _, _ = relative_curvature(L_At[~fl], L_B[~fl], grasp.normals[~fl])
+    psi = overlap_hessian(L_At, L_B, L_inv, grasp.normals, rho)
+    if np.any(fl):             # a flat pad: the plane's Ψ at the pad's centre (§21, Eq. 21.12)
+        psi[fl] = flat_overlap_hessian(grasp.normals[fl], rho[fl], delta[fl])
+    return psi
