@@ -331,3 +331,29 @@ def test_locked_and_sprung_clamps_are_set_forces_in_the_statics(fields):
     assert free.forces == pytest.approx([1.0, 1.0], rel=1e-6)          # the floor
     *_, (c,) = verify_clamp_forces(g, r, L)
     assert c["verified"] and c["slip_multiplier"] == pytest.approx(M, rel=1e-3)
+
+
+def test_cli_flat_catalogue_vise_holds_a_drill_thrust(tmp_path, capsys):
+    """Real magnitudes: flat D16 rest buttons against a 20 kN block clamp and a 3 kN edge clamp
+    (flat D25, D10) on 6061, μ 0.3, a 6 mm drill's 300 N thrust at margin 2: 1000 N of clamping
+    (M W / 2μ), within the pads' stress limits, verified by the nonlinear solve."""
+    def c(p, n, element):
+        return {"point": p, "normal": n, "part_curvature": {"principal": [0, 0]},
+                "finger": {"element": element}, "friction": 0.3}
+    grasp = {"format": "hertzfix.grasp/1", "part": {"material": "aluminium-6061"},
+             "contacts": [c([-0.02, 0, 0.015], [1, 0, 0], "rest-button-flat-16"),
+                          c([-0.02, 0, -0.015], [1, 0, 0], "rest-button-flat-16"),
+                          c([0.02, 0, 0.015], [-1, 0, 0], "hydraulic-block-clamp-20kn"),
+                          c([0.02, 0, -0.015], [-1, 0, 0], "hydraulic-edge-clamp-3kn")]}
+    g = tmp_path / "vise.json"
+    g.write_text(json.dumps(grasp), encoding="utf-8")
+    L = _loads_file(tmp_path, {"name": "drill", "force": [0, 0, -300.0], "point": [0, 0, 0]})
+    assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal",
+                 "--load-margin", "2", "--json", "-"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    cf = out["clamp_forces"]
+    assert cf["total"] == pytest.approx(2 * 300 / (2 * 0.3), rel=1e-6)
+    assert all(c["force"] <= lim for c, lim in zip(cf["clamps"], (20e3, 3e3), strict=True))
+    assert cf["cases"][0]["verified"]["verified"] is True
+    assert out["loads"][0]["slip_multiplier"] == pytest.approx(2.0, rel=1e-3)
+    assert max(out["loads"][0]["stress_ratios"]) < 1
