@@ -8,7 +8,7 @@ where its surface is unknown (a freeform fit that misses the facet, docs/theory.
 come nearer than the edge margin to a sharp edge, let the contact ellipse reach a region boundary or
 lose equilibrium are rejected, and so is a move that takes a contact where the tip fails
 ``reach.reachable`` — the verification's clearance test (``reach.tip_check``: the tip clears the
-part, touches it and comes in free; docs/theory.md §21), at the moved point itself.
+part, touches it and comes in free; docs/theory.md §25), at the moved point itself.
 
 The quality is a λ_min, not smooth where eigenvalues cross, so the search uses no gradients: a
 compass (coordinate pattern) search within box bounds of one candidate spacing. Each poll

@@ -14,7 +14,7 @@ For every final contact (docs/theory.md §3, §6):
   the chord error of the facet under the contact, within 1 µm (hertzfix.geometry.reach.tip_standoff;
   else the surface the plan used is not where the facets are). Both are
   hertzfix.geometry.reach.tip_check, the test the search puts every candidate and refined move
-  through (docs/theory.md §21): a contact the search offers passes it here.
+  through (docs/theory.md §25): a contact the search offers passes it here.
 - ``edge_margin``: the point keeps the edge margin from every sharp edge and the contact
   ellipse (at the final force) does not reach any region boundary.
 - ``hertz_validity``: a / r <= 0.1 at the final force (a the ellipse's semi-major axis, r the
@@ -92,7 +92,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
                   np.abs(k_new - k_old).max(axis=1) / kscale, np.inf)
     geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL) & ~unknown
     # clearance: the tip on the recognized surface, at the contact and along the approach —
-    # the search's own test (reach.tip_check, docs/theory.md §21), on the plan's points
+    # the search's own test (reach.tip_check, docs/theory.md §25), on the plan's points
     tip = tip_check(part, points, normals, s.tip_radius, problem.approach_length,
                     surface=surface_points(part, points))
     clearance, standoff, approach_ok = tip.clearance, tip.standoff, tip.approach_clear

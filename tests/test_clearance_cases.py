@@ -401,3 +401,248 @@ def test_a_coarse_concave_wall_beside_the_contact_gets_no_chord_allowance():
     assert new[0] < -1e-3                              # refused
     assert -UM <= new[1] <= UM                         # 0.2 mm clear of the wall: touches
                                                        # the floor only, and passes
+
+
+# ------------------------------------------- a fine gear whose cap wanders off its plane (H3)
+
+#: The gear of the realparts export gear_servo_solidworks_open, made here: 20 teeth of a raised
+#: cosine profile (root radius 12 mm, 1.5 mm high, 8 vertices a tooth: a tooth is ~2 mm wide,
+#: far narrower than the 5 mm tip, which reaches only the crests) on the upper half, a
+#: rectangular arm below (sides x = ±13.5 mm, bottom y = −20 mm: it holds the spin), 8 mm thick.
+#: Along the teeth the top cap's outline dips GEAR_DIP at each crest, as the export's cap wanders
+#: 21 µm off its plane: the cap fits no plane and is one freeform region, fanned from its centre
+#: into 12–20 mm slivers whose only vertices are the centre and the outline.
+GEAR_TEETH, GEAR_ROOT, GEAR_TOOTH, GEAR_PER, GEAR_THICK = 20, 12.0, 1.5, 8, 8.0
+GEAR_ARM, GEAR_DIP = 20.0, 0.02                                   # mm
+
+
+def _fine_gear_mesh():
+    th = np.linspace(0.0, 2 * math.pi, GEAR_TEETH * GEAR_PER, endpoint=False)
+    radius = GEAR_ROOT + GEAR_TOOTH * (0.5 + 0.5 * np.cos(GEAR_TEETH * th))
+    top = GEAR_THICK - GEAR_DIP * np.cos(GEAR_TEETH * th)
+    low = th > math.pi                                 # the arm: where a ray meets the rectangle
+    c, s = np.abs(np.cos(th[low])), np.abs(np.sin(th[low]))
+    radius[low] = np.minimum((GEAR_ROOT + GEAR_TOOTH) / np.maximum(c, 1e-12),
+                             GEAR_ARM / np.maximum(s, 1e-12))
+    top[low] = GEAR_THICK
+    n = len(th)
+    ring = np.column_stack([radius * np.cos(th), radius * np.sin(th)])
+    vertices = np.vstack([np.column_stack([ring, np.zeros(n)]), np.column_stack([ring, top]),
+                          [[0.0, 0.0, 0.0], [0.0, 0.0, GEAR_THICK]]])
+    faces = []
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [[i, j, n + j], [i, n + j, n + i], [2 * n, j, i], [2 * n + 1, n + i, n + j]]
+    mesh = trimesh.Trimesh(vertices, np.array(faces), process=True)
+    assert mesh.is_watertight and mesh.volume > 0
+    return mesh
+
+
+def _old_search_test(tip):
+    """The search's tip test before the search and the verification shared reach.tip_check: the
+    clearance of the touching and the swept tip, without the standoff (commit 18c81ee)."""
+    from hertzfix.geometry.reach import CLEARANCE_TOLERANCE
+
+    return tip.approach_clear & (tip.clearance >= -CLEARANCE_TOLERANCE)
+
+
+def _gear_settings():
+    """The benchmark's settings (bench_realparts: 7 contacts, 5 mm steel tips on aluminium),
+    two restarts."""
+    from hertzfix.materials import parse_material
+    from hertzfix.planners import PlanSettings
+
+    return PlanSettings(contacts=7, tip_radius=TIP * 1e-3, tip_material=parse_material("steel"),
+                        part_material=parse_material("aluminium-6061"), restarts=2)
+
+
+@pytest.fixture(scope="module")
+def fine_gear_searched(fine_gear):
+    """(part, problem, the indices of a seeded search run to its end) on the fine gear with 600
+    candidates (at the default 2000 the seeded search finds no set in equilibrium)."""
+    from dataclasses import replace
+
+    from hertzfix.planners import build_problem
+    from hertzfix.planners.base import Evaluator, Trace
+    from hertzfix.planners.parallel import plan_search
+
+    part = fine_gear[0]
+    problem = build_problem(part, replace(_gear_settings(), candidates=600))
+    plan = plan_search(problem, Evaluator(problem, Trace()), np.random.default_rng(3))
+    assert plan.quality > 0
+    return part, problem, np.asarray(plan.indices)
+
+
+@pytest.fixture(scope="module")
+def fine_gear():
+    """(part, problem) on the fine gear with the benchmark's settings."""
+    from hertzfix.geometry.part import part_from_trimesh
+    from hertzfix.planners import build_problem
+
+    part = part_from_trimesh(_fine_gear_mesh(), units="mm")
+    return part, build_problem(part, _gear_settings())
+
+
+def _independent_standoff(part, centres_m, faces):
+    """Eq. 12.10 with trimesh's exact distance to the facets (not hertzfix's distance code), m."""
+    from hertzfix.geometry.part import part_geometry
+    from hertzfix.geometry.reach import STANDOFF_CHORD_FACTOR
+
+    dist = trimesh.proximity.closest_point(part.mesh, centres_m)[1]
+    chord = np.asarray(part_geometry(part).chord_error)[faces]
+    return dist - TIP * 1e-3 - STANDOFF_CHORD_FACTOR * chord
+
+
+def test_a_fine_gear_offers_no_candidate_its_verification_refuses(fine_gear):
+    """The sampled candidates include tips the old search test passed (they clear the part) and
+    the verification refuses (they stand 2–15 µm off the cap: its local quadric, fitted to the
+    outline, extrapolated along a sliver); the search offers none of them now, and every
+    candidate it offers clears, touches and reaches the part by the verification's numbers."""
+    from hertzfix.geometry.mesh.distance import closest_points
+    from hertzfix.geometry.part import sample_candidates
+    from hertzfix.geometry.reach import (
+        CLEARANCE_TOLERANCE,
+        STANDOFF_TOLERANCE,
+        reachable,
+        surface_points,
+        tip_check,
+    )
+    from hertzfix.planners.problem import hertzian
+
+    part, problem = fine_gear
+    s = problem.settings
+    r = s.tip_radius
+    sampled = sample_candidates(part, n=s.candidates, seed=s.seed, sharp_angle=s.sharp_angle)
+    tip = tip_check(part, sampled.points, sampled.normals, r, problem.approach_length)
+    passed_before = _old_search_test(tip) & hertzian(sampled, r)
+    refused = passed_before & (tip.standoff > STANDOFF_TOLERANCE)
+    assert refused.sum() >= 5 and tip.standoff[refused].max() > 5e-6       # the case bites
+    assert set(sampled.surface[refused]) == {"freeform"}
+    # their standoff by trimesh's distance to the facets agrees (to 1 nm)
+    q = surface_points(part, sampled.points[refused])
+    centres = q - r * sampled.normals[refused]
+    face_q = closest_points(part.mesh, q)[2]
+    np.testing.assert_allclose(_independent_standoff(part, centres, face_q),
+                               tip.standoff[refused], rtol=0, atol=1e-9)
+    assert not reachable(part, sampled.select(refused), r, problem.approach_length).any()
+    # none of them is offered
+    offered = problem.candidates
+    gap = np.linalg.norm(offered.points[:, None] - sampled.points[refused][None], axis=2)
+    assert gap.min() > 1e-9
+    # every offered candidate passes the verification's clearance, by its numbers
+    now = tip_check(part, offered.points, offered.normals, r, problem.approach_length)
+    assert now.clearance.min() >= -CLEARANCE_TOLERANCE
+    assert now.standoff.max() <= STANDOFF_TOLERANCE
+    assert now.approach_clear.all()
+    q = surface_points(part, offered.points)
+    indep = _independent_standoff(part, q - r * offered.normals, closest_points(part.mesh, q)[2])
+    assert indep.max() <= STANDOFF_TOLERANCE
+    # the offered freeform cap is still there: the test is not passed by emptying it
+    assert (offered.surface == "freeform").sum() >= 50
+
+
+def test_the_verifier_refuses_a_gear_contact_the_old_search_test_passed(fine_gear):
+    """verify_plan on a verified plan of the gear with one contact moved onto such a candidate:
+    that contact fails 'clearance' on its standoff (the figure tip_check gives), the rest pass."""
+    from hertzfix.geometry.part import sample_candidates
+    from hertzfix.geometry.reach import STANDOFF_TOLERANCE, tip_check
+    from hertzfix.planners.api import plan_part
+    from hertzfix.planners.finish import finish
+    from hertzfix.planners.problem import hertzian
+    from hertzfix.planners.verify import verify_plan
+
+    part, _ = fine_gear
+    result = plan_part(part, replace(_gear_settings(), time_limit=8.0))
+    problem, fin = result.problem, result.finished
+    s = problem.settings
+    assert result.verification["passed"] and not result.verification["replaced"]
+    contacts = problem.terms.take(result.contact_rows)
+    ver = verify_plan(problem, contacts, fin, finish)
+    assert ver["passed"], ver
+    sampled = sample_candidates(part, n=s.candidates, seed=s.seed, sharp_angle=s.sharp_angle)
+    tip = tip_check(part, sampled.points, sampled.normals, s.tip_radius, problem.approach_length)
+    bad = np.flatnonzero(_old_search_test(tip) & hertzian(sampled, s.tip_radius)
+                         & (tip.standoff > STANDOFF_TOLERANCE))
+    b = bad[np.argmax(tip.standoff[bad])]
+    g = fin.grasp
+    i = next(k for k, c in enumerate(ver["contacts"]) if c["surface"] == "plane")
+    points, normals = g.points.copy(), g.normals.copy()
+    curv, dirs = g.part_curvatures.copy(), g.part_directions.copy()
+    points[i], normals[i] = sampled.points[b], sampled.normals[b]
+    curv[i] = [sampled.k1[b], sampled.k2[b]]
+    dirs[i] = [sampled.d1[b], sampled.d2[b]]
+    moved = replace(fin, grasp=replace(g, points=points, normals=normals, part_curvatures=curv,
+                                       part_directions=dirs))
+    ver = verify_plan(problem, None, moved, finish)
+    c = ver["contacts"][i]
+    assert "clearance" in c["failed"] and c["clearance_m"] >= 0.0, c
+    assert c["standoff_m"] == pytest.approx(tip.standoff[b], abs=1e-12)
+    assert c["standoff_m"] > 5e-6
+    assert all("clearance" not in o["failed"] for k, o in enumerate(ver["contacts"]) if k != i)
+
+
+def test_refinement_on_a_fine_gear_moves_no_tip_off_the_part(fine_gear_searched):
+    """Refined positions: the refinement's moves of a freeform contact of a searched set (a
+    grid over its box of ±1 candidate spacing, scored by SurfaceMoves as the compass search
+    scores them) include positions the old search test passed and the verification refuses
+    (standoff > 1 µm); reach.reachable, the refinement's gate, refuses each of them (it is
+    tip_check.ok). Refined from the searched set and from sets with that contact swapped for the
+    candidates nearest those positions, every contact passes the verification's clearance."""
+    from hertzfix.geometry.reach import (
+        CLEARANCE_TOLERANCE,
+        STANDOFF_TOLERANCE,
+        reachable,
+        tip_check,
+    )
+    from hertzfix.planners.base import Evaluator, Trace
+    from hertzfix.planners.refine import SurfaceMoves, refine_contacts
+
+    part, problem, idx = fine_gear_searched
+    s = problem.settings
+    r, length = s.tip_radius, problem.approach_length
+    slots = np.flatnonzero(problem.candidates.surface[idx] == "freeform")
+    assert len(slots)
+    moves = SurfaceMoves(problem, idx)
+    u = np.linspace(-1.0, 1.0, 21)
+    grid = np.stack(np.meshgrid(u, u, indexing="ij"), axis=-1).reshape(-1, 2)
+    spots = []
+    for k in slots:
+        X = np.zeros((len(grid), 2 * len(idx)))
+        X[:, 2 * k:2 * k + 2] = grid
+        scores, made = moves(X)
+        scored = [SurfaceMoves.contacts(made[b])[1].select(np.array([k]))
+                  for b in np.flatnonzero(np.isfinite(scores))]
+        assert len(scored) > 100                       # the refinement may go there
+        pts = np.vstack([c.points for c in scored])
+        nrm = np.vstack([c.normals for c in scored])
+        tip = tip_check(part, pts, nrm, r, length)
+        bad = _old_search_test(tip) & (tip.standoff > STANDOFF_TOLERANCE)
+        if bad.any():
+            gate = np.concatenate([reachable(part, c, r, length) for c in scored])
+            np.testing.assert_array_equal(gate, tip.ok)
+            assert not gate[bad].any()
+            spots.append(pts[bad])
+    spots = np.vstack(spots) if spots else np.zeros((0, 3))
+    assert len(spots) >= 3                                            # the case bites
+    # refined sets: from the searched set, and with a freeform contact swapped for each of the
+    # 4 candidates nearest the refused positions
+    cands = problem.candidates
+    free = np.setdiff1d(np.flatnonzero(cands.surface == "freeform"), idx)
+    gap = np.linalg.norm(cands.points[free][:, None] - spots[None], axis=2).min(axis=1)
+    starts = [idx]
+    for i in free[np.argsort(gap)[:4]]:
+        start = idx.copy()
+        start[slots[0]] = i
+        starts.append(start)
+    refined = 0
+    for start in starts:
+        terms, _ = refine_contacts(problem, start, Evaluator(problem, Trace()),
+                                   max_evaluations=600)
+        if terms is None:
+            continue
+        refined += 1
+        tip = tip_check(part, terms.points, terms.normals, r, length)
+        assert tip.clearance.min() >= -CLEARANCE_TOLERANCE
+        assert tip.standoff.max() <= STANDOFF_TOLERANCE
+        assert tip.approach_clear.all()
+    assert refined >= 2

@@ -8,7 +8,7 @@ with facet size.
 
 :func:`tip_check` is the one definition of a tip that clears, touches and reaches the part: the
 search's candidates and refined moves (:func:`reachable`) and the verification's ``clearance``
-check (hertzfix.planners.verify) all use it (docs/theory.md §21).
+check (hertzfix.planners.verify) all use it (docs/theory.md §25).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
     only there: :func:`tip_check` of the candidates' points and normals, ``.ok`` — the same
     test, on the same numbers, as the verification's ``clearance`` check
     (hertzfix.planners.verify), so that the search offers no contact the verification refuses
-    (docs/theory.md §21).
+    (docs/theory.md §25).
 
     Parameters
     ----------
@@ -60,7 +60,7 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
 @dataclass(frozen=True)
 class TipCheck:
     """A spherical tip touching the part at n contacts and swept back along their approach
-    (:func:`tip_check`; docs/theory.md §12 Eq. 12.10 and §21).
+    (:func:`tip_check`; docs/theory.md §12 Eq. 12.10 and §25).
 
     Attributes
     ----------
@@ -80,15 +80,16 @@ class TipCheck:
     @property
     def ok(self) -> np.ndarray:
         """(n,) bool: the tip clears the part (clearance ≥ −CLEARANCE_TOLERANCE), touches it
-        (standoff ≤ STANDOFF_TOLERANCE) and comes in free (approach_clear): Eq. 21.1."""
+        (standoff ≤ STANDOFF_TOLERANCE) and comes in free (approach_clear): Eq. 25.4."""
         return ((self.clearance >= -CLEARANCE_TOLERANCE) & (self.standoff <= STANDOFF_TOLERANCE)
                 & self.approach_clear)
 
 
 def tip_check(part: Part, points, normals, tip_radius: float, approach_length: float,
               stations: int | None = None, surface=None) -> TipCheck:
-    """The one test of a spherical tip at contacts: the search's candidates and refined moves
-    (:func:`reachable`) and the verification's ``clearance`` use it alike (docs/theory.md §21).
+    """The one test of a spherical tip at contacts (docs/theory.md §25, Eq. 25.1–25.4): the
+    search's candidates and refined moves (:func:`reachable`) and the verification's
+    ``clearance`` use it alike.
 
     1. A ray from each point outward (along −normal) hits nothing within ``approach_length``
        — needed only when the stations of check 2 are more than a tip radius apart: closer,
