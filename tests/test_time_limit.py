@@ -312,3 +312,78 @@ def test_a_short_search_makes_fewer_greedy_starts_and_the_same_ones_for_one_dead
     b = swap.run_restart(problem, Evaluator(problem, Trace(), deadline=0.0), 0,
                          np.random.default_rng(3))
     assert np.array_equal(a[0], b[0]) and a[1] == b[1]
+
+
+def test_the_least_search_is_restart_0s_first_descent_to_a_set_that_holds_the_part():
+    """With its deadline already past, restart 0 still descends to a local optimum that holds
+    the part (no single swap improves it, by the screen itself), and one that started without a
+    set in equilibrium gets fresh descents past the deadline until one holds it; a later
+    restart (r > 0) does not run past the deadline."""
+    import numpy as np
+
+    from hertzfix.planners import swap
+    from hertzfix.planners.base import Evaluator, Trace
+
+    s = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("bearing-steel"),
+                     part_material=get_material("aluminium-6061"), candidates=1500)
+    from hertzfix.geometry.part import load_part
+    from hertzfix.planners import build_problem
+
+    problem = build_problem(load_part(PART.with_name("l_bracket.stl")), s)
+    starts = []
+    real = swap._start
+
+    def counted(*a, **k):
+        starts.append(k.get("n_greedy"))
+        return real(*a, **k)
+
+    import pytest
+
+    rescued = 0
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(swap, "_start", counted)
+        for seed in range(6):
+            starts.clear()
+            ev = Evaluator(problem, Trace(), deadline=0.0)
+            idx, q = swap.run_restart(problem, ev, 0, np.random.default_rng(seed))
+            assert q > 0 and ev.deadline == 0.0            # the deadline is given back
+            rescued += len(starts) > 1
+            # a local optimum: no single swap screens better (the closed-form neighbourhood)
+            free = Evaluator(problem, Trace())
+            _, qs = free.swaps(np.sort(idx), floor=q)
+            assert qs.max() <= q * (1 + swap.MIN_GAIN)
+            assert free(np.sort(idx)[None])[0] == pytest.approx(q, rel=1e-12)
+    # l_bracket at 1500 candidates: about one random 7-set in 2000 holds the part, so some
+    # seeds start without one (measured: 2 of these 6)
+    assert rescued >= 1
+    ev = Evaluator(problem, Trace(), deadline=0.0)
+    swap.run_restart(problem, ev, 1, np.random.default_rng(0))
+    assert ev.trace.elapsed() < 5.0
+
+
+def test_a_failed_plan_ends_its_painter_at_once_with_one_line(tmp_path, capsys, monkeypatch):
+    """The painter forked at the command's start ends with the command: after an error (one
+    line, exit status 2) it is ended at once (close(now=True): a picture drawn ahead is not
+    waited for) and no painter process is left; after a plan, it is asked to end."""
+    import multiprocessing as mp
+
+    from hertzfix.app import render
+    from hertzfix.app.cli import main
+
+    closed = []
+    real = render.Painter.close
+    monkeypatch.setattr(render.Painter, "close",
+                        lambda self, now=False: closed.append(now) or real(self, now))
+    bad = tmp_path / "empty.stl"
+    bad.write_bytes(b"solid empty\nendsolid empty\n")
+    code = main(["plan", str(bad), "--out", str(tmp_path / "out"), "--jobs", "2", "--no-cache"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and err.startswith("hertzfix: error:"), err
+    assert closed == [True]
+    assert not [p for p in mp.active_children() if p.name == "hertzfix-painter"]
+    assert not (tmp_path / "out").exists()
+    code = main(["plan", str(PART.with_name("l_bracket.stl")), "--out", str(tmp_path / "ok"),
+                 "--jobs", "2", "--no-cache", "--candidates", "150", "--restarts", "2",
+                 "--quiet"])
+    assert code == 0 and closed == [True, False] and (tmp_path / "ok" / "plan.png").exists()
+    assert not [p for p in mp.active_children() if p.name == "hertzfix-painter"]

@@ -751,12 +751,14 @@ class Painter:
             self.alive = False
             return set()
 
-    def close(self) -> None:
-        """End the painter (it ends by itself once asked to; terminated if it does not)."""
+    def close(self, now: bool = False) -> None:
+        """End the painter: asked to, and terminated if it has not ended within 5 s, or at once
+        when ``now`` (the command failed or was interrupted: a picture drawn ahead may still be
+        in progress)."""
         self._send(("quit",))
         self.alive = False
         self._conn.close()
-        self._process.join(timeout=5.0)
+        self._process.join(timeout=0.0 if now else 5.0)
         if self._process.is_alive():
             self._process.terminate()
             self._process.join()
@@ -765,7 +767,11 @@ class Painter:
 def _paint_loop(conn, parent_end) -> None:
     """The painter's process (:class:`Painter`): import what drawing needs, then serve the
     requests until "quit" or the end of the pipe. An error in a request is its answer (the
-    caller draws that picture itself), never the painter's end."""
+    caller draws that picture itself), never the painter's end. Ctrl-C is the command's to
+    handle (it ends the painter): ignored here, so that no traceback is printed."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent_end.close()
     try:
         warm_up()

@@ -83,10 +83,14 @@ def cmd_plan(args) -> int:
     two = args.jobs is None or args.jobs >= 2
     painter = Painter.start() if two and resolve_jobs(args.jobs, 2) >= 2 else None
     try:
-        return _plan(args, painter)
-    finally:
+        code = _plan(args, painter)
+    except BaseException:
         if painter is not None:
-            painter.close()
+            painter.close(now=True)
+        raise
+    if painter is not None:
+        painter.close()
+    return code
 
 
 def _plan(args, painter) -> int:
@@ -149,7 +153,8 @@ def _plan(args, painter) -> int:
               f"the search {result.timings['search']:.1f} s", file=sys.stderr)
     a = result.finished.analysis
     if not args.quiet:
-        unit = "Hz" if settings.objective == "frequency" else "(scaled λ_min)"
+        unit = {"frequency": "Hz", "epsilon": "N per N of normal force (Ferrari–Canny ε)"}.get(
+            settings.objective, "(scaled λ_min)")
         from hertzfix.planners.evaluate import INFEASIBLE
 
         spread = [q for q in result.restarts if np.isfinite(q) and q > INFEASIBLE]
