@@ -199,3 +199,12 @@ def test_resolved_flat_button_and_clamp_read_as_a_grasp():
     assert g.fingers[1].shape == "flat" and g.fingers[1].radius == pytest.approx(6e-3)
     assert g.role.tolist() == ["locator", "clamp"]
     assert g.actuator_stiffness.tolist() == [0.0, 1.9e4] and g.locked.tolist() == [False, False]
+
+
+def test_element_errors_in_a_grasp_are_invalid_grasp():
+    from hertzfix.errors import InvalidGrasp
+
+    with pytest.raises(InvalidGrasp, match="contact 4: finger: unknown fixture element"):
+        cat.resolve_contact(_contact({"element": "rest-button-flat-13"}), "contact 4")
+    with pytest.raises(InvalidGrasp, match="contact 4: finger must be an object"):
+        cat.resolve_finger("rest-button-flat-12", "contact 4: finger")

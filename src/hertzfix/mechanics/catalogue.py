@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from hertzfix.errors import InvalidInput, InvalidMaterial
+from hertzfix.errors import InvalidGrasp, InvalidInput, InvalidMaterial
 from hertzfix.materials import Material, parse_material
 
 __all__ = ["CATALOGUE_FORMAT", "Element", "Catalogue", "load_catalogue", "element",
@@ -347,17 +347,18 @@ def element(name, catalogue: Catalogue | None = None) -> Element:
 
 
 def _spec_element(spec, where, catalogue):
+    """The Element of a grasp file's ``{"element": name}`` (InvalidGrasp naming ``where``)."""
     if not isinstance(spec, dict) or "element" not in spec:
-        raise InvalidInput(f"{where} must be an object {{\"element\": \"<name>\"}}, got "
+        raise InvalidGrasp(f"{where} must be an object {{\"element\": \"<name>\"}}, got "
                            f"{_fmt(spec)}")
     unknown = set(spec) - {"element"}
     if unknown:
-        raise InvalidInput(f"{where}: a catalogue element takes no other field, got "
+        raise InvalidGrasp(f"{where}: a catalogue element takes no other field, got "
                            f"'{sorted(unknown)[0]}' (give the finger in full instead)")
     try:
         return element(spec["element"], catalogue)
     except InvalidInput as exc:
-        raise InvalidInput(f"{where}: {exc}") from None
+        raise InvalidGrasp(f"{where}: {exc}") from None
 
 
 def resolve_finger(spec, where="finger", catalogue: Catalogue | None = None) -> dict:
@@ -375,6 +376,11 @@ def resolve_finger(spec, where="finger", catalogue: Catalogue | None = None) -> 
     -------
     dict
         :meth:`Element.finger_dict`.
+
+    Raises
+    ------
+    InvalidGrasp
+        Not an element reference, or an unknown name (with the nearest names).
     """
     return _spec_element(spec, where, catalogue).finger_dict()
 
@@ -400,7 +406,7 @@ def resolve_contact(contact, where="contact", catalogue: Catalogue | None = None
 
     Raises
     ------
-    InvalidInput
+    InvalidGrasp
         Unknown element (with the nearest names); a rest button given the role "clamp"; a
         clamp's ``force`` (N) above the element's maximum.
     """
@@ -414,7 +420,7 @@ def resolve_contact(contact, where="contact", catalogue: Catalogue | None = None
     out["finger"] = e.finger_dict()
     role = out.get("role", e.role)
     if e.kind == "rest_button" and role != "locator":
-        raise InvalidInput(f"{where}: '{e.name}' is a rest button: its role is 'locator', got "
+        raise InvalidGrasp(f"{where}: '{e.name}' is a rest button: its role is 'locator', got "
                            f"{_fmt(role)}")
     out["role"] = role
     if e.kind == "clamp" and role == "clamp":
@@ -423,7 +429,7 @@ def resolve_contact(contact, where="contact", catalogue: Catalogue | None = None
         f = out.get("force")
         if isinstance(f, (int, float)) and not isinstance(f, bool) and e.max_force is not None \
                 and f > e.max_force:
-            raise InvalidInput(f"{where}: force {f:g} N is above the maximum of '{e.name}', "
+            raise InvalidGrasp(f"{where}: force {f:g} N is above the maximum of '{e.name}', "
                                f"{e.max_force:g} N")
     return out
 
