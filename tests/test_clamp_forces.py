@@ -200,8 +200,8 @@ def test_clamp_maximum_and_stress_limit_refusals():
     g = vise(0.3)
     L = loads({"name": "weight", "force": [0, 0, -100.0]})
     with pytest.raises(PlanningError, match=r"case 'weight' at margin 2: no clamp force holds it "
-                       r"within the clamps' maximum forces: it needs 166.7 N at clamp 2 "
-                       r"\(contact 2\), above its maximum 150 N"):
+                       r"within the clamps' maximum forces: it needs 166.7 N at the clamp of "
+                       r"contact 2, above its maximum 150 N"):
         clamp_forces_for_loads(g, L, margin=2.0, max_force=[np.inf, np.inf, 150.0, 150.0])
     # at the maximum exactly it holds, and says so
     r = clamp_forces_for_loads(g, L, margin=2.0, max_force=[np.inf, np.inf, 170.0, 170.0])

@@ -393,7 +393,7 @@ def _refuse(program, names, W, margin, Wn, Wt, mu, is_clamp, constant, F, ell, c
             j = int(np.argmax(c / cmax[cl]))
             raise PlanningError(
                 f"{where}: no clamp force holds it within the clamps' maximum forces: it needs "
-                f"{c[j]:.4g} N at clamp {int(cl[j])} (contact {int(cl[j])}), above its maximum "
+                f"{c[j]:.4g} N at the clamp of contact {int(cl[j])}, above its maximum "
                 f"{cmax[cl][j]:.4g} N")
         N = np.asarray(free.N[1].value, dtype=float) * F
         j = int(np.argmax(N / lim))
