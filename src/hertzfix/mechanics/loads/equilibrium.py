@@ -273,10 +273,10 @@ def _line_search(step, model, t, R, norm, F, p, torque, tip_shift):
     lam = 1.0
     for _ in range(LINE_SEARCH_HALVINGS):
         t1, R1 = _step_pose(t, R, lam * step)
-        st1 = _state(model, t1, R1, F, p, torque, tip_shift)
-        with np.errstate(over="ignore"):     # a huge trial step: inf, rejected below
+        with np.errstate(over="ignore", invalid="ignore"):   # a huge trial step: inf or
+            st1 = _state(model, t1, R1, F, p, torque, tip_shift)   # nan, rejected below
             n1 = np.linalg.norm(scaled_wrench(st1[0], model.length))
-        if n1 < norm:
+        if n1 < norm:                        # False for nan
             return t1, R1, st1, n1, lam
         lam *= 0.5
     return None
