@@ -50,8 +50,9 @@ def test_packaged_catalogue_loads_with_realistic_ranges():
     A = math.pi * 0.025 ** 2 / 4
     assert closed.actuator_stiffness == pytest.approx(A ** 2 * 1.5e9 / 5e-6, rel=0.05)
     air = c.elements["swing-clamp-pneumatic-1kn"]
-    A = math.pi * 0.040 ** 2 / 4
+    A = math.pi * 0.050 ** 2 / 4
     assert air.actuator_stiffness == pytest.approx(A ** 2 * 6e5 / 5e-5, rel=0.05)
+    assert 6e5 * A >= air.max_force                     # the bore pushes its rated force
 
 
 def test_catalogue_is_package_data():
@@ -198,7 +199,7 @@ def test_resolved_flat_button_and_clamp_read_as_a_grasp():
     assert g.fingers[0].edge_radius == pytest.approx(1e-3)
     assert g.fingers[1].shape == "flat" and g.fingers[1].radius == pytest.approx(6e-3)
     assert g.role.tolist() == ["locator", "clamp"]
-    assert g.actuator_stiffness.tolist() == [0.0, 1.9e4] and g.locked.tolist() == [False, False]
+    assert g.actuator_stiffness.tolist() == [0.0, 4.6e4] and g.locked.tolist() == [False, False]
 
 
 def test_element_errors_in_a_grasp_are_invalid_grasp():
