@@ -129,7 +129,7 @@ class PlanResult:
             best = max(finite)
             spread.update(best=best, worst=min(finite), median=float(np.median(finite)),
                           worst_relative_to_best=min(finite) / best if best > 0 else None)
-        unit = "Hz" if s.objective == "frequency" else "1"
+        unit = {"frequency": "Hz", "epsilon": "N/N"}.get(s.objective, "1")
         # the Ferrari–Canny ε beside the frequency (docs/theory.md §20), as analyze reports it
         analysis = analysis_to_dict(self.finished.analysis, epsilon=self.epsilon)
         if self.loads is not None:         # interfaces D: "loads" and "locating" in the analysis
@@ -768,6 +768,14 @@ def _no_equilibrium_message(problem, cut: bool = False) -> str:
                 + (f"; --faces {len(s.faces)} faces" if s.faces else "")          # [issue 13]
                 + (f"; --keep-out-face {len(s.keep_out_faces)}" if s.keep_out_faces else "")
                 + "); remove a keep-out zone or use a smaller tip")
+    if s.contacts <= 6 and not problem.terms.frictional:          # [issue 30]
+        return (f"no layout of {s.contacts} frictionless contacts found holds this part: "
+                f"{s.contacts} contacts resist at most {s.contacts} of its 6 motions to first "
+                "order, and the search found no layout where curvature (concave features: "
+                "dimples, grooves, bores) holds the other motions in equilibrium among the "
+                f"{len(problem.terms)} candidates"
+                + (" before the time limit stopped it" if cut else "")
+                + "; try more contacts (7 hold any part to first order) or --friction")
     return (f"the search found no set of {s.contacts} of the {len(problem.terms)} candidate "
             "contacts with an equilibrium preload"
             + (" before the time limit stopped it" if cut else "")

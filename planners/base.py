@@ -60,6 +60,24 @@ class Trace:
                 for t, label, q in self.events]
 
 
+def set_epsilon(problem, idx) -> np.ndarray:
+    """The Ferrari–Canny ε (docs/theory.md §20, N per N of total normal force) of contact sets idx
+    (B, m) of a problem's candidates: cones of 8 edges from the first tangent of each contact
+    (frictionless: the normals alone), torques about the centre of mass over the problem's ℓ;
+    the search's value for ``--objective epsilon`` (soft-finger spin limits, which depend on the
+    preload, only in the finished plan's ε). Zero without force closure."""
+    from hertzfix.mechanics.epsilon import epsilon
+
+    t = problem.terms
+    out = np.zeros(len(idx))
+    for b, rows in enumerate(np.asarray(idx)):
+        mu = t.mu[rows] if t.frictional else np.zeros(len(rows))
+        tangent = t.tangents[rows, 0] if t.frictional else None
+        out[b] = epsilon(t.points[rows], t.normals[rows], mu, problem.origin, problem.length,
+                         tangent=tangent).eps
+    return out
+
+
 class Evaluator:
     """Screens contact sets of a problem, counts evaluations and keeps the trace.
 
@@ -103,6 +121,9 @@ class Evaluator:
             r = screen(self.problem.terms, idx[a:a + chunk], s.min_force_fraction, s.total_force,
                        self.problem.quality)
             q[a:a + chunk] = r.score
+            if s.objective == "epsilon":
+                held = np.flatnonzero(r.feasible & (r.lam > 0))
+                q[a + held] = set_epsilon(self.problem, idx[a + held])
         self._count(len(idx))
         return q
 
@@ -116,7 +137,7 @@ class Evaluator:
         s = self.problem.settings
         terms = self.problem.terms
         m = len(current)
-        if m == terms.G.shape[1] + 1 and not terms.frictional:
+        if m == terms.G.shape[1] + 1 and not terms.frictional and s.objective != "epsilon":
             lam_floor = None
             if floor is not None and floor > INFEASIBLE:
                 lam_floor = float(self.problem.lambda_of_quality(floor))

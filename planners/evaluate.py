@@ -221,13 +221,41 @@ EQ_TOL_FRICTION = 1e-6
 CHECK_EVERY = 25
 GIVE_UP_AFTER = 100
 GIVE_UP_RESIDUAL = 1e-2
-#: Largest motion of a contact point (relative to the smallest contact radius a_max of the set)
-#: by which a frictionless set of <= d contacts may settle into equilibrium: such sets are in
+#: Largest move of a contact on the part's surface (in tip radii), at first order, that takes a
+#: frictionless set of <= d contacts into an exact equilibrium layout: such sets are in
 #: equilibrium only on a lower-dimensional family of layouts (three balls in three dimples: their
-#: normals coplanar and concurrent), which sampled candidates meet only approximately; the part
-#: settles — the finished plan is solved for that pose (planners.finish) — and a settling
-#: motion within the contact's own size leaves the screened geometry valid.
+#: normals coplanar and concurrent), which sampled candidates meet only approximately; the
+#: finished plan moves them there (planners.finish, Gauss–Newton on the same residual).
 SETTLE_MAX = 1.0
+#: Share of the residual that the first-order move must be able to cancel (the linearized
+#: equation J du = −r consistent to this fraction), else no nearby layout is in equilibrium.
+SETTLE_CONSISTENT = 0.1
+
+
+def settling_move(terms, idx, forces):
+    """The smallest move of the contacts on the part's surfaces that brings a set's preload
+    direction into equilibrium, at first order (docs/theory.md Eq. 24.2): with v = forces,
+    r = Σ v_i g̃_i and ∂g_i/∂s_ij = (κ_ij d_ij; κ_ij r_i × d_ij − d_ij × n_i) for a move s_ij along
+    the principal direction d_ij (curvature κ_ij, + convex; the inward normal turns by −κ s d),
+    du = −J⁺ r. Returns (largest move of a contact (B,) m, consistent (B,): J du = −r holds to
+    SETTLE_CONSISTENT of ‖r‖)."""
+    B, m = idx.shape
+    n = terms.normals[idx]
+    d = terms.directions[idx]                                   # (B, m, 2, 3)
+    k = terms.k[idx]                                            # (B, m, 2)
+    rho = terms.rho[idx][:, :, None, :]
+    dg = np.concatenate([k[..., None] * d,
+                         k[..., None] * np.cross(rho, d) - np.cross(d, n[:, :, None, :])],
+                        axis=-1)                                # (B, m, 2, 6)
+    dgw = dg @ terms.L_inv.T
+    J = np.swapaxes((forces[:, :, None, None] * dgw).reshape(B, 2 * m, 6), 1, 2)   # (B, 6, 2m)
+    r = np.einsum("bi,bij->bj", forces, terms.Gw[idx])
+    U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+    inv = np.where(sv > 1e-9 * sv[:, :1], 1.0 / np.where(sv > 0, sv, 1.0), 0.0)
+    du = -np.einsum("bki,bk,bjk,bj->bi", Vt, inv, U, r)         # (B, 2m)
+    left = np.linalg.norm(np.einsum("bij,bj->bi", J, du) + r, axis=-1)
+    consistent = left <= SETTLE_CONSISTENT * np.maximum(np.linalg.norm(r, axis=-1), 1e-300)
+    return np.linalg.norm(du.reshape(B, m, 2), axis=-1).max(axis=-1), consistent
 
 
 def friction_equilibrium(terms, idx, f_max, f_min, total=None, iterations=600):
@@ -256,7 +284,7 @@ def friction_equilibrium(terms, idx, f_max, f_min, total=None, iterations=600):
     Aa, Qa, mua, lo_a, hi_a = A, Q, mu, f_min, f_max
     scale = f_max.max(axis=-1, keepdims=True)
     gnorm = np.linalg.norm(A, axis=(1, 2))
-    for it in range(iterations):
+    for it in range(iterations if len(act) else 0):
         if it % CHECK_EVERY == CHECK_EVERY - 1:
             x_prev = x
         y = x + p
@@ -316,11 +344,11 @@ def curvature_equilibrium(terms, idx, f_max, f_min, total=None):
     """Frictionless sets of m <= d contacts (B, m): the preload along the least-resisted
     combination of their gradients (the left singular vector u of G̃ (m, 6) of its smallest
     singular value; exactly in equilibrium where G̃ is rank-deficient), scaled as the m = d + 1
-    closed form of :func:`equilibrium_forces`, and the motion by which the part settles into
-    equilibrium from there, q = K⁻¹ Σ f g (K with its curvature part; docs/theory.md §2).
+    closed form of :func:`equilibrium_forces`, and the first-order move of the contacts on the
+    surfaces into an exact equilibrium layout (:func:`settling_move`; docs/theory.md §24).
 
-    A set is feasible when u is positive, K is positive definite and the settling motion moves
-    no contact point by more than SETTLE_MAX of the smallest contact radius of the set. Returns
+    A set is feasible when u is positive, K (with its curvature part) is positive definite and
+    that move is consistent and at most SETTLE_MAX tip radii. Returns
     (forces (B, m), feasible (B,), margin (B,) <= 0, lam (B,) λ_min(K̃) (−inf where infeasible)).
     """
     B, m = idx.shape
@@ -344,20 +372,17 @@ def curvature_equilibrium(terms, idx, f_max, f_min, total=None):
         return forces, ok, np.where(ok, 0.0, margin - 1e-3), lam
     sel = np.flatnonzero(ok)
     K = terms.factors.stiffness(idx[sel], forces[sel])
-    w, V = np.linalg.eigh(K)
+    w = np.linalg.eigvalsh(K)
     held = w[:, 0] > 0
-    resid = np.einsum("bi,bij->bj", forces[sel], Gw[sel])             # Σ f g̃ (whitened)
-    x = np.einsum("bij,bj->bi", V, np.einsum("bji,bj->bi", V, resid)
-                  / np.where(held[:, None], w, np.inf))
-    q = x @ terms.L_inv                                               # twists (translation first)
-    move = q[:, None, :3] + np.cross(q[:, None, 3:], terms.rho[idx[sel]])
-    settle = np.linalg.norm(move, axis=-1).max(axis=-1) / terms.a_max[idx[sel]].min(axis=-1)
-    good = held & (settle <= SETTLE_MAX)
+    move, consistent = settling_move(terms, idx[sel], forces[sel])
+    settle = move / terms.tip[idx[sel]].min(axis=-1)
+    good = held & consistent & (settle <= SETTLE_MAX)
     feasible = np.zeros(B, dtype=bool)
     feasible[sel[good]] = True
     lam[sel[good]] = w[good, 0]
-    # not held: climb λ_min towards 0; settling too far: climb the settling motion down
-    margin[sel] = np.where(held, -np.minimum(settle / SETTLE_MAX - 1.0, 1.0) * 0.5,
+    # not held: climb λ_min towards 0; too far from an equilibrium layout: climb the move down
+    margin[sel] = np.where(held, -0.5 * np.minimum(np.where(consistent, settle / SETTLE_MAX - 1.0,
+                                                            1.0), 1.0),
                            -0.5 - 0.5 * np.minimum(-w[:, 0] / np.maximum(np.abs(w[:, -1]),
                                                                          1e-300), 1.0))
     margin[sel[good]] = 0.0

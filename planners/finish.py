@@ -94,6 +94,11 @@ def _analyze(problem, grasp: Grasp):
                        safety_factor=s.safety_factor)
     if s.objective == "frequency":
         quality = float(analysis.natural_frequencies[0])
+    elif s.objective == "epsilon":
+        from hertzfix.mechanics.epsilon import grasp_epsilon
+
+        quality = float(grasp_epsilon(grasp, analysis).eps) if analysis.stable else \
+            float(analysis.natural_frequencies[0])       # not held: negative, as the screen
     else:
         quality = float(analysis.scaled_lambda_min)
     return analysis, quality

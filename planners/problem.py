@@ -51,6 +51,9 @@ __all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_
 #: curvature term. The model steers the search only; the final preload and the analysis always
 #: use full Hertz with curvature, so that plans made with different models compare fairly.
 MODELS = ("hertz", "first-order", "linear")
+#: Objectives: the lowest natural frequency (Hz), λ_min of the scaled K̄, or the Ferrari–Canny ε
+#: of the contacts' wrenches (docs/theory.md §20; the preload is then the stiffest in Hz).
+OBJECTIVES = ("frequency", "scaled", "epsilon")
 
 
 def apply_model(terms, model):
@@ -191,8 +194,9 @@ def check_settings(s: PlanSettings) -> None:
     if not (isinstance(s.tip_radius, (int, float, np.floating)) and not isinstance(
             s.tip_radius, bool) and s.tip_radius > 0 and math.isfinite(s.tip_radius)):
         raise PlanningError(f"tip radius must be a positive length, got {s.tip_radius!r}")
-    if s.objective not in ("frequency", "scaled"):
-        raise PlanningError(f"objective must be 'frequency' or 'scaled', got {s.objective!r}")
+    if s.objective not in OBJECTIVES:
+        raise PlanningError(f"objective must be 'frequency', 'scaled' or 'epsilon', got "
+                            f"{s.objective!r}")
     if s.model not in MODELS:
         raise PlanningError(f"model must be one of {', '.join(MODELS)}, got {s.model!r}")
     from .base import PLANNERS  # base imports this module: look the registry up late
@@ -247,6 +251,7 @@ class ContactSet:
     k_linear: np.ndarray | None = None
     b_max: np.ndarray | None = None       # (n,) m, the ellipse's minor semi-axis at f_max
     rho: np.ndarray | None = None         # (n, 3) m, point − centre of mass
+    tip: np.ndarray | None = None         # (n,) m, the tip radius of each candidate
     # [issue 28] friction (None: frictionless): μ (n,); the world-fixed tangents (n, 2, 3), the
     # ellipse's major then minor axis (docs/theory.md Eq. 17.1); g_ij (n, 2, 6); D²u_ij
     # (n, 2, 6, 6); k_t = kt_coef N^{1/3} (n, 2) N/m per N^{1/3}; k_θ = torsion_coef N (n,)
@@ -324,15 +329,16 @@ class Problem:
     geometry: object | None = None        # the part's surface model (part.geometry)
 
     def quality(self, lam):
-        """λ_min(K, W) → the objective's value: Hz (−Hz if λ < 0) or λ_min of K̄."""
+        """λ_min(K, W) → the objective's value: Hz (−Hz if λ < 0) or λ_min of K̄ (for the ε
+        objective the screen's λ in Hz, replaced by ε where a set holds: Evaluator)."""
         lam = np.asarray(lam, dtype=float)
-        if self.settings.objective == "frequency":
+        if self.settings.objective in ("frequency", "epsilon"):
             return np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * math.pi)
         return lam
 
     def lambda_of_quality(self, q):
         q = np.asarray(q, dtype=float)
-        if self.settings.objective == "frequency":
+        if self.settings.objective in ("frequency", "epsilon"):
             return np.sign(q) * (2 * math.pi * q) ** 2
         return q
 
@@ -367,7 +373,7 @@ def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow,
     return ContactSet(np.asarray(points, float), np.asarray(normals, float), k,
                       np.asarray(directions, float), t.gradients, t.hessians, t.c, t.force,
                       a_max, Gw, Psiw, b_max=np.asarray(b_max, float),
-                      rho=np.asarray(points, float) - np.asarray(origin, float),
+                      rho=np.asarray(points, float) - np.asarray(origin, float), tip=tip,
                       L_inv=np.asarray(L_inv, float))
 
 
@@ -440,8 +446,9 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         raise PlanningError(f"criterion must be 'tresca' or 'von-mises', got {s.criterion!r}")
     if s.model not in MODELS:
         raise PlanningError(f"model must be one of {', '.join(MODELS)}, got {s.model!r}")
-    if s.objective not in ("frequency", "scaled"):
-        raise PlanningError(f"objective must be 'frequency' or 'scaled', got {s.objective!r}")
+    if s.objective not in OBJECTIVES:
+        raise PlanningError(f"objective must be 'frequency', 'scaled' or 'epsilon', got "
+                            f"{s.objective!r}")
     mesh = part.mesh
     extent = float(np.linalg.norm(mesh.extents))
     if s.tip_radius > 0.5 * extent:
@@ -458,7 +465,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
                             f"stress limit; give yield=... (Pa) in {flag}")
     allowable = float(np.min(p_allow.yield_strength))
     k0 = E_star * length
-    if s.objective == "frequency":
+    if s.objective in ("frequency", "epsilon"):    # ε: the preload still stiffest in Hz
         W = spatial_inertia(mass, np.zeros(3), inertia)
     else:
         W = k0 * scaling_matrix(length) ** 2
@@ -468,7 +475,10 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         progress("regions, surfaces and candidates")
     geometry = part_geometry(part, s.sharp_angle)
     cands = sample_candidates(part, n=s.candidates, seed=s.seed, sharp_angle=s.sharp_angle)
-    excluded = {"sampled": len(cands)}
+    dense = 0
+    if s.contacts < FIRST_ORDER_CONTACTS and not s.friction > 0:
+        cands, dense = densify_concave(part, cands, s)
+    excluded = {"sampled": len(cands), **({"concave_added": dense} if dense else {})}
     # [issue 13] --faces / --keep-out-face: restrict to / exclude regions (B-rep faces)
     n_regions = len(geometry.regions())
     for name, given in (("--faces", s.faces), ("--keep-out-face", s.keep_out_faces)):
@@ -529,6 +539,33 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     excluded["kept"] = len(idx)
     return Problem(part, s, cands.select(idx), kept, com, mass, inertia, W, L_inv,
                    length, k0, E_star, allowable, p_allow, approach, None, excluded, geometry)
+
+
+#: [issue 30] Extra candidates on concave surface (k2 < 0: dimples, grooves, bores, saddles) for
+#: frictionless plans of fewer than 7 contacts, as a fraction of --candidates: such plans hold
+#: only where curvature does, so the search needs those features densely sampled.
+CONCAVE_EXTRA = 0.5
+#: Points sampled to find them, as a multiple of --candidates.
+CONCAVE_OVERSAMPLE = 10
+
+
+def densify_concave(part: Part, cands: Candidates, s: PlanSettings):
+    """``cands`` with up to CONCAVE_EXTRA × s.candidates more points on concave surface, drawn
+    (deterministically for the seed) from a CONCAVE_OVERSAMPLE times denser sampling; returns
+    (candidates, how many were added)."""
+    extra = sample_candidates(part, n=CONCAVE_OVERSAMPLE * s.candidates, seed=s.seed + 7919,
+                              sharp_angle=s.sharp_angle)
+    concave = np.flatnonzero(np.asarray(extra.k2) < 0)
+    if len(concave) == 0:
+        return cands, 0
+    want = int(CONCAVE_EXTRA * s.candidates)
+    if len(concave) > want:
+        concave = np.sort(np.random.default_rng(s.seed).choice(concave, want, replace=False))
+    add = extra.select(concave)
+    fields = [f for f in Candidates.__dataclass_fields__]
+    joined = Candidates(**{f: np.concatenate([np.asarray(getattr(cands, f)),
+                                              np.asarray(getattr(add, f))]) for f in fields})
+    return joined, len(add)
 
 
 def hertzian(cands: Candidates, tip_radius: float) -> np.ndarray:

@@ -129,15 +129,14 @@ def test_the_curvature_plan_stiffness_is_the_hessian_of_the_overlap_potential(di
     assert np.abs(Hs - Ks).max() <= 1e-6 * np.abs(Ks).max()
 
 
-def test_a_plain_box_with_three_frictionless_contacts_is_refused_naming_the_motion(tmp_path):
+def test_a_plain_box_with_three_frictionless_contacts_is_refused_saying_what_is_free(tmp_path):
     path = tmp_path / "box.stl"
     trimesh.creation.box(extents=(40, 30, 20)).export(path)
     with pytest.raises(PlanningError) as err:
         plan_part(load_part(path), _settings(tip_radius=5e-3, candidates=300, time_limit=15.0))
     text = str(err.value)
     assert "no layout of 3 frictionless contacts found holds this part" in text
-    assert "at most 3 of its 6 motions to first order" in text
-    assert "translates the part" in text or "turns the part" in text
+    assert "resist at most 3 of its 6 motions to first order" in text
 
 
 def test_a_sphere_with_fewer_than_seven_frictionless_contacts_is_refused(tmp_path):
@@ -167,3 +166,23 @@ def test_three_frictional_contacts_hold_a_4mm_shaft(tmp_path):
     # frictionless, the same part is refused (it spins about its axis)
     with pytest.raises(PlanningError, match="frictionless"):
         plan_part(part, _settings(tip_radius=2e-3, contacts=7, candidates=400))
+
+
+def test_objective_epsilon_plans_the_grasp_metric_and_reports_it(tmp_path):
+    """[issue 28 item 7] --objective epsilon: the plan's quality is the Ferrari–Canny ε of its
+    finished grasp, recomputed here from the grasp alone (mechanics.epsilon.epsilon with the
+    contacts' points, normals, μ and the ellipse axes as first cone edges), and the search for
+    ε finds at least the ε of the plan made for the frequency (the same candidates)."""
+    from hertzfix.mechanics.epsilon import grasp_epsilon
+
+    path = tmp_path / "shaft.stl"
+    trimesh.creation.cylinder(radius=2, height=20, sections=128).export(path)
+    part = load_part(path)
+    common = dict(tip_radius=2e-3, friction=0.3, candidates=300, time_limit=20.0, restarts=2)
+    by_eps = plan_part(part, _settings(objective="epsilon", **common))
+    by_freq = plan_part(part, _settings(objective="frequency", **common))
+    assert by_eps.verification["passed"] and by_freq.verification["passed"]
+    g, a = by_eps.finished.grasp, by_eps.finished.analysis
+    assert by_eps.quality == pytest.approx(grasp_epsilon(g, a).eps, rel=1e-12)
+    assert by_eps.to_dict()["quality"]["unit"] == "N/N"
+    assert by_eps.quality >= by_freq.epsilon.eps * (1 - 1e-9)

@@ -79,7 +79,8 @@ class Plan:
         return Path(folder) / "plan.json"
 
     def __repr__(self) -> str:
-        unit = "Hz" if self.settings.objective == "frequency" else "(scaled λ_min)"
+        unit = {"frequency": "Hz", "epsilon": "(Ferrari–Canny ε)"}.get(self.settings.objective,
+                                                                        "(scaled λ_min)")
         return (f"Plan({self.grasp.m} contacts, {self.settings.objective} {self.quality:.5g} "
                 f"{unit}, stable={self.analysis.stable})")
 

@@ -38,12 +38,12 @@ def _positive(text):
 
 
 def _objective(text):
-    """--objective: frequency, scaled, or deflection:NAME (a named point of --loads)."""
-    if text in ("frequency", "scaled"):
+    """--objective: frequency, scaled, epsilon, or deflection:NAME (a named point of --loads)."""
+    if text in ("frequency", "scaled", "epsilon"):
         return text
     if text.startswith("deflection:") and len(text) > len("deflection:"):
         return text
-    raise argparse.ArgumentTypeError(f"expected frequency, scaled or deflection:NAME, got "
+    raise argparse.ArgumentTypeError(f"expected frequency, scaled, epsilon or deflection:NAME, got "
                                      f"{text!r}")
 
 
@@ -292,9 +292,11 @@ def _add_plan_options(q, out_help="output folder"):
                    "Hertz first order only, or classic linear springs matched to Hertz at the "
                    "nominal preload; the final preload and analysis always use full Hertz")
     q.add_argument("--objective", type=_objective, default="frequency",
-                   metavar="frequency|scaled|deflection:NAME",
-                   help="lowest natural frequency (default), λ_min of the scaled K̄, or the "
-                   "worst displacement of the named point NAME of --loads over the cases")
+                   metavar="frequency|scaled|epsilon|deflection:NAME",
+                   help="lowest natural frequency (default), λ_min of the scaled K̄, the "
+                   "Ferrari–Canny ε of the contact wrenches (grasp quality: the largest load "
+                   "resisted per N of total normal force), or the worst displacement of the "
+                   "named point NAME of --loads over the cases")
     q.add_argument("--loads", metavar="LOADS", default=None,
                    help="load cases (hertzfix.loads/1, SI, the part file's frame in metres) "
                    "that the plan must hold")
