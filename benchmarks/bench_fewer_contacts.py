@@ -166,8 +166,8 @@ def main(argv=None) -> dict:
                 r = _plan(parts[name], contacts=m, tip_radius=tip, friction=mu, **common)
                 r.update(part=name, contacts=m, friction=mu)
                 out["contacts"].append(r)
-                cells.append(f"{r['frequency_hz']:10.1f}{'²' if r['held_to'] == 'second order' else ' '} "
-                             if r["ok"] else f"{'refused':>12}")
+                mark = "²" if r.get("held_to") == "second order" else " "
+                cells.append(f"{r['frequency_hz']:10.1f}{mark} " if r["ok"] else f"{'refused':>12}")
             print(f"{name:<12}{mu:>5.2g} " + "".join(cells))
         print("  (² held only to second order: curvature holds what the normals leave free)")
         for r in out["contacts"]:
