@@ -147,6 +147,8 @@ def test_tip_check_refuses_bad_input_naming_the_field():
         tip_check(part, p, np.zeros((2, 3)), 5e-3, 0.02)
     with pytest.raises(InvalidInput, match="tip_radius"):
         tip_check(part, p, [[0.0, 0.0, -1.0]], 0.0, 0.02)
+    with pytest.raises(InvalidInput, match="surface"):
+        tip_check(part, p, [[0.0, 0.0, -1.0]], 5e-3, 0.02, surface=np.zeros((3, 3)))
     with pytest.raises(InvalidInput, match="approach_length"):
         tip_check(part, p, [[0.0, 0.0, -1.0]], 5e-3, float("nan"))
     empty = tip_check(part, np.zeros((0, 3)), np.zeros((0, 3)), 5e-3, 0.02)

@@ -158,6 +158,8 @@ def tip_check(part: Part, points, normals, tip_radius: float, approach_length: f
     # point on a facet lies up to the facet's chord error off the surface)
     q = (_surface_points(part, p, face) if surface is None
          else np.asarray(surface, dtype=float).reshape(-1, 3))
+    if len(q) != n:
+        raise InvalidInput(f"surface: {len(q)} rows for {n} contact points")
     centres = (q[:, None, :] + (r + s)[None, :, None] * out[:, None, :]).reshape(-1, 3)
     # the tip touches the part at its contact only: the first station (s = 0) is the touching
     # tip, which may come within the chord error of its own surface's facets
