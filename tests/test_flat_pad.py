@@ -171,3 +171,28 @@ def test_flat_pad_is_refused_off_a_planar_face_and_read_on_one():
     assert g.fingers[0].shape == "flat" and g.fingers[0].edge_radius == 0.0008
     back = grasp_from_dict(grasp_to_dict(g))
     assert back.fingers[0].radius == 0.005 and back.fingers[0].edge_radius == 0.0008
+
+
+def test_rounded_pad_pressure_gives_the_punch_profile_by_boussinesq():
+    """The Sneddon pressure (Eq. 21.9) solves the contact problem: its axisymmetric Boussinesq
+    displacement u(r0) = 4/(π E*) ∫ p(r) r/(r + r0) K(4 r r0/(r + r0)²) dr equals the approach
+    δ (Eq. 21.7) on the flat and δ − (r0 − b)²/(2R) on the rounded rim (4e-7)."""
+    import warnings
+
+    from scipy.integrate import IntegrationWarning
+    from scipy.special import ellipk
+    R, f, b = 0.002, 200.0, 0.004
+    a = flat.rounded_contact_radius(f, b, R, E_STAR)
+    d = flat.rounded_overlap(a, b, R)
+
+    def u(r0):
+        def g(r):
+            k2 = min(4 * r * r0 / (r + r0) ** 2, 1 - 1e-16)     # log singularity at r = r0
+            return flat.rounded_pressure(r, a, b, R, E_STAR) * r / (r + r0) * ellipk(k2)
+        edges = sorted({0.0, r0, b, a})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", IntegrationWarning)
+            return 4 / (np.pi * E_STAR) * sum(quad(g, lo, hi, limit=100, epsrel=1e-7)[0]
+                                              for lo, hi in zip(edges[:-1], edges[1:], strict=True))
+    for r0 in (0.5 * b, b + 0.5 * (a - b)):
+        assert u(r0) == pytest.approx(d - max(r0 - b, 0.0) ** 2 / (2 * R), rel=1e-6)
