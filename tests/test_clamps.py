@@ -477,6 +477,21 @@ def test_edge_liftoff_under_a_torque_is_where_the_rim_unloads():
         {"name": "t", "torque": (1.01 * lam * T).tolist()}]})
     r = analyze_loads(g, a, over)[0]
     assert r.edge_lifted and not r.lifted_off and not r.holds
+    # the stress check of a rocking pad uses f + 3|M|/a0 (Eq. 21.18), recomputed here
+    from hertzfix.mechanics.loads import contact_force_limits
+    f_lim = contact_force_limits(g)
+    half = loads_from_dict({"format": "hertzfix.loads/1", "cases": [
+        {"name": "t", "torque": (0.5 * lam * T).tolist()}]})
+    r = analyze_loads(g, a, half, f_lim)[0]
+    sol = solve_equilibrium(model, np.zeros((0, 3)), np.zeros((0, 3)), 0.5 * lam * T, start=ref)
+    tilt = np.linalg.norm(np.cross(g.normals[:3], g.normals[:3] @ sol.R.T), axis=1)
+    f_eq = sol.forces[:3] + 3 * kr * tilt / A0
+    Es = e_star(ALU, TOOL)
+    expect = [flat.rounded_max_pressure(f, A0, 0.001, Es)[0]
+              / flat.rounded_max_pressure(fl, A0, 0.001, Es)[0]
+              for f, fl in zip(f_eq, f_lim[:3], strict=True)]
+    assert r.stress_ratios[:3] == pytest.approx(expect, rel=1e-6)
+    assert np.all(3 * kr * tilt / A0 > 0.1 * sol.forces[:3])       # the moment counts
 
 
 def test_hessians_at_knows_flat_pads():

@@ -153,8 +153,9 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
         u = point_displacement(one, ref, g.origin, X)
         lifted = [int(i) for i in np.flatnonzero(one.delta <= 0)]
         edge = _edge_lifted(model, one, lifted)
-        ratios = None if f_limit is None else _stress_ratios(model, one.forces, f_limit)
-        within = f_limit is None or bool(np.all(one.forces <= f_limit))
+        f_eq = equivalent_forces(model, one)
+        ratios = None if f_limit is None else _stress_ratios(model, f_eq, f_limit)
+        within = f_limit is None or bool(np.all(f_eq <= f_limit))
         slipping = [] if one.slip_margins is None else \
             [int(i) for i in np.flatnonzero(one.slip_margins <= 0)]
         holds = not lifted and not edge and within and bool(stable) and not slipping
@@ -183,6 +184,27 @@ def _edge_lifted(model: ContactModel, sol: Solution, lifted) -> list:
     i = np.flatnonzero(np.isfinite(model.a0))
     bad = i[sol.rocking[i] >= sol.forces[i] * model.a0[i] / 3]
     return [int(j) for j in bad if int(j) not in lifted]
+
+
+def equivalent_forces(model: ContactModel, sol: Solution):
+    """The forces the stress checks use (docs/theory.md §21, Eq. 21.18): a flat pad carrying a
+    rocking moment M is checked at f + 3|M|/a0, the centred force whose rim pressure equals the
+    loaded side's (21.5); every other contact at its force.
+
+    Parameters
+    ----------
+    model : ContactModel
+    sol : Solution
+
+    Returns
+    -------
+    (m,) float, N
+    """
+    f = np.array(sol.forces, dtype=float)
+    if sol.rocking is not None and model.a0 is not None:
+        i = np.flatnonzero(np.isfinite(model.a0))
+        f[i] = f[i] + 3.0 * sol.rocking[i] / model.a0[i]
+    return f
 
 
 def _stress_ratios(model: ContactModel, forces, f_limit):

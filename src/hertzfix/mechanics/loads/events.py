@@ -56,7 +56,8 @@ EVENT_RTOL = 1e-11
 def _margin_value(model, sol: Solution, which: str, d_limit):
     """> 0 while safe, <= 0 at the event: the smallest overlap over the largest preload overlap
     ("lift"), or the smallest remaining overlap to the stress-limited overlap, relative
-    ("stress"; f <= f_limit ⇔ δ <= δ_limit at fixed geometry, Eq. 3–4), the smallest slip
+    ("stress"; f <= f_limit ⇔ δ <= δ_limit at fixed geometry, Eq. 3–4; a flat pad at its
+    equivalent force f + 3|M|/a0, Eq. 21.18), the smallest slip
     margin of a frictional contact ("first_slip", §19 Events: 1 − x, 1 − |T|/μN, 1 − |M|/M_lim),
     or 1 ("slip": the part slides where there is no equilibrium). A solve that found no
     equilibrium counts as past the event. A flat pad also lifts off at its rim when its rocking
@@ -78,7 +79,12 @@ def _margin_value(model, sol: Solution, which: str, d_limit):
         marg = sol.slip_margins
         finite = marg[np.isfinite(marg)] if marg is not None else marg
         return 1.0 if finite is None or not len(finite) else float(min(np.min(finite), 1.0))
-    return float(np.min((d_limit - sol.delta) / d_limit))
+    delta = sol.delta
+    if sol.rocking is not None and model.a0 is not None:   # a pad at f + 3|M|/a0 (Eq. 21.18)
+        i = np.flatnonzero(np.isfinite(model.a0))
+        delta = delta.copy()
+        delta[i] = delta[i] + 3.0 * sol.rocking[i] / model.a0[i] / model.law.k_flat_of(i)
+    return float(np.min((d_limit - delta) / d_limit))
 
 
 def _next_multiplier(model, a, b, which, d_limit):

@@ -205,6 +205,12 @@ class NormalLaw:
         out[self.flat] = np.where(delta[self.flat] > 0, self.k_flat, 0.0)
         return out
 
+    def k_flat_of(self, idx):
+        """The linear springs k_n (N/m) of the flat pads ``idx`` (indices into the m contacts,
+        all of them flat pads)."""
+        where = {int(j): n for n, j in enumerate(self.flat)}
+        return self.k_flat[[where[int(j)] for j in np.atleast_1d(idx)]]
+
     def overlap(self, force):
         """δ(f), (m,) m."""
         force = np.asarray(force, dtype=float)
