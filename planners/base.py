@@ -60,6 +60,11 @@ class Trace:
                 for t, label, q in self.events]
 
 
+#: Held sets per screened batch whose ε the ε objective computes (the stiffest by λ_min): a
+#: hull costs ~1 ms, a batch of swaps holds thousands of sets.
+EPSILON_TOP = 128
+
+
 def set_epsilon(problem, idx) -> np.ndarray:
     """The Ferrari–Canny ε (docs/theory.md §20, N per N of total normal force) of contact sets idx
     (B, m) of a problem's candidates: cones of 8 edges from the first tangent of each contact
@@ -122,7 +127,13 @@ class Evaluator:
                        self.problem.quality)
             q[a:a + chunk] = r.score
             if s.objective == "epsilon":
+                # ε (a convex hull per set) only for the EPSILON_TOP stiffest held sets of the
+                # batch; the other held sets score 0, below any set in force closure
                 held = np.flatnonzero(r.feasible & (r.lam > 0))
+                if len(held) > EPSILON_TOP:
+                    top = held[np.argsort(r.lam[held])[::-1][:EPSILON_TOP]]
+                    q[a + held] = 0.0
+                    held = np.sort(top)
                 q[a + held] = set_epsilon(self.problem, idx[a + held])
         self._count(len(idx))
         return q

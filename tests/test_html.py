@@ -499,3 +499,25 @@ def test_plan_mesh_explains_a_missing_or_changed_part(plan_dict, tmp_path):
     (tmp_path / "changed.json").write_text(json.dumps(p))
     mesh, _, notes = plan_mesh(tmp_path / "changed.json")
     assert mesh is None and "changed since the plan was made" in notes[0]
+
+
+def test_the_page_says_how_the_part_is_held_and_shows_friction(plan_dict, mesh):
+    """[issues 28, 30] The header names how the part is held (plan.json holding) and the ε; a
+    plan with friction gets μ, |T| and |T|/(μN) columns with the analysis' numbers."""
+    plan = copy.deepcopy(plan_dict)
+    plan["holding"] = {"held_to": "second order", "friction": False,
+                       "curvature_held_motions": [[0, 0, 1, 0, 0, 0]] * 4,
+                       "mode_curvature_share": [1.0] * 6}
+    page = build_page(plan, mesh)
+    assert "only to second order: curvature holds 4 motions" in page
+    assert "|T| / μN" not in page                   # frictionless: no friction columns
+    for i, c in enumerate(plan["grasp"]["contacts"]):
+        c["friction"] = 0.4
+        plan["analysis"]["contacts"][i].update(friction=0.4, tangential_force=[0.0, 3.0, 4.0],
+                                               friction_ratio=0.125)
+    plan["holding"] = {"held_to": "first order", "friction": True,
+                       "curvature_held_motions": [], "mode_curvature_share": [0.0] * 6}
+    page = build_page(plan, mesh)
+    assert "to first order (with friction)" in page and "|T| / μN" in page
+    assert page.count("<td>5</td>") >= len(plan["grasp"]["contacts"])     # |T| = 5 N
+    assert page.count("<td>0.125</td>") == len(plan["grasp"]["contacts"])

@@ -334,6 +334,13 @@ def _contacts(plan) -> list[dict]:
             "no_sharp_edge": "edge_distance_m" in v and v["edge_distance_m"] is None,
             "verified": v.get("passed") if isinstance(v.get("passed"), bool) else None,
             "failed": [str(x) for x in v.get("failed", []) or []],
+            # [issues 28, 29] friction and the contact's role
+            "friction": _num(a.get("friction", c.get("friction"))) or 0.0,
+            "tangential": (float(np.linalg.norm(np.asarray(a["tangential_force"], float)))
+                           if isinstance(a.get("tangential_force"), list) else None),
+            "friction_ratio": _num(a.get("friction_ratio")),
+            "role": a.get("role", c.get("role")) if isinstance(a.get("role", c.get("role")),
+                                                               str) else None,
         })
     return rows
 
@@ -536,6 +543,17 @@ def _header(plan, rows) -> str:
                   else "n/a (no mass properties)"))
     stable = analysis.get("stable")
     items.append(("stable", "yes" if stable is True else "NO" if stable is False else "n/a"))
+    holding = plan.get("holding") if isinstance(plan.get("holding"), dict) else None
+    if holding is not None:                               # [issue 30] how the part is held
+        held = str(holding.get("held_to", "?"))
+        free = holding.get("curvature_held_motions") or []
+        items.append(("held", ("only to second order: curvature holds "
+                               f"{len(free)} motions the contacts' springs leave free")
+                      if held == "second order" else f"to {held}"
+                      + (" (with friction)" if holding.get("friction") else "")))
+    eps = _get(analysis, "epsilon", "value")
+    if _num(eps) is not None:
+        items.append(("Ferrari–Canny ε", f"{eps:.3g} N per N of normal force"))
     q = plan.get("quality")
     if isinstance(q, dict) and _num(q.get("value")) is not None:
         items.append(("objective", f"{q.get('objective', '?')} = {q['value']:.5g} "
@@ -565,8 +583,10 @@ def _table(rows, loads) -> str:
     show = {"governing": any(c["governing"] for c in rows),
             "surface": any(c["surface"] is not None for c in rows),
             "region": any(c["region"] is not None or c["face"] is not None for c in rows),
-            "verified": any(c["verified"] is not None for c in rows)}
-    head = ["#", "force N", "stress ratio"]
+            "verified": any(c["verified"] is not None for c in rows),
+            "friction": any(c["friction"] > 0 for c in rows),
+            "role": any(c["role"] not in (None, "locator") for c in rows)}
+    head = ["#"] + (["role"] if show["role"] else []) + ["force N", "stress ratio"]
     if show["governing"]:
         head.append("governs")
     if show["surface"]:
@@ -574,6 +594,8 @@ def _table(rows, loads) -> str:
     if show["region"]:
         head.append("region / face")
     head += ["k1, k2 1/m", "a × b mm", "a/r"]
+    if show["friction"]:
+        head += ["μ", "|T| N", "|T| / μN"]
     if show["verified"]:
         head.append("checks")
     if loads:
@@ -582,7 +604,8 @@ def _table(rows, loads) -> str:
     body = []
     for i, c in enumerate(rows):
         a, b = c["semi_axes"]
-        cells = [str(i), _fmt(c["force"]),
+        cells = [str(i)] + ([_e(c["role"] or "locator")] if show["role"] else []) + [
+                 _fmt(c["force"]),
                  f'<span class="swatch" style="background:{ratio_colour(c["stress_ratio"])}">'
                  f'</span>{_fmt(c["stress_ratio"], ".3f")}']
         if show["governing"]:
@@ -596,6 +619,9 @@ def _table(rows, loads) -> str:
         cells.append(f"{a * 1e3:.3g} × {b * 1e3:.3g}" if a is not None and b is not None
                      else "n/a")
         cells.append(_fmt(c["a_over_r"], ".3g"))
+        if show["friction"]:
+            cells += [_fmt(c["friction"], ".3g"), _fmt(c["tangential"], ".3g"),
+                      _fmt(c["friction_ratio"], ".3f") if c["friction"] > 0 else "frictionless"]
         if show["verified"]:
             cells.append("ok" if c["verified"] else _e(", ".join(c["failed"]) or "failed")
                          if c["verified"] is False else "n/a")
