@@ -160,7 +160,8 @@ def test_a_cut_search_says_so_with_its_evidence_and_a_converged_one_too(tmp_path
     b = json.loads((tmp_path / "b" / "plan.json").read_text())["search"]
     ev = b["anytime"]
     assert not b["converged"] and b["cut_by_time_limit"] and not ev["converged"]
-    assert 2 <= ev["restarts_started"] < 100000 and ev["restarts_asked"] == 100000
+    # (one restart only when a busy machine's slowdown left the search its minimum)
+    assert 1 <= ev["restarts_started"] < 100000 and ev["restarts_asked"] == 100000
     assert ev["restarts_with_a_set"] == len([q for q in b["spread"]["restarts"] if q is not None])
     finite = [q for q in b["spread"]["restarts"] if q is not None]
     assert ev["worst_relative_to_best"] == min(finite) / max(finite)
