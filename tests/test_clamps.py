@@ -500,3 +500,38 @@ def test_hessians_at_knows_flat_pads():
     from hertzfix.mechanics.grasp import hessians_at
     psi = hessians_at(g, np.array([c.overlap for c in a.contacts]))
     assert np.array_equal(psi, np.stack([c.hessian for c in a.contacts]))
+
+
+def test_flat_pads_with_friction_spin_at_their_spin_limit():
+    """A part pressed between a flat-pad locator and an ideal flat-pad clamp (C = 500 N, μ 0.3,
+    a0 4 mm) is held by the pads alone (rocking, tangential and torsional springs: K positive
+    definite with two contacts) and spins under a torque about their normal at
+    2 (π/4) μ C a0 (Eq. 21.11) = 0.9424778 N·m (1e-5)."""
+    rows = [((0.0, 0.0, -0.01), (0, 0, 1), "flat", "locator", 500.0, 0.0, False, 0.0),
+            ((0.0, 0.0, 0.01), (0, 0, -1), "flat", "clamp", 500.0, 0.0, False, 0.0)]
+    g = role_grasp(rows, origin=(0, 0, 0))
+    mu = 0.3
+    g = Grasp(g.points, g.normals, g.part_curvatures, g.part_directions, g.fingers,
+              g.part_material, g.overlaps, g.forces, g.origin, g.mass_properties,
+              np.full(2, mu), None, None, g.role, g.actuator_stiffness, g.locked)
+    a = analyze(g)
+    assert a.stable
+    G1, G2 = ALU.E / (2 * (1 + ALU.nu)), TOOL.E / (2 * (1 + TOOL.nu))
+    assert a.contacts[0].torsional_stiffness == pytest.approx(
+        16 / 3 * A0 ** 3 / (1 / G1 + 1 / G2), rel=1e-14)
+    from hertzfix.mechanics.loads import (
+        contact_model,
+        find_multiplier,
+        reference_pose,
+        solve_equilibrium,
+    )
+    model = contact_model(g, a)
+    ref = reference_pose(model)
+    T = np.array([0.0, 0.0, 1.0])
+
+    def solve(lam, start):        # the "slip" event alone (analyze_case finds all four)
+        return solve_equilibrium(model, np.zeros((0, 3)), np.zeros((0, 3)), lam * T,
+                                 start=start, rtol=1e-11)
+    lam = find_multiplier(model, solve, ref, "slip", first=0.1)
+    print(f"spins at {lam!r} N·m, 2(π/4)μCa0 = {2 * np.pi / 4 * mu * 500.0 * A0!r}")
+    assert lam == pytest.approx(2 * np.pi / 4 * mu * 500.0 * A0, rel=1e-5)
