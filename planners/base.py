@@ -60,6 +60,9 @@ class Trace:
                 for t, label, q in self.events]
 
 
+#: Sets per screened chunk when screening is slow (friction, ε): the deadline is checked
+#: between chunks.
+SLOW_CHUNK = 512
 #: Held sets per screened batch whose ε the ε objective computes (the stiffest by λ_min): a
 #: hull costs ~1 ms, a batch of swaps holds thousands of sets.
 EPSILON_TOP = 128
@@ -122,7 +125,15 @@ class Evaluator:
         idx = np.atleast_2d(np.asarray(idx))
         s = self.problem.settings
         q = np.empty(len(idx))
+        if self.problem.terms.frictional or s.objective == "epsilon":
+            chunk = min(chunk, SLOW_CHUNK)
         for a in range(0, len(idx), chunk):
+            if a and self.out_of_time():
+                # a slow batch (friction's cone screening, ε's hulls: seconds per sweep) stops
+                # at the deadline; the sets not screened score below every screened one
+                q[a:] = INFEASIBLE - 2.0
+                idx = idx[:a]
+                break
             r = screen(self.problem.terms, idx[a:a + chunk], s.min_force_fraction, s.total_force,
                        self.problem.quality)
             q[a:a + chunk] = r.score

@@ -239,12 +239,23 @@ def run_restart(problem, evaluator: Evaluator, r: int, rng):
 
 @contextlib.contextmanager
 def _past_the_deadline(evaluator: Evaluator):
-    """A block in which ``evaluator`` has no deadline (restored after it)."""
-    deadline, evaluator.deadline = evaluator.deadline, None
+    """A block in which ``evaluator``'s deadline is extended by PAST_DEADLINE_GRACE of itself
+    (at least PAST_DEADLINE_MIN s past now; restored after it): a descent that takes ~0.1 s
+    frictionless runs to its end, one whose sweeps take seconds (friction's cone screening, a
+    7-set sweep ~1.5 s) stops there instead of running minutes past the limit."""
+    deadline = evaluator.deadline
+    if deadline is not None:
+        evaluator.deadline = max(deadline, evaluator.trace.elapsed()
+                                 + max(PAST_DEADLINE_GRACE * deadline, PAST_DEADLINE_MIN))
     try:
         yield evaluator
     finally:
         evaluator.deadline = deadline
+
+
+#: See :func:`_past_the_deadline`.
+PAST_DEADLINE_GRACE = 0.25
+PAST_DEADLINE_MIN = 0.5
 
 
 @register
