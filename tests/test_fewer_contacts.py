@@ -186,3 +186,27 @@ def test_objective_epsilon_plans_the_grasp_metric_and_reports_it(tmp_path):
     assert by_eps.quality == pytest.approx(grasp_epsilon(g, a).eps, rel=1e-12)
     assert by_eps.to_dict()["quality"]["unit"] == "N/N"
     assert by_eps.quality >= by_freq.epsilon.eps * (1 - 1e-9)
+
+
+def test_a_curvature_plan_file_reanalyzes_to_its_own_K_and_says_how_it_is_held(dimple_plan,
+                                                                               tmp_path, capsys):
+    """plan.json of the 3-contact plan, analyzed again by `hertzfix analyze`, gives the same K
+    (1e-12), first-order unstable and stable with curvature; plan.json's holding block agrees."""
+    import json
+
+    from hertzfix.app.cli import main
+    from hertzfix.app.plan_files import write_plan
+
+    _, res = dimple_plan
+    data = write_plan(res, tmp_path / "plan", render=False)
+    assert data["holding"]["held_to"] == "second order"
+    assert len(data["holding"]["curvature_held_motions"]) == 4
+    assert data["holding"]["mode_curvature_share"][0] == pytest.approx(1.0, abs=1e-6)
+    assert data["preload"]["program"] == "settled" and data["preload"]["dual_bound"] is None
+    out = tmp_path / "analysis.json"
+    assert main(["analyze", str(tmp_path / "plan" / "plan.json"), "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "stable to first order  no" in text and "stable (with curvature) yes" in text
+    K = np.array(json.loads(out.read_text())["K"])
+    K0 = np.array(data["analysis"]["K"])
+    assert np.abs(K - K0).max() <= 1e-12 * np.abs(K0).max()
