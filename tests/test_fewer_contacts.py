@@ -210,3 +210,55 @@ def test_a_curvature_plan_file_reanalyzes_to_its_own_K_and_says_how_it_is_held(d
     K = np.array(json.loads(out.read_text())["K"])
     K0 = np.array(data["analysis"]["K"])
     assert np.abs(K - K0).max() <= 1e-12 * np.abs(K0).max()
+
+
+@pytest.mark.parametrize("r_bar", [0.1, 1.0, 15.0])
+def test_paper_example_6_1_through_analyze(r_bar, tmp_path, capsys):
+    """The paper's Example 6.1 (an equilateral prism held by three spherical fingers on its flat
+    faces, pointing at its centre) through `hertzfix analyze`, in space: three more opposed pairs
+    of the same fingers on the prism's end faces hold the slides along its axis and its tilts,
+    and leave the turn about the axis to the side fingers alone. To first order that turn is
+    free (the normals meet on the axis) — first order unstable; curvature holds it — stable —
+    with the stiffness of the paper's planar matrix, K̄_θθ = k̄ ξ_R (Cor. 4.2), to 1e-9."""
+    import json
+
+    from hertzfix.app.cli import main
+    from hertzfix.contact import point_contact
+    from hertzfix.mechanics import paper
+
+    setup = paper.PAPER_SETUP
+    ell = setup.length
+    ref = paper.example61(r_bar)
+    E_star, p_max, _ = paper._preload(setup)
+    r = r_bar * ell
+    d0 = float(point_contact(r, r, E_star).overlap_limit(p_max))
+    steel = {"E": setup.E, "nu": setup.nu, "density": 7850.0, "yield_strength": 1e9}
+    finger = {"shape": "sphere", "radius": r, "material": steel}
+    flat = {"principal": [0.0, 0.0], "directions": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]}
+    contacts = []
+    points, normals = paper.symmetric_contacts(0.5 * ell)          # the sides, apothem ℓ/2
+    for p, n in zip(points, normals, strict=True):
+        t = [-float(n[1]), float(n[0]), 0.0]
+        contacts.append({"point": [*map(float, p), 0.0], "normal": [*map(float, n), 0.0],
+                         "part_curvature": {"principal": [0.0, 0.0],
+                                            "directions": [t, [0.0, 0.0, 1.0]]},
+                         "finger": finger, "overlap": d0})
+    for k in range(3):                                               # the end faces, z = ±ℓ/4
+        a = 2 * np.pi * k / 3
+        xy = [0.2 * ell * np.cos(a), 0.2 * ell * np.sin(a)]
+        for z in (0.25 * ell, -0.25 * ell):
+            contacts.append({"point": [*xy, z], "normal": [0.0, 0.0, -np.sign(z)],
+                             "part_curvature": flat, "finger": finger, "overlap": d0})
+    path = tmp_path / "example_6_1.json"
+    path.write_text(json.dumps({"format": "hertzfix.grasp/1", "origin": [0.0, 0.0, 0.0],
+                                "part": {"material": steel}, "contacts": contacts}))
+    out = tmp_path / "analysis.json"
+    assert main(["analyze", str(path), "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "stable to first order  no" in text and "stable (with curvature) yes" in text
+    data = json.loads(out.read_text())
+    K, K1 = np.array(data["K"]), np.array(data["K_first_order"])
+    k0 = E_star * ell
+    assert abs(K1[5, 5]) <= 1e-12 * np.abs(K1).max()             # the turn: free to first order
+    assert K[5, 5] / (k0 * ell**2) == pytest.approx(ref["K_bar"][2, 2], rel=1e-9)
+    assert np.linalg.eigvalsh(K)[0] > 0
