@@ -680,7 +680,29 @@ def holding_report(analysis, W, length, grasp) -> dict:
     return {"held_to": "first order" if first else ("second order" if held else "not held"),
             "friction": bool(np.any(np.asarray(getattr(grasp, "friction", 0.0)) > 0)),
             "curvature_held_motions": [(v * S).tolist() for v in free.T] if held else [],
-            "mode_curvature_share": share}
+            "mode_curvature_share": share,
+            "contacts": [curvature_indicators(c, length) for c in analysis.contacts]}
+
+
+def curvature_indicators(c, length) -> dict:
+    """[issue 30] The seed's curvature-effect indicators of one contact (docs/theory.md §24,
+    Eq. 24.4–24.5), in the scaled coordinates of §8 (S = diag(1, 1/ℓ)):
+
+    - ``xi``: ξ = ‖S f Ψ S‖₂ / (f′ ‖S g‖²), the contact's curvature stiffness over its normal
+      stiffness (the ξ_T, ξ_R of the paper's examples are its entries over k̄); None without a
+      normal spring (an ideal clamp);
+    - ``A``: A = δ r_rel1 / ℓ², Cor. 5.4's ratio (r̄² δ0/Δr for a finger of radius r − Δr in a
+      face of radius r: ε = Δr/r, r_rel1 = r/ε); curvature matters when it is O(1), and
+      dominates as it grows (a nearly matched finger in a concave face); None for a flat pad.
+    """
+    S = np.r_[np.ones(3), np.full(3, length)]
+    g = np.asarray(c.gradient, float) * S
+    psi = np.asarray(c.hessian, float) * S[:, None] * S[None]
+    denom = float(c.stiffness) * float(g @ g)
+    xi = float(np.linalg.norm(c.force * psi, 2) / denom) if denom > 0 else None
+    r1 = max(c.r_rel) if c.r_rel is not None else float("nan")
+    A = float(c.overlap * r1 / length**2) if np.isfinite(r1) else None
+    return {"xi": xi, "A": A}
 
 
 def _refuse_curvature_set(problem, indices, exc) -> None:

@@ -203,6 +203,16 @@ def test_a_curvature_plan_file_reanalyzes_to_its_own_K_and_says_how_it_is_held(d
     assert len(data["holding"]["curvature_held_motions"]) == 4
     assert data["holding"]["mode_curvature_share"][0] == pytest.approx(1.0, abs=1e-6)
     assert data["preload"]["program"] == "settled" and data["preload"]["dual_bound"] is None
+    # Cor. 5.4's ratio at each ball: A = δ r_rel1 / ℓ², r_rel1 = 1 / (1/5.7 mm + κ) with κ the
+    # dimple's (concave) curvature there, ≈ −1/6 mm (the fitted sphere's; nearly matched balls
+    # magnify its last digits 20-fold)
+    ell = res.finished.analysis.length
+    k = res.finished.grasp.part_curvatures
+    for i, (c, ind) in enumerate(zip(res.finished.analysis.contacts, data["holding"]["contacts"],
+                                     strict=True)):
+        assert k[i].max() == pytest.approx(-1 / R_DIMPLE, rel=1e-4)
+        r1 = 1.0 / (1.0 / 5.7e-3 + k[i].max())
+        assert ind["A"] == pytest.approx(c.overlap * r1 / ell**2, rel=1e-9)
     out = tmp_path / "analysis.json"
     assert main(["analyze", str(tmp_path / "plan" / "plan.json"), "--json", str(out)]) == 0
     text = capsys.readouterr().out
@@ -262,3 +272,18 @@ def test_paper_example_6_1_through_analyze(r_bar, tmp_path, capsys):
     assert abs(K1[5, 5]) <= 1e-12 * np.abs(K1).max()             # the turn: free to first order
     assert K[5, 5] / (k0 * ell**2) == pytest.approx(ref["K_bar"][2, 2], rel=1e-9)
     assert np.linalg.eigvalsh(K)[0] > 0
+    # the per-contact indicators of plan.json's holding block (docs/theory.md Eq. 24.4–24.5) at
+    # a side finger: a sphere on a flat face at lever ρ0 = ℓ/2 along its normal has S Ψ S =
+    # [[0, ℓB], [ℓBᵀ, ℓ²(r − δ0 + ρ0) P]] with B a quarter turn in the tangent plane, so
+    # ξ = f (ℓ²c + sqrt(ℓ⁴c² + 4ℓ²)) / (2 f′), c = r − δ0 + ρ0; and A = δ0 r / ℓ²
+    from hertzfix.mechanics.formats import grasp_from_dict
+    from hertzfix.mechanics.grasp import analyze as analyze_grasp
+    from hertzfix.planners.api import curvature_indicators
+
+    a = analyze_grasp(grasp_from_dict(json.loads(path.read_text())), length=ell)
+    c = a.contacts[0]
+    ind = curvature_indicators(c, ell)
+    cc = r - d0 + 0.5 * ell
+    xi = c.force * (ell**2 * cc + np.sqrt(ell**4 * cc**2 + 4 * ell**2)) / (2 * c.stiffness)
+    assert ind["xi"] == pytest.approx(xi, rel=1e-9)
+    assert ind["A"] == pytest.approx(d0 * r / ell**2, rel=1e-12)

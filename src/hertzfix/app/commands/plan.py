@@ -162,9 +162,10 @@ def _plan(args, painter) -> int:
               f"{result.timings['total']:.1f} s ({result.evaluations} sets evaluated)")
         pre = result.finished.preload
         rel = pre.gap / abs(pre.lambda_min) if pre.lambda_min else float("nan")
+        how = (f"relative duality gap {rel:.1e}" if pre.status != "settled" else
+               f"the contacts moved into exact equilibrium, residual {pre.residual:.1e}")
         print(f"  {settings.objective}: {result.quality:.5g} {unit}; stable: "
-              f"{'yes' if a.stable else 'no'}; preload {pre.status}, relative duality gap "
-              f"{rel:.1e}")
+              f"{'yes' if a.stable else 'no'}; preload {pre.status}, {how}")
         from .analyze import epsilon_line
 
         print(epsilon_line(result.finished.grasp, result.epsilon))
@@ -257,6 +258,10 @@ def holding_line(result) -> str:
     share = h["mode_curvature_share"][0]
     tail = (f"; the lowest mode's stiffness is {round(share * 100) + 0:d} % from curvature"
             if share is not None else "")
+    xi = [c["xi"] for c in h["contacts"] if c["xi"] is not None]
+    A = [c["A"] for c in h["contacts"] if c["A"] is not None]
+    if xi and A:
+        tail += f"; per contact ξ <= {max(xi):.3g}, A <= {max(A):.3g} (theory §24)"
     if h["held_to"] == "second order":
         return (f"  held only to second order: curvature (the f Ψ terms) holds "
                 f"{len(h['curvature_held_motions'])} motions the contacts' normal"
