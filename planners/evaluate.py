@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .problem import repeated_sites
+
 __all__ = ["Screen", "screen", "screen_swaps", "equilibrium_forces", "well_posed", "INFEASIBLE",
            "SEARCH_RANK", "friction_equilibrium", "curvature_equilibrium"]
 
@@ -192,8 +194,21 @@ def screen(terms, idx, f_min_fraction=0.05, total=None, quality=None) -> Screen:
 
     With friction (``terms.frictional``) the preload has tangential forces within the cones
     (:func:`friction_equilibrium`) and K its tangential springs; frictionless sets of fewer than
-    d + 1 contacts are held, if at all, through curvature (:func:`curvature_equilibrium`)."""
+    d + 1 contacts are held, if at all, through curvature (:func:`curvature_equilibrium`).
+
+    A set that uses one site (surface point) twice, with two tip radii, is no contact set: its
+    score is −inf (docs/theory.md §26)."""
     idx = np.asarray(idx)
+    twice = repeated_sites(terms, idx)
+    if np.any(twice):
+        B, m = idx.shape
+        out = Screen(np.full(B, -np.inf), np.full(B, -np.inf), np.zeros((B, m)),
+                     np.zeros(B, dtype=bool), np.full(B, -np.inf))
+        if not np.all(twice):
+            one = screen(terms, idx[~twice], f_min_fraction, total, quality)
+            for name in Screen.__slots__:
+                getattr(out, name)[~twice] = getattr(one, name)
+        return out
     f_max = terms.f_max[idx]
     f_min = f_min_fraction * f_max.min(axis=-1)
     lam = np.full(len(idx), -np.inf)
@@ -445,7 +460,7 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
             score[block] = screen(terms, sets[block], f_min_fraction, total, quality).score
     P = np.flatnonzero(good)
     if len(P) == 0:
-        return sets, score
+        return sets, _other_sites(terms, rest, outside, score)
     # entries first: V[e, p, j] is entry e of the null vector of swap (position P[p], cand. j)
     V = np.empty((m, len(P), no))
     V[:-1] = -_solve_many(np.swapaxes(A[P], 1, 2), terms.G[outside].T).transpose(1, 0, 2)
@@ -486,7 +501,18 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
             lam[todo] = np.linalg.eigvalsh(K[todo].reshape(-1, 6, 6))[:, 0]
         sc[ok] = lam if quality is None else quality(lam)
     score.reshape(m, no)[P] = sc.reshape(len(P), no)
-    return sets, score
+    return sets, _other_sites(terms, rest, outside, score)
+
+
+def _other_sites(terms, rest, outside, score):
+    """``score`` (m·no,) of :func:`screen_swaps` with −inf for the swaps that put a candidate on
+    the site of a kept contact (the same surface point with another tip radius, docs/theory.md
+    §26); a swap to another radius at the replaced contact's own site stays."""
+    if terms.site is not None:
+        site = terms.site
+        score[(site[outside][None, :, None] == site[rest][:, None, :]).any(axis=-1)
+              .reshape(-1)] = -np.inf
+    return score
 
 
 def outside_of(current, n):

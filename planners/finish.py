@@ -50,7 +50,7 @@ def finish(problem, contacts: ContactSet, W=None, f_min=None) -> Finished:
         return _finish_settled(problem, contacts, f_min)
     s = problem.settings
     m = len(contacts)
-    tip = np.full(m, s.tip_radius)
+    tip = tip_radii(problem, contacts)
     Es = np.full(m, problem.E_star)
 
     def hessian_at(delta):
@@ -67,12 +67,22 @@ def finish(problem, contacts: ContactSet, W=None, f_min=None) -> Finished:
     return Finished(grasp, analysis, res, quality)
 
 
+def tip_radii(problem, contacts: ContactSet) -> np.ndarray:
+    """(m,) m: each contact's tip radius (``contacts.tip``; the settings' one if not given)."""
+    if contacts.tip is None:
+        return np.full(len(contacts), float(problem.settings.tip_radius))
+    return np.asarray(contacts.tip, dtype=float)
+
+
 def _grasp(problem, contacts: ContactSet, forces, tangential=None) -> Grasp:
-    """The plan's Grasp: spherical tips at ``contacts`` with ``forces`` (m,) N (and, with
-    friction, the tangential preloads ``tangential`` (m, 3) N on the part)."""
+    """The plan's Grasp: spherical tips of each contact's radius (``contacts.tip``, m) at
+    ``contacts`` with ``forces`` (m,) N (and, with friction, the tangential preloads
+    ``tangential`` (m, 3) N on the part)."""
     s = problem.settings
     m = len(contacts)
-    finger = Finger("sphere", s.tip_material, radius=s.tip_radius)
+    radii = tip_radii(problem, contacts)
+    made = {r: Finger("sphere", s.tip_material, radius=r) for r in dict.fromkeys(radii.tolist())}
+    fingers = tuple(made[r] for r in radii.tolist())
     fric = {}
     if contacts.frictional:
         fric = {"friction": np.asarray(contacts.mu, dtype=float),
@@ -80,7 +90,7 @@ def _grasp(problem, contacts: ContactSet, forces, tangential=None) -> Grasp:
                 "tangential_forces": np.asarray(tangential, dtype=float)}
     return Grasp(points=contacts.points, normals=contacts.normals,
                  part_curvatures=contacts.k, part_directions=contacts.directions,
-                 fingers=(finger,) * m, part_material=s.part_material,
+                 fingers=fingers, part_material=s.part_material,
                  overlaps=np.full(m, np.nan), forces=np.asarray(forces, dtype=float),
                  origin=np.asarray(problem.origin, dtype=float),
                  mass_properties=MassProperties(problem.mass, np.asarray(problem.origin, float),
@@ -113,7 +123,7 @@ def _finish_friction(problem, contacts: ContactSet, W=None, f_min=None) -> Finis
 
     s = problem.settings
     m = len(contacts)
-    tip = np.full(m, s.tip_radius)
+    tip = tip_radii(problem, contacts)
     Es = np.full(m, problem.E_star)
 
     def hessian_at(delta):
@@ -208,7 +218,9 @@ def _settle(problem, contacts: ContactSet, target: str, scale_rows) -> ContactSe
     the stiffest layout of the family where it exists, e.g. balls at the dimples' bottoms) or
     the layout's least-residual direction ("least-residual")."""
     m = len(contacts)
-    R = problem.settings.tip_radius
+    tip = tip_radii(problem, contacts)
+    R = float(tip.max())
+    in_R = R / tip                   # a move in units of the largest tip: each in its own radii
 
     def direction(cs):
         if target == "limits":
@@ -226,29 +238,31 @@ def _settle(problem, contacts: ContactSet, target: str, scale_rows) -> ContactSe
         r = residual(cur, v)
         if np.linalg.norm(r) <= SETTLE_TOL * np.sum(np.abs(v)):
             return cur
-        h = 1e-6 * R                 # Jacobian in the tangent offsets, central differences
-        J = np.empty((6, 2 * m))
+        J = np.empty((6, 2 * m))       # in the tangent offsets, central differences
         for c in range(m):
+            h = 1e-6 * tip[c]
             for j in range(2):
                 step = np.zeros((m, 3))
                 step[c] = h * cur.directions[c, j]
-                plus = _contacts_at(problem, cur.points + step)
-                minus = _contacts_at(problem, cur.points - step)
+                plus = _contacts_at(problem, cur.points + step, tip)
+                minus = _contacts_at(problem, cur.points - step, tip)
                 J[:, 2 * c + j] = (residual(plus, v) - residual(minus, v)) / (2 * h)
         du = -np.linalg.lstsq(J, r, rcond=1e-10)[0].reshape(m, 2)
-        big = np.linalg.norm(du, axis=1).max()
+        big = (np.linalg.norm(du, axis=1) * in_R).max()
         if big > SETTLE_STEP_MAX * R:
             du *= SETTLE_STEP_MAX * R / big
-        cur = _contacts_at(problem, cur.points + np.einsum("ij,ijk->ik", du, cur.directions))
-        if np.linalg.norm(cur.points - start, axis=1).max() > SETTLE_TOTAL_MAX * R:
+        cur = _contacts_at(problem, cur.points + np.einsum("ij,ijk->ik", du, cur.directions),
+                           tip)
+        if (np.linalg.norm(cur.points - start, axis=1) * in_R).max() > SETTLE_TOTAL_MAX * R:
             break
     raise InfeasiblePreload(f"these {m} frictionless contacts reach no equilibrium within "
                             f"{SETTLE_TOTAL_MAX:g} tip radii of where the search put them")
 
 
-def _contacts_at(problem, points) -> ContactSet:
-    """The contact terms of spherical tips at ``points`` on the part, its surface evaluated
-    there afresh (projected onto the recognized surface; normals into the part)."""
+def _contacts_at(problem, points, tip=None) -> ContactSet:
+    """The contact terms of spherical tips (radius ``tip`` m, one or (m,); default the
+    settings' tip_radius) at ``points`` on the part, its surface evaluated there afresh
+    (projected onto the recognized surface; normals into the part)."""
     from hertzfix.geometry.mesh.distance import closest_points
 
     s = problem.settings
@@ -259,5 +273,6 @@ def _contacts_at(problem, points) -> ContactSet:
         raise PlanningError("a settled contact has no curvature estimate (unknown surface)")
     k = np.stack([fresh.k1, fresh.k2], axis=1)
     d = np.stack([fresh.d1, fresh.d2], axis=1)
-    return candidate_terms(fresh.points, fresh.normals, k, d, s.tip_radius, problem.E_star,
+    return candidate_terms(fresh.points, fresh.normals, k, d,
+                           s.tip_radius if tip is None else tip, problem.E_star,
                            problem.p_allow, problem.origin, problem.L_inv)

@@ -20,7 +20,8 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
     """Indices (m,) chosen greedily (see the module docstring).
 
     terms : ContactSet; m : contacts; rng, top : pick uniformly among the ``top`` best gains
-    (top = 1: deterministic); start : indices already chosen.
+    (top = 1: deterministic); start : indices already chosen. A chosen row's site (its surface
+    point, with any other tip radius: ``terms.site``) is not offered again.
     """
     if terms.frictional:
         return _greedy_friction(terms, m, rng, top, start)
@@ -35,6 +36,7 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
         Ai = np.linalg.inv(A)
         gain = np.log1p(k * np.einsum("ij,jk,ik->i", g, Ai, g))
         gain[chosen] = -np.inf
+        _block_sites(terms, chosen, gain)
         if top > 1 and rng is not None:
             best = np.argsort(gain)[::-1][:top]
             best = best[np.isfinite(gain[best])]
@@ -44,6 +46,13 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
         chosen.append(j)
         A += k[j] * np.outer(g[j], g[j])
     return np.array(chosen)
+
+
+def _block_sites(terms, chosen, gain) -> None:
+    """Set ``gain`` (n,) to −inf at every row on the site of a ``chosen`` one (docs/theory.md
+    §26: a set uses a surface point once, with one tip radius); nothing without sites."""
+    if terms.site is not None and len(chosen):
+        gain[np.isin(terms.site, terms.site[np.asarray(chosen)])] = -np.inf
 
 
 def _greedy_friction(terms, m, rng=None, top=1, start=()):
@@ -63,6 +72,7 @@ def _greedy_friction(terms, m, rng=None, top=1, start=()):
         Ai = np.linalg.inv(A)
         gain = np.linalg.slogdet(eye + np.einsum("iaj,jk,ibk->iab", V, Ai, V))[1]
         gain[chosen] = -np.inf
+        _block_sites(terms, chosen, gain)
         if top > 1 and rng is not None:
             best = np.argsort(gain)[::-1][:top]
             best = best[np.isfinite(gain[best])]

@@ -43,7 +43,8 @@ from hertzfix.mechanics.frames import scaling_matrix
 from hertzfix.mechanics.quality import radius_of_gyration, spatial_inertia
 
 __all__ = ["PlanSettings", "Problem", "ContactSet", "build_problem", "candidate_terms",
-           "apply_model", "MODELS", "MIN_CONTACTS", "check_settings", "contacts_problem"]
+           "apply_model", "MODELS", "MIN_CONTACTS", "check_settings", "contacts_problem",
+           "repeated_sites"]
 
 #: Search models. "hertz": Hertz point contacts with the curvature (second-order) term — the
 #: product. "first-order": Hertz without the curvature term. "linear": the classic model, linear
@@ -73,8 +74,10 @@ EDGE_MARGIN = 1.5
 class PlanSettings:
     """Everything a plan depends on besides the part file (recorded in plan.json).
 
-    contacts m; tip_radius m; tip and part materials; objective "frequency" (lowest natural
-    frequency, Hz) or "scaled" (λ_min of K̄ with ``length`` m, default the radius of gyration);
+    contacts m; tip_radius m (with several ``tip_radii``, m, the largest of them: each contact
+    takes any of them that fits, docs/theory.md §26); tip and part materials; objective
+    "frequency" (lowest natural frequency, Hz) or "scaled" (λ_min of K̄ with ``length`` m,
+    default the radius of gyration);
     safety_factor SF and criterion "tresca" | "von-mises" (every contact below first yield of
     the weaker body / SF, docs/theory.md §6b); total_force N (optional budget);
     min_force_fraction: every contact carries at least this fraction of the smallest stress
@@ -115,9 +118,23 @@ class PlanSettings:
     torsion: bool = False                 # [issue 28] soft-finger contacts (torsional springs)
     friction_use: float = 0.5             # [issue 28] preload tangential forces within this
     #                                       fraction of the friction cone (analyze --friction-use)
+    tip_radii: tuple = ()                 # [issue 30] m, the tip radii each contact may take
+    #                                       (ascending, distinct; tip_radius is the largest);
+    #                                       () or one radius: tip_radius alone
+
+    @property
+    def radii(self) -> tuple:
+        """The tip radii (m, ascending) a contact may take: ``tip_radii``, or ``tip_radius``."""
+        return self.tip_radii if self.tip_radii else (float(self.tip_radius),)
 
     def __post_init__(self):
-        """Refuse bad settings where they are made, with the command line's messages."""
+        """Refuse bad settings where they are made, with the command line's messages; the tip
+        radii sorted ascending without repeats, and one radius kept as ``tip_radius`` alone
+        (so that its plans and hashes are those of a single radius)."""
+        radii = _tip_radii(self.tip_radii)
+        if len(radii) == 1 and radii[0] == self.tip_radius:
+            radii = ()
+        object.__setattr__(self, "tip_radii", radii)
         check_settings(self)
 
     def to_dict(self) -> dict:
@@ -143,6 +160,8 @@ class PlanSettings:
                 # only with friction, so that the hashes of frictionless plans do not change
                 **({"friction": self.friction, "torsion": self.torsion,
                     "friction_use": self.friction_use} if self.friction > 0 else {}),
+                # [issue 30] only with several radii: a single radius hashes as before
+                **({"tip_radii": list(self.tip_radii)} if self.tip_radii else {}),
                 "edge_margin": self.edge_margin, "sharp_angle": self.sharp_angle}
 
 
@@ -171,12 +190,25 @@ def _is_int(x) -> bool:
     return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
 
 
+def _tip_radii(given) -> tuple:
+    """``given`` (PlanSettings.tip_radii) sorted ascending without repeats, as floats; entries
+    that are not numbers are left for :func:`check_settings` to refuse."""
+    try:
+        vals = [float(r) for r in given]
+    except (TypeError, ValueError):
+        return tuple(given) if isinstance(given, (tuple, list)) else given
+    if any(isinstance(r, bool) for r in given):
+        return tuple(given)
+    return tuple(sorted(set(vals)))
+
+
 def check_settings(s: PlanSettings) -> None:
     """Validate the settings the search needs before any work (called by PlanSettings itself).
 
     Raises PlanningError naming the field: contacts (integer >= 7), tip_radius (positive finite,
-    m), objective, model, planner (a registered name), seed (integer >= 0), restarts (integer
-    >= 1), time_limit (positive finite, s), candidates (integer >= contacts), keep_out_normals
+    m), tip_radii (positive finite, m; tip_radius their largest), objective, model, planner
+    (a registered name), seed (integer >= 0), restarts (integer >= 1), time_limit (positive
+    finite, s), candidates (integer >= contacts), keep_out_normals
     (((x, y, z), angle) pairs, angle in radians in (0, π]).
     """
     why = contacts_problem(s.contacts)
@@ -194,6 +226,13 @@ def check_settings(s: PlanSettings) -> None:
     if not (isinstance(s.tip_radius, (int, float, np.floating)) and not isinstance(
             s.tip_radius, bool) and s.tip_radius > 0 and math.isfinite(s.tip_radius)):
         raise PlanningError(f"tip radius must be a positive length, got {s.tip_radius!r}")
+    radii = s.tip_radii
+    if not isinstance(radii, tuple) or not all(
+            isinstance(r, float) and r > 0 and math.isfinite(r) for r in radii):
+        raise PlanningError(f"tip_radii must be positive lengths (m), got {radii!r}")
+    if radii and s.tip_radius != radii[-1]:
+        raise PlanningError(f"tip_radius must be the largest of tip_radii ({radii[-1]!r} m), got "
+                            f"{s.tip_radius!r}")
     if s.objective not in OBJECTIVES:
         raise PlanningError(f"objective must be 'frequency', 'scaled' or 'epsilon', got "
                             f"{s.objective!r}")
@@ -267,6 +306,10 @@ class ContactSet:
     Ew: np.ndarray | None = None
     mu_use: np.ndarray | None = None      # (n,) η μ: the cone the search preloads within
     L_inv: np.ndarray | None = None       # (6, 6) the whitening (not a row array: take keeps it)
+    # [issue 30] (n,) int: the sampled surface point of each row when contacts may take one of
+    # several tip radii (one row per point and radius that fits); a contact set uses each site
+    # at most once. None: every row its own site (one tip radius).
+    site: np.ndarray | None = None
 
     @property
     def frictional(self) -> bool:
@@ -346,13 +389,15 @@ class Problem:
 def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow, origin, L_inv):
     """Per-contact terms for spherical tips (see the module docstring). Vectorized over rows.
 
+    tip_radius : m, one radius or (n,) one per row (docs/theory.md §26).
     p_allow : limits.YieldLimit of (part, tip), one row: the force limit is the smaller of first
     yield / SF (with c(b/a, ν) of each candidate's ellipse) and Hertz validity, a <= 0.1 of the
     smaller of r_rel2, the tip radius and the part's smallest radius (docs/theory.md §6, §6b).
     """
     k = np.asarray(k, dtype=float)
     n = len(points)
-    tip = np.full(n, float(tip_radius))
+    tip = (np.full(n, float(tip_radius)) if np.ndim(tip_radius) == 0
+           else np.asarray(tip_radius, dtype=float).reshape(n).copy())
     Es = np.full(n, float(E_star))
     # the Hertz law and the stress limit first (Ψ needs the overlap)
     probe = contact_terms(points, normals, k, directions, tip, Es, np.full(n, 1e-12), origin,
@@ -363,9 +408,9 @@ def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow,
     d_max = hertz.stress_limited_overlap(p0, Es, r_rel, probe.beta2)
     with np.errstate(divide="ignore"):
         r_part = np.where(np.abs(k).max(axis=1) > 0, 1.0 / np.abs(k).max(axis=1), np.inf)
-    r_valid = np.minimum(np.minimum(probe.r_rel2, float(tip_radius)), r_part)
+    r_valid = np.minimum(np.minimum(probe.r_rel2, tip), r_part)
     d_valid = hertz.validity_limited_overlap(r_valid, r_rel, probe.beta3, m1)
-    d_max = np.minimum(np.minimum(d_max, d_valid), 0.5 * float(tip_radius))
+    d_max = np.minimum(np.minimum(d_max, d_valid), 0.5 * tip)
     t = contact_terms(points, normals, k, directions, tip, Es, d_max, origin)
     a_max, b_max = hertz.semi_axes(d_max, r_rel, probe.eccentricity, probe.beta3)
     Gw = t.gradients @ L_inv.T
@@ -377,6 +422,16 @@ def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow,
                       L_inv=np.asarray(L_inv, float))
 
 
+def repeated_sites(terms: ContactSet, idx) -> np.ndarray:
+    """(B,) bool: the sets idx (B, m) of ``terms``' rows that use one site (sampled surface
+    point) twice, with two tip radii (docs/theory.md §26); all False without sites."""
+    idx = np.atleast_2d(np.asarray(idx))
+    if terms.site is None or idx.shape[1] < 2:
+        return np.zeros(len(idx), dtype=bool)
+    s = np.sort(terms.site[idx], axis=1)
+    return (s[:, 1:] == s[:, :-1]).any(axis=1)
+
+
 def ellipse_tangents(normals, k, directions, tip_radius):
     """The contact ellipse's major then minor axis of spherical tips (n, 2, 3), docs/theory.md
     Eq. 17.1: the eigenvectors of the relative curvature 1/R I + L_B on the tangent plane,
@@ -384,11 +439,11 @@ def ellipse_tangents(normals, k, directions, tip_radius):
     a circular contact; d_2 = n × d_1.
 
     normals (n, 3) unit; k (n, 2) 1/m part curvatures along ``directions`` (n, 2, 3); tip_radius
-    m (the sphere adds 1/R to both, so only the order of k matters)."""
+    m, one or (n,) (the sphere adds 1/R to both, so only the order of k matters)."""
     k = np.asarray(k, dtype=float)
     d = np.asarray(directions, dtype=float)
     n = np.asarray(normals, dtype=float)
-    rel = 1.0 / float(tip_radius) + k
+    rel = 1.0 / np.reshape(np.asarray(tip_radius, dtype=float), (-1, 1)) + k
     circular = np.abs(rel[:, 1] - rel[:, 0]) <= 1e-9 * np.abs(rel).max(axis=1)
     d1 = np.where(((rel[:, 0] <= rel[:, 1]) | circular)[:, None], d[:, 0], d[:, 1])
     d1 = d1 - np.einsum("ij,ij->i", d1, n)[:, None] * n
@@ -396,18 +451,20 @@ def ellipse_tangents(normals, k, directions, tip_radius):
     return np.stack([d1, np.cross(n, d1)], axis=1)
 
 
-def with_friction(terms: ContactSet, mu: float, torsion: bool, tip_radius: float,
+def with_friction(terms: ContactSet, mu: float, torsion: bool, tip_radius,
                   part_material: Material, tip_material: Material, L_inv,
                   use: float = 1.0) -> ContactSet:
     """``terms`` with the frictional contact model of docs/theory.md §16–§18 at every contact:
-    Coulomb μ, the tangents of :func:`ellipse_tangents`, g_ij and D²u_ij (Eq. 17.2–17.3) about the
+    Coulomb μ, the tangents of :func:`ellipse_tangents` (tips of ``tip_radius`` m, one or (n,);
+    None: each row's own, ``terms.tip``), g_ij and D²u_ij (Eq. 17.2–17.3) about the
     centre of mass, Mindlin's no-slip springs k_t = κ N^{1/3} (Eq. 16.1–16.3 at the ellipse of
     f_max, a ∝ N^{1/3}) and, with ``torsion``, k_θ = κθ N (Eq. 16.4), all whitened by L_inv."""
     from hertzfix.contact import mindlin
     from hertzfix.mechanics.preload.friction import tangential_hessians, tangential_wrenches
 
     n = len(terms)
-    D = ellipse_tangents(terms.normals, terms.k, terms.directions, tip_radius)
+    D = ellipse_tangents(terms.normals, terms.k, terms.directions,
+                         terms.tip if tip_radius is None else tip_radius)
     zero = np.zeros(3)
     Gt = tangential_wrenches(terms.rho, D, zero)
     D2u = tangential_hessians(terms.rho, D, zero)
@@ -496,7 +553,17 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         region_ok &= ~bad
     if not region_ok.all():
         cands = cands.select(region_ok)
-    ok = hertzian(cands, s.tip_radius)
+    # [issue 30] one row per sampled point (its site) and tip radius, radius-major: each pair
+    # passes the checks below with its own radius (docs/theory.md §26)
+    radii = s.radii
+    site = None
+    tip: float | np.ndarray = float(s.tip_radius)
+    if len(radii) > 1:
+        n_points = len(cands)
+        site = np.tile(np.arange(n_points), len(radii))
+        tip = np.repeat(np.asarray(radii, dtype=float), n_points)
+        cands = cands.select(site)
+    ok = hertzian(cands, tip)
     excluded["conforming"] = int((~ok).sum())
     for direction, angle in s.keep_out_normals:
         bad = keep_out_normal(cands, direction, angle)
@@ -507,12 +574,14 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         excluded["keep_out_box"] = excluded.get("keep_out_box", 0) + int((bad & ok).sum())
         ok &= ~bad
     cands = cands.select(ok)
+    if site is not None:
+        site, tip = site[ok], np.asarray(tip)[ok]
     if len(cands) == 0:
         raise PlanningError("no candidate contacts left after the keep-out zones and the "
                             "curvature check")
     d = np.stack([cands.d1, cands.d2], axis=1)
     k = np.stack([cands.k1, cands.k2], axis=1)
-    terms = candidate_terms(cands.points, cands.normals, k, d, s.tip_radius, E_star, p_allow,
+    terms = candidate_terms(cands.points, cands.normals, k, d, tip, E_star, p_allow,
                             com, L_inv)
     terms = apply_model(terms, s.model)
     near = edge_violation(cands, terms.a_max, s.edge_margin)
@@ -522,17 +591,21 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         progress(f"checking reach of {int(keep.sum())} candidates")
     approach = s.approach_length if s.approach_length is not None else 0.25 * extent
     idx = np.flatnonzero(keep)
-    reach = reachable(part, cands.select(idx), s.tip_radius, approach)
+    reach = reachable(part, cands.select(idx), terms.tip[idx] if site is not None else tip,
+                      approach)
     excluded["unreachable"] = int((~reach).sum())
     idx = idx[reach]
-    if len(idx) < s.contacts:
-        raise PlanningError(f"only {len(idx)} reachable candidate contacts (of "
+    sites = len(idx) if site is None else len(np.unique(site[idx]))
+    if sites < s.contacts:
+        raise PlanningError(f"only {sites} reachable candidate contacts (of "
                             f"{excluded['sampled']} sampled; excluded: "
                             + ", ".join(f"{k} {v}" for k, v in excluded.items() if k != "sampled")
                             + f") for {s.contacts} contacts; try a smaller tip or fewer keep-outs")
     kept = terms.take(idx)
+    if site is not None:
+        kept = replace(kept, site=site[idx])
     if s.friction > 0:       # [issue 28] tangential springs resist every rigid motion of a part
-        kept = with_friction(kept, s.friction, s.torsion, s.tip_radius, s.part_material,
+        kept = with_friction(kept, s.friction, s.torsion, None, s.part_material,
                              s.tip_material, L_inv, s.friction_use)
     else:
         refuse_unresisted(cands.select(idx), kept, com, length, part, s.sharp_angle)
@@ -568,8 +641,9 @@ def densify_concave(part: Part, cands: Candidates, s: PlanSettings):
     return joined, len(add)
 
 
-def hertzian(cands: Candidates, tip_radius: float) -> np.ndarray:
-    """(n,) bool: where a spherical tip of radius ``tip_radius`` (m) is more curved than the
+def hertzian(cands: Candidates, tip_radius) -> np.ndarray:
+    """(n,) bool: where a spherical tip of radius ``tip_radius`` (m; one, or (n,) one per
+    candidate) is more curved than the
     part (finite curvatures, 1/R + min(k1, k2) > 1e-9/R), so that a Hertz contact exists: Hertz
     needs a tip more curved than any concave face it touches."""
     k1, k2 = np.asarray(cands.k1), np.asarray(cands.k2)

@@ -61,6 +61,9 @@ class SurfaceMoves:
         self.problem = problem
         self.cand = problem.candidates.select(np.asarray(indices))
         self.m = len(self.cand)
+        # [issue 30] each contact keeps its tip radius (m) as it moves (docs/theory.md §26)
+        self.tip = (np.full(self.m, float(problem.settings.tip_radius))
+                    if problem.terms.tip is None else problem.terms.tip[np.asarray(indices)])
         self.spacing = float(np.sqrt(problem.part.mesh.area / max(len(problem.candidates), 1)))
         self.t1 = self.cand.d1
         self.t2 = np.cross(-self.cand.normals, self.t1)
@@ -89,15 +92,16 @@ class SurfaceMoves:
                 cands = p.geometry.evaluate(points[pick], regions[pick], project=False,
                                             face=faces[pick])
                 unknown = np.zeros(len(pick), dtype=bool)
-            held = (hertzian(cands, s.tip_radius) & ~unknown).reshape(-1, m).all(axis=1)
+            tip = np.tile(self.tip, len(rows))
+            held = (hertzian(cands, tip) & ~unknown).reshape(-1, m).all(axis=1)
             cands = cands.select(np.repeat(held, m))
             rows = rows[held]
             if len(rows) == 0:
                 return score, made
             terms = apply_model(candidate_terms(
                 cands.points, cands.normals, np.stack([cands.k1, cands.k2], axis=1),
-                np.stack([cands.d1, cands.d2], axis=1), s.tip_radius, p.E_star, p.p_allow,
-                p.origin, p.L_inv), s.model)
+                np.stack([cands.d1, cands.d2], axis=1), np.tile(self.tip, len(rows)), p.E_star,
+                p.p_allow, p.origin, p.L_inv), s.model)
         except ConformingContact:     # within the core's tolerance of conforming: one by one
             if B > 1:
                 for b in rows:
@@ -164,7 +168,7 @@ def refine_contacts(problem, indices, evaluator, max_evaluations=MAX_EVALUATIONS
                 # where they now are (the others did)
                 terms, cands, rows = made[j]
                 moved = rows[np.any(trial[j].reshape(m, 2) != x.reshape(m, 2), axis=1)]
-                if np.all(reachable(problem.part, cands.select(moved), s.tip_radius,
+                if np.all(reachable(problem.part, cands.select(moved), moves.tip[moved % m],
                                     problem.approach_length)):
                     taken = j
                     break
@@ -179,6 +183,6 @@ def refine_contacts(problem, indices, evaluator, max_evaluations=MAX_EVALUATIONS
     if found is None:
         return None, q0
     terms, cands = SurfaceMoves.contacts(found)
-    if not np.all(reachable(problem.part, cands, s.tip_radius, problem.approach_length)):
+    if not np.all(reachable(problem.part, cands, terms.tip, problem.approach_length)):
         return None, q0                             # a guard: every move kept them reachable
     return terms, q

@@ -15,6 +15,7 @@ import numpy as np
 from .base import Evaluator, Plan, Planner, register
 from .evaluate import outside_of, well_posed
 from .greedy import greedy_logdet
+from .problem import repeated_sites
 
 __all__ = ["swap_search", "iterated_swap_search", "run_restart", "SwapPlanner"]
 
@@ -106,6 +107,8 @@ def _kick(evaluator, current, q_current, rng, tries=4):
     for _ in range(tries):
         sets = kick_sets(current, outside, rng)
         terms = evaluator.problem.terms
+        if terms.site is not None:                   # each site once (docs/theory.md §26)
+            sets = sets[~repeated_sites(terms, sets)]
         if not terms.frictional and len(current) > terms.G.shape[1]:
             sets = sets[well_posed(terms.G[sets])]   # full rank only (first-order sets)
         qs = evaluator(sets)

@@ -77,6 +77,8 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     points = np.asarray(g.points, dtype=float)
     normals = np.asarray(g.normals, dtype=float)
     k_old = np.asarray(g.part_curvatures, dtype=float)
+    # [issue 30] each contact's own tip: the radius of its finger in the plan (docs/theory.md §26)
+    tip_r = np.array([float(f.radius) for f in g.fingers])
     _, _, face = closest_points(part.mesh, points)
     region = geo.face_region[face]
     known = getattr(geo, "evaluate_known", None)     # also: a freeform fit missing its facet
@@ -87,13 +89,13 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     # geometry
     dn = _angle_deg(normals, fresh.normals)
     k_new = np.stack([fresh.k1, fresh.k2], axis=1)
-    kscale = np.maximum(np.abs(k_old).max(axis=1), 1.0 / s.tip_radius)
+    kscale = np.maximum(np.abs(k_old).max(axis=1), 1.0 / tip_r)
     dk = np.where(np.isfinite(k_new).all(axis=1),
                   np.abs(k_new - k_old).max(axis=1) / kscale, np.inf)
     geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL) & ~unknown
     # clearance: the tip on the recognized surface, at the contact and along the approach —
     # the search's own test (reach.tip_check, docs/theory.md §25), on the plan's points
-    tip = tip_check(part, points, normals, s.tip_radius, problem.approach_length,
+    tip = tip_check(part, points, normals, tip_r, problem.approach_length,
                     surface=surface_points(part, points))
     clearance, standoff, approach_ok = tip.clearance, tip.standoff, tip.approach_clear
     clearance_ok = tip.ok
@@ -109,11 +111,11 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     if np.all(np.isfinite(k_new)):
         d_new = np.stack([fresh.d1, fresh.d2], axis=1)
         try:
-            again = candidate_terms(points, fresh.normals, k_new, d_new, s.tip_radius,
+            again = candidate_terms(points, fresh.normals, k_new, d_new, tip_r,
                                     problem.E_star, problem.p_allow, problem.origin,
                                     problem.L_inv)
             if contacts.frictional:        # [issue 28] the same friction model, re-estimated
-                again = with_friction(again, s.friction, s.torsion, s.tip_radius,
+                again = with_friction(again, s.friction, s.torsion, None,
                                       s.part_material, s.tip_material, problem.L_inv,
                                       s.friction_use)
             fin2 = finish_fn(problem, again)
@@ -137,6 +139,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
         failed = [name for name, ok in checks if not ok]
         per.append({"region": int(region[i]), "face": None, "mesh_face": int(face[i]),
                     "surface": str(fresh.surface[i]),
+                    **({"tip_radius_m": float(tip_r[i])} if s.tip_radii else {}),
                     "clearance_m": float(clearance[i]),
                     "standoff_m": float(standoff[i]),
                     "approach_clear": bool(approach_ok[i]),

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hertzfix.app.plan_files import write_plan
 from hertzfix.errors import InvalidInput
 from hertzfix.geometry.part import UNITS, Part, part_from_trimesh
@@ -36,7 +38,8 @@ __all__ = ["Plan", "plan", "make_settings", "LENGTH_OPTIONS"]
 #: Fields not listed here (and not present in this version) pass through unchanged.
 LENGTH_OPTIONS = ("length", "approach_length", "edge_margin", "keep_out_boxes")
 #: The arguments :func:`plan` names itself; every other PlanSettings field is an option.
-_OWN = ("contacts", "tip_radius", "tip_material", "part_material", "seed", "time_limit")
+_OWN = ("contacts", "tip_radius", "tip_radii", "tip_material", "part_material", "seed",
+        "time_limit")
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,18 +103,23 @@ def _scale_length(name: str, value, u: float):
                            + f"), got {value!r}") from None
 
 
-def make_settings(contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
+def make_settings(contacts: int = 7, tip_radius: Any = 5.0, units: str = "mm",
                   part_material: Any = "aluminium-6061", tip_material: Any = "bearing-steel",
                   seed: int = 1, time_limit: float = 20.0, **options) -> PlanSettings:
     """The PlanSettings :func:`plan` uses (lengths converted from ``units`` to metres).
 
     Raises TypeError for an option that is not a PlanSettings field (listing the valid ones),
     InvalidInput for unknown units or materials, PlanningError for invalid values.
+    ``tip_radius`` is one length or a list of them (issue 30: each contact takes any that fits
+    its surface; PlanSettings.tip_radius is then the largest, tip_radii all of them).
     """
     if units not in UNITS:
         raise InvalidInput(f"units must be one of {', '.join(UNITS)}, got {units!r}")
     u = UNITS[units]
     names = [f.name for f in dataclasses.fields(PlanSettings)]
+    if "tip_radii" in options:
+        raise TypeError("plan() takes several tip radii as tip_radius=[r1, r2, ...] (in units), "
+                        "not tip_radii")
     unknown = sorted(set(options) - set(names))
     if unknown:
         valid = [n for n in names if n not in _OWN]
@@ -122,18 +130,22 @@ def make_settings(contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
             options[name] = _scale_length(name, options[name], u)
     if "keep_out_normals" in options:
         options["keep_out_normals"] = tuple((tuple(d), a) for d, a in options["keep_out_normals"])
+    given = tip_radius if isinstance(tip_radius, (list, tuple, np.ndarray)) else [tip_radius]
     try:
-        radius = float(tip_radius) * u
+        if len(given) == 0 or any(isinstance(r, bool) for r in given):
+            raise ValueError
+        radii = sorted({float(r) for r in given})
     except (TypeError, ValueError):
-        raise InvalidInput(f"tip_radius: expected a length in {units}, got {tip_radius!r}") \
-            from None
-    return PlanSettings(contacts=contacts, tip_radius=radius,
+        raise InvalidInput(f"tip_radius: expected a length in {units} or a list of them, got "
+                           f"{tip_radius!r}") from None
+    return PlanSettings(contacts=contacts, tip_radius=radii[-1] * u,
+                        tip_radii=tuple(r * u for r in radii) if len(radii) > 1 else (),
                         tip_material=parse_material(tip_material),
                         part_material=parse_material(part_material), seed=seed,
                         time_limit=time_limit, **options)
 
 
-def plan(part, contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
+def plan(part, contacts: int = 7, tip_radius: Any = 5.0, units: str = "mm",
          part_material: Any = "aluminium-6061", tip_material: Any = "bearing-steel",
          seed: int = 1, time_limit: float = 20.0, cache: Any = True, **options) -> Plan:
     """Plan where to put ``contacts`` spherical tips on a part and how hard to preload them.
@@ -143,7 +155,8 @@ def plan(part, contacts: int = 7, tip_radius: float = 5.0, units: str = "mm",
     part : str, Path, trimesh.Trimesh or Part
         An STL/OBJ/PLY file, or a mesh in memory, in ``units``.
     contacts : int              number of contacts, >= 7.
-    tip_radius : float          radius of the spherical tips, in ``units``.
+    tip_radius : float or list  radius of the spherical tips, in ``units``; a list (e.g.
+                                ``[4, 5.7, 10]``): each contact takes any that fits its surface.
     units : {'mm', 'cm', 'm', 'in'}
         Unit of the mesh and of every length argument (``tip_radius``, ``length``,
         ``approach_length``, ``edge_margin``, ``keep_out_boxes``), as on the command line.

@@ -32,7 +32,7 @@ __all__ = ["reachable", "tip_check", "TipCheck", "surface_points", "tip_clearanc
            "CLEARANCE_TOLERANCE", "STANDOFF_TOLERANCE", "STANDOFF_CHORD_FACTOR"]
 
 
-def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length: float,
+def reachable(part: Part, cands: Candidates, tip_radius, approach_length: float,
               stations: int | None = None) -> np.ndarray:
     """True where a spherical tip can come in along the inward normal, touch the part there and
     only there: :func:`tip_check` of the candidates' points and normals, ``.ok`` — the same
@@ -44,7 +44,7 @@ def reachable(part: Part, cands: Candidates, tip_radius: float, approach_length:
     ----------
     part : Part
     cands : Candidates           its points (n, 3) m on the part and inward normals (n, 3).
-    tip_radius : float, m
+    tip_radius : float or (n,) float, m   one radius, or each candidate's own.
     approach_length : float, m   free travel needed along the approach.
     stations : int, optional     sphere positions along the approach (default: spacing ≤ r/2,
                                  at most 64).
@@ -85,7 +85,7 @@ class TipCheck:
                 & self.approach_clear)
 
 
-def tip_check(part: Part, points, normals, tip_radius: float, approach_length: float,
+def tip_check(part: Part, points, normals, tip_radius, approach_length: float,
               stations: int | None = None, surface=None) -> TipCheck:
     """The one test of a spherical tip at contacts (docs/theory.md §25, Eq. 25.1–25.4): the
     search's candidates and refined moves (:func:`reachable`) and the verification's
@@ -114,7 +114,9 @@ def tip_check(part: Part, points, normals, tip_radius: float, approach_length: f
     part : Part
     points : (n, 3) float, m         contact points on the part.
     normals : (n, 3) float           unit inward normals at them.
-    tip_radius : float, m
+    tip_radius : float or (n,) float, m
+                                     one radius, or each contact's own (contacts of each
+                                     radius are checked together, as with that radius alone).
     approach_length : float, m       free travel needed along the approach.
     stations : int, optional         sphere positions along the approach (default: spacing
                                      ≤ r/2, at most 64).
@@ -126,6 +128,9 @@ def tip_check(part: Part, points, normals, tip_radius: float, approach_length: f
     -------
     TipCheck
     """
+    if np.ndim(tip_radius) > 0:
+        return _tip_check_each(part, points, normals, tip_radius, approach_length, stations,
+                               surface)
     r, length = float(tip_radius), float(approach_length)
     if not (r > 0 and math.isfinite(r)) or not (length >= 0 and math.isfinite(length)):
         raise InvalidInput(f"tip_radius must be > 0 and approach_length >= 0 (m), got {r!r}, "
@@ -170,6 +175,34 @@ def tip_check(part: Part, points, normals, tip_radius: float, approach_length: f
     standoff = tip_standoff(part, q, centres.reshape(n, len(s), 3)[:, 0], r)
     return TipCheck(margin[:, 0].copy(), np.asarray(standoff, dtype=float), ok,
                     np.asarray(face, dtype=np.int64))
+
+
+def _tip_check_each(part, points, normals, tip_radius, approach_length, stations, surface):
+    """:func:`tip_check` of contacts with their own radii ``tip_radius`` (n,) m: the contacts
+    of each distinct radius checked together with it, the results put back in their rows."""
+    radii = np.asarray(tip_radius, dtype=float).reshape(-1)
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    nrm = np.asarray(normals, dtype=float).reshape(-1, 3)
+    if len(radii) != len(p):
+        raise InvalidInput(f"tip_radius: {len(radii)} radii for {len(p)} contact points")
+    q = None if surface is None else np.asarray(surface, dtype=float).reshape(-1, 3)
+    if q is not None and len(q) != len(p):
+        raise InvalidInput(f"surface: {len(q)} rows for {len(p)} contact points")
+    if len(nrm) != len(p):
+        raise InvalidInput(f"normals: {len(nrm)} rows for {len(p)} contact points")
+    values = np.unique(radii)
+    if len(values) <= 1:
+        return tip_check(part, p, nrm, float(values[0]) if len(values) else 1.0,
+                         approach_length, stations, q)
+    clearance, standoff = np.zeros(len(p)), np.zeros(len(p))
+    clear, face = np.zeros(len(p), dtype=bool), np.zeros(len(p), dtype=np.int64)
+    for r in values:
+        rows = np.flatnonzero(radii == r)
+        one = tip_check(part, p[rows], nrm[rows], float(r), approach_length, stations,
+                        None if q is None else q[rows])
+        clearance[rows], standoff[rows] = one.clearance, one.standoff
+        clear[rows], face[rows] = one.approach_clear, one.face
+    return TipCheck(clearance, standoff, clear, face)
 
 
 #: Tip clearance tolerance, m: the tip sphere may come this close beyond the part's surface

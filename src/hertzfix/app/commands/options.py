@@ -37,6 +37,25 @@ def _positive(text):
     return v
 
 
+def _tip_radii(text):
+    """--tip-radius: one positive number or a comma-separated list of them (issue 30: each
+    contact takes any listed radius that fits its surface); a tuple, in the order given."""
+    items = [t.strip() for t in str(text).split(",")]
+    vals = []
+    for t in items:
+        try:
+            v = float(t)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a positive number or a comma-separated "
+                                             f"list of them, got {text!r} ({t!r} is not a "
+                                             "number)") from None
+        if not (v > 0 and np.isfinite(v)):
+            raise argparse.ArgumentTypeError(f"expected positive radii, got {text!r} ({t!r} is "
+                                             "not positive)")
+        vals.append(v)
+    return tuple(vals)
+
+
 def _objective(text):
     """--objective: frequency, scaled, epsilon, or deflection:NAME (a named point of --loads)."""
     if text in ("frequency", "scaled", "epsilon"):
@@ -136,9 +155,14 @@ def plan_settings(args):
     if parse_material(args.tip_material).name == "steel":
         _warn_structural_tips()
     objective, loads, point = _load_settings(args)
+    # [issue 30] one radius as before; several: each contact takes one that fits, tip_radius the
+    # largest (docs/theory.md §26)
+    given = args.tip_radius if isinstance(args.tip_radius, tuple) else (args.tip_radius,)
+    radii = sorted({float(r) for r in given})
     return PlanSettings(
         loads=loads, load_margin=args.load_margin, deflection_point=point,
-        contacts=args.contacts, tip_radius=args.tip_radius * u,
+        contacts=args.contacts, tip_radius=radii[-1] * u,
+        tip_radii=tuple(r * u for r in radii) if len(radii) > 1 else (),
         tip_material=parse_material(args.tip_material),
         part_material=parse_material(args.part_material), objective=objective,
         length=None if args.length is None else args.length * u,
@@ -274,8 +298,9 @@ def _add_plan_options(q, out_help="output folder"):
     q.add_argument("--friction-use", type=_unit_fraction, default=0.5, metavar="F",
                    help="with --friction, preload tangential forces stay within F of the "
                    "friction limit μN (default 0.5), or all of it where the grasp needs it")
-    q.add_argument("--tip-radius", type=_positive, default=5.0,
-                   help="radius of the spherical tips, in --units (default 5)")
+    q.add_argument("--tip-radius", type=_tip_radii, default=(5.0,), metavar="R[,R...]",
+                   help="radius of the spherical tips, in --units (default 5); a list (e.g. "
+                   "4,5.7,10): each contact takes any listed radius that fits its surface")
     q.add_argument("--units", default="mm", action=_UnitsAction,
                    help="length unit of the part file and of lengths given here: mm, cm, m or "
                    "in (default mm); a STEP file's own unit wins for the part")
