@@ -579,6 +579,15 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             f"mode {lowest[0]:.3g} Hz{_free_mode_text(fin.analysis.K, problem)}): the reachable "
             "surface leaves a motion unrestrained; try more contacts, a smaller tip or fewer "
             "keep-out zones")
+    if not ver["passed"] and ver.get("nearly_unheld") and not ver["failed_contacts"]:
+        hint = ("; two point contacts leave the turn about the line through them to curvature "
+                "alone: give them --torsion (soft fingers) or use more contacts"
+                if settings.contacts == 2 and not settings.torsion else
+                "; try more contacts, --friction, or a part with concave features")
+        raise PlanningError(
+            f"the best {settings.contacts} contacts found hold the part's softest motion only "
+            f"through curvature (lowest/next frequency {ver['lowest_to_next_frequency']:.2g}"
+            f"{_free_mode_text(fin.analysis.K, problem)}){hint}; no plan is reported")
     if not ver["passed"]:
         raise PlanningError("the best plan found fails its verification ("
                             + describe_failures(ver) + "); no plan is reported"

@@ -287,3 +287,32 @@ def test_paper_example_6_1_through_analyze(r_bar, tmp_path, capsys):
     xi = c.force * (ell**2 * cc + np.sqrt(ell**4 * cc**2 + 4 * ell**2)) / (2 * c.stiffness)
     assert ind["xi"] == pytest.approx(xi, rel=1e-9)
     assert ind["A"] == pytest.approx(d0 * r / ell**2, rel=1e-12)
+
+
+def test_two_soft_fingers_hold_a_box_by_their_torsion(tmp_path):
+    """[issue 28 item 6] M = 2 with torsion: a parallel-jaw grasp of a 40 x 30 x 20 mm box. Its
+    softest mode is the turn about the line through the two contacts, held by the two Lubkin
+    springs (docs/theory.md Eq. 16.4): ω² = Σ k_θ (n·e)² / I_line within 2 % (the curvature terms
+    and the coupling add the rest). Without --torsion the same grasp is refused, naming why."""
+    path = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(40, 30, 20)).export(path)
+    part = load_part(path)
+    common = dict(contacts=2, tip_radius=5e-3, friction=0.5, candidates=300, time_limit=15.0)
+    res = plan_part(part, _settings(torsion=True, **common))
+    g, a = res.finished.grasp, res.finished.analysis
+    assert res.verification["passed"] and a.stable and np.all(g.torsion)
+    axis = g.points[1] - g.points[0]
+    axis /= np.linalg.norm(axis)
+    # turning about that line moves neither contact point: only the torsional springs see it,
+    # each through the rotation's component along its normal; the inertia about the line by
+    # the parallel-axis theorem (the friction cones let the line miss the centre of mass)
+    mp = g.mass_properties
+    d = g.points[0] - mp.center_of_mass
+    off = d - (d @ axis) * axis
+    I_axis = float(axis @ mp.inertia @ axis + mp.mass * off @ off)
+    k_theta = sum(c.torsional_stiffness * float(n @ axis) ** 2
+                  for c, n in zip(a.contacts, g.normals, strict=True))
+    omega = 2 * np.pi * a.natural_frequencies[0]
+    assert omega**2 == pytest.approx(k_theta / I_axis, rel=0.02)
+    with pytest.raises(PlanningError, match="give them --torsion"):
+        plan_part(part, _settings(**common))
