@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hertzfix.errors import InfeasiblePreload, PlanningError
+from hertzfix.errors import ConformingContact, InfeasiblePreload, PlanningError
 from hertzfix.mechanics.batch import contact_terms
 from hertzfix.mechanics.grasp import Analysis, Finger, Grasp, MassProperties, analyze
 from hertzfix.mechanics.preload import PreloadResult, stiffest_preload
@@ -231,6 +231,17 @@ def _settle(problem, contacts: ContactSet, target: str, scale_rows) -> ContactSe
     def residual(cs, v):
         return (v @ cs.G) * scale_rows
 
+    try:
+        return _gauss_newton(problem, contacts, direction, residual, tip, R, in_R)
+    except ConformingContact as exc:      # moved where its tip does not fit: not this layout
+        raise InfeasiblePreload(f"these {m} frictionless contacts reach no equilibrium where "
+                                f"their tips fit ({exc})") from None
+
+
+def _gauss_newton(problem, contacts, direction, residual, tip, R, in_R) -> ContactSet:
+    """The iteration of :func:`_settle` (its arguments: the target direction and residual, the
+    contacts' tip radii (m,) m, the largest R and R / tip)."""
+    m = len(contacts)
     cur = contacts
     start = contacts.points
     for _ in range(SETTLE_STEPS):

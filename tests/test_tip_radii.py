@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import trimesh
 
 from hertzfix.app.cli import main
 from hertzfix.app.commands.options import plan_settings
@@ -19,6 +20,7 @@ from hertzfix.contact.limits import YieldLimit
 from hertzfix.errors import PlanningError
 from hertzfix.geometry.part import load_part
 from hertzfix.materials import effective_modulus, get_material
+from hertzfix.mechanics.loads.overlap import contact_model, overlaps, rotation_matrix
 from hertzfix.planners import PlanSettings
 from hertzfix.planners.api import plan_part, settings_hash
 from hertzfix.planners.base import Evaluator
@@ -99,6 +101,60 @@ def test_the_smaller_ball_alone_holds_the_disk_less_stiffly(plans):
     assert only4.finished.analysis.stable
     assert [f.radius for f in only4.finished.grasp.fingers] == [4e-3] * 3
     assert both.quality > 1.5 * only4.quality
+
+
+def test_each_dimple_takes_the_ball_that_fits_it_and_k_is_the_overlap_hessian(tmp_path):
+    """A disk with two R6 dimples and one R4.5 (3 mm deep), offered 4.2 and 5.7 mm balls: 5.7
+    does not fit R4.5 (1/5.7 − 1/4.5 < 0), so the plan puts 4.2 there and 5.7 in the R6 ones,
+    each at its own stress limit (f_max of its radius where it settled, 1e-9), in equilibrium,
+    verified; K against central differences of the overlap potential of the three tips, each of
+    its own radius against the part's surfaces (1e-6)."""
+    disk = trimesh.creation.cylinder(radius=30, height=20, sections=256)
+    centres = []
+    for k, R in enumerate((6.0, 6.0, 4.5)):
+        a = 2 * np.pi * k / 3
+        centres.append((27.0 + R) * np.array([np.cos(a), np.sin(a), 0.0]) * 1e-3)
+        ball = trimesh.creation.icosphere(subdivisions=5, radius=R)
+        ball.apply_translation(centres[-1] * 1e3)
+        disk = trimesh.boolean.difference([disk, ball], engine="manifold")
+    disk.export(tmp_path / "mixed.stl")
+    res = plan_part(load_part(tmp_path / "mixed.stl"), _settings((4.2e-3, 5.7e-3)), cache=None)
+    g, a = res.finished.grasp, res.finished.analysis
+    assert res.verification["passed"] and a.stable and res.finished.program == "settled"
+    radii = np.array([f.radius for f in g.fingers])
+    dimple = np.argmin(np.abs(np.linalg.norm(g.points[:, None] - np.array(centres)[None],
+                                             axis=2) - np.array([6e-3, 6e-3, 4.5e-3])), axis=1)
+    np.testing.assert_array_equal(np.sort(dimple), [0, 1, 2])
+    np.testing.assert_array_equal(radii, np.where(dimple == 2, 4.2e-3, 5.7e-3))
+    settled = res.finished.contacts
+    np.testing.assert_array_equal(settled.tip, radii)
+    np.testing.assert_allclose(g.forces, settled.f_max, rtol=1e-9)
+    wrench = np.einsum("i,ij->j", g.forces, np.concatenate(
+        [g.normals, np.cross(g.points - g.origin, g.normals)], axis=1))
+    assert np.abs(wrench).max() <= 1e-9 * g.forces.sum()
+    model = contact_model(g, a)
+
+    def U(q):
+        delta, _ = overlaps(model, q[:3], rotation_matrix(q[3:]))
+        d = np.maximum(delta, 0.0)
+        return float(np.sum(0.4 * np.asarray(model.law.force(d)) * d))
+
+    ell = a.length
+
+    def hessian(step):
+        h = np.r_[np.full(3, step), np.full(3, step / ell)]
+        H = np.empty((6, 6))
+        for i in range(6):
+            for j in range(6):
+                ei, ej = np.eye(6)[i] * h[i], np.eye(6)[j] * h[j]
+                H[i, j] = (U(ei + ej) - U(ei - ej) - U(-ei + ej) + U(-ei - ej)) \
+                    / (4 * h[i] * h[j])
+        return H
+
+    H = (4 * hessian(2e-8) - hessian(4e-8)) / 3
+    S = np.r_[np.ones(3), np.full(3, ell)]
+    Ks, Hs = a.K * S[:, None] * S[None], H * S[:, None] * S[None]
+    assert np.abs(Hs - Ks).max() <= 1e-6 * np.abs(Ks).max()
 
 
 def test_candidate_rows_per_radius_are_the_single_radius_rows(disk):
