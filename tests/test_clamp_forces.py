@@ -357,3 +357,46 @@ def test_cli_flat_catalogue_vise_holds_a_drill_thrust(tmp_path, capsys):
     assert cf["cases"][0]["verified"]["verified"] is True
     assert out["loads"][0]["slip_multiplier"] == pytest.approx(2.0, rel=1e-3)
     assert max(out["loads"][0]["stress_ratios"]) < 1
+
+
+def test_holding_forces_scale_a_short_preload_until_the_nonlinear_check_holds():
+    from dataclasses import replace
+
+    from hertzfix.mechanics.preload.clamps import (
+        SCALE_OVERSHOOT,
+        holding_clamp_forces,
+        shortfall,
+    )
+
+    M, W, mu = 2.0, 100.0, 0.3
+    g = vise(mu)
+    L = loads({"name": "weight", "force": [0, 0, -W]})
+    r = clamp_forces_for_loads(g, L, margin=M)
+    short = replace(r, forces=0.9 * r.forces, preload=0.9 * r.preload)
+    *_, (c9,) = verify_clamp_forces(g, short, L)
+    assert shortfall(c9, M) == pytest.approx(1 / 0.9, rel=1e-4)     # slides at 0.9 M
+    h, g2, _, results = holding_clamp_forces(g, short, L)
+    assert h.verified and h.note == "" and h.rounds == 2
+    assert h.scale == pytest.approx((1 + SCALE_OVERSHOOT) / 0.9, rel=1e-4)
+    assert h.forces == pytest.approx(0.9 * h.scale * r.forces)
+    assert g2.forces[2:] == pytest.approx(h.forces)
+    assert results[0].slip_multiplier >= M and h.checks[0]["verified"]
+    # a clamp maximum below what it needs stops the scaling there, and says so
+    h, *_ = holding_clamp_forces(g, short, L, max_force=[np.inf, np.inf, 0.95 * r.forces[0],
+                                                          np.inf])
+    assert not h.verified and "maximum force" in h.note
+    assert h.forces[0] == pytest.approx(0.95 * r.forces[0])
+    # the least forces already hold: one check, scale 1
+    h, *_ = holding_clamp_forces(g, r, L)
+    assert h.verified and h.rounds == 1 and h.scale == 1.0
+
+
+def test_cli_clamp_forces_holding(tmp_path, capsys):
+    W, M, mu = 5.0, 2.0, 0.3
+    g, L = _vise_file(tmp_path, mu), _loads_file(tmp_path, {"name": "weight",
+                                                            "force": [0, 0, -W]})
+    assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "holding",
+                 "--load-margin", str(M), "--json", "-"]) == 0
+    cf = json.loads(capsys.readouterr().out)["clamp_forces"]
+    assert cf["verified"] is True and cf["scale"] == 1.0 and cf["shortfall"] <= 1
+    assert cf["total"] == pytest.approx(cf["linear_total"]) == pytest.approx(M * W / (2 * mu))

@@ -167,9 +167,9 @@ def cmd_analyze(args) -> int:
     from hertzfix.mechanics.formats import analysis_to_dict, load_grasp
     from hertzfix.mechanics.grasp import analyze
 
-    clamp_plan = None
-    if getattr(args, "clamp_forces", None) == "minimal":
-        grasp, clamp_plan = _minimal_clamp_forces(args)
+    clamp_plan = clamp_holding = None
+    if getattr(args, "clamp_forces", None) in ("minimal", "holding"):
+        grasp, clamp_plan, clamp_holding = _minimal_clamp_forces(args)
     else:
         grasp = load_grasp(args.grasp, require_preload=args.preload is None,
                            friction=getattr(args, "friction", None))
@@ -210,9 +210,12 @@ def cmd_analyze(args) -> int:
         loads = load_loads(args.loads)
         points = loads.points
         try:
-            results = analyze_loads(grasp, analysis, loads,
-                                    contact_force_limits(grasp, args.criterion,
-                                                         args.safety_factor))
+            if clamp_holding is not None:    # the last nonlinear check of the same grasp
+                results = clamp_holding[1]
+            else:
+                results = analyze_loads(grasp, analysis, loads,
+                                        contact_force_limits(grasp, args.criterion,
+                                                             args.safety_factor))
         except HertzfixError as exc:
             exc.args = (f"{args.loads}: {exc}",) + exc.args[1:]
             raise
@@ -221,7 +224,8 @@ def cmd_analyze(args) -> int:
             from hertzfix.mechanics.preload.clamps import case_checks, clamp_forces_to_dict
 
             clamp_checks = case_checks(results, clamp_plan.margin)
-            out["clamp_forces"] = clamp_forces_to_dict(clamp_plan, clamp_checks)
+            out["clamp_forces"] = clamp_forces_to_dict(
+                clamp_plan, clamp_checks, None if clamp_holding is None else clamp_holding[0])
     locating = locating_report(grasp, analysis, points)
     out["locating"] = locating_to_dict(locating)
     if args.json == "-":
@@ -232,7 +236,8 @@ def cmd_analyze(args) -> int:
         print(format_loads(results or [], locating))
         if clamp_plan is not None:
             print()
-            print(format_clamp_forces(clamp_plan, clamp_checks))
+            print(format_clamp_forces(clamp_plan, clamp_checks,
+                                      None if clamp_holding is None else clamp_holding[0]))
         if args.json:
             write_json_atomic(args.json, out)
             print(f"\nwrote {args.json}")
@@ -268,22 +273,25 @@ def _grasp_json(path):
 
 
 def _minimal_clamp_forces(args):
-    """``analyze --clamp-forces minimal``: the grasp preloaded with the least clamp forces that
-    hold every case of ``--loads`` at ``--load-margin`` (docs/theory.md §22), and the
-    :class:`~hertzfix.mechanics.preload.clamps.ClampForces`. The file's preload forces are not
-    used (a clamp's force may be left out); catalogue clamps bring their maximum force."""
+    """``analyze --clamp-forces minimal|holding``: the grasp preloaded with the least clamp
+    forces that hold every case of ``--loads`` at ``--load-margin`` in the linear statics
+    (docs/theory.md §22), the
+    :class:`~hertzfix.mechanics.preload.clamps.ClampForces`, and for ``holding`` (else None)
+    ``(HoldingForces, results)``: those forces scaled until the nonlinear load analysis holds
+    every case, with its last results. The file's preload forces are not used (a clamp's force
+    may be left out); catalogue clamps bring their maximum force."""
     from hertzfix.errors import InvalidInput
     from hertzfix.mechanics.catalogue import element_max_force, resolve_contact
     from hertzfix.mechanics.formats import grasp_from_dict
     from hertzfix.mechanics.loads import contact_force_limits, load_loads
-    from hertzfix.mechanics.preload.clamps import clamp_forces_for_loads
+    from hertzfix.mechanics.preload.clamps import clamp_forces_for_loads, holding_clamp_forces
 
     if not args.loads:
-        raise InvalidInput("--clamp-forces minimal needs --loads (the cases the clamps must "
-                           "hold)")
+        raise InvalidInput(f"--clamp-forces {args.clamp_forces} needs --loads (the cases the "
+                           "clamps must hold)")
     if args.preload is not None:
-        raise InvalidInput("--clamp-forces minimal chooses the preload itself: leave out "
-                           "--preload")
+        raise InvalidInput(f"--clamp-forces {args.clamp_forces} chooses the preload itself: "
+                           "leave out --preload")
     data = dict(_grasp_json(args.grasp))
     contacts = []
     try:
@@ -306,22 +314,35 @@ def _minimal_clamp_forces(args):
         f_limit = contact_force_limits(grasp, args.criterion, args.safety_factor)
         plan = clamp_forces_for_loads(grasp, loads, margin=args.load_margin, f_limit=f_limit,
                                       max_force=max_force, length=args.length)
+        if args.clamp_forces == "holding":
+            holding, held, _, results = holding_clamp_forces(
+                grasp, plan, loads, f_limit, max_force, length=args.length,
+                criterion=args.criterion, safety_factor=args.safety_factor)
+            return held, plan, (holding, results)
     except HertzfixError as exc:
         exc.args = (f"{args.grasp}: {exc}",) + exc.args[1:]
         raise
-    return grasp.with_forces(plan.preload, plan.preload_tangential), plan
+    return grasp.with_forces(plan.preload, plan.preload_tangential), plan, None
 
 
-def format_clamp_forces(plan, checks) -> str:
-    """The summary of ``--clamp-forces minimal``: each clamp's force to set, what binds each
-    case, and the nonlinear check at 1× (docs/theory.md §22)."""
+def format_clamp_forces(plan, checks, holding=None) -> str:
+    """The summary of ``--clamp-forces minimal|holding``: each clamp's force to set, what binds
+    each case, and the nonlinear check at 1× (docs/theory.md §22)."""
+    from hertzfix.mechanics.preload.clamps import shortfall
+
     lines = [f"clamp forces: the least total that holds every case at {plan.margin:g}× its load "
              f"(linear statics at the preload, friction cones, locators >= {plan.floor:g} N, "
              "stress limits, clamp maxima)"]
-    for i, f, at in zip(plan.clamps, plan.forces, plan.at_max, strict=True):
-        lines.append(f"  contact {int(i):>2}: set {f:.5g} N" + ("  (at its maximum)" if at
-                                                              else ""))
-    lines.append(f"  total {plan.total:.5g} N")
+    if holding is not None:
+        lines.append(f"  scaled {holding.scale:.4g}× until the nonlinear analysis holds every "
+                     f"case ({holding.rounds} checks)" + (f": {holding.note}" if holding.note
+                                                          else ""))
+    forces = plan.forces if holding is None else holding.forces
+    for i, f, f0, at in zip(plan.clamps, forces, plan.forces, plan.at_max, strict=True):
+        lines.append(f"  contact {int(i):>2}: set {f:.5g} N"
+                     + (f" (linear statics {f0:.5g} N)" if holding is not None else "")
+                     + ("  (at its maximum)" if at else ""))
+    lines.append(f"  total {float(np.sum(forces)):.5g} N")
     for name, binding, c in zip(plan.case_names, plan.binding, checks, strict=True):
         what = ", ".join(f"{b['constraint'].replace('_', '-')} at {b['contact']}"
                          for b in binding) or "nothing (another case sets the forces)"
@@ -330,6 +351,11 @@ def format_clamp_forces(plan, checks) -> str:
                      f"{'holds' if c['holds'] else 'DOES NOT HOLD'}, first event at {least} "
                      f"({'verified' if c['verified'] else 'NOT verified'} against "
                      f"{plan.margin:g}×)")
+    need = max((shortfall(c, plan.margin) for c in checks), default=1.0)
+    if holding is None and need > 1:
+        lines.append(f"  the nonlinear analysis needs about {need:.3g}× these forces (the rigid "
+                     "statics ignores how the contacts' compliance shares the load): "
+                     "--clamp-forces holding scales them until it holds")
     return "\n".join(lines)
 
 
@@ -402,11 +428,13 @@ def add_parser(sub) -> None:
     a.add_argument("--loads", metavar="LOADS", default=None,
                    help="load cases (hertzfix.loads/1 JSON): nonlinear equilibrium, lift-off "
                    "and stress multipliers, displacements at named points")
-    a.add_argument("--clamp-forces", choices=["minimal"], default=None,
+    a.add_argument("--clamp-forces", choices=["minimal", "holding"], default=None,
                    help="with --loads: set the clamps' forces to the least total that holds "
-                   "every case at --load-margin times its load (no sliding, no locator lifting "
-                   "off, stress limits, catalogue clamps' maxima; docs/theory.md §22), verified "
-                   "by the nonlinear load analysis; the file's preload forces are not used")
+                   "every case at --load-margin times its load in the linear statics (no "
+                   "sliding, no locator lifting off, stress limits, catalogue clamps' maxima; "
+                   "docs/theory.md §22), checked by the nonlinear load analysis; 'holding': "
+                   "then scaled until that analysis holds every case too. The file's preload "
+                   "forces are not used")
     a.add_argument("--load-margin", type=_positive_margin, default=1.0, metavar="M",
                    help="with --clamp-forces minimal: hold every case at M times its load "
                    "(default 1)")

@@ -30,7 +30,7 @@ Arrays: rows over the m contacts (points (m, 3) m, normals (m, 3) unit into the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -42,7 +42,8 @@ from hertzfix.mechanics.stiffness import overlap_gradient
 
 __all__ = ["ClampForces", "minimal_clamp_forces", "clamp_forces_for_loads",
            "verify_clamp_forces", "case_checks", "clamp_forces_to_dict", "contact_wrench_bases",
-           "DUAL_TOL", "TOTAL_RTOL", "VERIFY_RTOL", "LIFT_OFF_FLOOR"]
+           "HoldingForces", "holding_clamp_forces", "shortfall", "DUAL_TOL", "TOTAL_RTOL",
+           "VERIFY_RTOL", "LIFT_OFF_FLOOR", "SCALE_OVERSHOOT", "MAX_SCALE_ROUNDS"]
 
 #: A constraint binds a case when its dual (the sensitivity of Σ c, N per N, to the constraint's
 #: bound, in the program's scaled units) exceeds this.
@@ -53,6 +54,11 @@ TOTAL_RTOL = 1e-9
 #: lift-off" with a small reserve (an unloaded Hertz contact has no stiffness), as the preload
 #: programs' f_min.
 LIFT_OFF_FLOOR = 1.0
+#: Each scaling of :func:`holding_clamp_forces` overshoots the shortfall by this fraction (the
+#: multipliers grow a little slower than the preload: Hertz stiffness ∝ N^(1/3)).
+SCALE_OVERSHOOT = 0.02
+#: The most scalings :func:`holding_clamp_forces` tries.
+MAX_SCALE_ROUNDS = 8
 #: The nonlinear check passes where every multiplier reaches (1 − VERIFY_RTOL) M.
 VERIFY_RTOL = 1e-4
 
@@ -496,19 +502,144 @@ def case_checks(results, margin) -> list:
         checks.append({"name": r.name, "holds": bool(r.holds),
                        "lift_off_multiplier": r.lift_off_multiplier,
                        "stress_multiplier": r.stress_multiplier,
-                       "slip_multiplier": r.slip_multiplier, "least_multiplier": least,
-                       "verified": ok})
+                       "slip_multiplier": r.slip_multiplier,
+                       "first_slip_multiplier": r.first_slip_multiplier,
+                       "least_multiplier": least, "verified": ok})
     return checks
 
 
-def clamp_forces_to_dict(result: ClampForces, checks=None) -> dict:
+def shortfall(check, margin) -> float:
+    """The factor by which a case's preload falls short of the nonlinear check (Eq. 22.9).
+
+    A case needs its least multiplier (lift-off, stress, the part sliding) at M and, to hold at
+    1×, the least of lift-off, stress and the first contact's full slip at 1: the shortfall is
+    max(M / least, 1 / least_hold), 1 or less when the case passes.
+
+    Parameters
+    ----------
+    check : dict
+        One entry of :func:`case_checks`.
+    margin : float, M
+
+    Returns
+    -------
+    float
+        inf where a multiplier is 0 (the grasp does not hold the part).
+    """
+    def ratio(target, values):
+        vals = [v for v in values if v is not None]
+        if not vals:
+            return 0.0
+        least = min(vals)
+        return np.inf if least <= 0 else target / least
+
+    slide = ratio(margin, (check["lift_off_multiplier"], check["stress_multiplier"],
+                           check["slip_multiplier"]))
+    hold = ratio(1.0, (check["lift_off_multiplier"], check["stress_multiplier"],
+                       check["first_slip_multiplier"]))
+    if not check["holds"]:
+        hold = max(hold, 1.0 + SCALE_OVERSHOOT)
+    return float(max(slide, hold))
+
+
+@dataclass(frozen=True)
+class HoldingForces:
+    """The program's clamp forces scaled until the nonlinear check passes (docs/theory.md §22).
+
+    scale : float ≥ 1, the factor s on the program's forces and preload; forces : (k,) N, the
+    clamp forces to set (s × the program's); preload : (m,) N; preload_tangential : (m, 3) N;
+    rounds : nonlinear checks run; verified : every case passed the last one; checks : its
+    :func:`case_checks`; note : why the scaling stopped short ("" when verified).
+    """
+
+    scale: float
+    forces: np.ndarray
+    preload: np.ndarray
+    preload_tangential: np.ndarray
+    rounds: int
+    verified: bool
+    checks: list
+    note: str = ""
+
+
+def holding_clamp_forces(grasp, result: ClampForces, loads, f_limit=None, max_force=None,
+                         max_rounds=MAX_SCALE_ROUNDS, length=None, criterion="tresca",
+                         safety_factor=1.5):
+    """Scale the least clamp forces until the nonlinear load analysis holds every case (22.9).
+
+    The rigid statics (22.2–22.6) lets every contact take what equilibrium needs; the contacts'
+    compliance shares the load otherwise, so a case may slide, lift off or put a contact in full
+    slip below the margin. The preload (statics: homogeneous in c) is scaled by
+    s ← s · max_k shortfall_k · (1 + SCALE_OVERSHOOT) and checked again, at most
+    ``max_rounds`` times, and never beyond a clamp's maximum or a contact's stress limit.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    result : ClampForces
+    loads : Loads
+    f_limit : (m,) float, N, optional
+    max_force : (m,) float, N, optional
+    max_rounds : int
+    length, criterion, safety_factor
+        As in :func:`hertzfix.mechanics.grasp.analyze`.
+
+    Returns
+    -------
+    holding : HoldingForces
+    grasp : Grasp
+        Preloaded with the holding forces.
+    analysis : Analysis
+    results : list of CaseResult
+    """
+    m = grasp.m
+    lim = np.full(m, np.inf) if f_limit is None else np.asarray(f_limit, dtype=float)
+    cmax = np.full(m, np.inf) if max_force is None else np.asarray(max_force, dtype=float)
+    # the largest scale within the clamps' maxima and the preload's stress limits
+    with np.errstate(divide="ignore"):
+        caps = np.concatenate([cmax[result.clamps] / result.forces,
+                               lim / np.maximum(result.preload, 1e-300)])
+    s_max = float(np.min(caps)) if caps.size else np.inf
+    s, note = 1.0, ""
+    rounds = 0
+    while True:
+        current = replace(result, forces=s * result.forces, preload=s * result.preload,
+                          preload_tangential=s * result.preload_tangential)
+        g, analysis, results, checks = verify_clamp_forces(grasp, current, loads, f_limit,
+                                                           length, criterion, safety_factor)
+        rounds += 1
+        if all(c["verified"] for c in checks):
+            break
+        need = max(shortfall(c, result.margin) for c in checks)
+        if not np.isfinite(need):
+            note = "the nonlinear analysis does not hold the part (K is not positive definite)"
+            break
+        if rounds > max_rounds:
+            note = f"not verified after {max_rounds} scalings"
+            break
+        new = s * max(need, 1.0) * (1 + SCALE_OVERSHOOT)
+        if new > s_max:
+            if s >= s_max * (1 - 1e-9):
+                note = (f"scaled {s:.4g}x, to a clamp's maximum force or a contact's stress "
+                        "limit, and not verified")
+                break
+            new = s_max
+        s = new
+    holding = HoldingForces(scale=s, forces=s * result.forces, preload=s * result.preload,
+                            preload_tangential=s * result.preload_tangential, rounds=rounds,
+                            verified=not note, checks=checks, note=note)
+    return holding, g, analysis, results
+
+
+def clamp_forces_to_dict(result: ClampForces, checks=None, holding=None) -> dict:
     """The analysis JSON's ``clamp_forces`` block (docs/formats.md).
 
     Parameters
     ----------
     result : ClampForces
     checks : list of dict, optional
-        From :func:`verify_clamp_forces`.
+        :func:`case_checks` of the forces set (the holding ones when given).
+    holding : HoldingForces, optional
 
     Returns
     -------
@@ -516,12 +647,20 @@ def clamp_forces_to_dict(result: ClampForces, checks=None) -> dict:
     """
     by_case = {name: b for name, b in zip(result.case_names, result.binding, strict=True)}
     checks = checks or []
+    set_forces = result.forces if holding is None else holding.forces
     return {
         "objective": "least total clamping force (sum)", "margin": result.margin,
-        "floor": result.floor, "total": result.total,
-        "clamps": [{"contact": int(i), "force": float(f), "at_max": bool(a)}
-                   for i, f, a in zip(result.clamps, result.forces, result.at_max, strict=True)],
-        "preload_forces": result.preload.tolist(),
+        "floor": result.floor, "total": float(np.sum(set_forces)),
+        "linear_total": result.total,
+        "scale": 1.0 if holding is None else holding.scale,
+        "verified": bool(checks) and all(c["verified"] for c in checks),
+        "shortfall": max((shortfall(c, result.margin) for c in checks), default=None),
+        "note": "" if holding is None else holding.note,
+        "clamps": [{"contact": int(i), "force": float(f), "linear_force": float(f0),
+                    "at_max": bool(a)}
+                   for i, f, f0, a in zip(result.clamps, set_forces, result.forces,
+                                          result.at_max, strict=True)],
+        "preload_forces": (result.preload if holding is None else holding.preload).tolist(),
         "cases": [{"name": name, "binding": by_case[name],
                    "forces": result.case_forces[k].tolist(),
                    "verified": next((c for c in checks if c["name"] == name), None)}
