@@ -535,3 +535,106 @@ def test_flat_pads_with_friction_spin_at_their_spin_limit():
     lam = find_multiplier(model, solve, ref, "slip", first=0.1)
     print(f"spins at {lam!r} N·m, 2(π/4)μCa0 = {2 * np.pi / 4 * mu * 500.0 * A0!r}")
     assert lam == pytest.approx(2 * np.pi / 4 * mu * 500.0 * A0, rel=1e-5)
+
+
+# --- locating (docs/theory.md §21: only locators locate) --------------------------------------
+
+from hertzfix.mechanics.locating import (  # noqa: E402
+    locating_report,
+    point_sensitivity,
+    pose_sensitivity,
+    unlocated_twists,
+)
+
+
+def _example(friction=True):
+    from hertzfix.mechanics.formats import load_grasp
+    g = load_grasp(EXAMPLE)
+    if friction:
+        return g
+    return Grasp(g.points, g.normals, g.part_curvatures, g.part_directions, g.fingers,
+                 g.part_material, g.overlaps, g.forces, g.origin, g.mass_properties,
+                 role=g.role, actuator_stiffness=g.actuator_stiffness, locked=g.locked)
+
+
+def test_force_controlled_clamps_do_not_locate():
+    """examples/grasps/box_321_clamped.json (six pad locators, an ideal top clamp 6, an actuator
+    clamp 7, a locked clamp 8; μ 0.3): the locating sensitivity is the one of the same K with
+    the two force-controlled clamps removed from the wrench matrix (1e-12, at a tool point), the
+    clamps' columns are exactly zero (a 1 µm error of the ideal clamp moves the part by 0
+    exactly), the locked clamp locates, and the rank is the locators'."""
+    g = _example()
+    a = analyze(g)
+    x = np.array([0.01, 0.005, 0.015])
+    rep = locating_report(g, a, {"tool": x})
+    loc = [0, 1, 2, 3, 4, 5, 8]
+    assert rep.locators == tuple(loc)
+    G = np.array([c.gradient for c in a.contacts])
+    fp = np.array([c.stiffness for c in a.contacts])
+    S_ref = pose_sensitivity(a.K, G[loc], fp[loc], a.length)        # the clamps removed
+    B = point_sensitivity(rep.sensitivity, g.origin, x)
+    B_ref = point_sensitivity(S_ref, g.origin, x)
+    scale = np.max(np.abs(B_ref))
+    assert np.max(np.abs(B[:, loc] - B_ref)) <= 1e-12 * scale
+    assert np.max(np.abs(rep.sensitivity[:, loc] - S_ref)) <= 1e-12 * np.max(np.abs(S_ref))
+    eps = np.zeros(g.m)
+    eps[6] = 1e-6
+    assert np.all(B @ eps == 0.0) and np.all(rep.sensitivity @ eps == 0.0)
+    eps[6], eps[7] = 0.0, 1e-6            # the actuator clamp is force-controlled too
+    assert np.all(B @ eps == 0.0)
+    assert np.max(np.abs(rep.sensitivity[:, 8])) > 0      # the locked clamp locates
+    # RSS over the locators' errors: ‖B_ref‖_F (1 µm each)
+    assert rep.points["tool"][0] == pytest.approx(np.linalg.norm(B_ref) * 1e-6, rel=1e-12)
+    assert rep.rank == unlocated_twists(G[loc], a.length)[0] == 6
+
+
+def test_a_clamp_error_moves_the_part_by_nothing_in_the_nonlinear_model():
+    """The same box frictionless, its pose solved with a tip ε into the part (§11): the ideal
+    top clamp's 1 µm error is absorbed by its plunger (the part moves < 1e-15 m); a bottom
+    locator's moves the tool point by the linear sensitivity's B ε up to a second-order rest:
+    2.7e-5 of it at 1 µm, ten times less at 0.1 µm (1 %)."""
+    from hertzfix.mechanics.loads import contact_model, reference_pose, solve_equilibrium
+    g = _example(friction=False)
+    a = analyze(g)
+    x = np.array([0.01, 0.005, 0.015])
+    rep = locating_report(g, a, {"tool": x})
+    B = point_sensitivity(rep.sensitivity, g.origin, x)
+    model = contact_model(g, a)
+    ref = reference_pose(model)
+    none = np.zeros((0, 3))
+    f0 = float(np.sum(model.law.force(model.delta0)))
+
+    def moved(i, e):
+        shift = np.zeros(g.m)
+        shift[i] = e
+        s = solve_equilibrium(model, none, none, np.zeros(3), start=ref, tip_shift=shift,
+                              atol=1e-12 * f0)
+        assert s.converged
+        return (s.t - ref.t) + (x - g.origin) @ (s.R - ref.R).T, B @ shift
+
+    u, lin = moved(6, 1e-6)
+    print(f"clamp error: the tool point moves {np.linalg.norm(u)!r} m (linear {lin})")
+    assert np.linalg.norm(u) < 1e-15 and np.all(lin == 0.0)
+    rel = []
+    for e in (1e-6, 1e-7):
+        u, lin = moved(0, e)
+        rel.append(np.linalg.norm(u - lin) / np.linalg.norm(lin))
+    print(f"locator error: nonlinear vs linear {rel}")
+    assert rel[0] < 5e-5 and rel[0] / rel[1] == pytest.approx(10.0, rel=0.01)
+
+
+def test_locating_rank_counts_the_locators_only():
+    """Without the two −x locators (3, 4) the box is still held (friction) and the actuator
+    clamp 7 pushes along −x, but it does not locate: the locators' wrench matrix has rank 4
+    (x and the turn about z unlocated), while all contacts' has rank 5."""
+    g = _example().subset([0, 1, 2, 5, 6, 7, 8])
+    a = analyze(g)
+    assert a.stable
+    rep = locating_report(g, a, {})
+    G = np.array([c.gradient for c in a.contacts])
+    assert unlocated_twists(G, a.length)[0] == 5
+    assert rep.rank == 4 and rep.locators == (0, 1, 2, 3, 6)
+    assert len(rep.unlocated) == 2 and all(m.kind == "unlocated" for m in rep.unlocated)
+    _, null, _ = unlocated_twists(G[[0, 1, 2, 3, 6]], a.length)
+    for e in (np.eye(6)[0], np.eye(6)[5]):    # x translation, the turn about z (scaled twists)
+        assert np.linalg.norm(null @ e) == pytest.approx(1.0, abs=1e-12)

@@ -5,6 +5,12 @@ order the part moves by q = −K⁻¹ Σ_i f′_i ∇δ_i ε_i, and a material p
 u = t + θ × (x − o). Deterministic locating needs the contact normals' wrench matrix to have
 full rank 6; the twists it does not restrain are named (:mod:`hertzfix.mechanics.grasp.motions`).
 
+Only locators locate (docs/theory.md §21): a force-controlled clamp (``Grasp.ideal_clamps``, ideal
+or on an actuator spring) sets its force, not its position, so it adds no row to the wrench
+matrix, its position error changes no force (its column of the sensitivity is zero) and the
+worst case runs over the locators' errors only; a locked clamp is a locator. K is the grasp's
+whole K (the clamps' curvature terms and actuator springs included).
+
 K is never inverted unchecked: a K that is not positive definite (a part the grasp does not
 hold, ``Analysis.stable`` False) has no sensitivity — a locator error then moves the part by
 an undetermined amount along its free motions — and the report says so instead of giving
@@ -27,8 +33,8 @@ from hertzfix.mechanics.stiffness import is_positive_definite, scaled_stiffness
 from hertzfix.tol import tol
 
 __all__ = ["pose_sensitivity", "unlocated_twists", "point_sensitivity", "rss_error",
-           "worst_error", "LocatingReport", "locating_report", "locating_to_dict", "MICRON",
-           "EXACT_WORST_MAX"]
+           "worst_error", "LocatingReport", "locating_report", "locating_to_dict", "locators",
+           "MICRON", "EXACT_WORST_MAX"]
 
 #: The error size reported: 1 µm per locator.
 MICRON = 1e-6
@@ -184,9 +190,11 @@ def worst_error(B, eps=MICRON):
 class LocatingReport:
     """points: name -> (rss m, worst m, worst exact) for 1 µm errors, (None, None, None) when
     the part is not held; sensitivity (6, m) dq/dε or None (not held); rank and condition
-    number of the scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ] (None when it is rank-deficient);
+    number of the locators' scaled wrench matrix [n_i; (ρ_i × n_i)/ℓ] (None when it is
+    rank-deficient);
     held: K is positive definite; unlocated: the motions the normals do not restrain to first
-    order (empty at rank 6); free: the motions K does not hold (empty when held)."""
+    order (empty at rank 6); free: the motions K does not hold (empty when held); locators: the
+    contacts that locate (0-based; the force-controlled clamps left out, §21), None: all."""
 
     points: dict
     sensitivity: np.ndarray | None
@@ -195,6 +203,7 @@ class LocatingReport:
     held: bool = True
     unlocated: tuple[Motion, ...] = ()
     free: tuple[Motion, ...] = ()
+    locators: tuple[int, ...] | None = None
 
 
 def locating_report(grasp, analysis, points: dict) -> LocatingReport:
@@ -213,7 +222,9 @@ def locating_report(grasp, analysis, points: dict) -> LocatingReport:
     LocatingReport
     """
     G = np.array([c.gradient for c in analysis.contacts]).reshape(-1, 6)
-    fp = np.array([c.stiffness for c in analysis.contacts])
+    loc = locators(grasp)
+    # a force-controlled clamp's position error changes no force: its column is zero
+    fp = np.where(loc, np.array([c.stiffness for c in analysis.contacts], dtype=float), 0.0)
     S = pose_sensitivity(analysis.K, G, fp, analysis.length) if analysis.stable else None
     named = dict(points)
     if grasp.mass_properties is not None and "center_of_mass" not in named:
@@ -223,13 +234,29 @@ def locating_report(grasp, analysis, points: dict) -> LocatingReport:
         if S is None:
             out[name] = (None, None, None)
             continue
-        B = point_sensitivity(S, grasp.origin, x)
+        B = point_sensitivity(S, grasp.origin, x)[:, loc]
         worst, exact = worst_error(B)
         out[name] = (rss_error(B), worst, exact)
-    rank, null, cond = unlocated_twists(G, analysis.length)
+    rank, null, cond = unlocated_twists(G[loc], analysis.length)
     unlocated = motions_of(null, analysis.length, grasp.origin, "unlocated")
     return LocatingReport(out, S, rank, cond, S is not None, unlocated,
-                          () if S is not None else tuple(analysis.free_motions))
+                          () if S is not None else tuple(analysis.free_motions),
+                          tuple(int(i) for i in np.flatnonzero(loc)))
+
+
+def locators(grasp):
+    """(m,) bool: the contacts that locate (docs/theory.md §21): the locators and the locked
+    clamps, not the force-controlled clamps (``Grasp.ideal_clamps``).
+
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    (m,) bool
+    """
+    return ~np.asarray(grasp.ideal_clamps, dtype=bool)
 
 
 def locating_to_dict(rep: LocatingReport) -> dict:
@@ -250,5 +277,6 @@ def locating_to_dict(rep: LocatingReport) -> dict:
             "deterministic": rep.rank == 6,
             "sensitivity_per_m": None if rep.sensitivity is None else rep.sensitivity.tolist(),
             "unlocated_motions": motions_to_dict(rep.unlocated),
-            "free_motions": motions_to_dict(rep.free)}
+            "free_motions": motions_to_dict(rep.free),
+            "locators": None if rep.locators is None else list(rep.locators)}
 
