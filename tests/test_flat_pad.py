@@ -196,3 +196,81 @@ def test_rounded_pad_pressure_gives_the_punch_profile_by_boussinesq():
                                               for lo, hi in zip(edges[:-1], edges[1:], strict=True))
     for r0 in (0.5 * b, b + 0.5 * (a - b)):
         assert u(r0) == pytest.approx(d - max(r0 - b, 0.0) ** 2 / (2 * R), rel=1e-6)
+
+
+# --- flat pads in the Ferrari–Canny ε (docs/theory.md Eq. 21.19) ------------------------------
+
+def _extent(W, u):
+    """max s with s u in conv(W ∪ {0}) (the L1 hull, Σ λ ≤ 1), by scipy's linprog — independent
+    of the qhull hull of hertzfix.mechanics.epsilon."""
+    from scipy.optimize import linprog
+    P = len(W)
+    c = np.zeros(P + 1)
+    c[-1] = -1.0
+    A_eq = np.hstack([W.T, -np.asarray(u, float)[:, None]])
+    res = linprog(c, A_ub=np.concatenate([np.ones(P), [0.0]])[None, :], b_ub=[1.0],
+                  A_eq=A_eq, b_eq=np.zeros(6), bounds=[(0, None)] * P + [(None, None)],
+                  method="highs")
+    assert res.status == 0
+    return -res.fun
+
+
+def test_one_pad_primitive_wrenches_reach_its_spin_and_rocking_limits():
+    """One pad pressed by a unit force at the torque origin (μ 0.3, a0 6 mm, ℓ 10 mm): its
+    primitive wrenches reach (π/4)μ a0/ℓ along the spin about n (Eq. 21.11), a0/(3ℓ) about
+    each tangent axis (edge lift-off, Eq. 21.6) and a0 cos(π/8)/(3ℓ) half-way between two of the
+    octagon's vertices; the normal force 1 and the friction circle μ cos(π/8)."""
+    from hertzfix.mechanics.epsilon import primitive_wrenches
+    mu, ell = 0.3, 0.01
+    n, t1 = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    W = primitive_wrenches([[0.0, 0.0, 0.0]], [n], [mu], [0, 0, 0], ell, 8, [t1],
+                           [np.pi / 4 * mu * A0], [A0 / 3])
+    assert W.shape == (8 + 2 + 8, 6)
+
+    def h(u):
+        return float(np.max(W @ np.asarray(u, float)))
+    c8 = np.cos(np.pi / 8)
+    assert h([0, 0, 0, 0, 0, 1]) == pytest.approx(np.pi / 4 * mu * A0 / ell, rel=1e-14)
+    assert h([0, 0, 0, 1, 0, 0]) == pytest.approx(A0 / 3 / ell, rel=1e-14)
+    assert h([0, 0, 0, 0, -1, 0]) == pytest.approx(A0 / 3 / ell, rel=1e-14)
+    u = np.array([0, 0, 0, np.cos(np.pi / 8), np.sin(np.pi / 8), 0])
+    assert h(u) == pytest.approx(A0 / 3 / ell * c8, rel=1e-14)
+    assert h([0, 0, 1, 0, 0, 0]) == pytest.approx(1.0, rel=1e-14)
+    assert h([np.cos(np.pi / 8), np.sin(np.pi / 8), 0, 0, 0, 0]) == pytest.approx(mu * c8,
+                                                                                  rel=1e-14)
+
+
+def test_two_pads_squeezing_a_part_epsilon_by_linprog():
+    """A part squeezed between two opposed pads at z = ∓h (h 2 mm, a locator and an ideal clamp
+    of 500 N; μ 0.3, a0 6 mm) through grasp_epsilon: force closure; along the spin about z the
+    hull reaches (π/4)μ a0/ℓ, about x max(a0/3, μh)/ℓ = a0/(3ℓ) (the rocking primitives: the
+    friction couple alone gives μh = 0.6 mm < a0/3 = 2 mm), both by linprog; ε is linprog's
+    extent along ε's weakest direction (1e-9)."""
+    from hertzfix.materials import get_material
+    from hertzfix.mechanics.epsilon import grasp_epsilon, primitive_wrenches
+    from hertzfix.mechanics.grasp import Finger, Grasp, analyze
+    alu, tool = get_material("aluminium-6061"), get_material("tool-steel")
+    h, mu = 0.002, 0.3
+    pts = np.array([[0.0, 0.0, -h], [0.0, 0.0, h]])
+    nrm = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    dirs = np.array([[[1.0, 0, 0], [0, 1.0, 0]]] * 2)
+    g = Grasp(pts, nrm, np.zeros((2, 2)), dirs,
+              (Finger("flat", tool, radius=A0, edge_radius=0.001),) * 2, alu,
+              np.full(2, np.nan), np.array([500.0, 500.0]), np.zeros(3), None,
+              np.full(2, mu), None, None, np.array(["locator", "clamp"]), np.zeros(2),
+              np.zeros(2, bool))
+    a = analyze(g)
+    e = grasp_epsilon(g, a)
+    ell = a.length
+    tangent = np.array([c.tangential_directions[0] for c in a.contacts])
+    W = primitive_wrenches(pts, nrm, [mu, mu], [0, 0, 0], ell, 8, tangent,
+                           [np.pi / 4 * mu * A0] * 2, [A0 / 3] * 2)
+    assert e.primitives == len(W) == 2 * (8 + 2 + 8)
+    assert e.force_closure
+    spin = _extent(W, [0, 0, 0, 0, 0, 1])
+    rock = _extent(W, [0, 0, 0, 1, 0, 0])
+    print(f"ε = {e.eps!r}, spin extent {spin!r}, rocking extent {rock!r}, ℓ = {ell!r}")
+    assert spin == pytest.approx(np.pi / 4 * mu * A0 / ell, rel=1e-9)
+    assert rock == pytest.approx(A0 / 3 / ell, rel=1e-9)
+    assert e.eps == pytest.approx(_extent(W, e.weakest_direction), rel=1e-9)
+    assert e.eps <= min(spin, rock) * (1 + 1e-12)

@@ -7,7 +7,9 @@ of the contacts' primitive wrenches (Ferrari & Canny 1992, the L1 metric: the to
 linearized by a regular polygon of ``edges`` edges inscribed in its circle (so ε is a lower bound
 of the exact cones' ε, within the factor cos(π/edges), Eq. 20.4). Wrenches are scaled as
 (f, τ/ℓ), both in N, with τ about the grasp origin: ε is in N per N of total normal force. The
-convex hull is qhull's (scipy.spatial.ConvexHull). SI units.
+convex hull is qhull's (scipy.spatial.ConvexHull). A flat pad adds its spin and rocking
+moments (to edge lift-off) per unit normal force as further primitive wrenches (docs/theory.md
+§21, Eq. 21.19). SI units.
 """
 
 from __future__ import annotations
@@ -148,11 +150,14 @@ def cone_edges(normals, mu, edges=8, tangent=None):
 
 
 def primitive_wrenches(points, normals, mu, origin, length, edges=8, tangent=None,
-                       torsion_limit=None):
+                       torsion_limit=None, rocking_limit=None):
     """The primitive wrenches (f, τ/ℓ) of the contacts (docs/theory.md Eq. 20.2): each cone
     edge f_ik at x_i gives (f_ik, (r_i × f_ik)/ℓ), r_i = x_i − o; a soft finger with torsion
     limit γ_i > 0 adds (n_i, (r_i × n_i ± γ_i n_i)/ℓ), its normal force with the largest spin
-    moment about the normal per unit normal force.
+    moment about the normal per unit normal force; a flat pad with rocking limit ρ_i > 0 adds
+    (n_i, (r_i × n_i + ρ_i (cos φ_k t_i1 + sin φ_k t_i2))/ℓ), k < edges, its normal force with
+    the largest rocking moment before edge lift-off (the polygon inscribed in the disc
+    |M| ≤ ρ_i of the tangent plane, Eq. 21.19).
 
     Parameters
     ----------
@@ -170,6 +175,9 @@ def primitive_wrenches(points, normals, mu, origin, length, edges=8, tangent=Non
         First tangent of each cone's polygon.
     torsion_limit : (m,) float, m, optional
         γ_i: the spin moment capacity per unit normal force (N·m per N), 0 for no torsion.
+    rocking_limit : (m,) float, m, optional
+        ρ_i: a flat pad's rocking moment capacity per unit normal force (N·m per N, a0/3 until
+        edge lift-off, Eq. 21.6), 0 for a point contact.
 
     Returns
     -------
@@ -197,6 +205,21 @@ def primitive_wrenches(points, normals, mu, origin, length, edges=8, tangent=Non
             extra = np.concatenate([np.hstack([n[T], (base + spin) / length]),
                                     np.hstack([n[T], (base - spin) / length])])
             W = np.vstack([W, extra])
+    if rocking_limit is not None:
+        rho = _rows(rocking_limit, "rocking_limit", (), m)
+        if np.any(rho < 0):
+            raise InvalidInput(f"epsilon: rocking_limit must be >= 0 (m), got {rho.tolist()}")
+        P = np.flatnonzero(rho > 0)
+        if len(P):
+            t1 = _first_tangents(n, None if tangent is None else
+                                 _rows(tangent, "tangent", (3,), m))[P]
+            t2 = np.cross(n[P], t1)
+            phi = 2 * np.pi * np.arange(edges) / edges
+            disc = rho[P, None, None] * (np.cos(phi)[None, :, None] * t1[:, None, :]
+                                         + np.sin(phi)[None, :, None] * t2[:, None, :])
+            tau = np.cross(r[P], n[P])[:, None, :] + disc                  # (p, edges, 3)
+            f = np.broadcast_to(n[P][:, None, :], tau.shape)
+            W = np.vstack([W, np.concatenate([f, tau / length], axis=2).reshape(-1, 6)])
     return W
 
 
@@ -225,7 +248,7 @@ def _hull_epsilon(W):
 
 
 def epsilon(points, normals, mu, origin, length, edges=8, tangent=None,
-            torsion_limit=None) -> Epsilon:
+            torsion_limit=None, rocking_limit=None) -> Epsilon:
     """The Ferrari–Canny ε of contacts (docs/theory.md §20, Eq. 20.3): the radius of the largest
     ball centred at the origin inside the convex hull of the primitive wrenches (f, τ/ℓ) of
     :func:`primitive_wrenches` (friction cones with unit normal force linearized with ``edges``
@@ -248,6 +271,8 @@ def epsilon(points, normals, mu, origin, length, edges=8, tangent=None,
         First tangent of each polygon (default: the coordinate axis least aligned with n).
     torsion_limit : (m,) float, m, optional
         Soft-finger spin moment per unit normal force (0: none).
+    rocking_limit : (m,) float, m, optional
+        A flat pad's rocking moment per unit normal force (0: none; Eq. 21.19).
 
     Returns
     -------
@@ -255,7 +280,8 @@ def epsilon(points, normals, mu, origin, length, edges=8, tangent=None,
         ε in N per N of total normal force (0 without force closure, with the reason), the
         weakest load direction, the hull's facet count.
     """
-    W = primitive_wrenches(points, normals, mu, origin, length, edges, tangent, torsion_limit)
+    W = primitive_wrenches(points, normals, mu, origin, length, edges, tangent, torsion_limit,
+                           rocking_limit)
     common: dict = {"length": float(length), "edges": int(edges), "primitives": len(W)}
     _, s, Vt = np.linalg.svd(W, full_matrices=True)
     rank = int(np.sum(s > RANK_REL * s[0])) if len(s) else 0
@@ -278,7 +304,9 @@ def grasp_epsilon(grasp, analysis, edges=8) -> Epsilon:
     ellipse's major axis (``tangential_directions[0]``), and for contacts with torsion the spin
     limit per unit normal force γ = (3π/16) μ √(ab) at the preload's semi-axes (Eq. 16.5). A
     line contact (§7) counts as its two ends, x ± (L/2) d: any non-negative pressure along the
-    line has a wrench in their hull (Eq. 20.5).
+    line has a wrench in their hull (Eq. 20.5). A flat pad (§21) of face radius a0 has the spin
+    limit γ = (π/4) μ a0 (Eq. 21.11, with μ > 0) and the rocking limit a0/3 until its rim
+    lifts off (Eq. 21.6), both per unit normal force (Eq. 21.19).
 
     Parameters
     ----------
@@ -296,11 +324,20 @@ def grasp_epsilon(grasp, analysis, edges=8) -> Epsilon:
 
     mu = np.asarray(grasp.friction, dtype=float)
     tangent = np.array([c.tangential_directions[0] for c in analysis.contacts])
-    gamma = np.zeros(grasp.m)
-    T = np.flatnonzero(np.asarray(grasp.torsion, dtype=bool) & (mu > 0))
+    gamma, rock = np.zeros(grasp.m), np.zeros(grasp.m)
+    flat = np.asarray(grasp.flat, dtype=bool)
+    T = np.flatnonzero(np.asarray(grasp.torsion, dtype=bool) & ~flat & (mu > 0))
     if len(T):
         ab = np.array([analysis.contacts[i].semi_axes for i in T])
         gamma[T] = spin_limit(mu[T], np.ones(len(T)), ab[:, 0], ab[:, 1])
+    if np.any(flat):
+        from hertzfix.contact.flat import liftoff_moment
+        from hertzfix.contact.flat import spin_limit as pad_spin_limit
+
+        P = np.flatnonzero(flat)
+        a0 = np.array([grasp.fingers[i].radius for i in P], dtype=float)
+        gamma[P] = pad_spin_limit(mu[P], np.ones(len(P)), a0)
+        rock[P] = liftoff_moment(np.ones(len(P)), a0)
     points, normals = np.asarray(grasp.points, float), np.asarray(grasp.normals, float)
     rows = []          # a line contact: its two ends (any pressure along it: their hull)
     for i, c in enumerate(analysis.contacts):
@@ -311,4 +348,5 @@ def grasp_epsilon(grasp, analysis, edges=8) -> Epsilon:
             rows.append((points[i], i))
     idx = np.array([i for _, i in rows])
     return epsilon(np.array([x for x, _ in rows]), normals[idx], mu[idx], grasp.origin,
-                   analysis.length, edges, tangent[idx], gamma[idx])
+                   analysis.length, edges, tangent[idx], gamma[idx],
+                   rock[idx] if np.any(rock > 0) else None)
