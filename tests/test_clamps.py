@@ -638,3 +638,29 @@ def test_locating_rank_counts_the_locators_only():
     _, null, _ = unlocated_twists(G[[0, 1, 2, 3, 6]], a.length)
     for e in (np.eye(6)[0], np.eye(6)[5]):    # x translation, the turn about z (scaled twists)
         assert np.linalg.norm(null @ e) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_analyze_summary_shows_roles_and_a_sharp_rim_without_nan(tmp_path):
+    """``hertzfix analyze`` on the example with its pads' rims made sharp (no edge_radius): the
+    table has a role column (locator, clamp, clamp+spring, clamp locked), a line with each
+    clamp's force, and the pads' peak pressure reads "singular" (sharp rim), never "nan"."""
+    d = json.loads(EXAMPLE.read_text())
+    for c in d["contacts"]:
+        del c["finger"]["edge_radius"]
+    path = tmp_path / "sharp.json"
+    path.write_text(json.dumps(d))
+    run = subprocess.run([sys.executable, "-m", "hertzfix.app.cli", "analyze", str(path)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    text = run.stdout
+    assert "nan" not in text.lower()
+    rows = [ln.split() for ln in text.splitlines() if ln.strip().endswith("no stress limit)")]
+    assert len(rows) == 9 and all(r[7] == "singular" for r in rows)
+    roles = [" ".join(r[12:r.index("flat-flat")]) for r in rows]
+    assert roles == ["locator"] * 6 + ["clamp", "clamp+spring", "clamp locked"]
+    assert ("clamps: 6 pushes 1000 N (ideal: constant force); 7 pushes 500 N (on a 7e+07 N/m "
+            "actuator); 8 pushes 300 N (locked after clamping: a locator)") in text
+    plain = subprocess.run([sys.executable, "-m", "hertzfix.app.cli", "analyze",
+                            str(Path(__file__).resolve().parents[1] / "examples" / "grasps"
+                                / "three_finger.json")], capture_output=True, text=True)
+    assert plain.returncode == 0 and " role " not in plain.stdout      # no clamps: no column

@@ -52,9 +52,10 @@ def format_summary(grasp, analysis, preload=None, epsilon=None) -> str:
         c0 = a.contacts[0]
         lines.append(f"  stress ratio           p_max over first yield of the weaker body / "
                      f"{c0.safety_factor:g} ({c0.criterion}); 1 = at the limit")
+    roles = any(c.role == "clamp" for c in a.contacts)     # the role column with clamps only
     header = (f"  {'#':>2} {'force N':>10} {'overlap µm':>10} {'f′ N/µm':>9} {'a mm':>8} "
               f"{'b mm':>8} {'e':>6} {'p_max MPa':>10} {'ratio':>6} {'body':>6} "
-              f"{'F_lim N':>9} {'a/r':>7}  type")
+              f"{'F_lim N':>9} {'a/r':>7}  " + (f"{'role':<13} " if roles else "") + "type")
     lines.append(header)
     for i, c in enumerate(a.contacts):
         flag = "" if c.hertz_valid else "  (Hertz not valid: contact too large)"
@@ -63,14 +64,37 @@ def format_summary(grasp, analysis, preload=None, epsilon=None) -> str:
         ratio = f"{c.stress_ratio:6.3f}" if np.isfinite(c.stress_ratio) else "   n/a"
         flim = f"{c.force_limit:9.4g}" if np.isfinite(c.force_limit) else "      n/a"
         kind = c.contact_type + (" line" if c.law == "line" else "")
+        if np.isfinite(c.p_max):
+            pmax = f"{c.p_max * 1e-6:10.4g}"
+        elif c.law == "flat":             # a sharp rim (no edge_radius): no peak, no limit
+            pmax = f"{'singular':>10}"
+            flag += "  (sharp rim: no stress limit)"
+        else:
+            pmax = f"{'n/a':>10}"
+        role = f"{_role(c):<13} " if roles else ""
         lines.append(
             f"  {i:>2} {c.force:10.4g} {c.overlap * 1e6:10.4g} {c.stiffness * 1e-6:9.4g} "
             f"{c.semi_axes[0] * 1e3:8.4g} {c.semi_axes[1] * 1e3:8.4g} {c.eccentricity:6.3f} "
-            f"{c.p_max * 1e-6:10.4g} {ratio} {c.governing or 'n/a':>6} {flim} "
-            f"{c.a_over_r:7.3g}  {kind}{flag}")
+            f"{pmax} {ratio} {c.governing or 'n/a':>6} {flim} "
+            f"{c.a_over_r:7.3g}  {role}{kind}{flag}")
+    if roles:
+        lines.append("  clamps: " + "; ".join(
+            f"{i} pushes {c.force:.4g} N " + (
+                "(locked after clamping: a locator)" if c.locked else
+                f"(on a {c.actuator_stiffness:.4g} N/m actuator)" if c.actuator_stiffness > 0
+                else "(ideal: constant force)")
+            for i, c in enumerate(a.contacts) if c.role == "clamp"))
     if any(c.friction > 0 for c in a.contacts):
         lines.extend(_friction_table(a.contacts))
     return "\n".join(lines)
+
+
+def _role(c) -> str:
+    """The role column of :func:`format_summary` (docs/theory.md §21)."""
+    if c.role != "clamp":
+        return "locator"
+    return "clamp locked" if c.locked else "clamp+spring" if c.actuator_stiffness > 0 \
+        else "clamp"
 
 
 def epsilon_line(grasp, e) -> str:
