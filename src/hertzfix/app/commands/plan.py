@@ -48,7 +48,11 @@ DRAW_IMPORT_RESERVE = 0.35
 #: Seconds kept for the pictures when a painter (render.Painter: matplotlib imported at the
 #: command's start) draws them, PAINTER_RESERVE + PAINTER_PER_FACE × min(faces, 20k), times the
 #: slowdown: plan.png in two processes and convergence.png in a third while this process
-#: writes plan.html, the part's display mesh made while the search ran.
+#: writes plan.html, the part's display mesh made while the search ran. Measured on the idle
+#: machine (load 1): 0.58 s from the request to the painter's answer for l_bracket (1k faces;
+#: its pieces in one process: the isometric half 0.51 s, the orthographic one 0.47 s, composing
+#: 0.13 s, convergence.png 0.21 s, plan.html 0.09–0.19 s), and for the 96k bracket's 20k
+#: display faces the halves 0.42–0.62 and 0.75–0.80 s, composing 0.09 s, convergence.png 0.1 s.
 PAINTER_RESERVE = 0.75
 
 
