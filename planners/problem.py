@@ -608,7 +608,9 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
         kept = with_friction(kept, s.friction, s.torsion, None, s.part_material,
                              s.tip_material, L_inv, s.friction_use)
     else:
-        refuse_unresisted(cands.select(idx), kept, com, length, part, s.sharp_angle)
+        # (each site once: its rows with other radii are the same point and normal)
+        one = idx if site is None else idx[np.unique(site[idx], return_index=True)[1]]
+        refuse_unresisted(cands.select(one), kept, com, length, part, s.sharp_angle)
     excluded["kept"] = len(idx)
     return Problem(part, s, cands.select(idx), kept, com, mass, inertia, W, L_inv,
                    length, k0, E_star, allowable, p_allow, approach, None, excluded, geometry)

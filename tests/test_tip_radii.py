@@ -222,6 +222,11 @@ def test_the_command_line_takes_a_list_in_its_units():
     assert s.tip_radii == (4e-3, 5.7e-3, 10e-3) and s.tip_radius == 10e-3
     inch = _cli_settings(["--tip-radius", "0.25,0.125", "--units", "in"])
     assert inch.tip_radii == (0.125 * 0.0254, 0.25 * 0.0254)
+    from hertzfix.app.cli import build_parser
+
+    batch = plan_settings(build_parser().parse_args(
+        ["plan-batch", "a.stl", "b.stl", "--out", "o", "--tip-radius", "4,5.7"]))
+    assert batch.tip_radii == (4e-3, 5.7e-3)
     one = _cli_settings(["--tip-radius", "5.7", "--contacts", "3"])
     same = _cli_settings(["--tip-radius", "5.7,5.7", "--contacts", "3"])
     assert one.tip_radii == () and settings_hash(one) == settings_hash(same)
