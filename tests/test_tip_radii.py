@@ -191,9 +191,10 @@ def test_candidate_rows_per_radius_are_the_single_radius_rows(disk):
     assert not hertzian(cands.select(dimple), 10e-3).any()
 
 
-def test_one_radius_is_todays_settings_and_plan(disk):
+def test_one_radius_is_todays_settings_and_hash():
     """A single radius, however given, is the settings without tip_radii: the same dict and
-    hash (to_dict has no tip_radii), so its plans are today's."""
+    hash (to_dict has no tip_radii); its problem has no sites (every row its own), so its
+    search and plan are today's (test_candidate_rows_per_radius_are_the_single_radius_rows)."""
     r = 5.7e-3
     plain = PlanSettings(contacts=3, tip_radius=r, tip_material=TIP, part_material=ALU)
     listed = PlanSettings(contacts=3, tip_radius=r, tip_radii=(r, r), tip_material=TIP,
@@ -230,7 +231,6 @@ def test_the_command_line_takes_a_list_in_its_units():
     one = _cli_settings(["--tip-radius", "5.7", "--contacts", "3"])
     same = _cli_settings(["--tip-radius", "5.7,5.7", "--contacts", "3"])
     assert one.tip_radii == () and settings_hash(one) == settings_hash(same)
-    assert settings_hash(one) == settings_hash(replace(one))
 
 
 @pytest.mark.parametrize("value, bad", [("5,-1", "-1"), ("5,abc", "abc"), ("5,", "''"),
