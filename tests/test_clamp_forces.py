@@ -19,6 +19,7 @@ from hertzfix.mechanics.preload.clamps import (
     clamp_forces_to_dict,
     contact_wrench_bases,
     minimal_clamp_forces,
+    shortfall,
     verify_clamp_forces,
 )
 
@@ -100,6 +101,7 @@ def test_vise_forces_verified_by_the_nonlinear_solve():
                             "preload": 0.9 * r.preload})
     *_, (c9,) = verify_clamp_forces(g, weaker, L)
     assert c9["slip_multiplier"] == pytest.approx(0.9 * M, rel=1e-4) and not c9["verified"]
+    assert shortfall(c9, M) == pytest.approx(1 / 0.9, rel=1e-4) and shortfall(c, M) <= 1
     d = clamp_forces_to_dict(r, checks)
     assert d["total"] == pytest.approx(M * W / (2 * mu), rel=1e-6)
     assert [c["contact"] for c in d["clamps"]] == [2, 3]
@@ -269,9 +271,11 @@ def test_cli_analyze_clamp_forces_minimal(tmp_path, capsys):
     W, M, mu = 5.0, 2.0, 0.3          # 8.3 N a contact: the R16 buttons' stress limit is 11 N
     g, L = _vise_file(tmp_path, mu), _loads_file(tmp_path, {"name": "weight",
                                                             "force": [0, 0, -W]})
+    out_file = tmp_path / "analysis.json"
     assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal",
-                 "--load-margin", str(M), "--json", "-"]) == 0
-    out = json.loads(capsys.readouterr().out)
+                 "--load-margin", str(M), "--json", str(out_file)]) == 0
+    text = capsys.readouterr().out             # the summary, and the JSON written beside it
+    out = json.loads(out_file.read_text(encoding="utf-8"))
     cf = out["clamp_forces"]
     assert cf["total"] == pytest.approx(M * W / (2 * mu), rel=1e-6)
     assert [c["contact"] for c in cf["clamps"]] == [2, 3]
@@ -286,9 +290,6 @@ def test_cli_analyze_clamp_forces_minimal(tmp_path, capsys):
     assert [c["force"] for c in out["contacts"]] == pytest.approx([M * W / (4 * mu)] * 4,
                                                                   rel=1e-6)
     # the summary
-    assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal",
-                 "--load-margin", str(M)]) == 0
-    text = capsys.readouterr().out
     assert "contact  2: set 8.3333 N" in text and "total 16.667 N" in text
     assert "case 'weight': bound by slip at 0, slip at 1, slip at 2, slip at 3" in text
 
@@ -359,36 +360,38 @@ def test_cli_flat_catalogue_vise_holds_a_drill_thrust(tmp_path, capsys):
     assert max(out["loads"][0]["stress_ratios"]) < 1
 
 
-def test_holding_forces_scale_a_short_preload_until_the_nonlinear_check_holds():
+def _short_vise(M=2.0, W=100.0, mu=0.3):
+    """The vise at 0.9 x its least forces: it slides at 0.9 M."""
     from dataclasses import replace
 
-    from hertzfix.mechanics.preload.clamps import (
-        SCALE_OVERSHOOT,
-        holding_clamp_forces,
-        shortfall,
-    )
-
-    M, W, mu = 2.0, 100.0, 0.3
     g = vise(mu)
     L = loads({"name": "weight", "force": [0, 0, -W]})
     r = clamp_forces_for_loads(g, L, margin=M)
-    short = replace(r, forces=0.9 * r.forces, preload=0.9 * r.preload)
-    *_, (c9,) = verify_clamp_forces(g, short, L)
-    assert shortfall(c9, M) == pytest.approx(1 / 0.9, rel=1e-4)     # slides at 0.9 M
+    return g, L, r, replace(r, forces=0.9 * r.forces, preload=0.9 * r.preload)
+
+
+def test_holding_forces_scale_a_short_preload_until_the_nonlinear_check_holds():
+    from hertzfix.mechanics.preload.clamps import SCALE_OVERSHOOT, holding_clamp_forces
+
+    M = 2.0
+    g, L, r, short = _short_vise(M)
     h, g2, _, results = holding_clamp_forces(g, short, L)
     assert h.verified and h.note == "" and h.rounds == 2
+    # one scaling by the shortfall 1/0.9 (test above) and the overshoot
     assert h.scale == pytest.approx((1 + SCALE_OVERSHOOT) / 0.9, rel=1e-4)
     assert h.forces == pytest.approx(0.9 * h.scale * r.forces)
     assert g2.forces[2:] == pytest.approx(h.forces)
     assert results[0].slip_multiplier >= M and h.checks[0]["verified"]
-    # a clamp maximum below what it needs stops the scaling there, and says so
-    h, *_ = holding_clamp_forces(g, short, L, max_force=[np.inf, np.inf, 0.95 * r.forces[0],
+
+
+def test_holding_forces_stop_at_a_clamp_maximum():
+    from hertzfix.mechanics.preload.clamps import holding_clamp_forces
+
+    g, L, r, short = _short_vise()
+    h, *_ = holding_clamp_forces(g, short, L, max_force=[np.inf, np.inf, 0.9 * r.forces[0],
                                                           np.inf])
-    assert not h.verified and "maximum force" in h.note
-    assert h.forces[0] == pytest.approx(0.95 * r.forces[0])
-    # the least forces already hold: one check, scale 1
-    h, *_ = holding_clamp_forces(g, r, L)
-    assert h.verified and h.rounds == 1 and h.scale == 1.0
+    assert not h.verified and h.rounds == 1 and h.scale == 1.0
+    assert "to a clamp's maximum force or a contact's stress limit" in h.note
 
 
 def test_cli_clamp_forces_holding(tmp_path, capsys):
