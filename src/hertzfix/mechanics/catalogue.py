@@ -2,13 +2,14 @@
 
 The packaged file ``mechanics/data/fixture_catalogue.json`` (format ``hertzfix.catalogue/1``,
 SI units) holds typical catalogue values of flat and crowned rest buttons and of swing, toggle,
-hydraulic and screw clamps (docs/theory.md §21: where the numbers come from; they are not a
+hydraulic and screw clamps (docs/theory.md §22: where the numbers come from; they are not a
 vendor's data sheet). :func:`load_catalogue` reads and validates it (or a file of the same
 format), :func:`element` returns one typed :class:`Element`, and :func:`resolve_finger` /
 :func:`resolve_contact` turn a grasp file's ``"finger": {"element": "<name>"}`` into the plain
 finger (and contact) JSON the ``hertzfix.grasp/1`` reader understands (docs/formats.md).
 
-A flat face becomes the flat pad (``shape`` "flat", ``radius`` = diameter / 2, ``edge_radius``);
+A flat face becomes the flat pad of docs/theory.md §21 (``shape`` "flat", ``radius`` = diameter / 2,
+``edge_radius``);
 a crowned face a sphere of the crown radius (valid while the contact stays on the head).
 """
 

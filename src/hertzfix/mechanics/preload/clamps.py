@@ -5,7 +5,7 @@ after clamping: docs/theory.md §21). Given the load cases' wrenches w_k (N, N·
 grasp's origin, :func:`hertzfix.mechanics.loads.case_wrench`) and a margin M ≥ 1, the program
 finds the clamp forces c (N, one per clamp, shared by every case) of least total Σ c such that
 each case scaled by M is statically admissible at the undisplaced part (the statics linearized
-at the preload, Eq. 22.1–22.5):
+at the preload, Eq. 22.2–22.6):
 
 - equilibrium: Σ_i (N_ki (n_i; r_i × n_i) + Σ_j T_kij g_ij) + M w_k = 0 for every case k and for
   the preload itself (k = 0, w_0 = 0);
@@ -97,7 +97,7 @@ class ClampForces:
 
 
 def contact_wrench_bases(points, normals, origin):
-    """The wrench bases of the contact forces about ``origin`` (Eq. 22.1).
+    """The wrench bases of the contact forces about ``origin`` (Eq. 22.2).
 
     Parameters
     ----------
@@ -151,7 +151,7 @@ def _check_inputs(mu, is_clamp, constant, wrenches, margin, floor, f_limit, max_
 
 
 class _Program:
-    """The SOCP of Eq. 22.1–22.5 over a subset of the cases, optionally without the limits.
+    """The SOCP of Eq. 22.2–22.6 over a subset of the cases, optionally without the limits.
 
     Units: forces over ``F`` (N), torque rows over ``ell`` (m)."""
 
@@ -243,7 +243,7 @@ def _feasible(status):
 def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrenches,
                          case_names=None, margin=1.0, floor=LIFT_OFF_FLOOR, f_limit=None,
                          max_force=None, length=None) -> ClampForces:
-    """The least clamp forces that hold every case scaled by the margin (Eq. 22.1–22.6).
+    """The least clamp forces that hold every case scaled by the margin (Eq. 22.2–22.6).
 
     Parameters
     ----------
