@@ -8,9 +8,9 @@ format), :func:`element` returns one typed :class:`Element`, and :func:`resolve_
 :func:`resolve_contact` turn a grasp file's ``"finger": {"element": "<name>"}`` into the plain
 finger (and contact) JSON the ``hertzfix.grasp/1`` reader understands (docs/formats.md).
 
-A flat face becomes the flat pad of docs/theory.md §21 (``shape`` "flat", ``radius`` = diameter / 2,
-``edge_radius``);
-a crowned face a sphere of the crown radius (valid while the contact stays on the head).
+A flat face becomes the flat pad of docs/theory.md §21 (``shape`` "flat", ``radius`` =
+diameter / 2, ``edge_radius``); a crowned face a sphere of the crown radius (valid while the
+contact stays on the head).
 """
 
 from __future__ import annotations
