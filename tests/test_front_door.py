@@ -97,7 +97,7 @@ def test_unknown_options_are_a_type_error_listing_the_valid_ones():
     (dict(contacts=1), "contacts: a part needs at least 2 contacts to be held"),
     (dict(contacts=7.0), "integer number of contacts"),
     (dict(tip_radius=-1), "tip radius must be a positive length"),
-    (dict(objective="stiffness"), "objective must be 'frequency' or 'scaled'"),
+    (dict(objective="stiffness"), "objective must be 'frequency', 'scaled' or 'epsilon'"),
     (dict(model="springs"), "model must be one of hertz, first-order, linear"),
     (dict(planner="annealing"), "unknown planner 'annealing'; known: exhaustive"),
     (dict(seed=-1), "seed must be an integer >= 0"),
