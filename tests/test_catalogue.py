@@ -209,3 +209,29 @@ def test_element_errors_in_a_grasp_are_invalid_grasp():
         cat.resolve_contact(_contact({"element": "rest-button-flat-13"}), "contact 4")
     with pytest.raises(InvalidGrasp, match="contact 4: finger must be an object"):
         cat.resolve_finger("rest-button-flat-12", "contact 4: finger")
+
+
+def test_a_grasp_file_names_its_fingers_by_catalogue_element():
+    """The grasp reader resolves {"element": name}: the crowned D12 R20 button becomes a sphere
+    of radius 20 mm in the catalogue's hardened steel, a swing clamp a clamp with the element's
+    actuation; an unknown name is refused naming the contact and the nearest names."""
+    from hertzfix.errors import InvalidGrasp
+    from hertzfix.mechanics.catalogue import element
+    from hertzfix.mechanics.formats import grasp_from_dict
+
+    flat = {"principal": [0.0, 0.0], "directions": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]}
+    button = {"point": [0.0, 0.0, -0.01], "normal": [0.0, 0.0, 1.0], "part_curvature": flat,
+              "finger": {"element": "rest-button-crowned-12-r20"}, "force": 50.0}
+    clamp = {"point": [0.0, 0.0, 0.01], "normal": [0.0, 0.0, -1.0], "part_curvature": flat,
+             "finger": {"element": "swing-clamp-hydraulic-5kn"}, "force": 50.0}
+    g = grasp_from_dict({"format": "hertzfix.grasp/1", "part": {"material": "aluminium-6061"},
+                         "contacts": [button, clamp]})
+    e = element("rest-button-crowned-12-r20")
+    assert g.fingers[0].shape == "sphere"
+    assert g.fingers[0].radius == pytest.approx(e.finger_dict()["radius"], rel=1e-15)
+    assert g.fingers[0].radius == pytest.approx(0.020, rel=1e-12)
+    assert list(g.role) == ["locator", "clamp"]
+    bad = dict(button, finger={"element": "rest-button-crowned-12-r21"})
+    with pytest.raises(InvalidGrasp, match=r"contact 0.*rest-button-crowned-12-r20"):
+        grasp_from_dict({"format": "hertzfix.grasp/1", "part": {"material": "aluminium-6061"},
+                         "contacts": [bad, clamp]})

@@ -316,3 +316,24 @@ def test_two_soft_fingers_hold_a_box_by_their_torsion(tmp_path):
     assert omega**2 == pytest.approx(k_theta / I_axis, rel=0.02)
     with pytest.raises(PlanningError, match="give them --torsion"):
         plan_part(part, _settings(**common))
+
+
+def test_three_frictional_contacts_on_a_smooth_part_are_verified(tmp_path):
+    """[issue 28 done-when] A triaxial ellipsoid 40 x 28 x 18 mm (no sharp edge anywhere, one
+    freeform region): three contacts with μ = 0.5 plan, pass every check of the verification,
+    and their forces are inside the cones and in equilibrium with the tangential preloads."""
+    mesh = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
+    mesh.apply_scale((20.0, 14.0, 9.0))
+    path = tmp_path / "ellipsoid.stl"
+    mesh.export(path)
+    res = plan_part(load_part(path), _settings(tip_radius=5e-3, friction=0.5, candidates=400,
+                                               time_limit=20.0))
+    g, a = res.finished.grasp, res.finished.analysis
+    ver = res.verification
+    assert ver["passed"] and a.stable and ver["worst"]["edge_distance_m"] is None
+    T = g.tangential_forces
+    assert np.all(np.linalg.norm(T, axis=1) <= 0.5 * g.forces * (1 + 1e-6))
+    F = np.einsum("i,ij->j", g.forces, g.normals) + T.sum(axis=0)
+    M = np.cross(g.points - g.origin, g.forces[:, None] * g.normals + T).sum(axis=0)
+    assert np.abs(F).max() <= 1e-6 * g.forces.sum()
+    assert np.abs(M).max() <= 1e-6 * g.forces.sum() * 0.02

@@ -16,6 +16,7 @@ import numpy as np
 from hertzfix.errors import InvalidGrasp, InvalidMaterial
 from hertzfix.geometry.surface import tangent_basis
 from hertzfix.materials import parse_material
+from hertzfix.mechanics.catalogue import resolve_contact
 from hertzfix.mechanics.grasp import Finger, Grasp, MassProperties
 from hertzfix.tol import tol
 
@@ -264,6 +265,7 @@ def grasp_from_dict(data, require_preload: bool = True, friction: float | None =
         where = f"contact {i}"
         if not isinstance(c, dict):
             raise InvalidGrasp(f"{where} must be a JSON object, got {_fmt(c)}")
+        c = resolve_contact(c, where)       # a finger {"element": name} from the catalogue
         p = _position(_require(c, "point", where), f"{where}: point")
         n = _unit(_require(c, "normal", where), f"{where}: normal")
         pc = _require(c, "part_curvature", where)
