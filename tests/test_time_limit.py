@@ -349,10 +349,12 @@ def test_the_least_search_is_restart_0s_first_descent_to_a_set_that_holds_the_pa
             idx, q = swap.run_restart(problem, ev, 0, np.random.default_rng(seed))
             assert q > 0 and ev.deadline == 0.0            # the deadline is given back
             rescued += len(starts) > 1
-            # a local optimum: no single swap screens better (the closed-form neighbourhood)
+            # a local optimum: the best single swaps of the closed-form neighbourhood, screened
+            # by the evaluator itself (swap_search's rule), are no better
             free = Evaluator(problem, Trace())
-            _, qs = free.swaps(np.sort(idx), floor=q)
-            assert qs.max() <= q * (1 + swap.MIN_GAIN)
+            sets, qs = free.swaps(np.sort(idx), floor=q)
+            best = sets[np.argsort(qs)[-8:]]
+            assert free(best).max() <= q * (1 + swap.MIN_GAIN)
             assert free(np.sort(idx)[None])[0] == pytest.approx(q, rel=1e-12)
     # l_bracket at 1500 candidates: about one random 7-set in 2000 holds the part, so some
     # seeds start without one (measured: 2 of these 6)
