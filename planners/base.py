@@ -63,8 +63,9 @@ class Trace:
 #: Sets per screened chunk when screening is slow (friction, ε): the deadline is checked
 #: between chunks.
 SLOW_CHUNK = 512
-#: Held sets per screened batch whose ε the ε objective computes (the stiffest by λ_min): a
-#: hull costs ~1 ms, a batch of swaps holds thousands of sets.
+#: Held sets per screened batch whose ε the ε objective computes by a hull (the stiffest by
+#: λ_min): a hull costs ~1 ms, a batch of swaps holds thousands of sets (frictionless sets of 7
+#: take the closed form :func:`simplex_epsilon`, all of them).
 EPSILON_TOP = 128
 
 
@@ -77,12 +78,41 @@ def set_epsilon(problem, idx) -> np.ndarray:
     from hertzfix.mechanics.epsilon import epsilon
 
     t = problem.terms
+    idx = np.asarray(idx)
+    if not t.frictional and idx.ndim == 2 and idx.shape[1] == 7:
+        return simplex_epsilon(t.points[idx], t.normals[idx], problem.origin, problem.length)
     out = np.zeros(len(idx))
-    for b, rows in enumerate(np.asarray(idx)):
+    for b, rows in enumerate(idx):
         mu = t.mu[rows] if t.frictional else np.zeros(len(rows))
         tangent = t.tangents[rows, 0] if t.frictional else None
         out[b] = epsilon(t.points[rows], t.normals[rows], mu, problem.origin, problem.length,
                          tangent=tangent).eps
+    return out
+
+
+def simplex_epsilon(points, normals, origin, length) -> np.ndarray:
+    """ε of frictionless sets of d + 1 = 7 contacts in closed form (docs/theory.md Eq. 24.6),
+    batched: their 7 primitive wrenches w_i = (n_i, r_i × n_i / ℓ) are the vertices of a simplex
+    in R⁶; with the barycentric coordinates β(x) = M⁻¹ [x; 1], M = [Wᵀ; 1ᵀ] (7 x 7), facet i is
+    {β_i = 0} and its distance from the origin is β_i(0) / ‖(M⁻¹)_{i,:6}‖, so
+
+        ε = min_i λ_i / ‖(M⁻¹)_{i,:6}‖,   λ = β(0) = M⁻¹ e₇,
+
+    positive exactly when every λ_i > 0 (the origin inside: force closure), else 0.
+
+    points, normals (B, 7, 3) m and unit (into the part); origin (3,) m; length ℓ m.
+    Returns (B,) N per N of total normal force."""
+    n = np.asarray(normals, dtype=float)
+    r = np.asarray(points, dtype=float) - np.asarray(origin, dtype=float)
+    W = np.concatenate([n, np.cross(r, n) / float(length)], axis=-1)      # (B, 7, 6)
+    M = np.concatenate([np.swapaxes(W, 1, 2), np.ones(W.shape[:2])[:, None, :]], axis=1)
+    out = np.zeros(len(W))
+    ok = np.abs(np.linalg.det(M)) > 1e-12 * np.prod(np.linalg.norm(M, axis=1), axis=-1)
+    if np.any(ok):
+        Mi = np.linalg.inv(M[ok])
+        lam = Mi[:, :, 6]
+        eps = np.min(lam / np.linalg.norm(Mi[:, :, :6], axis=-1), axis=-1)
+        out[ok] = np.where(np.all(lam > 0, axis=-1), eps, 0.0)
     return out
 
 
@@ -141,7 +171,8 @@ class Evaluator:
                 # ε (a convex hull per set) only for the EPSILON_TOP stiffest held sets of the
                 # batch; the other held sets score 0, below any set in force closure
                 held = np.flatnonzero(r.feasible & (r.lam > 0))
-                if len(held) > EPSILON_TOP:
+                t = self.problem.terms
+                if len(held) > EPSILON_TOP and (t.frictional or idx.shape[1] != 7):
                     top = held[np.argsort(r.lam[held])[::-1][:EPSILON_TOP]]
                     q[a + held] = 0.0
                     held = np.sort(top)

@@ -337,3 +337,32 @@ def test_three_frictional_contacts_on_a_smooth_part_are_verified(tmp_path):
     M = np.cross(g.points - g.origin, g.forces[:, None] * g.normals + T).sum(axis=0)
     assert np.abs(F).max() <= 1e-6 * g.forces.sum()
     assert np.abs(M).max() <= 1e-6 * g.forces.sum() * 0.02
+
+
+def test_the_simplex_epsilon_of_seven_frictionless_contacts_equals_the_hull():
+    """Eq. 24.6 (the closed form the ε search uses for 7 frictionless contacts) against qhull's
+    hull of the same primitive wrenches (mechanics.epsilon.epsilon), on random sets of contacts
+    on a box's faces: 30 in force closure and 30 not."""
+    from hertzfix.mechanics.epsilon import epsilon
+    from hertzfix.planners.base import simplex_epsilon
+
+    rng = np.random.default_rng(7)
+    B = 60000
+    half = np.array([0.02, 0.015, 0.01])                # points on the faces of a box
+    axis = rng.integers(3, size=(B, 7))
+    side = rng.choice([-1.0, 1.0], size=(B, 7))
+    pts = rng.uniform(-1, 1, size=(B, 7, 3)) * half
+    nrm = np.zeros((B, 7, 3))
+    for k in range(3):
+        at = axis == k
+        pts[..., k] = np.where(at, side * half[k], pts[..., k])
+        nrm[..., k] = np.where(at, -side, 0.0)          # into the box
+    fast = simplex_epsilon(pts, nrm, np.zeros(3), 0.015)
+    # force closure is rare among random sets: test 30 of each kind against the hull
+    pick = np.r_[np.flatnonzero(fast > 1e-6)[:30], np.flatnonzero(fast == 0)[:30]]
+    assert len(pick) == 60
+    fast = fast[pick]
+    hull = np.array([epsilon(pts[b], nrm[b], np.zeros(7), np.zeros(3), 0.015).eps
+                     for b in pick])
+    assert np.all(hull[:30] > 0) and np.all(hull[30:] == 0)
+    np.testing.assert_allclose(fast, hull, rtol=0, atol=1e-12 * hull.max())
