@@ -38,6 +38,9 @@ _PART_ALPHA = 0.32
 _AMBIENT = 0.45  # Lambert shading: intensity = ambient + (1 - ambient) |n . light|
 _LIGHT = np.array([0.35, -0.55, 0.76])  # world direction towards the light (from front-right-top)
 _PLAIN_ARROW = "#1f4e9c"  # arrow colour when no stress ratio is given
+#: [issue 29] arrow colours of a fixture's roles (plan_scene's ``roles``): locators blue,
+#: clamps orange (the table's rows and the labels carry the role as well)
+ROLE_COLORS = {"locator": "#1f4e9c", "clamp": "#e66101"}
 _DPI = 110
 #: zlib level 1 instead of PIL's 6: encoding a 1760 x 1056 plan.png took 0.12 s instead of
 #: 0.32 s, for a file 8 % larger (measured on a 96k-face part's picture)
@@ -417,11 +420,13 @@ def part_scene(mesh, units="mm", max_faces=20000) -> dict:
 
 
 def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
-               units="mm", max_faces=20000, face_labels=None, part=None) -> dict:
+               units="mm", max_faces=20000, face_labels=None, part=None, roles=None) -> dict:
     """Check :func:`render_plan`'s inputs (same parameters and errors) and compute what both
     halves of the picture draw: the display mesh and its shading, the feature edges (these three
     from ``part``, :func:`part_scene` of this ``mesh``, ``units`` and ``max_faces``, when it is
     given; ``mesh`` may then be None), the arrows and the common limits, in display units.
+    ``roles`` (n,) "locator" | "clamp", optional: the arrows in :data:`ROLE_COLORS` (a
+    fixture's locators and clamps apart) instead of the stress colours.
     Returns a dict for :func:`draw_plan_half`."""
     from matplotlib import colormaps
     from matplotlib.colors import Colormap, ListedColormap, Normalize
@@ -462,6 +467,11 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
         cmap = cmap.with_extremes(over="#e31a1c")
         norm = Normalize(0.0, 1.0)
         colors = [cmap(norm(s)) for s in stress_ratio]
+    if roles is not None:      # [issue 29] a fixture: locators and clamps in their own colours
+        if len(roles) != n:
+            raise InvalidInput(f"render: roles must have {n} entries, got {len(roles)}")
+        colors = [ROLE_COLORS.get(str(r), _PLAIN_ARROW) for r in roles]
+        cmap = norm = None       # no stress colour bar: the table keeps the stress ratios
 
     allpts = np.vstack([part_lo, part_hi, tails, p]) if n else np.vstack([part_lo, part_hi])
     lo, hi = allpts.min(axis=0), allpts.max(axis=0)

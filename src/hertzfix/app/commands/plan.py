@@ -78,6 +78,10 @@ def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0,
 
 
 def cmd_plan(args) -> int:
+    from hertzfix.app.commands.fixture_options import cmd_fixture, wants_fixture
+
+    if wants_fixture(args):          # [issue 29] --locators / --clamps: plan a fixture
+        return cmd_fixture(args)
     from hertzfix.app.render import Painter
     from hertzfix.processes import resolve_jobs
 
@@ -280,4 +284,7 @@ def add_parser(sub) -> None:
                        "or STEP with the step extra)")
     q.add_argument("part", help="part file: mesh (STL, OBJ or PLY) or STEP (.step/.stp)")
     _add_plan_options(q)
+    from hertzfix.app.commands.fixture_options import add_fixture_options
+
+    add_fixture_options(q)           # [issue 29] --locators, --clamps: a fixture
     q.set_defaults(func=cmd_plan)
