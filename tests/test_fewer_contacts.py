@@ -7,12 +7,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from potential_fd import potential_hessian, scaled_difference
 
 from hertzfix.errors import PlanningError
 from hertzfix.geometry.part import load_part
 from hertzfix.materials import get_material
 from hertzfix.mechanics.grasp import analyze
-from hertzfix.mechanics.loads.overlap import contact_model, overlaps, rotation_matrix
 from hertzfix.planners import PlanSettings
 from hertzfix.planners.api import plan_part
 from hertzfix.planners.finish import _contacts_at
@@ -101,32 +101,7 @@ def test_the_curvature_plan_stiffness_is_the_hessian_of_the_overlap_potential(di
     spheres against the dimples' spheres), to 1e-6."""
     _, res = dimple_plan
     g, a = res.finished.grasp, res.finished.analysis
-    model = contact_model(g, a)
-    c = model.law
-
-    def U(q):
-        delta, _ = overlaps(model, q[:3], rotation_matrix(q[3:]))
-        d = np.maximum(delta, 0.0)
-        return float(np.sum(0.4 * np.asarray(c.force(d)) * d))    # ∫ c δ^1.5 = (2/5) c δ^2.5
-
-    ell = a.length
-
-    def hessian(step):
-        h = np.r_[np.full(3, step), np.full(3, step / ell)]
-        H = np.empty((6, 6))
-        for i in range(6):
-            for j in range(6):
-                ei, ej = np.eye(6)[i] * h[i], np.eye(6)[j] * h[j]
-                H[i, j] = (U(ei + ej) - U(ei - ej) - U(-ei + ej) + U(-ei - ej)) \
-                    / (4 * h[i] * h[j])
-        return H
-
-    # the overlaps are ~2 µm: Richardson's extrapolation cancels the (h/δ)² truncation of steps
-    # of 20 nm, whose rounding (δ to ~1e-17 m) stays ~1e-8 of K
-    H = (4 * hessian(2e-8) - hessian(4e-8)) / 3
-    S = np.r_[np.ones(3), np.full(3, ell)]
-    Ks, Hs = a.K * S[:, None] * S[None], H * S[:, None] * S[None]
-    assert np.abs(Hs - Ks).max() <= 1e-6 * np.abs(Ks).max()
+    assert scaled_difference(a.K, potential_hessian(g, a), a.length) <= 1e-6
 
 
 def test_a_plain_box_with_three_frictionless_contacts_is_refused_saying_what_is_free(tmp_path):

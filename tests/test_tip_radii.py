@@ -12,6 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import trimesh
+from potential_fd import potential_hessian, scaled_difference
 
 from hertzfix.app.cli import main
 from hertzfix.app.commands.options import plan_settings
@@ -20,7 +21,6 @@ from hertzfix.contact.limits import YieldLimit
 from hertzfix.errors import PlanningError
 from hertzfix.geometry.part import load_part
 from hertzfix.materials import effective_modulus, get_material
-from hertzfix.mechanics.loads.overlap import contact_model, overlaps, rotation_matrix
 from hertzfix.planners import PlanSettings
 from hertzfix.planners.api import plan_part, settings_hash
 from hertzfix.planners.base import Evaluator
@@ -118,7 +118,8 @@ def test_each_dimple_takes_the_ball_that_fits_it_and_k_is_the_overlap_hessian(tm
         ball.apply_translation(centres[-1] * 1e3)
         disk = trimesh.boolean.difference([disk, ball], engine="manifold")
     disk.export(tmp_path / "mixed.stl")
-    res = plan_part(load_part(tmp_path / "mixed.stl"), _settings((4.2e-3, 5.7e-3)), cache=None)
+    res = plan_part(load_part(tmp_path / "mixed.stl"),
+                    _settings((4.2e-3, 5.7e-3), time_limit=30.0), cache=None)
     g, a = res.finished.grasp, res.finished.analysis
     assert res.verification["passed"] and a.stable and res.finished.program == "settled"
     radii = np.array([f.radius for f in g.fingers])
@@ -132,29 +133,7 @@ def test_each_dimple_takes_the_ball_that_fits_it_and_k_is_the_overlap_hessian(tm
     wrench = np.einsum("i,ij->j", g.forces, np.concatenate(
         [g.normals, np.cross(g.points - g.origin, g.normals)], axis=1))
     assert np.abs(wrench).max() <= 1e-9 * g.forces.sum()
-    model = contact_model(g, a)
-
-    def U(q):
-        delta, _ = overlaps(model, q[:3], rotation_matrix(q[3:]))
-        d = np.maximum(delta, 0.0)
-        return float(np.sum(0.4 * np.asarray(model.law.force(d)) * d))
-
-    ell = a.length
-
-    def hessian(step):
-        h = np.r_[np.full(3, step), np.full(3, step / ell)]
-        H = np.empty((6, 6))
-        for i in range(6):
-            for j in range(6):
-                ei, ej = np.eye(6)[i] * h[i], np.eye(6)[j] * h[j]
-                H[i, j] = (U(ei + ej) - U(ei - ej) - U(-ei + ej) + U(-ei - ej)) \
-                    / (4 * h[i] * h[j])
-        return H
-
-    H = (4 * hessian(2e-8) - hessian(4e-8)) / 3
-    S = np.r_[np.ones(3), np.full(3, ell)]
-    Ks, Hs = a.K * S[:, None] * S[None], H * S[:, None] * S[None]
-    assert np.abs(Hs - Ks).max() <= 1e-6 * np.abs(Ks).max()
+    assert scaled_difference(a.K, potential_hessian(g, a), a.length) <= 1e-6
 
 
 def test_candidate_rows_per_radius_are_the_single_radius_rows(disk):
