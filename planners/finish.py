@@ -49,13 +49,7 @@ def finish(problem, contacts: ContactSet, W=None, f_min=None) -> Finished:
     if len(contacts) <= 6:
         return _finish_settled(problem, contacts, f_min)
     s = problem.settings
-    m = len(contacts)
-    tip = tip_radii(problem, contacts)
-    Es = np.full(m, problem.E_star)
-
-    def hessian_at(delta):
-        return contact_terms(contacts.points, contacts.normals, contacts.k, contacts.directions,
-                             tip, Es, delta, problem.origin).hessians
+    hessian_at = _hessians(problem, contacts)
 
     if f_min is None:
         f_min = s.min_force_fraction * float(contacts.f_max.min())
@@ -72,6 +66,19 @@ def tip_radii(problem, contacts: ContactSet) -> np.ndarray:
     if contacts.tip is None:
         return np.full(len(contacts), float(problem.settings.tip_radius))
     return np.asarray(contacts.tip, dtype=float)
+
+
+def _hessians(problem, contacts: ContactSet):
+    """Ψ of ``contacts`` as a function of their overlaps (m,) m -> (m, 6, 6) (Prop. 4.1), for
+    the preload programs' fixed point."""
+    tip = tip_radii(problem, contacts)
+    Es = np.full(len(contacts), problem.E_star)
+
+    def hessian_at(delta):
+        return contact_terms(contacts.points, contacts.normals, contacts.k, contacts.directions,
+                             tip, Es, delta, problem.origin).hessians
+
+    return hessian_at
 
 
 def _grasp(problem, contacts: ContactSet, forces, tangential=None) -> Grasp:
@@ -122,13 +129,7 @@ def _finish_friction(problem, contacts: ContactSet, W=None, f_min=None) -> Finis
     from hertzfix.mechanics.preload.friction import stiffest_preload_friction
 
     s = problem.settings
-    m = len(contacts)
-    tip = tip_radii(problem, contacts)
-    Es = np.full(m, problem.E_star)
-
-    def hessian_at(delta):
-        return contact_terms(contacts.points, contacts.normals, contacts.k, contacts.directions,
-                             tip, Es, delta, problem.origin).hessians
+    hessian_at = _hessians(problem, contacts)
 
     if f_min is None:
         f_min = s.min_force_fraction * float(contacts.f_max.min())

@@ -37,12 +37,7 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
         gain = np.log1p(k * np.einsum("ij,jk,ik->i", g, Ai, g))
         gain[chosen] = -np.inf
         _block_sites(terms, chosen, gain)
-        if top > 1 and rng is not None:
-            best = np.argsort(gain)[::-1][:top]
-            best = best[np.isfinite(gain[best])]
-            j = int(rng.choice(best))
-        else:
-            j = int(np.argmax(gain))
+        j = _pick(gain, rng, top)
         chosen.append(j)
         A += k[j] * np.outer(g[j], g[j])
     return np.array(chosen)
@@ -73,15 +68,20 @@ def _greedy_friction(terms, m, rng=None, top=1, start=()):
         gain = np.linalg.slogdet(eye + np.einsum("iaj,jk,ibk->iab", V, Ai, V))[1]
         gain[chosen] = -np.inf
         _block_sites(terms, chosen, gain)
-        if top > 1 and rng is not None:
-            best = np.argsort(gain)[::-1][:top]
-            best = best[np.isfinite(gain[best])]
-            j = int(rng.choice(best))
-        else:
-            j = int(np.argmax(gain))
+        j = _pick(gain, rng, top)
         chosen.append(j)
         A += V[j].T @ V[j]
     return np.array(chosen)
+
+
+def _pick(gain, rng, top) -> int:
+    """The candidate of largest gain, or (``top`` > 1 with ``rng``) one drawn uniformly among
+    the ``top`` largest finite gains."""
+    if top > 1 and rng is not None:
+        best = np.argsort(gain)[::-1][:top]
+        best = best[np.isfinite(gain[best])]
+        return int(rng.choice(best))
+    return int(np.argmax(gain))
 
 
 @register
