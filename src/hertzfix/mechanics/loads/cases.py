@@ -20,7 +20,12 @@ from hertzfix.mechanics.loads.equilibrium import (
     solve_equilibrium,
     twist_between,
 )
-from hertzfix.mechanics.loads.events import EVENT_RTOL, _first_multiplier, find_multiplier
+from hertzfix.mechanics.loads.events import (
+    EVENT_RTOL,
+    PathRecord,
+    _first_multiplier,
+    find_multiplier,
+)
 from hertzfix.mechanics.loads.friction import frictional_stiffness
 from hertzfix.mechanics.loads.overlap import ContactModel, contact_model
 from hertzfix.mechanics.loads.reader import LoadCase, Loads, _point_loads, case_wrench
@@ -138,13 +143,21 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
             slip_mult = first_slip = 0.0
     else:
         first = _first_multiplier(model, K, w, stable)
-        lift_mult = find_multiplier(model, solve_tight, ref, "lift", first=first)
+        # with friction, one path shared by the four event searches (docs/theory.md §21, the
+        # event search's shared path): a step one search made is not solved again, and the
+        # stress and first-slip searches start at the last recorded equilibrium before their
+        # event; the slip search (its event is "no equilibrium") follows its own path from 0,
+        # which only its own failures end. Frictionless: two searches, each its own path
+        path = PathRecord(solve_tight) if frictional else None
+        lift_mult = find_multiplier(model, solve_tight, ref, "lift", first=first, record=path)
         if d_limit is not None:
             stress_mult = find_multiplier(model, solve_tight, ref, "stress", d_limit,
-                                          first=first)
+                                          first=first, record=path, resume=True)
         if frictional:
-            slip_mult = find_multiplier(model, solve_tight, ref, "slip", first=first)
-            first_slip = find_multiplier(model, solve_tight, ref, "first_slip", first=first)
+            slip_mult = find_multiplier(model, solve_tight, ref, "slip", first=first,
+                                        record=path)
+            first_slip = find_multiplier(model, solve_tight, ref, "first_slip", first=first,
+                                         record=path, resume=True)
     q_lin, u_lin = linear_displacement(K, w, g.origin, X, stable)
     if u_lin is None:
         u_lin = [None] * len(names)

@@ -77,6 +77,10 @@ class Solution:
 #: 3–5 from the previous advance.
 CLAMP_ITERATIONS = 30
 
+#: A plunger step below this many machine epsilons of the tip positions' size is round-off:
+#: the plunger solve has converged (§21).
+CLAMP_ROUNDOFF = 64
+
 
 def _clamp_overlaps(model, t, R, tip_shift):
     """Overlaps and gradients with every force-controlled clamp's plunger advanced along its
@@ -91,6 +95,12 @@ def _clamp_overlaps(model, t, R, tip_shift):
     C, ka = model.clamp_force, model.k_actuator
     s = np.zeros(len(c))
     shift = base.copy()
+    # the overlaps' round-off: tip positions of size |x − o| + |t| carry ~eps of it, so a step
+    # below CLAMP_ROUNDOFF eps of that is noise (a converged Newton's next steps are ~1e-18 m
+    # there, above 1e-13 δ: the loop ran to CLAMP_ITERATIONS)
+    floor = CLAMP_ROUNDOFF * np.finfo(float).eps * (
+        float(np.max(np.linalg.norm(model.grasp.points - model.grasp.origin, axis=1)))
+        + float(np.linalg.norm(t)) + float(np.max(np.abs(base), initial=0.0)))
     for _ in range(CLAMP_ITERATIONS):
         shift[c] = base[c] + s
         delta, grad = overlaps(model, t, R, shift)
@@ -100,7 +110,8 @@ def _clamp_overlaps(model, t, R, tip_shift):
         # a tip out of contact (f′ = 0): step by the actuator alone, or back into contact
         step = np.where(dg > 0, g / np.where(dg > 0, dg, 1.0), -np.maximum(delta[c], 0) - 1e-9)
         s = s - step
-        if np.all(np.abs(step) <= 1e-13 * np.maximum(np.abs(delta[c]), 1e-12)):
+        if np.all(np.abs(step) <= np.maximum(1e-13 * np.maximum(np.abs(delta[c]), 1e-12),
+                                             floor)):
             break
     shift[c] = base[c] + s
     return overlaps(model, t, R, shift)

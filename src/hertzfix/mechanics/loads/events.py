@@ -13,6 +13,7 @@ from hertzfix.mechanics.loads.overlap import overlaps
 from hertzfix.tol import tol
 
 __all__ = [
+    "PathRecord",
     "find_multiplier",
     "MULTIPLIER_MAX",
 ]
@@ -111,7 +112,55 @@ def _next_multiplier(model, a, b, which, d_limit):
     return lb + float(np.min(cand))
 
 
-def _path_to_event(model, solve, ref: Solution, which: str, d_limit, first: float):
+class PathRecord:
+    """The solves of one load case's event searches, shared between them (docs/theory.md §21,
+    "The event search's shared path").
+
+    Every search of a case follows the same equilibrium path λ ↦ q(λ) (the equilibrium at λ is
+    a function of the pose, not of the way there: the contact laws, Cattaneo–Mindlin's
+    included, have no history). ``solve(lam, start)`` is the case's solve (``EVENT_RTOL``),
+    remembered by (λ to 12 digits, start), so that a search repeating another's steps costs
+    nothing; :meth:`resume` lets a search start at the last recorded equilibrium before its
+    event instead of at λ = 0 (the recorded equilibria are points of the same path).
+    """
+
+    def __init__(self, solve):
+        self._solve = solve
+        self._memo: dict = {}
+        self.solved: dict[float, Solution] = {}
+
+    def solve(self, lam, start):
+        """The solve at λ warm-started from ``start``, remembered."""
+        key = (float(f"{float(lam):.12e}"), id(start))
+        got = self._memo.get(key)
+        if got is not None and got[0] is start:        # (the start is kept: its id is unique)
+            return got[1]
+        sol = self._solve(lam, start)
+        self._memo[key] = (start, sol)
+        if sol.converged:
+            self.solved[float(lam)] = sol
+        return sol
+
+    def resume(self, value, ref):
+        """Where a search of the event with margin ``value`` starts: the recorded equilibria
+        in increasing λ up to the first past the event (``value`` <= 0), as (lo, s_lo, prev,
+        hi): lo the last safe one (0 and ``ref`` when none), prev the safe point before it
+        ((λ, Solution) or None), hi the first past it (None: none recorded, the path goes on
+        from lo). A failed solve is never taken as past the event here: only the search's own
+        path decides that the part escapes."""
+        lo, s_lo, prev, hi = 0.0, ref, None, None
+        for lam in sorted(self.solved):
+            s = self.solved[lam]
+            if value(s) > 0:
+                prev, lo, s_lo = (lo, s_lo), lam, s
+            else:
+                hi = lam
+                break
+        return lo, s_lo, prev, hi
+
+
+def _path_to_event(model, solve, ref: Solution, which: str, d_limit, first: float,
+                   resume=None):
     """Follow the equilibrium path λ ↦ q(λ) up from the unloaded pose until the event ``which``
     (docs/theory.md §11).
 
@@ -119,7 +168,8 @@ def _path_to_event(model, solve, ref: Solution, which: str, d_limit, first: floa
     extrapolated from the last two (at most ``MAX_GROWTH`` times the last λ); a solve that finds
     no equilibrium is retried halfway back, ``STEP_HALVINGS`` times, before the failure is
     believed. The bracket is then narrowed by bisection along the path to ``NARROW`` of its
-    upper end, so that brentq's solves all start close to their answer.
+    upper end, so that brentq's solves all start close to their answer. ``resume`` (from
+    :meth:`PathRecord.resume`) starts the path at a recorded equilibrium instead of λ = 0.
 
     Returns
     -------
@@ -131,9 +181,22 @@ def _path_to_event(model, solve, ref: Solution, which: str, d_limit, first: floa
     def value(s):
         return _margin_value(model, s, which, d_limit)
 
-    lo, s_lo, prev = 0.0, ref, None
-    lam = min(first, MULTIPLIER_MAX)
-    hi, hit = None, False
+    lo, s_lo, prev, hi = (0.0, ref, None, None) if resume is None else resume
+    hit = hi is not None
+
+    def aim():
+        """The next λ after a safe solve at lo (None: lo is MULTIPLIER_MAX)."""
+        if lo >= MULTIPLIER_MAX:
+            return None
+        nxt = np.inf if prev is None else _next_multiplier(model, prev, (lo, s_lo), which,
+                                                            d_limit)
+        lam = lo + OVERSHOOT * (nxt - lo) if np.isfinite(nxt) else MAX_GROWTH * lo
+        lam = float(np.clip(lam, lo * (1 + NARROW), MAX_GROWTH * lo))
+        return min(lam, MULTIPLIER_MAX)
+
+    lam = min(first, MULTIPLIER_MAX) if lo == 0.0 else aim()
+    if hi is None and lam is None:
+        return None
     while hi is None:
         s = solve(lam, s_lo)
         halvings = 0
@@ -148,12 +211,9 @@ def _path_to_event(model, solve, ref: Solution, which: str, d_limit, first: floa
             hi, hit = lam, True
             break
         prev, lo, s_lo = (lo, s_lo), lam, s
-        if lo >= MULTIPLIER_MAX:
+        lam = aim()
+        if lam is None:
             return None
-        nxt = _next_multiplier(model, prev, (lo, s_lo), which, d_limit)
-        lam = lo + OVERSHOOT * (nxt - lo) if np.isfinite(nxt) else MAX_GROWTH * lo
-        lam = float(np.clip(lam, lo * (1 + NARROW), MAX_GROWTH * lo))
-        lam = min(lam, MULTIPLIER_MAX)
     while hi - lo > NARROW * hi:                   # bisect along the path
         mid = 0.5 * (lo + hi)
         s = solve(mid, s_lo)
@@ -164,7 +224,8 @@ def _path_to_event(model, solve, ref: Solution, which: str, d_limit, first: floa
     return lo, s_lo, hi, hit
 
 
-def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first=1.0):
+def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first=1.0,
+                    record: PathRecord | None = None, resume: bool = False):
     """The smallest λ in (0, MULTIPLIER_MAX] at which the event ``which`` happens on the loading
     path, or None when it is not reached below MULTIPLIER_MAX (and only then).
 
@@ -190,6 +251,12 @@ def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first
         Stress-limited overlaps (for "stress").
     first : float
         The first multiplier tried (the path's scale: see :func:`analyze_case`).
+    record : PathRecord, optional
+        The case's shared solves (its ``solve`` is then used instead of ``solve``: a step
+        another search of the case made is not solved again).
+    resume : bool
+        With ``record``: start the path at the last recorded equilibrium before the event
+        (:meth:`PathRecord.resume`) instead of at λ = 0.
 
     Returns
     -------
@@ -200,7 +267,10 @@ def find_multiplier(model, solve, ref: Solution, which: str, d_limit=None, first
 
     if value(ref) <= 0:
         return 0.0
-    got = _path_to_event(model, solve, ref, which, d_limit, first)
+    if record is not None:
+        solve = record.solve
+    got = _path_to_event(model, solve, ref, which, d_limit, first,
+                         None if record is None or not resume else record.resume(value, ref))
     if got is None:
         return None
     lo, s_lo, hi, hit = got
