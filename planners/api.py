@@ -727,13 +727,16 @@ def _refuse_curvature_set(problem, indices, exc) -> None:
     r = screen(problem.terms, idx, s.min_force_fraction, s.total_force)
     L = np.linalg.inv(problem.L_inv)
     Kw = problem.terms.factors.stiffness(idx, r.forces)[0]
-    free = 6 - int(np.linalg.matrix_rank(problem.terms.G[idx[0]]))
+    rank = int(np.linalg.matrix_rank(problem.terms.G[idx[0]]))
+    why = (f"they resist at most {rank} of its 6 motions to first order, and curvature "
+           "(concave features: dimples, grooves, bores) does not hold the other "
+           f"{6 - rank} in equilibrium at the best set found" if rank < s.contacts else
+           f"their {s.contacts} normals are independent, so no preload with every contact "
+           "loaded is in equilibrium at the best set found, and the search found none that is")
     raise PlanningError(
-        f"no layout of {s.contacts} frictionless contacts found holds this part: they resist at "
-        f"most {6 - free} of its 6 motions to first order, and curvature (concave features: "
-        f"dimples, grooves, bores) does not hold the other {free} in equilibrium at the best "
-        f"set found ({exc}){_free_mode_text(L @ Kw @ L.T, problem)}; try more contacts "
-        f"(7 hold any part to first order) or --friction") from exc
+        f"no layout of {s.contacts} frictionless contacts found holds this part: {why} ({exc})"
+        f"{_free_mode_text(L @ Kw @ L.T, problem)}; try more contacts (7 hold any part to first "
+        "order) or --friction") from exc
 
 
 def _free_mode_text(K, problem) -> str:
@@ -801,8 +804,9 @@ def _no_equilibrium_message(problem, cut: bool = False) -> str:
                 + "); remove a keep-out zone or use a smaller tip")
     if s.contacts <= 6 and not problem.terms.frictional:          # [issue 30]
         return (f"no layout of {s.contacts} frictionless contacts found holds this part: "
-                f"{s.contacts} contacts resist at most {s.contacts} of its 6 motions to first "
-                "order, and the search found no layout where curvature (concave features: "
+                f"{s.contacts} contacts in equilibrium resist at most {s.contacts - 1} of its 6 "
+                "motions to first order (their preload needs linearly dependent normals), and "
+                "the search found no layout where curvature (concave features: "
                 "dimples, grooves, bores) holds the other motions in equilibrium among the "
                 f"{len(problem.terms)} candidates"
                 + (" before the time limit stopped it" if cut else "")

@@ -168,9 +168,10 @@ def _finish_settled(problem, contacts: ContactSet, f_min=None) -> Finished:
     Jacobian in the contacts' tangent offsets, by central differences of the recognized surface
     evaluated afresh at each point), f the least-residual preload direction of the layout, until
     r vanishes to SETTLE_TOL. The forces are then the largest multiple of that direction within
-    every contact's stress limit, as the screen chose them. Raises InfeasiblePreload when the
-    layout has no positive preload or does not reach equilibrium within SETTLE_TOTAL_MAX tip
-    radii."""
+    every contact's stress limit, as the screen chose them (a layout already in equilibrium, as
+    a finished plan re-solved by its verification, is kept as it is). Raises InfeasiblePreload
+    when the layout has no positive preload or does not reach equilibrium within
+    SETTLE_TOTAL_MAX tip radii."""
     from hertzfix.mechanics.preload.wrench import equilibrium_residual
 
     from .evaluate import curvature_equilibrium
@@ -181,7 +182,13 @@ def _finish_settled(problem, contacts: ContactSet, f_min=None) -> Finished:
     scale_rows = np.r_[np.ones(3), np.full(3, 1.0 / ell)]
 
     cur = None
-    for target in ("limits", "least-residual"):
+    # a layout already in equilibrium (a finished plan re-solved by its verification) stays
+    v = np.linalg.svd(contacts.G * scale_rows)[0][:, -1]
+    v = v * np.sign(v.sum())
+    if np.all(v > 0) and np.linalg.norm((v @ contacts.G) * scale_rows) \
+            <= SETTLE_TOL * np.sum(np.abs(v)):
+        cur = contacts
+    for target in (() if cur is not None else ("limits", "least-residual")):
         try:
             cur = _settle(problem, contacts, target, scale_rows)
             break

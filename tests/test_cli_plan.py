@@ -78,7 +78,7 @@ def test_too_few_contacts(tmp_path, capsys):
     # what first order leaves free and the least-held motion (no dimple or groove to hold it)
     line = _bad(tmp_path, capsys, [str(PARTS / "shaft_flat.stl"), "--contacts", "3"])
     assert "no layout of 3 frictionless contacts found holds this part" in line
-    assert "at most 3 of its 6 motions to first order" in line and "--friction" in line
+    assert "of its 6 motions to first order" in line and "--friction" in line
 
 
 def test_unknown_material(tmp_path, capsys):

@@ -111,7 +111,7 @@ def test_a_plain_box_with_three_frictionless_contacts_is_refused_saying_what_is_
         plan_part(load_part(path), _settings(tip_radius=5e-3, candidates=300, time_limit=15.0))
     text = str(err.value)
     assert "no layout of 3 frictionless contacts found holds this part" in text
-    assert "resist at most 3 of its 6 motions to first order" in text
+    assert "resist at most 2 of its 6 motions to first order" in text
 
 
 def test_a_sphere_with_fewer_than_seven_frictionless_contacts_is_refused(tmp_path):
