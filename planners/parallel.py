@@ -9,7 +9,9 @@ the wall time, the order of the trace's events, and, under a time limit, how man
 
 Time limit: every worker stops its search at the evaluator's deadline (the same instant for all:
 the trace's clock is time.perf_counter(), which is system-wide on Linux, macOS and Windows); a
-restart other than restart 0 that would start after the deadline is not run. Progress: the
+restart other than restart 0 that would start after the deadline is not run, and the first
+restarts, one per worker, all do their first descent to its optimum whatever the deadline (the
+least search; planners.swap.run_restart's ``least``). Progress: the
 workers add their evaluations to one shared counter, which the caller's progress line shows.
 
 Near the end, when fewer restarts run than there are workers, the caller's ``idle`` work (the
@@ -145,20 +147,38 @@ class _Board:
         return np.asarray(values[2:], dtype=np.int64), float(values[1])
 
 
-def _restart_task(r, seed, t0, deadline, row=None):
+def _restart_task(r, seed, t0, deadline, row=None, least=False):
     """Run restart r in a worker: (r, indices, quality, trace events, evaluations), or
-    (r, None, None, [], 0) when it would start after the deadline (r > 0). Each new best set
-    of the restart is published in row ``row`` of the board (_Board) as it is found."""
+    (r, None, None, [], 0) when it would start after the deadline (r > 0, not ``least``). Each
+    new best set of the restart is published in row ``row`` of the board (_Board) as it is
+    found. ``least``: the restart starts beside restart 0 (one per worker), and its first
+    descent runs to its optimum past the deadline as restart 0's does (planners.swap.run_restart)
+    — the least search is then the best of one descent per worker."""
     trace = Trace(t0=t0)
     board = _WORKER.get("board")
     ev = Evaluator(_WORKER["problem"], trace, deadline=deadline, counter=_WORKER["counter"],
                    on_improved=None if board is None or row is None else
                    (lambda idx, q: board.publish(row, r, idx, q)))
-    if r > 0 and ev.out_of_time():
+    if r > 0 and not least and ev.out_of_time():
         return r, None, None, [], 0
-    idx, q = _WORKER["planner"].run_restart(_WORKER["problem"], ev, r,
-                                            np.random.default_rng(seed))
+    run = _WORKER["planner"].run_restart
+    rng = np.random.default_rng(seed)
+    if least and r > 0 and _takes_least(run):
+        idx, q = run(_WORKER["problem"], ev, r, rng, least=True)
+    else:
+        idx, q = run(_WORKER["problem"], ev, r, rng)
     return r, idx, q, trace.events, trace.evaluations
+
+
+def _takes_least(run_restart) -> bool:
+    """Whether a planner's ``run_restart`` takes the ``least`` keyword (planners.swap's does;
+    the interface is ``run_restart(problem, evaluator, r, rng)``)."""
+    import inspect
+
+    try:
+        return "least" in inspect.signature(run_restart).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def refine_task(indices, t0, deadline, ticket=None):
@@ -268,7 +288,10 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
 
             def submit(r):
                 row = board.take()
-                fut = pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline, row)
+                # the first restarts, one per worker, start together: each does its first
+                # descent whatever the deadline (the least search: the best of them)
+                fut = pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline, row,
+                                  r < n_jobs)
                 restart_of[fut] = (r, row)
                 return fut
 

@@ -200,7 +200,7 @@ def _start(problem, evaluator, rng, m, greedy, n_greedy=None):
 INFEASIBLE_RETRIES = 3
 
 
-def run_restart(problem, evaluator: Evaluator, r: int, rng):
+def run_restart(problem, evaluator: Evaluator, r: int, rng, least: bool | None = None):
     """Restart ``r`` of the multistart: a start (restart 0 also considers the deterministic
     greedy log-det set), the iterated swap search, and up to INFEASIBLE_RETRIES fresh starts if
     it found no set with an equilibrium preload. Depends on (problem, r, rng) only (and on the
@@ -213,12 +213,15 @@ def run_restart(problem, evaluator: Evaluator, r: int, rng):
     (~0.05–0.2 s; on l_bracket it takes the start from ~0.2 to ~0.9 of a 60 s plan), and if the
     deadline then leaves it without a set that holds the part, it gets up to INFEASIBLE_RETRIES
     more descents from fresh starts past the deadline (:func:`_past_the_deadline`): a plan
-    past the limit (the command warns it ran over) rather than none."""
+    past the limit (the command warns it ran over) rather than none. ``least``: whether this
+    restart's first descent runs to its optimum so (default: restart 0's only;
+    planners.parallel gives it to the restarts that start beside restart 0, one per worker,
+    which end at about the same time)."""
     m = problem.settings.contacts
     start = _start(problem, evaluator, rng, m, greedy=(r == 0),
                    n_greedy=greedy_starts(evaluator))
     label = f"restart {r}"
-    if r == 0 and evaluator.deadline is not None:
+    if (r == 0 if least is None else least) and evaluator.deadline is not None:
         with _past_the_deadline(evaluator):
             start, _ = swap_search(evaluator, start, label=label)
     idx, q = iterated_swap_search(evaluator, start, rng, label=label)

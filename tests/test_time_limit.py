@@ -390,3 +390,27 @@ def test_a_failed_plan_ends_its_painter_at_once_with_one_line(tmp_path, capsys, 
                  "--quiet"])
     assert code == 0 and closed == [True, False] and (tmp_path / "ok" / "plan.png").exists()
     assert not [p for p in mp.active_children() if p.name == "hertzfix-painter"]
+
+
+def test_in_parallel_the_least_search_is_one_descent_per_worker():
+    """With two workers and a deadline already past, the restarts that start together (0 and
+    1) both descend (restart 1 with ``least``), each to the set a lone run_restart makes with
+    the same seed and deadline; the later restarts are not run."""
+    import numpy as np
+
+    from hertzfix.planners import get_planner, swap
+    from hertzfix.planners.base import Evaluator, Trace
+    from hertzfix.planners.parallel import restart_seeds, run_restarts
+
+    problem = _bracket_plan().problem
+    plan = run_restarts(get_planner("swap"), problem,
+                        Evaluator(problem, Trace(), deadline=0.0), np.random.default_rng(5),
+                        jobs=2)
+    seeds = restart_seeds(np.random.default_rng(5), 2)
+    alone = [swap.run_restart(problem, Evaluator(problem, Trace(), deadline=0.0), r,
+                              np.random.default_rng(seeds[r]), least=True)[1] for r in (0, 1)]
+    assert plan.restarts == alone
+    # without least, a restart other than 0 stops at its start (here below its descent's end)
+    cut = swap.run_restart(problem, Evaluator(problem, Trace(), deadline=0.0), 1,
+                           np.random.default_rng(seeds[1]))[1]
+    assert cut < alone[1]
