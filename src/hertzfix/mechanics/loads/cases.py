@@ -145,14 +145,14 @@ def analyze_case(model: ContactModel, K, case: LoadCase, points: dict, ref: Solu
         first = _first_multiplier(model, K, w, stable)
         # with friction, one path shared by the four event searches (docs/theory.md §21, the
         # event search's shared path): a step one search made is not solved again, and the
-        # stress and first-slip searches start at the last recorded equilibrium before their
-        # event; the slip search (its event is "no equilibrium") follows its own path from 0,
-        # which only its own failures end. Frictionless: two searches, each its own path
+        # first-slip search starts at the last recorded equilibrium before its event; lift,
+        # stress and slip follow their own paths from 0 (slip: its event is "no equilibrium",
+        # which only its own failures decide). Frictionless: two searches, each its own path
         path = PathRecord(solve_tight) if frictional else None
         lift_mult = find_multiplier(model, solve_tight, ref, "lift", first=first, record=path)
         if d_limit is not None:
             stress_mult = find_multiplier(model, solve_tight, ref, "stress", d_limit,
-                                          first=first, record=path, resume=True)
+                                          first=first, record=path, resume=False)
         if frictional:
             slip_mult = find_multiplier(model, solve_tight, ref, "slip", first=first,
                                         record=path)
