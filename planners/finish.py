@@ -256,6 +256,7 @@ def _gauss_newton(problem, contacts, direction, residual, tip, R, in_R) -> Conta
         v = direction(cur)
         r = residual(cur, v)
         if np.linalg.norm(r) <= SETTLE_TOL * np.sum(np.abs(v)):
+            _check_settled(problem, cur, tip)
             return cur
         J = np.empty((6, 2 * m))       # in the tangent offsets, central differences
         for c in range(m):
@@ -276,6 +277,28 @@ def _gauss_newton(problem, contacts, direction, residual, tip, R, in_R) -> Conta
             break
     raise InfeasiblePreload(f"these {m} frictionless contacts reach no equilibrium within "
                             f"{SETTLE_TOTAL_MAX:g} tip radii of where the search put them")
+
+
+def _check_settled(problem, cur: ContactSet, tip) -> None:
+    """InfeasiblePreload unless the settled contacts keep the search's own tests of a candidate:
+    the edge margin (their ellipses at the stress limit) and the tip test (clearance, standoff,
+    approach; geometry.reach.reachable, the verification's) — settling may carry a contact to a
+    dimple's rim or into a corner, which the verification would refuse."""
+    from hertzfix.geometry.mesh.distance import closest_points
+    from hertzfix.geometry.reach import reachable
+
+    from .problem import edge_violation
+
+    geo = problem.geometry
+    _, _, face = closest_points(problem.part.mesh, cur.points)
+    fresh = geo.evaluate(cur.points, geo.face_region[face], project=True, face=face)
+    near = edge_violation(fresh, cur.a_max, problem.settings.edge_margin)
+    reach = reachable(problem.part, fresh, tip, problem.approach_length)
+    bad = np.flatnonzero(near | ~reach)
+    if len(bad):
+        raise InfeasiblePreload(f"settling carries contact {int(bad[0])} "
+                                + ("within the edge margin of a sharp edge" if near[bad[0]]
+                                   else "where the tip does not fit (clearance or approach)"))
 
 
 def _contacts_at(problem, points, tip=None) -> ContactSet:
