@@ -76,8 +76,13 @@ TERTIARY_POINTS = 25
 FLOOR_OVERSHOOT = 0.25
 FLOOR_STEP_MIN = 1.5
 FLOOR_STEP_MAX = 30.0
+#: The floor stops growing when the least failing multiplier gains less than this factor.
+FLOOR_PROGRESS = 1.01
 #: The most floors tried.
 FLOOR_ROUNDS = 6
+#: A load point within this distance (m) of the surface is where a tool works: elements keep
+#: tool_clearance from it.
+TOOL_ON_SURFACE = 1e-3
 #: The smallest rest-button diameter tried, m.
 MIN_BUTTON = 0.010
 #: A clamp's projection must lie inside the locators' triangle by this fraction of the
@@ -334,12 +339,18 @@ def _case_forces(loads, grasp):
     return np.array([case_wrench(c, grasp)[:3] for c in loads.cases]).reshape(-1, 3)
 
 
-def _load_points(loads):
-    """(t, 3) m: the loads' named points and every case's force points (where tools work)."""
+def _load_points(loads, mesh=None):
+    """(t, 3) m: the loads' named points and every case's force points that lie on the part's
+    surface (within TOOL_ON_SURFACE of it: where tools work; a point inside the part, such as
+    the centre of mass, is not one)."""
     pts = [np.asarray(v, float).reshape(3) for v in loads.points.values()]
     for c in loads.cases:
         pts.extend(np.asarray(c.points, float).reshape(-1, 3))
-    return np.array(pts).reshape(-1, 3)
+    P = np.array(pts).reshape(-1, 3)
+    if mesh is not None and len(P):
+        _, dist, _ = mesh.nearest.on_surface(P)
+        P = P[np.asarray(dist) <= TOOL_ON_SURFACE]
+    return P
 
 
 def _eligible(part, cands, region, radius, s: FixtureSettings, tool_pts, approach):
@@ -495,7 +506,7 @@ def plan_fixture(part, loads, settings: FixtureSettings, progress=None) -> Fixtu
     mass_props = part.mass_properties(s.part_material)
     extent = float(np.linalg.norm(part.mesh.extents))
     approach = 0.25 * extent
-    tool_pts = _load_points(loads)
+    tool_pts = _load_points(loads, part.mesh)
 
     # a preliminary grasp only for the case forces (gravity needs the mass)
     probe = grasp_from_dict(_grasp(part, [mass_props[1] + [0, 0, 1e-3]], [[0, 0, 1.0]],
@@ -504,23 +515,26 @@ def plan_fixture(part, loads, settings: FixtureSettings, progress=None) -> Fixtu
     F = _case_forces(loads, probe)
 
     buttons = [element(s.locator_element)] if s.locator_element else _buttons("flat")
-    last_error = None
+    first_error = None
     tried = []
     for button in buttons:
         try:
             plan = _plan_with_button(part, loads, s, regions, cands, mass_props, approach,
                                      tool_pts, F, button, say)
         except PlanningError as exc:
-            last_error = exc
             tried.append({"locator_element": button.name, "refused": str(exc)})
+            # a stress limit may be met by a larger button; any other refusal, or a larger
+            # button that no longer fits, ends the trial with the first button's reason
+            if first_error is None:
+                first_error = exc
             if s.locator_element or "stress" not in str(exc):
-                raise
+                raise first_error from None
             continue
         plan.tried = tried + [{"locator_element": button.name, "refused": None}]
         plan.timings["total"] = time.perf_counter() - t0
         return plan
-    assert last_error is not None
-    raise last_error
+    assert first_error is not None
+    raise first_error
 
 
 def _plan_with_button(part, loads, s, regions, cands, mass_props, approach, tool_pts, F, button,
@@ -752,7 +766,7 @@ def _holding(grasp, loads, s, f_limit, say):
         try:
             cf = clamp_forces_for_loads(grasp, loads, margin=s.load_margin, floor=floor,
                                         f_limit=f_limit)
-        except PlanningError:
+        except (PlanningError, InvalidInput):
             if last is None:
                 raise
             break           # the reserve no longer fits the stress limits: the last failure
@@ -766,9 +780,14 @@ def _holding(grasp, loads, s, f_limit, say):
 
             held = grasp_from_dict(grasp_to_dict(g))
             return cf, Holding(cf.forces.copy(), floor, tuple(floors), len(floors)), held, ver
-        last = ver
+        say(f"not verified: {ver['failed']}")
         least = [c["least_multiplier"] for c in ver["cases"]
                  if not c["verified"] and c["least_multiplier"]]
+        worst = min(least, default=0.0)
+        if last is not None and worst <= FLOOR_PROGRESS * last["worst"]:
+            last = {**ver, "worst": worst}
+            break           # a larger reserve does not help (the layout, not the preload)
+        last = {**ver, "worst": worst}
         step = max((s.load_margin / x for x in least), default=FLOOR_STEP_MAX)
         floor *= min(max(step * (1 + FLOOR_OVERSHOOT), FLOOR_STEP_MIN), FLOOR_STEP_MAX)
     assert last is not None
@@ -804,7 +823,9 @@ def fixture_to_dict(plan: FixturePlan) -> dict:
                "normal_force": float(g.forces[i]) if np.isfinite(g.forces[i]) else None}
         if plan.roles[i] == "clamp":
             j = int(np.flatnonzero(plan.clamp_forces.clamps == i)[0])
-            row.update(clamp_force=float(plan.holding.forces[j]),
+            # the force set is the verified grasp's (the program's c_j and its preload agree
+            # to the solver's round-off, ~1e-10)
+            row.update(clamp_force=float(g.forces[i]), program_force=float(plan.holding.forces[j]),
                        max_force=e.max_force, type=e.type, actuation=e.actuation,
                        locked=bool(e.locked), actuator_stiffness=e.actuator_stiffness)
         else:
@@ -830,7 +851,7 @@ def fixture_to_dict(plan: FixturePlan) -> dict:
                   "tertiary": int(plan.faces[5])},
         "face_areas_m2": {str(k): v for k, v in sorted(plan.face_areas.items())},
         "bill_of_materials": bom,
-        "total_clamp_force": float(np.sum(plan.holding.forces)),
+        "total_clamp_force": float(np.sum(g.forces[np.asarray(plan.roles) == "clamp"])),
         "reserve_floor_n": float(plan.holding.floor),
         "reserve_floors_tried_n": list(plan.holding.floors),
         "locating_rss_rigid_m": plan.locating_rss_m,

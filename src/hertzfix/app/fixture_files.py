@@ -136,3 +136,87 @@ def write_fixture_plan(plan, out_dir, loads_file=None, render=True) -> dict:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return data
+
+
+class FixtureResult:
+    """What ``hf.plan(part, locators=6, clamps=2, loads=...)`` returns: a verified fixture.
+
+    Attributes
+    ----------
+    grasp : Grasp          the locators and clamps with the verified preload (SI, part frame).
+    analysis : Analysis    its analysis.
+    fixture : dict         plan.json's ``fixture`` block (bill of materials, verification).
+    plan : FixturePlan     the planner's full result.
+    """
+
+    def __init__(self, plan, loads_file=None):
+        self.plan = plan
+        self.grasp = plan.grasp
+        self.analysis = plan.analysis
+        self._data = fixture_plan_dict(plan, loads_file)
+        self._loads_file = loads_file
+        self.fixture = self._data["fixture"]
+
+    def to_dict(self) -> dict:
+        """The ``hertzfix.plan/1`` object (a copy)."""
+        import copy
+
+        return copy.deepcopy(self._data)
+
+    def save(self, folder, render: bool = True) -> Path:
+        """Write FOLDER/plan.json (and plan.png, plan.html); returns the path of plan.json."""
+        write_fixture_plan(self.plan, folder, self._loads_file, render)
+        return Path(folder) / "plan.json"
+
+    def __repr__(self) -> str:
+        f = self.fixture
+        return (f"FixtureResult({f['locators']} locators, {f['clamps']} clamps, clamping "
+                f"{f['total_clamp_force']:.4g} N, verified={f['verification']['verified']})")
+
+
+def plan_fixture_call(part, units="mm", part_material="aluminium-6061", seed=0, locators=6,
+                      clamps=2, loads=None, friction=None, load_margin=1.0, **options):
+    """``hf.plan(..., locators=6, clamps=2, loads=L)``: plan a fixture (docs/theory.md §27).
+
+    Parameters
+    ----------
+    part : str, Path, trimesh.Trimesh or Part (in ``units``)
+    loads : str, Path or dict      a ``hertzfix.loads/1`` file or object (SI), required.
+    friction : float, optional     μ (default hertzfix.planners.fixture.DEFAULT_FRICTION).
+    load_margin : float            M.
+    **options                      other FixtureSettings fields (candidates, edge_margin in m,
+                                   tool_clearance in m, criterion, safety_factor,
+                                   locator_element, clamp_element).
+
+    Returns
+    -------
+    FixtureResult
+    """
+    import dataclasses
+
+    from hertzfix.errors import InvalidInput
+    from hertzfix.geometry.part import Part, load_part, part_from_trimesh
+    from hertzfix.materials import parse_material
+    from hertzfix.mechanics.loads import load_loads, loads_from_dict
+    from hertzfix.planners.fixture import DEFAULT_FRICTION, FixtureSettings, plan_fixture
+
+    if loads is None:
+        raise InvalidInput("plan(locators=..., clamps=...): a fixture is planned for its loads: "
+                           "give loads= (a hertzfix.loads/1 file or dict)")
+    names = {f.name for f in dataclasses.fields(FixtureSettings)}
+    unknown = sorted(set(options) - names)
+    if unknown:
+        raise TypeError(f"plan() with locators/clamps got unexpected option(s) "
+                        f"{', '.join(map(repr, unknown))}; valid: {', '.join(sorted(names))}")
+    L = loads_from_dict(loads) if isinstance(loads, dict) else load_loads(loads)
+    settings = FixtureSettings(part_material=parse_material(part_material),
+                               locators=6 if locators is None else int(locators),
+                               clamps=2 if clamps is None else int(clamps),
+                               friction=DEFAULT_FRICTION if friction is None else float(friction),
+                               load_margin=float(load_margin), seed=int(seed), **options)
+    if isinstance(part, (str, Path)):
+        part = load_part(part, units)
+    elif not isinstance(part, Part):
+        part = part_from_trimesh(part, units=units)
+    return FixtureResult(plan_fixture(part, L, settings),
+                         None if isinstance(loads, dict) else str(loads))

@@ -171,6 +171,9 @@ def plan(part, contacts: int = 7, tip_radius: Any = 5.0, units: str = "mm",
                                 that shape it (all but planner, restarts, time_limit, jobs)
                                 skips its preparation.
     **options
+        ``locators=6, clamps=2, loads=L`` (with ``friction``, ``load_margin``) plan a fixture
+        instead (docs/theory.md §27) and return a
+        :class:`hertzfix.app.fixture_files.FixtureResult`.
         Any other :class:`hertzfix.planners.PlanSettings` field by name, e.g.
         ``objective="scaled"``, ``planner="greedy"``, ``candidates=800``, ``restarts=2``,
         ``keep_out_normals=[((0, 0, -1), math.radians(30))]`` (angles in radians).
@@ -185,6 +188,10 @@ def plan(part, contacts: int = 7, tip_radius: Any = 5.0, units: str = "mm",
     HertzfixError     InvalidInput / InvalidPart / InvalidMaterial for bad inputs,
                       PlanningError when no stable plan exists, SolverFailed, as the CLI reports.
     """
+    if options.get("locators") is not None or options.get("clamps") is not None:
+        from hertzfix.app.fixture_files import plan_fixture_call  # [issue 29] a fixture
+
+        return plan_fixture_call(part, units, part_material, seed, **options)
     settings = make_settings(contacts, tip_radius, units, part_material, tip_material, seed,
                              time_limit, **options)
     if not isinstance(part, (str, Path, Part)):
