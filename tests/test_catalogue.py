@@ -235,3 +235,23 @@ def test_a_grasp_file_names_its_fingers_by_catalogue_element():
     with pytest.raises(InvalidGrasp, match=r"contact 0.*rest-button-crowned-12-r20"):
         grasp_from_dict({"format": "hertzfix.grasp/1", "part": {"material": "aluminium-6061"},
                          "contacts": [bad, clamp]})
+
+
+def test_example_block_is_a_3_2_1_of_catalogue_elements():
+    """examples/grasps/block_catalogue_clamped.json (README): six flat D16 buttons, a pneumatic
+    swing clamp on its air spring and two hydraulic edge clamps, resolved from the catalogue."""
+    import json
+    import pathlib
+
+    from hertzfix.mechanics.catalogue import element_max_force, resolve_contact
+
+    path = pathlib.Path(__file__).parents[1] / "examples" / "grasps" / \
+        "block_catalogue_clamped.json"
+    contacts = json.loads(path.read_text(encoding="utf-8"))["contacts"]
+    resolved = [resolve_contact(c) for c in contacts]
+    assert [c["role"] for c in resolved] == ["locator"] * 6 + ["clamp"] * 3
+    assert all(c["finger"]["shape"] == "flat" for c in resolved)
+    assert [c["finger"]["radius"] for c in resolved[:6]] == [0.008] * 6
+    assert [element_max_force(c) for c in contacts] == [math.inf] * 6 + [1000.0, 3000.0, 3000.0]
+    assert resolved[6]["actuator_stiffness"] == 46000.0
+    assert [resolved[i]["actuator_stiffness"] for i in (7, 8)] == [0.0, 0.0]

@@ -273,10 +273,12 @@ def test_cli_analyze_clamp_forces_minimal(tmp_path, capsys):
                                                             "force": [0, 0, -W]})
     out_file = tmp_path / "analysis.json"
     assert main(["analyze", str(g), "--loads", str(L), "--clamp-forces", "minimal",
-                 "--load-margin", str(M), "--json", str(out_file)]) == 0
+                 "--load-margin", str(M), "--json", str(out_file), "--clamp-statics",
+                 "rigid"]) == 0
     text = capsys.readouterr().out             # the summary, and the JSON written beside it
     out = json.loads(out_file.read_text(encoding="utf-8"))
     cf = out["clamp_forces"]
+    assert cf["statics"] == "rigid" and cf["spring_rounds"] == 0
     assert cf["total"] == pytest.approx(M * W / (2 * mu), rel=1e-6)
     assert [c["contact"] for c in cf["clamps"]] == [2, 3]
     assert [c["force"] for c in cf["clamps"]] == pytest.approx([M * W / (4 * mu)] * 2, rel=1e-6)
@@ -402,4 +404,183 @@ def test_cli_clamp_forces_holding(tmp_path, capsys):
                  "--load-margin", str(M), "--json", "-"]) == 0
     cf = json.loads(capsys.readouterr().out)["clamp_forces"]
     assert cf["verified"] is True and cf["scale"] == 1.0 and cf["shortfall"] <= 1
+    # the elastic statics (the default): the R25 clamps' and R16 buttons' tangential springs
+    # differ, yet with the preload's tangential forces (within half their cones) every cone
+    # fills at M: the rigid answer, M W / (2 μ)
+    assert cf["statics"] == "elastic" and cf["spring_rounds"] >= 2
     assert cf["total"] == pytest.approx(cf["linear_total"]) == pytest.approx(M * W / (2 * mu))
+    assert cf["rigid_total"] == pytest.approx(M * W / (2 * mu))
+    assert [c["force"] for c in cf["clamps"]] == pytest.approx([M * W / (4 * mu)] * 2, rel=1e-6)
+
+
+# --- the elastic statics (docs/theory.md Eq. 22.10-22.13) ---------------------------------------
+
+def side_box(mu=0.3):
+    """A 40 x 30 x 20 mm box on three bottom locators with a top clamp over (0, 0), and one
+    x-locator facing an x clamp on the line y = z = 0: the y and spin loads are held by friction
+    alone, shared by the six contacts' tangential springs."""
+    cs = [_contact([x, y, -0.01], [0, 0, 1], mu=mu) for x, y in BOTTOM]
+    cs += [_contact([-0.02, 0.0, 0.0], [1, 0, 0], mu=mu),
+           _contact([0.02, 0.0, 0.0], [-1, 0, 0], "clamp", mu),
+           _contact([0.0, 0.0, 0.01], [0, 0, -1], "clamp", mu)]
+    return grasp_from_dict({"format": "hertzfix.grasp/1", "part": {"material": "aluminium-6061"},
+                            "contacts": cs})
+
+
+SIDE_Y = {"name": "side-y", "force": [0, -30.0, 0], "point": [0.0, 0, 0.0]}
+
+
+def _springs_at(g, r):
+    from hertzfix.mechanics.grasp import analyze
+    from hertzfix.mechanics.preload.clamps import contact_springs
+
+    analysis = analyze(g.with_forces(r.preload, r.preload_tangential))
+    return analysis, contact_springs(analysis, g.normals)
+
+
+def test_elastic_springs_are_the_analysis_first_order_stiffness():
+    """The springs' K1 (22.11) is the analysis' K_first_order: on the side box (Mindlin springs,
+    ideal clamps without normal spring) and on box_321_clamped (flat pads with rocking springs,
+    a clamp on an actuator in series, a locked one)."""
+    import pathlib
+
+    from hertzfix.mechanics.formats import load_grasp
+    from hertzfix.mechanics.grasp import analyze
+    from hertzfix.mechanics.preload.clamps import contact_springs, elastic_stiffness
+
+    example = pathlib.Path(__file__).parents[1] / "examples" / "grasps" / "box_321_clamped.json"
+    g = side_box()
+    for grasp in (g.with_forces(np.array([8.0, 9.0, 20.0, 30.0, 30.0, 37.0])),
+                  load_grasp(str(example))):
+        a = analyze(grasp)
+        sp = contact_springs(a, grasp.normals)
+        K1 = elastic_stiffness(sp, grasp.points, grasp.normals, grasp.origin)
+        assert np.abs(K1 - a.K_first_order).max() <= 1e-12 * np.abs(a.K_first_order).max()
+    assert np.all(sp.pad_radius == 0.006)                # nine flat pads, each rocking
+    assert np.all(np.trace(sp.moment, axis1=1, axis2=2) > 0)
+    assert sp.normal[6] == 0 and 0 < sp.normal[7] < a.contacts[7].contact_stiffness
+
+
+def test_elastic_statics_twist_forces_and_an_independent_lp():
+    """With fixed springs: each case's twist solves K1 q = M w (the program's equilibrium),
+    its forces are the preload's plus the springs' (22.10), and the least total lies between
+    those of scipy's HiGHS with the cones replaced by the circumscribed and inscribed 64-gons."""
+    from hertzfix.mechanics.loads.reader import case_wrench
+    from hertzfix.mechanics.preload.clamps import (
+        PRELOAD_FRICTION_USE,
+        _motion_maps,
+        elastic_stiffness,
+    )
+    from hertzfix.mechanics.preload.friction import tangent_basis
+
+    M, floor = 1.5, 1.0
+    g = side_box()
+    L = loads(SIDE_Y)
+    r0 = clamp_forces_for_loads(g, L, margin=M, statics="rigid")
+    _, sp = _springs_at(g, r0)
+    w = M * case_wrench(L.cases[0], g)
+    r = minimal_clamp_forces(g.points, g.normals, g.origin, g.friction, g.clamps, g.clamps,
+                             [w / M], ["side-y"], M, floor, springs=sp)
+    assert r.statics == "elastic"
+    K1 = elastic_stiffness(sp, g.points, g.normals, g.origin)
+    q = np.linalg.solve(K1, w)
+    (qk,) = r.twists
+    assert qk == pytest.approx(q, rel=1e-5, abs=1e-5 * np.abs(q).max())
+    Wn, _, _ = contact_wrench_bases(g.points, g.normals, g.origin)
+    B = _motion_maps(g.points, g.origin)
+    dN = -sp.normal * (Wn.T @ q)
+    dT = -np.einsum("iab,ibk,k->ia", sp.tangential, B, q)
+    scale = np.abs(r.preload).max()
+    assert r.case_forces[0] == pytest.approx(r.preload + dN, abs=1e-6 * scale)
+    assert r.case_tangential[0] == pytest.approx(r.preload_tangential + dT, abs=1e-6 * scale)
+    assert np.all(np.linalg.norm(r.case_tangential[0], axis=1)
+                  <= 0.3 * r.case_forces[0] * (1 + 1e-6))
+
+    # the LP: variables N0 (m), T0 (m, 2) in the tangent bases, c (2)
+    m, cl = g.m, np.flatnonzero(g.clamps)
+    D = tangent_basis(g.normals)
+    dT2 = np.einsum("ija,ia->ij", D, dT)
+    nv = 3 * m + len(cl)
+    iN, iT, ic = np.arange(m), m + np.arange(2 * m).reshape(m, 2), 3 * m + np.arange(len(cl))
+    Wt = np.concatenate([D, np.cross((g.points - g.origin)[:, None, :], D)], axis=2)
+    A_eq = np.zeros((6 + len(cl), nv))
+    A_eq[:6, iN] = Wn
+    for j in range(2):
+        A_eq[:6, iT[:, j]] = Wt[:, j, :].T
+    for a, i in enumerate(cl):
+        A_eq[6 + a, iN[i]], A_eq[6 + a, ic[a]] = 1.0, -1.0
+    b_eq = np.zeros(6 + len(cl))
+    phi = 2 * np.pi * np.arange(64) / 64
+
+    def least_total(shrink):
+        rows, rhs = [], []
+        for i in range(m):
+            for p in phi:
+                for use, dn, dt in ((PRELOAD_FRICTION_USE, 0.0, np.zeros(2)),
+                                    (1.0, dN[i], dT2[i])):
+                    # (T0 + dT)·(cos, sin) <= shrink use μ (N0 + dN)
+                    a = np.zeros(nv)
+                    a[iT[i]] = [np.cos(p), np.sin(p)]
+                    a[iN[i]] = -shrink * use * 0.3
+                    rows.append(a)
+                    rhs.append(shrink * use * 0.3 * dn - dt @ [np.cos(p), np.sin(p)])
+            if not g.clamps[i] or sp.normal[i] > 0:           # no lift-off under the load
+                a = np.zeros(nv)
+                a[iN[i]] = -1.0
+                rows.append(a)
+                rhs.append(dN[i] - floor)
+        bounds = [(floor if not g.clamps[i] else None, None) for i in range(m)]
+        bounds += [(None, None)] * (2 * m) + [(floor, None)] * len(cl)
+        cost = np.zeros(nv)
+        cost[ic] = 1.0
+        res = linprog(cost, A_ub=np.array(rows), b_ub=np.array(rhs), A_eq=A_eq, b_eq=b_eq,
+                      bounds=bounds, method="highs")
+        assert res.status == 0
+        return res.fun
+
+    lower, upper = least_total(1.0), least_total(np.cos(np.pi / 64))
+    assert lower * (1 - 1e-7) <= r.total <= upper * (1 + 1e-7)
+    assert upper / lower < 1.003
+
+
+def test_rigid_statics_of_a_side_load_falls_short_in_the_nonlinear_check():
+    """The side box under a 30 N side load at M = 1.5: the rigid statics fills every cone at
+    once: the x clamp takes it all and the top clamp stays at the 1 N floor; the nonlinear solve
+    slides below the margin and does not hold the part at 1x (the lightly loaded bottom contacts'
+    springs take their share and slip)."""
+    M = 1.5
+    g, L = side_box(), loads(SIDE_Y)
+    r = clamp_forces_for_loads(g, L, margin=M, statics="rigid")
+    assert r.statics == "rigid" and r.spring_rounds == 0
+    assert r.forces[1] == pytest.approx(1.0, rel=1e-4)            # the top clamp at the floor
+    *_, (c,) = verify_clamp_forces(g, r, L)
+    assert not c["verified"] and not c["holds"]
+    assert c["slip_multiplier"] < M * 0.98
+    assert shortfall(c, M) > 1.02
+
+
+def test_elastic_statics_of_the_same_side_load_holds_in_the_nonlinear_check():
+    """The same box and load in the elastic statics: the springs share the side load, the top
+    clamp loads the bottom contacts for their share, and the nonlinear solve holds the part at
+    1x and slides only at M."""
+    M = 1.5
+    g, L = side_box(), loads(SIDE_Y)
+    r = clamp_forces_for_loads(g, L, margin=M, statics="elastic")
+    rigid = clamp_forces_for_loads(g, L, margin=M)                  # rigid: the default here
+    assert r.statics == "elastic" and 2 <= r.spring_rounds <= 12
+    assert r.rigid_forces == pytest.approx(rigid.forces)
+    assert r.forces[1] > 20 * rigid.forces[1]               # the top clamp now carries load
+    # the springs recomputed at the answer's preload give the same forces (the rounds settled)
+    _, sp = _springs_at(g, r)
+    again = minimal_clamp_forces(g.points, g.normals, g.origin, g.friction, g.clamps, g.clamps,
+                                 [[0, -30.0, 0, 0, 0, 0]], ["side-y"], M, springs=sp)
+    assert again.forces == pytest.approx(r.forces, rel=1e-3)
+    assert np.all(np.linalg.norm(r.preload_tangential, axis=1)
+                  <= 0.5 * 0.3 * r.preload * (1 + 1e-6))
+    *_, (c,) = verify_clamp_forces(g, r, L)
+    assert c["verified"] and c["holds"]
+    assert c["slip_multiplier"] >= M * (1 - 1e-4)
+    assert c["first_slip_multiplier"] > 1
+    d = clamp_forces_to_dict(r, [c])
+    assert d["statics"] == "elastic" and d["rigid_total"] == pytest.approx(rigid.total)
+    assert [x["rigid_force"] for x in d["clamps"]] == pytest.approx(rigid.forces)

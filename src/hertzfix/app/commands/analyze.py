@@ -337,7 +337,8 @@ def _minimal_clamp_forces(args):
     try:
         f_limit = contact_force_limits(grasp, args.criterion, args.safety_factor)
         plan = clamp_forces_for_loads(grasp, loads, margin=args.load_margin, f_limit=f_limit,
-                                      max_force=max_force, length=args.length)
+                                      max_force=max_force, length=args.length,
+                                      statics=getattr(args, "clamp_statics", "elastic"))
         if args.clamp_forces == "holding":
             holding, held, _, results = holding_clamp_forces(
                 grasp, plan, loads, f_limit, max_force, length=args.length,
@@ -354,9 +355,14 @@ def format_clamp_forces(plan, checks, holding=None) -> str:
     each case, and the nonlinear check at 1× (docs/theory.md §22)."""
     from hertzfix.mechanics.preload.clamps import shortfall
 
+    how = (f"elastic statics at the preload: the contacts' springs share the load, "
+           f"{plan.spring_rounds} programs" if plan.statics == "elastic" else "rigid statics")
     lines = [f"clamp forces: the least total that holds every case at {plan.margin:g}× its load "
-             f"(linear statics at the preload, friction cones, locators >= {plan.floor:g} N, "
-             "stress limits, clamp maxima)"]
+             f"({how}; friction cones, locators >= {plan.floor:g} N, stress limits, clamp "
+             "maxima)"]
+    if plan.statics == "elastic" and plan.rigid_forces is not None:
+        lines.append(f"  (the rigid statics, every cone filling at once, would set "
+                     f"{float(np.sum(plan.rigid_forces)):.5g} N in total)")
     if holding is not None:
         lines.append(f"  scaled {holding.scale:.4g}× until the nonlinear analysis holds every "
                      f"case ({holding.rounds} checks)" + (f": {holding.note}" if holding.note
@@ -364,7 +370,8 @@ def format_clamp_forces(plan, checks, holding=None) -> str:
     forces = plan.forces if holding is None else holding.forces
     for i, f, f0, at in zip(plan.clamps, forces, plan.forces, plan.at_max, strict=True):
         lines.append(f"  contact {int(i):>2}: set {f:.5g} N"
-                     + (f" (linear statics {f0:.5g} N)" if holding is not None else "")
+                     + (f" ({plan.statics} statics {f0:.5g} N)" if holding is not None
+                        else "")
                      + ("  (at its maximum)" if at else ""))
     lines.append(f"  total {float(np.sum(forces)):.5g} N")
     for name, binding, c in zip(plan.case_names, plan.binding, checks, strict=True):
@@ -377,8 +384,9 @@ def format_clamp_forces(plan, checks, holding=None) -> str:
                      f"{plan.margin:g}×)")
     need = max((shortfall(c, plan.margin) for c in checks), default=1.0)
     if holding is None and need > 1:
-        lines.append(f"  the nonlinear analysis needs about {need:.3g}× these forces (the rigid "
-                     "statics ignores how the contacts' compliance shares the load): "
+        why = ("the rigid statics ignores how the contacts' compliance shares the load"
+               if plan.statics == "rigid" else "the elastic statics is linear at the preload")
+        lines.append(f"  the nonlinear analysis needs about {need:.3g}× these forces ({why}): "
                      "--clamp-forces holding scales them until it holds")
     return "\n".join(lines)
 
@@ -459,6 +467,11 @@ def add_parser(sub) -> None:
                    "docs/theory.md §22), checked by the nonlinear load analysis; 'holding': "
                    "then scaled until that analysis holds every case too. The file's preload "
                    "forces are not used")
+    a.add_argument("--clamp-statics", choices=["elastic", "rigid"], default="elastic",
+                   help="with --clamp-forces: 'elastic' (default) shares each case among the "
+                   "contacts through their springs at the preload, as K does (docs/theory.md "
+                   "Eq. 22.10-22.13); 'rigid' lets every friction cone fill at once (fewer "
+                   "newtons, more often short in the nonlinear check)")
     a.add_argument("--load-margin", type=_positive_margin, default=1.0, metavar="M",
                    help="with --clamp-forces minimal: hold every case at M times its load "
                    "(default 1)")

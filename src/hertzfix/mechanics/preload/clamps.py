@@ -21,8 +21,18 @@ at the preload, Eq. 22.2–22.6):
 It is a second-order cone program (cvxpy + Clarabel, scaled as the preload programs, §8); a
 second one keeps the least total and picks the clamp forces of least ‖c‖² (the least total
 alone leaves a symmetric vise's split between its clamps free), and a third the preload of least
-tangential force. The rigid statics ignores the contacts' compliance: :func:`verify_clamp_forces`
-runs the nonlinear load analysis (docs/theory.md §11, §19) with the chosen forces.
+tangential force.
+
+The rigid statics lets every friction cone fill at once, which elastic contacts do not do. With
+``springs`` (:class:`ContactSprings` of the analysis at the preload, Eq. 22.10) the statics is the
+linearized *elastic* one (Eq. 22.10–22.12): each case's contact forces are the preload's plus
+those of one small twist z_k of the part through the contacts' no-slip springs (normal f′, an
+ideal clamp's 0, tangential Mindlin K_t, a flat pad's rocking), z_k a variable of the program
+and the forces linear in it, so the cones stay second-order cones.
+:func:`clamp_forces_for_loads` solves it with the springs at the rigid answer's preload and
+again at each new preload until the forces settle (Hertz springs ∝ N^{1/3}).
+:func:`verify_clamp_forces` runs the nonlinear load analysis (docs/theory.md §11, §19) with the
+chosen forces.
 
 Arrays: rows over the m contacts (points (m, 3) m, normals (m, 3) unit into the part); wrenches
 (6,) translation first.
@@ -40,7 +50,9 @@ from hertzfix.mechanics.preload.friction import tangent_basis, tangential_wrench
 from hertzfix.mechanics.preload.solver import clarabel_solve, import_cvxpy
 from hertzfix.mechanics.stiffness import overlap_gradient
 
-__all__ = ["ClampForces", "minimal_clamp_forces", "clamp_forces_for_loads",
+__all__ = ["ClampForces", "ContactSprings", "contact_springs", "elastic_stiffness",
+           "minimal_clamp_forces", "clamp_forces_for_loads", "SPRING_RTOL", "MAX_SPRING_ROUNDS",
+           "PRELOAD_FRICTION_USE",
            "verify_clamp_forces", "case_checks", "clamp_forces_to_dict", "contact_wrench_bases",
            "HoldingForces", "holding_clamp_forces", "shortfall", "DUAL_TOL", "TOTAL_RTOL",
            "VERIFY_RTOL", "LIFT_OFF_FLOOR", "SCALE_OVERSHOOT", "MAX_SCALE_ROUNDS"]
@@ -61,6 +73,17 @@ SCALE_OVERSHOOT = 0.02
 MAX_SCALE_ROUNDS = 8
 #: The nonlinear check passes where every multiplier reaches (1 − VERIFY_RTOL) M.
 VERIFY_RTOL = 1e-4
+#: The elastic statics' springs are recomputed at each new preload until no clamp force changes
+#: by more than this fraction of the largest (docs/theory.md Eq. 22.13) ...
+SPRING_RTOL = 1e-4
+#: ... or this many times.
+MAX_SPRING_ROUNDS = 12
+#: In the elastic statics the preload's tangential forces stay within this fraction of their
+#: cones, ‖T_0i‖ ≤ u μ_i N_0i (docs/theory.md Eq. 22.12): a case's forces are T_0 + ΔT, and a
+#: preload on its cone's edge, leaning against the coming load, would count on a tangential
+#: preload no clamping sets on purpose (and start in full slip); 0.5 as the preload programs'
+#: --friction-use (§18).
+PRELOAD_FRICTION_USE = 0.5
 
 
 @dataclass(frozen=True)
@@ -72,10 +95,13 @@ class ClampForces:
     preload : (m,) N, every contact's normal force at the preload (the clamps' = forces);
     preload_tangential : (m, 3) N on the part; case_names : the cases; case_forces : per case
     (m,) N normal forces at M × the case; case_tangential : per case (m, 3) N; binding : per
-    case a list of {"constraint": "slip" | "lift_off" | "stress", "contact": i}, the
-    constraints whose duals are positive (they set the clamp forces); at_max : (k,) bool,
+    case a list of {"constraint": "slip" | "lift_off" | "stress" | "rocking", "contact": i},
+    the constraints whose duals are positive (they set the clamp forces); at_max : (k,) bool,
     clamps at their maximum force; residual : the largest relative equilibrium residual;
-    status : the solver's.
+    status : the solver's; statics : "rigid" (Eq. 22.2–22.6) or "elastic" (with Eq.
+    22.10–22.12); spring_rounds : the elastic programs solved (0: rigid); rigid_forces : (k,) N,
+    the rigid statics' forces (None: not computed); twists : per case (6,) the twist (m, rad)
+    of the elastic statics at M × the case (None: rigid).
     """
 
     clamps: np.ndarray
@@ -94,6 +120,95 @@ class ClampForces:
     status: str
     objective: str = "sum"
     verification: list = field(default_factory=list)
+    statics: str = "rigid"
+    spring_rounds: int = 0
+    rigid_forces: np.ndarray | None = None
+    twists: tuple | None = None
+
+
+@dataclass(frozen=True)
+class ContactSprings:
+    """The contacts' linear springs at a preload (docs/theory.md Eq. 22.10), as in K (§17, §21).
+
+    normal : (m,) N/m, the normal spring in K (f′; 0 for an ideal clamp; f′ k_a/(f′ + k_a) with
+    an actuator); tangential : (m, 3, 3) N/m, Σ_j k_ij d_ij d_ijᵀ (Mindlin's no-slip springs,
+    0 when frictionless); moment : (m, 3, 3) N·m/rad, the springs on the part's rotation (a flat
+    pad's rocking k_r (I − n nᵀ), a line contact's tilt, torsion k_θ n nᵀ); pad_radius : (m,) m,
+    a flat pad's a0 (NaN for other contacts: no rocking limit).
+    """
+
+    normal: np.ndarray
+    tangential: np.ndarray
+    moment: np.ndarray
+    pad_radius: np.ndarray
+
+
+def contact_springs(analysis, normals) -> ContactSprings:
+    """The springs of every contact from an analysis at the preload (docs/theory.md Eq. 22.10).
+
+    Parameters
+    ----------
+    analysis : hertzfix.mechanics.grasp.Analysis
+        Of the grasp preloaded as the program's preload.
+    normals : (m, 3) float, unit into the part
+
+    Returns
+    -------
+    ContactSprings
+    """
+    n = np.asarray(normals, dtype=float)
+    m = n.shape[0]
+    kn = np.array([c.stiffness for c in analysis.contacts], dtype=float)
+    Kt, Km = np.zeros((m, 3, 3)), np.zeros((m, 3, 3))
+    a0 = np.full(m, np.nan)
+    for i, c in enumerate(analysis.contacts):
+        d = np.asarray(c.tangential_directions, dtype=float)
+        k = np.asarray(c.tangential_stiffness, dtype=float)
+        Kt[i] = np.einsum("j,ja,jb->ab", k, d, d)
+        nn = np.outer(n[i], n[i])
+        if c.rocking_stiffness is not None:          # a flat pad (Eq. 21.13)
+            Km[i] += c.rocking_stiffness * (np.eye(3) - nn)
+            a0[i] = c.semi_axes[0]
+        if c.torsional_stiffness is not None:
+            Km[i] += c.torsional_stiffness * nn
+        if c.line is not None:                       # the line load's tilt, f′ ℓ²/12
+            h = np.cross(np.asarray(c.line["direction"], dtype=float), n[i])
+            Km[i] += c.contact_stiffness * c.line["contact_length"] ** 2 / 12.0 * np.outer(h, h)
+    return ContactSprings(normal=kn, tangential=Kt, moment=Km, pad_radius=a0)
+
+
+def _motion_maps(points, origin):
+    """(m, 3, 6): u_i = B_i q = t + θ × r_i, the displacement of the part's point x_i."""
+    r = np.asarray(points, dtype=float) - np.asarray(origin, dtype=float)
+    B = np.zeros((r.shape[0], 3, 6))
+    B[:, :, :3] = np.eye(3)
+    B[:, 0, 4], B[:, 0, 5] = r[:, 2], -r[:, 1]
+    B[:, 1, 3], B[:, 1, 5] = -r[:, 2], r[:, 0]
+    B[:, 2, 3], B[:, 2, 4] = r[:, 1], -r[:, 0]
+    return B
+
+
+def elastic_stiffness(springs: ContactSprings, points, normals, origin):
+    """The first-order stiffness of the springs, K1 = Σ_i [k_n,i w_i w_iᵀ + B_iᵀ K_t,i B_i +
+    diag(0, K_m,i)] (docs/theory.md Eq. 22.11), w_i = (n_i; r_i × n_i), B_i q = t + θ × r_i:
+    the analysis' K_first_order.
+
+    Parameters
+    ----------
+    springs : ContactSprings
+    points : (m, 3) float, m
+    normals : (m, 3) float, unit into the part
+    origin : (3,) float, m
+
+    Returns
+    -------
+    (6, 6) float, N/m, N/rad, N·m/rad (translation first)
+    """
+    Wn, _, _ = contact_wrench_bases(points, normals, origin)
+    B = _motion_maps(points, origin)
+    K = (Wn * springs.normal) @ Wn.T + np.einsum("iak,iab,ibl->kl", B, springs.tangential, B)
+    K[3:, 3:] += springs.moment.sum(axis=0)
+    return K
 
 
 def contact_wrench_bases(points, normals, origin):
@@ -150,13 +265,36 @@ def _check_inputs(mu, is_clamp, constant, wrenches, margin, floor, f_limit, max_
     return mu, is_clamp, constant, W, lim, cmax
 
 
+class _Springs:
+    """The elastic statics' linear maps, scaled (Eq. 22.10–22.12): for the scaled twist z (the
+    twist q = (t, θ) is (z_t, z_θ/ℓ) F/k_ref), ΔN/F = −dN z, ΔT/F = −dT z (the program's tangent
+    basis), the contacts' moments' wrench rows /F = −Mw z_θ and a flat pad's moment /F =
+    −Mi z_θ / ℓ."""
+
+    def __init__(self, springs: ContactSprings, Wn_s, D, B, fr, ell):
+        k = [np.max(springs.normal), np.max(np.abs(springs.tangential)),
+             np.max(np.abs(springs.moment)) / ell ** 2]
+        kref = max(max(k), 1e-300)
+        self.kref = kref
+        self.dN = (springs.normal / kref)[:, None] * Wn_s.T                      # (m, 6)
+        Bs = B.copy()
+        Bs[:, :, 3:] /= ell
+        self.dT = np.einsum("ija,iab,ibk->ijk", D[fr], springs.tangential[fr], Bs[fr]) / kref
+        self.Mi = springs.moment / kref / ell                                    # (m, 3, 3)
+        self.Mw = self.Mi.sum(axis=0) / ell
+        self.pads = np.flatnonzero(np.isfinite(springs.pad_radius))
+        self.a0 = springs.pad_radius
+        self.normal = springs.normal
+
+
 class _Program:
-    """The SOCP of Eq. 22.2–22.6 over a subset of the cases, optionally without the limits.
+    """The SOCP of Eq. 22.2–22.6 over a subset of the cases, optionally without the limits;
+    with ``springs`` the elastic statics of Eq. 22.10–22.12.
 
     Units: forces over ``F`` (N), torque rows over ``ell`` (m)."""
 
     def __init__(self, Wn, Wt, mu, is_clamp, constant, W, margin, floor, lim, cmax, F, ell,
-                 use_limits=True, use_max=True):
+                 use_limits=True, use_max=True, springs=None, D=None, B=None):
         cp = import_cvxpy()
         m = Wn.shape[1]
         S = np.concatenate([np.ones(3), np.full(3, 1.0 / ell)])
@@ -164,6 +302,9 @@ class _Program:
         fr = np.flatnonzero(mu > 0)
         self.fr = fr
         Wt_s = Wt[fr] * S
+        el = None if springs is None else _Springs(springs, self.Wn, D, B, fr, ell)
+        self.elastic = el
+        self.z, self.rocks = [], []
         cl = np.flatnonzero(is_clamp)
         self.cl = cl
         self.c = cp.Variable(len(cl))
@@ -178,16 +319,38 @@ class _Program:
         loads = [np.zeros(6)] + [margin * w for w in W]       # k = 0: the preload
         self.eq = []
         for k, w in enumerate(loads):
-            N = cp.Variable(m)
-            T = cp.Variable((len(fr), 2)) if len(fr) else None
+            z = rock = None
+            if el is None or k == 0:
+                N = cp.Variable(m)
+                T = cp.Variable((len(fr), 2)) if len(fr) else None
+            else:           # the preload's forces plus those of the twist z (Eq. 22.10)
+                z = cp.Variable(6)
+                N = self.N[0] - el.dN @ z
+                T = None if self.T[0] is None else cp.vstack(
+                    [self.T[0][:, j] - el.dT[:, j, :] @ z for j in range(2)]).T
             wrench = self.Wn @ N + w * S / F
             if T is not None:
                 wrench = wrench + sum(Wt_s[:, j, :].T @ T[:, j] for j in range(2))
+            if z is not None:
+                wrench = wrench - cp.hstack([np.zeros(3), el.Mw @ z[3:]])
+                if el.pads.size:    # a pad's rocking moment within a0 N / 3 (Eq. 22.12)
+                    P = el.pads
+                    Mt = cp.vstack([(np.eye(3) - np.outer(Wn[:3, i], Wn[:3, i])) @ el.Mi[i]
+                                    @ z[3:] for i in P]).T
+                    rock = cp.SOC(cp.multiply(el.a0[P] / 3.0, N[P]), Mt, axis=0)
+                    cons.append(rock)
+            self.z.append(z)
+            self.rocks.append(rock)
             eq = wrench == 0
             cons.append(eq)
             self.eq.append(eq)
-            fixed = cl if k == 0 else np.flatnonzero(constant)
+            if el is None:
+                fixed = cl if k == 0 else np.flatnonzero(constant)
+            else:           # under load every contact follows its springs
+                fixed = cl if k == 0 else np.zeros(0, dtype=int)
             free = np.setdiff1d(np.arange(m), fixed)
+            if el is not None and k > 0:       # an ideal clamp (no spring) keeps its force c
+                free = free[el.normal[free] > 0]
             idx = np.searchsorted(cl, fixed)
             if fixed.size:
                 cons.append(N[fixed] == self.c[idx])
@@ -197,7 +360,8 @@ class _Program:
             self.lifts.append((free, lift))
             cone = None
             if T is not None:
-                cone = cp.SOC(cp.multiply(mu[fr], N[fr]), T, axis=1)
+                use = PRELOAD_FRICTION_USE if el is not None and k == 0 else 1.0
+                cone = cp.SOC(cp.multiply(use * mu[fr], N[fr]), T, axis=1)
                 cons.append(cone)
             self.cones.append(cone)
             st = None
@@ -225,10 +389,12 @@ class _Program:
         return prob, clarabel_solve(prob, what)
 
     def solve_preload(self, c, what):
-        """Stage 3: the clamps fixed at ``c``, the preload (k = 0) of least Σ ‖T‖² (and, to
-        make it unique, least Σ N² of the locators, weighted 1e-6)."""
+        """Stage 3: the clamps held at ``c`` (to TOTAL_RTOL: exactly, round-off can make the
+        elastic statics infeasible), the preload (k = 0) of least Σ ‖T‖² (and, to make it
+        unique, least Σ N² of the locators, weighted 1e-6)."""
         cp = self.cp
-        cons = self.cons + [self.c == c]
+        tol = TOTAL_RTOL * np.abs(c) + TOTAL_RTOL
+        cons = self.cons + [self.c <= c + tol, self.c >= c - tol]
         obj = 1e-6 * cp.sum_squares(self.N[0])
         if self.T[0] is not None:
             obj = obj + cp.sum_squares(self.T[0])
@@ -242,8 +408,9 @@ def _feasible(status):
 
 def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrenches,
                          case_names=None, margin=1.0, floor=LIFT_OFF_FLOOR, f_limit=None,
-                         max_force=None, length=None) -> ClampForces:
-    """The least clamp forces that hold every case scaled by the margin (Eq. 22.2–22.6).
+                         max_force=None, length=None, springs=None) -> ClampForces:
+    """The least clamp forces that hold every case scaled by the margin (Eq. 22.2–22.6; with
+    ``springs`` the elastic statics, Eq. 22.10–22.12).
 
     Parameters
     ----------
@@ -262,6 +429,10 @@ def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrench
     f_limit : (m,) float, N, optional, each contact's stress force limit (inf: none)
     max_force : (m,) float, N, optional, each clamp's maximum force (inf: none)
     length : float, m, optional, the torque scale (default: :func:`length_scale`)
+    springs : ContactSprings, optional
+        The contacts' springs at the preload (:func:`contact_springs`): each case's forces are
+        then the preload's plus those of one twist of the part (Eq. 22.10), ``constant`` unused
+        (a clamp follows its normal spring, 0 for an ideal one). None: the rigid statics.
 
     Returns
     -------
@@ -288,9 +459,11 @@ def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrench
     loadsize = [np.linalg.norm(w[:3]) + np.linalg.norm(w[3:]) / ell for w in W]
     F = max(float(margin) * max(loadsize, default=0.0), float(floor), 1e-3)
 
+    B = _motion_maps(p, origin)
+
     def program(cases, use_limits=True, use_max=True):
         return _Program(Wn, Wt, mu, is_clamp, constant, W[list(cases)], float(margin),
-                        float(floor), lim, cmax, F, ell, use_limits, use_max)
+                        float(floor), lim, cmax, F, ell, use_limits, use_max, springs, D, B)
 
     full = program(range(len(W)))
     prob, status = full.solve_least_total("least clamp forces")
@@ -304,7 +477,9 @@ def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrench
     if _feasible(status2):
         c = np.asarray(full.c.value, dtype=float)
     _, status3 = full.solve_preload(c, "least clamp forces (the preload)")
-    if not _feasible(status3):      # round-off at the optimum: the split's own preload
+    if _feasible(status3):
+        c = np.asarray(full.c.value, dtype=float)
+    else:                           # round-off at the optimum: the split's own preload
         full.solve_split(total, "least clamp forces (the split)")
         c = np.asarray(full.c.value, dtype=float)
     case_N = [np.asarray(N.value, dtype=float) * F for N in full.N]
@@ -316,12 +491,19 @@ def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrench
             out[full.fr] = np.einsum("ij,ijk->ik", t, D[full.fr])
         case_T.append(out)
     forces = c * F
+    twists = None
+    if full.elastic is not None:
+        kr = full.elastic.kref
+        twists = tuple(np.concatenate([z.value[:3], z.value[3:] / ell]) * F / kr
+                       for z in full.z[1:])
     residual = 0.0
     S = np.concatenate([np.ones(3), np.full(3, 1.0 / ell)])
     for k, (N, T) in enumerate(zip(case_N, case_T, strict=True)):
         w = np.zeros(6) if k == 0 else float(margin) * W[k - 1]
         tw = np.concatenate([T.sum(axis=0), np.cross(p - np.asarray(origin, float), T)
                              .sum(axis=0)])
+        if twists is not None and k > 0:          # the contacts' moments −K_m θ
+            tw[3:] -= springs.moment.sum(axis=0) @ twists[k - 1][3:]
         r = (Wn @ N + tw + w) * S
         residual = max(residual, float(np.linalg.norm(r) / max(np.abs(N).sum(), 1e-300)))
     at_max = np.isfinite(cmax[full.cl]) & (forces >= cmax[full.cl] * (1 - 1e-7))
@@ -329,7 +511,8 @@ def minimal_clamp_forces(points, normals, origin, mu, is_clamp, constant, wrench
         clamps=full.cl.copy(), forces=forces, total=float(forces.sum()), margin=float(margin),
         floor=float(floor), preload=case_N[0], preload_tangential=case_T[0], case_names=names,
         case_forces=tuple(case_N[1:]), case_tangential=tuple(case_T[1:]),
-        binding=tuple(binding), at_max=at_max, residual=residual, status=status)
+        binding=tuple(binding), at_max=at_max, residual=residual, status=status,
+        statics="rigid" if springs is None else "elastic", twists=twists)
 
 
 def _binding(prog, names, m):
@@ -347,6 +530,11 @@ def _binding(prog, names, m):
             d = np.asarray(lift.dual_value, dtype=float).reshape(-1)
             items += [{"constraint": "lift_off", "contact": int(free[j])}
                       for j in np.flatnonzero(d > DUAL_TOL)]
+        rock = prog.rocks[k] if prog.rocks else None
+        if rock is not None and rock.dual_value is not None:
+            t = np.asarray(rock.dual_value[0], dtype=float).reshape(-1)
+            items += [{"constraint": "rocking", "contact": int(prog.elastic.pads[j])}
+                      for j in np.flatnonzero(t > DUAL_TOL)]
         st = prog.stress[k]
         if st is not None and st[1].dual_value is not None:
             d = np.asarray(st[1].dual_value, dtype=float).reshape(-1)
@@ -371,6 +559,12 @@ def _refuse(program, names, W, margin, Wn, Wt, mu, is_clamp, constant, F, ell, c
         where = f"case '{name}' at margin {margin:g}"
         free = program([k], use_limits=False, use_max=False)
         _, st = free.solve_least_total("least clamp forces")
+        if not _feasible(st) and free.elastic is not None:
+            raise PlanningError(
+                f"{where}: no clamp force holds it in the elastic statics: the contacts' "
+                "springs share it so that some contact leaves its friction cone, lifts off or "
+                "its pad rocks onto its rim whatever the clamping (--clamp-statics rigid lets "
+                "every cone fill at once)")
         if not _feasible(st):
             # the component of the load no contact force can react: least residual
             r = cp.Variable(6)
@@ -414,9 +608,15 @@ def _refuse(program, names, W, margin, Wn, Wt, mu, is_clamp, constant, F, ell, c
 
 
 def clamp_forces_for_loads(grasp, loads, margin=1.0, floor=LIFT_OFF_FLOOR, f_limit=None,
-                           max_force=None, length=None) -> ClampForces:
-    """:func:`minimal_clamp_forces` of a grasp (its roles, μ) and a ``hertzfix.loads/1``, every
-    clamp (ideal, locked or sprung) at its set force in every case.
+                           max_force=None, length=None, statics="rigid",
+                           max_rounds=MAX_SPRING_ROUNDS) -> ClampForces:
+    """:func:`minimal_clamp_forces` of a grasp (its roles, μ) and a ``hertzfix.loads/1``.
+
+    The rigid statics first (every clamp, ideal, locked or sprung, at its set force in every
+    case: left free, a locked or sprung clamp would squeeze the part without bound); with
+    ``statics="elastic"`` then the elastic statics (Eq. 22.10–22.13) with the springs of the
+    analysis at the rigid answer's preload, and again at each new preload until no clamp force
+    changes by more than SPRING_RTOL of the largest (at most ``max_rounds`` programs).
 
     Parameters
     ----------
@@ -424,19 +624,40 @@ def clamp_forces_for_loads(grasp, loads, margin=1.0, floor=LIFT_OFF_FLOOR, f_lim
     loads : hertzfix.mechanics.loads.Loads
     margin, floor, f_limit, max_force, length
         As in :func:`minimal_clamp_forces`.
+    statics : {"rigid", "elastic"}
+        "rigid" by default here (its callers' figures unchanged); ``analyze --clamp-forces``
+        uses "elastic" unless ``--clamp-statics rigid``.
+    max_rounds : int ≥ 1
 
     Returns
     -------
     ClampForces
+        ``rigid_forces`` the rigid statics' forces; ``spring_rounds`` the elastic programs.
     """
+    from hertzfix.mechanics.grasp import analyze
     from hertzfix.mechanics.loads.reader import case_wrench
 
+    if statics not in ("elastic", "rigid"):
+        raise InvalidInput(f"clamp statics must be 'elastic' or 'rigid', got {statics!r}")
     W = np.array([case_wrench(c, grasp) for c in loads.cases]).reshape(-1, 6)
-    # every clamp at its set force in the statics (docs/theory.md §22): a locked or sprung clamp
-    # left free would squeeze the part without bound in rigid statics
-    return minimal_clamp_forces(grasp.points, grasp.normals, grasp.origin, grasp.friction,
-                                grasp.clamps, grasp.clamps, W, [c.name for c in loads.cases],
-                                margin, floor, f_limit, max_force, length)
+    args = (grasp.points, grasp.normals, grasp.origin, grasp.friction, grasp.clamps,
+            grasp.clamps, W, [c.name for c in loads.cases], margin, floor, f_limit, max_force,
+            length)
+    rigid = minimal_clamp_forces(*args)
+    rigid = replace(rigid, rigid_forces=rigid.forces)
+    if statics == "rigid":
+        return rigid
+    r, rounds = rigid, 0
+    while rounds < max(int(max_rounds), 1):
+        g = grasp.with_forces(r.preload, r.preload_tangential)
+        springs = contact_springs(analyze(g, length=length), grasp.normals)
+        new = minimal_clamp_forces(*args, springs=springs)
+        rounds += 1
+        change = float(np.max(np.abs(new.forces - r.forces)) / np.max(new.forces))
+        r = new
+        if rounds > 1 and change <= SPRING_RTOL:
+            break
+    return replace(r, spring_rounds=rounds, rigid_forces=rigid.forces)
 
 
 def verify_clamp_forces(grasp, result: ClampForces, loads, f_limit=None, length=None,
@@ -648,18 +869,20 @@ def clamp_forces_to_dict(result: ClampForces, checks=None, holding=None) -> dict
     by_case = {name: b for name, b in zip(result.case_names, result.binding, strict=True)}
     checks = checks or []
     set_forces = result.forces if holding is None else holding.forces
+    rigid = result.forces if result.rigid_forces is None else result.rigid_forces
     return {
         "objective": "least total clamping force (sum)", "margin": result.margin,
         "floor": result.floor, "total": float(np.sum(set_forces)),
-        "linear_total": result.total,
+        "linear_total": result.total, "statics": result.statics,
+        "spring_rounds": result.spring_rounds, "rigid_total": float(np.sum(rigid)),
         "scale": 1.0 if holding is None else holding.scale,
         "verified": bool(checks) and all(c["verified"] for c in checks),
         "shortfall": max((shortfall(c, result.margin) for c in checks), default=None),
         "note": "" if holding is None else holding.note,
         "clamps": [{"contact": int(i), "force": float(f), "linear_force": float(f0),
-                    "at_max": bool(a)}
-                   for i, f, f0, a in zip(result.clamps, set_forces, result.forces,
-                                          result.at_max, strict=True)],
+                    "rigid_force": float(f1), "at_max": bool(a)}
+                   for i, f, f0, f1, a in zip(result.clamps, set_forces, result.forces, rigid,
+                                              result.at_max, strict=True)],
         "preload_forces": (result.preload if holding is None else holding.preload).tolist(),
         "cases": [{"name": name, "binding": by_case[name],
                    "forces": result.case_forces[k].tolist(),
