@@ -99,7 +99,9 @@ class FixtureSettings:
     seed; edge_margin : m kept between an element's head and its face's boundary;
     tool_clearance : m kept between an element's head and every load point; criterion,
     safety_factor : the stress limits (docs/theory.md §6b); locator_element, clamp_element :
-    catalogue names forcing one element (None: chosen).
+    catalogue names forcing one element (None: chosen); statics : the clamp-force program's
+    statics, "elastic" (Eq. 22.10–22.13: the contacts' springs share each case's load) or
+    "rigid" (Eq. 22.1–22.6).
     """
 
     part_material: object
@@ -115,8 +117,11 @@ class FixtureSettings:
     safety_factor: float = 1.5
     locator_element: str | None = None
     clamp_element: str | None = None
+    statics: str = "elastic"
 
     def __post_init__(self):
+        if self.statics not in ("elastic", "rigid"):
+            raise InvalidInput(f"statics must be 'elastic' or 'rigid', got {self.statics!r}")
         if self.locators not in SUPPORTED_LOCATORS:
             raise InvalidInput(f"--locators {self.locators}: the fixture planner plans 3-2-1 "
                                f"(6 locators) only")
@@ -765,7 +770,7 @@ def _holding(grasp, loads, s, f_limit, say):
         say(f"least clamp forces (reserve {floor:.3g} N)")
         try:
             cf = clamp_forces_for_loads(grasp, loads, margin=s.load_margin, floor=floor,
-                                        f_limit=f_limit)
+                                        f_limit=f_limit, statics=s.statics)
         except (PlanningError, InvalidInput):
             if last is None:
                 raise

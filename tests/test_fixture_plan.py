@@ -220,3 +220,23 @@ def test_locating_rss_against_moved_locators():
     bad = n.copy()
     bad[5] = [0, 1, 0]
     assert locating_rss(bad, r, np.zeros(3), x[None]) == np.inf
+
+
+def test_python_api_plans_the_same_fixture(bracket_plan, tmp_path):
+    import hertzfix as hf
+
+    _, plan = bracket_plan
+    got = hf.plan(str(BRACKET), locators=6, clamps=2, loads=str(MACHINING), load_margin=MARGIN,
+                  seed=0)                 # the command line's default seed
+    assert got.fixture["verification"]["verified"] is True
+    mine = got.fixture["bill_of_materials"]
+    cli = plan["fixture"]["bill_of_materials"]
+    assert [r["element"] for r in mine] == [r["element"] for r in cli]
+    assert np.allclose([r["position"] for r in mine], [r["position"] for r in cli], atol=1e-12)
+    for a, b in zip(mine, cli, strict=True):
+        assert (a["clamp_force"] is None) == (b["clamp_force"] is None)
+        if a["clamp_force"] is not None:
+            assert a["clamp_force"] == pytest.approx(b["clamp_force"], rel=1e-9)
+    path = got.save(tmp_path / "api_plan")
+    again = json.loads(path.read_text())
+    assert again["fixture"]["bill_of_materials"] == got.to_dict()["fixture"]["bill_of_materials"]

@@ -71,7 +71,7 @@ def fixture_plan_dict(plan, loads_file=None) -> dict:
                      "seed": s.seed, "edge_margin": s.edge_margin,
                      "tool_clearance": s.tool_clearance, "criterion": s.criterion,
                      "safety_factor": s.safety_factor, "locator_element": s.locator_element,
-                     "clamp_element": s.clamp_element},
+                     "clamp_element": s.clamp_element, "statics": s.statics},
         "seed": s.seed,
         "timings": dict(plan.timings),
     }
