@@ -50,12 +50,32 @@ FINISH_SHARE = 0.25
 #: a local quadric per moved point (~45 ms a poll on the screw of the realparts). Beyond this,
 #: a quarter of a long time limit went unused (7 s of the default 30).
 REFINE_RESERVE = 1.0
-#: Seconds kept from the time limit for the final preload program, the analysis and the
-#: verification once cvxpy is imported, on the reference machine (hertzfix.processes.
-#: PACE_REFERENCE; a slower one keeps more, machine_slowdown): measured 0.10–0.32 s (median
-#: 0.18) on the example parts and on 20k- and 96k-face brackets, 40 runs; the caller adds its
-#: own (the CLI: the pictures).
-FINISH_RESERVE = 0.45
+#: [issue 31] Seconds kept from the time limit for the final preload program, the analysis and
+#: the verification once cvxpy is imported, on the reference machine (hertzfix.processes.
+#: PACE_REFERENCE; a slower one keeps more, machine_slowdown): a fixed FINISH_BASE s plus
+#: FINISH_PER_FACE s per face (measured: 0.04 s on the 1k-face demo, 0.18–0.21 s at 95k faces,
+#: the verification's distance queries growing with the mesh; a flat 0.45 s left a 3 s demo
+#: plan its minimum search), and FINISH_FRICTION / FINISH_SETTLED more for the programs with
+#: friction cones (a fixed point of conic solves, run twice with the verification's re-solve)
+#: and for the settling of curvature-held layouts (Gauss–Newton on the surface, twice); the
+#: caller adds its own (the CLI: the pictures).
+FINISH_BASE = 0.1
+FINISH_PER_FACE = 0.25 / 100_000
+FINISH_FRICTION = 1.0
+FINISH_SETTLED = 0.5
+
+
+def finish_reserve(settings: PlanSettings, faces: int) -> float:
+    """Seconds (on the reference machine) kept after the search for the final preload, the
+    analysis and the verification of a plan of ``settings`` on a part of ``faces`` faces."""
+    t = FINISH_BASE + FINISH_PER_FACE * faces
+    if settings.friction > 0:
+        t += FINISH_FRICTION
+    elif settings.contacts < 7:
+        t += FINISH_SETTLED
+    return t
+
+
 #: Seconds kept as well when the search runs in this process only (one job, or a planner
 #: without parallel restarts): importing cvxpy and building the preload program, measured
 #: 0.18–0.25 s on a machine ~2x slower than the reference with scipy.stats deferred
@@ -296,7 +316,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
     The time limit counts from ``started`` (a time.perf_counter() value; default: now) and keeps
-    FINISH_RESERVE (+ PRELOAD_IMPORT_RESERVE[_WITH_STATS] in one process) seconds for the final
+    finish_reserve() (+ PRELOAD_IMPORT_RESERVE[_WITH_STATS] in one process) seconds for the final
     preload, the analysis and the verification, times the machine's slowdown against the machine
     they were measured on (hertzfix.processes.machine_slowdown, measured here in ~10 ms: at
     least 1), and ``reserve`` seconds more for what the caller does after (the CLI: the
@@ -330,7 +350,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     t0 = time.perf_counter()
     if cache == "default":
         cache = default_cache()
-    own = FINISH_RESERVE
+    own = 0.0
     if not (searches_in_parallel(settings) or "cvxpy" in sys.modules):
         own += (PRELOAD_IMPORT_RESERVE_WITH_STATS if "scipy.stats" in sys.modules
                 else PRELOAD_IMPORT_RESERVE)
@@ -347,7 +367,9 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         warm_tables()
 
     warm_ups = [] if while_idle is None else [(while_idle, 0.0)]
-    warm_ups.append((warm_preload, PREPARE_GRACE))
+    # with the caller's pictures drawn in their own process (while_idle None) nothing else
+    # competes with the warm-up here: it starts at once
+    warm_ups.append((warm_preload, PREPARE_GRACE if while_idle is not None else 0.0))
 
     def prepare():
         return prepare_part(part, settings, units=units, max_faces=max_faces,
@@ -404,6 +426,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     slow = machine_slowdown(pace)
     timings["pace"], timings["slowdown"] = pace, slow
     kept = reserve(part, slow) if callable(reserve) else reserve
+    own += finish_reserve(settings, len(part.mesh.faces))
     end = (t0 if started is None else started) + settings.time_limit - own * slow - kept
     trace = Trace()
     # seconds from this call (or the caller's start) to the search's start: the fixed stages

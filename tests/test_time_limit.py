@@ -19,7 +19,7 @@ def test_time_limit_cuts_a_long_multistart():
     res = plan_part(PART, s, started=t0)
     elapsed = time.perf_counter() - t0
     # 1000 restarts take minutes; the limit must cut them. Margin: the final preload program
-    # (~0.3–1 s, kept as FINISH_RESERVE) is not interruptible and this machine is shared.
+    # (~0.3–1 s, kept as finish_reserve()) is not interruptible and this machine is shared.
     assert res.cut_by_time_limit
     assert elapsed <= limit * 1.3
     assert res.finished.analysis.stable and res.quality > 0
