@@ -29,12 +29,12 @@ The method is deliberately plain (a machinist's 3-2-1, made quantitative):
    ``MIN_BUTTON`` that verifies; each clamp the catalogue clamp of least maximum force that
    gives the force it needs (flat-faced or crowned pads; all are on planar faces).
 5. **Forces.** :func:`hertzfix.mechanics.preload.clamps.clamp_forces_for_loads` (the least
-   total that holds every case at the margin in the rigid statics, Eq. 22.1–22.6), scaled by
-   :func:`~hertzfix.mechanics.preload.clamps.holding_clamp_forces` until the nonlinear load
-   analysis holds every case (Eq. 22.9), then verified once more from the written grasp
-   (:func:`verify_fixture`: its JSON read back, analyzed and loaded as ``hertzfix analyze
-   plan.json --loads L`` does). A fixture that fails is refused (PlanningError, one line
-   naming the case and why), never reported.
+   total that holds every case at the margin, in the elastic statics, Eq. 22.10–22.13), every
+   locator kept at >= a reserve floor in every case; each choice is checked by
+   :func:`verify_fixture` on the grasp as written to plan.json (read back, analyzed and loaded
+   as ``hertzfix analyze plan.json --loads L`` does: the nonlinear load analysis), and where a
+   case falls short the floor grows (Eq. 27.3). A fixture that fails is refused
+   (PlanningError, one line naming the case and why), never reported.
 
 Arrays: rows over contacts; points (m, 3) m in the part frame (the mesh's, scaled to metres);
 normals (m, 3) unit into the part.
@@ -305,15 +305,15 @@ def face_choice(faces, push, tie=AREA_TIE):
 class FixturePlan:
     """A planned, verified fixture.
 
-    part : the Part; loads : the Loads (SI); loads_dict : the ``hertzfix.loads/1`` it came from
-    (or None); settings : FixtureSettings; grasp : the Grasp preloaded with the holding forces;
-    analysis : its Analysis; results : list of CaseResult at 1× (the verification);
-    checks : per case dicts (clamps.case_checks); clamp_forces : ClampForces (the rigid
-    statics); holding : HoldingForces; elements : per contact the catalogue name; faces : per
-    contact the region; roles : per contact "locator" | "clamp"; group : per contact
-    "primary" | "secondary" | "tertiary"; locating : LocatingReport; locating_rss_m : the rigid
-    locating error (Eq. 27.1) of the chosen layout; verification : :func:`verify_fixture`;
-    face_areas : region -> m²; timings : s.
+    part : the Part; loads : the Loads (SI); settings : FixtureSettings; grasp : the Grasp
+    preloaded with the verified forces; analysis : its Analysis; results : list of CaseResult
+    at 1× (the verification); checks : per case dicts (clamps.case_checks); clamp_forces :
+    ClampForces (the program); holding : Holding (the forces set, the floor); elements : per
+    contact the catalogue name; faces : per contact the region; roles : per contact "locator"
+    | "clamp"; group : per contact "primary" | "secondary" | "tertiary"; locating :
+    LocatingReport; locating_rss_m : the rigid locating error (Eq. 27.1) of the chosen layout;
+    verification : :func:`verify_fixture`; face_areas : region -> m²; tried : per rest button
+    tried, the refusal or None; timings : s.
     """
 
     part: object
@@ -373,7 +373,7 @@ def _eligible(part, cands, region, radius, s: FixtureSettings, tool_pts, approac
     return rows
 
 
-def _grasp(part, points, normals, fingers, roles, mats, mu, mass_props, elements):
+def _grasp(part, points, normals, roles, mats, mu, mass_props, elements):
     """The hertzfix.grasp/1 dict of the fixture (clamps with a placeholder force 1 N)."""
     from hertzfix.mechanics.catalogue import resolve_contact
 
@@ -515,7 +515,7 @@ def plan_fixture(part, loads, settings: FixtureSettings, progress=None) -> Fixtu
 
     # a preliminary grasp only for the case forces (gravity needs the mass)
     probe = grasp_from_dict(_grasp(part, [mass_props[1] + [0, 0, 1e-3]], [[0, 0, 1.0]],
-                                   None, ["locator"], s.part_material, s.friction, mass_props,
+                                   ["locator"], s.part_material, s.friction, mass_props,
                                    ["rest-button-flat-10"]), require_preload=False)
     F = _case_forces(loads, probe)
 
@@ -555,7 +555,6 @@ def _plan_with_button(part, loads, s, regions, cands, mass_props, approach, tool
         n_in = -np.asarray(reg.normal, float)
         push[k] = (float(reg.area), float(np.sum(np.maximum(0.0, -(F @ n_in)))))
     need = {1: 3, 2: 2, 3: 1}
-    n1 = n2 = None
 
     def ok(k, count):
         return len(elig[k]) >= count
@@ -711,8 +710,8 @@ def _forces(part, loads, s, points, normals, roles, button, clamp_els, mass_prop
     for _round in range(max(len(v) for v in fits.values()) + 1):
         elements = [button.name if roles[i] == "locator" else fits[i][choice[i]].name
                     for i in range(m)]
-        gd = _grasp(part, points, normals, None, roles, s.part_material, s.friction,
-                    mass_props, elements)
+        gd = _grasp(part, points, normals, roles, s.part_material, s.friction, mass_props,
+                    elements)
         grasp = grasp_from_dict(gd, require_preload=False)
         f_limit = contact_force_limits(grasp, s.criterion, s.safety_factor)
         cf, holding, held, ver = _holding(grasp, loads, s, f_limit, say)
