@@ -83,7 +83,7 @@ def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
         assert res.timings["slowdown"] == given[factor] == max(1.0, factor)
         searched[factor] = res.timings["search"]
         assert time.perf_counter() - t0 <= 6.0 * 1.3
-    # slow: 6 s - (0.45 + 0.3 + 0.2) x 10 leaves nothing: the minimum search (0.2 s, x 0.75)
+    # slow: 6 s - (0.1 + 0.3 + 0.2) x 10 leaves nothing: the minimum search (0.2 s, x 0.75)
     assert searched[10.0] < 0.6
     # fast: 6 s - ~1 s kept - the preparation (0.3 s here, up to ~1.5 s on a slow machine):
     # the search gets all but the refinement's 1 s of that
