@@ -240,3 +240,17 @@ def test_python_api_plans_the_same_fixture(bracket_plan, tmp_path):
     path = got.save(tmp_path / "api_plan")
     again = json.loads(path.read_text())
     assert again["fixture"]["bill_of_materials"] == got.to_dict()["fixture"]["bill_of_materials"]
+
+
+def test_three_clamps_oppose_the_three_groups(tmp_path):
+    part = _box(tmp_path)
+    s = FixtureSettings(part_material=parse_material("aluminium-6061"), clamps=3,
+                        load_margin=MARGIN)
+    plan = plan_fixture(part, loads_from_dict(TWIST), s)
+    n = plan.grasp.normals
+    assert plan.roles == ["locator"] * 6 + ["clamp"] * 3
+    assert np.allclose(n[6], -n[0]) and np.allclose(n[7], -n[3]) and np.allclose(n[8], -n[5])
+    # the tertiary clamp faces the tertiary locator: the same line of action within the face
+    d = plan.grasp.points[8] - plan.grasp.points[5]
+    assert np.linalg.norm(d - (d @ n[5]) * n[5]) < 0.01
+    assert all(c["verified"] for c in plan.checks)
