@@ -3,7 +3,7 @@ and the lowest natural frequency against the number of contacts.
 
 1. The batched K + λ_min of the search (mechanics.batch.StiffnessFactors) on the same contact
    sets and forces with and without friction's rows (docs/theory.md Eq. 17.4), and the whole
-   screen (preload + K + λ_min; with friction Dykstra over the cones, §24): sets per second,
+   screen (preload + K + λ_min; with friction Dykstra over the cones, §23): sets per second,
    median of alternating runs, and their ratio (issue 28's target: K + λ_min <= 2x).
 2. Plan times with and without friction: the L-bracket with 7 contacts, μ = 0 and 0.3.
 3. Plans made for each objective (frequency, epsilon) judged by both metrics: the lowest

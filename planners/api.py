@@ -695,7 +695,7 @@ def holding_report(analysis, W, length, grasp) -> dict:
     the twists (translation m, rotation rad, unit in the scaled norm) spanning the null space
     of the scaled K₁, which K₂ holds; ``mode_curvature_share``: for each natural mode x_k
     (K x = λ W x, ascending) the share x_kᵀ K₂ x_k / x_kᵀ K x_k of its stiffness that comes from
-    the curvature terms (docs/theory.md §24)."""
+    the curvature terms (docs/theory.md §23)."""
     from scipy.linalg import eigh
 
     K = np.asarray(analysis.K, float)
@@ -717,8 +717,8 @@ def holding_report(analysis, W, length, grasp) -> dict:
 
 
 def curvature_indicators(c, length) -> dict:
-    """[issue 30] The seed's curvature-effect indicators of one contact (docs/theory.md §24,
-    Eq. 24.4–24.5), in the scaled coordinates of §8 (S = diag(1, 1/ℓ)):
+    """[issue 30] The seed's curvature-effect indicators of one contact (docs/theory.md §23,
+    Eq. 23.4–23.5), in the scaled coordinates of §8 (S = diag(1, 1/ℓ)):
 
     - ``xi``: ξ = ‖S f Ψ S‖₂ / (f′ ‖S g‖²), the contact's curvature stiffness over its normal
       stiffness (the ξ_T, ξ_R of the paper's examples are its entries over k̄); None without a

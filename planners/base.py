@@ -91,7 +91,7 @@ def set_epsilon(problem, idx) -> np.ndarray:
 
 
 def simplex_epsilon(points, normals, origin, length) -> np.ndarray:
-    """ε of frictionless sets of d + 1 = 7 contacts in closed form (docs/theory.md Eq. 24.6),
+    """ε of frictionless sets of d + 1 = 7 contacts in closed form (docs/theory.md Eq. 23.6),
     batched: their 7 primitive wrenches w_i = (n_i, r_i × n_i / ℓ) are the vertices of a simplex
     in R⁶; with the barycentric coordinates β(x) = M⁻¹ [x; 1], M = [Wᵀ; 1ᵀ] (7 x 7), facet i is
     {β_i = 0} and its distance from the origin is β_i(0) / ‖(M⁻¹)_{i,:6}‖, so

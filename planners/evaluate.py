@@ -197,7 +197,7 @@ def screen(terms, idx, f_min_fraction=0.05, total=None, quality=None) -> Screen:
     d + 1 contacts are held, if at all, through curvature (:func:`curvature_equilibrium`).
 
     A set that uses one site (surface point) twice, with two tip radii, is no contact set: its
-    score is −inf (docs/theory.md §26)."""
+    score is −inf (docs/theory.md §25)."""
     idx = np.asarray(idx)
     twice = repeated_sites(terms, idx)
     if np.any(twice):
@@ -249,7 +249,7 @@ SETTLE_CONSISTENT = 0.1
 
 def settling_move(terms, idx, forces):
     """The smallest move of the contacts on the part's surfaces that brings a set's preload
-    direction into equilibrium, at first order (docs/theory.md Eq. 24.2): with v = forces,
+    direction into equilibrium, at first order (docs/theory.md Eq. 23.2): with v = forces,
     r = Σ v_i g̃_i and ∂g_i/∂s_ij = (κ_ij d_ij; κ_ij r_i × d_ij − d_ij × n_i) for a move s_ij along
     the principal direction d_ij (curvature κ_ij, + convex; the inward normal turns by −κ s d),
     du = −J⁺ r. Returns (largest move of a contact (B,) m, consistent (B,): J du = −r holds to
@@ -360,7 +360,7 @@ def curvature_equilibrium(terms, idx, f_max, f_min, total=None):
     combination of their gradients (the left singular vector u of G̃ (m, 6) of its smallest
     singular value; exactly in equilibrium where G̃ is rank-deficient), scaled as the m = d + 1
     closed form of :func:`equilibrium_forces`, and the first-order move of the contacts on the
-    surfaces into an exact equilibrium layout (:func:`settling_move`; docs/theory.md §24).
+    surfaces into an exact equilibrium layout (:func:`settling_move`; docs/theory.md §23).
 
     A set is feasible when u is positive, K (with its curvature part) is positive definite and
     that move is consistent and at most SETTLE_MAX tip radii. Returns
@@ -507,7 +507,7 @@ def screen_swaps(terms, current, f_min_fraction=0.05, total=None, quality=None, 
 def _other_sites(terms, rest, outside, score):
     """``score`` (m·no,) of :func:`screen_swaps` with −inf for the swaps that put a candidate on
     the site of a kept contact (the same surface point with another tip radius, docs/theory.md
-    §26); a swap to another radius at the replaced contact's own site stays."""
+    §25); a swap to another radius at the replaced contact's own site stays."""
     if terms.site is not None:
         site = terms.site
         score[(site[outside][None, :, None] == site[rest][:, None, :]).any(axis=-1)

@@ -35,7 +35,7 @@ class Finished:
     quality: float
     #: the program that chose the forces (plan.json preload.program): "stiffest" (the conic
     #: stiffest-preload program), "stiffest-friction" (with friction cones, docs/theory.md §18)
-    #: or "settled" (a frictionless set of <= 6 contacts settled into equilibrium, §24)
+    #: or "settled" (a frictionless set of <= 6 contacts settled into equilibrium, §23)
     program: str = "stiffest"
     #: the settled contacts (program "settled"): the ContactSet the grasp was built from
     contacts: ContactSet | None = None
@@ -159,7 +159,7 @@ SETTLE_TOTAL_MAX = 2.0
 
 
 def _finish_settled(problem, contacts: ContactSet, f_min=None) -> Finished:
-    """A frictionless set of m <= d contacts held through curvature (docs/theory.md §24).
+    """A frictionless set of m <= d contacts held through curvature (docs/theory.md §23).
 
     Such a set is in equilibrium only on a lower-dimensional family of layouts (three balls in
     three dimples: the normals coplanar and concurrent), which sampled candidates meet only

@@ -1,5 +1,5 @@
 """Planning a fixture: 3-2-1 locators, the clamps opposing them and their least clamping forces
-(issue 29 items 5–6, docs/theory.md §27).
+(issue 29 items 5–6, docs/theory.md §26).
 
 The method is deliberately plain (a machinist's 3-2-1, made quantitative):
 
@@ -17,7 +17,7 @@ The method is deliberately plain (a machinist's 3-2-1, made quantitative):
    ``SPREAD_KEEP`` of the largest, the pairs on the secondary with spread along t = n₁ × n₂ >=
    ``SPREAD_KEEP`` of the largest, and up to ``TERTIARY_POINTS`` points on the tertiary. Of
    all combinations the planner keeps the one of least rigid locating error at the tool points
-   (Eq. 27.1: q = G⁻¹ ε for the 6 locators' normal wrench rows G, the RSS displacement of the
+   (Eq. 26.1: q = G⁻¹ ε for the 6 locators' normal wrench rows G, the RSS displacement of the
    load points and the centre of mass for 1 µm errors at each locator).
 3. **Clamps.** Clamp 1 presses on a planar face opposite the primary (normal within
    ``PERPENDICULAR_COS`` of −n₁), at the point whose projection along n₁ is nearest the
@@ -33,7 +33,7 @@ The method is deliberately plain (a machinist's 3-2-1, made quantitative):
    locator kept at >= a reserve floor in every case; each choice is checked by
    :func:`verify_fixture` on the grasp as written to plan.json (read back, analyzed and loaded
    as ``hertzfix analyze plan.json --loads L`` does: the nonlinear load analysis), and where a
-   case falls short the floor grows (Eq. 27.3). A fixture that fails is refused
+   case falls short the floor grows (Eq. 26.3). A fixture that fails is refused
    (PlanningError, one line naming the case and why), never reported.
 
 Arrays: rows over contacts; points (m, 3) m in the part frame (the mesh's, scaled to metres);
@@ -58,7 +58,7 @@ __all__ = ["FixtureSettings", "FixturePlan", "plan_fixture", "locating_rss", "fa
 SUPPORTED_LOCATORS = (6,)
 #: Clamp counts planned: 1 (on the primary), 2 (+ the secondary), 3 (+ the tertiary).
 SUPPORTED_CLAMPS = (1, 2, 3)
-#: μ when none is given: dry hardened steel on aluminium (docs/theory.md §27).
+#: μ when none is given: dry hardened steel on aluminium (docs/theory.md §26).
 DEFAULT_FRICTION = 0.3
 #: Two planar faces are ⟂ where |n_a · n_b| <= this (cos 85°), opposite where n_a · n_b <= −(1 −
 #: this) ... see :func:`_opposite`.
@@ -142,7 +142,7 @@ class FixtureSettings:
 # ------------------------------------------------------------------------------ pure geometry
 
 def locating_rss(normals, points, origin, targets, eps=1e-6):
-    """Rigid locating error of 6 locators at target points (docs/theory.md Eq. 27.1).
+    """Rigid locating error of 6 locators at target points (docs/theory.md Eq. 26.1).
 
     The locators' gaps δ_i = n_i · (t + θ × (r_i − o)) = g_i · q; locator errors ε (m) move the
     part by q = G⁻¹ ε (G the (6, 6) rows g_i), a target x by u = t + θ × (x − o). Each ε_i
@@ -200,7 +200,7 @@ def _hull_vertices(xy):
 
 
 def best_triangles(points, normal, keep=SPREAD_KEEP, most=MAX_LAYOUTS):
-    """The triangles of points on a plane of area >= ``keep`` × the largest (Eq. 27.2).
+    """The triangles of points on a plane of area >= ``keep`` × the largest (Eq. 26.2).
 
     Parameters
     ----------
@@ -230,7 +230,7 @@ def best_triangles(points, normal, keep=SPREAD_KEEP, most=MAX_LAYOUTS):
 
 
 def best_pairs(points, direction, keep=SPREAD_KEEP, most=MAX_LAYOUTS):
-    """Pairs of points of spread |(p_a − p_b) · t| >= ``keep`` × the largest (Eq. 27.2).
+    """Pairs of points of spread |(p_a − p_b) · t| >= ``keep`` × the largest (Eq. 26.2).
 
     Parameters
     ----------
@@ -311,7 +311,7 @@ class FixturePlan:
     ClampForces (the program); holding : Holding (the forces set, the floor); elements : per
     contact the catalogue name; faces : per contact the region; roles : per contact "locator"
     | "clamp"; group : per contact "primary" | "secondary" | "tertiary"; locating :
-    LocatingReport; locating_rss_m : the rigid locating error (Eq. 27.1) of the chosen layout;
+    LocatingReport; locating_rss_m : the rigid locating error (Eq. 26.1) of the chosen layout;
     verification : :func:`verify_fixture`; face_areas : region -> m²; tried : per rest button
     tried, the refusal or None; timings : s.
     """
@@ -413,7 +413,7 @@ def _buttons(face="flat", min_diameter=MIN_BUTTON):
 
 
 def verify_fixture(grasp_dict, loads, margin, criterion="tresca", safety_factor=1.5):
-    """The nonlinear load analysis of a written fixture, independent of the search (§27).
+    """The nonlinear load analysis of a written fixture, independent of the search (§26).
 
     The grasp is read back from its ``hertzfix.grasp/1`` dict (as ``hertzfix analyze plan.json
     --loads L`` reads plan.json), analyzed and every case solved at 1×
@@ -472,7 +472,7 @@ def _clamp_point(cands, rows, along, target_xy, frame, inside=None):
 
 
 def plan_fixture(part, loads, settings: FixtureSettings, progress=None) -> FixturePlan:
-    """Plan a 3-2-1 fixture with its clamps and clamping forces (module docstring, §27).
+    """Plan a 3-2-1 fixture with its clamps and clamping forces (module docstring, §26).
 
     Parameters
     ----------
@@ -678,7 +678,7 @@ def _plan_with_button(part, loads, s, regions, cands, mass_props, approach, tool
 
 @dataclass(frozen=True)
 class Holding:
-    """The clamp forces set and how they were found (Eq. 27.3).
+    """The clamp forces set and how they were found (Eq. 26.3).
 
     forces : (k,) N, each clamp's force to set (the program's at the kept floor); floor : N,
     the reserve every locator keeps in every case in the statics; floors : the floors tried;
@@ -692,7 +692,7 @@ class Holding:
 
 
 def _forces(part, loads, s, points, normals, roles, button, clamp_els, mass_props, say):
-    """Clamp elements and forces (Eq. 27.3): the least forces with a reserve floor, each
+    """Clamp elements and forces (Eq. 26.3): the least forces with a reserve floor, each
     checked by the nonlinear analysis of the grasp as written (:func:`verify_fixture`), the
     clamps bumped to the catalogue clamp of least maximum force that gives their force."""
     from hertzfix.mechanics.catalogue import element_max_force
@@ -743,7 +743,7 @@ def _forces(part, loads, s, points, normals, roles, button, clamp_els, mass_prop
 
 def _holding(grasp, loads, s, f_limit, say):
     """The least clamp forces with a reserve floor that the nonlinear analysis verifies
-    (Eq. 27.3).
+    (Eq. 26.3).
 
     The rigid statics (Eq. 22.1–22.6) keeps every locator at >= floor in every case; the
     default floor (1 N) leaves a flat pad nanometres of overlap (its stiffness 2 a0 E* ~ 1e9

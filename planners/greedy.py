@@ -45,7 +45,7 @@ def greedy_logdet(terms, m, rng=None, top=1, start=()):
 
 def _block_sites(terms, chosen, gain) -> None:
     """Set ``gain`` (n,) to −inf at every row on the site of a ``chosen`` one (docs/theory.md
-    §26: a set uses a surface point once, with one tip radius); nothing without sites."""
+    §25: a set uses a surface point once, with one tip radius); nothing without sites."""
     if terms.site is not None and len(chosen):
         gain[np.isin(terms.site, terms.site[np.asarray(chosen)])] = -np.inf
 

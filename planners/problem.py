@@ -75,7 +75,7 @@ class PlanSettings:
     """Everything a plan depends on besides the part file (recorded in plan.json).
 
     contacts m; tip_radius m (with several ``tip_radii``, m, the largest of them: each contact
-    takes any of them that fits, docs/theory.md §26); tip and part materials; objective
+    takes any of them that fits, docs/theory.md §25); tip and part materials; objective
     "frequency" (lowest natural frequency, Hz) or "scaled" (λ_min of K̄ with ``length`` m,
     default the radius of gyration);
     safety_factor SF and criterion "tresca" | "von-mises" (every contact below first yield of
@@ -389,7 +389,7 @@ class Problem:
 def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow, origin, L_inv):
     """Per-contact terms for spherical tips (see the module docstring). Vectorized over rows.
 
-    tip_radius : m, one radius or (n,) one per row (docs/theory.md §26).
+    tip_radius : m, one radius or (n,) one per row (docs/theory.md §25).
     p_allow : limits.YieldLimit of (part, tip), one row: the force limit is the smaller of first
     yield / SF (with c(b/a, ν) of each candidate's ellipse) and Hertz validity, a <= 0.1 of the
     smaller of r_rel2, the tip radius and the part's smallest radius (docs/theory.md §6, §6b).
@@ -424,7 +424,7 @@ def candidate_terms(points, normals, k, directions, tip_radius, E_star, p_allow,
 
 def repeated_sites(terms: ContactSet, idx) -> np.ndarray:
     """(B,) bool: the sets idx (B, m) of ``terms``' rows that use one site (sampled surface
-    point) twice, with two tip radii (docs/theory.md §26); all False without sites."""
+    point) twice, with two tip radii (docs/theory.md §25); all False without sites."""
     idx = np.atleast_2d(np.asarray(idx))
     if terms.site is None or idx.shape[1] < 2:
         return np.zeros(len(idx), dtype=bool)
@@ -554,7 +554,7 @@ def build_problem(part: Part, settings: PlanSettings, progress=None) -> Problem:
     if not region_ok.all():
         cands = cands.select(region_ok)
     # [issue 30] one row per sampled point (its site) and tip radius, radius-major: each pair
-    # passes the checks below with its own radius (docs/theory.md §26)
+    # passes the checks below with its own radius (docs/theory.md §25)
     radii = s.radii
     site = None
     tip: float | np.ndarray = float(s.tip_radius)

@@ -8,7 +8,7 @@ where its surface is unknown (a freeform fit that misses the facet, docs/theory.
 come nearer than the edge margin to a sharp edge, let the contact ellipse reach a region boundary or
 lose equilibrium are rejected, and so is a move that takes a contact where the tip fails
 ``reach.reachable`` — the verification's clearance test (``reach.tip_check``: the tip clears the
-part, touches it and comes in free; docs/theory.md §25), at the moved point itself.
+part, touches it and comes in free; docs/theory.md §24), at the moved point itself.
 
 The quality is a λ_min, not smooth where eigenvalues cross, so the search uses no gradients: a
 compass (coordinate pattern) search within box bounds of one candidate spacing. Each poll
@@ -61,7 +61,7 @@ class SurfaceMoves:
         self.problem = problem
         self.cand = problem.candidates.select(np.asarray(indices))
         self.m = len(self.cand)
-        # [issue 30] each contact keeps its tip radius (m) as it moves (docs/theory.md §26)
+        # [issue 30] each contact keeps its tip radius (m) as it moves (docs/theory.md §25)
         self.tip = (np.full(self.m, float(problem.settings.tip_radius))
                     if problem.terms.tip is None else problem.terms.tip[np.asarray(indices)])
         self.spacing = float(np.sqrt(problem.part.mesh.area / max(len(problem.candidates), 1)))

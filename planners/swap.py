@@ -107,7 +107,7 @@ def _kick(evaluator, current, q_current, rng, tries=4):
     for _ in range(tries):
         sets = kick_sets(current, outside, rng)
         terms = evaluator.problem.terms
-        if terms.site is not None:                   # each site once (docs/theory.md §26)
+        if terms.site is not None:                   # each site once (docs/theory.md §25)
             sets = sets[~repeated_sites(terms, sets)]
         if not terms.frictional and len(current) > terms.G.shape[1]:
             sets = sets[well_posed(terms.G[sets])]   # full rank only (first-order sets)

@@ -14,7 +14,7 @@ For every final contact (docs/theory.md §3, §6):
   the chord error of the facet under the contact, within 1 µm (hertzfix.geometry.reach.tip_standoff;
   else the surface the plan used is not where the facets are). Both are
   hertzfix.geometry.reach.tip_check, the test the search puts every candidate and refined move
-  through (docs/theory.md §25): a contact the search offers passes it here.
+  through (docs/theory.md §24): a contact the search offers passes it here.
 - ``edge_margin``: the point keeps the edge margin from every sharp edge and the contact
   ellipse (at the final force) does not reach any region boundary.
 - ``hertz_validity``: a / r <= 0.1 at the final force (a the ellipse's semi-major axis, r the
@@ -77,7 +77,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
     points = np.asarray(g.points, dtype=float)
     normals = np.asarray(g.normals, dtype=float)
     k_old = np.asarray(g.part_curvatures, dtype=float)
-    # [issue 30] each contact's own tip: the radius of its finger in the plan (docs/theory.md §26)
+    # [issue 30] each contact's own tip: the radius of its finger in the plan (docs/theory.md §25)
     tip_r = np.array([float(f.radius) for f in g.fingers])
     _, _, face = closest_points(part.mesh, points)
     region = geo.face_region[face]
@@ -94,7 +94,7 @@ def verify_plan(problem, contacts: ContactSet, finished, finish_fn) -> dict:
                   np.abs(k_new - k_old).max(axis=1) / kscale, np.inf)
     geometry_ok = (dn <= NORMAL_TOL_DEG) & (dk <= CURVATURE_TOL_REL) & ~unknown
     # clearance: the tip on the recognized surface, at the contact and along the approach —
-    # the search's own test (reach.tip_check, docs/theory.md §25), on the plan's points
+    # the search's own test (reach.tip_check, docs/theory.md §24), on the plan's points
     tip = tip_check(part, points, normals, tip_r, problem.approach_length,
                     surface=surface_points(part, points))
     clearance, standoff, approach_ok = tip.clearance, tip.standoff, tip.approach_clear

@@ -1,5 +1,5 @@
 """[issues 28, 30] Plans with fewer than seven contacts: held through curvature (three balls in
-three spherical dimples, docs/theory.md §24) or through friction (§16–§18), each verified, and
+three spherical dimples, docs/theory.md §23) or through friction (§16–§18), each verified, and
 refused naming the free motions where no layout holds the part."""
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ def test_a_sphere_with_fewer_than_seven_frictionless_contacts_is_refused(tmp_pat
 def test_three_frictional_contacts_hold_a_4mm_shaft(tmp_path):
     """[issue 28 item 6] The Ø4 mm motor shaft frictionless contacts cannot hold (its spin):
     three contacts with μ = 0.3 plan, the search, the preload and the verification all with
-    the frictional K (Mindlin's springs; docs/theory.md §17, §24)."""
+    the frictional K (Mindlin's springs; docs/theory.md §17, §23)."""
     path = tmp_path / "shaft.stl"
     trimesh.creation.cylinder(radius=2, height=20, sections=128).export(path)
     part = load_part(path)
@@ -247,7 +247,7 @@ def test_paper_example_6_1_through_analyze(r_bar, tmp_path, capsys):
     assert abs(K1[5, 5]) <= 1e-12 * np.abs(K1).max()             # the turn: free to first order
     assert K[5, 5] / (k0 * ell**2) == pytest.approx(ref["K_bar"][2, 2], rel=1e-9)
     assert np.linalg.eigvalsh(K)[0] > 0
-    # the per-contact indicators of plan.json's holding block (docs/theory.md Eq. 24.4–24.5) at
+    # the per-contact indicators of plan.json's holding block (docs/theory.md Eq. 23.4–23.5) at
     # a side finger: a sphere on a flat face at lever ρ0 = ℓ/2 along its normal has S Ψ S =
     # [[0, ℓB], [ℓBᵀ, ℓ²(r − δ0 + ρ0) P]] with B a quarter turn in the tangent plane, so
     # ξ = f (ℓ²c + sqrt(ℓ⁴c² + 4ℓ²)) / (2 f′), c = r − δ0 + ρ0; and A = δ0 r / ℓ²
@@ -315,7 +315,7 @@ def test_three_frictional_contacts_on_a_smooth_part_are_verified(tmp_path):
 
 
 def test_the_simplex_epsilon_of_seven_frictionless_contacts_equals_the_hull():
-    """Eq. 24.6 (the closed form the ε search uses for 7 frictionless contacts) against qhull's
+    """Eq. 23.6 (the closed form the ε search uses for 7 frictionless contacts) against qhull's
     hull of the same primitive wrenches (mechanics.epsilon.epsilon), on random sets of contacts
     on a box's faces: 30 in force closure and 30 not."""
     from hertzfix.mechanics.epsilon import epsilon

@@ -1,4 +1,4 @@
-"""Planning a fixture (issue 29 items 5–6, planners/fixture.py, docs/theory.md §27): the L-bracket
+"""Planning a fixture (issue 29 items 5–6, planners/fixture.py, docs/theory.md §26): the L-bracket
 under a 6 mm drill and side milling, planned, verified and re-analyzed from plan.json; 3-2-1 on
 a plain box with the least clamp forces least; a load no fixture of the chosen faces holds,
 refused naming the case; the layout rules against brute force."""
@@ -200,7 +200,7 @@ def test_layout_rules_against_brute_force():
 
 
 def test_locating_rss_against_moved_locators():
-    """(27.1) against the pose solved from the displaced locators' contact conditions, one
+    """(26.1) against the pose solved from the displaced locators' contact conditions, one
     locator at a time (the RSS adds their squares)."""
     n = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 1, 0], [0, 1, 0], [1, 0, 0.0]])
     r = np.array([[-0.015, -0.01, -0.01], [0.015, -0.01, -0.01], [0.0, 0.012, -0.01],

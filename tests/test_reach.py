@@ -1,7 +1,7 @@
 """hertzfix.geometry.reach: the tip's approach. With stations at most a tip radius apart the swept
 tip finds every surface that crosses the approach ray, so the ray test can be skipped; checked
 against trimesh's ray casts on the example parts (a bore, a slot, a flat). tip_check, the one
-test of the search and the verification (docs/theory.md §25), against closed forms on a box and
+test of the search and the verification (docs/theory.md §24), against closed forms on a box and
 a step."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """[issue 30] `--tip-radius 4,5.7,10`: each contact takes any listed radius that fits its surface
-(docs/theory.md §26) — one candidate row per sampled point (its site) and radius that passes
+(docs/theory.md §25) — one candidate row per sampled point (its site) and radius that passes
 the checks with that radius, the plan's finger radius per contact, and no set that uses one
 site twice."""
 

@@ -176,7 +176,7 @@ class FixtureResult:
 
 def plan_fixture_call(part, units="mm", part_material="aluminium-6061", seed=0, locators=6,
                       clamps=2, loads=None, friction=None, load_margin=1.0, **options):
-    """``hf.plan(..., locators=6, clamps=2, loads=L)``: plan a fixture (docs/theory.md §27).
+    """``hf.plan(..., locators=6, clamps=2, loads=L)``: plan a fixture (docs/theory.md §26).
 
     Parameters
     ----------

@@ -172,7 +172,7 @@ def plan(part, contacts: int = 7, tip_radius: Any = 5.0, units: str = "mm",
                                 skips its preparation.
     **options
         ``locators=6, clamps=2, loads=L`` (with ``friction``, ``load_margin``) plan a fixture
-        instead (docs/theory.md §27) and return a
+        instead (docs/theory.md §26) and return a
         :class:`hertzfix.app.fixture_files.FixtureResult`.
         Any other :class:`hertzfix.planners.PlanSettings` field by name, e.g.
         ``objective="scaled"``, ``planner="greedy"``, ``candidates=800``, ``restarts=2``,

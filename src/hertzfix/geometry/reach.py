@@ -8,7 +8,7 @@ with facet size.
 
 :func:`tip_check` is the one definition of a tip that clears, touches and reaches the part: the
 search's candidates and refined moves (:func:`reachable`) and the verification's ``clearance``
-check (hertzfix.planners.verify) all use it (docs/theory.md §25).
+check (hertzfix.planners.verify) all use it (docs/theory.md §24).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def reachable(part: Part, cands: Candidates, tip_radius, approach_length: float,
     only there: :func:`tip_check` of the candidates' points and normals, ``.ok`` — the same
     test, on the same numbers, as the verification's ``clearance`` check
     (hertzfix.planners.verify), so that the search offers no contact the verification refuses
-    (docs/theory.md §25).
+    (docs/theory.md §24).
 
     Parameters
     ----------
@@ -60,7 +60,7 @@ def reachable(part: Part, cands: Candidates, tip_radius, approach_length: float,
 @dataclass(frozen=True)
 class TipCheck:
     """A spherical tip touching the part at n contacts and swept back along their approach
-    (:func:`tip_check`; docs/theory.md §12 Eq. 12.10 and §25).
+    (:func:`tip_check`; docs/theory.md §12 Eq. 12.10 and §24).
 
     Attributes
     ----------
@@ -80,14 +80,14 @@ class TipCheck:
     @property
     def ok(self) -> np.ndarray:
         """(n,) bool: the tip clears the part (clearance ≥ −CLEARANCE_TOLERANCE), touches it
-        (standoff ≤ STANDOFF_TOLERANCE) and comes in free (approach_clear): Eq. 25.4."""
+        (standoff ≤ STANDOFF_TOLERANCE) and comes in free (approach_clear): Eq. 24.4."""
         return ((self.clearance >= -CLEARANCE_TOLERANCE) & (self.standoff <= STANDOFF_TOLERANCE)
                 & self.approach_clear)
 
 
 def tip_check(part: Part, points, normals, tip_radius, approach_length: float,
               stations: int | None = None, surface=None) -> TipCheck:
-    """The one test of a spherical tip at contacts (docs/theory.md §25, Eq. 25.1–25.4): the
+    """The one test of a spherical tip at contacts (docs/theory.md §24, Eq. 24.1–24.4): the
     search's candidates and refined moves (:func:`reachable`) and the verification's
     ``clearance`` use it alike.
 

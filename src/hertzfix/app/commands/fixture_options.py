@@ -1,5 +1,5 @@
 """``hertzfix plan PART --locators 6 --clamps 2 --loads L``: plan a fixture (issue 29,
-docs/theory.md §27): 3-2-1 rest buttons, the clamps opposing them and their least clamping
+docs/theory.md §26): 3-2-1 rest buttons, the clamps opposing them and their least clamping
 forces, verified by the nonlinear load analysis; and write its folder (plan.json with the
 ``fixture`` block, plan.png, plan.html).
 

@@ -156,7 +156,7 @@ def plan_settings(args):
         _warn_structural_tips()
     objective, loads, point = _load_settings(args)
     # [issue 30] one radius as before; several: each contact takes one that fits, tip_radius the
-    # largest (docs/theory.md §26)
+    # largest (docs/theory.md §25)
     given = args.tip_radius if isinstance(args.tip_radius, tuple) else (args.tip_radius,)
     radii = sorted({float(r) for r in given})
     return PlanSettings(

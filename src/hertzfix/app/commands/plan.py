@@ -269,7 +269,7 @@ def holding_line(result) -> str:
     xi = [c["xi"] for c in h["contacts"] if c["xi"] is not None]
     A = [c["A"] for c in h["contacts"] if c["A"] is not None]
     if xi and A:
-        tail += f"; per contact ξ <= {max(xi):.3g}, A <= {max(A):.3g} (theory §24)"
+        tail += f"; per contact ξ <= {max(xi):.3g}, A <= {max(A):.3g} (theory §23)"
     if h["held_to"] == "second order":
         return (f"  held only to second order: curvature (the f Ψ terms) holds "
                 f"{len(h['curvature_held_motions'])} motions the contacts' normal"
