@@ -154,7 +154,8 @@ def plan(part, contacts: int = 7, tip_radius: Any = 5.0, units: str = "mm",
     ----------
     part : str, Path, trimesh.Trimesh or Part
         An STL/OBJ/PLY file, or a mesh in memory, in ``units``.
-    contacts : int              number of contacts, >= 7.
+    contacts : int              number of contacts, >= 2 (7 frictionless hold any part to first
+                                order; fewer need friction= or concave features).
     tip_radius : float or list  radius of the spherical tips, in ``units``; a list (e.g.
                                 ``[4, 5.7, 10]``): each contact takes any that fits its surface.
     units : {'mm', 'cm', 'm', 'in'}
