@@ -12,6 +12,7 @@ import numpy as np
 from hertzfix.app.commands.options import (
     _add_stress_options,
     _nonnegative,
+    _unit_fraction,
     _warn_structural_tips,
 )
 from hertzfix.errors import HertzfixError
@@ -406,19 +407,6 @@ def _write_analysis_page(path, grasp_file, grasp, analysis_dict):
     write_page(path, page, mesh)
 
 
-def _friction_use(text):
-    """--friction-use F: a fraction in (0, 1]."""
-    import argparse
-
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
-    if not 0 < v <= 1:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
-    return v
-
-
 def _positive_margin(text):
     """--load-margin M: a finite number > 0."""
     import argparse
@@ -446,7 +434,7 @@ def add_parser(sub) -> None:
                    help="Coulomb friction coefficient μ >= 0 of every contact without its own "
                    "'friction' (default: those are frictionless); adds the Mindlin tangential "
                    "springs to K (docs/theory.md §17)")
-    a.add_argument("--friction-use", type=_friction_use, default=0.5, metavar="F",
+    a.add_argument("--friction-use", type=_unit_fraction, default=0.5, metavar="F",
                    help="with friction, the stiffest preload keeps every tangential force within "
                    "F of its friction limit μN (default 0.5: under Cattaneo-Mindlin a contact "
                    "then keeps 79 %% of its no-slip tangential stiffness, and a margin of 2 "
