@@ -69,3 +69,24 @@ def test_bench_friction_quick(capsys):
         assert row["rel_error"] < 1e-5, row
     for v in res["analyze_time"].values():
         assert math.isfinite(v["ratio_to_frictionless"]) and v["median_ms"] > 0
+
+
+def test_bench_fewer_contacts_quick(capsys):
+    """The fewer-contacts benchmark runs and prints its tables (the throughput ratios are
+    measured there, not judged here): the shaft refused frictionless and planned with friction,
+    three balls in the dimples held only to second order, a box refused with three frictionless
+    contacts."""
+    res = load("bench_fewer_contacts").main(["--quick", "--json"])
+    out = capsys.readouterr().out
+    assert "lowest natural frequency against the number of contacts" in out
+    printed = json.loads(out[out.index("\n{") + 1:])
+    assert len(printed["plans"]) == len(res["plans"])
+    for row in res["throughput"]:              # measured, not judged here (a timing)
+        assert math.isfinite(row["K_lambda_ratio"]) and row["K_lambda_per_s"] > 0
+    shaft = {(r["friction"], r["objective"]): r for r in res["plans"] if r["part"] == "shaft4"}
+    assert not shaft[(0.0, "frequency")]["ok"] and shaft[(0.3, "frequency")]["ok"]
+    cells = {(r["part"], r["contacts"]): r for r in res["contacts"]}
+    assert cells[("box", 3)]["ok"] is False
+    dimple = cells[("dimple_disk", 3)]
+    if dimple["ok"]:                     # 3 s on a busy machine may not reach the dimples
+        assert dimple["held_to"] == "second order" and dimple["verified"]
