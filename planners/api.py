@@ -367,9 +367,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         warm_tables()
 
     warm_ups = [] if while_idle is None else [(while_idle, 0.0)]
-    # with the caller's pictures drawn in their own process (while_idle None) nothing else
-    # competes with the warm-up here: it starts at once
-    warm_ups.append((warm_preload, PREPARE_GRACE if while_idle is not None else 0.0))
+    warm_ups.append((warm_preload, PREPARE_GRACE))
 
     def prepare():
         return prepare_part(part, settings, units=units, max_faces=max_faces,
