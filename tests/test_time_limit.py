@@ -53,7 +53,7 @@ def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(t
 def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
     """The reserves for the stages after the search are seconds measured on a reference machine
     times its slowdown here (hertzfix.processes.machine_slowdown: the pace of a fixed workload
-    over the reference's, at least 1). A machine measured 10x slower keeps 10x as much, which
+    over the reference's, at least 1). A machine measured 30x slower keeps 30x as much, which
     leaves a 6 s search its minimum; one measured faster than the reference keeps the reference's
     seconds, and its search runs until ~5 s."""
     import hertzfix.planners.api as api
@@ -75,7 +75,7 @@ def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
                      part_material=get_material("aluminium-6061"), candidates=300,
                      restarts=1000, time_limit=6.0, jobs=1)
     searched, given = {}, {}
-    for factor in (10.0, 0.5):
+    for factor in (30.0, 0.5):
         monkeypatch.setattr(api, "machine_pace", lambda f=factor: f * PACE_REFERENCE)
         t0 = time.perf_counter()
         res = api.plan_part(PART.with_name("l_bracket.stl"), s, started=t0,
@@ -83,8 +83,9 @@ def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
         assert res.timings["slowdown"] == given[factor] == max(1.0, factor)
         searched[factor] = res.timings["search"]
         assert time.perf_counter() - t0 <= 6.0 * 1.3
-    # slow: 6 s - (0.1 + 0.3 + 0.2) x 10 leaves nothing: the minimum search (0.2 s, x 0.75)
-    assert searched[10.0] < 0.6
+    # slow: 6 s - (0.1 + 0.2) x 30 (+ 0.3 x 30 if cvxpy was not imported yet) leaves nothing:
+    # the minimum search (0.2 s, x 0.75)
+    assert searched[30.0] < 0.6
     # fast: 6 s - ~1 s kept - the preparation (0.3 s here, up to ~1.5 s on a slow machine):
     # the search gets all but the refinement's 1 s of that
     assert searched[0.5] > 2.0
