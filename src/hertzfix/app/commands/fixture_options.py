@@ -111,27 +111,18 @@ def fixture_settings(args):
 
 def cmd_fixture(args) -> int:
     """Plan the fixture, write its folder and print the summary."""
-    import hashlib
     import time
     from pathlib import Path
 
-    from hertzfix.app.commands.options import _check_out_dir
+    from hertzfix.app.commands.options import checked_output
     from hertzfix.app.fixture_files import write_fixture_plan
-    from hertzfix.app.plan_files import check_plan_folder
-    from hertzfix.errors import InvalidPart
     from hertzfix.geometry.part import load_part
     from hertzfix.mechanics.loads import load_loads
     from hertzfix.planners.fixture import plan_fixture
 
     t0 = time.perf_counter()
     settings = fixture_settings(args)
-    path = Path(args.part)
-    try:
-        sha = hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as exc:
-        raise InvalidPart(f"{path}: cannot read: {exc.strerror or exc}") from None
-    _check_out_dir(args.out, sha, args.force)
-    check_plan_folder(args.out)
+    path, sha = checked_output(args)
     loads = load_loads(args.loads)
     part = load_part(path, args.units, max_faces=args.max_faces)
     say = None if args.quiet else (lambda m: print(f"  .. {m}", flush=True))

@@ -236,6 +236,27 @@ def _check_out_dir(out, part_sha, force):
                                "use --force to overwrite it or choose another folder")
 
 
+def checked_output(args):
+    """The part file's path and sha256 for ``plan`` (and its fixture form), after the --out
+    checks: an unreadable part refused naming the file, another part's plan in --out refused
+    without --force (:func:`_check_out_dir`), and a plan folder that would lose files refused
+    (app.plan_files.check_plan_folder). Returns (Path, hex sha256)."""
+    import hashlib
+    from pathlib import Path
+
+    from hertzfix.app.plan_files import check_plan_folder
+    from hertzfix.errors import InvalidPart
+
+    path = Path(args.part)
+    try:
+        sha = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise InvalidPart(f"{path}: cannot read: {exc.strerror or exc}") from None
+    _check_out_dir(args.out, sha, args.force)
+    check_plan_folder(args.out)
+    return path, sha
+
+
 def _part_cache(args):
     """The prepared-part cache ``plan`` and ``plan-batch`` use (hertzfix.planners.cache): None
     with --no-cache; else in --cache-dir (default: the user's cache folder), capped at

@@ -12,8 +12,8 @@ import numpy as np
 from hertzfix.app.commands.faces import _load_step_part
 from hertzfix.app.commands.options import (
     _add_plan_options,
-    _check_out_dir,
     _part_cache,
+    checked_output,
     plan_settings,
 )
 
@@ -102,25 +102,17 @@ def cmd_plan(args) -> int:
 
 
 def _plan(args, painter) -> int:
-    import hashlib
     from pathlib import Path
 
-    from hertzfix.app.plan_files import PicturesAhead, check_plan_folder, write_plan
+    from hertzfix.app.plan_files import PicturesAhead, write_plan
     from hertzfix.app.progress import Progress
     from hertzfix.app.render import warm_up
-    from hertzfix.errors import InvalidPart
     from hertzfix.planners.api import plan_part
     from hertzfix.planners.parallel import resolve_jobs, searches_in_parallel
 
     settings = plan_settings(args)
     cache = _part_cache(args)
-    path = Path(args.part)
-    try:
-        sha = hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as exc:
-        raise InvalidPart(f"{path}: cannot read: {exc.strerror or exc}") from None
-    _check_out_dir(args.out, sha, args.force)
-    check_plan_folder(args.out)
+    path, sha = checked_output(args)
     from hertzfix.geometry.step import is_step
 
     parallel = searches_in_parallel(settings)
