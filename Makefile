@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test demo bench fuzz clean
+.PHONY: install bytecode test demo bench fuzz clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -14,19 +14,26 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install -q -e ".[dev]"
 	touch $(STAMP)
 
-install: $(STAMP)
+install: $(STAMP) bytecode
 
-test: $(STAMP)
+# The project's bytecode, written ahead (an editable install writes none, and where
+# PYTHONDONTWRITEBYTECODE is set Python never writes it at import): every hertzfix process
+# would otherwise compile its ~100 modules again, ~0.25 s of each command's start. Only the
+# modules changed since are compiled again.
+bytecode: $(STAMP)
+	$(BIN)/python -m compileall -q src planners
+
+test: $(STAMP) bytecode
 	$(BIN)/ruff check src planners tests benchmarks examples
 	$(BIN)/mypy src/hertzfix
 	$(BIN)/python -m pytest
 
-demo: $(STAMP)
+demo: $(STAMP) bytecode
 	$(BIN)/hertzfix plan examples/parts/l_bracket.stl --contacts 7 --tip-radius 10 --units mm \
 		--part-material aluminium-6061 --tip-material bearing-steel --out plan/
 	$(BIN)/hertzfix analyze plan/plan.json
 
-bench: $(STAMP)
+bench: $(STAMP) bytecode
 	$(BIN)/python benchmarks/report.py --update-readme
 
 fuzz: $(STAMP)

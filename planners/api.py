@@ -15,30 +15,30 @@ import sys
 import time
 import warnings
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
-from hertzfix.contact.table import install_table, table_state
+from hertzfix.contact.table import install_table
 from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.files import finite_or_none
-from hertzfix.geometry.part import Part, load_part
+from hertzfix.geometry.part import Part
 from hertzfix.mechanics.epsilon import grasp_epsilon
 from hertzfix.mechanics.formats import analysis_to_dict, grasp_to_dict
 from hertzfix.mechanics.preload import prepare_program
 from hertzfix.processes import ForkedCall, fork_available, machine_pace, machine_slowdown
 
 from .base import Evaluator, Trace
-from .cache import default_cache, part_key
+from .cache import default_cache
 from .evaluate import INFEASIBLE
 from .finish import Finished, finish
 from .parallel import plan_search, refine_task, resolve_jobs, searches_in_parallel
-from .problem import PlanSettings, Problem, build_problem
+from .prepare import _mesh_file, prepare_early, prepare_part, prepare_recorded, prepared_key
+from .problem import PlanSettings, Problem
 from .refine import refine_contacts
 from .verify import describe_failures, verify_plan
 
-__all__ = ["PlanResult", "plan_part", "prepare_part", "PLAN_FORMAT", "settings_hash",
-           "contact_geometry", "search_time", "anytime_evidence"]
+__all__ = ["PlanResult", "plan_part", "prepare_part", "prepare_early", "prepared_key",
+           "PLAN_FORMAT", "settings_hash", "contact_geometry", "search_time", "anytime_evidence"]
 
 PLAN_FORMAT = "hertzfix.plan/1"
 #: Share of the search-and-refine time given to the refinement on the surface, up to
@@ -221,46 +221,9 @@ class PlanResult:
         return out
 
 
-def prepare_part(part, settings: PlanSettings, units: str = "mm", max_faces: int = 5_000_000,
-                 largest_body: bool = False, progress=None):
-    """Load the part (a path to STL/OBJ/PLY/STEP, or a loaded :class:`Part`) and build its
-    planning problem, as plan_part does first: (part, problem, load s, candidates s). Raises
-    InvalidPart for a part that cannot be loaded or planned on (a solid of revolution)."""
-    def say(stage, frac):
-        if progress:
-            progress(stage, frac)
-
-    t = time.perf_counter()
-    say("loading part", 0.0)
-    if not isinstance(part, Part):
-        from hertzfix.geometry.step import is_step, load_step
-
-        if is_step(part):             # [issue 13] STEP: exact B-rep geometry, the file's unit
-            part = load_step(part)
-        else:
-            part = load_part(part, units=units, max_faces=max_faces, largest_body=largest_body)
-    t_load = time.perf_counter() - t
-    _refuse_solid_of_revolution(part)
-    say("candidates", 0.05)
-    t = time.perf_counter()
-    problem = build_problem(part, settings, progress=lambda msg: say(msg, 0.1))
-    return part, problem, t_load, time.perf_counter() - t
-
-
 #: Seconds plan_part waits for the part prepared in a child process before it starts cvxpy's
 #: warm-up (of ~0.2–1 s), which would delay the search if the child were about to end.
 PREPARE_GRACE = 0.3
-
-
-def _mesh_file(path) -> bool:
-    """Whether ``path`` names an existing mesh file (not a STEP file, whose loaded B-rep does not
-    pickle): one that a child process may load and prepare."""
-    from hertzfix.geometry.step import is_step
-
-    try:
-        return Path(path).is_file() and not is_step(path)
-    except (TypeError, OSError):
-        return False
 
 
 def warm_tables() -> None:
@@ -311,7 +274,8 @@ def _collect(entry):
 def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
               reserve=0.0, largest_body: bool = False,
-              while_idle=None, ahead=None, cache="default") -> PlanResult:
+              while_idle=None, ahead=None, cache="default", early=None,
+              pace: float | None = None) -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
@@ -340,6 +304,11 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     (a :class:`planners.cache.PartCache`; "default": the environment's,
     :func:`planners.cache.default_cache`; None: none): a hit skips the preparation
     (``timings["cache"]`` is "hit", "miss" or absent without a cache).
+    ``early``: a processes.ForkedCall of :func:`prepare_early` for this part, started by the
+    caller; taken in place of this call's own child process when its key is this call's,
+    else ended. ``pace``: the
+    machine's pace (processes.machine_pace) measured by the caller before it started its
+    child processes (default: measured here, while the part is prepared).
     Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
@@ -367,7 +336,9 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         warm_tables()
 
     warm_ups = [] if while_idle is None else [(while_idle, 0.0)]
-    warm_ups.append((warm_preload, PREPARE_GRACE))
+    # (a child started early by the caller has had that time already: the warm-ups start at
+    # once, beside it, rather than with the search, whose workers they would slow)
+    warm_ups.append((warm_preload, 0.0 if early is not None else PREPARE_GRACE))
 
     def prepare():
         return prepare_part(part, settings, units=units, max_faces=max_faces,
@@ -376,42 +347,61 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     def prepare_in_child():
         """prepare(), the warnings it raised (issued again here: the caller sees them) and the
         Hertz table it built (installed here: hertz.table.install_table)."""
-        with warnings.catch_warnings(record=True) as caught:
-            out = prepare()
-        return (out, [(str(w.message), w.category, w.filename, w.lineno) for w in caught],
-                table_state())
+        return prepare_recorded(part, settings, units=units, max_faces=max_faces,
+                                largest_body=largest_body, progress=progress)
 
     prepared = None
     cache_key = None
-    if cache is not None and not isinstance(part, Part) and _mesh_file(part):
+    mesh_file = not isinstance(part, Part) and _mesh_file(part)
+    if mesh_file and (cache is not None or early is not None):
+        cache_key = prepared_key(part, settings, units, max_faces, largest_body)
+    if cache is not None and mesh_file:
         t = time.perf_counter()
-        cache_key = part_key(hashlib.sha256(Path(part).read_bytes()).hexdigest(), settings,
-                             units, max_faces, largest_body)
         got = cache.get(cache_key)
         timings["cache"] = "miss" if got is None else "hit"
         if got is not None:
             prepared = _from_cache(got, part, settings, time.perf_counter() - t)
-    if prepared is None and (searches_in_parallel(settings) and not isinstance(part, Part)
-                             and _mesh_file(part) and fork_available()):
+    if early is not None and (prepared is not None or not mesh_file):
+        early.cancel()                 # not wanted: the cache held the part
+        early = None
+    if prepared is None and (searches_in_parallel(settings) and mesh_file
+                             and fork_available()):
         # the other core is idle while the part is prepared: prepare it in a child process
-        # (the result comes back pickled: 16 ms for l_bracket, 0.12 s at 96k faces) and do the
+        # (the result comes back pickled: 16 ms for l_bracket, 0.12 s at 96k faces), or take
+        # the caller's, started before this process imported the planners, and do the
         # warm-ups here meanwhile, as many as end before it does
-        with ForkedCall(prepare_in_child, name="hertzfix-prepare") as child:
+        from_early = early is not None
+        child = early if from_early else ForkedCall(prepare_in_child, name="hertzfix-prepare")
+        early = None
+        try:
             t = time.perf_counter()
-            pace = machine_pace()
+            if pace is None:
+                pace = machine_pace()
             while warm_ups and not child.ready(warm_ups[0][1]):
                 warm_ups.pop(0)[0]()
             timings["warm_up_while_preparing"] = time.perf_counter() - t
             got = child.result()
+        finally:
+            child.close()
+        if from_early:
+            # (its key, what it prepared): another key (cannot happen: the same settings), a
+            # failed child or an entry the cache held but could not give (damaged) leave the
+            # preparation to this process, below, which raises any error as usual
+            key, got = got if got is not None else (None, None)
+            if key != cache_key:
+                got = None
+            timings["prepared_early"] = got is not None
         if got is not None:
-            if cache_key is not None:
+            if cache is not None:
                 cache.put(cache_key, got)    # in a thread, while the search runs
             prepared, raised, table = got
             _unpickled(prepared[0])
             install_table(table)         # the workers forked next inherit it
             for message, category, filename, lineno in raised:
                 warnings.warn_explicit(message, category, filename, lineno)
-    if prepared is None and cache_key is not None:
+    if early is not None:
+        early.cancel()                 # not taken: this call prepares in no child process
+    if prepared is None and cache is not None and cache_key is not None:
         got = prepare_in_child()         # here: its warnings are recorded for the cache
         cache.put(cache_key, got)
         prepared = got[0]
@@ -615,7 +605,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                             + (f" (replaced before: {' | '.join(replaced)})" if replaced else ""))
     timings["total"] = time.perf_counter() - t0
     anytime = anytime_evidence(trace, plan.restarts, cut, search_end, settings.restarts)
-    if cache_key is not None:
+    if cache is not None and cache_key is not None:
         # the limit at which this search converged on this part, when a run found it
         runs = {"planner": settings.planner, "restarts": settings.restarts,
                 "jobs": resolve_jobs(settings.jobs, max(1, settings.restarts))}
@@ -783,21 +773,6 @@ def _free_mode_text(K, problem) -> str:
     if abs(pitch) > 0.05 * problem.length:
         text += f" while moving {pitch * 1e3 * 2 * np.pi:.3g} mm along it per turn (a screw)"
     return text
-
-
-def _refuse_solid_of_revolution(part) -> None:
-    """[issue 13] An exact B-rep that is a solid of revolution cannot be held by frictionless
-    contacts (each pushes through the axis: turning about it is a zero mode); refuse up front."""
-    axis = getattr(getattr(part, "geometry", None), "revolution_axis", lambda: None)()
-    if axis is not None:
-        from hertzfix.errors import PlanningError
-
-        raise PlanningError(
-            f"{Path(part.path).name}: the part is a solid of revolution about the axis "
-            f"{np.round(axis[1], 4).tolist()} through "
-            f"{np.round(np.asarray(axis[0]) * 1e3, 3).tolist()} mm: frictionless contacts on "
-            "it all push through that axis, so none can stop it turning about it; hold it on a "
-            "non-round feature, or with friction")
 
 
 def _public(ver: dict) -> dict:

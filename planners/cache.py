@@ -145,6 +145,11 @@ class PartCache:
             pass
         return value
 
+    def has(self, key: str) -> bool:
+        """Whether an entry is stored under ``key`` (a file by its name: it may still turn out
+        damaged or foreign when read, :meth:`get`)."""
+        return self._entry(key).is_file()
+
     def put(self, key: str, value) -> None:
         """Store ``value`` under ``key`` in a background thread (errors are ignored: a cache
         that cannot be written is no cache), then trim the folder to its cap."""

@@ -176,7 +176,9 @@ def _start(problem, evaluator, rng, m, greedy, n_greedy=None):
     """The best-scoring of START_BATCH random sets and ``n_greedy`` (default START_GREEDY)
     randomized greedy sets (and the deterministic greedy log-det set if asked)."""
     n = len(problem.terms)
-    sets = np.sort(np.argpartition(rng.random((START_BATCH, n)), m, axis=1)[:, :m], axis=1)
+    # m distinct candidates per row, uniform (distinct_draws: 2048 x m draws; an argpartition
+    # of 2048 x n uniforms took ~0.06 s of a restart's ~0.09 s start on l_bracket)
+    sets = np.sort(distinct_draws(rng, n, m, START_BATCH), axis=1)
     top = min(START_TOP, n - m + 1)
     extra = [np.sort(greedy_logdet(problem.terms, m, rng=rng, top=top))
              for _ in range(START_GREEDY if n_greedy is None else n_greedy)]
@@ -233,10 +235,10 @@ def run_restart(problem, evaluator: Evaluator, r: int, rng, least: bool | None =
         idx, q = iterated_swap_search(evaluator, start, rng, label=label)
     if q <= 0 and r == 0 and evaluator.deadline is not None and evaluator.out_of_time():
         # (l_bracket: one random 7-set in ~2000 admits an equilibrium)
+        # fresh descents while the grace lasts (each start ~0.02 s, a descent ~0.1 s on
+        # l_bracket): on parts where few sets hold (a shaft's flat), a fixed few missed
         with _past_the_deadline(evaluator):
-            for _ in range(INFEASIBLE_RETRIES):
-                if q > 0:
-                    break
+            while q <= 0 and not evaluator.out_of_time():
                 start = _start(problem, evaluator, rng, m, greedy=False,
                                n_greedy=START_GREEDY_SHORT)
                 idx, q = iterated_swap_search(evaluator, start, rng, label=label, patience=0)

@@ -156,13 +156,15 @@ def test_idle_steps_run_at_once_and_see_the_best_set_so_far(problem):
     one, _ = run(problem, 1)
     assert plan.restarts == one.restarts
     np.testing.assert_array_equal(plan.indices, one.indices)
-    # called only after a restart finished, with the set of a finished restart
+    # called only after a restart finished, with the best set so far: a finished restart's
+    # final set, or the best yet of one still running (published on the board as it found it)
     assert calls, "with 3 restarts on 2 workers a core is free while the last one runs"
     assert [t.result() for t in tasks] == [6]
     assert all(len(c) == 7 for c in calls)
-    found = list(one.restarts)
-    for best in calls:                # each is a restart's final set, its quality among them
+    found = [q for *_, q in plan.trace.events] + list(one.restarts)
+    for best in calls:                # a set some restart reached: its quality on the trace
         q = Evaluator(problem, Trace())(np.sort(best)[None])[0]
+        assert q <= max(one.restarts) * (1 + 1e-9)
         assert any(q == pytest.approx(x, rel=1e-9) for x in found)
 
 
@@ -423,9 +425,9 @@ def test_a_part_that_fails_to_prepare_in_the_child_raises_the_serial_error(tmp_p
 def test_warnings_raised_while_the_child_prepares_the_part_reach_the_caller(monkeypatch):
     """A warning raised while the part is prepared (in the child process with --jobs 2) is
     issued again in this process, once, as a serial run issues it."""
-    from hertzfix.planners import api
+    from hertzfix.planners import api, prepare
 
-    real = api.build_problem
+    real = prepare.build_problem
 
     def build_problem(part, s, **kw):
         import warnings
@@ -433,7 +435,7 @@ def test_warnings_raised_while_the_child_prepares_the_part_reach_the_caller(monk
         warnings.warn("a warning from the preparation", UserWarning, stacklevel=1)
         return real(part, s, **kw)
 
-    monkeypatch.setattr(api, "build_problem", build_problem)
+    monkeypatch.setattr(prepare, "build_problem", build_problem)
     for jobs in (1, 2):
         with pytest.warns(UserWarning, match="a warning from the preparation") as got:
             api.plan_part(PARTS / "l_bracket.stl", settings(jobs=jobs, restarts=2))
@@ -605,3 +607,39 @@ def test_pictures_ahead_step_by_step_give_up_on_failure_and_stay_idle_when_done(
     assert failing(r.problem, r.finished, r.contact_rows, submit, 0) is True
     assert failing(r.problem, r.finished, r.contact_rows, submit, 0) is False
     assert not failing.png
+
+
+def test_a_forked_call_whose_parent_ended_unread_exits():
+    """A ForkedCall child whose parent ends without reading (a command that failed, a painter
+    ended at once) ends too, instead of waiting forever to write a result larger than the pipe
+    (it held the pipe's read end itself: `hertzfix plan` then kept its output streams open)."""
+    import os
+    import time
+
+    from hertzfix.processes import ForkedCall, fork_available
+
+    if not fork_available():
+        pytest.skip("no fork here")
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:                                   # the parent that ends without reading
+        try:
+            call = ForkedCall(lambda: (time.sleep(0.2), b"x" * 4_000_000)[1])
+            os.write(w, str(call._process.pid).encode())
+        finally:
+            os._exit(0)
+    os.waitpid(pid, 0)
+    child = int(os.read(r, 64))
+    os.close(r)
+    os.close(w)
+    state = "?"
+    for _ in range(100):                           # up to 10 s
+        try:
+            with open(f"/proc/{child}/stat") as f:
+                state = f.read().rsplit(")", 1)[1].split()[0]
+        except FileNotFoundError:
+            state = "gone"
+        if state in ("Z", "X", "gone"):
+            break
+        time.sleep(0.1)
+    assert state in ("Z", "X", "gone"), f"the child is still running (state {state})"

@@ -155,3 +155,32 @@ def test_convergence_two_traces(tmp_path):
     _check_png(linear)
     with pytest.raises(InvalidInput, match="equal length"):
         render_convergence(tmp_path / "bad.png", {"a": ([1.0, 2.0], [1.0])})
+
+
+def _edge_set(segments):
+    return {tuple(sorted(map(tuple, np.round(s, 9)))) for s in segments}
+
+
+@pytest.mark.parametrize("make", [
+    lambda: trimesh.load("examples/parts/l_bracket.stl"),
+    lambda: trimesh.creation.icosphere(2),
+    lambda: trimesh.creation.cylinder(5.0, 20.0, sections=24),
+    # an open box: its missing side's four edges are boundaries, its other 8 edges sharp
+    lambda: trimesh.Trimesh(trimesh.creation.box().vertices, trimesh.creation.box().faces[:-2],
+                            process=False),
+])
+def test_feature_edges_equal_trimesh_face_adjacency(make):
+    """The pictures' feature lines (numpy alone: the painter does not import trimesh) are
+    trimesh's: the edges whose faces' normals differ by more than 35°, and the open ones."""
+    import math
+
+    from hertzfix.app.render import _SHARP_EDGE_DEG, _feature_edges
+
+    mesh = make()
+    sharp = mesh.face_adjacency_edges[mesh.face_adjacency_angles > math.radians(_SHARP_EDGE_DEG)]
+    edges = mesh.edges_sorted
+    boundary = edges[trimesh.grouping.group_rows(edges, require_count=1)]
+    want = np.asarray(mesh.vertices)[np.vstack([sharp.reshape(-1, 2), boundary.reshape(-1, 2)])]
+    got = _feature_edges(mesh)
+    assert got.shape == want.shape
+    assert _edge_set(got) == _edge_set(want)

@@ -344,7 +344,7 @@ def test_the_least_search_is_restart_0s_first_descent_to_a_set_that_holds_the_pa
     rescued = 0
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(swap, "_start", counted)
-        for seed in range(6):
+        for seed in range(12):
             starts.clear()
             ev = Evaluator(problem, Trace(), deadline=0.0)
             idx, q = swap.run_restart(problem, ev, 0, np.random.default_rng(seed))
@@ -358,7 +358,7 @@ def test_the_least_search_is_restart_0s_first_descent_to_a_set_that_holds_the_pa
             assert free(best).max() <= q * (1 + swap.MIN_GAIN)
             assert free(np.sort(idx)[None])[0] == pytest.approx(q, rel=1e-12)
     # l_bracket at 1500 candidates: about one random 7-set in 2000 holds the part, so some
-    # seeds start without one (measured: 2 of these 6)
+    # seeds start without one (measured: 2 of these 12)
     assert rescued >= 1
     ev = Evaluator(problem, Trace(), deadline=0.0)
     swap.run_restart(problem, ev, 1, np.random.default_rng(0))

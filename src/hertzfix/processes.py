@@ -98,7 +98,7 @@ class ForkedCall:
     def __init__(self, fn, name="hertzfix-child"):
         ctx = mp.get_context("fork")
         self._recv, send = ctx.Pipe(duplex=False)
-        self._process = ctx.Process(target=_call_into, args=(fn, send), name=name)
+        self._process = ctx.Process(target=_call_into, args=(fn, send, self._recv), name=name)
         self._process.start()
         send.close()          # the child's end: EOF here once it has ended
 
@@ -114,6 +114,13 @@ class ForkedCall:
         except (EOFError, OSError):
             return None
 
+    def cancel(self):
+        """End the child now (its result is not wanted) and close."""
+        if self._process.is_alive():
+            self._process.terminate()
+        self._process.join()
+        self._recv.close()
+
     def close(self):
         self._recv.close()
         self._process.join(timeout=5.0)
@@ -128,8 +135,14 @@ class ForkedCall:
         self.close()
 
 
-def _call_into(fn, conn):
-    """In a ForkedCall's child: send fn()'s result pickled; on any error exit quietly."""
+def _call_into(fn, conn, parent_end=None):
+    """In a ForkedCall's child: send fn()'s result pickled; on any error exit quietly. The
+    parent's end of the pipe, inherited by the fork, is closed first: were the parent to end
+    before reading (a command that failed, a painter ended at once), the child's write of a
+    result larger than the pipe's buffer would otherwise wait forever on a reader that is the
+    child itself, and keep the command's output streams open."""
+    if parent_end is not None:
+        parent_end.close()
     try:
         conn.send_bytes(pickle.dumps(fn(), protocol=pickle.HIGHEST_PROTOCOL))
         conn.close()

@@ -144,24 +144,41 @@ def _shade(tri):
 
 
 def _feature_edges(mesh):
-    """Segments (e, 2, 3), m, along the sharp edges and open boundaries of the (original) mesh.
+    """Segments (e, 2, 3), m, along the sharp edges (dihedral angle above _SHARP_EDGE_DEG
+    between the two faces sharing an edge) and open boundaries (edges of one face) of the
+    (original) mesh; edges shared by more than two faces are neither (as trimesh's
+    face_adjacency). Taken from the full mesh rather than the display mesh, whose decimation
+    creates spurious folds.
 
-    Taken from the full mesh rather than the display mesh, whose decimation creates spurious
-    folds.
+    numpy alone, on purpose: the painter of ``hertzfix plan`` would otherwise import trimesh
+    (~0.6 s of a core) for trimesh's face_adjacency, which this equals.
     """
-    import trimesh  # ~1 s: the pictures of a grasp file without a mesh do not need it
-
     try:
-        if not isinstance(mesh, trimesh.Trimesh):
-            mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False, validate=False)
-        sharp = mesh.face_adjacency_edges[
-            mesh.face_adjacency_angles > math.radians(_SHARP_EDGE_DEG)]
-        edges = mesh.edges_sorted
-        boundary = edges[trimesh.grouping.group_rows(edges, require_count=1)]
+        vertices = np.asarray(mesh.vertices, dtype=float)
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+        if len(faces) == 0:
+            return np.zeros((0, 2, 3))
+        tri = vertices[faces]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)   # degenerate: 0
+        edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        face_of = np.repeat(np.arange(len(faces)), 3)
+        # one integer per edge (its two vertices), sorted: the rows of each edge together
+        key = edges[:, 0] * (int(edges.max()) + 1) + edges[:, 1]
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+        first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        per = np.diff(np.r_[first, len(key)])             # faces on each edge
+        pair = first[per == 2]                            # edges of exactly two faces
+        f0, f1 = face_of[order[pair]], face_of[order[pair + 1]]
+        angle = np.arccos(np.clip(np.einsum("ij,ij->i", n[f0], n[f1]), -1.0, 1.0))
+        sharp = edges[order[pair[angle > math.radians(_SHARP_EDGE_DEG)]]]
+        boundary = edges[order[first[per == 1]]]
         edges = np.vstack([sharp.reshape(-1, 2), boundary.reshape(-1, 2)])
     except Exception:  # noqa: BLE001 - degenerate mesh: draw no feature lines
         return np.zeros((0, 2, 3))
-    return np.asarray(mesh.vertices, dtype=float)[edges]
+    return vertices[edges]
 
 
 # --------------------------------------------------------------------------- plan picture
@@ -666,9 +683,10 @@ def plan_png(inputs, part=None, forked=True) -> bytes:
 
 class Painter:
     """A process that draws a plan's pictures, forked by ``hertzfix plan`` (with two cores or
-    more) at the command's start, before the planners are imported: it imports matplotlib and
-    trimesh (~0.5–0.7 s) while this process imports the planners and prepares the part, on the
-    core that is idle then, so that neither the preparation nor the search waits for them.
+    more) at the command's start, before the planners are imported: it imports matplotlib
+    (~0.5–0.7 s; trimesh only for a part it must decimate, :func:`_plain_mesh`) while this
+    process imports the planners, on the core that is idle then, so that neither the
+    preparation nor the search waits for them.
 
     :meth:`part` hands it the part's mesh once it is loaded (it makes :func:`part_scene`, ~0.2 s
     at 96k faces, while the search runs); :meth:`ahead` a plan.png (or :meth:`ahead_curves` a
@@ -679,12 +697,12 @@ class Painter:
     or the process gone) the caller draws itself, raising as a serial run would. Requests are
     served in order: one drawn ahead delays the plan's own."""
 
-    def __init__(self) -> None:
+    def __init__(self, large: bool = False) -> None:
         import multiprocessing as mp
 
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe(duplex=True)
-        self._process = ctx.Process(target=_paint_loop, args=(child, self._conn),
+        self._process = ctx.Process(target=_paint_loop, args=(child, self._conn, large),
                                     name="hertzfix-painter")
         self._process.start()
         child.close()
@@ -694,11 +712,14 @@ class Painter:
         self._waiting = False
 
     @classmethod
-    def start(cls) -> Painter | None:
-        """A new painter, or None where no child process can be forked."""
+    def start(cls, large: bool = False) -> Painter | None:
+        """A new painter, or None where no child process can be forked. ``large``: the part
+        will likely need decimating for display (a mesh file over LARGE_PART_BYTES): the
+        painter imports trimesh at its start too, in the time its core is free, rather than
+        once the part arrives (~0.6 s then, while the search runs)."""
         from hertzfix.processes import fork_available
 
-        return cls() if fork_available() else None
+        return cls(large) if fork_available() else None
 
     def _send(self, message) -> bool:
         if not self.alive:
@@ -774,7 +795,12 @@ class Painter:
             self._process.join()
 
 
-def _paint_loop(conn, parent_end) -> None:
+#: A mesh file larger than this (bytes) likely has more faces than plan.png draws (binary STL:
+#: 50 bytes a face, 20k faces), so its picture needs trimesh's decimation (Painter.start).
+LARGE_PART_BYTES = 1_000_000
+
+
+def _paint_loop(conn, parent_end, large=False) -> None:
     """The painter's process (:class:`Painter`): import what drawing needs, then serve the
     requests until "quit" or the end of the pipe. An error in a request is its answer (the
     caller draws that picture itself), never the painter's end. Ctrl-C is the command's to
@@ -786,7 +812,8 @@ def _paint_loop(conn, parent_end) -> None:
     try:
         warm_up()
         import PIL.Image  # noqa: F401
-        import trimesh
+        if large:
+            import trimesh  # noqa: F401
     except Exception:       # noqa: BLE001 - the caller draws everything itself
         return
     part = None
@@ -803,8 +830,7 @@ def _paint_loop(conn, parent_end) -> None:
             if kind == "part":
                 _, vertices, faces, units, max_faces = message
                 part = None
-                mesh = trimesh.Trimesh(vertices, faces, process=False, validate=False)
-                part = part_scene(mesh, units, max_faces)
+                part = part_scene(_plain_mesh(vertices, faces, max_faces), units, max_faces)
             elif kind == "ahead":
                 _, key, inputs = message
                 drawn[key] = plan_png(inputs, part)
@@ -815,6 +841,19 @@ def _paint_loop(conn, parent_end) -> None:
             pass
         if kind == "draw":
             conn.send(_paint_files(message[1], message[2], message[3], part, drawn))
+
+
+def _plain_mesh(vertices, faces, max_faces):
+    """A mesh for :func:`part_scene` from its arrays: trimesh's (imported here, ~0.6 s) only
+    when it has more than ``max_faces`` faces, for its quadric decimation
+    (:func:`_display_mesh`); else the arrays alone (the feature edges need numpy only)."""
+    if len(faces) > max_faces:
+        import trimesh
+
+        return trimesh.Trimesh(vertices, faces, process=False, validate=False)
+    from types import SimpleNamespace
+
+    return SimpleNamespace(vertices=vertices, faces=faces)
 
 
 def _paint_files(folder, plan, curves, part, drawn) -> list[str]:

@@ -89,10 +89,19 @@ def cmd_plan(args) -> int:
     # while this process imports the planners (the core that is idle then), and it draws
     # plan.png and convergence.png while this process writes plan.html
     two = args.jobs is None or args.jobs >= 2
-    painter = Painter.start() if two and resolve_jobs(args.jobs, 2) >= 2 else None
+    parallel = two and resolve_jobs(args.jobs, 2) >= 2
+    # [issue 31] the machine's pace (the time reserves follow it), measured before this
+    # command's own child processes share the cores
+    from hertzfix.processes import machine_pace
+
+    pace = machine_pace() if parallel else None
+    painter = Painter.start(_large_part(args.part)) if parallel else None
+    early = _start_early_preparation(args) if parallel else None
     try:
-        code = _plan(args, painter)
+        code = _plan(args, painter, early, pace)
     except BaseException:
+        if early is not None:
+            early.cancel()
         if painter is not None:
             painter.close(now=True)
         raise
@@ -101,7 +110,46 @@ def cmd_plan(args) -> int:
     return code
 
 
-def _plan(args, painter) -> int:
+def _large_part(path) -> bool:
+    """Whether the part file is larger than render.LARGE_PART_BYTES (its picture will need
+    decimating: the painter imports trimesh at its start)."""
+    import os
+
+    from hertzfix.app.render import LARGE_PART_BYTES
+
+    try:
+        return os.path.getsize(path) > LARGE_PART_BYTES
+    except (OSError, TypeError, ValueError):
+        return False
+
+
+def _start_early_preparation(args):
+    """[issue 31] A mesh part's preparation, started in a child process as soon as this process
+    has imported what it needs (planners.prepare: the problem and the geometry, ~0.8 s of the
+    ~1.1 s of imports), so that it runs beside the rest of this process's imports and
+    warm-ups (the finish, the file formats, cvxpy's preload program) instead of after them;
+    None for a STEP file (loaded here) or where no child process can be forked."""
+    from pathlib import Path
+
+    from hertzfix.geometry.step import is_step
+    from hertzfix.processes import ForkedCall, fork_available
+
+    try:
+        if is_step(args.part) or not Path(args.part).is_file() or not fork_available():
+            return None
+    except (OSError, TypeError, ValueError):
+        return None
+    from hertzfix.app.commands.options import _part_cache, plan_settings
+    from hertzfix.planners.prepare import prepare_early
+
+    def make():
+        return (Path(args.part), plan_settings(args), args.units, args.max_faces,
+                getattr(args, "largest_body", False), _part_cache(args))
+
+    return ForkedCall(lambda: prepare_early(make), name="hertzfix-prepare")
+
+
+def _plan(args, painter, early=None, pace=None) -> int:
     from pathlib import Path
 
     from hertzfix.app.plan_files import PicturesAhead, write_plan
@@ -136,7 +184,7 @@ def _plan(args, painter) -> int:
                            max_faces=args.max_faces, started=args.started, reserve=reserve,
                            largest_body=getattr(args, "largest_body", False),
                            while_idle=None if painter is not None else warm_up,
-                           ahead=pictures, cache=cache)
+                           ahead=pictures, cache=cache, early=early, pace=pace)
     finally:
         bar.close()
     if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
