@@ -322,3 +322,32 @@ def test_geometry_unknown_where_the_fit_turns_more_than_a_facet_can_span():
     assert geo.geometry_unknown(x, face).all()
     geo._freeform = fit(0.5 * MERGE_ANGLE)
     assert not geo.geometry_unknown(x, face).any()
+
+
+def test_the_torus_fits_jacobian_is_the_derivative_of_its_residual():
+    """The torus fit's closed-form Jacobian (the Gauss–Newton polish of fit_torus) equals
+    central differences of its signed-distance residual, in every parameter (centre, axis,
+    minor radius, meridian centre), at points all around a torus."""
+    from hertzfix.geometry.recognize import _torus_fit_jacobian, _torus_fit_residual
+
+    rng = np.random.default_rng(3)
+    u, v = rng.uniform(0, 2 * np.pi, (2, 60))
+    R, r = 12e-3, 3e-3
+    pts = np.column_stack([(R + r * np.cos(v)) * np.cos(u), (R + r * np.cos(v)) * np.sin(u),
+                           r * np.sin(v)]) + rng.normal(scale=2e-4, size=(60, 3))
+    for q in (np.array([1e-4, -2e-4, 3e-4, 0.05, -0.02, 1.0, 2.8e-3, 1e-4, 12.2e-3]),
+              np.array([0.0, 0.0, 0.0, 0.3, 0.4, 0.8, -3.1e-3, -2e-4, 11.8e-3])):
+        J = _torus_fit_jacobian(q, pts)
+        for k in range(9):
+            h = 1e-7 * max(1e-3, abs(q[k]))
+            e = np.zeros(9)
+            e[k] = h
+            fd = (_torus_fit_residual(q + e, pts) - _torus_fit_residual(q - e, pts)) / (2 * h)
+            np.testing.assert_allclose(J[:, k], fd, rtol=1e-6, atol=1e-7 * np.abs(J).max())
+        # its squares are the fit's distances
+        from hertzfix.geometry.recognize import TORUS, _row, _torus_distance
+
+        row = _row(TORUS, q[:3], q[3:6] / np.linalg.norm(q[3:6]), r0=abs(q[6]), t0=q[7],
+                   rho0=q[8])
+        np.testing.assert_allclose(np.abs(_torus_fit_residual(q, pts)),
+                                   _torus_distance(pts, row), rtol=1e-12, atol=1e-15)

@@ -229,12 +229,13 @@ def fit_torus(x: np.ndarray, face_normals: np.ndarray, face_areas: np.ndarray) -
 
     z = y[np.linspace(0, len(y) - 1, min(len(y), 200)).astype(np.int64)]
 
-    def resid(q):
-        return _torus_distance(z, unpack(q))
-
     if len(y) >= 10:
         try:
-            sol = least_squares(resid, q0, method="lm", max_nfev=40)
+            # the signed distance and its Jacobian in closed form (_torus_fit_residual): a
+            # finite-difference Jacobian took 10 distance evaluations a step, ~0.06 s a fit,
+            # the costliest step of preparing a part with fillets
+            sol = least_squares(_torus_fit_residual, q0, jac=_torus_fit_jacobian, method="lm",
+                                max_nfev=40, args=(z,))
             row = unpack(sol.x)
         except ValueError:
             pass
@@ -243,6 +244,44 @@ def fit_torus(x: np.ndarray, face_normals: np.ndarray, face_areas: np.ndarray) -
     row[1:4] = c + row[9] * a
     row[9] = 0.0
     return row
+
+
+def _torus_fit_parts(q, z):
+    """The pieces of the torus fit's residual at parameters q (9,) = (centre c (3), axis
+    direction, unnormalized (3), minor radius r (its absolute value), t0, ρ0) for points z
+    (k, 3): the unit axis a, d = z − c, t = d·a, ρ = |d − t a|, h = |(t − t0, ρ − ρ0)|."""
+    n = float(np.linalg.norm(q[3:6]))
+    a = q[3:6] / n
+    d = z - q[0:3]
+    t = d @ a
+    rho = np.sqrt(np.maximum(np.einsum("ij,ij->i", d, d) - t * t, 0.0))
+    h = np.hypot(t - q[7], rho - q[8])
+    return n, a, d, t, rho, h
+
+
+def _torus_fit_residual(q, z):
+    """Signed distances (k,) of points z (k, 3) to the torus of parameters q (see
+    _torus_fit_parts): h − |r| (their squares are _torus_distance's)."""
+    return _torus_fit_parts(q, z)[5] - abs(q[6])
+
+
+def _torus_fit_jacobian(q, z):
+    """∂(_torus_fit_residual)/∂q, (k, 9): with e_t = (t − t0)/h and e_ρ = (ρ − ρ0)/h, the
+    unit vector from the meridian circle's centre to the point, ∂t/∂c = −a,
+    ∂ρ/∂c = −(d − t a)/ρ, ∂t/∂q_a = (d − t a)/|q_a|, ∂ρ/∂q_a = −(t/ρ) ∂t/∂q_a."""
+    n, a, d, t, rho, h = _torus_fit_parts(q, z)
+    tiny = 1e-300
+    h = np.maximum(h, tiny)
+    et, er = (t - q[7]) / h, (rho - q[8]) / h
+    perp = d - t[:, None] * a
+    inv_rho = 1.0 / np.maximum(rho, tiny)
+    J = np.empty((len(z), 9))
+    J[:, 0:3] = -et[:, None] * a - (er * inv_rho)[:, None] * perp
+    J[:, 3:6] = ((et - er * t * inv_rho) / n)[:, None] * perp
+    J[:, 6] = -1.0 if q[6] >= 0 else 1.0
+    J[:, 7] = -et
+    J[:, 8] = -er
+    return J
 
 
 def _torus_distance(y: np.ndarray, row: np.ndarray) -> np.ndarray:
