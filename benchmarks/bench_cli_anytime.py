@@ -10,8 +10,11 @@ For each part, first a ``--time-limit 60`` plan (the reference quality, measured
 then, at each limit (default 2, 3, 5, 10 s), ``--repeats`` runs with a **cold** cache (an empty
 ``--cache-dir`` each time: the part is prepared and the entry written), each followed by one
 with a **warm** cache (the folder that run has just filled: the preparation is read back), so
-that the machine's noise falls on both alike. Each run's wall time is measured from just before the
-process starts to its exit; its quality is plan.json's ``quality.value`` relative to the 60 s
+that the machine's noise falls on both alike. Repeat k runs with ``--seed k`` (cold and warm
+alike): a short search's plan is one draw of its random restarts, so its quality is measured
+over several seeds, not one seed's luck (the 60 s plan, seed 0, converges: its restarts all
+end by themselves). Each run's wall time is measured from just before the process starts to
+its exit; its quality is plan.json's ``quality.value`` relative to the 60 s
 plan's. Printed per part, limit and cache: the cache hits, the median seconds spent reading
 the entry or preparing the part and the median start of the search (s after the process
 started), median and worst wall time, median and worst quality ratio, how many runs ended more
@@ -90,13 +93,14 @@ def measure(name: str, part: Path, limits, repeats: int, work: Path) -> dict:
     rows = []
     for limit in limits:
         runs: dict[str, list] = {"cold": [], "warm": []}
-        for _ in range(repeats):
+        for k in range(repeats):
             # cold: an empty cache folder; warm: the folder that run has just filled (a hit
-            # unless the code that prepares parts changed in between: it is in the key)
+            # unless the code that prepares parts changed in between: it is in the key);
+            # repeat k with --seed k, both alike
             cold = work / f"{name}-cache"
             shutil.rmtree(cold, ignore_errors=True)
-            runs["cold"].append(run_plan(part, limit, cold, work))
-            runs["warm"].append(run_plan(part, limit, cold, work))
+            runs["cold"].append(run_plan(part, limit, cold, work, seed=k))
+            runs["warm"].append(run_plan(part, limit, cold, work, seed=k))
         for kind, rs in runs.items():
             # a warm run misses when the code that prepares parts changed since the entry was
             # written (its fingerprint is in the key): counted, not hidden

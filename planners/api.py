@@ -392,7 +392,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
                 got = None
             timings["prepared_early"] = got is not None
         if got is not None:
-            if cache is not None:
+            if cache is not None and not from_early:   # (the early child stores its own)
                 cache.put(cache_key, got)    # in a thread, while the search runs
             prepared, raised, table = got
             _unpickled(prepared[0])

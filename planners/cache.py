@@ -171,6 +171,14 @@ class PartCache:
             atexit.register(self.wait)
             self._at_exit = True
 
+    def put_pickled(self, key: str, data: bytes) -> None:
+        """Store an entry already pickled, ``data`` = pickle of (``key``, value) (a child process
+        that sent it so to its parent writes it here, in that child: the parent does not pickle
+        it again), then trim the folder; errors are ignored, as by :meth:`put`."""
+        if self.max_bytes <= 0 or len(data) > self.max_bytes:
+            return
+        self._write(key, data)
+
     def wait(self) -> None:
         """Wait for the entry being written, if any."""
         if self._writer is not None:

@@ -23,7 +23,7 @@ from .cache import part_key
 from .parallel import searches_in_parallel
 from .problem import PlanSettings, build_problem
 
-__all__ = ["prepare_part", "prepare_recorded", "prepared_key", "prepare_early"]
+__all__ = ["prepare_part", "prepare_recorded", "prepared_key", "prepare_early", "store_early"]
 
 
 def prepare_part(part, settings: PlanSettings, units: str = "mm", max_faces: int = 5_000_000,
@@ -61,8 +61,27 @@ def prepare_recorded(part, settings: PlanSettings, units="mm", max_faces=5_000_0
     with warnings.catch_warnings(record=True) as caught:
         out = prepare_part(part, settings, units=units, max_faces=max_faces,
                            largest_body=largest_body, progress=progress)
+    _lighten(out[0])
     return (out, [(str(w.message), w.category, w.filename, w.lineno) for w in caught],
             table_state())
+
+
+#: trimesh cache entries a prepared part keeps when it is sent or stored (the rest are
+#: recomputed on first use, in ~0.01–0.04 s each at 95k faces)
+KEPT_MESH_CACHE = ("face_normals",)
+
+
+def _lighten(part) -> None:
+    """Drop the mesh's derived arrays that trimesh cached while the part was prepared
+    (triangles, edges, face adjacency, ...: 40 of the 59 MB a 95k-face part pickled to, and
+    ~0.1 s of pickling, sending and unpickling it), keeping KEPT_MESH_CACHE."""
+    cache = getattr(getattr(part, "mesh", None), "_cache", None)
+    store = getattr(cache, "cache", None)
+    if not isinstance(store, dict):
+        return
+    keep = {k: v for k, v in store.items() if k in KEPT_MESH_CACHE}
+    cache.clear()
+    store.update(keep)
 
 
 def prepared_key(path, settings: PlanSettings, units="mm", max_faces=5_000_000,
@@ -73,22 +92,34 @@ def prepared_key(path, settings: PlanSettings, units="mm", max_faces=5_000_000,
                     max_faces, largest_body)
 
 
-def prepare_early(make):
-    """[issue 31] The preparation of a mesh file in a child process the caller forked at its
-    start, before it imported the planners (``hertzfix plan``: the child imports them and
-    prepares the part on the core the caller's own imports leave idle, so that the
-    preparation ends about when those imports do instead of starting after them). ``make()``
+def prepare_early(make, state=None):
+    """[issue 31] The preparation of a mesh file in a child process the caller forked as soon
+    as it had imported this module (``hertzfix plan``: the child prepares the part while the
+    caller imports the rest of the planners and warms cvxpy up, instead of after). ``make()``
     gives (path, PlanSettings, units, max_faces, largest_body, cache or None). Returns (the
     cache key, :func:`prepare_recorded`'s tuple, or None when the cache holds the entry
     already: the caller reads it), or ("", None) for a part the caller prepares itself;
-    :func:`plan_part` takes it (``early=``) when the key is its own."""
+    :func:`plan_part` takes it (``early=``) when the key is its own. ``state`` (a dict, if
+    given) receives the "cache" to store the result in: :func:`store_early` does it in the
+    child, with the bytes it sent (the caller does not pickle the entry again)."""
     path, settings, units, max_faces, largest_body, cache = make()
     if not (_mesh_file(path) and searches_in_parallel(settings)):
         return ("", None)
     key = prepared_key(path, settings, units, max_faces, largest_body)
     if cache is not None and cache.has(key):
         return (key, None)
+    if state is not None:
+        state["cache"] = cache
+        state["key"] = key
     return (key, prepare_recorded(path, settings, units, max_faces, largest_body))
+
+
+def store_early(state, data: bytes) -> None:
+    """In :func:`prepare_early`'s child, once its result is sent: store those bytes (pickle of
+    (key, prepared): a cache entry as PartCache.put writes it) in the cache ``state`` names."""
+    cache = state.get("cache")
+    if cache is not None:
+        cache.put_pickled(state["key"], data)
 
 
 def _mesh_file(path) -> bool:

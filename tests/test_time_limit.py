@@ -3,6 +3,8 @@
 import time
 from pathlib import Path
 
+import pytest
+
 from hertzfix.materials import get_material
 from hertzfix.planners import PlanSettings
 from hertzfix.planners.api import plan_part
@@ -80,7 +82,8 @@ def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
         t0 = time.perf_counter()
         res = api.plan_part(PART.with_name("l_bracket.stl"), s, started=t0,
                             reserve=lambda part, slow, f=factor: given.setdefault(f, slow) * 0.2)
-        assert res.timings["slowdown"] == given[factor] == max(1.0, factor)
+        assert res.timings["slowdown"] == given[factor]
+        assert given[factor] == pytest.approx(max(1.0, factor), rel=1e-12)
         searched[factor] = res.timings["search"]
         assert time.perf_counter() - t0 <= 6.0 * 1.3
     # slow: 6 s - (0.1 + 0.2) x 30 (+ 0.3 x 30 if cvxpy was not imported yet) leaves nothing:

@@ -24,11 +24,15 @@ __all__ = ["ForkedCall", "default_jobs", "fork_available", "resolve_jobs", "mach
 #: Runs of the pace workload whose median :func:`machine_pace` gives.
 PACE_REPEATS = 5
 #: Seconds of the pace workload on the machine where the time reserves of ``hertzfix plan``
-#: were measured (a shared 2-core AMD EPYC, 2026-12-19): its slow end. 40 measurements there
-#: within an hour ranged 1.8–3.4 ms, and did not predict how long the stages measured next in
-#: the same process took (those varied as much at either end), so a pace below this one is not
-#: taken as a faster machine; a pace above it is (:func:`machine_slowdown`).
-PACE_REFERENCE = 3.0e-3
+#: were measured (a shared 2-core AMD EPYC): the slow end of its spread there. On 2026-12-19,
+#: 40 measurements within an hour ranged 1.8–3.4 ms; on 2026-12-25, idle, the pace of 22 fresh
+#: processes ranged 2.7–7.7 ms (each process steady within ~1.5 ms: whichever share of the
+#: shared cores it got), while a bulk workload of ~0.5 s timed in the same processes varied
+#: only 1.6x (0.43–0.71 s) and did not follow the pace. A reference at the fast end doubled the
+#: reserves of one run in three, leaving a 3 s plan its minimum search; so a pace below this one
+#: is not taken as a slower machine, a pace above it is (:func:`machine_slowdown`): a machine
+#: loaded by other work, where time-slicing stretches the pace too.
+PACE_REFERENCE = 6.5e-3
 
 
 def _pace_work() -> float:
@@ -93,12 +97,14 @@ class ForkedCall:
     goes on; its result comes back pickled through a pipe. ``result()`` is None if the child
     failed or ``fn`` raised: the caller then calls ``fn()`` itself, which raises its error as a
     serial run does (the child exits quietly). ``fn`` must not return None; ``close()`` always
-    (a ``with`` block does)."""
+    (a ``with`` block does). ``after(data)``, if given, runs in the child once the result is
+    sent, with its pickled bytes (e.g. to store them too: they are not pickled again)."""
 
-    def __init__(self, fn, name="hertzfix-child"):
+    def __init__(self, fn, name="hertzfix-child", after=None):
         ctx = mp.get_context("fork")
         self._recv, send = ctx.Pipe(duplex=False)
-        self._process = ctx.Process(target=_call_into, args=(fn, send, self._recv), name=name)
+        self._process = ctx.Process(target=_call_into, args=(fn, send, self._recv, after),
+                                    name=name)
         self._process.start()
         send.close()          # the child's end: EOF here once it has ended
 
@@ -135,7 +141,7 @@ class ForkedCall:
         self.close()
 
 
-def _call_into(fn, conn, parent_end=None):
+def _call_into(fn, conn, parent_end=None, after=None):
     """In a ForkedCall's child: send fn()'s result pickled; on any error exit quietly. The
     parent's end of the pipe, inherited by the fork, is closed first: were the parent to end
     before reading (a command that failed, a painter ended at once), the child's write of a
@@ -144,7 +150,13 @@ def _call_into(fn, conn, parent_end=None):
     if parent_end is not None:
         parent_end.close()
     try:
-        conn.send_bytes(pickle.dumps(fn(), protocol=pickle.HIGHEST_PROTOCOL))
+        data = pickle.dumps(fn(), protocol=pickle.HIGHEST_PROTOCOL)
+        conn.send_bytes(data)
         conn.close()
     except BaseException:
         sys.exit(1)
+    if after is not None:
+        try:
+            after(data)
+        except BaseException:       # noqa: BLE001 - the result is sent: nothing else matters
+            pass

@@ -140,13 +140,15 @@ def _start_early_preparation(args):
     except (OSError, TypeError, ValueError):
         return None
     from hertzfix.app.commands.options import _part_cache, plan_settings
-    from hertzfix.planners.prepare import prepare_early
+    from hertzfix.planners.prepare import prepare_early, store_early
 
     def make():
         return (Path(args.part), plan_settings(args), args.units, args.max_faces,
                 getattr(args, "largest_body", False), _part_cache(args))
 
-    return ForkedCall(lambda: prepare_early(make), name="hertzfix-prepare")
+    state: dict = {}        # the child's: the cache it stores its result in, once sent
+    return ForkedCall(lambda: prepare_early(make, state), name="hertzfix-prepare",
+                      after=lambda data: store_early(state, data))
 
 
 def _plan(args, painter, early=None, pace=None) -> int:
