@@ -70,6 +70,7 @@ def jobs(quick: bool):
         ("parallel", "speed", "bench_parallel.py", ["--repeats", "5", "--skip-batch"], True, 1200),
         ("anytime_large", "speed", "bench_anytime.py", ["--large", "--limits", "3,5,10"], True,
          900),
+        ("cli_anytime", "speed", "bench_cli_anytime.py", ["--repeats", "5"], True, 2400),
     ]
     return out
 
@@ -104,6 +105,7 @@ def run_job(script, args, quick, passes_quick, timeout) -> dict:
         cmd.append("--quick")
     t = time.perf_counter()
     rec = {"cmd": " ".join([Path(cmd[0]).name, *cmd[1:]]).replace(str(ROOT) + "/", ""),
+           "date": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
            "load_before": machine()["load_average"][:1]}
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT)
@@ -257,6 +259,14 @@ def main(argv=None) -> int:
             "quick": a.quick, "machine": machine()}
     t0 = time.perf_counter()
     results = {}
+    saved_path = a.out / "results.json"
+    if only and saved_path.exists():
+        # --only re-runs those jobs: the others keep their stored results (and the report its
+        # other sections), each with the command and date it was measured by
+        try:
+            results = json.loads(saved_path.read_text()).get("benchmarks", {})
+        except (OSError, ValueError):
+            results = {}
     for key, section, script, args, passes_quick, timeout in jobs(a.quick):
         if only and key not in only and section not in only:
             continue

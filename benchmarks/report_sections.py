@@ -556,8 +556,9 @@ def sec_realparts(results, out, figs):
 
 
 def sec_speed(results, out, figs):
-    """§12: every core (bench_parallel.py) and the anytime curve of the whole pipeline on the
-    96k-face bracket (bench_anytime.py --large)."""
+    """§12: every core (bench_parallel.py), the anytime curve of the whole pipeline on the
+    96k-face bracket (bench_anytime.py --large) and the whole command at short limits
+    (bench_cli_anytime.py)."""
     text = ["## 12. Speed: every core, and quality against time on a large part\n"]
     par = data_of(results, "parallel")
     if par:
@@ -634,7 +635,49 @@ def sec_speed(results, out, figs):
         save_fig(fig, out / "anytime_large.png")
         figs.append("anytime_large.png")
         text.append("\n![anytime curve on the 96k-face bracket](anytime_large.png)")
-    text.append(failures(results, ["parallel", "anytime_large"]))
+    cli = data_of(results, "cli_anytime")
+    if cli:
+        text.append(cli_anytime_text(cli))
+    text.append(failures(results, ["parallel", "anytime_large", "cli_anytime"]))
+    return "\n".join(text)
+
+
+def cli_anytime_text(d) -> str:
+    """[issue 31] The whole command at short limits (bench_cli_anytime.py --json): one row per
+    part, limit and cache state, then the targets."""
+    load = ", ".join(f"{x:.2f}" for x in d["load_before"])
+    text = ["\n### The whole command at a short `--time-limit` (issue 31, "
+            "`bench_cli_anytime.py`)\n",
+            "`hertzfix plan` as a user runs it (a fresh process: imports, preparing the part or "
+            "reading the cache, the search, the finish, plan.json, the pictures and plan.html), "
+            "each run's wall time from just before the process starts to its exit, its quality "
+            "against a `--time-limit 60` plan of the same part measured in the same run. Cold: "
+            "an empty `--cache-dir`; warm: the folder the cold run has just filled. Repeat k "
+            f"runs with `--seed k`; medians of {d['repeats']} runs. Load average before the "
+            f"runs {load} on {d['cpus']} cores.\n"]
+    rows = []
+    for name, part in d["parts"].items():
+        for r in part["rows"]:
+            n = len(r["runs"])
+            rows.append([f"{name} ({part['faces']:,} faces)", fmt(r["time_limit"], "g"),
+                         r["cache"], f"{r['hits']}/{n}", fmt(r["median_read_or_prepare_s"], ".2f"),
+                         fmt(r["median_search_start_s"], ".2f"), fmt(r["median_search_s"], ".2f"),
+                         fmt(r["median_after_search_s"], ".2f"), fmt(r["median_wall_s"], ".2f"),
+                         fmt(r["worst_wall_s"], ".2f"), fmt(r["median_ratio"], ".3f"),
+                         fmt(r["worst_ratio"], ".3f"), r["over_5_percent"]])
+    text.append(table(["part", "limit s", "cache", "hits", "prep s", "search starts s",
+                       "search s", "after it s", "wall s", "worst", "ratio", "worst",
+                       "> 5 % over"], rows))
+    refs = "; ".join(f"{name} {p['reference']['quality']:.6g} Hz in "
+                     f"{p['reference']['wall_s']:.1f} s"
+                     + (", converged" if p["reference"]["converged"] else ", NOT converged")
+                     for name, p in d["parts"].items())
+    text.append(f"\nThe 60 s plans (seed 0): {refs}. Targets:\n")
+    for c in d["checks"]:
+        text.append(f"- {'met' if c['met'] else '**not met**'}: {c['target']} — "
+                    f"{c['median_wall_s']:.2f} s, {c['median_ratio']:.3f}")
+    text.append(f"- runs more than 5 % past their limit: {d['runs_over_5_percent']} of "
+                f"{d['runs']}")
     return "\n".join(text)
 
 

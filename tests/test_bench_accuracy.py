@@ -87,5 +87,9 @@ def test_curvature_errors_small_and_finite(quick):
         assert r["cap_max_abs_k"] == 0.0, r                # flat facets: exactly 0
         assert r["hertzfix_max"] < 1e-10, r
     torus = [r for r in rows if r["kind"] == "torus"]
-    # measured 0.015 and 0.0048 (32x16, 64x32): converging, below 3 % of 1/r
-    assert torus[-1]["hertzfix_mean"] < torus[0]["hertzfix_mean"] < 0.03
+    # the surface recognition fits the torus (its curvatures then exact: measured ~1e-17 at
+    # 32x16 and 64x32 since the fit's Gauss–Newton polish has its Jacobian in closed form); a
+    # mesh where it did not would be read by the local quadric fits, converging (measured
+    # 0.015 and 0.0048 then), below 3 % of 1/r
+    exact = all(r["hertzfix_max"] < 1e-10 for r in torus)
+    assert exact or torus[-1]["hertzfix_mean"] < torus[0]["hertzfix_mean"] < 0.03, torus

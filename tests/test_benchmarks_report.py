@@ -130,3 +130,23 @@ def test_bench_classic_quick(capsys):
     for v in row["models"].values():
         assert v["quality"] > 0 and math.isfinite(v["loss_percent"])
     assert set(res["median_loss_percent"]["shaft_flat"]) == {"linear", "first-order", "hertz"}
+
+
+def test_bench_cli_anytime_quick_and_its_report(capsys):
+    """bench_cli_anytime --quick: the demo part at --time-limit 3, one cold and one warm run
+    against a 60 s plan, as plan.json reports them; the report renders its table and targets."""
+    res = load("bench_cli_anytime").main(["--quick", "--json"])
+    assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(res))
+    demo = res["parts"]["demo"]
+    assert demo["reference"]["converged"] and demo["reference"]["quality"] > 0
+    rows = {r["cache"]: r for r in demo["rows"]}
+    assert set(rows) == {"cold", "warm"} and res["runs"] == 2
+    assert rows["cold"]["hits"] == 0 and rows["warm"]["hits"] == 1
+    for r in rows.values():
+        (run,) = r["runs"]
+        assert run["wall_s"] > run["search_start_s"] > 0
+        assert 0 < r["median_ratio"] == run["quality"] / demo["reference"]["quality"] <= 1.1
+    (check,) = [c for c in res["checks"] if c["target"].startswith("demo")]
+    assert check["met"] == (check["median_wall_s"] <= 3.0 and check["median_ratio"] >= 0.95)
+    text = load("report_sections").cli_anytime_text(res)
+    assert text.count("| demo (1,008 faces) | 3 |") == 2 and "runs more than 5 %" in text

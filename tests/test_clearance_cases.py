@@ -468,9 +468,50 @@ def fine_gear_searched(fine_gear):
 
     part = fine_gear[0]
     problem = build_problem(part, replace(_gear_settings(), candidates=600))
-    plan = plan_search(problem, Evaluator(problem, Trace()), np.random.default_rng(3))
+    # the first seed (from 3) whose search ends at a set that holds the gear and has a freeform
+    # contact near which the old search test passed positions the verification refuses (the
+    # case the test below needs; few sets of these candidates hold the gear: seed 3 gave one
+    # with the restarts' earlier start sampling, 3 positions)
+    for seed in range(3, 23):
+        plan = plan_search(problem, Evaluator(problem, Trace()), np.random.default_rng(seed))
+        idx = np.asarray(plan.indices)
+        if plan.quality > 0 and len(_refused_spots(part, problem, idx)[0]) >= 3:
+            break
     assert plan.quality > 0
     return part, problem, np.asarray(plan.indices)
+
+
+def _refused_spots(part, problem, idx):
+    """(positions (k, 3) m the refinement may move a freeform contact of ``idx`` to that the
+    old search test passes and the verification refuses (standoff > 1 µm), and per freeform
+    slot the scored positions, their tip_check and their old-test failures)."""
+    from hertzfix.geometry.reach import STANDOFF_TOLERANCE, tip_check
+    from hertzfix.planners.refine import SurfaceMoves
+
+    s = problem.settings
+    r, length = s.tip_radius, problem.approach_length
+    slots = np.flatnonzero(problem.candidates.surface[idx] == "freeform")
+    moves = SurfaceMoves(problem, idx)
+    u = np.linspace(-1.0, 1.0, 21)
+    grid = np.stack(np.meshgrid(u, u, indexing="ij"), axis=-1).reshape(-1, 2)
+    spots, per_slot = [], []
+    for k in slots:
+        X = np.zeros((len(grid), 2 * len(idx)))
+        X[:, 2 * k:2 * k + 2] = grid
+        scores, made = moves(X)
+        scored = [SurfaceMoves.contacts(made[b])[1].select(np.array([k]))
+                  for b in np.flatnonzero(np.isfinite(scores))]
+        if not scored:
+            per_slot.append((scored, None, None))
+            continue
+        pts = np.vstack([c.points for c in scored])
+        nrm = np.vstack([c.normals for c in scored])
+        tip = tip_check(part, pts, nrm, r, length)
+        bad = _old_search_test(tip) & (tip.standoff > STANDOFF_TOLERANCE)
+        per_slot.append((scored, tip, bad))
+        if bad.any():
+            spots.append(pts[bad])
+    return (np.vstack(spots) if spots else np.zeros((0, 3))), per_slot
 
 
 @pytest.fixture(scope="module")
@@ -595,34 +636,20 @@ def test_refinement_on_a_fine_gear_moves_no_tip_off_the_part(fine_gear_searched)
         tip_check,
     )
     from hertzfix.planners.base import Evaluator, Trace
-    from hertzfix.planners.refine import SurfaceMoves, refine_contacts
+    from hertzfix.planners.refine import refine_contacts
 
     part, problem, idx = fine_gear_searched
     s = problem.settings
     r, length = s.tip_radius, problem.approach_length
     slots = np.flatnonzero(problem.candidates.surface[idx] == "freeform")
     assert len(slots)
-    moves = SurfaceMoves(problem, idx)
-    u = np.linspace(-1.0, 1.0, 21)
-    grid = np.stack(np.meshgrid(u, u, indexing="ij"), axis=-1).reshape(-1, 2)
-    spots = []
-    for k in slots:
-        X = np.zeros((len(grid), 2 * len(idx)))
-        X[:, 2 * k:2 * k + 2] = grid
-        scores, made = moves(X)
-        scored = [SurfaceMoves.contacts(made[b])[1].select(np.array([k]))
-                  for b in np.flatnonzero(np.isfinite(scores))]
+    spots, per_slot = _refused_spots(part, problem, idx)
+    for scored, tip, bad in per_slot:
         assert len(scored) > 100                       # the refinement may go there
-        pts = np.vstack([c.points for c in scored])
-        nrm = np.vstack([c.normals for c in scored])
-        tip = tip_check(part, pts, nrm, r, length)
-        bad = _old_search_test(tip) & (tip.standoff > STANDOFF_TOLERANCE)
         if bad.any():
             gate = np.concatenate([reachable(part, c, r, length) for c in scored])
             np.testing.assert_array_equal(gate, tip.ok)
             assert not gate[bad].any()
-            spots.append(pts[bad])
-    spots = np.vstack(spots) if spots else np.zeros((0, 3))
     assert len(spots) >= 3                                            # the case bites
     # refined sets: from the searched set, and with a freeform contact swapped for each of the
     # 4 candidates nearest the refused positions
