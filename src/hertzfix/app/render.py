@@ -42,6 +42,10 @@ _PLAIN_ARROW = "#1f4e9c"  # arrow colour when no stress ratio is given
 #: clamps orange (the table's rows and the labels carry the role as well)
 ROLE_COLORS = {"locator": "#1f4e9c", "clamp": "#e66101"}
 _DPI = 110
+#: Faces of the display mesh plan.png draws (a larger part is decimated for the picture only):
+#: 10k draw the same picture at plan.png's size as 20k did, in ~0.2 s less of each half at
+#: 95k faces (measured: the isometric half 0.53 -> 0.32 s, the three views 0.61 -> 0.45 s).
+PLAN_FACES = 10_000
 #: zlib level 1 instead of PIL's 6: encoding a 1760 x 1056 plan.png took 0.12 s instead of
 #: 0.32 s, for a file 8 % larger (measured on a 96k-face part's picture)
 _PNG = {"compress_level": 1}
@@ -360,7 +364,7 @@ def warm_up() -> None:
 
 
 def render_plan(path, mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
-                units="mm", max_faces=20000, face_labels=None):
+                units="mm", max_faces=PLAN_FACES, face_labels=None):
     """Write a PNG of the part with its contacts, inward normals and preload arrows.
 
     One figure with an isometric 3-D view and the three orthographic views (top, front, side),
@@ -418,7 +422,7 @@ PLAN_HALVES = ("iso", "views")
 _PLAN_SIZE = (16, 9.6)  # inches
 
 
-def part_scene(mesh, units="mm", max_faces=20000) -> dict:
+def part_scene(mesh, units="mm", max_faces=PLAN_FACES) -> dict:
     """What plan.png draws of the part alone, in display units: the display mesh's triangles
     "tri" (f, 3, 3), their shading "rgb" (f, 3), the feature edges "edges" (e, 2, 3), with the
     ``units`` and ``max_faces`` they were made for. :func:`plan_scene` computes it, or takes it
@@ -437,7 +441,8 @@ def part_scene(mesh, units="mm", max_faces=20000) -> dict:
 
 
 def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
-               units="mm", max_faces=20000, face_labels=None, part=None, roles=None) -> dict:
+               units="mm", max_faces=PLAN_FACES, face_labels=None, part=None,
+               roles=None) -> dict:
     """Check :func:`render_plan`'s inputs (same parameters and errors) and compute what both
     halves of the picture draw: the display mesh and its shading, the feature edges (these three
     from ``part``, :func:`part_scene` of this ``mesh``, ``units`` and ``max_faces``, when it is
@@ -731,7 +736,7 @@ class Painter:
             self.alive = False
             return False
 
-    def part(self, mesh, units="mm", max_faces=20000) -> None:
+    def part(self, mesh, units="mm", max_faces=PLAN_FACES) -> None:
         """Hand it the part's mesh (vertices (v, 3) m, faces (f, 3)): it makes
         :func:`part_scene` for the pictures to come."""
         if self._send(("part", np.asarray(mesh.vertices, float), np.asarray(mesh.faces),
@@ -742,7 +747,7 @@ class Painter:
         """``inputs`` without the mesh, which goes first if the painter does not have it."""
         mesh = inputs.get("mesh")
         if mesh is not None and mesh is not self._mesh:
-            self.part(mesh, inputs.get("units", "mm"), inputs.get("max_faces", 20000))
+            self.part(mesh, inputs.get("units", "mm"), inputs.get("max_faces", PLAN_FACES))
         return {k: v for k, v in inputs.items() if k != "mesh"}
 
     def ahead(self, key: str, inputs: dict) -> bool:
@@ -796,8 +801,8 @@ class Painter:
 
 
 #: A mesh file larger than this (bytes) likely has more faces than plan.png draws (binary STL:
-#: 50 bytes a face, 20k faces), so its picture needs trimesh's decimation (Painter.start).
-LARGE_PART_BYTES = 1_000_000
+#: 50 bytes a face, PLAN_FACES), so its picture needs trimesh's decimation (Painter.start).
+LARGE_PART_BYTES = 500_000
 
 
 def _paint_loop(conn, parent_end, large=False) -> None:

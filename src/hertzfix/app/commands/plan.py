@@ -16,11 +16,13 @@ from hertzfix.app.commands.options import (
     checked_output,
     plan_settings,
 )
+from hertzfix.app.render import PLAN_FACES
 
 #: Seconds ``plan`` keeps from its time limit to draw plan.png and convergence.png and to write
-#: plan.html and plan.json (the part is decimated to 20k faces for the pictures), on the
+#: plan.html and plan.json (the part is decimated to render.PLAN_FACES faces for the
+#: pictures, 20k when these were measured), on the
 #: reference machine (hertzfix.processes.PACE_REFERENCE; a slower one keeps more,
-#: machine_slowdown): RENDER_RESERVE + RENDER_PER_FACE × min(faces, 20k) in one process, with
+#: machine_slowdown): RENDER_RESERVE + RENDER_PER_FACE × min(faces, PLAN_FACES) in one process, with
 #: matplotlib's import (DRAW_IMPORT_RESERVE) unless it is imported already. With two jobs or
 #: more, half of plan.png is drawn in a second process beside the rest, and the _PARALLEL
 #: constants apply. Measured there (5 runs each, the import included in one process): one
@@ -46,7 +48,8 @@ DRAW_IMPORT_RESERVE = 0.35
 
 
 #: Seconds kept for the pictures when a painter (render.Painter: matplotlib imported at the
-#: command's start) draws them, PAINTER_RESERVE + PAINTER_PER_FACE × min(faces, 20k), times the
+#: command's start) draws them, PAINTER_RESERVE + PAINTER_PER_FACE × min(faces, PLAN_FACES),
+#: times the
 #: slowdown: plan.png in two processes and convergence.png in a third while this process
 #: writes plan.html, the part's display mesh made while the search ran. Measured on the idle
 #: machine (load 1): 0.58 s from the request to the painter's answer for l_bracket (1k faces;
@@ -66,7 +69,7 @@ def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0,
     (hertzfix.processes.machine_slowdown), drawn by a ``painter`` (PAINTER_RESERVE), else in two
     processes when the search runs in parallel (with matplotlib's import when it does not and
     it is not imported yet)."""
-    n = min(int(faces), 20_000)
+    n = min(int(faces), PLAN_FACES)
     if painter:
         return slowdown * (PAINTER_RESERVE + PAINTER_PER_FACE * n)
     if parallel:
