@@ -144,10 +144,15 @@ def render_report(meta, results, out) -> str:
             f"{', '.join(map(str, meta['load_average_end']))}. The machine may be shared "
             "with other work (see the load column): compare figures measured side by side in "
             "one benchmark rather than absolute times across runs.\n",
-            table(["benchmark", "command", "wall s", "1-min load before", "status"],
-                  [[k, f"`{r['cmd']}`", fmt(r["wall_s"], ".1f"),
+            table(["benchmark", "command", "measured", "wall s", "1-min load before", "status"],
+                  [[k, f"`{r['cmd']}`", r.get("date") or "–", fmt(r["wall_s"], ".1f"),
                     fmt((r.get("load_before") or [None])[0], ".2f"),
                     "ok" if r["ok"] else "**FAILED**"] for k, r in results.items()])]
+    if meta.get("partial_updates"):
+        head.insert(2, "Later runs of some benchmarks alone (`--only`) are merged in: "
+                    + "; ".join(f"{u.get('date')}: {', '.join(u.get('jobs', []))}"
+                                for u in meta["partial_updates"])
+                    + ". Each result's date is in the table.\n")
     body = [RENDER[s](results, out, figs) for s in SECTIONS]
     return "\n".join(head) + "\n\n" + "\n\n".join(body) + "\n"
 
@@ -264,9 +269,23 @@ def main(argv=None) -> int:
         # --only re-runs those jobs: the others keep their stored results (and the report its
         # other sections), each with the command and date it was measured by
         try:
-            results = json.loads(saved_path.read_text()).get("benchmarks", {})
+            saved = json.loads(saved_path.read_text())
+            results = saved.get("benchmarks", {})
         except (OSError, ValueError):
-            results = {}
+            saved, results = {}, {}
+        # records stored before they had their own date: the last partial update that ran
+        # them, else the full run's
+        updates = saved.get("partial_updates") or []
+        for key, rec in results.items():
+            dates = [u.get("date") for u in updates if key in u.get("jobs", ())]
+            rec.setdefault("date", dates[-1] if dates else saved.get("date"))
+        meta["partial_updates"] = updates + [{"date": meta["date"], "jobs": sorted(only),
+                                              "machine": meta["machine"]}]
+        # the report stays the full run's (its date, machine and time), with this update
+        # listed
+        if saved.get("date") and saved.get("machine"):
+            meta = {**{k: v for k, v in saved.items() if k not in ("format", "benchmarks")},
+                    "partial_updates": meta["partial_updates"], "merged": True}
     for key, section, script, args, passes_quick, timeout in jobs(a.quick):
         if only and key not in only and section not in only:
             continue
@@ -274,8 +293,10 @@ def main(argv=None) -> int:
         results[key] = rec = run_job(script, args, a.quick, passes_quick, timeout)
         print(f"[report] {key}: {'ok' if rec['ok'] else 'FAILED'} in {rec['wall_s']:.1f} s",
               file=sys.stderr, flush=True)
-    meta["total_s"] = time.perf_counter() - t0
-    meta["load_average_end"] = machine()["load_average"]
+    if not meta.get("merged"):
+        meta["total_s"] = time.perf_counter() - t0
+        meta["load_average_end"] = machine()["load_average"]
+    meta.pop("merged", None)
     a.out.mkdir(parents=True, exist_ok=True)
     report = render_report(meta, results, a.out)
     write_json_atomic(a.out / "results.json", {"format": "hertzfix.bench/1", **meta,
