@@ -306,9 +306,9 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     (``timings["cache"]`` is "hit", "miss" or absent without a cache).
     ``early``: a processes.ForkedCall of :func:`prepare_early` for this part, started by the
     caller; taken in place of this call's own child process when its key is this call's,
-    else ended. ``pace``: the
-    machine's pace (processes.machine_pace) measured by the caller before it started its
-    child processes (default: measured here, while the part is prepared).
+    else ended. ``pace``: the machine's pace (processes.machine_pace) measured by the caller
+    before it started its child processes (default: measured here, while the part is
+    prepared).
     Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
@@ -361,18 +361,18 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         timings["cache"] = "miss" if got is None else "hit"
         if got is not None:
             prepared = _from_cache(got, part, settings, time.perf_counter() - t)
-    if early is not None and (prepared is not None or not mesh_file):
-        early.cancel()                 # not wanted: the cache held the part
+    in_child = (prepared is None and searches_in_parallel(settings) and mesh_file
+                and fork_available())
+    if early is not None and not in_child:
+        early.close(now=True)          # not wanted: the cache held the part, or no child here
         early = None
-    if prepared is None and (searches_in_parallel(settings) and mesh_file
-                             and fork_available()):
+    if in_child:
         # the other core is idle while the part is prepared: prepare it in a child process
         # (the result comes back pickled: 16 ms for l_bracket, 0.12 s at 96k faces), or take
         # the caller's, started before this process imported the planners, and do the
         # warm-ups here meanwhile, as many as end before it does
         from_early = early is not None
         child = early if from_early else ForkedCall(prepare_in_child, name="hertzfix-prepare")
-        early = None
         try:
             t = time.perf_counter()
             if pace is None:
@@ -399,8 +399,6 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             install_table(table)         # the workers forked next inherit it
             for message, category, filename, lineno in raised:
                 warnings.warn_explicit(message, category, filename, lineno)
-    if early is not None:
-        early.cancel()                 # not taken: this call prepares in no child process
     if prepared is None and cache is not None and cache_key is not None:
         got = prepare_in_child()         # here: its warnings are recorded for the cache
         cache.put(cache_key, got)

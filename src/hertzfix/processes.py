@@ -120,16 +120,11 @@ class ForkedCall:
         except (EOFError, OSError):
             return None
 
-    def cancel(self):
-        """End the child now (its result is not wanted) and close."""
-        if self._process.is_alive():
-            self._process.terminate()
-        self._process.join()
+    def close(self, now: bool = False):
+        """Close; the child is waited for up to 5 s, or ended at once when ``now`` (its
+        result is not wanted)."""
         self._recv.close()
-
-    def close(self):
-        self._recv.close()
-        self._process.join(timeout=5.0)
+        self._process.join(timeout=0.0 if now else 5.0)
         if self._process.is_alive():          # this process failed first: do not wait
             self._process.terminate()
             self._process.join()

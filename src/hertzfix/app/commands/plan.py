@@ -104,7 +104,7 @@ def cmd_plan(args) -> int:
         code = _plan(args, painter, early, pace)
     except BaseException:
         if early is not None:
-            early.cancel()
+            early.close(now=True)
         if painter is not None:
             painter.close(now=True)
         raise
