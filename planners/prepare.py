@@ -27,10 +27,12 @@ __all__ = ["prepare_part", "prepare_recorded", "prepared_key", "prepare_early", 
 
 
 def prepare_part(part, settings: PlanSettings, units: str = "mm", max_faces: int = 5_000_000,
-                 largest_body: bool = False, progress=None):
+                 largest_body: bool = False, progress=None, loaded=None):
     """Load the part (a path to STL/OBJ/PLY/STEP, or a loaded :class:`Part`) and build its
     planning problem, as plan_part does first: (part, problem, load s, candidates s). Raises
-    InvalidPart for a part that cannot be loaded or planned on (a solid of revolution)."""
+    InvalidPart for a part that cannot be loaded or planned on (a solid of revolution).
+    ``loaded``: called with the :class:`Part` once it is loaded, before its problem is built
+    (``hertzfix plan``'s child hands the mesh to the pictures' painter then)."""
     def say(stage, frac):
         if progress:
             progress(stage, frac)
@@ -45,6 +47,8 @@ def prepare_part(part, settings: PlanSettings, units: str = "mm", max_faces: int
         else:
             part = load_part(part, units=units, max_faces=max_faces, largest_body=largest_body)
     t_load = time.perf_counter() - t
+    if loaded is not None:
+        loaded(part)
     _refuse_solid_of_revolution(part)
     say("candidates", 0.05)
     t = time.perf_counter()
@@ -53,14 +57,14 @@ def prepare_part(part, settings: PlanSettings, units: str = "mm", max_faces: int
 
 
 def prepare_recorded(part, settings: PlanSettings, units="mm", max_faces=5_000_000,
-                     largest_body=False, progress=None):
+                     largest_body=False, progress=None, loaded=None):
     """:func:`prepare_part`'s (part, problem, load s, candidates s), the warnings it raised
     ((message, category, filename, lineno) each: a child process's are issued again by its
     parent) and the Hertz table it built (hertz.table.table_state): what a child process
     preparing the part sends back, and what the cache stores."""
     with warnings.catch_warnings(record=True) as caught:
         out = prepare_part(part, settings, units=units, max_faces=max_faces,
-                           largest_body=largest_body, progress=progress)
+                           largest_body=largest_body, progress=progress, loaded=loaded)
     _lighten(out[0])
     return (out, [(str(w.message), w.category, w.filename, w.lineno) for w in caught],
             table_state())
@@ -92,7 +96,7 @@ def prepared_key(path, settings: PlanSettings, units="mm", max_faces=5_000_000,
                     max_faces, largest_body)
 
 
-def prepare_early(make, state=None):
+def prepare_early(make, state=None, loaded=None):
     """[issue 31] The preparation of a mesh file in a child process the caller forked as soon
     as it had imported this module (``hertzfix plan``: the child prepares the part while the
     caller imports the rest of the planners and warms cvxpy up, instead of after). ``make()``
@@ -101,7 +105,8 @@ def prepare_early(make, state=None):
     already: the caller reads it), or ("", None) for a part the caller prepares itself;
     :func:`plan_part` takes it (``early=``) when the key is its own. ``state`` (a dict, if
     given) receives the "cache" to store the result in: :func:`store_early` does it in the
-    child, with the bytes it sent (the caller does not pickle the entry again)."""
+    child, with the bytes it sent (the caller does not pickle the entry again). ``loaded``:
+    :func:`prepare_part`'s, when the part is prepared here."""
     path, settings, units, max_faces, largest_body, cache = make()
     if not (_mesh_file(path) and searches_in_parallel(settings)):
         return ("", None)
@@ -111,7 +116,8 @@ def prepare_early(make, state=None):
     if state is not None:
         state["cache"] = cache
         state["key"] = key
-    return (key, prepare_recorded(path, settings, units, max_faces, largest_body))
+    return (key, prepare_recorded(path, settings, units, max_faces, largest_body,
+                                  loaded=loaded))
 
 
 def store_early(state, data: bytes) -> None:

@@ -184,3 +184,54 @@ def test_feature_edges_equal_trimesh_face_adjacency(make):
     got = _feature_edges(mesh)
     assert got.shape == want.shape
     assert _edge_set(got) == _edge_set(want)
+
+
+def test_a_plan_drawn_on_a_kept_background_is_drawn_as_on_a_new_one():
+    """plan.png's halves draw the part once per part (render._Background) and each plan's
+    contacts on a copy of those pixels: a plan drawn after another plan of the same part (its
+    contacts, table and titles removed again) has the pixels it has on a background drawn for
+    it alone, and differs from the other plan's."""
+    from hertzfix.app import render
+
+    box = trimesh.creation.box(extents=[0.08, 0.05, 0.03])
+    points, normals, forces = _box_contacts()
+    part = render.part_scene(box)
+    first = render.plan_scene(None, points[::-1], normals[::-1], forces, part=part, title="one",
+                              stress_ratio=[0.3, 0.5, 0.9, 0.2, 0.1, 0.7])
+    second = render.plan_scene(None, points, normals, 2 * forces, part=part, title="two",
+                               stress_ratio=[0.6, 0.55, 0.9, 0.8, 0.1, 0.75],
+                               face_labels=[f"{i} plane" for i in range(6)])
+    for half in render.PLAN_HALVES:
+        a = render.draw_plan_half(first, half)
+        kept = render.draw_plan_half(second, half)            # on the background of `first`
+        again = render.draw_plan_half(first, half)
+        render._BACKGROUNDS.clear()
+        fresh = render.draw_plan_half(second, half)           # on a background of its own
+        assert np.array_equal(kept, fresh)
+        assert np.array_equal(again, a)
+        assert not np.array_equal(kept, a)
+    # and a background with the colour bar's arrow (a ratio above 1) is another one
+    over = render.plan_scene(None, points, normals, forces, part=part,
+                             stress_ratio=[0.6, 0.55, 1.4, 0.8, 0.1, 0.75])
+    assert not np.array_equal(render.draw_plan_half(over, "iso"),
+                              render.draw_plan_half(second, "iso"))
+
+
+def test_the_frame_depends_on_the_part_alone_and_holds_every_arrow():
+    """Every plan of a part is framed alike (the part's box grown by the longest arrow on each
+    side, and 4 % for the badges): the arrows' tails and the contact points of any plan lie
+    inside it, whatever their forces."""
+    from hertzfix.app import render
+
+    box = trimesh.creation.box(extents=[0.08, 0.05, 0.03])
+    points, normals, forces = _box_contacts()
+    part = render.part_scene(box)
+    size = np.linalg.norm([80.0, 50.0, 30.0])                  # mm: the box's diagonal
+    assert part["size"] == pytest.approx(size)
+    grown = np.array([80.0, 50.0, 30.0]) + 2 * render._ARROW_FRACTION * size
+    np.testing.assert_allclose(part["hi"] - part["lo"], 1.08 * grown)
+    for f in (forces, forces[::-1], np.array([1.0, 0, 0, 0, 0, 1e-9])):
+        scene = render.plan_scene(None, points, normals, f, part=part)
+        assert np.array_equal(scene["lo"], part["lo"]) and np.array_equal(scene["hi"], part["hi"])
+        for ends in (scene["tails"], scene["p"]):
+            assert np.all(ends >= part["lo"]) and np.all(ends <= part["hi"])

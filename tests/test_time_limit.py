@@ -192,6 +192,52 @@ def _files(folder):
     return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir())}
 
 
+def test_the_mesh_handed_early_from_another_process_draws_the_serial_pictures(tmp_path):
+    """hertzfix plan's preparing child hands the loaded mesh to the painter
+    (Painter.early_part), which draws the part's backgrounds while the problem is built; the
+    command hands it the same mesh again later (drawn once: _same_part). The pictures are the
+    serial run's, byte for byte; a sender is given out once."""
+    import numpy as np
+
+    from hertzfix.app import plan_files, render
+    from hertzfix.app.render import Painter
+    from hertzfix.processes import ForkedCall
+
+    result = _bracket_plan()
+    plan_files.write_plan(result, tmp_path / "serial")
+    serial = _files(tmp_path / "serial")
+    painter = Painter.start()
+    try:
+        send = painter.early_part()
+        assert send is not None and painter.early_part() is None
+        part = result.problem.part
+
+        def child():
+            send(part)
+            send.thread.join(30.0)         # (the preparing child goes on working meanwhile)
+            return True
+        call = ForkedCall(child, name="test-early-part")
+        send.close()                       # this process's end: the child has its own
+        assert call.result() is True
+        call.close()
+        painter.part(part.mesh)            # the same mesh once more, as plan_part does
+        plan_files.write_plan(result, tmp_path / "painted", painter=painter)
+        assert painter.alive
+        assert _files(tmp_path / "painted") == serial
+    finally:
+        painter.close()
+    mesh = part.mesh
+    message = ("part", np.asarray(mesh.vertices, float), np.asarray(mesh.faces), "mm",
+               render.PLAN_FACES)
+    assert render._same_part(message, ("part", message[1].copy(), message[2].copy(), "mm",
+                                       render.PLAN_FACES))
+    moved = message[1].copy()
+    moved[0, 0] += 1e-9
+    assert not render._same_part(message, ("part", moved, message[2], "mm", render.PLAN_FACES))
+    assert not render._same_part(message, message[:3] + ("m", render.PLAN_FACES))
+    assert not render._same_part(message, None)
+
+
 def test_the_painter_draws_the_serial_pictures_and_what_it_cannot_is_drawn_here(tmp_path):
     """render.Painter (forked before the planners are imported, matplotlib imported there):
     write_plan with it writes the same four files as without it, byte for byte — with the
@@ -218,7 +264,10 @@ def test_the_painter_draws_the_serial_pictures_and_what_it_cannot_is_drawn_here(
         ahead = plan_files.PicturesAhead(painter)
         assert ahead(result.problem, result.finished, result.contact_rows, None, 0)
         assert not ahead(result.problem, result.finished, result.contact_rows, None, 0)
-        assert ahead.convergence(result.problem, result.trace.curves(), None, 0)
+        # convergence.png: not ahead through PicturesAhead (its hook comes as the search ends,
+        # and would delay plan.png), but the painter draws it ahead when asked to
+        assert not ahead.convergence(result.problem, result.trace.curves(), None, 0)
+        assert painter.ahead_curves(plan_files.convergence_key(labels), labels)
         assert not painter.ahead(plan_files.picture_key(inputs), inputs)     # asked already
         assert not painter.ahead_curves(plan_files.convergence_key(labels), labels)
         plan_files.write_plan(result, tmp_path / "ahead", ahead=ahead)

@@ -203,10 +203,13 @@ class PicturesAhead:
         convergence.png is drawn on a free worker (``submit``, when ``free`` >= 1) while
         this process goes on; :func:`write_plan` uses the bytes when its picture has the same
         key. True: a task was handed out."""
+        if self.painter is not None:
+            # not ahead: this hook is called as the search ends, and the painter serves its
+            # requests in order, so that convergence.png drawn now delayed plan.png (~0.17 s
+            # on l_bracket); the painter draws it in a child beside plan.png instead
+            return False
         inputs = convergence_inputs(problem, curves)
         key = convergence_key(inputs)
-        if self.painter is not None:
-            return self.painter.ahead_curves(key, inputs)
         if free < 1 or key in self.curves_png:
             return False
         self.curves_png[key] = submit(_convergence_task, inputs)

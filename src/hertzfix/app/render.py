@@ -15,6 +15,10 @@ from __future__ import annotations
 
 import io as _io
 import math
+import pickle
+import threading
+import uuid
+from typing import Any
 
 import numpy as np
 
@@ -210,7 +214,8 @@ def _badge_style(color, faint=False):
                 color="0.45" if faint else "black")
 
 
-def _draw_iso(ax, tri, rgb, edges, p, tails, normals_end, colors, lo, hi, units):
+def _draw_iso(ax, tri, rgb, edges, lo, hi, units):
+    """The isometric view's part and frame (drawn once per part: :class:`_Background`)."""
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     rgba = np.column_stack([rgb, np.full(len(rgb), _PART_ALPHA)])
@@ -218,16 +223,6 @@ def _draw_iso(ax, tri, rgb, edges, p, tails, normals_end, colors, lo, hi, units)
     if len(edges):
         ax.add_collection3d(Line3DCollection(edges, colors="0.3", linewidths=0.7, alpha=0.8,
                                              zorder=2))
-    for i in range(len(p)):
-        ax.plot(*np.stack([p[i], normals_end[i]]).T, color="0.15", lw=1.0, ls=(0, (2, 1.5)),
-                zorder=3)
-        d = p[i] - tails[i]
-        if np.linalg.norm(d) > 0:
-            ax.quiver(*tails[i], *d, color=colors[i], lw=2.4, arrow_length_ratio=0.3, zorder=4)
-        ax.text(*tails[i], str(i + 1), **_badge_style(colors[i]))
-    if len(p):
-        ax.scatter(*p.T, s=22, c=colors, edgecolors="black", linewidths=0.6, depthshade=False,
-                   zorder=5)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
@@ -239,6 +234,24 @@ def _draw_iso(ax, tri, rgb, edges, p, tails, normals_end, colors, lo, hi, units)
         setter(f"{_AXIS[k]} ({units})", labelpad=-3 if k == 2 else 2, fontsize=9)
     ax.tick_params(labelsize=7, pad=0)
     ax.set_title("isometric", fontsize=10)
+
+
+def _iso_contacts(ax, p, tails, normals_end, colors) -> list:
+    """The contacts' artists in the isometric view (normals, arrows, badges, points), added to
+    ``ax``; returns them."""
+    artists: list = []
+    for i in range(len(p)):
+        artists += ax.plot(*np.stack([p[i], normals_end[i]]).T, color="0.15", lw=1.0,
+                           ls=(0, (2, 1.5)), zorder=3)
+        d = p[i] - tails[i]
+        if np.linalg.norm(d) > 0:
+            artists.append(ax.quiver(*tails[i], *d, color=colors[i], lw=2.4,
+                                     arrow_length_ratio=0.3, zorder=4))
+        artists.append(ax.text(*tails[i], str(i + 1), **_badge_style(colors[i])))
+    if len(p):
+        artists.append(ax.scatter(*p.T, s=22, c=colors, edgecolors="black", linewidths=0.6,
+                                  depthshade=False, zorder=5))
+    return artists
 
 
 def _ortho_scale(fig, axes, views, lo, hi):
@@ -262,8 +275,8 @@ def _fit_limits(ax, lo, hi, scale):
     ax.set_aspect("equal", adjustable="box")
 
 
-def _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, colors, lo, hi,
-                units, scale):
+def _draw_ortho(ax, view, tri, rgb, edges, lo, hi, units, scale):
+    """An orthographic view's part and frame (drawn once per part: :class:`_Background`)."""
     from matplotlib.collections import LineCollection, PolyCollection
 
     name, h, v, d = view
@@ -273,6 +286,21 @@ def _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, color
     ax.add_collection(PolyCollection(tri[order][:, :, [h, v]], facecolors=rgba, edgecolors="none"))
     if len(edges):
         ax.add_collection(LineCollection(edges[:, :, [h, v]], colors="0.3", linewidths=0.6))
+    _fit_limits(ax, lo[[h, v]], hi[[h, v]], scale)
+    ax.set_xlabel(f"{_AXIS[h]} ({units})", fontsize=8, labelpad=1)
+    ax.set_ylabel(f"{_AXIS[v]} ({units})", fontsize=8, labelpad=1)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.set_title(name, fontsize=10)
+
+
+def _ortho_contacts(ax, view, p, normals, tails, normals_end, colors) -> list:
+    """The contacts' artists in an orthographic view (normals, points, arrows, badges), added
+    to ``ax``; returns them."""
+    from matplotlib.collections import LineCollection
+
+    _, h, v, d = view
+    artists: list = []
     # A contact faces the viewer when its outward normal (-n) points back along -d; contacts on
     # the far side are drawn faint (exact for convex parts, a hint otherwise). Normals and
     # points: one collection per kind (faint or not), not one artist per contact.
@@ -282,11 +310,12 @@ def _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, color
         if len(sel) == 0:
             continue
         alpha = 0.35 if faint else 1.0
-        ax.add_collection(LineCollection(
-            np.stack([p[sel], normals_end[sel]], axis=1)[:, :, [h, v]], colors="0.15",
-            linewidths=0.9, linestyles=[(0, (2, 1.5))], alpha=alpha))
-        ax.scatter(p[sel, h], p[sel, v], s=18, c=[colors[i] for i in sel], edgecolors="black",
-                   linewidths=0.6, zorder=16 - faint, alpha=alpha)
+        artists.append(ax.add_collection(LineCollection(
+            list(np.stack([p[sel], normals_end[sel]], axis=1)[:, :, [h, v]]), colors="0.15",
+            linewidths=0.9, linestyles=[(0, (2, 1.5))], alpha=alpha), autolim=False))
+        artists.append(ax.scatter(p[sel, h], p[sel, v], s=18, c=[colors[i] for i in sel],
+                                  edgecolors="black", linewidths=0.6, zorder=16 - faint,
+                                  alpha=alpha))
     for i in range(len(p)):
         alpha = 0.35 if hidden[i] else 1.0
         a, b = tails[i][[h, v]], p[i][[h, v]]
@@ -299,28 +328,26 @@ def _draw_ortho(ax, view, tri, rgb, edges, p, normals, tails, normals_end, color
                                               alpha=alpha))
             if not hidden[i]:
                 ann.arrow_patch.set_path_effects(_outline(2.0))
+            artists.append(ann)
         if full > 0 and seen > 0.5 * full:
-            ax.text(*a, str(i + 1), **_badge_style(colors[i], hidden[i]))
+            artists.append(ax.text(*a, str(i + 1), **_badge_style(colors[i], hidden[i])))
         else:
             # The arrow points (nearly) at the viewer: put the number beside the point.
-            ax.annotate(str(i + 1), xy=b, xytext=(9, 9), textcoords="offset points",
-                        **_badge_style(colors[i], hidden[i]))
-    _fit_limits(ax, lo[[h, v]], hi[[h, v]], scale)
-    ax.set_xlabel(f"{_AXIS[h]} ({units})", fontsize=8, labelpad=1)
-    ax.set_ylabel(f"{_AXIS[v]} ({units})", fontsize=8, labelpad=1)
-    ax.tick_params(labelsize=7)
-    ax.grid(True, lw=0.3, alpha=0.5)
-    ax.set_title(name, fontsize=10)
+            artists.append(ax.annotate(str(i + 1), xy=b, xytext=(9, 9),
+                                       textcoords="offset points",
+                                       **_badge_style(colors[i], hidden[i])))
+    return artists
 
 
 def _draw_table(ax, forces, stress_ratio, colors, faces=None):
+    """The contact table in ``ax`` (its frame: :func:`_table_frame`): each contact's number in
+    its arrow's colour, force, stress ratio (flagged above 1) and face label, and the forces'
+    sum; returns the artist drawn (the table, or a "no contacts" text)."""
     from matplotlib.colors import to_rgb
 
-    ax.axis("off")
     n = len(forces)
     if n == 0:
-        ax.text(0.5, 0.9, "no contacts", ha="center", transform=ax.transAxes)
-        return
+        return ax.text(0.5, 0.9, "no contacts", ha="center", transform=ax.transAxes)
     header = ["#", "force (N)"] + ([] if stress_ratio is None else ["stress ratio"])
     header += [] if faces is None else ["face"]             # [issue 13] B-rep face labels
     rows = []
@@ -351,6 +378,12 @@ def _draw_table(ax, forces, stress_ratio, colors, faces=None):
             cell.set_text_props(color="black" if light else "white", fontweight="bold")
         if stress_ratio is not None and 1 <= r <= n and c > 0 and stress_ratio[r - 1] > 1:
             cell.set_facecolor("#fde0dc")
+    return table
+
+
+def _table_frame(ax) -> None:
+    """The contact table's axes, without the table (drawn once per part: :class:`_Background`)."""
+    ax.axis("off")
     ax.set_title("contacts", fontsize=10)
 
 
@@ -436,8 +469,26 @@ def part_scene(mesh, units="mm", max_faces=PLAN_FACES) -> dict:
         raise InvalidInput("render: mesh has no faces")
     vertices, faces = _display_mesh(mesh, int(max_faces))
     tri = vertices[faces] * scale
+    lo, hi, size = _frame(tri)
     return dict(tri=tri, rgb=_shade(tri), edges=_feature_edges(mesh) * scale, units=units,
-                max_faces=int(max_faces))
+                max_faces=int(max_faces), lo=lo, hi=hi, size=size, key=uuid.uuid4().hex)
+
+
+def _frame(tri):
+    """The box plan.png frames, (lo (3,), hi (3,)) in display units, and the part's size (its
+    bounding-box diagonal, which sets the arrows' lengths): the part's bounding box grown on
+    every side by the longest preload arrow (_ARROW_FRACTION of the size: every arrow's tail
+    lies within it of the part), then by 4 % of the span each side for the badges. It depends
+    on the part alone, so that every plan of a part is framed alike and the part is drawn once
+    (:class:`_Background`)."""
+    pts = tri.reshape(-1, 3)
+    part_lo, part_hi = pts.min(axis=0), pts.max(axis=0)
+    size = float(np.linalg.norm(part_hi - part_lo)) or 1.0
+    reach = _ARROW_FRACTION * size
+    lo, hi = part_lo - reach, part_hi + reach
+    span = np.maximum(hi - lo, 0.02 * size)  # a flat part still gets a visible thickness
+    mid = 0.5 * (lo + hi)
+    return mid - 0.54 * span, mid + 0.54 * span, size
 
 
 def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_ratio=None,
@@ -470,11 +521,8 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
     elif (part["units"], part["max_faces"]) != (units, int(max_faces)):
         raise InvalidInput(f"render: part was made for units {part['units']!r} and max_faces "
                            f"{part['max_faces']}, not {units!r} and {max_faces}")
-    tri, rgb, edges = part["tri"], part["rgb"], part["edges"]
     p = points * scale
-
-    part_lo, part_hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
-    size = float(np.linalg.norm(part_hi - part_lo)) or 1.0
+    size, lo, hi = part["size"], part["lo"], part["hi"]
     fmax = forces.max() if n and forces.max() > 0 else 1.0
     lengths = _ARROW_FRACTION * size * forces / fmax
     tails = p - lengths[:, None] * normals
@@ -485,7 +533,7 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
     colors: list = [_PLAIN_ARROW] * n
     if stress_ratio is not None:
         # viridis without its palest yellow (unreadable on white); red is reserved for > 1.
-        cmap = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.9, 256)))
+        cmap = ListedColormap(colormaps["viridis"](np.linspace(*_STRESS_BAR_RANGE, 256)))
         cmap = cmap.with_extremes(over="#e31a1c")
         norm = Normalize(0.0, 1.0)
         colors = [cmap(norm(s)) for s in stress_ratio]
@@ -494,13 +542,7 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
             raise InvalidInput(f"render: roles must have {n} entries, got {len(roles)}")
         colors = [ROLE_COLORS.get(str(r), _PLAIN_ARROW) for r in roles]
         cmap = norm = None       # no stress colour bar: the table keeps the stress ratios
-
-    allpts = np.vstack([part_lo, part_hi, tails, p]) if n else np.vstack([part_lo, part_hi])
-    lo, hi = allpts.min(axis=0), allpts.max(axis=0)
-    span = np.maximum(hi - lo, 0.02 * size)  # a flat part still gets a visible thickness
-    mid = 0.5 * (lo + hi)
-    lo, hi = mid - 0.54 * span, mid + 0.54 * span  # 4 % margin each side for badges
-    return dict(tri=tri, rgb=rgb, edges=edges, p=p, normals=normals, tails=tails,
+    return dict(part=part, p=p, normals=normals, tails=tails,
                 normals_end=normals_end, colors=colors, lo=lo, hi=hi, units=units,
                 forces=forces, stress_ratio=stress_ratio, cmap=cmap, norm=norm,
                 face_labels=face_labels, title=title, subtitle=subtitle)
@@ -508,57 +550,138 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
 
 def draw_plan_half(scene, half) -> np.ndarray:
     """Draw one of :data:`PLAN_HALVES` of the plan picture of ``scene`` (:func:`plan_scene`) on
-    a white figure; returns its pixels, (H, W, 4) uint8 RGBA (the same H, W for both halves)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    a white figure; returns its pixels, (H, W, 4) uint8 RGBA (the same H, W for both halves).
 
+    The half's part, frame, axes and colour bar are drawn once per part and half
+    (:class:`_Background`, kept for the last few parts); each plan draws its contacts, table
+    and titles on a copy of those pixels. The pixels are the same whether the background was
+    drawn now or for an earlier plan."""
     if half not in PLAN_HALVES:
         raise InvalidInput(f"render: half must be one of {PLAN_HALVES}, got {half!r}")
-    s = scene
-    fig = Figure(figsize=_PLAN_SIZE, dpi=_DPI)
-    canvas = FigureCanvasAgg(fig)
-    # Left: the isometric view. Right, in third-angle projection: top over front, side to the
-    # right of front; the contact table in the free corner.
-    grid = fig.add_gridspec(2, 3, width_ratios=[1.55, 1.0, 1.0], left=0.02, right=0.98,
-                            bottom=0.1, top=0.87, wspace=0.22, hspace=0.25)
-    if half == "iso":
-        # Fixed draw order: the translucent part first, contacts always on top of it.
-        ax3 = fig.add_subplot(grid[:, 0], projection="3d", computed_zorder=False)
-        _draw_iso(ax3, s["tri"], s["rgb"], s["edges"], s["p"], s["tails"], s["normals_end"],
-                  s["colors"], s["lo"], s["hi"], s["units"])
-        if s["cmap"] is not None:
-            from matplotlib.cm import ScalarMappable
+    bar = None
+    if half == "iso" and scene["cmap"] is not None:
+        bar = "max" if np.any(scene["stress_ratio"] > 1) else "neither"
+    with _BACKGROUNDS_LOCK:
+        return background(scene["part"], half, bar).draw(scene)
 
-            mappable = ScalarMappable(norm=s["norm"], cmap=s["cmap"])
-            cax = fig.add_axes((0.06, 0.05, 0.3, 0.016))
-            bar = fig.colorbar(mappable, cax=cax, orientation="horizontal",
-                               extend="max" if np.any(s["stress_ratio"] > 1) else "neither")
-            bar.set_label("stress ratio p_max / (first yield / SF) (red: above the limit)",
-                          fontsize=8)
-            bar.ax.tick_params(labelsize=7)
-        if s["title"]:
-            fig.suptitle(s["title"], fontsize=15, fontweight="bold", y=0.975)
-        if s["subtitle"]:
-            fig.text(0.5, 0.925, s["subtitle"], ha="center", va="center", fontsize=11,
-                     color="0.25")
-        # the contact table and the caption go with this half: the three views take longer
-        forces = s["forces"]
-        _draw_table(fig.add_subplot(grid[0, 2]), forces, s["stress_ratio"], s["colors"],
-                    s["face_labels"])
-        caption = (f"arrows: preload on the part, length ∝ force (longest = {forces.max():.4g} "
-                   "N)" if len(forces) else "no contacts")
-        caption += "   ·   dashed: inward normal   ·   numbers at the arrow tails"
-        fig.text(0.98, 0.02, caption, ha="right", va="bottom", fontsize=8, color="0.3")
-    else:
-        # One scale for the three orthographic views, so that they line up like a drawing.
-        axes = [fig.add_subplot(slot) for slot in (grid[0, 1], grid[1, 1], grid[1, 2])]
-        ortho = _ortho_scale(fig, axes, _VIEWS, s["lo"], s["hi"])
-        for ax, view in zip(axes, _VIEWS, strict=True):
-            _draw_ortho(ax, view, s["tri"], s["rgb"], s["edges"], s["p"], s["normals"],
-                        s["tails"], s["normals_end"], s["colors"], s["lo"], s["hi"], s["units"],
-                        ortho)
-    canvas.draw()
-    return np.array(canvas.buffer_rgba(), dtype=np.uint8)
+
+def background(part, half, bar=None) -> _Background:
+    """The :class:`_Background` of ``part`` (:func:`part_scene`) for ``half``, drawn now or
+    kept from an earlier call (the last _BACKGROUNDS_KEPT are kept). ``bar``: the isometric
+    half's colour bar of stress ratios, None (no bar), "neither" or "max" (an arrow for
+    ratios above 1). The painter of ``hertzfix plan`` draws them as soon as it has the part,
+    while the search runs."""
+    key = (part["key"], half, bar)
+    with _BACKGROUNDS_LOCK:
+        drawn = _BACKGROUNDS.pop(key, None)
+        if drawn is None:
+            drawn = _Background(part, half, bar)
+        _BACKGROUNDS[key] = drawn                      # the most recent last
+        while len(_BACKGROUNDS) > _BACKGROUNDS_KEPT:
+            _BACKGROUNDS.pop(next(iter(_BACKGROUNDS)))
+        return drawn
+
+
+#: Backgrounds kept (two halves of two parts, with or without a colour bar).
+_BACKGROUNDS_KEPT = 6
+_BACKGROUNDS: dict = {}
+_BACKGROUNDS_LOCK = threading.RLock()
+#: The colour bar's colour map: viridis without its palest yellow (unreadable on white); red is
+#: reserved for ratios above 1.
+_STRESS_BAR_RANGE = (0.0, 0.9)
+
+
+class _Background:
+    """One half of plan.png for a part without its contacts: the figure (Agg canvas) with the
+    part, the axes, their ticks, labels and titles and (isometric half) the colour bar, drawn
+    once, and its pixels. :meth:`draw` draws a plan's contacts (and, isometric half, its table,
+    titles and caption) on those pixels and removes them again, so that the figure serves the
+    next plan of the same part."""
+
+    def __init__(self, part, half, bar=None) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        self.half = half
+        fig = self.fig = Figure(figsize=_PLAN_SIZE, dpi=_DPI)
+        self.canvas = FigureCanvasAgg(fig)
+        # Left: the isometric view. Right, in third-angle projection: top over front, side to
+        # the right of front; the contact table in the free corner.
+        self.grid = fig.add_gridspec(2, 3, width_ratios=[1.55, 1.0, 1.0], left=0.02, right=0.98,
+                                     bottom=0.1, top=0.87, wspace=0.22, hspace=0.25)
+        tri, rgb, edges, lo, hi = part["tri"], part["rgb"], part["edges"], part["lo"], part["hi"]
+        if half == "iso":
+            # Fixed draw order: the translucent part first, contacts always on top of it.
+            ax3 = fig.add_subplot(self.grid[:, 0], projection="3d", computed_zorder=False)
+            _draw_iso(ax3, tri, rgb, edges, lo, hi, part["units"])
+            self.table = fig.add_subplot(self.grid[0, 2])
+            _table_frame(self.table)
+            self.axes = [ax3, self.table]
+            if bar is not None:
+                from matplotlib import colormaps
+                from matplotlib.cm import ScalarMappable
+                from matplotlib.colors import ListedColormap, Normalize
+
+                cmap = ListedColormap(colormaps["viridis"](np.linspace(*_STRESS_BAR_RANGE, 256)))
+                mappable = ScalarMappable(norm=Normalize(0.0, 1.0),
+                                          cmap=cmap.with_extremes(over="#e31a1c"))
+                cax = fig.add_axes((0.06, 0.05, 0.3, 0.016))
+                colorbar = fig.colorbar(mappable, cax=cax, orientation="horizontal", extend=bar)
+                colorbar.set_label("stress ratio p_max / (first yield / SF) (red: above the "
+                                   "limit)", fontsize=8)
+                colorbar.ax.tick_params(labelsize=7)
+        else:
+            # One scale for the three orthographic views, so that they line up like a drawing.
+            self.axes = [fig.add_subplot(slot) for slot in
+                         (self.grid[0, 1], self.grid[1, 1], self.grid[1, 2])]
+            ortho = _ortho_scale(fig, self.axes, _VIEWS, lo, hi)
+            for ax, view in zip(self.axes, _VIEWS, strict=True):
+                _draw_ortho(ax, view, tri, rgb, edges, lo, hi, part["units"], ortho)
+        self.canvas.draw()
+        self.saved = self.canvas.copy_from_bbox(fig.bbox)
+
+    def draw(self, scene) -> np.ndarray:
+        """The half's pixels (H, W, 4) uint8 with ``scene``'s contacts (:func:`plan_scene`)."""
+        s, fig = scene, self.fig
+        added: list = []               # (artist, the axes it is drawn in or None: the figure)
+        if self.half == "iso":
+            ax3 = self.axes[0]
+            added += [(a, ax3) for a in _iso_contacts(ax3, s["p"], s["tails"],
+                                                      s["normals_end"], s["colors"])]
+            if s["title"]:
+                added.append((fig.text(0.5, 0.975, s["title"], ha="center", va="top",
+                                       fontsize=15, fontweight="bold"), None))
+            if s["subtitle"]:
+                added.append((fig.text(0.5, 0.925, s["subtitle"], ha="center", va="center",
+                                       fontsize=11, color="0.25"), None))
+            # the contact table and the caption go with this half: the three views take longer
+            forces = s["forces"]
+            added.append((_draw_table(self.table, forces, s["stress_ratio"], s["colors"],
+                                      s["face_labels"]), self.table))
+            caption = (f"arrows: preload on the part, length ∝ force (longest = "
+                       f"{forces.max():.4g} N)" if len(forces) else "no contacts")
+            caption += "   ·   dashed: inward normal   ·   numbers at the arrow tails"
+            added.append((fig.text(0.98, 0.02, caption, ha="right", va="bottom", fontsize=8,
+                                   color="0.3"), None))
+        else:
+            for ax, view in zip(self.axes, _VIEWS, strict=True):
+                added += [(a, ax) for a in _ortho_contacts(ax, view, s["p"], s["normals"],
+                                                           s["tails"], s["normals_end"],
+                                                           s["colors"])]
+        try:
+            self.canvas.restore_region(self.saved)
+            renderer = self.canvas.get_renderer()
+            # each axes' artists in their z-order (stable: as added, as a full draw has them)
+            for ax in [*self.axes, None]:
+                mine = sorted((a for a, where in added if where is ax), key=lambda a: a.zorder)
+                for a in mine:
+                    if hasattr(a, "do_3d_projection"):
+                        a.do_3d_projection()
+                    a.draw(renderer)
+            return np.array(self.canvas.buffer_rgba(), dtype=np.uint8)
+        finally:
+            for a, _ in added:
+                a.remove()
 
 
 def compose_plan(halves) -> bytes:
@@ -707,10 +830,15 @@ class Painter:
 
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe(duplex=True)
-        self._process = ctx.Process(target=_paint_loop, args=(child, self._conn, large),
+        # a second way in, for the part's mesh from the process that loads it (early_part)
+        early, writer = ctx.Pipe(duplex=False)
+        self._early: Any = writer
+        self._process = ctx.Process(target=_paint_loop,
+                                    args=(child, self._conn, large, early, writer),
                                     name="hertzfix-painter")
         self._process.start()
         child.close()
+        early.close()
         self.alive = True
         self._mesh = None               # the mesh last handed to the painter (by identity)
         self._asked: set = set()        # keys drawn ahead (asked for)
@@ -725,6 +853,15 @@ class Painter:
         from hertzfix.processes import fork_available
 
         return cls(large) if fork_available() else None
+
+    def early_part(self) -> _PartSender | None:
+        """A callable that hands the painter a loaded :class:`hertzfix.geometry.part.Part`'s
+        mesh from another process (the child that prepares the part, forked after this
+        call: it loads the mesh in its first ~0.05–0.5 s, and the painter draws the part's
+        pictures while the problem is built, instead of once the search has begun). Close it in
+        this process once that child is forked. None if asked before (once only)."""
+        early, self._early = self._early, None
+        return None if early is None else _PartSender(early)
 
     def _send(self, message) -> bool:
         if not self.alive:
@@ -794,10 +931,48 @@ class Painter:
         self._send(("quit",))
         self.alive = False
         self._conn.close()
+        if self._early is not None:
+            self._early.close()
+            self._early = None
         self._process.join(timeout=0.0 if now else 5.0)
         if self._process.is_alive():
             self._process.terminate()
             self._process.join()
+
+
+class _PartSender:
+    """:meth:`Painter.early_part`'s callable: ``sender(part)`` sends the part's mesh to the
+    painter from a thread (the caller goes on at once, whether or not the painter is reading
+    yet), once; :meth:`close` closes this process's end."""
+
+    def __init__(self, conn) -> None:
+        self._conn: Any = conn
+        self.thread: threading.Thread | None = None      # the one sending, once called
+
+    def __call__(self, part) -> None:
+        conn, self._conn = self._conn, None
+        if conn is None:
+            return
+        mesh = part.mesh
+        message = ("part", np.asarray(mesh.vertices, float), np.asarray(mesh.faces), "mm",
+                   PLAN_FACES)
+
+        def send():
+            try:
+                conn.send(message)
+            except (OSError, ValueError):       # the painter is gone: nothing to hand it
+                pass
+            finally:
+                conn.close()
+
+        self.thread = threading.Thread(target=send, name="hertzfix-part-to-painter",
+                                       daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
 
 
 #: A mesh file larger than this (bytes) likely has more faces than plan.png draws (binary STL:
@@ -805,15 +980,20 @@ class Painter:
 LARGE_PART_BYTES = 500_000
 
 
-def _paint_loop(conn, parent_end, large=False) -> None:
+def _paint_loop(conn, parent_end, large=False, early=None, early_writer=None) -> None:
     """The painter's process (:class:`Painter`): import what drawing needs, then serve the
     requests until "quit" or the end of the pipe. An error in a request is its answer (the
     caller draws that picture itself), never the painter's end. Ctrl-C is the command's to
-    handle (it ends the painter): ignored here, so that no traceback is printed."""
+    handle (it ends the painter): ignored here, so that no traceback is printed. ``early``: the
+    read end of :meth:`Painter.early_part`'s pipe (one "part" message, read first when both
+    have one; an error there only closes it); ``early_writer`` its other end, closed here."""
     import signal
+    from multiprocessing.connection import wait
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent_end.close()
+    if early_writer is not None:
+        early_writer.close()
     try:
         warm_up()
         import PIL.Image  # noqa: F401
@@ -822,20 +1002,36 @@ def _paint_loop(conn, parent_end, large=False) -> None:
     except Exception:       # noqa: BLE001 - the caller draws everything itself
         return
     part = None
+    made_from = None                  # the "part" message part was made from
     drawn: dict[str, bytes] = {}      # key -> PNG bytes drawn ahead
     while True:
-        try:
-            message = conn.recv()
-        except (EOFError, OSError):
-            return
+        if early is not None and early in wait([conn, early]):
+            try:
+                message = early.recv()
+            except (EOFError, OSError, ValueError, pickle.UnpicklingError):
+                message = None
+            if message is None or message[0] != "part":
+                early.close()
+                early = None
+                continue
+        else:
+            try:
+                message = conn.recv()
+            except (EOFError, OSError):
+                return
         kind = message[0]
         if kind == "quit":
             return
         try:
-            if kind == "part":
+            if kind == "part" and not _same_part(message, made_from):
                 _, vertices, faces, units, max_faces = message
-                part = None
+                part = made_from = None
                 part = part_scene(_plain_mesh(vertices, faces, max_faces), units, max_faces)
+                made_from = message
+                # the part's own ink, once, while the search runs: a plan's picture then
+                # draws only its contacts (a plan of the command has stress ratios, <= 1)
+                background(part, "iso", "neither")
+                background(part, "views")
             elif kind == "ahead":
                 _, key, inputs = message
                 drawn[key] = plan_png(inputs, part)
@@ -846,6 +1042,15 @@ def _paint_loop(conn, parent_end, large=False) -> None:
             pass
         if kind == "draw":
             conn.send(_paint_files(message[1], message[2], message[3], part, drawn))
+
+
+def _same_part(message, made_from) -> bool:
+    """Whether the painter's "part" ``message`` is the one its part was ``made_from`` (the
+    command hands it the mesh again that the preparing child sent: not drawn twice)."""
+    if made_from is None:
+        return False
+    return (message[3:] == made_from[3:] and np.array_equal(message[1], made_from[1])
+            and np.array_equal(message[2], made_from[2]))
 
 
 def _plain_mesh(vertices, faces, max_faces):

@@ -49,17 +49,17 @@ DRAW_IMPORT_RESERVE = 0.35
 
 #: Seconds kept for the pictures when a painter (render.Painter: matplotlib imported at the
 #: command's start) draws them, PAINTER_RESERVE + PAINTER_PER_FACE × min(faces, PLAN_FACES),
-#: times the
-#: slowdown: plan.png in two processes and convergence.png in a third while this process
-#: writes plan.html, the part's display mesh made while the search ran. Measured on the idle
-#: machine (load 1): 0.58 s from the request to the painter's answer for l_bracket (1k faces;
-#: its pieces in one process: the isometric half 0.51 s, the orthographic one 0.47 s, composing
-#: 0.13 s, convergence.png 0.21 s, plan.html 0.09–0.19 s), and for the 96k bracket's 20k
-#: display faces the halves 0.42–0.62 and 0.75–0.80 s, composing 0.09 s, convergence.png 0.1 s.
-PAINTER_RESERVE = 0.75
+#: times the slowdown: the painter has drawn the part's own ink (render._Background) while the
+#: part was prepared, so that a plan's picture draws only its contacts, table and titles — the
+#: isometric half there, the orthographic one in a child, convergence.png in another — while
+#: this process writes plan.html. Measured (load ~1, 2 cores): 0.45–0.59 s from the request
+#: to the painter's answer on l_bracket (1k faces) and 0.50–0.52 s at 95k faces (10k display
+#: faces; plan.html's mesh is the larger part of the difference), where the whole picture took
+#: 0.58 s and ~0.75 s before.
+PAINTER_RESERVE = 0.5
 
 
-PAINTER_PER_FACE = 0.3 / 20_000
+PAINTER_PER_FACE = 0.05 / 10_000
 
 
 def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0,
@@ -99,7 +99,7 @@ def cmd_plan(args) -> int:
 
     pace = machine_pace() if parallel else None
     painter = Painter.start(_large_part(args.part)) if parallel else None
-    early = _start_early_preparation(args) if parallel else None
+    early = _start_early_preparation(args, painter) if parallel else None
     try:
         code = _plan(args, painter, early, pace)
     except BaseException:
@@ -126,12 +126,14 @@ def _large_part(path) -> bool:
         return False
 
 
-def _start_early_preparation(args):
+def _start_early_preparation(args, painter=None):
     """[issue 31] A mesh part's preparation, started in a child process as soon as this process
     has imported what it needs (planners.prepare: the problem and the geometry, ~0.8 s of the
     ~1.1 s of imports), so that it runs beside the rest of this process's imports and
     warm-ups (the finish, the file formats, cvxpy's preload program) instead of after them;
-    None for a STEP file (loaded here) or where no child process can be forked."""
+    None for a STEP file (loaded here) or where no child process can be forked. The child hands
+    the loaded mesh to the ``painter`` (render.Painter.early_part), which draws the part's
+    pictures while the problem is built."""
     from pathlib import Path
 
     from hertzfix.geometry.step import is_step
@@ -150,8 +152,13 @@ def _start_early_preparation(args):
                 getattr(args, "largest_body", False), _part_cache(args))
 
     state: dict = {}        # the child's: the cache it stores its result in, once sent
-    return ForkedCall(lambda: prepare_early(make, state), name="hertzfix-prepare",
-                      after=lambda data: store_early(state, data))
+    send = None if painter is None else painter.early_part()
+    try:
+        return ForkedCall(lambda: prepare_early(make, state, loaded=send), name="hertzfix-prepare",
+                          after=lambda data: store_early(state, data))
+    finally:
+        if send is not None:
+            send.close()            # the child's now: the painter sees its end with the child's
 
 
 def _plan(args, painter, early=None, pace=None) -> int:
