@@ -235,3 +235,27 @@ def test_the_frame_depends_on_the_part_alone_and_holds_every_arrow():
         assert np.array_equal(scene["lo"], part["lo"]) and np.array_equal(scene["hi"], part["hi"])
         for ends in (scene["tails"], scene["p"]):
             assert np.all(ends >= part["lo"]) and np.all(ends <= part["hi"])
+
+
+def test_backgrounds_ahead_are_drawn_niced_and_the_priority_comes_back():
+    """The painter draws a part's backgrounds ahead at a lower priority (render._niced), and
+    then at its own again where the system allows it (root, or RLIMIT_NICE); run in a child
+    process, whose niceness may stay raised."""
+    import os
+
+    from hertzfix.app import render
+    from hertzfix.processes import ForkedCall
+
+    def child():
+        before = os.getpriority(os.PRIO_PROCESS, 0)
+        with render._niced(5):
+            inside = os.getpriority(os.PRIO_PROCESS, 0)
+        return before, inside, os.getpriority(os.PRIO_PROCESS, 0)
+
+    call = ForkedCall(child, name="test-niced")
+    try:
+        before, inside, after = call.result()
+    finally:
+        call.close()
+    assert inside == min(before + 5, 19)
+    assert after == before or (os.geteuid() != 0 and after == inside)

@@ -13,8 +13,10 @@ tip applies to the part) points along the normal and ends at the contact point.
 
 from __future__ import annotations
 
+import contextlib
 import io as _io
 import math
+import os
 import pickle
 import threading
 import uuid
@@ -1028,10 +1030,12 @@ def _paint_loop(conn, parent_end, large=False, early=None, early_writer=None) ->
                 part = made_from = None
                 part = part_scene(_plain_mesh(vertices, faces, max_faces), units, max_faces)
                 made_from = message
-                # the part's own ink, once, while the search runs: a plan's picture then
-                # draws only its contacts (a plan of the command has stress ratios, <= 1)
-                background(part, "iso", "neither")
-                background(part, "views")
+                # the part's own ink, once, while the part is prepared and searched: a plan's
+                # picture then draws only its contacts (a plan of the command has stress
+                # ratios, <= 1); in the cores' spare time (BACKGROUND_NICE)
+                with _niced(BACKGROUND_NICE):
+                    background(part, "iso", "neither")
+                    background(part, "views")
             elif kind == "ahead":
                 _, key, inputs = message
                 drawn[key] = plan_png(inputs, part)
@@ -1042,6 +1046,31 @@ def _paint_loop(conn, parent_end, large=False, early=None, early_writer=None) ->
             pass
         if kind == "draw":
             conn.send(_paint_files(message[1], message[2], message[3], part, drawn))
+
+
+#: The niceness the painter adds while it draws a part's backgrounds ahead (render._Background):
+#: that work is for later, and the part's preparation and the search run beside it on the same
+#: cores. Measured (8 alternating pairs, l_bracket, --time-limit 3, cold): the preparation
+#: 0.54 -> 0.40 s and the search 0.94 -> 1.10 s (medians), at 95k faces no change.
+BACKGROUND_NICE = 19
+
+
+@contextlib.contextmanager
+def _niced(increment: int):
+    """A block run with this process's niceness raised by ``increment``, restored after it
+    where the system lets a process lower its niceness again (root, or RLIMIT_NICE; else it
+    stays raised: the pictures are then drawn at the lower priority)."""
+    try:
+        before = os.getpriority(os.PRIO_PROCESS, 0)
+        os.setpriority(os.PRIO_PROCESS, 0, min(before + increment, 19))
+    except (OSError, AttributeError):      # no priorities here: run as it is
+        yield
+        return
+    try:
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, 0, before)
 
 
 def _same_part(message, made_from) -> bool:
