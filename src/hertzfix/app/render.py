@@ -818,8 +818,11 @@ class Painter:
     process imports the planners, on the core that is idle then, so that neither the
     preparation nor the search waits for them.
 
-    :meth:`part` hands it the part's mesh once it is loaded (it makes :func:`part_scene`, ~0.2 s
-    at 96k faces, while the search runs); :meth:`ahead` a plan.png (or :meth:`ahead_curves` a
+    :meth:`early_part` gives the process that loads the part a way to hand it the mesh (the
+    painter makes :func:`part_scene`, ~0.2 s at 96k faces, and draws the part's backgrounds,
+    :class:`_Background`, at BACKGROUND_NICE, while the problem is built and searched);
+    :meth:`part` hands it the mesh from here (the same mesh again is not drawn twice);
+    :meth:`ahead` a plan.png (or :meth:`ahead_curves` a
     convergence.png) to draw for the best set so far, kept by its key; :meth:`draw` the plan's
     pictures into a folder, reusing what was drawn ahead under the same key, with the
     orthographic half of plan.png and convergence.png in two forked children of its own (the
