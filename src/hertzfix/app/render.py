@@ -1039,21 +1039,24 @@ def _paint_loop(conn, parent_end, large=False, early=None, early_writer=None) ->
                 with _niced(BACKGROUND_NICE):
                     background(part, "iso", "neither")
                     background(part, "views")
-            elif kind == "ahead":
+            elif kind == "ahead":           # for the best set so far: maybe not the plan's
                 _, key, inputs = message
-                drawn[key] = plan_png(inputs, part)
+                with _niced(BACKGROUND_NICE):
+                    drawn[key] = plan_png(inputs, part)
             elif kind == "ahead_curves":
                 _, key, inputs = message
-                drawn[key] = convergence_png(**inputs)
+                with _niced(BACKGROUND_NICE):
+                    drawn[key] = convergence_png(**inputs)
         except Exception:   # noqa: BLE001 - drawn again when the plan's picture is asked
             pass
         if kind == "draw":
             conn.send(_paint_files(message[1], message[2], message[3], part, drawn))
 
 
-#: The niceness the painter adds while it draws a part's backgrounds ahead (render._Background):
-#: that work is for later, and the part's preparation and the search run beside it on the same
-#: cores. Measured (8 alternating pairs, l_bracket, --time-limit 3, cold): the preparation
+#: The niceness the painter adds while it draws ahead — a part's backgrounds
+#: (render._Background), a picture of the best set so far: that work is for later (or for
+#: nothing, if a better set comes), and the part's preparation and the search run beside it on
+#: the same cores. Measured (8 alternating pairs, l_bracket, --time-limit 3, cold): the preparation
 #: 0.54 -> 0.40 s and the search 0.94 -> 1.10 s (medians), at 95k faces no change.
 BACKGROUND_NICE = 19
 
