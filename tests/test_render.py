@@ -259,3 +259,25 @@ def test_backgrounds_ahead_are_drawn_niced_and_the_priority_comes_back():
         call.close()
     assert inside == min(before + 5, 19)
     assert after == before or (os.geteuid() != 0 and after == inside)
+
+
+def test_the_painters_display_mesh_is_the_serial_one_without_importing_trimesh():
+    """The painter makes a large part's display mesh from its arrays (render._plain_mesh):
+    without trimesh's quadric backend (fast_simplification, optional) that is the vertex
+    clustering of numpy alone, with no trimesh object, and the same triangles, shading and
+    feature edges as the serial picture's from the trimesh mesh."""
+    from hertzfix.app import render
+
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.02)      # 20,480 faces
+    plain = render._plain_mesh(np.asarray(sphere.vertices), np.asarray(sphere.faces), 5000)
+    if render._quadric_available():
+        assert isinstance(plain, trimesh.Trimesh)
+    else:
+        assert not isinstance(plain, trimesh.Trimesh)
+    ours = render.part_scene(plain, max_faces=5000)
+    serial = render.part_scene(sphere, max_faces=5000)
+    assert 0 < len(ours["tri"]) <= 5000
+    for name in ("tri", "rgb", "edges", "lo", "hi"):
+        assert np.array_equal(ours[name], serial[name])
+    small = render._plain_mesh(np.asarray(sphere.vertices), np.asarray(sphere.faces), 50_000)
+    assert not isinstance(small, trimesh.Trimesh)          # nothing to decimate: arrays alone

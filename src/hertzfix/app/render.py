@@ -854,7 +854,9 @@ class Painter:
         """A new painter, or None where no child process can be forked. ``large``: the part
         will likely need decimating for display (a mesh file over LARGE_PART_BYTES): the
         painter imports trimesh at its start too, in the time its core is free, rather than
-        once the part arrives (~0.6 s then, while the search runs)."""
+        once the part arrives (~0.6 s then, while the search runs) — when trimesh's quadric
+        decimation can run (:func:`_quadric_available`; else the vertex clustering needs
+        numpy only)."""
         from hertzfix.processes import fork_available
 
         return cls(large) if fork_available() else None
@@ -1002,7 +1004,7 @@ def _paint_loop(conn, parent_end, large=False, early=None, early_writer=None) ->
     try:
         warm_up()
         import PIL.Image  # noqa: F401
-        if large:
+        if large and _quadric_available():
             import trimesh  # noqa: F401
     except Exception:       # noqa: BLE001 - the caller draws everything itself
         return
@@ -1088,11 +1090,20 @@ def _same_part(message, made_from) -> bool:
             and np.array_equal(message[2], made_from[2]))
 
 
+def _quadric_available() -> bool:
+    """Whether trimesh's quadric decimation can run here (its backend, fast_simplification, is
+    an optional package): else :func:`_display_mesh` clusters vertices, with numpy alone."""
+    import importlib.util
+
+    return importlib.util.find_spec("fast_simplification") is not None
+
+
 def _plain_mesh(vertices, faces, max_faces):
-    """A mesh for :func:`part_scene` from its arrays: trimesh's (imported here, ~0.6 s) only
-    when it has more than ``max_faces`` faces, for its quadric decimation
-    (:func:`_display_mesh`); else the arrays alone (the feature edges need numpy only)."""
-    if len(faces) > max_faces:
+    """A mesh for :func:`part_scene` from its arrays: trimesh's (imported here, ~0.6 s of a
+    core) only when it has more than ``max_faces`` faces and trimesh's quadric decimation can
+    run (:func:`_quadric_available`); else the arrays alone (the vertex clustering and the
+    feature edges need numpy only)."""
+    if len(faces) > max_faces and _quadric_available():
         import trimesh
 
         return trimesh.Trimesh(vertices, faces, process=False, validate=False)
