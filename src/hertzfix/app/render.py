@@ -503,8 +503,7 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
     ``roles`` (n,) "locator" | "clamp", optional: the arrows in :data:`ROLE_COLORS` (a
     fixture's locators and clamps apart) instead of the stress colours.
     Returns a dict for :func:`draw_plan_half`."""
-    from matplotlib import colormaps
-    from matplotlib.colors import Colormap, ListedColormap, Normalize
+    from matplotlib.colors import Colormap, Normalize
 
     scale = _unit_scale(units)
     points = _as_rows(points, None, "points")
@@ -534,10 +533,7 @@ def plan_scene(mesh, points, normals, forces, *, title="", subtitle="", stress_r
     norm: Normalize | None = None
     colors: list = [_PLAIN_ARROW] * n
     if stress_ratio is not None:
-        # viridis without its palest yellow (unreadable on white); red is reserved for > 1.
-        cmap = ListedColormap(colormaps["viridis"](np.linspace(*_STRESS_BAR_RANGE, 256)))
-        cmap = cmap.with_extremes(over="#e31a1c")
-        norm = Normalize(0.0, 1.0)
+        cmap, norm = _stress_colours()
         colors = [cmap(norm(s)) for s in stress_ratio]
     if roles is not None:      # [issue 29] a fixture: locators and clamps in their own colours
         if len(roles) != n:
@@ -588,9 +584,16 @@ def background(part, half, bar=None) -> _Background:
 _BACKGROUNDS_KEPT = 6
 _BACKGROUNDS: dict = {}
 _BACKGROUNDS_LOCK = threading.RLock()
-#: The colour bar's colour map: viridis without its palest yellow (unreadable on white); red is
-#: reserved for ratios above 1.
-_STRESS_BAR_RANGE = (0.0, 0.9)
+
+
+def _stress_colours():
+    """The stress ratios' colour map and its norm (0..1): viridis without its palest yellow
+    (unreadable on white), red above 1 — the arrows' colours and the colour bar's."""
+    from matplotlib import colormaps
+    from matplotlib.colors import ListedColormap, Normalize
+
+    cmap = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.9, 256)))
+    return cmap.with_extremes(over="#e31a1c"), Normalize(0.0, 1.0)
 
 
 class _Background:
@@ -620,13 +623,10 @@ class _Background:
             _table_frame(self.table)
             self.axes = [ax3, self.table]
             if bar is not None:
-                from matplotlib import colormaps
                 from matplotlib.cm import ScalarMappable
-                from matplotlib.colors import ListedColormap, Normalize
 
-                cmap = ListedColormap(colormaps["viridis"](np.linspace(*_STRESS_BAR_RANGE, 256)))
-                mappable = ScalarMappable(norm=Normalize(0.0, 1.0),
-                                          cmap=cmap.with_extremes(over="#e31a1c"))
+                cmap, norm = _stress_colours()
+                mappable = ScalarMappable(norm=norm, cmap=cmap)
                 cax = fig.add_axes((0.06, 0.05, 0.3, 0.016))
                 colorbar = fig.colorbar(mappable, cax=cax, orientation="horizontal", extend=bar)
                 colorbar.set_label("stress ratio p_max / (first yield / SF) (red: above the "
@@ -883,8 +883,7 @@ class Painter:
     def part(self, mesh, units="mm", max_faces=PLAN_FACES) -> None:
         """Hand it the part's mesh (vertices (v, 3) m, faces (f, 3)): it makes
         :func:`part_scene` for the pictures to come."""
-        if self._send(("part", np.asarray(mesh.vertices, float), np.asarray(mesh.faces),
-                       units, int(max_faces))):
+        if self._send(_part_message(mesh, units, max_faces)):
             self._mesh = mesh
 
     def _strip(self, inputs) -> dict:
@@ -947,6 +946,13 @@ class Painter:
             self._process.join()
 
 
+def _part_message(mesh, units="mm", max_faces=PLAN_FACES) -> tuple:
+    """The painter's "part" message of a mesh: ("part", vertices (v, 3) m, faces (f, 3), units,
+    max_faces), as :meth:`Painter.part` and :meth:`Painter.early_part`'s sender send it."""
+    return ("part", np.asarray(mesh.vertices, float), np.asarray(mesh.faces), units,
+            int(max_faces))
+
+
 class _PartSender:
     """:meth:`Painter.early_part`'s callable: ``sender(part)`` sends the part's mesh to the
     painter from a thread (the caller goes on at once, whether or not the painter is reading
@@ -960,9 +966,7 @@ class _PartSender:
         conn, self._conn = self._conn, None
         if conn is None:
             return
-        mesh = part.mesh
-        message = ("part", np.asarray(mesh.vertices, float), np.asarray(mesh.faces), "mm",
-                   PLAN_FACES)
+        message = _part_message(part.mesh)
 
         def send():
             try:
