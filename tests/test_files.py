@@ -39,3 +39,30 @@ def test_output_folder_check(tmp_path):
         check_output_folder(blocker)
     with pytest.raises(InvalidInput, match=r"^out_dir .*: exists and is not a folder$"):
         check_output_folder(blocker, "out_dir")
+
+
+def test_write_bytes_into_writes_into_the_open_folder_wherever_it_is(tmp_path):
+    """files.write_bytes_into: the file lands in the folder open as the descriptor, even once
+    the folder has been renamed; no temporary file is left; a path is refused as a name."""
+    import os
+
+    import pytest
+
+    from hertzfix.files import write_bytes_into
+
+    a = tmp_path / "a"
+    a.mkdir()
+    fd = os.open(a, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        write_bytes_into(fd, "x.bin", b"one")
+        a.rename(tmp_path / "b")
+        write_bytes_into(fd, "y.bin", b"two")
+        write_bytes_into(fd, "x.bin", b"three")
+        with pytest.raises(ValueError, match="not a file name"):
+            write_bytes_into(fd, "../z.bin", b"")
+    finally:
+        os.close(fd)
+    b = tmp_path / "b"
+    assert sorted(p.name for p in b.iterdir()) == ["x.bin", "y.bin"]
+    assert (b / "x.bin").read_bytes() == b"three" and (b / "y.bin").read_bytes() == b"two"
+    assert not (tmp_path / "z.bin").exists()

@@ -467,3 +467,85 @@ def test_in_parallel_the_least_search_is_one_descent_per_worker():
     cut = swap.run_restart(problem, Evaluator(problem, Trace(), deadline=0.0), 1,
                            np.random.default_rng(seeds[1]))[1]
     assert cut < alone[1]
+
+
+def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path):
+    """[issue 31] write_plan with a deadline the painter cannot meet (one already past): the
+    folder is moved into place with plan.json and plan.html, ``painter.pending`` names the
+    pictures, and the painter, detached (the exit does not wait for it), writes them into the
+    folder in place — the serial run's bytes. The painter writes into that folder only: not
+    into another one put at its path, nor after the folder was removed."""
+    import multiprocessing
+    import os
+
+    from hertzfix.app import plan_files, render
+    from hertzfix.app.render import Painter
+
+    result = _bracket_plan()
+    plan_files.write_plan(result, tmp_path / "serial")
+    serial = _files(tmp_path / "serial")
+    painter = Painter.start()
+    try:
+        out = tmp_path / "late"
+        plan_files.write_plan(result, out, painter=painter, deadline=time.perf_counter() - 1)
+        assert painter.pending == ["plan.png", "convergence.png"]
+        assert {"plan.json", "plan.html"} <= set(_files(out))
+        assert _files(out)["plan.json"] == serial["plan.json"]
+        pid = painter.detach()
+        assert pid not in [p.pid for p in multiprocessing.active_children()]
+        assert not painter.alive
+        waited = time.perf_counter()
+        while set(_files(out)) != set(serial) and time.perf_counter() - waited < 120:
+            time.sleep(0.05)
+        time.sleep(0.2)                     # its last file renamed: no temporary one is left
+        assert _files(out) == serial
+    finally:
+        painter.close()                     # detached: nothing to end here
+    # the folder the painter was given, found at neither path
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    st = os.stat(a)
+    ident = (st.st_dev, st.st_ino)
+    fd = render._open_folder(str(a), str(b), ident)
+    assert fd is not None and os.fstat(fd).st_ino == st.st_ino
+    os.close(fd)
+    a.rename(b)                             # moved into place: found at its new path
+    fd = render._open_folder(str(a), str(b), ident)
+    assert fd is not None and os.fstat(fd).st_ino == st.st_ino
+    os.close(fd)
+    b.rename(tmp_path / "gone")
+    b.mkdir()                               # another folder at the path: not that one
+    assert render._open_folder(str(a), str(b), ident) is None
+    assert render._paint_files((str(a), str(b), ident), None, None, None, {}) == []
+    assert list(b.iterdir()) == []
+
+
+def test_the_command_leaves_late_pictures_to_the_painter_and_says_so(tmp_path):
+    """``hertzfix plan`` with a limit its pictures cannot fit in (0.5 s: the imports alone take
+    longer) ends without waiting for them: plan.json and plan.html are in place at its exit, a
+    note names the pictures still being drawn, the summary says they come after the limit, the
+    command's output streams end with it (subprocess.run returns), and the pictures arrive."""
+    import json
+    import subprocess
+    import sys
+
+    exe = str(Path(sys.executable).with_name("hertzfix"))
+    out = tmp_path / "o"
+    proc = subprocess.run([exe, "plan", str(PART.with_name("l_bracket.stl")), "--out", str(out),
+                           "--time-limit", "0.5", "--no-cache", "--candidates", "150"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    here = {p.name for p in out.iterdir()}
+    assert {"plan.json", "plan.html"} <= here
+    notes = [x for x in proc.stderr.splitlines() if "still being drawn" in x]
+    missing = [n for n in ("plan.png", "convergence.png") if n not in here]
+    if missing:                       # what was not there at the exit was named in the note
+        assert len(notes) == 1 and all(n in notes[0] for n in missing), proc.stderr
+    if notes:
+        assert "after the time limit" in proc.stdout
+    assert json.loads((out / "plan.json").read_text())["quality"]["value"] > 0
+    waited = time.perf_counter()
+    while not {"plan.png", "convergence.png"} <= {p.name for p in out.iterdir()}:
+        assert time.perf_counter() - waited < 120, "the pictures did not come"
+        time.sleep(0.05)
+    assert (out / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import tempfile
+import uuid
 from pathlib import Path
 
 from hertzfix.errors import InvalidInput
@@ -141,6 +142,42 @@ def write_bytes_atomic(path, data: bytes, durable: bool = True) -> None:
     except BaseException:
         try:
             os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def write_bytes_into(folder_fd: int, name: str, data: bytes) -> None:
+    """Write the file ``name`` atomically into the folder open as ``folder_fd`` (a descriptor
+    from ``os.open(folder, os.O_RDONLY | os.O_DIRECTORY)``): a temporary file in it, fsync,
+    then a rename inside it — as :func:`write_bytes_atomic`, but into that folder wherever it is
+    now, even if it was renamed since it was opened (a plan's pictures drawn after the command
+    moved its folder into place: render.Painter.detach).
+
+    Parameters
+    ----------
+    folder_fd : int
+        The open folder.
+    name : str
+        The file's name in it (no folder part).
+    data : bytes
+        Its whole content.
+    """
+    if os.sep in name or name in ("", ".", ".."):
+        raise ValueError(f"write_bytes_into: {name!r} is not a file name")
+    tmp = f".{name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
+    umask = os.umask(0)
+    os.umask(umask)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666 & ~umask, dir_fd=folder_fd)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, name, src_dir_fd=folder_fd, dst_dir_fd=folder_fd)
+    except BaseException:
+        try:
+            os.unlink(tmp, dir_fd=folder_fd)
         except OSError:
             pass
         raise

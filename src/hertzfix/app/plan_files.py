@@ -17,6 +17,7 @@ import hashlib
 import os
 import shutil
 import tempfile
+import time
 from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
@@ -268,7 +269,7 @@ def _done(value) -> Future:
 
 def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
                ahead: PicturesAhead | None = None, what: str = "--out",
-               painter: Painter | None = None) -> dict:
+               painter: Painter | None = None, deadline: float | None = None) -> dict:
     """Write the plan's folder ``out_dir``: plan.json first, then plan.png, convergence.png
     and plan.html, all into a hidden temporary folder beside it that is moved into place once
     every file is written (the module docstring; a folder holding files hertzfix did not write
@@ -280,7 +281,11 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
     half and the page (the same bytes as a serial run); if a child fails, its picture is drawn
     again here, so that its error is raised as in a serial run. With a ``painter``
     (render.Painter, or ``ahead``'s), the pictures are drawn there while this process writes
-    plan.html, and what it fails to write is drawn here as above. Returns the plan dict."""
+    plan.html, and what it fails to write is drawn here as above. ``deadline`` (a
+    time.perf_counter() instant; with a painter): when the painter has not written the
+    pictures by then, the folder is moved into place without them and the painter is left to
+    write them into it (:meth:`render.Painter.detach`: ``painter.pending`` names them). Returns
+    the plan dict."""
     out = check_plan_folder(out_dir, what)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
@@ -290,7 +295,7 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
         os.chmod(tmp, 0o777 & ~umask)          # mkdtemp makes it 0700; a plain mkdir would not
         if painter is None and ahead is not None:
             painter = ahead.painter
-        data = _write_files(result, tmp, render, html, jobs, ahead, painter)
+        data = _write_files(result, tmp, render, html, jobs, ahead, painter, out, deadline)
         _move_into_place(tmp, out, what)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -299,8 +304,9 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
 
 
 def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead,
-                 painter=None) -> dict:
-    """The files of :func:`write_plan` in the (temporary) folder ``out``, plan.json first."""
+                 painter=None, final: Path | None = None, deadline: float | None = None) -> dict:
+    """The files of :func:`write_plan` in the (temporary) folder ``out``, plan.json first
+    (``final``: where ``out`` goes once written; ``deadline``: :func:`write_plan`'s)."""
     data = result.to_dict()
     write_json_atomic(out / "plan.json", data)
     p = result.problem
@@ -309,11 +315,17 @@ def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead,
         inputs = picture_inputs(p, result.finished, result.contact_rows, _load_subtitle(result))
         labels = convergence_inputs(p, result.trace.curves())
         curves = (convergence_key(labels), labels) if labels["traces"] else None
-        if painter.draw(out, (picture_key(inputs), inputs), curves):
+        want = {"plan.png"} | ({"convergence.png"} if curves else set())
+        if painter.draw(out, (picture_key(inputs), inputs), curves, moved_to=final):
             if page:
                 write_page(out / "plan.html", data, p.part.mesh)
-            wrote = painter.wait()
-            want = {"plan.png"} | ({"convergence.png"} if curves else set())
+            if deadline is None:
+                wrote = painter.wait()
+            else:
+                wrote = painter.wait(timeout=deadline - time.perf_counter())
+                if wrote is None:       # drawn after the limit, into the folder in place
+                    painter.pending = [n for n in ("plan.png", "convergence.png") if n in want]
+                    return data
             if want <= wrote:
                 return data
             # what the painter did not write is drawn here, raising as a serial run would

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from hertzfix.errors import InvalidInput
-from hertzfix.files import write_bytes_atomic
+from hertzfix.files import write_bytes_atomic, write_bytes_into
 
 __all__ = [
     "DISPLAY_UNITS", "PLAN_HALVES", "compose_plan", "display_mesh", "draw_plan_half",
@@ -845,6 +845,8 @@ class Painter:
         child.close()
         early.close()
         self.alive = True
+        self._detached = False
+        self.pending: list[str] = []    # pictures left to it past a deadline (write_plan)
         self._mesh = None               # the mesh last handed to the painter (by identity)
         self._asked: set = set()        # keys drawn ahead (asked for)
         self._waiting = False
@@ -909,31 +911,64 @@ class Painter:
         self._asked.add(key)
         return self._send(("ahead_curves", key, inputs))
 
-    def draw(self, folder, plan=None, curves=None) -> bool:
+    def draw(self, folder, plan=None, curves=None, moved_to=None) -> bool:
         """Write plan.png (``plan``: (key, plan_scene's inputs)) and convergence.png
         (``curves``: (key, convergence_png's inputs)) into ``folder``; :meth:`wait` tells which
-        it wrote. False if the painter is gone (nothing was asked)."""
+        it wrote. ``moved_to``: where the caller may move ``folder`` before the painter writes
+        (the plan's folder once it is in place; the painter writes into the folder itself,
+        wherever it is then, and into no other folder found there). False if the painter is
+        gone (nothing was asked)."""
         if plan is not None:
             plan = (plan[0], self._strip(plan[1]))
-        self._waiting = self._send(("draw", str(folder), plan, curves))
+        st = os.stat(folder)
+        where = (str(folder), None if moved_to is None else str(moved_to), (st.st_dev, st.st_ino))
+        self._waiting = self._send(("draw", where, plan, curves))
         return self._waiting
 
-    def wait(self) -> set:
+    def wait(self, timeout: float | None = None) -> set | None:
         """The names :meth:`draw` wrote ({"plan.png", "convergence.png"} or fewer: those it
-        could not draw, or all if the painter is gone)."""
+        could not draw, or all if the painter is gone); None if they have not come within
+        ``timeout`` s (the painter is still drawing: wait again, or :meth:`detach`)."""
         if not self._waiting:
             return set()
-        self._waiting = False
         try:
+            if timeout is not None and not self._conn.poll(max(0.0, timeout)):
+                return None
+            self._waiting = False
             return set(self._conn.recv())
         except (OSError, EOFError, ValueError):
+            self._waiting = False
             self.alive = False
             return set()
+
+    def detach(self) -> int:
+        """Leave the painter to finish the pictures it is drawing (:meth:`draw`, not waited
+        for) after this process has ended: this process's ends of its pipes are closed (it then
+        ends by itself, once they are written) and the exit does not wait for it
+        (multiprocessing joins the children it knows of at the exit: the painter is taken off
+        that list). Its output streams were let go at its start (:func:`_let_streams_go`), so
+        a caller reading this process's output to its end does not wait for it either. Returns
+        its process id."""
+        import multiprocessing.process as mp_process
+
+        self.alive = False
+        self._waiting = False
+        self._conn.close()
+        if self._early is not None:
+            self._early.close()
+            self._early = None
+        children = getattr(mp_process, "_children", None)
+        if isinstance(children, set):
+            children.discard(self._process)
+        self._detached = True
+        return int(self._process.pid)
 
     def close(self, now: bool = False) -> None:
         """End the painter: asked to, and terminated if it has not ended within 5 s, or at once
         when ``now`` (the command failed or was interrupted: a picture drawn ahead may still be
         in progress)."""
+        if self._detached:
+            return
         self._send(("quit",))
         self.alive = False
         self._conn.close()
@@ -1012,6 +1047,7 @@ def _paint_loop(conn, parent_end, large=False, early=None, early_writer=None) ->
             import trimesh  # noqa: F401
     except Exception:       # noqa: BLE001 - the caller draws everything itself
         return
+    _let_streams_go()
     part = None
     made_from = None                  # the "part" message part was made from
     drawn: dict[str, bytes] = {}      # key -> PNG bytes drawn ahead
@@ -1056,7 +1092,11 @@ def _paint_loop(conn, parent_end, large=False, early=None, early_writer=None) ->
         except Exception:   # noqa: BLE001 - drawn again when the plan's picture is asked
             pass
         if kind == "draw":
-            conn.send(_paint_files(message[1], message[2], message[3], part, drawn))
+            wrote = _paint_files(message[1], message[2], message[3], part, drawn)
+            try:
+                conn.send(wrote)
+            except (OSError, ValueError):   # the caller has gone (Painter.detach): done
+                return
 
 
 #: The niceness the painter adds while it draws ahead — a part's backgrounds
@@ -1117,21 +1157,23 @@ def _plain_mesh(vertices, faces, max_faces):
 
 
 def _paint_files(folder, plan, curves, part, drawn) -> list[str]:
-    """The painter's answer to "draw": plan.png and convergence.png written into ``folder``
-    (those drawn ahead under their key taken as they are; convergence.png in a forked child
+    """The painter's answer to "draw": plan.png and convergence.png written into the folder
+    ``folder`` names (:meth:`Painter.draw`'s (path, moved_to, identity): :func:`_open_folder`;
+    those drawn ahead under their key taken as they are; convergence.png in a forked child
     while plan.png is drawn here); the names it wrote."""
-    from pathlib import Path
-
     from hertzfix.processes import ForkedCall, fork_available
 
-    out, wrote = Path(folder), []
+    wrote: list[str] = []
     child = None
+    fd = _open_folder(*folder)
+    if fd is None:
+        return wrote
 
     def convergence():
         png = drawn.get(curves[0])
         if png is None:
             png = convergence_png(**curves[1])
-        write_bytes_atomic(out / "convergence.png", png)
+        write_bytes_into(fd, "convergence.png", png)
         return True
 
     try:
@@ -1140,8 +1182,8 @@ def _paint_files(folder, plan, curves, part, drawn) -> list[str]:
         if plan is not None:
             try:
                 png = drawn.get(plan[0])
-                write_bytes_atomic(out / "plan.png", png if png is not None
-                                   else plan_png(plan[1], part))
+                write_bytes_into(fd, "plan.png", png if png is not None
+                                 else plan_png(plan[1], part))
                 wrote.append("plan.png")
             except Exception:   # noqa: BLE001 - the caller draws it, raising as serially
                 pass
@@ -1154,4 +1196,43 @@ def _paint_files(folder, plan, curves, part, drawn) -> list[str]:
     finally:
         if child is not None:
             child.close()
+        os.close(fd)
     return wrote
+
+
+def _open_folder(folder: str, moved_to: str | None, ident: tuple) -> int | None:
+    """The painter's folder to write a plan's pictures into, open (os.open's descriptor):
+    ``folder`` or, once the caller has moved it, ``moved_to`` — whichever is still that folder
+    (``ident``: its (st_dev, st_ino)); None if neither is (it was replaced or removed: nothing is
+    written into another folder)."""
+    for path in (folder, moved_to):
+        if path is None:
+            continue
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+        except OSError:
+            continue
+        st = os.fstat(fd)
+        if (st.st_dev, st.st_ino) == tuple(ident):
+            return fd
+        os.close(fd)
+    return None
+
+
+def _let_streams_go() -> None:
+    """In the painter, once its imports are done: its standard output and error become
+    /dev/null (all it writes after that is pictures), so that it does not hold the command's
+    output streams open after the command has ended (Painter.detach) — a caller reading them to
+    their end (a pipe, subprocess.run) would otherwise wait for the pictures."""
+    import sys
+
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:
+                stream.flush()
+        null = os.open(os.devnull, os.O_WRONLY)
+        for fd in (1, 2):
+            os.dup2(null, fd)
+        os.close(null)
+    except (OSError, ValueError):
+        pass

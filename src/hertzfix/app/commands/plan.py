@@ -61,6 +61,12 @@ PAINTER_RESERVE = 0.5
 
 PAINTER_PER_FACE = 0.05 / 10_000
 
+#: Seconds ``plan`` keeps, at the end of its --time-limit, for what follows the plan's files:
+#: the summary, the painter left to finish pictures that did not fit (render.Painter.detach),
+#: the exit handlers. Measured: from the painter's answer to the process's exit 0.03 s (the
+#: demo and a 95k-face part, 2-core machine).
+EXIT_SECONDS = 0.05
+
 
 def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0,
                    painter: bool = False) -> float:
@@ -203,8 +209,19 @@ def _plan(args, painter, early=None, pace=None) -> int:
         result.timings["load"] = t_load
         result.timings["total"] += t_load
     # the pictures are drawn in two processes when the command was given two cores or more
+    # [issue 31] pictures that are not drawn when the limit comes are left to the painter,
+    # which writes them into the plan's folder after this command has ended (said below)
+    deadline = args.started + settings.time_limit - EXIT_SECONDS if painter is not None else None
     write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2),
-               ahead=pictures, painter=painter)
+               ahead=pictures, painter=painter, deadline=deadline)
+    after = []
+    if painter is not None and painter.pending:
+        after = painter.pending
+        pid = painter.detach()
+        print(f"hertzfix: note: {' and '.join(after)} {'is' if len(after) == 1 else 'are'} "
+              f"still being drawn at the --time-limit: process {pid} writes "
+              f"{'it' if len(after) == 1 else 'them'} into {args.out} after this command ends",
+              file=sys.stderr)
     took = time.perf_counter() - args.started
     if took > settings.time_limit:
         prep = result.timings["load"] + result.timings["candidates"]
@@ -252,8 +269,10 @@ def _plan(args, painter, early=None, pace=None) -> int:
             print(line)
         for line in _verification_lines(result.verification):
             print(line)
-        print(f"  wrote {Path(args.out) / 'plan.json'}, plan.png, convergence.png"
-              + ("" if args.no_html else ", plan.html"))
+        written = [n for n in ("plan.png", "convergence.png") if n not in after]
+        print(f"  wrote {Path(args.out) / 'plan.json'}" + "".join(f", {n}" for n in written)
+              + ("" if args.no_html else ", plan.html")
+              + (f"; {', '.join(after)} after the time limit" if after else ""))
     return 0
 
 
