@@ -670,8 +670,7 @@ def cli_anytime_text(d) -> str:
     text.append(table(["part", "limit s", "cache", "hits", "prep s", "search starts s",
                        "search s", "after it s", "wall s", "worst", "ratio", "worst",
                        "> 5 % over", "pictures after exit", "pictures at s"], rows))
-    text.append("
-Pictures after exit: runs whose plan.png and convergence.png were not drawn "
+    text.append("\nPictures after exit: runs whose plan.png and convergence.png were not drawn "
                 "when the limit came; the command ended without them and its painter wrote "
                 "them into the plan's folder after it (the note on stderr says so). Pictures "
                 "at: when both were there, s after the start (median).")
