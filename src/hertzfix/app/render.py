@@ -961,7 +961,7 @@ class Painter:
         if isinstance(children, set):
             children.discard(self._process)
         self._detached = True
-        return int(self._process.pid)
+        return int(self._process.pid or 0)
 
     def close(self, now: bool = False) -> None:
         """End the painter: asked to, and terminated if it has not ended within 5 s, or at once
