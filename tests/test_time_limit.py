@@ -31,7 +31,8 @@ def test_time_limit_cuts_a_long_multistart():
 def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(tmp_path,
                                                                                capsys):
     """``hertzfix plan --time-limit`` bounds the whole command: with a limit of 12 s and 1000
-    restarts it ends within it (pictures included; 1.3x margin for this shared machine); with
+    restarts it ends within it (1.3x margin for this shared machine), with its pictures or
+    with a note that they are still being drawn (they then come); with
     0.3 s, which loading and preparing the part alone exceed, it still plans (the search gets
     its minimum) and warns, in one line, that it ran over and why."""
     from hertzfix.app.cli import main
@@ -42,8 +43,16 @@ def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(t
                  "--candidates", "300", "--time-limit", "12", "--quiet"])
     took = time.perf_counter() - t0
     err = capsys.readouterr().err
-    assert code == 0 and (tmp_path / "a" / "plan.png").exists()
+    assert code == 0 and (tmp_path / "a" / "plan.json").exists()
     assert took <= 12 * 1.3, err
+    # the pictures are there, or the note says they are still being drawn (their reserve
+    # was short on this busy machine: LATE_GRACE passed), and they come
+    if not (tmp_path / "a" / "plan.png").exists():
+        assert "plan.png" in err and "still being drawn" in err, err
+        waited = time.perf_counter()
+        while not (tmp_path / "a" / "plan.png").exists():
+            assert time.perf_counter() - waited < 120, "plan.png did not come"
+            time.sleep(0.05)
     code = main(["plan", str(bracket), "--out", str(tmp_path / "b"), "--candidates", "300",
                  "--time-limit", "0.3", "--quiet"])
     err = capsys.readouterr().err
@@ -448,7 +457,8 @@ def test_a_failed_plan_ends_its_painter_at_once_with_one_line(tmp_path, capsys, 
 def test_in_parallel_the_least_search_is_one_descent_per_worker():
     """With two workers and a deadline already past, the restarts that start together (0 and
     1) both descend (restart 1 with ``least``), each to the set a lone run_restart makes with
-    the same seed and deadline; the later restarts are not run."""
+    the same seed and deadline; the later restarts are not run. With ``least=1`` only restart
+    0 runs (the others would start past the deadline)."""
     import numpy as np
 
     from hertzfix.planners import get_planner, swap
@@ -467,6 +477,12 @@ def test_in_parallel_the_least_search_is_one_descent_per_worker():
     cut = swap.run_restart(problem, Evaluator(problem, Trace(), deadline=0.0), 1,
                            np.random.default_rng(seeds[1]))[1]
     assert cut < alone[1]
+    # least=1 (plan_part: warm-ups left beside a search at its minimum): restart 0 descends;
+    # restart 1, which would start past the deadline, is not run
+    plan = run_restarts(get_planner("swap"), problem,
+                        Evaluator(problem, Trace(), deadline=0.0), np.random.default_rng(5),
+                        jobs=2, least=1)
+    assert plan.restarts == [alone[0]]
 
 
 def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path):

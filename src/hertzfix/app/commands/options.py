@@ -376,7 +376,7 @@ def _add_plan_options(q, out_help="output folder"):
                    "the search stops early enough to leave the time measured for what follows "
                    "it and returns the best plan so far; when the other stages alone take "
                    "longer, the command still plans and warns by how much it ran over; "
-                   "pictures not drawn when the limit comes are written into --out just after "
+                   "pictures not drawn 3 %% past the limit are written into --out just after "
                    "the command ends, by a process of their own, and a note says so; the "
                    "summary and plan.json say whether the search converged (default 30)")
     q.add_argument("--cache-dir", default=None, metavar="DIR",

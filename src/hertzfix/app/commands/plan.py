@@ -66,6 +66,11 @@ PAINTER_PER_FACE = 0.05 / 10_000
 #: the exit handlers. Measured: from the painter's answer to the process's exit 0.03 s (the
 #: demo and a 95k-face part, 2-core machine).
 EXIT_SECONDS = 0.05
+#: The share of --time-limit past it that ``plan`` still waits for its pictures (drawn beside
+#: plan.html by the painter) before it leaves them to be written after it ends: a picture a
+#: little later than its reserve (render_reserve) is still written inside the command, and a
+#: run ends at most ~3 % past its limit plus EXIT_SECONDS when its pictures are late.
+LATE_GRACE = 0.03
 
 
 def render_reserve(faces: int, parallel: bool, slowdown: float = 1.0,
@@ -211,7 +216,8 @@ def _plan(args, painter, early=None, pace=None) -> int:
     # the pictures are drawn in two processes when the command was given two cores or more
     # [issue 31] pictures that are not drawn when the limit comes are left to the painter,
     # which writes them into the plan's folder after this command has ended (said below)
-    deadline = args.started + settings.time_limit - EXIT_SECONDS if painter is not None else None
+    deadline = (args.started + settings.time_limit * (1 + LATE_GRACE) - EXIT_SECONDS
+                if painter is not None else None)
     write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2),
                ahead=pictures, painter=painter, deadline=deadline)
     after = []
