@@ -32,7 +32,7 @@ def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(t
                                                                                capsys):
     """``hertzfix plan --time-limit`` bounds the whole command: with a limit of 12 s and 1000
     restarts it ends within it (1.3x margin for this shared machine), with its pictures or
-    with a note that they are still being drawn (they then come); with
+    with a note that they are still being written (they then come); with
     0.3 s, which loading and preparing the part alone exceed, it still plans (the search gets
     its minimum) and warns, in one line, that it ran over and why."""
     from hertzfix.app.cli import main
@@ -45,10 +45,10 @@ def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(t
     err = capsys.readouterr().err
     assert code == 0 and (tmp_path / "a" / "plan.json").exists()
     assert took <= 12 * 1.3, err
-    # the pictures are there, or the note says they are still being drawn (their reserve
+    # the pictures are there, or the note says they are still being written (their reserve
     # was short on this busy machine: LATE_GRACE passed), and they come
     if not (tmp_path / "a" / "plan.png").exists():
-        assert "plan.png" in err and "still being drawn" in err, err
+        assert "plan.png" in err and "still being written" in err, err
         waited = time.perf_counter()
         while not (tmp_path / "a" / "plan.png").exists():
             assert time.perf_counter() - waited < 120, "plan.png did not come"
@@ -486,11 +486,12 @@ def test_in_parallel_the_least_search_is_one_descent_per_worker():
 
 
 def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path):
-    """[issue 31] write_plan with a deadline the painter cannot meet (one already past): the
-    folder is moved into place with plan.json and plan.html, ``painter.pending`` names the
-    pictures, and the painter, detached (the exit does not wait for it), writes them into the
-    folder in place — the serial run's bytes. The painter writes into that folder only: not
-    into another one put at its path, nor after the folder was removed."""
+    """[issue 31] write_plan with a deadline already past: the folder is moved into place
+    with plan.json, ``late`` names the pictures and the page, and the painter, detached (the
+    exit does not wait for it), and a child of this process write them into the folder in
+    place — the serial run's bytes. A deadline still ahead leaves nothing late. The painter
+    writes into that folder only: not into another one put at its path, nor after the folder
+    was removed."""
     import multiprocessing
     import os
 
@@ -503,9 +504,11 @@ def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path
     painter = Painter.start()
     try:
         out = tmp_path / "late"
-        plan_files.write_plan(result, out, painter=painter, deadline=time.perf_counter() - 1)
-        assert painter.pending == ["plan.png", "convergence.png"]
-        assert {"plan.json", "plan.html"} <= set(_files(out))
+        late: list = []
+        plan_files.write_plan(result, out, painter=painter, deadline=time.perf_counter() - 1,
+                              late=late)
+        # the deadline had passed before the page too: a child of this process writes it
+        assert late == ["plan.png", "convergence.png", "plan.html"]
         assert _files(out)["plan.json"] == serial["plan.json"]
         pid = painter.detach()
         assert pid not in [p.pid for p in multiprocessing.active_children()]
@@ -517,30 +520,39 @@ def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path
         assert _files(out) == serial
     finally:
         painter.close()                     # detached: nothing to end here
+    painter = Painter.start()
+    try:
+        late = []
+        plan_files.write_plan(result, tmp_path / "inside", painter=painter,
+                              deadline=time.perf_counter() + 600, late=late)
+        assert late == [] and _files(tmp_path / "inside") == serial
+    finally:
+        painter.close()
     # the folder the painter was given, found at neither path
     a, b = tmp_path / "a", tmp_path / "b"
     a.mkdir()
     st = os.stat(a)
     ident = (st.st_dev, st.st_ino)
-    fd = render._open_folder(str(a), str(b), ident)
+    fd = render.open_folder(str(a), str(b), ident)
     assert fd is not None and os.fstat(fd).st_ino == st.st_ino
     os.close(fd)
     a.rename(b)                             # moved into place: found at its new path
-    fd = render._open_folder(str(a), str(b), ident)
+    fd = render.open_folder(str(a), str(b), ident)
     assert fd is not None and os.fstat(fd).st_ino == st.st_ino
     os.close(fd)
     b.rename(tmp_path / "gone")
     b.mkdir()                               # another folder at the path: not that one
-    assert render._open_folder(str(a), str(b), ident) is None
+    assert render.open_folder(str(a), str(b), ident) is None
     assert render._paint_files((str(a), str(b), ident), None, None, None, {}) == []
     assert list(b.iterdir()) == []
 
 
 def test_the_command_leaves_late_pictures_to_the_painter_and_says_so(tmp_path):
     """``hertzfix plan`` with a limit its pictures cannot fit in (0.5 s: the imports alone take
-    longer) ends without waiting for them: plan.json and plan.html are in place at its exit, a
-    note names the pictures still being drawn, the summary says they come after the limit, the
-    command's output streams end with it (subprocess.run returns), and the pictures arrive."""
+    longer) ends without waiting for them: plan.json is in place at its exit, a note names the
+    files still being written (the pictures, and plan.html when the limit had passed before
+    it), the summary says they come after the limit, the command's output streams end with it
+    (subprocess.run returns), and those files arrive."""
     import json
     import subprocess
     import sys
@@ -552,16 +564,16 @@ def test_the_command_leaves_late_pictures_to_the_painter_and_says_so(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     here = {p.name for p in out.iterdir()}
-    assert {"plan.json", "plan.html"} <= here
-    notes = [x for x in proc.stderr.splitlines() if "still being drawn" in x]
-    missing = [n for n in ("plan.png", "convergence.png") if n not in here]
+    assert "plan.json" in here
+    notes = [x for x in proc.stderr.splitlines() if "still being written" in x]
+    missing = [n for n in ("plan.png", "convergence.png", "plan.html") if n not in here]
     if missing:                       # what was not there at the exit was named in the note
         assert len(notes) == 1 and all(n in notes[0] for n in missing), proc.stderr
     if notes:
-        assert "after the time limit" in proc.stdout
+        assert "just after the time limit" in proc.stdout
     assert json.loads((out / "plan.json").read_text())["quality"]["value"] > 0
     waited = time.perf_counter()
-    while not {"plan.png", "convergence.png"} <= {p.name for p in out.iterdir()}:
+    while not {"plan.png", "convergence.png", "plan.html"} <= {p.name for p in out.iterdir()}:
         assert time.perf_counter() - waited < 120, "the pictures did not come"
         time.sleep(0.05)
     assert (out / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

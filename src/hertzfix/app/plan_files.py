@@ -24,18 +24,27 @@ from typing import Any
 
 import numpy as np
 
-from hertzfix.app.html import write_page
+from hertzfix.app.html import build_page, write_page
 from hertzfix.app.render import (
     PLAN_HALVES,
     Painter,
     compose_plan,
     convergence_png,
     draw_plan_half,
+    folder_at,
+    forget_child,
+    let_streams_go,
+    open_folder,
     plan_scene,
     render_convergence,
 )
 from hertzfix.errors import InvalidInput
-from hertzfix.files import check_output_folder, write_bytes_atomic, write_json_atomic
+from hertzfix.files import (
+    check_output_folder,
+    write_bytes_atomic,
+    write_bytes_into,
+    write_json_atomic,
+)
 from hertzfix.planners.api import PlanResult, contact_geometry
 from hertzfix.processes import ForkedCall, fork_available
 
@@ -269,7 +278,8 @@ def _done(value) -> Future:
 
 def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
                ahead: PicturesAhead | None = None, what: str = "--out",
-               painter: Painter | None = None, deadline: float | None = None) -> dict:
+               painter: Painter | None = None, deadline: float | None = None,
+               late: list | None = None) -> dict:
     """Write the plan's folder ``out_dir``: plan.json first, then plan.png, convergence.png
     and plan.html, all into a hidden temporary folder beside it that is moved into place once
     every file is written (the module docstring; a folder holding files hertzfix did not write
@@ -282,10 +292,12 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
     again here, so that its error is raised as in a serial run. With a ``painter``
     (render.Painter, or ``ahead``'s), the pictures are drawn there while this process writes
     plan.html, and what it fails to write is drawn here as above. ``deadline`` (a
-    time.perf_counter() instant; with a painter): when the painter has not written the
-    pictures by then, the folder is moved into place without them and the painter is left to
-    write them into it (:meth:`render.Painter.detach`: ``painter.pending`` names them). Returns
-    the plan dict."""
+    time.perf_counter() instant; with a painter and a list ``late``): when the painter has not
+    written the pictures by then, the folder is moved into place without them and the painter
+    is left to write them into it (the caller calls :meth:`render.Painter.detach`); when it
+    has passed before plan.html is written, a child process that outlives this one writes the
+    page (:func:`_page_later`). ``late`` receives the names of the files so left. Returns the
+    plan dict."""
     out = check_plan_folder(out_dir, what)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
@@ -295,7 +307,8 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
         os.chmod(tmp, 0o777 & ~umask)          # mkdtemp makes it 0700; a plain mkdir would not
         if painter is None and ahead is not None:
             painter = ahead.painter
-        data = _write_files(result, tmp, render, html, jobs, ahead, painter, out, deadline)
+        data = _write_files(result, tmp, render, html, jobs, ahead, painter, out,
+                            deadline if late is not None else None, late)
         _move_into_place(tmp, out, what)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -304,9 +317,10 @@ def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
 
 
 def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead,
-                 painter=None, final: Path | None = None, deadline: float | None = None) -> dict:
+                 painter=None, final: Path | None = None, deadline: float | None = None,
+                 late: list | None = None) -> dict:
     """The files of :func:`write_plan` in the (temporary) folder ``out``, plan.json first
-    (``final``: where ``out`` goes once written; ``deadline``: :func:`write_plan`'s)."""
+    (``final``: where ``out`` goes once written; ``deadline``, ``late``: :func:`write_plan`'s)."""
     data = result.to_dict()
     write_json_atomic(out / "plan.json", data)
     p = result.problem
@@ -318,13 +332,18 @@ def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead,
         want = {"plan.png"} | ({"convergence.png"} if curves else set())
         if painter.draw(out, (picture_key(inputs), inputs), curves, moved_to=final):
             if page:
-                write_page(out / "plan.html", data, p.part.mesh)
-            if deadline is None:
+                if (deadline is not None and late is not None
+                        and time.perf_counter() > deadline
+                        and _page_later(out, final, data, p.part.mesh)):
+                    late.append("plan.html")
+                else:
+                    write_page(out / "plan.html", data, p.part.mesh)
+            if deadline is None or late is None:
                 wrote = painter.wait()
             else:
                 wrote = painter.wait(timeout=deadline - time.perf_counter())
                 if wrote is None:       # drawn after the limit, into the folder in place
-                    painter.pending = [n for n in ("plan.png", "convergence.png") if n in want]
+                    late[:0] = [n for n in ("plan.png", "convergence.png") if n in want]
                     return data
             if want <= wrote:
                 return data
@@ -334,6 +353,42 @@ def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead,
             return data
     _draw_here(result, out, data, render, render, page, jobs, ahead)
     return data
+
+
+def _page_later(folder: Path, final: Path | None, data: dict, mesh) -> bool:
+    """[issue 31] plan.html of the plan dict ``data`` written by a forked child that outlives
+    this process (``plan``'s --time-limit has passed: the folder ``folder`` is moved into
+    place at ``final`` without it, and the child writes it into that folder wherever it is
+    then, as the painter does its pictures: render.open_folder, files.write_bytes_into). False
+    where no child can be forked (the caller writes it)."""
+    import multiprocessing as mp
+
+    if final is None or not fork_available():
+        return False
+    child = mp.get_context("fork").Process(target=_write_page_into,
+                                           args=(folder_at(folder, final), data, mesh),
+                                           name="hertzfix-plan.html")
+    child.start()
+    forget_child(child)
+    return True
+
+
+def _write_page_into(where, data: dict, mesh) -> None:
+    """In :func:`_page_later`'s child: plan.html into the folder ``where`` names
+    (render.open_folder's arguments); quietly nothing on any error (its output streams are let
+    go first: the command's caller does not wait for this child)."""
+    let_streams_go()
+    try:
+        page = build_page(data, mesh).encode("utf-8")
+        fd = open_folder(*where)
+        if fd is None:
+            return
+        try:
+            write_bytes_into(fd, "plan.html", page)
+        finally:
+            os.close(fd)
+    except Exception:       # noqa: BLE001 - nobody is left to tell
+        pass
 
 
 def _draw_here(result: PlanResult, out: Path, data, render, curves_wanted, page, jobs,

@@ -846,7 +846,6 @@ class Painter:
         early.close()
         self.alive = True
         self._detached = False
-        self.pending: list[str] = []    # pictures left to it past a deadline (write_plan)
         self._mesh = None               # the mesh last handed to the painter (by identity)
         self._asked: set = set()        # keys drawn ahead (asked for)
         self._waiting = False
@@ -920,9 +919,7 @@ class Painter:
         gone (nothing was asked)."""
         if plan is not None:
             plan = (plan[0], self._strip(plan[1]))
-        st = os.stat(folder)
-        where = (str(folder), None if moved_to is None else str(moved_to), (st.st_dev, st.st_ino))
-        self._waiting = self._send(("draw", where, plan, curves))
+        self._waiting = self._send(("draw", folder_at(folder, moved_to), plan, curves))
         return self._waiting
 
     def wait(self, timeout: float | None = None) -> set | None:
@@ -945,21 +942,16 @@ class Painter:
         """Leave the painter to finish the pictures it is drawing (:meth:`draw`, not waited
         for) after this process has ended: this process's ends of its pipes are closed (it then
         ends by itself, once they are written) and the exit does not wait for it
-        (multiprocessing joins the children it knows of at the exit: the painter is taken off
-        that list). Its output streams were let go at its start (:func:`_let_streams_go`), so
-        a caller reading this process's output to its end does not wait for it either. Returns
-        its process id."""
-        import multiprocessing.process as mp_process
-
+        (:func:`forget_child`). Its output streams were let go at its start
+        (:func:`let_streams_go`), so a caller reading this process's output to its end does not
+        wait for it either. Returns its process id."""
         self.alive = False
         self._waiting = False
         self._conn.close()
         if self._early is not None:
             self._early.close()
             self._early = None
-        children = getattr(mp_process, "_children", None)
-        if isinstance(children, set):
-            children.discard(self._process)
+        forget_child(self._process)
         self._detached = True
         return int(self._process.pid or 0)
 
@@ -1047,7 +1039,7 @@ def _paint_loop(conn, parent_end, large=False, early=None, early_writer=None) ->
             import trimesh  # noqa: F401
     except Exception:       # noqa: BLE001 - the caller draws everything itself
         return
-    _let_streams_go()
+    let_streams_go()
     part = None
     made_from = None                  # the "part" message part was made from
     drawn: dict[str, bytes] = {}      # key -> PNG bytes drawn ahead
@@ -1158,14 +1150,14 @@ def _plain_mesh(vertices, faces, max_faces):
 
 def _paint_files(folder, plan, curves, part, drawn) -> list[str]:
     """The painter's answer to "draw": plan.png and convergence.png written into the folder
-    ``folder`` names (:meth:`Painter.draw`'s (path, moved_to, identity): :func:`_open_folder`;
+    ``folder`` names (:meth:`Painter.draw`'s (path, moved_to, identity): :func:`open_folder`;
     those drawn ahead under their key taken as they are; convergence.png in a forked child
     while plan.png is drawn here); the names it wrote."""
     from hertzfix.processes import ForkedCall, fork_available
 
     wrote: list[str] = []
     child = None
-    fd = _open_folder(*folder)
+    fd = open_folder(*folder)
     if fd is None:
         return wrote
 
@@ -1200,7 +1192,15 @@ def _paint_files(folder, plan, curves, part, drawn) -> list[str]:
     return wrote
 
 
-def _open_folder(folder: str, moved_to: str | None, ident: tuple) -> int | None:
+def folder_at(folder, moved_to=None) -> tuple:
+    """:func:`open_folder`'s arguments for the folder ``folder`` (path-like), which its writer
+    may move to ``moved_to`` before another process writes into it: (its path, that path or
+    None, its (st_dev, st_ino))."""
+    st = os.stat(folder)
+    return (str(folder), None if moved_to is None else str(moved_to), (st.st_dev, st.st_ino))
+
+
+def open_folder(folder: str, moved_to: str | None, ident: tuple) -> int | None:
     """The painter's folder to write a plan's pictures into, open (os.open's descriptor):
     ``folder`` or, once the caller has moved it, ``moved_to`` — whichever is still that folder
     (``ident``: its (st_dev, st_ino)); None if neither is (it was replaced or removed: nothing is
@@ -1219,7 +1219,18 @@ def _open_folder(folder: str, moved_to: str | None, ident: tuple) -> int | None:
     return None
 
 
-def _let_streams_go() -> None:
+def forget_child(process) -> None:
+    """Let a multiprocessing child outlive this process: multiprocessing's exit handler joins
+    the children it knows of (a private set of multiprocessing.process; where it is not there,
+    the exit waits for the child as before) — the child is taken off that list."""
+    import multiprocessing.process as mp_process
+
+    children = getattr(mp_process, "_children", None)
+    if isinstance(children, set):
+        children.discard(process)
+
+
+def let_streams_go() -> None:
     """In the painter, once its imports are done: its standard output and error become
     /dev/null (all it writes after that is pictures), so that it does not hold the command's
     output streams open after the command has ended (Painter.detach) — a caller reading them to

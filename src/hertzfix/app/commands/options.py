@@ -376,8 +376,9 @@ def _add_plan_options(q, out_help="output folder"):
                    "the search stops early enough to leave the time measured for what follows "
                    "it and returns the best plan so far; when the other stages alone take "
                    "longer, the command still plans and warns by how much it ran over; "
-                   "pictures not drawn 3 %% past the limit are written into --out just after "
-                   "the command ends, by a process of their own, and a note says so; the "
+                   "pictures (and plan.html) not written 3 %% past the limit come into --out "
+                   "just after the command ends, from a process of their own, and a note says "
+                   "so; the "
                    "summary and plan.json say whether the search converged (default 30)")
     q.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="folder of the prepared-part cache (default: $HERTZFIX_CACHE_DIR, "

@@ -218,16 +218,16 @@ def _plan(args, painter, early=None, pace=None) -> int:
     # which writes them into the plan's folder after this command has ended (said below)
     deadline = (args.started + settings.time_limit * (1 + LATE_GRACE) - EXIT_SECONDS
                 if painter is not None else None)
+    after: list[str] = []           # files written into --out after this command ends
     write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2),
-               ahead=pictures, painter=painter, deadline=deadline)
-    after = []
-    if painter is not None and painter.pending:
-        after = painter.pending
-        pid = painter.detach()
-        print(f"hertzfix: note: {' and '.join(after)} {'is' if len(after) == 1 else 'are'} "
-              f"still being drawn at the --time-limit: process {pid} writes "
-              f"{'it' if len(after) == 1 else 'them'} into {args.out} after this command ends",
-              file=sys.stderr)
+               ahead=pictures, painter=painter, deadline=deadline, late=after)
+    if painter is not None and {"plan.png", "convergence.png"} & set(after):
+        painter.detach()
+    if after:
+        names = ", ".join(after[:-1]) + (" and " if len(after) > 1 else "") + after[-1]
+        print(f"hertzfix: note: {names} {'is' if len(after) == 1 else 'are'} still being "
+              f"written at the --time-limit: {'it comes' if len(after) == 1 else 'they come'} "
+              f"into {args.out} just after this command ends", file=sys.stderr)
     took = time.perf_counter() - args.started
     if took > settings.time_limit:
         prep = result.timings["load"] + result.timings["candidates"]
@@ -275,10 +275,10 @@ def _plan(args, painter, early=None, pace=None) -> int:
             print(line)
         for line in _verification_lines(result.verification):
             print(line)
-        written = [n for n in ("plan.png", "convergence.png") if n not in after]
+        written = [n for n in ("plan.png", "convergence.png")
+                   + (() if args.no_html else ("plan.html",)) if n not in after]
         print(f"  wrote {Path(args.out) / 'plan.json'}" + "".join(f", {n}" for n in written)
-              + ("" if args.no_html else ", plan.html")
-              + (f"; {', '.join(after)} after the time limit" if after else ""))
+              + (f"; {', '.join(after)} just after the time limit" if after else ""))
     return 0
 
 
