@@ -493,15 +493,9 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
         timings["warm_up_done"] = trace.elapsed()
         return True
 
-    # a search that starts with no more than its minimum left, beside warm-ups this process
-    # still has to do (a cache hit: nothing hid them), is restart 0's first descent alone
-    # past the deadline: the other workers' restarts stop at it, and their cores do the
-    # warm-ups (on two cores, one descent per worker beside them took 0.6–0.75 s at
-    # --time-limit 2, warm; each descent alone ~0.3 s)
-    least = 1 if warm_ups and budget <= MIN_SEARCH else None
     plan = plan_search(problem, evaluator, rng,
                        progress=lambda stage, f: say(stage, 0.2 + 0.55 * f),
-                       idle=work_ahead, urgent=warm_up_now, least=least)
+                       idle=work_ahead, urgent=warm_up_now)
     timings["search"] = time.perf_counter() - t
     search_end = trace.elapsed()
     cut = evaluator.out_of_time()

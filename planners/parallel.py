@@ -236,7 +236,7 @@ def _context():
 
 
 def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=None,
-                 idle=None, urgent=None, least: int | None = None) -> Plan:
+                 idle=None, urgent=None) -> Plan:
     """The planner's ``problem.settings.restarts`` restarts on ``jobs`` processes (see the
     module docstring); events and evaluations land in ``evaluator.trace``.
     ``progress(stage, fraction)`` is told the restarts done and the sets evaluated so far.
@@ -253,13 +253,10 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
     IDLE_POLL s, in case the best set changed or a task ended).
     ``urgent(seconds_left)``: called in this process at every poll of a parallel search with a
     deadline (before ``idle``), with the seconds left to it, for work that must be done before
-    it (plan_part does its warm-ups at the first call); it returns True when nothing remains.
-    ``least``: how many of the first restarts (one per worker) do their first descent whatever
-    the deadline (default: one per worker; restart 0 always does)."""
+    it (plan_part does its warm-ups at the first call); it returns True when nothing remains."""
     restarts = max(1, problem.settings.restarts)
     seeds = restart_seeds(rng, restarts)
     n_jobs = resolve_jobs(jobs, restarts)
-    n_least = n_jobs if least is None else max(1, min(int(least), n_jobs))
     trace = evaluator.trace
     results: dict[int, tuple] = {}
 
@@ -294,7 +291,7 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
                 # the first restarts, one per worker, start together: each does its first
                 # descent whatever the deadline (the least search: the best of them)
                 fut = pool.submit(_restart_task, r, seeds[r], trace.t0, evaluator.deadline, row,
-                                  r < n_least)
+                                  r < n_jobs)
                 restart_of[fut] = (r, row)
                 return fut
 
@@ -364,13 +361,13 @@ def run_restarts(planner, problem, evaluator: Evaluator, rng, jobs=1, progress=N
 
 
 def plan_search(problem, evaluator: Evaluator, rng, progress=None, idle=None,
-                urgent=None, least: int | None = None) -> Plan:
+                urgent=None) -> Plan:
     """Run the problem's planner: restarts on ``problem.settings.jobs`` processes when the
-    planner has ``run_restart``, else its own ``plan`` in-process (``idle``, ``urgent``,
-    ``least``: see :func:`run_restarts`)."""
+    planner has ``run_restart``, else its own ``plan`` in-process (``idle``, ``urgent``: see
+    :func:`run_restarts`)."""
     planner = get_planner(problem.settings.planner)
     if getattr(planner, "run_restart", None) is None:
         return planner.plan(problem, evaluator, rng)
     return run_restarts(planner, problem, evaluator, rng,
                         jobs=getattr(problem.settings, "jobs", 1), progress=progress, idle=idle,
-                        urgent=urgent, least=least)
+                        urgent=urgent)

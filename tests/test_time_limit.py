@@ -457,8 +457,7 @@ def test_a_failed_plan_ends_its_painter_at_once_with_one_line(tmp_path, capsys, 
 def test_in_parallel_the_least_search_is_one_descent_per_worker():
     """With two workers and a deadline already past, the restarts that start together (0 and
     1) both descend (restart 1 with ``least``), each to the set a lone run_restart makes with
-    the same seed and deadline; the later restarts are not run. With ``least=1`` only restart
-    0 runs (the others would start past the deadline)."""
+    the same seed and deadline; the later restarts are not run."""
     import numpy as np
 
     from hertzfix.planners import get_planner, swap
@@ -477,12 +476,6 @@ def test_in_parallel_the_least_search_is_one_descent_per_worker():
     cut = swap.run_restart(problem, Evaluator(problem, Trace(), deadline=0.0), 1,
                            np.random.default_rng(seeds[1]))[1]
     assert cut < alone[1]
-    # least=1 (plan_part: warm-ups left beside a search at its minimum): restart 0 descends;
-    # restart 1, which would start past the deadline, is not run
-    plan = run_restarts(get_planner("swap"), problem,
-                        Evaluator(problem, Trace(), deadline=0.0), np.random.default_rng(5),
-                        jobs=2, least=1)
-    assert plan.restarts == [alone[0]]
 
 
 def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path):
