@@ -18,10 +18,10 @@ its exit; its quality is plan.json's ``quality.value`` relative to the 60 s
 plan's. Printed per part, limit and cache: the cache hits, the median seconds spent reading
 the entry or preparing the part and the median start of the search (s after the process
 started), median and worst wall time, median and worst quality ratio, how many runs ended more
-than 5 % past their limit, how many said the search converged, how many left their pictures
-to be written after the exit (``plan`` does when they are not drawn as the limit comes) and when
-the pictures were all there (polled every 10 ms after the exit). The targets of issue 31 are
-checked at the end.
+than 5 % past their limit, how many said the search converged, how many left files
+to be written after the exit (``plan`` does with the pictures, and plan.html, when they are not
+written as the limit comes) and when every file was there (polled every 10 ms after the exit).
+The targets of issue 31 are checked at the end.
 
     python benchmarks/bench_cli_anytime.py [--limits 2,3,5,10] [--repeats 3] [--parts demo,fine]
         [--faces 94000] [--json] [--quick]
@@ -44,8 +44,9 @@ ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "examples" / "parts" / "l_bracket.stl"
 #: A run "past its limit" ends later than this share above it.
 OVER = 1.05
-#: The pictures every run writes (after its exit when they did not fit in the limit).
-PICTURES = {"plan.png", "convergence.png"}
+#: The files every run writes besides plan.json (after its exit when they did not fit in the
+#: limit: the pictures, and plan.html when the limit had passed before it).
+LATE_FILES = {"plan.png", "convergence.png", "plan.html"}
 #: issue 31's targets: (part, limit, cache, wall at most s, quality ratio at least).
 TARGETS = [("demo", 3.0, "cold", 3.0, 0.95), ("fine", 5.0, "cold", 5.0, 0.95),
            ("fine", 5.0, "warm", 5.0, 0.99)]
@@ -76,14 +77,16 @@ def run_plan(part: Path, limit: float, cache: Path | None, work: Path, seed: int
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)}: exit {proc.returncode}: {proc.stderr.strip()}")
     data = json.loads((out / "plan.json").read_text())
-    # pictures that were not drawn when the limit came are written after the exit (by the
-    # painter the command left them to): their arrival is measured too, polled every 10 ms
-    late = not PICTURES <= {p.name for p in out.iterdir()}
-    while not PICTURES <= {p.name for p in out.iterdir()}:
+    # files that were not written when the limit came are written after the exit (by the
+    # painter and the child the command left them to): their arrival is measured too, polled
+    # every 10 ms
+    late = not LATE_FILES <= {p.name for p in out.iterdir()}
+    while not LATE_FILES <= {p.name for p in out.iterdir()}:
         if time.perf_counter() - t > wall + 60:
-            raise RuntimeError(f"{' '.join(cmd)}: the pictures did not come within 60 s")
+            raise RuntimeError(f"{' '.join(cmd)}: plan.png, convergence.png and plan.html did "
+                               "not all come within 60 s")
         time.sleep(0.01)
-    pictures = time.perf_counter() - t
+    files_at = time.perf_counter() - t
     shutil.rmtree(out)
     tm = data["timings"]
     return {"wall_s": wall, "quality": data["quality"]["value"],
@@ -95,7 +98,7 @@ def run_plan(part: Path, limit: float, cache: Path | None, work: Path, seed: int
                                                    ["cut_by_time_limit"])),
             "evaluations": data["search"]["evaluations"],
             "warned_over_limit": "over --time-limit" in proc.stderr,
-            "pictures_after_exit": late, "pictures_s": pictures}
+            "files_after_exit": late, "files_s": files_at}
 
 
 def measure(name: str, part: Path, limits, repeats: int, work: Path) -> dict:
@@ -133,9 +136,9 @@ def measure(name: str, part: Path, limits, repeats: int, work: Path) -> dict:
                    # verification, plan.json, the pictures and plan.html
                    "median_after_search_s": statistics.median(
                        r["wall_s"] - r["search_start_s"] - r["search_s"] for r in rs),
-                   # runs whose pictures came after the exit, and when every picture was there
-                   "pictures_after_exit": sum(r["pictures_after_exit"] for r in rs),
-                   "median_pictures_s": statistics.median(r["pictures_s"] for r in rs),
+                   # runs with files written after the exit, and when every file was there
+                   "files_after_exit": sum(r["files_after_exit"] for r in rs),
+                   "median_files_s": statistics.median(r["files_s"] for r in rs),
                    "runs": rs}
             rows.append(row)
             print(f"  {name} {limit:g} s {kind}: wall {row['median_wall_s']:.2f} s, ratio "
@@ -193,7 +196,7 @@ def main(argv=None):
               f"{ref['wall_s']:.2f} s, converged: {'yes' if ref['converged'] else 'no'}")
         print(f"  {'limit s':>7} {'cache':>5} {'hits':>4} {'prep s':>6} {'search@':>7} "
               f"{'search':>6} {'after':>5} {'wall s':>7} {'worst':>6} {'ratio':>6} {'worst':>6} "
-              f"{'>5%':>4} {'converged':>9} {'late':>4} {'pics s':>6}")
+              f"{'>5%':>4} {'converged':>9} {'late':>4} {'all s':>6}")
         for r in p["rows"]:
             n = len(r["runs"])
             print(f"  {r['time_limit']:7g} {r['cache']:>5} {r['hits']:>2d}/{n} "
@@ -201,12 +204,12 @@ def main(argv=None):
                   f"{r['median_search_s']:6.2f} {r['median_after_search_s']:5.2f} "
                   f"{r['median_wall_s']:7.2f} {r['worst_wall_s']:6.2f} {r['median_ratio']:6.3f} "
                   f"{r['worst_ratio']:6.3f} {r['over_5_percent']:4d} {r['converged']:>7d}/{n} "
-                  f"{r['pictures_after_exit']:4d} {r['median_pictures_s']:6.2f}")
+                  f"{r['files_after_exit']:4d} {r['median_files_s']:6.2f}")
     print("(prep s: reading the cache entry or preparing the part; search@: the search's start, "
           "s after the process started; search: its seconds; after: from its end to the "
-          "process's exit, medians; late: runs whose pictures were written after the exit, "
-          "by the process the command left them to; pics s: when every picture was there, s "
-          "after the start, median)")
+          "process's exit, medians; late: runs with files written after the exit (the "
+          "pictures, plan.html) by the processes the command left them to; all s: when every "
+          "file was there, s after the start, median)")
     print(f"machine: {res['cpus']} cores; load average (1, 5, 15 min) before "
           f"{', '.join(f'{x:.2f}' for x in res['load_before'])}, after "
           f"{', '.join(f'{x:.2f}' for x in res['load_after'])}")

@@ -665,15 +665,16 @@ def cli_anytime_text(d) -> str:
                          fmt(r["median_after_search_s"], ".2f"), fmt(r["median_wall_s"], ".2f"),
                          fmt(r["worst_wall_s"], ".2f"), fmt(r["median_ratio"], ".3f"),
                          fmt(r["worst_ratio"], ".3f"), r["over_5_percent"],
-                         f"{r.get('pictures_after_exit', 0)}/{n}",
-                         fmt(r.get("median_pictures_s"), ".2f")])
+                         f"{r.get('files_after_exit', 0)}/{n}",
+                         fmt(r.get("median_files_s"), ".2f")])
     text.append(table(["part", "limit s", "cache", "hits", "prep s", "search starts s",
                        "search s", "after it s", "wall s", "worst", "ratio", "worst",
-                       "> 5 % over", "pictures after exit", "pictures at s"], rows))
-    text.append("\nPictures after exit: runs whose plan.png and convergence.png were not drawn "
-                "when the limit came; the command ended without them and its painter wrote "
-                "them into the plan's folder after it (the note on stderr says so). Pictures "
-                "at: when both were there, s after the start (median).")
+                       "> 5 % over", "files after exit", "all files at s"], rows))
+    text.append("\nFiles after exit: runs whose plan.png and convergence.png (or plan.html) "
+                "were not written when the limit came; the command ended without them, and its "
+                "painter (or a child for the page) wrote them into the plan's folder after it "
+                "(the note on stderr says so). All files at: when plan.png, convergence.png and "
+                "plan.html were all there, s after the start (median).")
     refs = "; ".join(f"{name} {p['reference']['quality']:.6g} Hz in "
                      f"{p['reference']['wall_s']:.1f} s"
                      + (", converged" if p["reference"]["converged"] else ", NOT converged")

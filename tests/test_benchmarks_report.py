@@ -146,6 +146,10 @@ def test_bench_cli_anytime_quick_and_its_report(capsys):
         (run,) = r["runs"]
         assert run["wall_s"] > run["search_start_s"] > 0
         assert 0 < r["median_ratio"] == run["quality"] / demo["reference"]["quality"] <= 1.1
+        # every file is there after the exit, or came after it (files_after_exit)
+        assert run["files_s"] >= run["wall_s"] - 1e-9
+        assert r["files_after_exit"] == int(run["files_after_exit"])
+        assert (run["files_s"] > run["wall_s"]) or not run["files_after_exit"]
     (check,) = [c for c in res["checks"] if c["target"].startswith("demo")]
     assert check["met"] == (check["median_wall_s"] <= 3.0 and check["median_ratio"] >= 0.95)
     text = load("report_sections").cli_anytime_text(res)

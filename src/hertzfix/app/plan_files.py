@@ -378,17 +378,15 @@ def _write_page_into(where, data: dict, mesh) -> None:
     (render.open_folder's arguments); quietly nothing on any error (its output streams are let
     go first: the command's caller does not wait for this child)."""
     let_streams_go()
+    fd = open_folder(*where)          # first: the folder is held while the page is built
+    if fd is None:
+        return
     try:
-        page = build_page(data, mesh).encode("utf-8")
-        fd = open_folder(*where)
-        if fd is None:
-            return
-        try:
-            write_bytes_into(fd, "plan.html", page)
-        finally:
-            os.close(fd)
+        write_bytes_into(fd, "plan.html", build_page(data, mesh).encode("utf-8"))
     except Exception:       # noqa: BLE001 - nobody is left to tell
         pass
+    finally:
+        os.close(fd)
 
 
 def _draw_here(result: PlanResult, out: Path, data, render, curves_wanted, page, jobs,

@@ -69,7 +69,8 @@ EXIT_SECONDS = 0.05
 #: The share of --time-limit past it that ``plan`` still waits for its pictures (drawn beside
 #: plan.html by the painter) before it leaves them to be written after it ends: a picture a
 #: little later than its reserve (render_reserve) is still written inside the command, and a
-#: run ends at most ~3 % past its limit plus EXIT_SECONDS when its pictures are late.
+#: run whose plan.json was written in time ends at most ~3 % past its limit when its pictures
+#: are late (a run whose preparation alone outlasted the limit ends when plan.json is written).
 LATE_GRACE = 0.03
 
 
