@@ -488,6 +488,7 @@ def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path
     import multiprocessing
     import os
 
+    from hertzfix import files
     from hertzfix.app import plan_files, render
     from hertzfix.app.render import Painter
 
@@ -526,16 +527,16 @@ def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path
     a.mkdir()
     st = os.stat(a)
     ident = (st.st_dev, st.st_ino)
-    fd = render.open_folder(str(a), str(b), ident)
+    fd = files.open_folder(str(a), str(b), ident)
     assert fd is not None and os.fstat(fd).st_ino == st.st_ino
     os.close(fd)
     a.rename(b)                             # moved into place: found at its new path
-    fd = render.open_folder(str(a), str(b), ident)
+    fd = files.open_folder(str(a), str(b), ident)
     assert fd is not None and os.fstat(fd).st_ino == st.st_ino
     os.close(fd)
     b.rename(tmp_path / "gone")
     b.mkdir()                               # another folder at the path: not that one
-    assert render.open_folder(str(a), str(b), ident) is None
+    assert files.open_folder(str(a), str(b), ident) is None
     assert render._paint_files((str(a), str(b), ident), None, None, None, {}) == []
     assert list(b.iterdir()) == []
 

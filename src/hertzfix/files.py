@@ -183,6 +183,33 @@ def write_bytes_into(folder_fd: int, name: str, data: bytes) -> None:
         raise
 
 
+def folder_at(folder, moved_to=None) -> tuple:
+    """:func:`open_folder`'s arguments for the folder ``folder`` (path-like), which its writer
+    may move to ``moved_to`` before another process writes into it: (its path, that path or
+    None, its (st_dev, st_ino))."""
+    st = os.stat(folder)
+    return (str(folder), None if moved_to is None else str(moved_to), (st.st_dev, st.st_ino))
+
+
+def open_folder(folder: str, moved_to: str | None, ident: tuple) -> int | None:
+    """A folder another process is to write into (:func:`write_bytes_into`), open (os.open's
+    descriptor): ``folder`` or, once its writer has moved it, ``moved_to`` — whichever is still
+    that folder (``ident``: its (st_dev, st_ino), :func:`folder_at`); None if neither is (it
+    was replaced or removed: nothing is written into another folder)."""
+    for path in (folder, moved_to):
+        if path is None:
+            continue
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+        except OSError:
+            continue
+        st = os.fstat(fd)
+        if (st.st_dev, st.st_ino) == tuple(ident):
+            return fd
+        os.close(fd)
+    return None
+
+
 def write_json_atomic(path, obj) -> None:
     """Write JSON atomically (indented, UTF-8, a final newline) with :func:`write_bytes_atomic`.
 

@@ -155,3 +155,52 @@ def _call_into(fn, conn, parent_end=None, after=None):
             after(data)
         except BaseException:       # noqa: BLE001 - the result is sent: nothing else matters
             pass
+
+
+def forget_child(process) -> None:
+    """Let a multiprocessing child outlive this process: multiprocessing's exit handler joins
+    the children it knows of (a private set of multiprocessing.process; where it is not there,
+    the exit waits for the child as before) — the child is taken off that list."""
+    import multiprocessing.process as mp_process
+
+    children = getattr(mp_process, "_children", None)
+    if isinstance(children, set):
+        children.discard(process)
+
+
+def let_streams_go() -> None:
+    """In a child that may outlive the command (render.Painter once its imports are done,
+    :func:`start_detached`'s): its standard output and error become /dev/null (all it writes
+    after that is files), so that it does not hold the command's output streams open after the
+    command has ended — a caller reading them to their end (a pipe, subprocess.run) would
+    otherwise wait for it."""
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:
+                stream.flush()
+        null = os.open(os.devnull, os.O_WRONLY)
+        for fd in (1, 2):
+            os.dup2(null, fd)
+        os.close(null)
+    except (OSError, ValueError):
+        pass
+
+
+def start_detached(fn, *args, name="hertzfix-child") -> None:
+    """``fn(*args)`` in a forked child (check :func:`fork_available` first) that this process
+    does not wait for, at its exit or ever: its output streams are let go first
+    (:func:`let_streams_go`) and it is off multiprocessing's list of children
+    (:func:`forget_child`). For work that may finish after the command has ended (a plan's
+    files past its --time-limit); ``fn`` reports nothing back, and its errors end it quietly."""
+    child = mp.get_context("fork").Process(target=_run_detached, args=(fn, args), name=name)
+    child.start()
+    forget_child(child)
+
+
+def _run_detached(fn, args) -> None:
+    """In :func:`start_detached`'s child."""
+    let_streams_go()
+    try:
+        fn(*args)
+    except Exception:       # noqa: BLE001 - nobody is left to tell
+        pass

@@ -31,22 +31,20 @@ from hertzfix.app.render import (
     compose_plan,
     convergence_png,
     draw_plan_half,
-    folder_at,
-    forget_child,
-    let_streams_go,
-    open_folder,
     plan_scene,
     render_convergence,
 )
 from hertzfix.errors import InvalidInput
 from hertzfix.files import (
     check_output_folder,
+    folder_at,
+    open_folder,
     write_bytes_atomic,
     write_bytes_into,
     write_json_atomic,
 )
 from hertzfix.planners.api import PlanResult, contact_geometry
-from hertzfix.processes import ForkedCall, fork_available
+from hertzfix.processes import ForkedCall, fork_available, start_detached
 
 __all__ = ["write_plan", "PicturesAhead", "picture_inputs", "picture_key", "convergence_inputs",
            "convergence_key", "check_plan_folder", "PLAN_FILES"]
@@ -276,6 +274,10 @@ def _done(value) -> Future:
     return fut
 
 
+#: The pictures of a plan's folder (plan.png always, convergence.png when the trace has curves).
+PICTURES = ("plan.png", "convergence.png")
+
+
 def write_plan(result: PlanResult, out_dir, render=True, html=None, jobs=1,
                ahead: PicturesAhead | None = None, what: str = "--out",
                painter: Painter | None = None, deadline: float | None = None,
@@ -329,7 +331,7 @@ def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead,
         inputs = picture_inputs(p, result.finished, result.contact_rows, _load_subtitle(result))
         labels = convergence_inputs(p, result.trace.curves())
         curves = (convergence_key(labels), labels) if labels["traces"] else None
-        want = {"plan.png"} | ({"convergence.png"} if curves else set())
+        want = set(PICTURES if curves else PICTURES[:1])
         if painter.draw(out, (picture_key(inputs), inputs), curves, moved_to=final):
             if page:
                 if (deadline is not None and late is not None
@@ -343,7 +345,7 @@ def _write_files(result: PlanResult, out: Path, render, html, jobs, ahead,
             else:
                 wrote = painter.wait(timeout=deadline - time.perf_counter())
                 if wrote is None:       # drawn after the limit, into the folder in place
-                    late[:0] = [n for n in ("plan.png", "convergence.png") if n in want]
+                    late[:0] = [n for n in PICTURES if n in want]
                     return data
             if want <= wrote:
                 return data
@@ -359,32 +361,23 @@ def _page_later(folder: Path, final: Path | None, data: dict, mesh) -> bool:
     """[issue 31] plan.html of the plan dict ``data`` written by a forked child that outlives
     this process (``plan``'s --time-limit has passed: the folder ``folder`` is moved into
     place at ``final`` without it, and the child writes it into that folder wherever it is
-    then, as the painter does its pictures: render.open_folder, files.write_bytes_into). False
+    then, as the painter does its pictures: files.open_folder, files.write_bytes_into). False
     where no child can be forked (the caller writes it)."""
-    import multiprocessing as mp
-
     if final is None or not fork_available():
         return False
-    child = mp.get_context("fork").Process(target=_write_page_into,
-                                           args=(folder_at(folder, final), data, mesh),
-                                           name="hertzfix-plan.html")
-    child.start()
-    forget_child(child)
+    start_detached(_write_page_into, folder_at(folder, final), data, mesh,
+                   name="hertzfix-plan.html")
     return True
 
 
 def _write_page_into(where, data: dict, mesh) -> None:
     """In :func:`_page_later`'s child: plan.html into the folder ``where`` names
-    (render.open_folder's arguments); quietly nothing on any error (its output streams are let
-    go first: the command's caller does not wait for this child)."""
-    let_streams_go()
+    (files.open_folder's arguments); nothing if it is not there any more."""
     fd = open_folder(*where)          # first: the folder is held while the page is built
     if fd is None:
         return
     try:
         write_bytes_into(fd, "plan.html", build_page(data, mesh).encode("utf-8"))
-    except Exception:       # noqa: BLE001 - nobody is left to tell
-        pass
     finally:
         os.close(fd)
 

@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from hertzfix.errors import InvalidInput
-from hertzfix.files import write_bytes_atomic, write_bytes_into
+from hertzfix.files import folder_at, open_folder, write_bytes_atomic, write_bytes_into
+from hertzfix.processes import forget_child, let_streams_go
 
 __all__ = [
     "DISPLAY_UNITS", "PLAN_HALVES", "compose_plan", "display_mesh", "draw_plan_half",
@@ -942,18 +943,22 @@ class Painter:
         """Leave the painter to finish the pictures it is drawing (:meth:`draw`, not waited
         for) after this process has ended: this process's ends of its pipes are closed (it then
         ends by itself, once they are written) and the exit does not wait for it
-        (:func:`forget_child`). Its output streams were let go at its start
-        (:func:`let_streams_go`), so a caller reading this process's output to its end does not
-        wait for it either. Returns its process id."""
-        self.alive = False
+        (hertzfix.processes.forget_child). Its output streams were let go at its start
+        (hertzfix.processes.let_streams_go), so a caller reading this process's output to its
+        end does not wait for it either. Returns its process id."""
         self._waiting = False
+        self._let_go()
+        forget_child(self._process)
+        self._detached = True
+        return int(self._process.pid or 0)
+
+    def _let_go(self) -> None:
+        """This process's ends of the painter's pipes, closed (it ends by itself then)."""
+        self.alive = False
         self._conn.close()
         if self._early is not None:
             self._early.close()
             self._early = None
-        forget_child(self._process)
-        self._detached = True
-        return int(self._process.pid or 0)
 
     def close(self, now: bool = False) -> None:
         """End the painter: asked to, and terminated if it has not ended within 5 s, or at once
@@ -962,11 +967,7 @@ class Painter:
         if self._detached:
             return
         self._send(("quit",))
-        self.alive = False
-        self._conn.close()
-        if self._early is not None:
-            self._early.close()
-            self._early = None
+        self._let_go()
         self._process.join(timeout=0.0 if now else 5.0)
         if self._process.is_alive():
             self._process.terminate()
@@ -1190,60 +1191,3 @@ def _paint_files(folder, plan, curves, part, drawn) -> list[str]:
             child.close()
         os.close(fd)
     return wrote
-
-
-def folder_at(folder, moved_to=None) -> tuple:
-    """:func:`open_folder`'s arguments for the folder ``folder`` (path-like), which its writer
-    may move to ``moved_to`` before another process writes into it: (its path, that path or
-    None, its (st_dev, st_ino))."""
-    st = os.stat(folder)
-    return (str(folder), None if moved_to is None else str(moved_to), (st.st_dev, st.st_ino))
-
-
-def open_folder(folder: str, moved_to: str | None, ident: tuple) -> int | None:
-    """The painter's folder to write a plan's pictures into, open (os.open's descriptor):
-    ``folder`` or, once the caller has moved it, ``moved_to`` — whichever is still that folder
-    (``ident``: its (st_dev, st_ino)); None if neither is (it was replaced or removed: nothing is
-    written into another folder)."""
-    for path in (folder, moved_to):
-        if path is None:
-            continue
-        try:
-            fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
-        except OSError:
-            continue
-        st = os.fstat(fd)
-        if (st.st_dev, st.st_ino) == tuple(ident):
-            return fd
-        os.close(fd)
-    return None
-
-
-def forget_child(process) -> None:
-    """Let a multiprocessing child outlive this process: multiprocessing's exit handler joins
-    the children it knows of (a private set of multiprocessing.process; where it is not there,
-    the exit waits for the child as before) — the child is taken off that list."""
-    import multiprocessing.process as mp_process
-
-    children = getattr(mp_process, "_children", None)
-    if isinstance(children, set):
-        children.discard(process)
-
-
-def let_streams_go() -> None:
-    """In the painter, once its imports are done: its standard output and error become
-    /dev/null (all it writes after that is pictures), so that it does not hold the command's
-    output streams open after the command has ended (Painter.detach) — a caller reading them to
-    their end (a pipe, subprocess.run) would otherwise wait for the pictures."""
-    import sys
-
-    try:
-        for stream in (sys.stdout, sys.stderr):
-            if stream is not None:
-                stream.flush()
-        null = os.open(os.devnull, os.O_WRONLY)
-        for fd in (1, 2):
-            os.dup2(null, fd)
-        os.close(null)
-    except (OSError, ValueError):
-        pass

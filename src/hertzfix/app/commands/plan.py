@@ -176,7 +176,7 @@ def _start_early_preparation(args, painter=None):
 def _plan(args, painter, early=None, pace=None) -> int:
     from pathlib import Path
 
-    from hertzfix.app.plan_files import PicturesAhead, write_plan
+    from hertzfix.app.plan_files import PICTURES, PicturesAhead, write_plan
     from hertzfix.app.progress import Progress
     from hertzfix.app.render import warm_up
     from hertzfix.planners.api import plan_part
@@ -222,7 +222,7 @@ def _plan(args, painter, early=None, pace=None) -> int:
     after: list[str] = []           # files written into --out after this command ends
     write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2),
                ahead=pictures, painter=painter, deadline=deadline, late=after)
-    if painter is not None and {"plan.png", "convergence.png"} & set(after):
+    if painter is not None and set(PICTURES) & set(after):
         painter.detach()
     if after:
         names = ", ".join(after[:-1]) + (" and " if len(after) > 1 else "") + after[-1]
@@ -276,8 +276,8 @@ def _plan(args, painter, early=None, pace=None) -> int:
             print(line)
         for line in _verification_lines(result.verification):
             print(line)
-        written = [n for n in ("plan.png", "convergence.png")
-                   + (() if args.no_html else ("plan.html",)) if n not in after]
+        written = [n for n in PICTURES + (() if args.no_html else ("plan.html",))
+                   if n not in after]
         print(f"  wrote {Path(args.out) / 'plan.json'}" + "".join(f", {n}" for n in written)
               + (f"; {', '.join(after)} just after the time limit" if after else ""))
     return 0
