@@ -47,6 +47,9 @@ OVER = 1.05
 #: The files every run writes besides plan.json (after its exit when they did not fit in the
 #: limit: the pictures, and plan.html when the limit had passed before it).
 LATE_FILES = {"plan.png", "convergence.png", "plan.html"}
+#: ``hertzfix plan``'s exit status when it ends at its limit without a plan
+#: (hertzfix.errors.OutOfTime: the part could not be prepared in time).
+NO_PLAN_IN_TIME = 3
 #: issue 31's targets: (part, limit, cache, wall at most s, quality ratio at least).
 TARGETS = [("demo", 3.0, "cold", 3.0, 0.95), ("fine", 5.0, "cold", 5.0, 0.95),
            ("fine", 5.0, "warm", 5.0, 0.99)]
@@ -74,6 +77,21 @@ def run_plan(part: Path, limit: float, cache: Path | None, work: Path, seed: int
     t = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t
+    if proc.returncode == NO_PLAN_IN_TIME and "no plan within --time-limit" in proc.stderr:
+        # ended at its limit without a plan: the part could not be prepared in time. Its
+        # preparation goes on after the exit into the cache (when there is one): waited for,
+        # as a user's next run would find it, and measured as the late files are
+        stored = None
+        if cache is not None:
+            while not any(cache.glob("*.pickle")):
+                if time.perf_counter() - t > wall + 60:
+                    raise RuntimeError(f"{' '.join(cmd)}: no cache entry came within 60 s")
+                time.sleep(0.01)
+            stored = time.perf_counter() - t
+        return {"wall_s": wall, "plan": False, "quality": None, "cache": None,
+                "search_start_s": None, "read_or_prepare_s": None, "search_s": None,
+                "converged": False, "evaluations": 0, "warned_over_limit": False,
+                "files_after_exit": False, "files_s": None, "cache_stored_s": stored}
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)}: exit {proc.returncode}: {proc.stderr.strip()}")
     data = json.loads((out / "plan.json").read_text())
@@ -89,7 +107,7 @@ def run_plan(part: Path, limit: float, cache: Path | None, work: Path, seed: int
     files_at = time.perf_counter() - t
     shutil.rmtree(out)
     tm = data["timings"]
-    return {"wall_s": wall, "quality": data["quality"]["value"],
+    return {"wall_s": wall, "plan": True, "quality": data["quality"]["value"],
             "cache": tm.get("cache"),
             "search_start_s": tm.get("search_start_since_started", tm.get("search_start")),
             "read_or_prepare_s": tm["load"] + tm["candidates"],
@@ -121,28 +139,39 @@ def measure(name: str, part: Path, limits, repeats: int, work: Path) -> dict:
             # a warm run misses when the code that prepares parts changed since the entry was
             # written (its fingerprint is in the key): counted, not hidden
             walls = [r["wall_s"] for r in rs]
-            ratios = [r["quality"] / ref["quality"] for r in rs]
+            # a run without a plan (it ended at its limit: the part could not be prepared in
+            # time) counts as ratio 0; the other columns are of the runs with a plan
+            ratios = [r["quality"] / ref["quality"] if r["plan"] else 0.0 for r in rs]
+            planned = [r for r in rs if r["plan"]]
+
+            def med(field, runs=planned):
+                values = [r.get(field) for r in runs if r.get(field) is not None]
+                return statistics.median(values) if values else None
             row = {"part": name, "time_limit": limit, "cache": kind,
                    "median_wall_s": statistics.median(walls), "worst_wall_s": max(walls),
                    "median_ratio": statistics.median(ratios), "worst_ratio": min(ratios),
                    "over_5_percent": sum(w > OVER * limit for w in walls),
                    "converged": sum(r["converged"] for r in rs),
+                   "no_plan": len(rs) - len(planned),
                    "hits": sum(r["cache"] == "hit" for r in rs),
-                   "median_search_start_s": statistics.median(r["search_start_s"] for r in rs),
-                   "median_read_or_prepare_s": statistics.median(r["read_or_prepare_s"]
-                                                                 for r in rs),
-                   "median_search_s": statistics.median(r["search_s"] for r in rs),
+                   "median_search_start_s": med("search_start_s"),
+                   "median_read_or_prepare_s": med("read_or_prepare_s"),
+                   "median_search_s": med("search_s"),
                    # from the search's end to the process's exit: refinement, preload,
                    # verification, plan.json, the pictures and plan.html
                    "median_after_search_s": statistics.median(
-                       r["wall_s"] - r["search_start_s"] - r["search_s"] for r in rs),
+                       r["wall_s"] - r["search_start_s"] - r["search_s"] for r in planned)
+                   if planned else None,
                    # runs with files written after the exit, and when every file was there
                    "files_after_exit": sum(r["files_after_exit"] for r in rs),
-                   "median_files_s": statistics.median(r["files_s"] for r in rs),
+                   "median_files_s": med("files_s"),
+                   # runs without a plan: when their part was in the cache, s after the start
+                   "median_cache_stored_s": med("cache_stored_s", rs),
                    "runs": rs}
             rows.append(row)
             print(f"  {name} {limit:g} s {kind}: wall {row['median_wall_s']:.2f} s, ratio "
-                  f"{row['median_ratio']:.3f}", file=sys.stderr)
+                  f"{row['median_ratio']:.3f}, no plan {row['no_plan']}/{len(rs)}",
+                  file=sys.stderr)
     return {"reference": ref, "rows": rows}
 
 
@@ -196,20 +225,29 @@ def main(argv=None):
               f"{ref['wall_s']:.2f} s, converged: {'yes' if ref['converged'] else 'no'}")
         print(f"  {'limit s':>7} {'cache':>5} {'hits':>4} {'prep s':>6} {'search@':>7} "
               f"{'search':>6} {'after':>5} {'wall s':>7} {'worst':>6} {'ratio':>6} {'worst':>6} "
-              f"{'>5%':>4} {'converged':>9} {'late':>4} {'all s':>6}")
+              f"{'>5%':>4} {'converged':>9} {'late':>4} {'all s':>6} {'no plan':>7} "
+              f"{'cached s':>8}")
+
+        def f(x, width, spec=".2f"):
+            return f"{'-':>{width}}" if x is None else f"{x:{width}{spec}}"
+
         for r in p["rows"]:
             n = len(r["runs"])
             print(f"  {r['time_limit']:7g} {r['cache']:>5} {r['hits']:>2d}/{n} "
-                  f"{r['median_read_or_prepare_s']:6.2f} {r['median_search_start_s']:7.2f} "
-                  f"{r['median_search_s']:6.2f} {r['median_after_search_s']:5.2f} "
+                  f"{f(r['median_read_or_prepare_s'], 6)} {f(r['median_search_start_s'], 7)} "
+                  f"{f(r['median_search_s'], 6)} {f(r['median_after_search_s'], 5)} "
                   f"{r['median_wall_s']:7.2f} {r['worst_wall_s']:6.2f} {r['median_ratio']:6.3f} "
                   f"{r['worst_ratio']:6.3f} {r['over_5_percent']:4d} {r['converged']:>7d}/{n} "
-                  f"{r['files_after_exit']:4d} {r['median_files_s']:6.2f}")
+                  f"{r['files_after_exit']:4d} {f(r['median_files_s'], 6)} "
+                  f"{r['no_plan']:>5d}/{n} {f(r['median_cache_stored_s'], 8)}")
     print("(prep s: reading the cache entry or preparing the part; search@: the search's start, "
           "s after the process started; search: its seconds; after: from its end to the "
           "process's exit, medians; late: runs with files written after the exit (the "
           "pictures, plan.html) by the processes the command left them to; all s: when every "
-          "file was there, s after the start, median)")
+          "file was there, s after the start, median; no plan: runs that ended at their "
+          "limit without a plan, the part not prepared in time (ratio 0; the other columns "
+          "are of the runs with a plan); cached s: when such a run's part was in the cache, "
+          "stored by its preparation that went on after the exit, s after the start)")
     print(f"machine: {res['cpus']} cores; load average (1, 5, 15 min) before "
           f"{', '.join(f'{x:.2f}' for x in res['load_before'])}, after "
           f"{', '.join(f'{x:.2f}' for x in res['load_after'])}")

@@ -666,15 +666,21 @@ def cli_anytime_text(d) -> str:
                          fmt(r["worst_wall_s"], ".2f"), fmt(r["median_ratio"], ".3f"),
                          fmt(r["worst_ratio"], ".3f"), r["over_5_percent"],
                          f"{r.get('files_after_exit', 0)}/{n}",
-                         fmt(r.get("median_files_s"), ".2f")])
+                         fmt(r.get("median_files_s"), ".2f"), f"{r.get('no_plan', 0)}/{n}",
+                         fmt(r.get("median_cache_stored_s"), ".2f")])
     text.append(table(["part", "limit s", "cache", "hits", "prep s", "search starts s",
                        "search s", "after it s", "wall s", "worst", "ratio", "worst",
-                       "> 5 % over", "files after exit", "all files at s"], rows))
+                       "> 5 % over", "files after exit", "all files at s", "no plan",
+                       "cached at s"], rows))
     text.append("\nFiles after exit: runs whose plan.png and convergence.png (or plan.html) "
                 "were not written when the limit came; the command ended without them, and its "
                 "painter (or a child for the page) wrote them into the plan's folder after it "
                 "(the note on stderr says so). All files at: when plan.png, convergence.png and "
-                "plan.html were all there, s after the start (median).")
+                "plan.html were all there, s after the start (median). No plan: runs that "
+                "ended at their limit without a plan (exit status 3: the part could not be "
+                "prepared in time; counted as ratio 0, the other columns are of the runs with a "
+                "plan); their preparation went on after the exit and stored the part in the "
+                "cache, at the time in 'cached at s' (median), where the warm run found it.")
     refs = "; ".join(f"{name} {p['reference']['quality']:.6g} Hz in "
                      f"{p['reference']['wall_s']:.1f} s"
                      + (", converged" if p["reference"]["converged"] else ", NOT converged")

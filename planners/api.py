@@ -15,12 +15,14 @@ import sys
 import time
 import warnings
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from hertzfix.contact.table import install_table
 from hertzfix.errors import InfeasiblePreload, PlanningError
 from hertzfix.files import finite_or_none
+from hertzfix.geometry.mesh.distance import closest_points
 from hertzfix.geometry.part import Part
 from hertzfix.mechanics.epsilon import grasp_epsilon
 from hertzfix.mechanics.formats import analysis_to_dict, grasp_to_dict
@@ -63,6 +65,65 @@ FINISH_BASE = 0.1
 FINISH_PER_FACE = 0.25 / 100_000
 FINISH_FRICTION = 1.0
 FINISH_SETTLED = 0.5
+
+
+#: Seconds per face, on the reference machine, of sending a prepared part from the child that
+#: prepared it (pickling and unpickling: 0.1 s at 95k faces, 2-core machine), kept by
+#: :func:`_give_up_at`.
+TRANSFER_PER_FACE = 1.0e-6
+#: Seconds, on the reference machine, of the least search as ``hertzfix plan`` runs it when its
+#: part is prepared only as the search should end (the workers' start, one descent each, the
+#: refinement of the best set and its preload beside them), kept by :func:`_give_up_at`.
+#: Measured with bench_cli_anytime.py on the 95k-face bracket at --time-limit 3, cold (2-core
+#: machine, 3 runs): 0.38–0.48 s (MIN_SEARCH is its budget, 0.2 s, which the first descents
+#: outlast); 0.29 s on the demo part.
+LEAST_SEARCH_WALL = 0.4
+
+
+def _give_up_at(must_end: float, settings: PlanSettings, child, slow: float) -> float:
+    """[issue 31] The last time.perf_counter() value at which a part still being prepared in
+    ``child`` can be waited for and give a plan by ``must_end``: that less the least search
+    (LEAST_SEARCH_WALL), the final stages (finish_reserve) and the result's transfer from the
+    child (TRANSFER_PER_FACE), each times the machine's slowdown ``slow``, for the part's face
+    count as the child reports it once loaded (``child.faces``, a shared int: -1 until then,
+    taken as 0)."""
+    shared = getattr(child, "faces", None)
+    faces = max(int(shared.value), 0) if shared is not None else 0
+    return must_end - slow * (LEAST_SEARCH_WALL + finish_reserve(settings, faces)
+                              + TRANSFER_PER_FACE * faces)
+
+
+def _wait_or_give_up(child, must_end: float, settings: PlanSettings, slow: float, part,
+                     cache) -> None:
+    """[issue 31] Wait for ``child``'s prepared part until :func:`_give_up_at`; then raise
+    OutOfTime, with the child let go to store the part in ``cache`` (the early child's, which
+    stores its result there) or, when None, ended."""
+    from hertzfix.errors import OutOfTime
+
+    while not child.ready(0.0):
+        left = _give_up_at(must_end, settings, child, slow) - time.perf_counter()
+        if left <= 0:
+            break
+        child.ready(min(left, 0.05))
+    else:
+        return
+    shared = getattr(child, "faces", None)
+    faces = int(shared.value) if shared is not None else -1
+    keep = cache is not None
+    if keep:
+        child.let_go()
+    else:
+        child.close(now=True)
+    name = Path(str(part)).name
+    size = f" ({faces:,} faces)" if faces > 0 else ""
+    raise OutOfTime(
+        f"no plan within --time-limit {settings.time_limit:g} s: {name}{size} was still being "
+        "loaded and prepared when only the least search and the plan's verification could "
+        "still end inside the limit"
+        + ("; its preparation goes on after this command ends and is stored in the cache "
+           f"({cache.folder}), where the next plan of it with the same settings (--seed "
+           "included) finds it" if keep else "")
+        + "; give a longer --time-limit to plan it now")
 
 
 def finish_reserve(settings: PlanSettings, faces: int) -> float:
@@ -275,7 +336,7 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
               max_faces: int = 5_000_000, started: float | None = None,
               reserve=0.0, largest_body: bool = False,
               while_idle=None, ahead=None, cache="default", early=None,
-              pace: float | None = None) -> PlanResult:
+              pace: float | None = None, must_end: float | None = None) -> PlanResult:
     """Plan a fixture for a part (a path to STL/OBJ/PLY or a loaded :class:`Part`).
 
     ``progress(stage: str, fraction: float)`` is called as the work advances (for a progress bar).
@@ -308,7 +369,12 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
     caller; taken in place of this call's own child process when its key is this call's,
     else ended. ``pace``: the machine's pace (processes.machine_pace) measured by the caller
     before it started its child processes (default: measured here, while the part is
-    prepared).
+    prepared). ``must_end``: a time.perf_counter() value by which the plan must be reported
+    (``hertzfix plan``: its --time-limit, with its grace, less its exit); when the part is
+    prepared in a child process that has not ended by the last moment from which the least
+    search and the final stages can still end by then (:func:`_give_up_at`), OutOfTime is
+    raised at that moment: the early child (``early``) is let go to store the part in
+    ``cache``, when there is one, else it is ended.
     Raises the core's errors (InvalidPart, PlanningError, InfeasiblePreload, SolverFailed); a
     plan whose best contacts do not hold the part stably is refused with PlanningError.
     """
@@ -378,8 +444,14 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             if pace is None:
                 pace = machine_pace()
             while warm_ups and not child.ready(warm_ups[0][1]):
+                if must_end is not None and time.perf_counter() >= _give_up_at(
+                        must_end, settings, child, machine_slowdown(pace)):
+                    break
                 warm_ups.pop(0)[0]()
             timings["warm_up_while_preparing"] = time.perf_counter() - t
+            if must_end is not None:
+                _wait_or_give_up(child, must_end, settings, machine_slowdown(pace), part,
+                                 cache if from_early else None)
             got = child.result()
         finally:
             child.close()
@@ -407,6 +479,10 @@ def plan_part(part, settings: PlanSettings, units: str = "mm", progress=None,
             warnings.warn_explicit(message, category, filename, lineno)
     part, problem, timings["load"], timings["candidates"] = (
         prepared if prepared is not None else prepare())
+    # the verification's distance queries need the mesh's AABB tree (~0.08 s at 95k faces),
+    # which a part sent by a child or read from the cache does not have: built by this process
+    # among its warm-ups, during the search (where this process otherwise waits), not after it
+    warm_ups.append((lambda: closest_points(part.mesh, part.mesh.vertices[:1]), 0.0))
     if pace is None:
         pace = machine_pace()
     slow = machine_slowdown(pace)

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from hertzfix.errors import OutOfTime
 from hertzfix.materials import get_material
 from hertzfix.planners import PlanSettings
 from hertzfix.planners.api import plan_part
@@ -33,8 +34,8 @@ def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(t
     """``hertzfix plan --time-limit`` bounds the whole command: with a limit of 12 s and 1000
     restarts it ends within it (1.3x margin for this shared machine), with its pictures or
     with a note that they are still being written (they then come); with
-    0.3 s, which loading and preparing the part alone exceed, it still plans (the search gets
-    its minimum) and warns, in one line, that it ran over and why."""
+    0.3 s, which loading and preparing the part alone exceed, it ends without a plan (exit
+    status 3) and says why, in one line."""
     from hertzfix.app.cli import main
 
     bracket = PART.with_name("l_bracket.stl")
@@ -54,11 +55,16 @@ def test_the_command_counts_its_imports_and_pictures_and_says_when_it_ran_over(t
             assert time.perf_counter() - waited < 120, "plan.png did not come"
             time.sleep(0.05)
     code = main(["plan", str(bracket), "--out", str(tmp_path / "b"), "--candidates", "300",
-                 "--time-limit", "0.3", "--quiet"])
+                 "--time-limit", "0.3", "--quiet", "--no-cache"])
     err = capsys.readouterr().err
-    assert code == 0 and (tmp_path / "b" / "plan.json").exists()
-    lines = [x for x in err.splitlines() if "over --time-limit 0.3 s" in x]
-    assert len(lines) == 1 and "preparing the part took" in lines[0]
+    # [issue 31] 0.3 s leave no time to prepare the part and search: the command ends at its
+    # limit without a plan, in one line, with exit status 3, and writes nothing
+    assert code == OutOfTime.exit_status == 3
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hertzfix: error: no plan within "
+                                                   "--time-limit 0.3 s: l_bracket.stl"), err
+    assert "cache" not in lines[0] and "longer --time-limit" in lines[0]
+    assert not (tmp_path / "b").exists()
 
 
 def test_the_time_kept_after_the_search_follows_the_machine(monkeypatch):
@@ -541,22 +547,30 @@ def test_pictures_past_the_deadline_are_written_by_the_detached_painter(tmp_path
     assert list(b.iterdir()) == []
 
 
-def test_the_command_leaves_late_pictures_to_the_painter_and_says_so(tmp_path):
-    """``hertzfix plan`` with a limit its pictures cannot fit in (0.5 s: the imports alone take
-    longer) ends without waiting for them: plan.json is in place at its exit, a note names the
-    files still being written (the pictures, and plan.html when the limit had passed before
-    it), the summary says they come after the limit, the command's output streams end with it
-    (subprocess.run returns), and those files arrive."""
+def test_the_command_leaves_late_pictures_to_the_painter_and_says_so(tmp_path, capsys,
+                                                                    monkeypatch):
+    """``hertzfix plan`` with a limit its pictures cannot fit in (0.5 s, 0.4 s of which are
+    gone at the start, with the plan made however late: the give-up moment of
+    planners.api._give_up_at moved past any time) ends without waiting for them: plan.json is
+    in place at its exit, a note names the files still being written (the pictures, and
+    plan.html when the limit had passed before it), the summary says they come after the
+    limit, and those files arrive."""
     import json
-    import subprocess
-    import sys
 
-    exe = str(Path(sys.executable).with_name("hertzfix"))
+    import hertzfix.planners.api as api
+    from hertzfix.app.cli import main
+
+    monkeypatch.setattr(api, "_give_up_at", lambda *a: float("inf"))
     out = tmp_path / "o"
-    proc = subprocess.run([exe, "plan", str(PART.with_name("l_bracket.stl")), "--out", str(out),
-                           "--time-limit", "0.5", "--no-cache", "--candidates", "150"],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
+    code = main(["plan", str(PART.with_name("l_bracket.stl")), "--out", str(out),
+                 "--time-limit", "0.5", "--no-cache", "--candidates", "150"],
+                started=time.perf_counter() - 0.4)
+    captured = capsys.readouterr()
+
+    class proc:
+        stdout, stderr = captured.out, captured.err
+
+    assert code == 0, proc.stderr
     here = {p.name for p in out.iterdir()}
     assert "plan.json" in here
     notes = [x for x in proc.stderr.splitlines() if "still being written" in x]
@@ -571,3 +585,139 @@ def test_the_command_leaves_late_pictures_to_the_painter_and_says_so(tmp_path):
         assert time.perf_counter() - waited < 120, "the pictures did not come"
         time.sleep(0.05)
     assert (out / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_out_of_time_the_command_ends_at_its_limit_and_its_part_comes_into_the_cache(tmp_path):
+    """[issue 31] ``hertzfix plan`` at a limit its part cannot be prepared in (0.5 s: the
+    imports alone take longer), in a fresh process: it ends without a plan, exit status 3, with
+    one line naming the limit, the part and the cache, writes no --out folder, and its output
+    streams end with it (subprocess.run returns while the preparation goes on); the
+    preparation then stores the part in the cache, where the next plan of it (same settings)
+    finds it: a cache hit."""
+    import json
+    import subprocess
+    import sys
+
+    from hertzfix.app.cli import main
+
+    exe = str(Path(sys.executable).with_name("hertzfix"))
+    cache = tmp_path / "cache"
+    part = str(PART.with_name("l_bracket.stl"))
+    args = ["--cache-dir", str(cache), "--candidates", "150", "--seed", "3"]
+    proc = subprocess.run([exe, "plan", part, "--out", str(tmp_path / "o"),
+                           "--time-limit", "0.5", *args], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 3, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("hertzfix: error: no plan within --time-limit 0.5 s: "
+                               "l_bracket.stl"), proc.stderr
+    assert str(cache) in lines[0] and "--seed" in lines[0]
+    assert not (tmp_path / "o").exists() and proc.stdout == ""
+    waited = time.perf_counter()
+    while not list(cache.glob("*.pickle")):
+        assert time.perf_counter() - waited < 120, "the prepared part did not come into the cache"
+        time.sleep(0.05)
+    time.sleep(0.2)                       # (its run record, written just after it)
+    assert main(["plan", part, "--out", str(tmp_path / "p"), "--time-limit", "30", "--quiet",
+                 *args]) == 0
+    data = json.loads((tmp_path / "p" / "plan.json").read_text())
+    assert data["timings"]["cache"] == "hit" and data["quality"]["value"] > 0
+
+
+class _NeverReady:
+    """A stand-in for the child preparing a part that does not end (planners.api's waits)."""
+
+    def __init__(self, faces):
+        from types import SimpleNamespace
+
+        self.faces = SimpleNamespace(value=faces)
+        self.let = self.closed = False
+
+    def ready(self, timeout=0.0):
+        time.sleep(max(timeout, 0.0))
+        return False
+
+    def let_go(self):
+        self.let = True
+
+    def close(self, now=False):
+        self.closed = True
+
+
+def test_the_wait_for_a_part_in_preparation_gives_up_when_only_the_least_search_fits():
+    """planners.api._give_up_at is the limit less the least search, the final stages and the
+    result's transfer for the part's face count (times the slowdown); _wait_or_give_up raises
+    OutOfTime then, not before, letting the child go (to store the part in the cache) or
+    ending it; a child that is ready is not waited for."""
+    import hertzfix.planners.api as api
+
+    s = PlanSettings(contacts=7, tip_radius=0.005, tip_material=get_material("bearing-steel"),
+                     part_material=get_material("aluminium-6061"), time_limit=2.0)
+    child = _NeverReady(20_000)
+    for slow in (1.0, 2.5):
+        assert api._give_up_at(10.0, s, child, slow) == pytest.approx(
+            10.0 - slow * (api.LEAST_SEARCH_WALL + api.finish_reserve(s, 20_000)
+                           + api.TRANSFER_PER_FACE * 20_000))
+    assert api._give_up_at(10.0, s, _NeverReady(-1), 1.0) == pytest.approx(
+        10.0 - api.LEAST_SEARCH_WALL - api.finish_reserve(s, 0))
+    margin = api.LEAST_SEARCH_WALL + api.finish_reserve(s, 20_000) + api.TRANSFER_PER_FACE * 20_000
+    from types import SimpleNamespace
+
+    for cache in (SimpleNamespace(folder="/the/cache"), None):
+        child = _NeverReady(20_000)
+        t0 = time.perf_counter()
+        with pytest.raises(OutOfTime, match=r"--time-limit 2 s: part\.stl \(20,000 faces\)") \
+                as err:
+            api._wait_or_give_up(child, t0 + margin + 0.3, s, 1.0, "part.stl", cache)
+        took = time.perf_counter() - t0
+        assert 0.3 - 1e-3 <= took <= 0.3 + 0.25
+        keep = cache is not None
+        assert (child.let, child.closed) == (keep, not keep)
+        assert ("stored in the cache (/the/cache)" in str(err.value)) == keep
+
+    class Ready(_NeverReady):
+        def ready(self, timeout=0.0):
+            return True
+
+    t0 = time.perf_counter()
+    api._wait_or_give_up(Ready(5), t0 - 100.0, s, 1.0, "part.stl", None)
+    assert time.perf_counter() - t0 < 0.05
+
+
+def _store_atomically(target, data):
+    tmp = target.with_suffix(".part")
+    tmp.write_bytes(data)
+    tmp.replace(target)
+
+
+def _sleep_then(seconds, value):
+    time.sleep(seconds)
+    return value
+
+
+def test_a_forked_call_let_go_finishes_on_its_own_and_still_stores_its_result(tmp_path):
+    """processes.ForkedCall.let_go: the child is off the list of children the exit joins, close()
+    no longer ends it, and its ``after`` still runs with its result's pickled bytes although
+    nobody reads them."""
+    import functools
+    import multiprocessing.process as mp_process
+    import pickle
+
+    from hertzfix.processes import ForkedCall
+
+    target = tmp_path / "result.pickle"
+    call = ForkedCall(functools.partial(_sleep_then, 0.5, {"x": 42}),
+                      after=functools.partial(_store_atomically, target))
+    child = call._process
+    call.let_go()
+    assert child not in getattr(mp_process, "_children", set())
+    call.close(now=True)
+    assert child.is_alive()
+    waited = time.perf_counter()
+    while not target.exists():
+        assert time.perf_counter() - waited < 60, "the let-go child did not store its result"
+        time.sleep(0.02)
+    assert pickle.loads(target.read_bytes()) == {"x": 42}
+    child.join(timeout=30)
+    assert child.exitcode == 0

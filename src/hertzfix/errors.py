@@ -65,3 +65,12 @@ class SolverFailed(HertzfixError):
 
 class PlanningError(HertzfixError):
     """A planning request cannot be met (too few contacts, no reachable candidates, ...)."""
+
+
+class OutOfTime(PlanningError):
+    """[issue 31] No plan can be reported within the time limit (``hertzfix plan
+    --time-limit``): the part's preparation had not ended by the last moment from which a
+    search and the plan's verification could still end inside it. The command ends at its limit
+    with exit status :data:`exit_status` and this one-line message."""
+
+    exit_status = 3

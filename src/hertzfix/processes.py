@@ -98,10 +98,12 @@ class ForkedCall:
     failed or ``fn`` raised: the caller then calls ``fn()`` itself, which raises its error as a
     serial run does (the child exits quietly). ``fn`` must not return None; ``close()`` always
     (a ``with`` block does). ``after(data)``, if given, runs in the child once the result is
-    sent, with its pickled bytes (e.g. to store them too: they are not pickled again)."""
+    sent, with its pickled bytes (e.g. to store them too: they are not pickled again), or once
+    the caller has let the child go (:meth:`let_go`) and the result cannot be sent."""
 
     def __init__(self, fn, name="hertzfix-child", after=None):
         ctx = mp.get_context("fork")
+        self._gone = False
         self._recv, send = ctx.Pipe(duplex=False)
         self._process = ctx.Process(target=_call_into, args=(fn, send, self._recv, after),
                                     name=name)
@@ -120,9 +122,21 @@ class ForkedCall:
         except (EOFError, OSError):
             return None
 
+    def let_go(self) -> None:
+        """Stop waiting for the result and let the child finish on its own, past this process's
+        exit if need be (:func:`forget_child`): its result is not sent, but its ``after`` still
+        runs with the result's bytes (``hertzfix plan`` out of time: the part's preparation
+        goes on into the cache). :meth:`close` does nothing after it."""
+        if not self._gone:
+            self._gone = True
+            self._recv.close()
+            forget_child(self._process)
+
     def close(self, now: bool = False):
         """Close; the child is waited for up to 5 s, or ended at once when ``now`` (its
-        result is not wanted)."""
+        result is not wanted). Nothing after :meth:`let_go`."""
+        if self._gone:
+            return
         self._recv.close()
         self._process.join(timeout=0.0 if now else 5.0)
         if self._process.is_alive():          # this process failed first: do not wait
@@ -146,10 +160,14 @@ def _call_into(fn, conn, parent_end=None, after=None):
         parent_end.close()
     try:
         data = pickle.dumps(fn(), protocol=pickle.HIGHEST_PROTOCOL)
-        conn.send_bytes(data)
-        conn.close()
     except BaseException:
         sys.exit(1)
+    try:
+        conn.send_bytes(data)
+        conn.close()
+    except BaseException:           # noqa: BLE001 - the caller let the child go (or failed)
+        if after is None:
+            sys.exit(1)
     if after is not None:
         try:
             after(data)
@@ -168,14 +186,16 @@ def forget_child(process) -> None:
         children.discard(process)
 
 
-def let_streams_go() -> None:
+def let_streams_go(flush: bool = True) -> None:
     """In a child that may outlive the command (render.Painter once its imports are done,
     :func:`start_detached`'s): its standard output and error become /dev/null (all it writes
     after that is files), so that it does not hold the command's output streams open after the
     command has ended — a caller reading them to their end (a pipe, subprocess.run) would
-    otherwise wait for it."""
+    otherwise wait for it. ``flush``: write out what the child itself printed first (False
+    in a child just forked: its buffers hold the parent's unwritten output, which the
+    parent writes)."""
     try:
-        for stream in (sys.stdout, sys.stderr):
+        for stream in (sys.stdout, sys.stderr) if flush else ():
             if stream is not None:
                 stream.flush()
         null = os.open(os.devnull, os.O_WRONLY)
@@ -198,8 +218,8 @@ def start_detached(fn, *args, name="hertzfix-child") -> None:
 
 
 def _run_detached(fn, args) -> None:
-    """In :func:`start_detached`'s child."""
-    let_streams_go()
+    """In :func:`start_detached`'s child (just forked: its output buffers are the parent's)."""
+    let_streams_go(flush=False)
     try:
         fn(*args)
     except Exception:       # noqa: BLE001 - nobody is left to tell

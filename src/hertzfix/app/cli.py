@@ -87,7 +87,7 @@ def main(argv=None, started: float | None = None) -> int:
         return code
     except HertzfixError as exc:
         print(f"hertzfix: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return int(getattr(exc, "exit_status", EXIT_USAGE))
     except KeyboardInterrupt:
         print("hertzfix: interrupted", file=sys.stderr)
         return 130

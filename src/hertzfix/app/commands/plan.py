@@ -146,10 +146,11 @@ def _start_early_preparation(args, painter=None):
     None for a STEP file (loaded here) or where no child process can be forked. The child hands
     the loaded mesh to the ``painter`` (render.Painter.early_part), which draws the part's
     pictures while the problem is built."""
+    import multiprocessing
     from pathlib import Path
 
     from hertzfix.geometry.step import is_step
-    from hertzfix.processes import ForkedCall, fork_available
+    from hertzfix.processes import ForkedCall, fork_available, let_streams_go
 
     try:
         if is_step(args.part) or not Path(args.part).is_file() or not fork_available():
@@ -165,9 +166,25 @@ def _start_early_preparation(args, painter=None):
 
     state: dict = {}        # the child's: the cache it stores its result in, once sent
     send = None if painter is None else painter.early_part()
+    # the loaded part's face count, which the child writes here (-1 until then): plan_part
+    # sizes the time it must leave after the preparation by it (must_end)
+    faces = multiprocessing.get_context("fork").Value("q", -1, lock=False)
+
+    def loaded(part):
+        faces.value = len(part.mesh.faces)
+        if send is not None:
+            send(part)
+
+    def run():
+        # it prints nothing (its warnings come back with its result), and it may outlive
+        # the command (let go at the time limit, it stores the part in the cache)
+        let_streams_go(flush=False)
+        return prepare_early(make, state, loaded=loaded)
+
     try:
-        return ForkedCall(lambda: prepare_early(make, state, loaded=send), name="hertzfix-prepare",
-                          after=lambda data: store_early(state, data))
+        call = ForkedCall(run, name="hertzfix-prepare", after=lambda data: store_early(state, data))
+        call.faces = faces
+        return call
     finally:
         if send is not None:
             send.close()            # the child's now: the painter sees its end with the child's
@@ -203,12 +220,17 @@ def _plan(args, painter, early=None, pace=None) -> int:
             painter.part(loaded.mesh)
         return render_reserve(len(loaded.mesh.faces), parallel, slow, painter is not None)
 
+    # [issue 31] the plan is reported by the limit (with its grace, less the exit), or the
+    # command ends there without one (OutOfTime: the part could not be prepared in time)
+    must_end = (args.started + settings.time_limit * (1 + LATE_GRACE) - EXIT_SECONDS
+                if painter is not None else None)
     try:
         result = plan_part(part, settings, units=args.units, progress=bar,
                            max_faces=args.max_faces, started=args.started, reserve=reserve,
                            largest_body=getattr(args, "largest_body", False),
                            while_idle=None if painter is not None else warm_up,
-                           ahead=pictures, cache=cache, early=early, pace=pace)
+                           ahead=pictures, cache=cache, early=early, pace=pace,
+                           must_end=must_end)
     finally:
         bar.close()
     if part is not path:              # [issue 13] the STEP file was loaded here, not in plan_part
@@ -217,8 +239,7 @@ def _plan(args, painter, early=None, pace=None) -> int:
     # the pictures are drawn in two processes when the command was given two cores or more
     # [issue 31] pictures that are not drawn when the limit comes are left to the painter,
     # which writes them into the plan's folder after this command has ended (said below)
-    deadline = (args.started + settings.time_limit * (1 + LATE_GRACE) - EXIT_SECONDS
-                if painter is not None else None)
+    deadline = must_end
     after: list[str] = []           # files written into --out after this command ends
     write_plan(result, args.out, html=not args.no_html, jobs=resolve_jobs(settings.jobs, 2),
                ahead=pictures, painter=painter, deadline=deadline, late=after)
