@@ -104,6 +104,9 @@ class ForkedCall:
     def __init__(self, fn, name="hertzfix-child", after=None):
         ctx = mp.get_context("fork")
         self._gone = False
+        #: what the caller shares with the child, if anything (``hertzfix plan``'s preparing
+        #: child: a multiprocessing.Value of the loaded part's face count)
+        self.faces: object = None
         self._recv, send = ctx.Pipe(duplex=False)
         self._process = ctx.Process(target=_call_into, args=(fn, send, self._recv, after),
                                     name=name)
