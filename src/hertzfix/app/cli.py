@@ -1,7 +1,8 @@
 """The ``hertzfix`` command line: ``analyze``, ``plan``, ``plan-batch``, ``faces``.
 
-Every error a user can cause ends in one line on stderr and exit status 2, never a traceback;
-outputs are written atomically and inputs are never modified.
+Every error a user can cause ends in one line on stderr and exit status 2 (3: ``plan`` found no
+plan within its --time-limit, hertzfix.errors.OutOfTime), never a traceback; outputs are written
+atomically and inputs are never modified.
 """
 
 from __future__ import annotations
