@@ -109,7 +109,7 @@ def _wait_or_give_up(child, must_end: float, settings: PlanSettings, slow: float
         return
     shared = getattr(child, "faces", None)
     faces = int(shared.value) if shared is not None else -1
-    keep = cache is not None
+    keep = cache is not None and getattr(cache, "max_bytes", 1) > 0    # (a cap of 0 stores none)
     if keep:
         child.let_go()
     else:

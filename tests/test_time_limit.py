@@ -664,7 +664,8 @@ def test_the_wait_for_a_part_in_preparation_gives_up_when_only_the_least_search_
     margin = api.LEAST_SEARCH_WALL + api.finish_reserve(s, 20_000) + api.TRANSFER_PER_FACE * 20_000
     from types import SimpleNamespace
 
-    for cache in (SimpleNamespace(folder="/the/cache"), None):
+    for cache in (SimpleNamespace(folder="/the/cache", max_bytes=10**9), None,
+                  SimpleNamespace(folder="/the/cache", max_bytes=0)):   # a cap of 0: no cache
         child = _NeverReady(20_000)
         t0 = time.perf_counter()
         with pytest.raises(OutOfTime, match=r"--time-limit 2 s: part\.stl \(20,000 faces\)") \
@@ -672,7 +673,7 @@ def test_the_wait_for_a_part_in_preparation_gives_up_when_only_the_least_search_
             api._wait_or_give_up(child, t0 + margin + 0.3, s, 1.0, "part.stl", cache)
         took = time.perf_counter() - t0
         assert 0.3 - 1e-3 <= took <= 0.3 + 0.25
-        keep = cache is not None
+        keep = cache is not None and cache.max_bytes > 0
         assert (child.let, child.closed) == (keep, not keep)
         assert ("stored in the cache (/the/cache)" in str(err.value)) == keep
 
