@@ -87,10 +87,16 @@ def _give_up_at(must_end: float, settings: PlanSettings, child, slow: float) -> 
     child (TRANSFER_PER_FACE), each times the machine's slowdown ``slow``, for the part's face
     count as the child reports it once loaded (``child.faces``, a shared int: -1 until then,
     taken as 0)."""
-    shared = getattr(child, "faces", None)
-    faces = max(int(shared.value), 0) if shared is not None else 0
+    faces = max(_faces_of(child), 0)
     return must_end - slow * (LEAST_SEARCH_WALL + finish_reserve(settings, faces)
                               + TRANSFER_PER_FACE * faces)
+
+
+def _faces_of(child) -> int:
+    """The face count a preparing child reports once it has loaded its part (``child.faces``,
+    a shared int); -1 before that or when it reports none."""
+    shared = getattr(child, "faces", None)
+    return int(shared.value) if shared is not None else -1
 
 
 def _wait_or_give_up(child, must_end: float, settings: PlanSettings, slow: float, part,
@@ -107,8 +113,7 @@ def _wait_or_give_up(child, must_end: float, settings: PlanSettings, slow: float
         child.ready(min(left, 0.05))
     else:
         return
-    shared = getattr(child, "faces", None)
-    faces = int(shared.value) if shared is not None else -1
+    faces = _faces_of(child)
     keep = cache is not None and getattr(cache, "max_bytes", 1) > 0    # (a cap of 0 stores none)
     if keep:
         child.let_go()
